@@ -1,0 +1,1 @@
+//! TODO: background stage (being written).

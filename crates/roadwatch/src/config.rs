@@ -1,0 +1,1 @@
+//! TODO: config stage (being written).

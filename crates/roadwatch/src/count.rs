@@ -1,0 +1,1 @@
+//! TODO: count stage (being written).

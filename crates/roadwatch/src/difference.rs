@@ -1,0 +1,1 @@
+//! TODO: difference stage (being written).

@@ -1,0 +1,1 @@
+//! TODO: dissimilarity stage (being written).

@@ -1,0 +1,1 @@
+//! TODO: cdnet metrics (being written).

@@ -1,0 +1,1 @@
+//! TODO: mot metrics (being written).

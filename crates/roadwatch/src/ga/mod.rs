@@ -1,0 +1,1 @@
+//! TODO: genetic algorithm (being written).

@@ -1,0 +1,1 @@
+//! TODO: segment stage (being written).

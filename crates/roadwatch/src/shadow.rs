@@ -1,0 +1,1 @@
+//! TODO: shadow stage (being written).

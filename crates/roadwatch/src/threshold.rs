@@ -1,0 +1,1 @@
+//! TODO: threshold stage (being written).
