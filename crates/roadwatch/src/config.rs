@@ -1,1 +1,43 @@
-//! TODO: config stage (being written).
+//! Configuration errors shared by every stage's `validate`; the whole-pipeline config lives in
+//! [`crate::pipeline::PipelineConfig`].
+
+use thiserror::Error;
+
+/// A configuration value is unusable.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ConfigError {
+    /// A value is outside its allowed range or inconsistent with another.
+    #[error("invalid value for `{field}`: {message}")]
+    Invalid {
+        /// Dotted path of the field, e.g. `ga.population`.
+        field: String,
+        /// What is wrong and what is allowed.
+        message: String,
+    },
+}
+
+impl ConfigError {
+    /// Shorthand for [`ConfigError::Invalid`].
+    pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+        ConfigError::Invalid {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// Fails with [`ConfigError::Invalid`] unless `lo <= value <= hi` (and `value` is not NaN).
+pub fn check_range<T: PartialOrd + std::fmt::Display + Copy>(
+    field: &str,
+    value: T,
+    lo: T,
+    hi: T,
+) -> Result<(), ConfigError> {
+    if !(value >= lo && value <= hi) {
+        return Err(ConfigError::invalid(
+            field,
+            format!("{value} is outside {lo}..={hi}"),
+        ));
+    }
+    Ok(())
+}

@@ -13,7 +13,9 @@ pub const MAX_FRAME_SIDE_PX: u32 = 16_384;
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 pub enum FrameError {
     /// The buffer length does not match `width * height * channels`.
-    #[error("buffer of {len} bytes does not hold a {width}x{height} image with {channels} channel(s)")]
+    #[error(
+        "buffer of {len} bytes does not hold a {width}x{height} image with {channels} channel(s)"
+    )]
     BadLength {
         /// Width in pixels.
         width: u32,
@@ -75,16 +77,29 @@ impl RgbFrame {
     /// If the size fails [`check_size`] (a programming error; decoders check sizes from headers first).
     pub fn new(width: u32, height: u32) -> Self {
         check_size(width, height).expect("RgbFrame::new: invalid size");
-        Self { width, height, data: vec![0; width as usize * height as usize * 3] }
+        Self {
+            width,
+            height,
+            data: vec![0; width as usize * height as usize * 3],
+        }
     }
 
     /// Wraps an interleaved RGB buffer.
     pub fn from_raw(width: u32, height: u32, data: Vec<u8>) -> Result<Self, FrameError> {
         check_size(width, height)?;
         if data.len() != width as usize * height as usize * 3 {
-            return Err(FrameError::BadLength { width, height, channels: 3, len: data.len() });
+            return Err(FrameError::BadLength {
+                width,
+                height,
+                channels: 3,
+                len: data.len(),
+            });
         }
-        Ok(Self { width, height, data })
+        Ok(Self {
+            width,
+            height,
+            data,
+        })
     }
 
     /// Width in pixels.
@@ -165,16 +180,29 @@ impl<T: Copy + Default> Plane<T> {
     /// If the size fails [`check_size`].
     pub fn new(width: u32, height: u32) -> Self {
         check_size(width, height).expect("Plane::new: invalid size");
-        Self { width, height, data: vec![T::default(); width as usize * height as usize] }
+        Self {
+            width,
+            height,
+            data: vec![T::default(); width as usize * height as usize],
+        }
     }
 
     /// Wraps a row-major buffer.
     pub fn from_raw(width: u32, height: u32, data: Vec<T>) -> Result<Self, FrameError> {
         check_size(width, height)?;
         if data.len() != width as usize * height as usize {
-            return Err(FrameError::BadLength { width, height, channels: 1, len: data.len() });
+            return Err(FrameError::BadLength {
+                width,
+                height,
+                channels: 1,
+                len: data.len(),
+            });
         }
-        Ok(Self { width, height, data })
+        Ok(Self {
+            width,
+            height,
+            data,
+        })
     }
 
     /// Width in pixels.
@@ -258,8 +286,14 @@ mod tests {
     #[test]
     fn rgb_frame_checks_length_and_size() {
         assert!(RgbFrame::from_raw(2, 2, vec![0; 12]).is_ok());
-        assert!(matches!(RgbFrame::from_raw(2, 2, vec![0; 11]), Err(FrameError::BadLength { .. })));
-        assert!(matches!(RgbFrame::from_raw(0, 2, vec![]), Err(FrameError::BadSize { .. })));
+        assert!(matches!(
+            RgbFrame::from_raw(2, 2, vec![0; 11]),
+            Err(FrameError::BadLength { .. })
+        ));
+        assert!(matches!(
+            RgbFrame::from_raw(0, 2, vec![]),
+            Err(FrameError::BadSize { .. })
+        ));
         assert!(matches!(
             RgbFrame::from_raw(100_000, 100_000, vec![]),
             Err(FrameError::BadSize { .. })

@@ -22,7 +22,12 @@ pub struct Transform {
 
 impl Transform {
     /// The identity mapping.
-    pub const IDENTITY: Transform = Transform { kx: 1.0, ky: 1.0, dx: 0.0, dy: 0.0 };
+    pub const IDENTITY: Transform = Transform {
+        kx: 1.0,
+        ky: 1.0,
+        dx: 0.0,
+        dy: 0.0,
+    };
 }
 
 impl Default for Transform {
