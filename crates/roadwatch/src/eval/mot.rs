@@ -112,7 +112,9 @@ impl MotBox {
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum MotParseError {
     /// Fewer than the six required fields `frame,id,x,y,w,h`.
-    #[error("line {line}: expected at least 6 comma-separated fields (frame,id,x,y,w,h), found {found}")]
+    #[error(
+        "line {line}: expected at least 6 comma-separated fields (frame,id,x,y,w,h), found {found}"
+    )]
     TooFewFields {
         /// Line number.
         line: usize,
@@ -170,7 +172,12 @@ fn parse_f64(line: usize, field: &'static str, text: &str) -> Result<f64, MotPar
 }
 
 /// A whole number written as an integer or as a float with no fractional part (`"3"`, `"3.0"`).
-fn parse_whole(line: usize, field: &'static str, text: &str, min: u64) -> Result<u64, MotParseError> {
+fn parse_whole(
+    line: usize,
+    field: &'static str,
+    text: &str,
+    min: u64,
+) -> Result<u64, MotParseError> {
     let value = match text.parse::<u64>() {
         Ok(v) => v as f64,
         Err(_) => parse_f64(line, field, text)?,
@@ -476,7 +483,11 @@ pub fn evaluate(gt: &[MotBox], pred: &[MotBox], iou_threshold: f64) -> MotMetric
     let ignored_gt_boxes = gt.iter().filter(|b| b.conf == 0.0).count() as u64;
     let gt_frames = by_frame(gt.iter().filter(|b| b.conf != 0.0));
     let pred_frames = by_frame(pred.iter());
-    let mut frames: Vec<u64> = gt_frames.keys().chain(pred_frames.keys()).copied().collect();
+    let mut frames: Vec<u64> = gt_frames
+        .keys()
+        .chain(pred_frames.keys())
+        .copied()
+        .collect();
     frames.sort_unstable();
     frames.dedup();
     let empty: Vec<MotBox> = Vec::new();
@@ -548,11 +559,7 @@ pub fn evaluate(gt: &[MotBox], pred: &[MotBox], iou_threshold: f64) -> MotMetric
             for &gi in &free_g {
                 for &pj in &free_p {
                     let v = iou[gi * np + pj];
-                    cost.push(if ok(v) {
-                        1.0 - v
-                    } else {
-                        f64::INFINITY
-                    });
+                    cost.push(if ok(v) { 1.0 - v } else { f64::INFINITY });
                 }
             }
             let assigned = min_cost_assignment(&cost, free_g.len(), free_p.len());
@@ -633,7 +640,11 @@ pub fn evaluate(gt: &[MotBox], pred: &[MotBox], iou_threshold: f64) -> MotMetric
         mostly_tracked,
         partially_tracked,
         mostly_lost,
-        mota: 1.0 - ratio((misses + false_positives + id_switches) as f64, gt_boxes as f64),
+        mota: 1.0
+            - ratio(
+                (misses + false_positives + id_switches) as f64,
+                gt_boxes as f64,
+            ),
         motp: ratio(iou_sum, matches as f64),
         recall: ratio(matches as f64, gt_boxes as f64),
         precision: ratio(matches as f64, pred_boxes as f64),
@@ -677,7 +688,14 @@ fn identity_true_positives(
     assigned
         .iter()
         .enumerate()
-        .filter_map(|(i, j)| j.map(|j| overlaps.get(&(gt_ids[i], pred_ids[j])).copied().unwrap_or(0)))
+        .filter_map(|(i, j)| {
+            j.map(|j| {
+                overlaps
+                    .get(&(gt_ids[i], pred_ids[j]))
+                    .copied()
+                    .unwrap_or(0)
+            })
+        })
         .sum()
 }
 
@@ -688,8 +706,16 @@ impl MotMetrics {
         let rows: Vec<(&str, String, &str)> = vec![
             ("IoU threshold", format!("{}", self.iou_threshold), ""),
             ("frames", self.frames.to_string(), ""),
-            ("GT boxes", self.gt_boxes.to_string(), "scored ground-truth boxes"),
-            ("ignored GT boxes", self.ignored_gt_boxes.to_string(), "conf 0"),
+            (
+                "GT boxes",
+                self.gt_boxes.to_string(),
+                "scored ground-truth boxes",
+            ),
+            (
+                "ignored GT boxes",
+                self.ignored_gt_boxes.to_string(),
+                "conf 0",
+            ),
             ("predicted boxes", self.pred_boxes.to_string(), ""),
             ("GT ids", self.gt_ids.to_string(), ""),
             ("predicted ids", self.pred_ids.to_string(), ""),
@@ -705,10 +731,22 @@ impl MotMetrics {
             ("false positives (FP)", self.false_positives.to_string(), ""),
             ("ID switches", self.id_switches.to_string(), ""),
             ("fragmentations", self.fragmentations.to_string(), ""),
-            ("mostly tracked", self.mostly_tracked.to_string(), ">= 80% of frames"),
+            (
+                "mostly tracked",
+                self.mostly_tracked.to_string(),
+                ">= 80% of frames",
+            ),
             ("partially tracked", self.partially_tracked.to_string(), ""),
-            ("mostly lost", self.mostly_lost.to_string(), "< 20% of frames"),
-            ("IDTP / IDFP / IDFN", format!("{} / {} / {}", self.idtp, self.idfp, self.idfn), ""),
+            (
+                "mostly lost",
+                self.mostly_lost.to_string(),
+                "< 20% of frames",
+            ),
+            (
+                "IDTP / IDFP / IDFN",
+                format!("{} / {} / {}", self.idtp, self.idfp, self.idfn),
+                "",
+            ),
         ];
         let name_w = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
         let val_w = rows.iter().map(|r| r.1.len()).max().unwrap_or(0);
@@ -757,7 +795,11 @@ mod tests {
         // Shift 2 of two 10x10 squares: overlap 8 * 10 = 80, union 200 - 80 = 120.
         assert!(close(bx(1, 1, 0.0).iou(&bx(1, 2, 2.0)), 80.0 / 120.0));
         assert_eq!(bx(1, 1, 0.0).iou(&bx(1, 2, 10.0)), 0.0); // touching edges
-        let zero = MotBox { w: 0.0, h: 0.0, ..bx(1, 1, 0.0) };
+        let zero = MotBox {
+            w: 0.0,
+            h: 0.0,
+            ..bx(1, 1, 0.0)
+        };
         assert_eq!(zero.iou(&zero), 0.0);
     }
 
@@ -775,11 +817,20 @@ mod tests {
         }
         let m = evaluate(&gt, &pred, 0.5);
         assert_eq!((m.frames, m.gt_boxes, m.pred_boxes), (3, 6, 6));
-        assert_eq!((m.matches, m.misses, m.false_positives, m.id_switches), (6, 0, 0, 0));
-        assert_eq!((m.mostly_tracked, m.partially_tracked, m.mostly_lost), (2, 0, 0));
+        assert_eq!(
+            (m.matches, m.misses, m.false_positives, m.id_switches),
+            (6, 0, 0, 0)
+        );
+        assert_eq!(
+            (m.mostly_tracked, m.partially_tracked, m.mostly_lost),
+            (2, 0, 0)
+        );
         assert_eq!(m.fragmentations, 0);
         assert_eq!((m.idtp, m.idfp, m.idfn), (6, 0, 0));
-        assert_eq!((m.mota, m.motp, m.idf1, m.idp, m.idr), (1.0, 1.0, 1.0, 1.0, 1.0));
+        assert_eq!(
+            (m.mota, m.motp, m.idf1, m.idp, m.idr),
+            (1.0, 1.0, 1.0, 1.0, 1.0)
+        );
     }
 
     #[test]
@@ -790,9 +841,14 @@ mod tests {
         // IDF1: overlaps (1,10) = 2, (1,20) = 2; one of them assigned -> IDTP = 2,
         // IDFN = 4 - 2 = 2, IDFP = 4 - 2 = 2 -> IDF1 = 4 / (4 + 2 + 2) = 0.5.
         let gt: Vec<_> = (1..=4).map(|f| bx(f, 1, 0.0)).collect();
-        let pred: Vec<_> = (1..=4).map(|f| bx(f, if f <= 2 { 10 } else { 20 }, 0.0)).collect();
+        let pred: Vec<_> = (1..=4)
+            .map(|f| bx(f, if f <= 2 { 10 } else { 20 }, 0.0))
+            .collect();
         let m = evaluate(&gt, &pred, 0.5);
-        assert_eq!((m.matches, m.misses, m.false_positives, m.id_switches), (4, 0, 0, 1));
+        assert_eq!(
+            (m.matches, m.misses, m.false_positives, m.id_switches),
+            (4, 0, 0, 1)
+        );
         assert!(close(m.mota, 0.75));
         assert_eq!(m.fragmentations, 0);
         assert_eq!((m.idtp, m.idfp, m.idfn), (2, 2, 2));
@@ -831,9 +887,15 @@ mod tests {
             }
         }
         let m = evaluate(&gt, &pred, 0.5);
-        assert_eq!((m.matches, m.misses, m.false_positives, m.id_switches), (7, 3, 0, 0));
+        assert_eq!(
+            (m.matches, m.misses, m.false_positives, m.id_switches),
+            (7, 3, 0, 0)
+        );
         assert_eq!(m.fragmentations, 1);
-        assert_eq!((m.mostly_tracked, m.partially_tracked, m.mostly_lost), (1, 1, 0));
+        assert_eq!(
+            (m.mostly_tracked, m.partially_tracked, m.mostly_lost),
+            (1, 1, 0)
+        );
         assert!(close(m.mota, 0.7) && close(m.recall, 0.7) && close(m.precision, 1.0));
         // MOTP: four matches at shift 1 (IoU 9/11) and three exact ones.
         assert!(close(m.motp, (4.0 * 9.0 / 11.0 + 3.0) / 7.0));
@@ -858,7 +920,10 @@ mod tests {
         pred.push(bx(1, 20, 100.0));
         let m = evaluate(&gt, &pred, 0.5);
         assert_eq!(m.fragmentations, 2);
-        assert_eq!((m.mostly_tracked, m.partially_tracked, m.mostly_lost), (0, 1, 1));
+        assert_eq!(
+            (m.mostly_tracked, m.partially_tracked, m.mostly_lost),
+            (0, 1, 1)
+        );
         assert_eq!((m.matches, m.misses), (4, 16));
     }
 
@@ -870,7 +935,10 @@ mod tests {
         let gt = vec![bx(1, 1, 0.0), bx(2, 1, 0.0)];
         let pred = vec![bx(1, 10, 0.0), bx(2, 10, 0.0), bx(2, 11, 50.0)];
         let m = evaluate(&gt, &pred, 0.5);
-        assert_eq!((m.matches, m.misses, m.false_positives, m.id_switches), (2, 0, 1, 0));
+        assert_eq!(
+            (m.matches, m.misses, m.false_positives, m.id_switches),
+            (2, 0, 1, 0)
+        );
         assert!(close(m.mota, 0.5) && close(m.precision, 2.0 / 3.0));
         assert_eq!((m.idtp, m.idfp, m.idfn), (2, 1, 0));
         assert!(close(m.idf1, 0.8));
@@ -899,7 +967,9 @@ mod tests {
         //   IDTP = 5, IDFN = 5, IDFP = 0 -> IDF1 = 10 / 15 = 2/3.
         // MOTA prefers A, IDF1 prefers B.
         let gt: Vec<_> = (1..=10).map(|f| bx(f, 1, 0.0)).collect();
-        let a: Vec<_> = (1..=10).map(|f| bx(f, if f <= 5 { 10 } else { 20 }, 0.0)).collect();
+        let a: Vec<_> = (1..=10)
+            .map(|f| bx(f, if f <= 5 { 10 } else { 20 }, 0.0))
+            .collect();
         let b: Vec<_> = (1..=5).map(|f| bx(f, 10, 0.0)).collect();
         let ma = evaluate(&gt, &a, 0.5);
         let mb = evaluate(&gt, &b, 0.5);
@@ -952,7 +1022,10 @@ mod tests {
         let gt = vec![bx(1, 1, 0.0), bx(2, 1, 0.0), bx(3, 1, 0.0)];
         let pred = vec![bx(1, 10, 0.0), bx(3, 10, 2.0), bx(3, 11, 0.0)];
         let m = evaluate(&gt, &pred, 0.5);
-        assert_eq!((m.matches, m.misses, m.false_positives, m.id_switches), (2, 1, 1, 0));
+        assert_eq!(
+            (m.matches, m.misses, m.false_positives, m.id_switches),
+            (2, 1, 1, 0)
+        );
         assert_eq!(m.fragmentations, 1);
     }
 
@@ -978,7 +1051,10 @@ mod tests {
         let gt = vec![bx(1, 1, 0.0), ignored];
         let pred = vec![bx(1, 10, 0.0)];
         let m = evaluate(&gt, &pred, 0.5);
-        assert_eq!((m.gt_boxes, m.ignored_gt_boxes, m.gt_ids, m.misses), (1, 1, 1, 0));
+        assert_eq!(
+            (m.gt_boxes, m.ignored_gt_boxes, m.gt_ids, m.misses),
+            (1, 1, 1, 0)
+        );
         assert_eq!(m.mota, 1.0);
     }
 
@@ -992,14 +1068,26 @@ mod tests {
 
     #[test]
     fn parse_reads_fields_and_defaults() {
-        let text = "1,1,10.5,20,30,40,1,-1,-1,-1\n\n 2 , 3 , 0 , 0 , 5 , 6 \n3.0,4,1,2,3,4,0,1,0.5\n";
+        let text =
+            "1,1,10.5,20,30,40,1,-1,-1,-1\n\n 2 , 3 , 0 , 0 , 5 , 6 \n3.0,4,1,2,3,4,0,1,0.5\n";
         let b = parse_mot(text).unwrap();
         assert_eq!(b.len(), 3);
         assert_eq!(
             b[0],
-            MotBox { frame: 1, id: 1, x: 10.5, y: 20.0, w: 30.0, h: 40.0, conf: 1.0 }
+            MotBox {
+                frame: 1,
+                id: 1,
+                x: 10.5,
+                y: 20.0,
+                w: 30.0,
+                h: 40.0,
+                conf: 1.0
+            }
         );
-        assert_eq!((b[1].frame, b[1].id, b[1].w, b[1].h, b[1].conf), (2, 3, 5.0, 6.0, 1.0));
+        assert_eq!(
+            (b[1].frame, b[1].id, b[1].w, b[1].h, b[1].conf),
+            (2, 3, 5.0, 6.0, 1.0)
+        );
         assert_eq!((b[2].frame, b[2].id, b[2].conf), (3, 4, 0.0));
     }
 
@@ -1011,61 +1099,130 @@ mod tests {
         );
         assert_eq!(
             parse_mot("1,1,0,0,1,1\n\n2,1,abc,0,1,1\n"),
-            Err(MotParseError::NotANumber { line: 3, field: "x", text: "abc".into() })
+            Err(MotParseError::NotANumber {
+                line: 3,
+                field: "x",
+                text: "abc".into()
+            })
         );
         assert!(matches!(
             parse_mot("0,1,0,0,1,1"),
-            Err(MotParseError::Invalid { line: 1, field: "frame", .. })
+            Err(MotParseError::Invalid {
+                line: 1,
+                field: "frame",
+                ..
+            })
         ));
         assert!(matches!(
             parse_mot("1,-1,0,0,1,1"),
-            Err(MotParseError::Invalid { line: 1, field: "id", .. })
+            Err(MotParseError::Invalid {
+                line: 1,
+                field: "id",
+                ..
+            })
         ));
         assert!(matches!(
             parse_mot("1,1.5,0,0,1,1"),
-            Err(MotParseError::Invalid { line: 1, field: "id", .. })
+            Err(MotParseError::Invalid {
+                line: 1,
+                field: "id",
+                ..
+            })
         ));
         assert!(matches!(
             parse_mot("1,1,0,0,-1,1"),
-            Err(MotParseError::Invalid { line: 1, field: "w", .. })
+            Err(MotParseError::Invalid {
+                line: 1,
+                field: "w",
+                ..
+            })
         ));
         assert!(matches!(
             parse_mot("1,1,0,0,1,inf"),
-            Err(MotParseError::Invalid { line: 1, field: "h", .. })
+            Err(MotParseError::Invalid {
+                line: 1,
+                field: "h",
+                ..
+            })
         ));
         assert_eq!(
             parse_mot("1,1,0,0,1,1\n2,1,0,0,1,1\n1,1,5,5,1,1"),
-            Err(MotParseError::DuplicateId { line: 3, first_line: 1, frame: 1, id: 1 })
+            Err(MotParseError::DuplicateId {
+                line: 3,
+                first_line: 1,
+                frame: 1,
+                id: 1
+            })
         );
-        let msg = parse_mot("1,1,0,0,1,1\n1,2,x,0,1,1").unwrap_err().to_string();
+        let msg = parse_mot("1,1,0,0,1,1\n1,2,x,0,1,1")
+            .unwrap_err()
+            .to_string();
         assert!(msg.contains("line 2") && msg.contains("`x`"), "{msg}");
     }
 
     #[test]
     fn format_writes_mot_lines() {
-        let b = [MotBox { frame: 3, id: 7, x: 1.5, y: 2.0, w: 10.0, h: 20.25, conf: 0.5 }];
+        let b = [MotBox {
+            frame: 3,
+            id: 7,
+            x: 1.5,
+            y: 2.0,
+            w: 10.0,
+            h: 20.25,
+            conf: 0.5,
+        }];
         assert_eq!(format_mot(&b), "3,7,1.5,2,10,20.25,0.5,-1,-1,-1\n");
     }
 
     #[test]
     fn from_record_is_one_based() {
-        let bbox = BBox { x: 3, y: 4, width: 5, height: 6 };
+        let bbox = BBox {
+            x: 3,
+            y: 4,
+            width: 5,
+            height: 6,
+        };
         let b = MotBox::from_bbox(0, 9, &bbox);
-        assert_eq!(b, MotBox { frame: 1, id: 9, x: 3.0, y: 4.0, w: 5.0, h: 6.0, conf: 1.0 });
+        assert_eq!(
+            b,
+            MotBox {
+                frame: 1,
+                id: 9,
+                x: 3.0,
+                y: 4.0,
+                w: 5.0,
+                h: 6.0,
+                conf: 1.0
+            }
+        );
     }
 
     #[test]
     fn table_lists_the_headline_metrics() {
         let gt: Vec<_> = (1..=4).map(|f| bx(f, 1, 0.0)).collect();
         let t = evaluate(&gt, &gt, 0.5).to_string();
-        for key in ["MOTA", "MOTP", "IDF1", "ID switches", "fragmentations", "100.0%"] {
+        for key in [
+            "MOTA",
+            "MOTP",
+            "IDF1",
+            "ID switches",
+            "fragmentations",
+            "100.0%",
+        ] {
             assert!(t.contains(key), "{key} missing in\n{t}");
         }
     }
 
     /// Smallest total over all one-to-one assignments of min(rows, cols) pairs.
     fn brute_force(cost: &[f64], rows: usize, cols: usize) -> f64 {
-        fn rec(cost: &[f64], rows: usize, cols: usize, r: usize, used: &mut [bool], left: usize) -> f64 {
+        fn rec(
+            cost: &[f64],
+            rows: usize,
+            cols: usize,
+            r: usize,
+            used: &mut [bool],
+            left: usize,
+        ) -> f64 {
             if left == 0 {
                 return 0.0;
             }
@@ -1093,7 +1250,11 @@ mod tests {
 
     fn matrix() -> impl Strategy<Value = (usize, usize, Vec<f64>)> {
         (0usize..=5, 0usize..=5).prop_flat_map(|(r, c)| {
-            (Just(r), Just(c), proptest::collection::vec(-20i32..20, r * c))
+            (
+                Just(r),
+                Just(c),
+                proptest::collection::vec(-20i32..20, r * c),
+            )
                 .prop_map(|(r, c, v)| (r, c, v.into_iter().map(f64::from).collect()))
         })
     }
