@@ -323,7 +323,54 @@ pub struct MotMetrics {
     pub idr: f64,
     /// `2 IDTP / (2 IDTP + IDFP + IDFN)`.
     pub idf1: f64,
+    /// HOTA and its parts (does not use `iou_threshold`).
+    pub hota: HotaMetrics,
 }
+
+/// HOTA (Luiten et al., 2021), as TrackEval computes it: each value is the mean over the
+/// localisation thresholds `alpha = 0.05, 0.10, ..., 0.95` ([`HOTA_ALPHAS`]).
+///
+/// Per frame, boxes are paired by an optimal assignment maximising `A(g, p) * IoU(g, p)`, where
+/// `A(g, p)` is the pair of ids' global alignment score (their summed frame-normalised IoU over
+/// `n_g + n_p -` that sum); a pair counts at `alpha` when its IoU is `>= alpha`. Then
+/// `DetA = TP / (TP + FN + FP)`, `AssA` is the mean over TPs of `TPA / (TPA + FNA + FPA)` for the
+/// TP's pair of ids, `HOTA = sqrt(DetA * AssA)`, and `LocA` the mean IoU of the TPs (1 at an
+/// `alpha` without TPs, as TrackEval has it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HotaMetrics {
+    /// Higher order tracking accuracy, 0..=1.
+    pub hota: f64,
+    /// Detection accuracy, 0..=1.
+    pub deta: f64,
+    /// Association accuracy, 0..=1.
+    pub assa: f64,
+    /// Detection recall, 0..=1.
+    pub detre: f64,
+    /// Detection precision, 0..=1.
+    pub detpr: f64,
+    /// Association recall, 0..=1.
+    pub assre: f64,
+    /// Association precision, 0..=1.
+    pub asspr: f64,
+    /// Localisation accuracy, 0..=1.
+    pub loca: f64,
+    /// HOTA at each of [`HOTA_ALPHAS`].
+    pub hota_per_alpha: Vec<f64>,
+}
+
+/// Number of localisation thresholds HOTA averages over.
+pub const HOTA_ALPHA_COUNT: usize = 19;
+
+/// The localisation thresholds of HOTA: `0.05, 0.10, ..., 0.95` (Luiten et al., 2021).
+pub const HOTA_ALPHAS: [f64; HOTA_ALPHA_COUNT] = {
+    let mut a = [0.0; HOTA_ALPHA_COUNT];
+    let mut k = 0;
+    while k < HOTA_ALPHA_COUNT {
+        a[k] = (k + 1) as f64 * 0.05;
+        k += 1;
+    }
+    a
+};
 
 /// `num / den`, with a denominator of 0 taken as 1 (TrackEval's convention).
 fn ratio(num: f64, den: f64) -> f64 {
@@ -654,6 +701,140 @@ pub fn evaluate(gt: &[MotBox], pred: &[MotBox], iou_threshold: f64) -> MotMetric
         idp: ratio(idtp as f64, (idtp + idfp) as f64),
         idr: ratio(idtp as f64, (idtp + idfn) as f64),
         idf1: ratio(2.0 * idtp as f64, (2 * idtp + idfp + idfn) as f64),
+        hota: hota(&gt_frames, &pred_frames, &frames, &gt_count, &pred_count),
+    }
+}
+
+/// HOTA over frames grouped by [`by_frame`] (see [`HotaMetrics`]).
+fn hota(
+    gt_frames: &BTreeMap<u64, Vec<MotBox>>,
+    pred_frames: &BTreeMap<u64, Vec<MotBox>>,
+    frames: &[u64],
+    gt_count: &BTreeMap<u64, u64>,
+    pred_count: &BTreeMap<u64, u64>,
+) -> HotaMetrics {
+    const N: usize = HOTA_ALPHA_COUNT;
+    let empty: Vec<MotBox> = Vec::new();
+    let boxes = |f: &u64| {
+        (
+            gt_frames.get(f).unwrap_or(&empty),
+            pred_frames.get(f).unwrap_or(&empty),
+        )
+    };
+    let ious = |g: &[MotBox], p: &[MotBox]| -> Vec<f64> {
+        g.iter().flat_map(|a| p.iter().map(|b| a.iou(b))).collect()
+    };
+
+    // Pass 1: global alignment scores from frame-normalised IoU.
+    let mut potential: HashMap<(u64, u64), f64> = HashMap::new();
+    for f in frames {
+        let (g, p) = boxes(f);
+        let np = p.len();
+        let sim = ious(g, p);
+        let row_sum: Vec<f64> = (0..g.len())
+            .map(|i| sim[i * np..(i + 1) * np].iter().sum())
+            .collect();
+        let col_sum: Vec<f64> = (0..np)
+            .map(|j| (0..g.len()).map(|i| sim[i * np + j]).sum())
+            .collect();
+        for (i, gb) in g.iter().enumerate() {
+            for (j, pb) in p.iter().enumerate() {
+                let s = sim[i * np + j];
+                let denom = row_sum[i] + col_sum[j] - s;
+                if s > 0.0 && denom > f64::EPSILON {
+                    *potential.entry((gb.id, pb.id)).or_default() += s / denom;
+                }
+            }
+        }
+    }
+    let count = |m: &BTreeMap<u64, u64>, id: u64| m.get(&id).copied().unwrap_or(0) as f64;
+    let alignment = |g: u64, p: u64| match potential.get(&(g, p)) {
+        Some(&v) => v / (count(gt_count, g) + count(pred_count, p) - v),
+        None => 0.0,
+    };
+
+    // Pass 2: per frame assignment on alignment * IoU, scored at every alpha.
+    let mut tp = [0u64; N];
+    let mut fn_ = [0u64; N];
+    let mut fp = [0u64; N];
+    let mut loc = [0.0f64; N];
+    let mut pair_matches: HashMap<(u64, u64), [u64; N]> = HashMap::new();
+    let mut cost = Vec::new();
+    for f in frames {
+        let (g, p) = boxes(f);
+        let np = p.len();
+        let sim = ious(g, p);
+        let mut assigned = Vec::new();
+        if !g.is_empty() && np > 0 {
+            cost.clear();
+            for (i, gb) in g.iter().enumerate() {
+                for (j, pb) in p.iter().enumerate() {
+                    cost.push(-(alignment(gb.id, pb.id) * sim[i * np + j]));
+                }
+            }
+            assigned = min_cost_assignment(&cost, g.len(), np);
+        }
+        for a in 0..N {
+            let alpha = HOTA_ALPHAS[a] - f64::EPSILON;
+            let mut matched = 0u64;
+            for (i, j) in assigned.iter().enumerate() {
+                if let Some(j) = *j {
+                    let s = sim[i * np + j];
+                    if s >= alpha {
+                        matched += 1;
+                        loc[a] += s;
+                        pair_matches.entry((g[i].id, p[j].id)).or_insert([0; N])[a] += 1;
+                    }
+                }
+            }
+            tp[a] += matched;
+            fn_[a] += g.len() as u64 - matched;
+            fp[a] += np as u64 - matched;
+        }
+    }
+
+    // Association scores and final fields.
+    let mut assa = [0.0f64; N];
+    let mut assre = [0.0f64; N];
+    let mut asspr = [0.0f64; N];
+    for (&(gid, pid), m) in &pair_matches {
+        let (ng, np) = (count(gt_count, gid), count(pred_count, pid));
+        for a in 0..N {
+            let c = m[a] as f64;
+            assa[a] += c * c / (ng + np - c).max(1.0);
+            assre[a] += c * c / ng.max(1.0);
+            asspr[a] += c * c / np.max(1.0);
+        }
+    }
+    let mut per_alpha = Vec::with_capacity(N);
+    let (mut h, mut de, mut asa, mut dre, mut dpr, mut are, mut apr, mut la) =
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for a in 0..N {
+        let t = tp[a] as f64;
+        let assa_a = ratio(assa[a], t);
+        let deta_a = ratio(t, t + fn_[a] as f64 + fp[a] as f64);
+        let hota_a = (deta_a * assa_a).sqrt();
+        per_alpha.push(hota_a);
+        h += hota_a;
+        de += deta_a;
+        asa += assa_a;
+        dre += ratio(t, t + fn_[a] as f64);
+        dpr += ratio(t, t + fp[a] as f64);
+        are += ratio(assre[a], t);
+        apr += ratio(asspr[a], t);
+        la += loc[a].max(1e-10) / t.max(1e-10);
+    }
+    let n = N as f64;
+    HotaMetrics {
+        hota: h / n,
+        deta: de / n,
+        assa: asa / n,
+        detre: dre / n,
+        detpr: dpr / n,
+        assre: are / n,
+        asspr: apr / n,
+        loca: la / n,
+        hota_per_alpha: per_alpha,
     }
 }
 
@@ -724,6 +905,10 @@ impl MotMetrics {
             ("IDF1", pct(self.idf1), ""),
             ("IDP", pct(self.idp), ""),
             ("IDR", pct(self.idr), ""),
+            ("HOTA", pct(self.hota.hota), "mean over alpha 0.05..0.95"),
+            ("DetA", pct(self.hota.deta), ""),
+            ("AssA", pct(self.hota.assa), ""),
+            ("LocA", pct(self.hota.loca), ""),
             ("recall", pct(self.recall), ""),
             ("precision", pct(self.precision), ""),
             ("matches (TP)", self.matches.to_string(), ""),
@@ -853,6 +1038,29 @@ mod tests {
         assert_eq!(m.fragmentations, 0);
         assert_eq!((m.idtp, m.idfp, m.idfn), (2, 2, 2));
         assert!(close(m.idf1, 0.5) && close(m.idp, 0.5) && close(m.idr, 0.5));
+        // HOTA at every alpha: TP 4 (DetA 1); pairs (1,10) and (1,20) matched twice each,
+        // A = 2 / (4 + 2 - 2) = 0.5, AssA = (2 * 0.5 + 2 * 0.5) / 4 = 0.5 -> HOTA = sqrt(0.5).
+        // AssRe = (2 * 2/4 + 2 * 2/4) / 4 = 0.5, AssPr = (2 * 2/2 + 2 * 2/2) / 4 = 1.
+        let h = &m.hota;
+        assert!(close(h.deta, 1.0) && close(h.assa, 0.5) && close(h.hota, 0.5f64.sqrt()));
+        assert!(close(h.assre, 0.5) && close(h.asspr, 1.0));
+    }
+
+    #[test]
+    fn hota_depends_on_localisation() {
+        // GT id 1 and prediction id 10 in 2 frames, shifted by 2: IoU 80/120 = 2/3.
+        // alpha 0.05..=0.65 (13 values): TP 2, DetA 1, AssA 2/(2+2-2) = 1 -> HOTA_alpha 1, LocA 2/3.
+        // alpha 0.70..=0.95 (6 values): TP 0, FN 2, FP 2 -> DetA 0, HOTA_alpha 0, LocA 1 (TrackEval).
+        // HOTA = DetA = AssA = 13/19; LocA = (13 * 2/3 + 6) / 19.
+        let gt = vec![bx(1, 1, 0.0), bx(2, 1, 0.0)];
+        let pred = vec![bx(1, 10, 2.0), bx(2, 10, 2.0)];
+        let h = evaluate(&gt, &pred, 0.5).hota;
+        assert!(
+            close(h.hota, 13.0 / 19.0) && close(h.deta, 13.0 / 19.0) && close(h.assa, 13.0 / 19.0)
+        );
+        assert!(close(h.loca, (13.0 * 2.0 / 3.0 + 6.0) / 19.0));
+        assert_eq!(h.hota_per_alpha.len(), 19);
+        assert!(close(h.hota_per_alpha[12], 1.0) && close(h.hota_per_alpha[13], 0.0));
     }
 
     #[test]
@@ -1062,6 +1270,7 @@ mod tests {
     fn empty_inputs_are_finite() {
         let m = evaluate(&[], &[], 0.5);
         assert_eq!((m.frames, m.mota, m.motp, m.idf1), (0, 1.0, 0.0, 0.0));
+        assert_eq!(m.hota.hota, 0.0);
         let m = evaluate(&[], &[bx(1, 1, 0.0)], 0.5);
         assert_eq!((m.false_positives, m.mota), (1, 0.0)); // 1 - 1/max(1, 0)
     }
