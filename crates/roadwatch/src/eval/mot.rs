@@ -37,11 +37,19 @@
 //!
 //! Ratios whose denominator is 0 divide by 1 instead (TrackEval's convention), so every value is
 //! finite: with no ground truth and no predictions MOTA is 1 and IDF1 is 0.
+//!
+//! # Agreement with reference implementations
+//! On random sequences the CLEAR-MOT fields and IDF1 equal py-motmetrics' (which counts identity
+//! switches apart from `num_matches`, where [`MotMetrics::matches`] includes them, and reports MOTP
+//! as `1 - IoU`), and IDF1 and HOTA ([`HotaMetrics`]) equal TrackEval's. TrackEval's CLEAR differs
+//! in details: it only prefers previous-frame matches in the assignment instead of keeping them,
+//! counts MT as strictly above 80%, and counts a fragmentation per restart of tracking after
+//! any untracked frame (including frames where the id is absent).
 
 use crate::object::BBox;
 use crate::report::ObjectRecord;
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::fmt;
 use thiserror::Error;
 
@@ -845,15 +853,19 @@ fn identity_true_positives(
     pred_count: &BTreeMap<u64, u64>,
     overlaps: &HashMap<(u64, u64), u64>,
 ) -> u64 {
-    let gt_ids: Vec<u64> = gt_count
+    let gt_ids: Vec<u64> = overlaps
         .keys()
-        .copied()
-        .filter(|g| pred_count.keys().any(|p| overlaps.contains_key(&(*g, *p))))
+        .map(|k| k.0)
+        .filter(|g| gt_count.contains_key(g))
+        .collect::<BTreeSet<u64>>()
+        .into_iter()
         .collect();
-    let pred_ids: Vec<u64> = pred_count
+    let pred_ids: Vec<u64> = overlaps
         .keys()
-        .copied()
-        .filter(|p| gt_ids.iter().any(|g| overlaps.contains_key(&(*g, *p))))
+        .map(|k| k.1)
+        .filter(|p| pred_count.contains_key(p))
+        .collect::<BTreeSet<u64>>()
+        .into_iter()
         .collect();
     if gt_ids.is_empty() {
         return 0;
@@ -1420,6 +1432,119 @@ mod tests {
         ] {
             assert!(t.contains(key), "{key} missing in\n{t}");
         }
+    }
+
+    /// A random sequence (4 objects, 17 frames, jittered boxes, dropped frames, id changes and
+    /// clutter), made by a Python script and scored by py-motmetrics 1.4.0 (CLEAR-MOT, IDF1) and
+    /// TrackEval (HOTA); both agree on every CLEAR field here. The numbers below are theirs.
+    const REFERENCE_GT: &str = "\
+1,1,48.72,22.87,26.48,18.71,1,-1,-1,-1
+2,1,46.59,21.1,26.48,18.71,1,-1,-1,-1
+2,2,149.33,22.06,30.72,15.61,1,-1,-1,-1
+3,1,44.46,19.33,26.48,18.71,1,-1,-1,-1
+3,2,149.76,23.95,30.72,15.61,1,-1,-1,-1
+4,1,42.34,17.56,26.48,18.71,1,-1,-1,-1
+4,2,150.19,25.84,30.72,15.61,1,-1,-1,-1
+4,4,144.07,27.82,34.13,13.88,1,-1,-1,-1
+5,1,40.21,15.79,26.48,18.71,1,-1,-1,-1
+5,2,150.62,27.74,30.72,15.61,1,-1,-1,-1
+5,4,146.84,26.0,34.13,13.88,1,-1,-1,-1
+6,1,38.08,14.01,26.48,18.71,1,-1,-1,-1
+6,2,151.04,29.63,30.72,15.61,1,-1,-1,-1
+6,4,149.61,24.18,34.13,13.88,1,-1,-1,-1
+7,1,35.95,12.24,26.48,18.71,1,-1,-1,-1
+7,2,151.47,31.53,30.72,15.61,1,-1,-1,-1
+8,1,33.82,10.47,26.48,18.71,1,-1,-1,-1
+8,2,151.9,33.42,30.72,15.61,1,-1,-1,-1
+9,1,31.69,8.7,26.48,18.71,1,-1,-1,-1
+9,2,152.33,35.31,30.72,15.61,1,-1,-1,-1
+10,1,29.57,6.93,26.48,18.71,1,-1,-1,-1
+10,2,152.75,37.21,30.72,15.61,1,-1,-1,-1
+11,1,27.44,5.16,26.48,18.71,1,-1,-1,-1
+11,2,153.18,39.1,30.72,15.61,1,-1,-1,-1
+12,1,25.31,3.39,26.48,18.71,1,-1,-1,-1
+12,2,153.61,41.0,30.72,15.61,1,-1,-1,-1
+12,3,58.35,10.72,22.02,21.15,1,-1,-1,-1
+13,1,23.18,1.61,26.48,18.71,1,-1,-1,-1
+13,2,154.04,42.89,30.72,15.61,1,-1,-1,-1
+13,3,60.1,10.81,22.02,21.15,1,-1,-1,-1
+14,1,21.05,-0.16,26.48,18.71,1,-1,-1,-1
+14,3,61.85,10.91,22.02,21.15,1,-1,-1,-1
+15,1,18.92,-1.93,26.48,18.71,1,-1,-1,-1
+15,3,63.6,11.01,22.02,21.15,1,-1,-1,-1
+16,3,65.34,11.1,22.02,21.15,1,-1,-1,-1
+17,3,67.09,11.2,22.02,21.15,1,-1,-1,-1
+";
+    const REFERENCE_PRED: &str = "\
+1,1000,49.19,23.23,21.7,20.08,1,-1,-1,-1
+2,1000,53.65,27.61,22.77,21.42,1,-1,-1,-1
+2,1001,154.17,19.41,26.11,14.07,1,-1,-1,-1
+3,1000,44.58,19.59,23.71,17.21,1,-1,-1,-1
+3,1001,151.49,22.08,24.73,13.61,1,-1,-1,-1
+4,1000,42.12,22.05,25.95,16.99,1,-1,-1,-1
+4,1001,150.59,26.13,31.48,16.32,1,-1,-1,-1
+4,1003,143.75,24.57,35.18,13.77,1,-1,-1,-1
+5,1000,45.31,22.31,29.74,15.46,1,-1,-1,-1
+5,1001,153.72,21.31,33.67,18.2,1,-1,-1,-1
+5,1004,156.22,29.98,20.0,15.0,1,-1,-1,-1
+6,1000,38.54,13.41,28.93,21.35,1,-1,-1,-1
+6,1001,156.43,32.75,29.41,14.82,1,-1,-1,-1
+6,1003,151.48,26.04,32.13,13.07,1,-1,-1,-1
+7,1000,35.05,10.94,26.78,16.92,1,-1,-1,-1
+7,1001,146.77,34.32,32.93,16.58,1,-1,-1,-1
+7,1005,78.68,20.62,20.0,15.0,1,-1,-1,-1
+7,1006,92.18,0.47,20.0,15.0,1,-1,-1,-1
+8,1001,159.63,36.62,36.18,18.67,1,-1,-1,-1
+9,1000,31.28,8.77,22.13,15.74,1,-1,-1,-1
+9,1001,155.73,30.86,36.39,15.06,1,-1,-1,-1
+9,1007,109.43,101.02,20.0,15.0,1,-1,-1,-1
+10,1000,32.1,6.52,27.26,17.86,1,-1,-1,-1
+10,1001,152.6,36.99,29.76,14.3,1,-1,-1,-1
+10,1008,108.2,17.27,20.0,15.0,1,-1,-1,-1
+10,1009,197.56,119.29,20.0,15.0,1,-1,-1,-1
+11,1000,27.04,5.23,21.52,18.9,1,-1,-1,-1
+12,1001,153.32,44.54,29.76,16.24,1,-1,-1,-1
+12,1002,58.63,11.06,18.36,17.21,1,-1,-1,-1
+13,1000,18.71,-1.29,27.6,15.68,1,-1,-1,-1
+13,1001,158.58,45.63,31.43,16.32,1,-1,-1,-1
+13,1002,59.8,9.03,22.6,19.55,1,-1,-1,-1
+13,1010,200.94,2.08,20.0,15.0,1,-1,-1,-1
+14,1000,19.6,0.5,31.7,18.97,1,-1,-1,-1
+14,1002,66.14,6.9,20.75,23.08,1,-1,-1,-1
+14,1011,108.3,4.41,20.0,15.0,1,-1,-1,-1
+14,1012,154.5,116.87,20.0,15.0,1,-1,-1,-1
+15,1000,14.0,-5.78,25.3,22.33,1,-1,-1,-1
+15,1002,63.38,12.82,21.09,20.77,1,-1,-1,-1
+16,1002,65.15,10.96,18.98,17.71,1,-1,-1,-1
+16,1013,190.56,92.89,20.0,15.0,1,-1,-1,-1
+16,1014,193.95,21.92,20.0,15.0,1,-1,-1,-1
+17,1002,67.45,3.48,24.57,25.19,1,-1,-1,-1
+";
+
+    #[test]
+    fn agrees_with_reference_implementations() {
+        let gt = parse_mot(REFERENCE_GT).unwrap();
+        let pred = parse_mot(REFERENCE_PRED).unwrap();
+        let m = evaluate(&gt, &pred, 0.5);
+        // py-motmetrics: num_frames 17, num_matches 24 (+ 4 switches, which it counts apart),
+        // num_misses 8, num_false_positives 15, num_switches 4, num_fragmentations 6.
+        assert_eq!(m.frames, 17);
+        assert_eq!((m.matches, m.misses, m.false_positives), (28, 8, 15));
+        assert_eq!((m.id_switches, m.fragmentations), (4, 6));
+        assert_eq!(
+            (m.mostly_tracked, m.partially_tracked, m.mostly_lost),
+            (2, 2, 0)
+        );
+        assert!(close(m.mota, 0.25));
+        // py-motmetrics reports MOTP as mean distance 1 - IoU = 0.33297507447457825.
+        assert!((m.motp - (1.0 - 0.33297507447457825)).abs() < 1e-9);
+        assert_eq!((m.idtp, m.idfp, m.idfn), (26, 17, 10));
+        assert!((m.idf1 - 0.6582278481012658).abs() < 1e-12);
+        // TrackEval HOTA means over the 19 alphas.
+        assert!((m.hota.hota - 0.46358936503582215).abs() < 1e-9);
+        assert!((m.hota.deta - 0.40593708546484836).abs() < 1e-9);
+        assert!((m.hota.assa - 0.5311807484720464).abs() < 1e-9);
+        assert!((m.hota.loca - 0.7303232040560317).abs() < 1e-9);
     }
 
     /// Smallest total over all one-to-one assignments of min(rows, cols) pairs.
