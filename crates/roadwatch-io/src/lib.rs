@@ -2,5 +2,7 @@
 //! (SQLite store, CSV/JSON/MOT exports, rendering).
 #![deny(missing_docs)]
 
+pub mod render;
+pub mod report;
 pub mod sink;
 pub mod source;
