@@ -232,7 +232,14 @@ impl Annotator {
             } else {
                 b.y as i32 + 1
             };
-            glyphs.draw(&mut c, b.x as i32, y, text, track_colour(obj.track_id), true);
+            glyphs.draw(
+                &mut c,
+                b.x as i32,
+                y,
+                text,
+                track_colour(obj.track_id),
+                true,
+            );
         }
         for line in lines.iter() {
             draw_counting_line(&mut c, line);
@@ -247,7 +254,11 @@ impl Annotator {
             let lh = glyphs.line_height();
             let top = line.start[1].min(line.end[1]).round() as i32;
             let bottom = line.start[1].max(line.end[1]).round() as i32;
-            let y = if top - lh - 2 >= 0 { top - lh - 2 } else { bottom + 3 };
+            let y = if top - lh - 2 >= 0 {
+                top - lh - 2
+            } else {
+                bottom + 3
+            };
             let tw = glyphs.measure(text);
             let x = (line.start[0].min(line.end[0]).round() as i32)
                 .min(c.width() - tw - 1)
@@ -277,7 +288,14 @@ impl Annotator {
         let lh = glyphs.line_height();
         glyphs.draw(&mut c, 2, h as i32 - lh - 1, "mask", TEXT_COLOUR, true);
         let mut c = Canvas::new(buf, stride, origins[1], (w, h));
-        glyphs.draw(&mut c, 2, h as i32 - lh - 1, "background", TEXT_COLOUR, true);
+        glyphs.draw(
+            &mut c,
+            2,
+            h as i32 - lh - 1,
+            "background",
+            TEXT_COLOUR,
+            true,
+        );
 
         if *layout == Layout::Grid {
             let mut c = Canvas::new(buf, stride, origins[3], (w, h));
@@ -342,7 +360,12 @@ fn draw_counting_line(c: &mut Canvas<'_>, line: &CountingLine) {
     let (nx, ny) = (-dy / len * 5.0, dx / len * 5.0);
     for &f in &line.lanes {
         let p = (a.0 + dx * f, a.1 + dy * f);
-        c.line((p.0 - nx, p.1 - ny), (p.0 + nx, p.1 + ny), LINE_COLOUR, false);
+        c.line(
+            (p.0 - nx, p.1 - ny),
+            (p.0 + nx, p.1 + ny),
+            LINE_COLOUR,
+            false,
+        );
     }
 }
 
@@ -417,7 +440,12 @@ mod tests {
             pts_seconds: 0.0,
         };
         let r = FrameReport {
-            crossings: vec![cross("down", "L"), cross("up", "L"), cross("up", "L"), cross("up", "X")],
+            crossings: vec![
+                cross("down", "L"),
+                cross("up", "L"),
+                cross("up", "L"),
+                cross("up", "X"),
+            ],
             ..Default::default()
         };
         a.annotate(&f, &f, &m, &r).expect("sizes agree");
@@ -431,13 +459,21 @@ mod tests {
         let m = Mask::new(64, 48);
         for x in 0..4 {
             let r = FrameReport {
-                objects: vec![object(3, BBox { x: 10 + x * 5, y: 20, width: 4, height: 4 })],
+                objects: vec![object(
+                    3,
+                    BBox {
+                        x: 10 + x * 5,
+                        y: 20,
+                        width: 4,
+                        height: 4,
+                    },
+                )],
                 ..Default::default()
             };
             a.annotate(&f, &f, &m, &r).expect("sizes agree");
         }
         let t: Vec<_> = a.trails[&3].points.iter().copied().collect();
-        assert_eq!(t, vec![(27.0, 22.0), (32.0, 22.0)]);
+        assert_eq!(t, vec![(22.0, 22.0), (27.0, 22.0)]);
     }
 
     #[test]

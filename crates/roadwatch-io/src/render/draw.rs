@@ -64,7 +64,15 @@ impl<'a> Canvas<'a> {
     }
 
     /// Blends a filled rectangle.
-    pub(crate) fn fill_rect_blend(&mut self, x: i32, y: i32, w: i32, h: i32, rgb: [u8; 3], alpha: u8) {
+    pub(crate) fn fill_rect_blend(
+        &mut self,
+        x: i32,
+        y: i32,
+        w: i32,
+        h: i32,
+        rgb: [u8; 3],
+        alpha: u8,
+    ) {
         let (xa, xb) = (x.max(0), (x + w).min(self.width));
         let (ya, yb) = (y.max(0), (y + h).min(self.height));
         for yy in ya..yb {
@@ -137,11 +145,6 @@ impl<'a> Canvas<'a> {
     pub(crate) fn width(&self) -> i32 {
         self.width
     }
-
-    /// Window height in pixels.
-    pub(crate) fn height(&self) -> i32 {
-        self.height
-    }
 }
 
 /// One rasterised glyph: coverage `0..=255`, `width * height`, placed at `(left, top)` from the pen
@@ -205,7 +208,8 @@ impl GlyphCache {
                     outlined.draw(|x, y, c| {
                         let (x, y) = (x as i32, y as i32);
                         if x < w && y < h {
-                            coverage[(y * w + x) as usize] = (c.clamp(0.0, 1.0) * 255.0).round() as u8;
+                            coverage[(y * w + x) as usize] =
+                                (c.clamp(0.0, 1.0) * 255.0).round() as u8;
                         }
                     });
                     GlyphBitmap {
@@ -287,7 +291,9 @@ mod tests {
         c.put(1, 1, [4, 5, 6]);
         assert_eq!(
             buf,
-            vec![0, 0, 0, 1, 2, 3, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 4, 5, 6, 0, 0, 0]
+            vec![
+                0, 0, 0, 1, 2, 3, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 4, 5, 6, 0, 0, 0
+            ]
         );
     }
 

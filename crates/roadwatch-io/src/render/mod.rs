@@ -8,7 +8,7 @@ mod mp4;
 mod png;
 
 pub use annotate::{
-    Annotator, LINE_COLOUR, MASK_COLOUR, MIN_FONT_PX, TEXT_COLOUR, Layout, track_colour,
+    Annotator, LINE_COLOUR, Layout, MASK_COLOUR, MIN_FONT_PX, TEXT_COLOUR, track_colour,
 };
 pub use mp4::{DEFAULT_MP4_BITS_PER_PIXEL, DEFAULT_MP4_KEYFRAME_INTERVAL_S, Mp4Writer};
 pub use png::PngSequenceWriter;
@@ -67,7 +67,9 @@ pub enum RenderError {
         got: (u32, u32),
     },
     /// H.264 (4:2:0) needs even, non-zero sizes that fit the container.
-    #[error("{path}: video size {width}x{height} must be even, non-zero and at most 16384 per side")]
+    #[error(
+        "{path}: video size {width}x{height} must be even, non-zero and at most 16384 per side"
+    )]
     BadVideoSize {
         /// The file being written.
         path: PathBuf,

@@ -7,11 +7,11 @@
 use super::{FrameWriter, RenderError};
 use ::mp4::{AvcConfig, Bytes, FourCC, MediaConfig, Mp4Config, Mp4Sample, TrackConfig, TrackType};
 use openh264::OpenH264API;
+use openh264::Timestamp;
 use openh264::encoder::{
     BitRate, Encoder, EncoderConfig, FrameRate, IntraFramePeriod, RateControlMode,
 };
 use openh264::formats::{RgbSliceU8, YUVBuffer};
-use openh264::Timestamp;
 use roadwatch::frame::{MAX_FRAME_SIDE_PX, RgbFrame};
 use std::fs::File;
 use std::io::BufWriter;
@@ -72,7 +72,13 @@ impl Mp4Writer {
         fps: f64,
     ) -> Result<Self, RenderError> {
         let bps = DEFAULT_MP4_BITS_PER_PIXEL * width as f64 * height as f64 * fps;
-        Self::create_with_bitrate(path, width, height, fps, bps.round().min(u32::MAX as f64) as u32)
+        Self::create_with_bitrate(
+            path,
+            width,
+            height,
+            fps,
+            bps.round().min(u32::MAX as f64) as u32,
+        )
     }
 
     /// As [`Mp4Writer::create`], with a target bit rate in bits per second.
@@ -108,12 +114,13 @@ impl Mp4Writer {
             .skip_frames(false)
             .intra_frame_period(IntraFramePeriod::from_num_frames(keyframe_every))
             .num_threads(1);
-        let encoder = Encoder::with_api_config(OpenH264API::from_source(), config).map_err(|e| {
-            RenderError::Encode {
-                path: path.clone(),
-                message: e.to_string(),
-            }
-        })?;
+        let encoder =
+            Encoder::with_api_config(OpenH264API::from_source(), config).map_err(|e| {
+                RenderError::Encode {
+                    path: path.clone(),
+                    message: e.to_string(),
+                }
+            })?;
         let file = File::create(&path).map_err(|source| RenderError::Io {
             path: path.clone(),
             source,
@@ -122,15 +129,21 @@ impl Mp4Writer {
         let mp4_config = Mp4Config {
             major_brand: brand(b"isom"),
             minor_version: 512,
-            compatible_brands: vec![brand(b"isom"), brand(b"iso2"), brand(b"avc1"), brand(b"mp41")],
+            compatible_brands: vec![
+                brand(b"isom"),
+                brand(b"iso2"),
+                brand(b"avc1"),
+                brand(b"mp41"),
+            ],
             timescale: 1000,
         };
-        let out = ::mp4::Mp4Writer::write_start(BufWriter::new(file), &mp4_config).map_err(
-            |source| RenderError::Mp4 {
-                path: path.clone(),
-                source,
-            },
-        )?;
+        let out =
+            ::mp4::Mp4Writer::write_start(BufWriter::new(file), &mp4_config).map_err(|source| {
+                RenderError::Mp4 {
+                    path: path.clone(),
+                    source,
+                }
+            })?;
         Ok(Self {
             path,
             width,
@@ -339,9 +352,14 @@ mod tests {
 
     #[test]
     fn annexb_split_handles_3_and_4_byte_start_codes() {
-        let s = [0, 0, 0, 1, 0x67, 1, 2, 0, 0, 1, 0x68, 3, 0, 0, 0, 1, 0x65, 4, 5, 0];
+        let s = [
+            0, 0, 0, 1, 0x67, 1, 2, 0, 0, 1, 0x68, 3, 0, 0, 0, 1, 0x65, 4, 5, 0,
+        ];
         let nals = annexb_nals(&s);
-        assert_eq!(nals, vec![&[0x67, 1, 2][..], &[0x68, 3][..], &[0x65, 4, 5][..]]);
+        assert_eq!(
+            nals,
+            vec![&[0x67, 1, 2][..], &[0x68, 3][..], &[0x65, 4, 5][..]]
+        );
     }
 
     #[test]

@@ -24,7 +24,11 @@ const SERIES_COLOURS: [RGBColor; 8] = [
     RGBColor(120, 120, 0),
 ];
 /// Colour of tracks that crossed no line.
-const UNCOUNTED_COLOUR: RGBColor = RGBColor(170, 170, 170);
+const UNCOUNTED_COLOUR: RGBColor = RGBColor(
+    super::UNCOUNTED_COLOUR[0],
+    super::UNCOUNTED_COLOUR[1],
+    super::UNCOUNTED_COLOUR[2],
+);
 /// Colour of the counting lines on the trajectories picture (as on the annotated video).
 const LINE_COLOUR: RGBColor = RGBColor(255, 255, 0);
 /// Trajectories are drawn at least this wide, scaling small frames up by an integer factor.
@@ -126,7 +130,9 @@ fn draw_counts<DB: DrawingBackend>(
             .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
             .map_err(s)?
             .label(format!("{} (total {})", series.label(), series.total()))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+            });
         chart
             .draw_series(points.iter().map(|&p| Circle::new(p, 3, colour.filled())))
             .map_err(s)?;
@@ -181,8 +187,9 @@ pub(crate) fn counts_svg(
     ensure_font();
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (COUNTS_CHART_WIDTH_PX, COUNTS_CHART_HEIGHT_PX))
-            .into_drawing_area();
+        let root =
+            SVGBackend::with_string(&mut svg, (COUNTS_CHART_WIDTH_PX, COUNTS_CHART_HEIGHT_PX))
+                .into_drawing_area();
         draw_counts(&root, data, tally).map_err(plot_err(path))?;
     }
     Ok(svg)
@@ -253,7 +260,8 @@ fn draw_trajectories<DB: DrawingBackend>(
         let colour = series.map_or(UNCOUNTED_COLOUR, series_colour);
         let pts: Vec<(i32, i32)> = points.iter().map(px).collect();
         if let Some(&first) = pts.first() {
-            root.draw(&Circle::new(first, 3, colour.filled())).map_err(s)?;
+            root.draw(&Circle::new(first, 3, colour.filled()))
+                .map_err(s)?;
         }
         if pts.len() > 1 {
             root.draw(&PathElement::new(pts, colour.stroke_width(2)))
@@ -282,7 +290,12 @@ fn draw_trajectories<DB: DrawingBackend>(
         .collect();
     entries.push(("not counted".to_string(), UNCOUNTED_COLOUR));
     let row = 18;
-    let width = 24 + entries.iter().map(|e| e.0.chars().count() as i32 * 8).max().unwrap_or(0);
+    let width = 24
+        + entries
+            .iter()
+            .map(|e| e.0.chars().count() as i32 * 8)
+            .max()
+            .unwrap_or(0);
     root.draw(&Rectangle::new(
         [(4, 4), (8 + width, 8 + row * entries.len() as i32)],
         BLACK.mix(0.6).filled(),
@@ -292,8 +305,12 @@ fn draw_trajectories<DB: DrawingBackend>(
         let y = 8 + row * i as i32;
         root.draw(&Rectangle::new([(8, y + 3), (20, y + 13)], colour.filled()))
             .map_err(s)?;
-        root.draw(&Text::new(label.clone(), (26, y), font.clone().color(&WHITE)))
-            .map_err(s)?;
+        root.draw(&Text::new(
+            label.clone(),
+            (26, y),
+            font.clone().color(&WHITE),
+        ))
+        .map_err(s)?;
     }
     root.present().map_err(s)?;
     Ok(())

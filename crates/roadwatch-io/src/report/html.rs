@@ -79,8 +79,10 @@ pub(crate) fn page(
     );
 
     // Totals per line and direction.
-    h.push_str("<h2>Totals per line and direction</h2>\n<table id=\"totals\">\n\
-                <tr><th>Line</th><th>Direction</th><th>Vehicles</th></tr>\n");
+    h.push_str(
+        "<h2>Totals per line and direction</h2>\n<table id=\"totals\">\n\
+                <tr><th>Line</th><th>Direction</th><th>Vehicles</th></tr>\n",
+    );
     for (i, s) in tally.series.iter().enumerate() {
         let _ = writeln!(
             h,
@@ -103,7 +105,11 @@ pub(crate) fn page(
         h.push_str("<p>No counting lines.</p>\n");
     }
     for t in &tally.lanes {
-        let _ = writeln!(h, "<h3>Line {}</h3>\n<table class=\"lanes\">", escape(&t.line));
+        let _ = writeln!(
+            h,
+            "<h3>Line {}</h3>\n<table class=\"lanes\">",
+            escape(&t.line)
+        );
         h.push_str("<tr><th>Lane</th>");
         for d in &t.directions {
             let _ = write!(h, "<th>{}</th>", escape(d));

@@ -107,6 +107,16 @@ pub enum ReportError {
     Invalid(String),
 }
 
+/// Colour of the `index`-th series (charts, trajectories and table swatches): series are the
+/// configured lines' two directions in order, then lines or directions found only in crossings.
+pub fn series_colour(index: usize) -> [u8; 3] {
+    let c = chart::series_colour(index);
+    [c.0, c.1, c.2]
+}
+
+/// Colour of the paths of tracks that crossed no line, on `trajectories.png`.
+pub const UNCOUNTED_COLOUR: [u8; 3] = [170, 170, 170];
+
 /// One counted series: a line and one of its directions.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Series {
