@@ -81,9 +81,9 @@ fn report_writes_all_files_with_tables_and_embedded_images() {
         .expect("valid png")
         .to_rgb8();
     assert_eq!(traj.dimensions(), (640, 480));
-    // Scale 2; background 100 dimmed to 75. Track 1 goes down (series 0), track 4 up (series 1),
+    // Scale 2; background 100 dimmed to 55 %. Track 1 goes down (series 0), track 4 up (series 1),
     // track 9 crossed nothing.
-    assert_eq!(traj.get_pixel(600, 400).0, [75, 75, 75]);
+    assert_eq!(traj.get_pixel(600, 400).0, [55, 55, 55]);
     assert_eq!(traj.get_pixel(100, 220).0, series_colour(0));
     assert_eq!(traj.get_pixel(500, 260).0, series_colour(1));
     assert_eq!(traj.get_pixel(150, 400).0, UNCOUNTED_COLOUR);

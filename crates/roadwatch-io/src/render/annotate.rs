@@ -227,7 +227,7 @@ impl Annotator {
             text.clear();
             let _ = write!(text, "{}", obj.track_id);
             let lh = glyphs.line_height();
-            let y = if b.y as i32 >= lh + 1 {
+            let y = if b.y as i32 > lh {
                 b.y as i32 - lh - 1
             } else {
                 b.y as i32 + 1

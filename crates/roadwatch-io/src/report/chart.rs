@@ -31,6 +31,9 @@ const UNCOUNTED_COLOUR: RGBColor = RGBColor(
 );
 /// Colour of the counting lines on the trajectories picture (as on the annotated video).
 const LINE_COLOUR: RGBColor = RGBColor(255, 255, 0);
+/// Brightness of the background under the trajectories, percent (roadwatch choice: dim enough for
+/// the paths to stand out, bright enough to recognise the scene).
+pub(crate) const BACKGROUND_DIM_PERCENT: u16 = 55;
 /// Trajectories are drawn at least this wide, scaling small frames up by an integer factor.
 const TRAJECTORIES_MIN_WIDTH_PX: u32 = 640;
 
@@ -92,7 +95,9 @@ fn draw_counts<DB: DrawingBackend>(
         .flat_map(|s| s.per_interval.iter().copied())
         .max()
         .unwrap_or(0)
-        .max(1) as f64;
+        .max(1);
+    // Integer y coordinates: whole vehicles, with one step of headroom for the legend.
+    let y_max = (y_top + y_top.div_ceil(5)) as u32;
     let caption = format!(
         "{}: vehicles per {} s interval",
         data.title,
@@ -103,7 +108,7 @@ fn draw_counts<DB: DrawingBackend>(
         .margin(14)
         .x_label_area_size(44)
         .y_label_area_size(54)
-        .build_cartesian_2d(0f64..x_max, 0f64..y_top * 1.15)
+        .build_cartesian_2d(0f64..x_max, 0u32..y_max)
         .map_err(s)?;
     chart
         .configure_mesh()
@@ -115,16 +120,17 @@ fn draw_counts<DB: DrawingBackend>(
         .y_desc("vehicles")
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 15))
-        .y_label_formatter(&|v| format!("{v:.0}"))
+        .y_labels((y_max as usize + 1).min(11))
+        .light_line_style(RGBColor(236, 236, 236))
         .draw()
         .map_err(s)?;
     for (i, series) in tally.series.iter().enumerate() {
         let colour = series_colour(i);
-        let points: Vec<(f64, f64)> = series
+        let points: Vec<(f64, u32)> = series
             .per_interval
             .iter()
             .enumerate()
-            .map(|(k, &n)| (k as f64 * step, n as f64))
+            .map(|(k, &n)| (k as f64 * step, n.min(u32::MAX as u64) as u32))
             .collect();
         chart
             .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
@@ -230,7 +236,7 @@ pub(crate) fn trajectories_png(
             for (x, px) in row.chunks_exact_mut(3).enumerate() {
                 let i = (sy * data.width as usize + x / k as usize) * 3;
                 for c in 0..3 {
-                    px[c] = (src[i + c] as u16 * 3 / 4) as u8;
+                    px[c] = (src[i + c] as u16 * BACKGROUND_DIM_PERCENT / 100) as u8;
                 }
             }
         }
@@ -242,6 +248,9 @@ pub(crate) fn trajectories_png(
     encode_png(path, &buf, w, h)
 }
 
+/// A track id and its centroid path.
+type TrackPath = (u64, Vec<(f32, f32)>);
+
 fn draw_trajectories<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     data: &ReportData,
@@ -250,7 +259,7 @@ fn draw_trajectories<DB: DrawingBackend>(
 ) -> Result<(), String> {
     let px = |p: &(f32, f32)| ((p.0 * k).round() as i32, (p.1 * k).round() as i32);
     // Uncounted tracks first, so counted ones stay on top.
-    let mut order: Vec<(Option<usize>, &(u64, Vec<(f32, f32)>))> = data
+    let mut order: Vec<(Option<usize>, &TrackPath)> = data
         .track_paths
         .iter()
         .map(|t| (track_series(data, tally, t.0), t))

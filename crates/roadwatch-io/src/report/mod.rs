@@ -115,7 +115,7 @@ pub fn series_colour(index: usize) -> [u8; 3] {
 }
 
 /// Colour of the paths of tracks that crossed no line, on `trajectories.png`.
-pub const UNCOUNTED_COLOUR: [u8; 3] = [170, 170, 170];
+pub const UNCOUNTED_COLOUR: [u8; 3] = [235, 235, 235];
 
 /// One counted series: a line and one of its directions.
 #[derive(Debug, Clone, PartialEq)]
