@@ -1,0 +1,540 @@
+//! Traffic planning: vehicle specs (kind, size, colour, speed, lane) and spawn times that keep the
+//! promised gaps, plus the planned overtakes of [`SceneMode::Overtaking`].
+
+use crate::config::{SceneConfig, SceneMode};
+use crate::geometry::{Geometry, Rect, gap, smoothstep};
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// Smallest gap in pixels between any two vehicle silhouettes in any frame of a
+/// [`SceneMode::Separated`] scene (and between vehicles that are not an overtaking pair in
+/// [`SceneMode::Overtaking`]), measured as background pixels between the rectangles along the axis
+/// where they are farther apart. Roadwatch choice: wide enough that small dilations and filters do
+/// not merge the blobs.
+pub const MIN_GAP_PX: i32 = 8;
+
+/// Seed stream of the traffic plan (mixed with the scene seed).
+const PLAN_STREAM: u64 = 0x9a1e_5eed_0000_0001;
+
+/// Road colour that vehicle colours keep away from. Roadwatch choice: the asphalt base colour.
+pub(crate) const ROAD_RGB: [f32; 3] = [100.0, 100.0, 104.0];
+/// Smallest RGB distance between a vehicle body colour and [`ROAD_RGB`]. Roadwatch choice: above
+/// the asphalt grain, so every vehicle can be seen by a differential image.
+const MIN_CONTRAST: f32 = 45.0;
+
+/// Body colours to draw from (jittered by up to ±10 per channel): light, dark and road-like greys
+/// and the common car colours.
+const PALETTE: [[f32; 3]; 14] = [
+    [225.0, 225.0, 222.0],
+    [28.0, 28.0, 32.0],
+    [175.0, 178.0, 182.0],
+    [62.0, 64.0, 68.0],
+    [138.0, 138.0, 143.0],
+    [150.0, 148.0, 140.0],
+    [170.0, 30.0, 30.0],
+    [30.0, 60.0, 150.0],
+    [25.0, 35.0, 80.0],
+    [40.0, 110.0, 60.0],
+    [220.0, 190.0, 40.0],
+    [210.0, 110.0, 30.0],
+    [200.0, 185.0, 150.0],
+    [100.0, 30.0, 40.0],
+];
+
+/// What a vehicle is; sizes and speeds depend on it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VehicleKind {
+    /// 26..38 px long, 16..19 px wide at scale 1.
+    Car,
+    /// 36..46 px long, 18..21 px wide at scale 1.
+    Van,
+    /// 48..60 px long, 21..24 px wide at scale 1, cab and cargo box.
+    Lorry,
+}
+
+impl VehicleKind {
+    /// `(length range, width range, speed range in px/s)` at scale 1 and size factor 1.
+    fn ranges(self) -> ([f64; 2], [f64; 2], [f64; 2]) {
+        match self {
+            VehicleKind::Car => ([26.0, 38.0], [16.0, 19.0], [100.0, 170.0]),
+            VehicleKind::Van => ([36.0, 46.0], [18.0, 21.0], [95.0, 150.0]),
+            VehicleKind::Lorry => ([48.0, 60.0], [21.0, 24.0], [80.0, 120.0]),
+        }
+    }
+}
+
+/// Which way a vehicle moves in the image.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Direction {
+    /// Towards the camera: down the image, growing.
+    Down,
+    /// Away from the camera: up the image, shrinking.
+    Up,
+}
+
+/// A lane change: from `t_start` for `duration` frames the lateral position moves smoothly from
+/// where it was to `to_u`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct LaneChange {
+    pub t_start: f64,
+    pub duration: f64,
+    pub to_u: f64,
+}
+
+/// One planned vehicle.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Vehicle {
+    pub kind: VehicleKind,
+    pub dir: Direction,
+    /// Lane it enters in.
+    pub lane: u32,
+    /// Length along the road at scale 1, pixels.
+    pub len: f64,
+    /// Width at scale 1, pixels.
+    pub wid: f64,
+    /// World speed, pixels at scale 1 per frame.
+    pub speed: f64,
+    /// Body colour and second colour (lorry cargo box).
+    pub colour: [u8; 3],
+    pub colour2: [u8; 3],
+    /// Time (fractional frame) at which its centre is at the entry point outside the frame.
+    pub t0: f64,
+    /// Lateral position at entry.
+    pub base_u: f64,
+    /// Lane changes in time order (overtakers only).
+    pub changes: Vec<LaneChange>,
+    /// Index (in the plan) of the vehicle it overtakes.
+    pub overtakes: Option<usize>,
+}
+
+/// Where a vehicle is in one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Pose {
+    /// Full silhouette, possibly outside the frame.
+    pub rect: Rect,
+    /// Centre row (draw order: larger is nearer, drawn later).
+    pub yc: f64,
+}
+
+impl Vehicle {
+    fn sign(&self) -> f64 {
+        match self.dir {
+            Direction::Down => 1.0,
+            Direction::Up => -1.0,
+        }
+    }
+
+    fn z_enter(&self, g: &Geometry) -> f64 {
+        let (top, bottom) = g.z_extent();
+        match self.dir {
+            Direction::Down => top,
+            Direction::Up => bottom,
+        }
+    }
+
+    /// Frames (fractional) it takes from entry to exit.
+    pub fn travel_frames(&self, g: &Geometry) -> f64 {
+        let (top, bottom) = g.z_extent();
+        (bottom - top) / self.speed
+    }
+
+    /// Time its centre reaches the exit point.
+    pub fn t1(&self, g: &Geometry) -> f64 {
+        self.t0 + self.travel_frames(g)
+    }
+
+    /// World position at time `t`.
+    pub fn z_at(&self, g: &Geometry, t: f64) -> f64 {
+        self.z_enter(g) + self.sign() * self.speed * (t - self.t0)
+    }
+
+    /// Lateral position at time `t`.
+    pub fn u_at(&self, t: f64) -> f64 {
+        let mut u = self.base_u;
+        for c in &self.changes {
+            if t <= c.t_start {
+                break;
+            }
+            u += (c.to_u - u) * smoothstep((t - c.t_start) / c.duration);
+        }
+        u
+    }
+
+    /// Pose at frame `t`, if the vehicle is on its path then.
+    pub fn pose(&self, g: &Geometry, t: f64) -> Option<Pose> {
+        if t < self.t0 || t > self.t1(g) {
+            return None;
+        }
+        let yc = g.y_of_z(self.z_at(g, t));
+        let s = g.scale(yc);
+        let xc = g.x_of(self.u_at(t), yc);
+        let hl = self.len * s / 2.0;
+        let hw = self.wid * s / 2.0;
+        let x0 = (xc - hw).round() as i32;
+        let y0 = (yc - hl).round() as i32;
+        let rect = Rect {
+            x0,
+            y0,
+            x1: ((xc + hw).round() as i32).max(x0 + 1),
+            y1: ((yc + hl).round() as i32).max(y0 + 1),
+        };
+        Some(Pose { rect, yc })
+    }
+
+    /// Frames `first..=last` in which it is on its path (possibly outside the frame).
+    pub fn frame_range(&self, g: &Geometry) -> (i64, i64) {
+        (self.t0.ceil() as i64, self.t1(g).floor() as i64)
+    }
+
+    /// `(frame, clipped silhouette)` for every frame in which part of it is inside the image.
+    fn visible_rects(&self, g: &Geometry) -> Vec<(usize, Rect)> {
+        let (first, last) = self.frame_range(g);
+        (first.max(0)..=last)
+            .filter_map(|f| {
+                let p = self.pose(g, f as f64)?;
+                Some((f as usize, p.rect.clip(g.width, g.height)?))
+            })
+            .collect()
+    }
+}
+
+/// Per-frame silhouettes of the vehicles accepted so far.
+struct Occupancy {
+    frames: Vec<Vec<(usize, Rect)>>,
+}
+
+impl Occupancy {
+    fn fits(&self, rects: &[(usize, Rect)], ignore: Option<usize>) -> bool {
+        rects.iter().all(|(f, r)| {
+            self.frames[*f]
+                .iter()
+                .all(|(j, o)| Some(*j) == ignore || gap(r, o) >= MIN_GAP_PX)
+        })
+    }
+
+    fn add(&mut self, index: usize, rects: &[(usize, Rect)]) {
+        for (f, r) in rects {
+            self.frames[*f].push((index, *r));
+        }
+    }
+}
+
+/// SplitMix64 finaliser, to derive independent seeds from the scene seed.
+pub(crate) fn mix(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+fn uniform(rng: &mut ChaCha8Rng, r: [f64; 2]) -> f64 {
+    r[0] + (r[1] - r[0]) * rng.random::<f64>()
+}
+
+fn sample_colour(rng: &mut ChaCha8Rng) -> [u8; 3] {
+    for _ in 0..64 {
+        let base = PALETTE[rng.random_range(0..PALETTE.len())];
+        let c = base.map(|v| (v + rng.random_range(-10.0f32..=10.0)).clamp(0.0, 255.0));
+        let d: f32 = c
+            .iter()
+            .zip(ROAD_RGB)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f32>()
+            .sqrt();
+        if d >= MIN_CONTRAST {
+            return c.map(|v| v.round() as u8);
+        }
+    }
+    [225, 225, 222]
+}
+
+fn sample_kind(rng: &mut ChaCha8Rng) -> VehicleKind {
+    let p: f64 = rng.random();
+    if p < 0.6 {
+        VehicleKind::Car
+    } else if p < 0.85 {
+        VehicleKind::Van
+    } else {
+        VehicleKind::Lorry
+    }
+}
+
+fn sample_vehicle(rng: &mut ChaCha8Rng, g: &Geometry, cfg: &SceneConfig, lane: u32) -> Vehicle {
+    let kind = sample_kind(rng);
+    let (len, wid, speed) = kind.ranges();
+    let len = uniform(rng, len) * g.k;
+    let wid = uniform(rng, wid) * g.k;
+    let speed = uniform(rng, speed) * g.k / cfg.fps as f64;
+    let colour = sample_colour(rng);
+    let colour2 = sample_colour(rng);
+    // Lateral jitter only where the lane has room beyond the narrowest allowed lane.
+    let slack = ((g.lane_w / g.k - crate::geometry::MIN_LANE_WIDTH_PX) / 2.0).clamp(0.0, 3.0);
+    let jitter = uniform(rng, [-slack, slack]) * g.k / g.lane_w;
+    Vehicle {
+        kind,
+        dir: if g.is_down(lane) {
+            Direction::Down
+        } else {
+            Direction::Up
+        },
+        lane,
+        len,
+        wid,
+        speed,
+        colour,
+        colour2,
+        t0: 0.0,
+        base_u: g.lane_centre(lane) + jitter,
+        changes: Vec::new(),
+        overtakes: None,
+    }
+}
+
+/// Candidate integer times: from `target` up to `hi`, then down from `target - 1` to `lo`.
+fn candidates(target: i64, lo: i64, hi: i64) -> impl Iterator<Item = i64> {
+    let target = target.clamp(lo, hi.max(lo));
+    (target..=hi).chain((lo..target).rev())
+}
+
+/// An overtaking pair: slow vehicle in `kerb`, the fast one behind it pulls out into `passing`.
+struct PairSpec {
+    slow: Vehicle,
+    fast: Vehicle,
+    /// Row at which the fast vehicle draws level.
+    y_pass: f64,
+}
+
+fn sample_pair(
+    rng: &mut ChaCha8Rng,
+    g: &Geometry,
+    cfg: &SceneConfig,
+    kerb: u32,
+    passing: u32,
+) -> PairSpec {
+    let mut slow = sample_vehicle(rng, g, cfg, kerb);
+    let mut fast = sample_vehicle(rng, g, cfg, kerb);
+    if fast.kind == VehicleKind::Lorry {
+        let (len, wid, _) = VehicleKind::Car.ranges();
+        fast.kind = VehicleKind::Car;
+        fast.len = uniform(rng, len) * g.k;
+        fast.wid = uniform(rng, wid) * g.k;
+    }
+    let per_frame = g.k / cfg.fps as f64;
+    slow.speed = uniform(rng, [75.0, 100.0]) * per_frame;
+    fast.speed = slow.speed + uniform(rng, [40.0, 60.0]) * per_frame;
+    slow.base_u = g.lane_centre(kerb);
+    fast.base_u = g.lane_centre(kerb);
+    // Lane changes: pull out just before the rear of the slow vehicle is reached, cut back in
+    // shortly after drawing level; both short enough that the silhouettes touch or overlap.
+    let dv = fast.speed - slow.speed;
+    let half = (fast.len + slow.len) / 2.0;
+    let dur = (0.6 * half / dv).clamp(4.0, 45.0);
+    fast.changes = vec![
+        LaneChange {
+            t_start: -1.1 * half / dv,
+            duration: dur,
+            to_u: g.lane_centre(passing),
+        },
+        LaneChange {
+            t_start: 0.25 * half / dv,
+            duration: dur,
+            to_u: g.lane_centre(kerb),
+        },
+    ];
+    let y_pass = uniform(rng, [0.4, 0.6]) * g.height as f64;
+    PairSpec { slow, fast, y_pass }
+}
+
+impl PairSpec {
+    /// The pair with the fast vehicle drawing level at frame `t_pass`.
+    fn at(&self, g: &Geometry, t_pass: f64) -> (Vehicle, Vehicle) {
+        let z_pass = g.z_of_y(self.y_pass);
+        let mut slow = self.slow.clone();
+        let mut fast = self.fast.clone();
+        slow.t0 = 0.0;
+        fast.t0 = 0.0;
+        slow.t0 = t_pass - (z_pass - slow.z_at(g, 0.0)).abs() / slow.speed;
+        fast.t0 = t_pass - (z_pass - fast.z_at(g, 0.0)).abs() / fast.speed;
+        for c in &mut fast.changes {
+            c.t_start += t_pass;
+        }
+        (slow, fast)
+    }
+}
+
+fn fits_sequence(v: &Vehicle, g: &Geometry, frames: u32) -> bool {
+    v.t0 >= 0.0 && v.t1(g) <= (frames - 1) as f64
+}
+
+/// Plans the traffic of a scene; vehicles come back sorted by entry time (their ids are the
+/// positions + 1).
+pub(crate) fn plan(cfg: &SceneConfig, g: &Geometry) -> Vec<Vehicle> {
+    let mut rng = ChaCha8Rng::seed_from_u64(mix(cfg.seed ^ PLAN_STREAM));
+    let n = cfg.vehicles as usize;
+    let mut occ = Occupancy {
+        frames: vec![Vec::new(); cfg.frames as usize],
+    };
+    let mut accepted: Vec<Vehicle> = Vec::new();
+    let last = cfg.frames as i64 - 1;
+
+    // Overtaking pairs first: they are the most constrained.
+    let mut singles = n;
+    if cfg.mode == SceneMode::Overtaking {
+        let mut dirs = Vec::new();
+        if g.n_down >= 2 {
+            dirs.push((0, 1));
+        }
+        if g.lanes - g.n_down >= 2 {
+            dirs.push((g.lanes - 1, g.lanes - 2));
+        }
+        let pairs = (n / 6).max(1).min(n / 2);
+        singles = n - 2 * pairs;
+        for p in 0..pairs {
+            let (kerb, passing) = dirs[p % dirs.len()];
+            let spec = sample_pair(&mut rng, g, cfg, kerb, passing);
+            let travel = spec.slow.travel_frames(g);
+            let target = ((p as f64 + rng.random::<f64>()) / pairs as f64
+                * (last as f64 - travel).max(0.0)
+                + travel / 2.0) as i64;
+            for t_pass in candidates(target, 0, last) {
+                let (slow, fast) = spec.at(g, t_pass as f64);
+                if !fits_sequence(&slow, g, cfg.frames) || !fits_sequence(&fast, g, cfg.frames) {
+                    continue;
+                }
+                let rs = slow.visible_rects(g);
+                let rf = fast.visible_rects(g);
+                if !occ.fits(&rs, None) || !occ.fits(&rf, None) || !touches(&rs, &rf) {
+                    continue;
+                }
+                let i = accepted.len();
+                occ.add(i, &rs);
+                occ.add(i + 1, &rf);
+                accepted.push(slow);
+                let mut fast = fast;
+                fast.overtakes = Some(i);
+                accepted.push(fast);
+                break;
+            }
+        }
+    }
+
+    // Single vehicles: balanced over the lanes, entry times stratified over the sequence.
+    let mut lanes: Vec<u32> = (0..singles).map(|i| (i % g.lanes as usize) as u32).collect();
+    lanes.shuffle(&mut rng);
+    let mut slots: Vec<usize> = (0..singles).collect();
+    slots.shuffle(&mut rng);
+    for (i, lane) in lanes.into_iter().enumerate() {
+        let mut v = sample_vehicle(&mut rng, g, cfg, lane);
+        let latest = (last as f64 - v.travel_frames(g)).floor() as i64;
+        if latest < 0 {
+            continue;
+        }
+        let target = ((slots[i] as f64 + rng.random::<f64>()) / singles as f64 * latest as f64) as i64;
+        for t0 in candidates(target, 0, latest) {
+            v.t0 = t0 as f64;
+            let rects = v.visible_rects(g);
+            if occ.fits(&rects, None) {
+                occ.add(accepted.len(), &rects);
+                accepted.push(v);
+                break;
+            }
+        }
+    }
+
+    // Sort by entry time and remap the overtaken indices.
+    let mut order: Vec<usize> = (0..accepted.len()).collect();
+    order.sort_by(|&a, &b| accepted[a].t0.total_cmp(&accepted[b].t0).then(a.cmp(&b)));
+    let mut new_index = vec![0; accepted.len()];
+    for (new, &old) in order.iter().enumerate() {
+        new_index[old] = new;
+    }
+    order
+        .iter()
+        .map(|&old| {
+            let mut v = accepted[old].clone();
+            v.overtakes = v.overtakes.map(|o| new_index[o]);
+            v
+        })
+        .collect()
+}
+
+/// Whether two vehicles' silhouettes touch or overlap in some common frame.
+fn touches(a: &[(usize, Rect)], b: &[(usize, Rect)]) -> bool {
+    a.iter()
+        .any(|(fa, ra)| b.iter().any(|(fb, rb)| fa == fb && gap(ra, rb) <= 0))
+}
+
+#[cfg(test)]
+pub(crate) mod tests_support {
+    use super::*;
+
+    /// A white car moving down lane 0.
+    pub fn vehicle() -> Vehicle {
+        Vehicle {
+            kind: VehicleKind::Car,
+            dir: Direction::Down,
+            lane: 0,
+            len: 30.0,
+            wid: 18.0,
+            speed: 4.0,
+            colour: [225, 225, 222],
+            colour2: [225, 225, 222],
+            t0: 0.0,
+            base_u: 0.5,
+            changes: Vec::new(),
+            overtakes: None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lane_changes_are_smooth_and_end_in_place() {
+        let mut v = sample_vehicle(
+            &mut ChaCha8Rng::seed_from_u64(1),
+            &Geometry::new(320, 240, 4),
+            &SceneConfig::default(),
+            0,
+        );
+        v.base_u = 0.5;
+        v.changes = vec![
+            LaneChange { t_start: 10.0, duration: 10.0, to_u: 1.5 },
+            LaneChange { t_start: 30.0, duration: 10.0, to_u: 0.5 },
+        ];
+        assert_eq!(v.u_at(5.0), 0.5);
+        assert!((v.u_at(15.0) - 1.0).abs() < 1e-12);
+        assert_eq!(v.u_at(25.0), 1.5);
+        assert!((v.u_at(35.0) - 1.0).abs() < 1e-12);
+        assert_eq!(v.u_at(45.0), 0.5);
+    }
+
+    #[test]
+    fn colours_keep_away_from_the_road() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..500 {
+            let c = sample_colour(&mut rng);
+            let d: f32 = c
+                .iter()
+                .zip(ROAD_RGB)
+                .map(|(&a, b)| (a as f32 - b).powi(2))
+                .sum::<f32>()
+                .sqrt();
+            assert!(d >= MIN_CONTRAST - 1.0, "{c:?}");
+        }
+    }
+
+    #[test]
+    fn candidates_cover_the_range_once() {
+        let mut c: Vec<i64> = candidates(3, 0, 6).collect();
+        assert_eq!(c[..4], [3, 4, 5, 6]);
+        c.sort();
+        assert_eq!(c, (0..=6).collect::<Vec<_>>());
+    }
+}
