@@ -1,0 +1,50 @@
+//! Writes a synthetic scene and prints a summary: `make_scene DIR [SEED] [separated|overtaking]`.
+
+use roadwatch_testkit::{Scene, SceneConfig, SceneMode, write_scene};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let mut args = std::env::args().skip(1);
+    let Some(dir) = args.next().map(PathBuf::from) else {
+        eprintln!("usage: make_scene DIR [SEED] [separated|overtaking]");
+        return ExitCode::from(2);
+    };
+    let seed = args.next().and_then(|s| s.parse().ok()).unwrap_or(1);
+    let mode = match args.next().as_deref() {
+        Some("overtaking") => SceneMode::Overtaking,
+        _ => SceneMode::Separated,
+    };
+    let config = SceneConfig {
+        seed,
+        mode,
+        ..SceneConfig::default()
+    };
+    let scene = match Scene::new(config) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("{e}");
+            return ExitCode::from(2);
+        }
+    };
+    let vehicles = scene.vehicles();
+    println!(
+        "{} vehicles, {} boxes, {} crossings, min gap {:?} px",
+        vehicles.len(),
+        scene.ground_truth().len(),
+        scene.crossings().len(),
+        scene.min_gap_px()
+    );
+    for v in &vehicles {
+        println!(
+            "  #{:2} {:?} {:?} lane {} {:.0}x{:.0} px {:.2} px/frame frames {}..={} overtakes {:?}",
+            v.id, v.kind, v.direction, v.lane, v.length_px, v.width_px, v.speed_px_per_frame,
+            v.first_frame, v.last_frame, v.overtakes
+        );
+    }
+    if let Err(e) = write_scene(&scene, &dir) {
+        eprintln!("{}: {e}", dir.display());
+        return ExitCode::FAILURE;
+    }
+    ExitCode::SUCCESS
+}
