@@ -38,8 +38,16 @@ fn main() -> ExitCode {
     for v in &vehicles {
         println!(
             "  #{:2} {:?} {:?} lane {} {:.0}x{:.0} px {:.2} px/frame frames {}..={} overtakes {:?}",
-            v.id, v.kind, v.direction, v.lane, v.length_px, v.width_px, v.speed_px_per_frame,
-            v.first_frame, v.last_frame, v.overtakes
+            v.id,
+            v.kind,
+            v.direction,
+            v.lane,
+            v.length_px,
+            v.width_px,
+            v.speed_px_per_frame,
+            v.first_frame,
+            v.last_frame,
+            v.overtakes
         );
     }
     if let Err(e) = write_scene(&scene, &dir) {

@@ -144,7 +144,8 @@ mod tests {
         assert!(s.contains("\"mode\":\"separated\""));
         let back: SceneConfig = serde_json::from_str(&s).unwrap();
         assert_eq!(back, c);
-        let partial: SceneConfig = serde_json::from_str(r#"{"seed": 7, "mode": "overtaking"}"#).unwrap();
+        let partial: SceneConfig =
+            serde_json::from_str(r#"{"seed": 7, "mode": "overtaking"}"#).unwrap();
         assert_eq!(partial.seed, 7);
         assert_eq!(partial.mode, SceneMode::Overtaking);
         assert_eq!(partial.width, DEFAULT_WIDTH_PX);

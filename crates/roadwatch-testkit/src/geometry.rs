@@ -189,23 +189,73 @@ mod tests {
 
     #[test]
     fn gaps_of_literal_rects() {
-        let a = Rect { x0: 0, y0: 0, x1: 4, y1: 4 };
-        let right = Rect { x0: 6, y0: 1, x1: 8, y1: 3 };
+        let a = Rect {
+            x0: 0,
+            y0: 0,
+            x1: 4,
+            y1: 4,
+        };
+        let right = Rect {
+            x0: 6,
+            y0: 1,
+            x1: 8,
+            y1: 3,
+        };
         assert_eq!(gap(&a, &right), 2);
         assert_eq!(gap(&right, &a), 2);
-        let below_far = Rect { x0: 10, y0: 12, x1: 12, y1: 14 };
+        let below_far = Rect {
+            x0: 10,
+            y0: 12,
+            x1: 12,
+            y1: 14,
+        };
         assert_eq!(gap(&a, &below_far), 8);
-        let touching = Rect { x0: 4, y0: 0, x1: 5, y1: 1 };
+        let touching = Rect {
+            x0: 4,
+            y0: 0,
+            x1: 5,
+            y1: 1,
+        };
         assert_eq!(gap(&a, &touching), 0);
-        let corner = Rect { x0: 4, y0: 4, x1: 6, y1: 6 };
+        let corner = Rect {
+            x0: 4,
+            y0: 4,
+            x1: 6,
+            y1: 6,
+        };
         assert_eq!(gap(&a, &corner), 0);
-        let overlap = Rect { x0: 2, y0: 2, x1: 6, y1: 6 };
+        let overlap = Rect {
+            x0: 2,
+            y0: 2,
+            x1: 6,
+            y1: 6,
+        };
         assert!(gap(&a, &overlap) < 0);
         assert_eq!(
-            Rect { x0: -3, y0: 5, x1: 2, y1: 9 }.clip(4, 6),
-            Some(Rect { x0: 0, y0: 5, x1: 2, y1: 6 })
+            Rect {
+                x0: -3,
+                y0: 5,
+                x1: 2,
+                y1: 9
+            }
+            .clip(4, 6),
+            Some(Rect {
+                x0: 0,
+                y0: 5,
+                x1: 2,
+                y1: 6
+            })
         );
-        assert_eq!(Rect { x0: -3, y0: 5, x1: 0, y1: 9 }.clip(4, 6), None);
+        assert_eq!(
+            Rect {
+                x0: -3,
+                y0: 5,
+                x1: 0,
+                y1: 9
+            }
+            .clip(4, 6),
+            None
+        );
     }
 
     #[test]

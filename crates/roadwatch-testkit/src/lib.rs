@@ -31,7 +31,10 @@ pub use config::{
     DEFAULT_NOISE_SIGMA, DEFAULT_SEED, DEFAULT_VEHICLES, DEFAULT_WIDTH_PX, MAX_FRAMES, MAX_SIDE_PX,
     MAX_VEHICLES, MIN_FRAMES, MIN_HEIGHT_PX, MIN_LANES, MIN_WIDTH_PX, SceneConfig, SceneMode,
 };
-pub use geometry::{SCALE_TOP, max_lanes, size_factor};
+pub use geometry::{
+    ENTRY_MARGIN_PX, LANE_WIDTH_PX, MIN_LANE_WIDTH_PX, ROAD_FRACTION, SCALE_TOP, max_lanes,
+    size_factor,
+};
 pub use plan::{Direction, MIN_GAP_PX, VehicleKind};
 pub use write::write_scene;
 
@@ -156,7 +159,7 @@ impl Scene {
                 .iter()
                 .enumerate()
                 .filter_map(|(i, v)| {
-                    let p = v.pose(&g, f as f64)?;
+                    let p = v.pose(&g, f as i64)?;
                     p.rect.clip(g.width, g.height)?;
                     Some((
                         p.yc,

@@ -101,11 +101,15 @@ pub(crate) struct Vehicle {
     /// Body colour and second colour (lorry cargo box).
     pub colour: [u8; 3],
     pub colour2: [u8; 3],
-    /// Time (fractional frame) at which its centre is at the entry point outside the frame.
+    /// Whole frame all its times count from (times below are relative to it, so that moving a
+    /// vehicle by whole frames moves its silhouettes exactly).
+    pub start: i64,
+    /// Time (fractional frames after `start`) at which its centre is at the entry point outside
+    /// the frame.
     pub t0: f64,
     /// Lateral position at entry.
     pub base_u: f64,
-    /// Lane changes in time order (overtakers only).
+    /// Lane changes in time order, times relative to `start` (overtakers only).
     pub changes: Vec<LaneChange>,
     /// Index (in the plan) of the vehicle it overtakes.
     pub overtakes: Option<usize>,
@@ -142,17 +146,17 @@ impl Vehicle {
         (bottom - top) / self.speed
     }
 
-    /// Time its centre reaches the exit point.
+    /// Time (relative to `start`) its centre reaches the exit point.
     pub fn t1(&self, g: &Geometry) -> f64 {
         self.t0 + self.travel_frames(g)
     }
 
-    /// World position at time `t`.
+    /// World position at time `t` (relative to `start`).
     pub fn z_at(&self, g: &Geometry, t: f64) -> f64 {
         self.z_enter(g) + self.sign() * self.speed * (t - self.t0)
     }
 
-    /// Lateral position at time `t`.
+    /// Lateral position at time `t` (relative to `start`).
     pub fn u_at(&self, t: f64) -> f64 {
         let mut u = self.base_u;
         for c in &self.changes {
@@ -164,8 +168,9 @@ impl Vehicle {
         u
     }
 
-    /// Pose at frame `t`, if the vehicle is on its path then.
-    pub fn pose(&self, g: &Geometry, t: f64) -> Option<Pose> {
+    /// Pose in frame `frame`, if the vehicle is on its path then.
+    pub fn pose(&self, g: &Geometry, frame: i64) -> Option<Pose> {
+        let t = (frame - self.start) as f64;
         if t < self.t0 || t > self.t1(g) {
             return None;
         }
@@ -187,16 +192,20 @@ impl Vehicle {
 
     /// Frames `first..=last` in which it is on its path (possibly outside the frame).
     pub fn frame_range(&self, g: &Geometry) -> (i64, i64) {
-        (self.t0.ceil() as i64, self.t1(g).floor() as i64)
+        (
+            self.start + self.t0.ceil() as i64,
+            self.start + self.t1(g).floor() as i64,
+        )
     }
 
-    /// `(frame, clipped silhouette)` for every frame in which part of it is inside the image.
-    fn visible_rects(&self, g: &Geometry) -> Vec<(usize, Rect)> {
+    /// `(frame, clipped silhouette)` for every frame (possibly negative) in which part of it is
+    /// inside the image. Shifting `t0` by a whole number of frames shifts these frames alike.
+    fn visible_rects(&self, g: &Geometry) -> Vec<(i64, Rect)> {
         let (first, last) = self.frame_range(g);
-        (first.max(0)..=last)
+        (first..=last)
             .filter_map(|f| {
-                let p = self.pose(g, f as f64)?;
-                Some((f as usize, p.rect.clip(g.width, g.height)?))
+                let p = self.pose(g, f)?;
+                Some((f, p.rect.clip(g.width, g.height)?))
             })
             .collect()
     }
@@ -208,17 +217,25 @@ struct Occupancy {
 }
 
 impl Occupancy {
-    fn fits(&self, rects: &[(usize, Rect)], ignore: Option<usize>) -> bool {
+    /// Whether `rects` shifted by `shift` frames keep [`MIN_GAP_PX`] from everything accepted
+    /// (frames outside the sequence are not checked; callers check the sequence bounds).
+    fn fits(&self, rects: &[(i64, Rect)], shift: i64) -> bool {
         rects.iter().all(|(f, r)| {
-            self.frames[*f]
-                .iter()
-                .all(|(j, o)| Some(*j) == ignore || gap(r, o) >= MIN_GAP_PX)
+            usize::try_from(f + shift)
+                .ok()
+                .and_then(|f| self.frames.get(f))
+                .is_none_or(|list| list.iter().all(|(_, o)| gap(r, o) >= MIN_GAP_PX))
         })
     }
 
-    fn add(&mut self, index: usize, rects: &[(usize, Rect)]) {
+    fn add(&mut self, index: usize, rects: &[(i64, Rect)], shift: i64) {
         for (f, r) in rects {
-            self.frames[*f].push((index, *r));
+            if let Some(list) = usize::try_from(f + shift)
+                .ok()
+                .and_then(|f| self.frames.get_mut(f))
+            {
+                list.push((index, *r));
+            }
         }
     }
 }
@@ -287,6 +304,7 @@ fn sample_vehicle(rng: &mut ChaCha8Rng, g: &Geometry, cfg: &SceneConfig, lane: u
         speed,
         colour,
         colour2,
+        start: 0,
         t0: 0.0,
         base_u: g.lane_centre(lane) + jitter,
         changes: Vec::new(),
@@ -351,23 +369,22 @@ fn sample_pair(
 
 impl PairSpec {
     /// The pair with the fast vehicle drawing level at frame `t_pass`.
-    fn at(&self, g: &Geometry, t_pass: f64) -> (Vehicle, Vehicle) {
+    fn at(&self, g: &Geometry, t_pass: i64) -> (Vehicle, Vehicle) {
         let z_pass = g.z_of_y(self.y_pass);
         let mut slow = self.slow.clone();
         let mut fast = self.fast.clone();
         slow.t0 = 0.0;
         fast.t0 = 0.0;
-        slow.t0 = t_pass - (z_pass - slow.z_at(g, 0.0)).abs() / slow.speed;
-        fast.t0 = t_pass - (z_pass - fast.z_at(g, 0.0)).abs() / fast.speed;
-        for c in &mut fast.changes {
-            c.t_start += t_pass;
-        }
+        slow.t0 = -(z_pass - slow.z_at(g, 0.0)).abs() / slow.speed;
+        fast.t0 = -(z_pass - fast.z_at(g, 0.0)).abs() / fast.speed;
+        slow.start = t_pass;
+        fast.start = t_pass;
         (slow, fast)
     }
 }
 
 fn fits_sequence(v: &Vehicle, g: &Geometry, frames: u32) -> bool {
-    v.t0 >= 0.0 && v.t1(g) <= (frames - 1) as f64
+    v.start as f64 + v.t0 >= 0.0 && v.start as f64 + v.t1(g) <= (frames - 1) as f64
 }
 
 /// Plans the traffic of a scene; vehicles come back sorted by entry time (their ids are the
@@ -400,19 +417,25 @@ pub(crate) fn plan(cfg: &SceneConfig, g: &Geometry) -> Vec<Vehicle> {
             let target = ((p as f64 + rng.random::<f64>()) / pairs as f64
                 * (last as f64 - travel).max(0.0)
                 + travel / 2.0) as i64;
+            // The paths with the pass at frame 0; a pass at frame `t` shifts them by `t`.
+            let (slow0, fast0) = spec.at(g, 0);
+            let rs = slow0.visible_rects(g);
+            let rf = fast0.visible_rects(g);
+            if !touches(&rs, &rf) {
+                continue;
+            }
             for t_pass in candidates(target, 0, last) {
-                let (slow, fast) = spec.at(g, t_pass as f64);
-                if !fits_sequence(&slow, g, cfg.frames) || !fits_sequence(&fast, g, cfg.frames) {
-                    continue;
-                }
-                let rs = slow.visible_rects(g);
-                let rf = fast.visible_rects(g);
-                if !occ.fits(&rs, None) || !occ.fits(&rf, None) || !touches(&rs, &rf) {
+                let (slow, fast) = spec.at(g, t_pass);
+                if !fits_sequence(&slow, g, cfg.frames)
+                    || !fits_sequence(&fast, g, cfg.frames)
+                    || !occ.fits(&rs, t_pass)
+                    || !occ.fits(&rf, t_pass)
+                {
                     continue;
                 }
                 let i = accepted.len();
-                occ.add(i, &rs);
-                occ.add(i + 1, &rf);
+                occ.add(i, &rs, t_pass);
+                occ.add(i + 1, &rf, t_pass);
                 accepted.push(slow);
                 let mut fast = fast;
                 fast.overtakes = Some(i);
@@ -423,7 +446,9 @@ pub(crate) fn plan(cfg: &SceneConfig, g: &Geometry) -> Vec<Vehicle> {
     }
 
     // Single vehicles: balanced over the lanes, entry times stratified over the sequence.
-    let mut lanes: Vec<u32> = (0..singles).map(|i| (i % g.lanes as usize) as u32).collect();
+    let mut lanes: Vec<u32> = (0..singles)
+        .map(|i| (i % g.lanes as usize) as u32)
+        .collect();
     lanes.shuffle(&mut rng);
     let mut slots: Vec<usize> = (0..singles).collect();
     slots.shuffle(&mut rng);
@@ -433,12 +458,14 @@ pub(crate) fn plan(cfg: &SceneConfig, g: &Geometry) -> Vec<Vehicle> {
         if latest < 0 {
             continue;
         }
-        let target = ((slots[i] as f64 + rng.random::<f64>()) / singles as f64 * latest as f64) as i64;
+        let target =
+            ((slots[i] as f64 + rng.random::<f64>()) / singles as f64 * latest as f64) as i64;
+        // The path entering at frame 0; entering at frame `t0` shifts it by `t0`.
+        let rects = v.visible_rects(g);
         for t0 in candidates(target, 0, latest) {
-            v.t0 = t0 as f64;
-            let rects = v.visible_rects(g);
-            if occ.fits(&rects, None) {
-                occ.add(accepted.len(), &rects);
+            if occ.fits(&rects, t0) {
+                occ.add(accepted.len(), &rects, t0);
+                v.start = t0;
                 accepted.push(v);
                 break;
             }
@@ -447,7 +474,12 @@ pub(crate) fn plan(cfg: &SceneConfig, g: &Geometry) -> Vec<Vehicle> {
 
     // Sort by entry time and remap the overtaken indices.
     let mut order: Vec<usize> = (0..accepted.len()).collect();
-    order.sort_by(|&a, &b| accepted[a].t0.total_cmp(&accepted[b].t0).then(a.cmp(&b)));
+    let entry = |v: &Vehicle| v.start as f64 + v.t0;
+    order.sort_by(|&a, &b| {
+        entry(&accepted[a])
+            .total_cmp(&entry(&accepted[b]))
+            .then(a.cmp(&b))
+    });
     let mut new_index = vec![0; accepted.len()];
     for (new, &old) in order.iter().enumerate() {
         new_index[old] = new;
@@ -463,7 +495,7 @@ pub(crate) fn plan(cfg: &SceneConfig, g: &Geometry) -> Vec<Vehicle> {
 }
 
 /// Whether two vehicles' silhouettes touch or overlap in some common frame.
-fn touches(a: &[(usize, Rect)], b: &[(usize, Rect)]) -> bool {
+fn touches(a: &[(i64, Rect)], b: &[(i64, Rect)]) -> bool {
     a.iter()
         .any(|(fa, ra)| b.iter().any(|(fb, rb)| fa == fb && gap(ra, rb) <= 0))
 }
@@ -483,6 +515,7 @@ pub(crate) mod tests_support {
             speed: 4.0,
             colour: [225, 225, 222],
             colour2: [225, 225, 222],
+            start: 0,
             t0: 0.0,
             base_u: 0.5,
             changes: Vec::new(),
@@ -505,8 +538,16 @@ mod tests {
         );
         v.base_u = 0.5;
         v.changes = vec![
-            LaneChange { t_start: 10.0, duration: 10.0, to_u: 1.5 },
-            LaneChange { t_start: 30.0, duration: 10.0, to_u: 0.5 },
+            LaneChange {
+                t_start: 10.0,
+                duration: 10.0,
+                to_u: 1.5,
+            },
+            LaneChange {
+                t_start: 30.0,
+                duration: 10.0,
+                to_u: 0.5,
+            },
         ];
         assert_eq!(v.u_at(5.0), 0.5);
         assert!((v.u_at(15.0) - 1.0).abs() < 1e-12);

@@ -185,7 +185,11 @@ impl Livery {
                 }
             }
             VehicleKind::Car | VehicleKind::Van => {
-                let roof_end = if self.kind == VehicleKind::Car { 0.72 } else { 0.9 };
+                let roof_end = if self.kind == VehicleKind::Car {
+                    0.72
+                } else {
+                    0.9
+                };
                 if border {
                     self.edge
                 } else if along < 0.12 {
@@ -213,7 +217,11 @@ pub(crate) fn draw_vehicle(buf: &mut [u8], width: u32, height: u32, rect: &Rect,
     let w = (rect.x1 - rect.x0) as f32;
     for y in c.y0..c.y1 {
         let from_top = (y - rect.y0) as f32 + 0.5;
-        let along = if livery.down { 1.0 - from_top / h } else { from_top / h };
+        let along = if livery.down {
+            1.0 - from_top / h
+        } else {
+            from_top / h
+        };
         let end_row = y == rect.y0 || y == rect.y1 - 1;
         let row = &mut buf[(y as usize * width as usize + c.x0 as usize) * 3
             ..(y as usize * width as usize + c.x1 as usize) * 3];
@@ -264,7 +272,12 @@ mod tests {
         let v = crate::plan::tests_support::vehicle();
         let l = Livery::of(&v);
         let mut buf = vec![7u8; 6 * 5 * 3];
-        let r = Rect { x0: -1, y0: 1, x1: 3, y1: 4 };
+        let r = Rect {
+            x0: -1,
+            y0: 1,
+            x1: 3,
+            y1: 4,
+        };
         draw_vehicle(&mut buf, 6, 5, &r, &l);
         for y in 0..5 {
             for x in 0..6 {

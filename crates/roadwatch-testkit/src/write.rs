@@ -28,9 +28,7 @@ pub fn write_scene(scene: &Scene, dir: &Path) -> io::Result<()> {
     let mut frame = scene.render(0);
     let mut mask_bytes = vec![0u8; w as usize * h as usize];
     for i in 0..scene.frames() {
-        scene
-            .render_into(i, &mut frame)
-            .map_err(io::Error::other)?;
+        scene.render_into(i, &mut frame).map_err(io::Error::other)?;
         image::save_buffer_with_format(
             input.join(format!("in{:06}.png", i + 1)),
             frame.as_raw(),
@@ -54,7 +52,10 @@ pub fn write_scene(scene: &Scene, dir: &Path) -> io::Result<()> {
         )
         .map_err(image_error)?;
     }
-    fs::write(dir.join("temporalROI.txt"), format!("1 {}\n", scene.frames()))?;
+    fs::write(
+        dir.join("temporalROI.txt"),
+        format!("1 {}\n", scene.frames()),
+    )?;
     fs::write(gt.join("gt.txt"), scene.mot_text())?;
     fs::write(dir.join("crossings.json"), scene.crossings_json())?;
     let config = serde_json::to_string_pretty(scene.config()).map_err(io::Error::other)?;

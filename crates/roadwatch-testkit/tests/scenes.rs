@@ -93,7 +93,10 @@ fn separated_scenes_keep_the_gap_and_count_enough_vehicles() {
                     min_gap = min_gap.min(box_gap(&a.bbox, &b.bbox));
                 }
                 assert!(a.bbox.x + a.bbox.width <= w && a.bbox.y + a.bbox.height <= h);
-                assert_eq!(a.visible > 0.0, true);
+                assert!(a.visible > 0.0 && a.visible <= 1.0);
+                if a.bbox.y > 0 && a.bbox.y + a.bbox.height < h {
+                    assert_eq!(a.visible, 1.0, "nothing hides a vehicle in separated mode");
+                }
             }
         }
         assert!(min_gap >= MIN_GAP_PX as i64, "seed {seed}: gap {min_gap}");
@@ -123,7 +126,11 @@ fn separated_scenes_keep_the_gap_and_count_enough_vehicles() {
             passed.insert(c.track);
             lanes.insert(c.lane);
         }
-        assert!(passed.len() >= 20, "seed {seed}: {} vehicles pass", passed.len());
+        assert!(
+            passed.len() >= 20,
+            "seed {seed}: {} vehicles pass",
+            passed.len()
+        );
         assert!(lanes.len() >= 3, "seed {seed}: lanes {lanes:?}");
     }
 }
@@ -140,7 +147,11 @@ fn other_lane_counts_and_sizes_work() {
         assert_eq!(s.lanes_down(), lanes.div_ceil(2));
         assert!(s.min_gap_px().unwrap() >= MIN_GAP_PX, "{lanes} lanes");
         let used: BTreeSet<u32> = s.crossings().iter().map(|c| c.lane).collect();
-        assert_eq!(used.len() as u32, lanes, "{lanes} lanes at {width}x{height}");
+        assert_eq!(
+            used.len() as u32,
+            lanes,
+            "{lanes} lanes at {width}x{height}"
+        );
         assert!(s.crossings().len() >= 20);
         assert_eq!(s.counting_lines()[0].lanes.len() as u32, lanes - 1);
         assert_eq!(s.render(100).size(), (width, height));
@@ -163,27 +174,39 @@ fn boxes_and_masks_match_the_rendered_pixels() {
             let frame = s.render(f);
             let boxes = s.boxes_in(f);
             let mask = s.truth_mask(f);
+            let mut cover = vec![0u32; (w * h) as usize];
             let mut changed_in = vec![0u64; boxes.len()];
-            for y in 0..h {
-                for x in 0..w {
-                    let inside: Vec<usize> = (0..boxes.len())
-                        .filter(|&k| {
-                            let b = boxes[k].bbox;
-                            x >= b.x && x < b.x + b.width && y >= b.y && y < b.y + b.height
-                        })
-                        .collect();
-                    assert_eq!(mask.get(x, y) == 1, !inside.is_empty(), "frame {f} ({x}, {y})");
-                    if frame.pixel(x, y) != bg.pixel(x, y) {
-                        assert!(!inside.is_empty(), "frame {f}: change outside boxes at ({x}, {y})");
-                        for k in inside {
+            for (k, b) in boxes.iter().enumerate() {
+                let b = b.bbox;
+                for y in b.y..b.y + b.height {
+                    for x in b.x..b.x + b.width {
+                        cover[(y * w + x) as usize] += 1;
+                        if frame.pixel(x, y) != bg.pixel(x, y) {
                             changed_in[k] += 1;
                         }
                     }
                 }
             }
+            for y in 0..h {
+                for x in 0..w {
+                    let inside = cover[(y * w + x) as usize] > 0;
+                    assert_eq!(mask.get(x, y) == 1, inside, "frame {f} ({x}, {y})");
+                    if !inside {
+                        assert_eq!(
+                            frame.pixel(x, y),
+                            bg.pixel(x, y),
+                            "frame {f}: change outside boxes at ({x}, {y})"
+                        );
+                    }
+                }
+            }
             for (b, n) in boxes.iter().zip(changed_in) {
                 if b.visible == 1.0 {
-                    assert!(n * 10 >= b.bbox.area() * 9, "frame {f} id {}: {n} px changed", b.id);
+                    assert!(
+                        n * 10 >= b.bbox.area() * 9,
+                        "frame {f} id {}: {n} px changed",
+                        b.id
+                    );
                 }
             }
         }
@@ -202,7 +225,10 @@ fn illumination_drifts_smoothly() {
     let bg = mean(&s.background());
     let last = s.frames() - 1;
     let (m0, m1) = (mean(&s.render(0)), mean(&s.render(last)));
-    assert!(((m1 - m0).abs() / bg - 0.08).abs() < 0.01, "{m0} -> {m1} on {bg}");
+    assert!(
+        ((m1 - m0).abs() / bg - 0.08).abs() < 0.01,
+        "{m0} -> {m1} on {bg}"
+    );
     for i in 1..s.frames() {
         assert!((s.gain(i) - s.gain(i - 1)).abs() < 0.001);
     }
@@ -210,7 +236,11 @@ fn illumination_drifts_smoothly() {
 
 #[test]
 fn crossings_follow_the_box_centres() {
-    for (seed, mode) in [(1, SceneMode::Separated), (2, SceneMode::Separated), (3, SceneMode::Overtaking)] {
+    for (seed, mode) in [
+        (1, SceneMode::Separated),
+        (2, SceneMode::Separated),
+        (3, SceneMode::Overtaking),
+    ] {
         let s = scene(SceneConfig {
             mode,
             ..SceneConfig::with_seed(seed)
@@ -292,7 +322,9 @@ fn overtaking_scenes_overtake_with_contact() {
                     .iter()
                     .map(|(ga, gb)| centre(&ga.bbox).1 < centre(&gb.bbox).1)
                     .collect();
-                let touch = common.iter().any(|(ga, gb)| box_gap(&ga.bbox, &gb.bbox) <= 0);
+                let touch = common
+                    .iter()
+                    .any(|(ga, gb)| box_gap(&ga.bbox, &gb.bbox) <= 0);
                 if touch {
                     pairs.insert((a.id, b.id));
                 }
@@ -310,7 +342,11 @@ fn overtaking_scenes_overtake_with_contact() {
         assert_eq!(pairs, planned, "seed {seed}");
         assert!(s.crossings().len() >= 20, "seed {seed}");
         // Occlusion shows in the visible fractions.
-        assert!(s.ground_truth().iter().any(|b| b.visible < 1.0 && b.bbox.y > 0 && b.bbox.y + b.bbox.height < 240));
+        assert!(
+            s.ground_truth()
+                .iter()
+                .any(|b| b.visible < 1.0 && b.bbox.y > 0 && b.bbox.y + b.bbox.height < 240)
+        );
     }
 }
 
@@ -326,7 +362,10 @@ fn mot_and_crossings_json_formats() {
         assert_eq!(f.len(), 10);
         assert_eq!(f[0].parse::<u64>().unwrap(), b.frame + 1);
         assert_eq!(f[1].parse::<u64>().unwrap(), b.id);
-        assert_eq!(f[2..6], [b.bbox.x, b.bbox.y, b.bbox.width, b.bbox.height].map(|v| v.to_string()));
+        assert_eq!(
+            f[2..6],
+            [b.bbox.x, b.bbox.y, b.bbox.width, b.bbox.height].map(|v| v.to_string())
+        );
         assert_eq!(f[6..], ["1", "-1", "-1", "-1"]);
     }
 
@@ -348,7 +387,10 @@ fn mot_and_crossings_json_formats() {
     assert_eq!(cs.len(), s.crossings().len());
     for (j, c) in cs.iter().zip(s.crossings()) {
         let keys: BTreeSet<&str> = j.as_object().unwrap().keys().map(|k| k.as_str()).collect();
-        assert_eq!(keys, BTreeSet::from(["line", "frame", "lane", "direction", "track"]));
+        assert_eq!(
+            keys,
+            BTreeSet::from(["line", "frame", "lane", "direction", "track"])
+        );
         assert_eq!(j["line"], "main");
         assert_eq!(j["frame"].as_u64().unwrap(), c.frame);
         assert_eq!(j["lane"].as_u64().unwrap(), c.lane as u64);
@@ -372,18 +414,32 @@ fn write_scene_writes_the_cdnet_layout() {
         assert!(dir.join(format!("groundtruth/gt{i:06}.png")).is_file());
     }
     assert!(!dir.join("input/in000041.png").exists());
-    let f = image::open(dir.join("input/in000031.png")).unwrap().to_rgb8();
+    let f = image::open(dir.join("input/in000031.png"))
+        .unwrap()
+        .to_rgb8();
     assert_eq!(f.as_raw(), s.render(30).as_raw());
-    let m = image::open(dir.join("groundtruth/gt000031.png")).unwrap().to_luma8();
+    let m = image::open(dir.join("groundtruth/gt000031.png"))
+        .unwrap()
+        .to_luma8();
     let truth = s.truth_mask(30);
-    assert!(m.as_raw().iter().zip(truth.as_raw()).all(|(&g, &t)| g == t * 255));
-    assert_eq!(std::fs::read_to_string(dir.join("gt/gt.txt")).unwrap(), s.mot_text());
+    assert!(
+        m.as_raw()
+            .iter()
+            .zip(truth.as_raw())
+            .all(|(&g, &t)| g == t * 255)
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("gt/gt.txt")).unwrap(),
+        s.mot_text()
+    );
     assert_eq!(
         std::fs::read_to_string(dir.join("crossings.json")).unwrap(),
         s.crossings_json()
     );
     assert_eq!(
-        std::fs::read_to_string(dir.join("temporalROI.txt")).unwrap().trim(),
+        std::fs::read_to_string(dir.join("temporalROI.txt"))
+            .unwrap()
+            .trim(),
         "1 40"
     );
     let back: SceneConfig =
@@ -394,6 +450,18 @@ fn write_scene_writes_the_cdnet_layout() {
 
 #[test]
 fn invalid_configs_are_refused() {
-    assert!(Scene::new(SceneConfig { lanes: 2, ..SceneConfig::default() }).is_err());
-    assert!(Scene::new(SceneConfig { width: 10, ..SceneConfig::default() }).is_err());
+    assert!(
+        Scene::new(SceneConfig {
+            lanes: 2,
+            ..SceneConfig::default()
+        })
+        .is_err()
+    );
+    assert!(
+        Scene::new(SceneConfig {
+            width: 10,
+            ..SceneConfig::default()
+        })
+        .is_err()
+    );
 }
