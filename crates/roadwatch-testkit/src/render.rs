@@ -115,7 +115,8 @@ pub(crate) fn road_background(g: &Geometry, seed: u64) -> Vec<u8> {
     out
 }
 
-/// A table of standard normal samples scaled by `sigma` (Box-Muller from a fixed seed).
+/// A table of [`NOISE_TABLE_LEN`] standard normal samples scaled by `sigma` (Box-Muller from a
+/// fixed seed).
 pub(crate) fn noise_table(sigma: f32) -> Vec<f32> {
     let mut rng = ChaCha8Rng::seed_from_u64(0x0005_ca1e);
     let mut t = Vec::with_capacity(NOISE_TABLE_LEN);
@@ -127,6 +128,7 @@ pub(crate) fn noise_table(sigma: f32) -> Vec<f32> {
         t.push((r * a.cos()) as f32 * sigma);
         t.push((r * a.sin()) as f32 * sigma);
     }
+    t.truncate(NOISE_TABLE_LEN);
     t
 }
 
@@ -236,13 +238,22 @@ pub(crate) fn draw_vehicle(buf: &mut [u8], width: u32, height: u32, rect: &Rect,
 /// Applies the global gain and per-frame seeded noise in place: `v' = clamp(round(v * gain + n))`.
 pub(crate) fn expose(buf: &mut [u8], gain: f32, table: &[f32], seed: u64, index: u32) {
     let mut rng = ChaCha8Rng::seed_from_u64(mix(mix(seed ^ NOISE_STREAM) ^ index as u64));
+    // `v * gain + 0.5`, so that truncating after adding the noise rounds to nearest; the cast
+    // saturates at 0 and 255.
+    let mut lut = [0f32; 256];
+    for (v, l) in lut.iter_mut().enumerate() {
+        *l = v as f32 * gain + 0.5;
+    }
+    let table: &[f32; NOISE_TABLE_LEN] = match table.try_into() {
+        Ok(t) => t,
+        Err(_) => return,
+    };
     let mask = NOISE_TABLE_LEN - 1;
     for chunk in buf.chunks_mut(5) {
         let mut r = rng.next_u64();
         for v in chunk {
-            let n = table[r as usize & mask];
+            *v = (lut[*v as usize] + table[r as usize & mask]) as u8;
             r >>= 12;
-            *v = (*v as f32 * gain + n).round().clamp(0.0, 255.0) as u8;
         }
     }
 }

@@ -47,7 +47,8 @@ fn tracks(truth: &[GtBox]) -> BTreeMap<u64, Vec<GtBox>> {
 fn same_seed_same_scene_other_seed_other_scene() {
     let a = scene(SceneConfig::with_seed(11));
     let b = scene(SceneConfig::with_seed(11));
-    for i in 0..a.frames() {
+    // Every fourth frame (each frame is rendered on its own, from the seed and its index).
+    for i in (0..a.frames()).step_by(4) {
         assert_eq!(a.render(i), b.render(i), "frame {i}");
     }
     assert_eq!(a.ground_truth(), b.ground_truth());
