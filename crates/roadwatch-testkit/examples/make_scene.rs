@@ -1,6 +1,7 @@
 //! Writes a synthetic scene and prints a summary: `make_scene DIR [SEED] [separated|overtaking]`.
 
 use roadwatch_testkit::{Scene, SceneConfig, SceneMode, write_scene};
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -28,28 +29,36 @@ fn main() -> ExitCode {
         }
     };
     let vehicles = scene.vehicles();
-    println!(
-        "{} vehicles, {} boxes, {} crossings, min gap {:?} px",
-        vehicles.len(),
-        scene.ground_truth().len(),
-        scene.crossings().len(),
-        scene.min_gap_px()
-    );
-    for v in &vehicles {
-        println!(
-            "  #{:2} {:?} {:?} lane {} {:.0}x{:.0} px {:.2} px/frame frames {}..={} overtakes {:?}",
-            v.id,
-            v.kind,
-            v.direction,
-            v.lane,
-            v.length_px,
-            v.width_px,
-            v.speed_px_per_frame,
-            v.first_frame,
-            v.last_frame,
-            v.overtakes
-        );
-    }
+    let mut out = std::io::stdout().lock();
+    let mut summary = || -> std::io::Result<()> {
+        writeln!(
+            out,
+            "{} vehicles, {} boxes, {} crossings, min gap {:?} px",
+            vehicles.len(),
+            scene.ground_truth().len(),
+            scene.crossings().len(),
+            scene.min_gap_px()
+        )?;
+        for v in &vehicles {
+            writeln!(
+                out,
+                "  #{:2} {:?} {:?} lane {} {:.0}x{:.0} px {:.2} px/frame frames {}..={} overtakes {:?}",
+                v.id,
+                v.kind,
+                v.direction,
+                v.lane,
+                v.length_px,
+                v.width_px,
+                v.speed_px_per_frame,
+                v.first_frame,
+                v.last_frame,
+                v.overtakes
+            )?;
+        }
+        Ok(())
+    };
+    // A closed pipe (`| head`) is not an error worth reporting.
+    let _ = summary();
     if let Err(e) = write_scene(&scene, &dir) {
         eprintln!("{}: {e}", dir.display());
         return ExitCode::FAILURE;

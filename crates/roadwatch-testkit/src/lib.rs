@@ -43,7 +43,7 @@ use plan::Vehicle;
 use render::Livery;
 use roadwatch::config::ConfigError;
 use roadwatch::count::CountingLine;
-use roadwatch::{BBox, FrameError, Mask, RgbFrame};
+use roadwatch::{BBox, FrameError, FrameMeta, Mask, RgbFrame};
 use serde::{Deserialize, Serialize};
 
 /// Name of the counting line of every scene.
@@ -204,6 +204,14 @@ impl Scene {
     /// `(width, height)` of the frames.
     pub fn size(&self) -> (u32, u32) {
         (self.config.width, self.config.height)
+    }
+
+    /// Index and presentation time (`index / fps` seconds) of frame `index`.
+    pub fn frame_meta(&self, index: u32) -> FrameMeta {
+        FrameMeta {
+            index: index as u64,
+            pts_seconds: index as f64 / self.config.fps as f64,
+        }
     }
 
     /// The global illumination gain of frame `index`: a smooth ramp over the sequence between

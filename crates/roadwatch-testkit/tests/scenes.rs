@@ -77,6 +77,8 @@ fn frames_render_on_their_own_in_any_order() {
         s.render_into(i, &mut frame).unwrap();
         assert_eq!(frame, forward[2 - k]);
     }
+    assert_eq!(s.frame_meta(90).index, 90);
+    assert!((s.frame_meta(90).pts_seconds - 3.0).abs() < 1e-9);
     let mut wrong = roadwatch::RgbFrame::new(16, 16);
     assert!(s.render_into(0, &mut wrong).is_err());
 }
