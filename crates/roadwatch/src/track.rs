@@ -93,7 +93,12 @@ impl Default for TrackerConfig {
 impl TrackerConfig {
     /// Checks every field; field names in errors are prefixed `tracker.`.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check_range("tracker.max_missed_frames", self.max_missed_frames, 0, 10_000)?;
+        check_range(
+            "tracker.max_missed_frames",
+            self.max_missed_frames,
+            0,
+            10_000,
+        )?;
         check_range("tracker.min_observations", self.min_observations, 1, 10_000)?;
         check_range(
             "tracker.max_displacement_px",
@@ -654,7 +659,10 @@ mod tests {
     #[test]
     fn size_classes_follow_the_limits() {
         let cfg = TrackerConfig::default();
-        assert_eq!(cfg.size_class(DEFAULT_SIZE_SMALL_MAX_AREA_PX), SizeClass::Small);
+        assert_eq!(
+            cfg.size_class(DEFAULT_SIZE_SMALL_MAX_AREA_PX),
+            SizeClass::Small
+        );
         assert_eq!(
             cfg.size_class(DEFAULT_SIZE_SMALL_MAX_AREA_PX + 1),
             SizeClass::Medium
@@ -795,10 +803,8 @@ mod tests {
                     asg.remove(0);
                 }
                 let n_prev = t.previous_level().len();
-                let asg: Vec<Option<usize>> = asg
-                    .into_iter()
-                    .map(|a| a.filter(|&i| i < n_prev))
-                    .collect();
+                let asg: Vec<Option<usize>> =
+                    asg.into_iter().map(|a| a.filter(|&i| i < n_prev)).collect();
                 log.push(t.update(meta(f), objs, &asg));
             }
             (log, t.finish())
