@@ -1011,3 +1011,201 @@ mod tests {
         }
     }
 }
+
+/// Tracker and counter together on the CDnet highway ground-truth masks (motion = 255), with a
+/// plain flood fill for the objects and nearest-prediction greedy matching.
+#[cfg(test)]
+mod highway {
+    use super::*;
+    use crate::frame::{Mask, RgbFrame};
+    use crate::object::BBox;
+    use crate::track::{Tracker, TrackerConfig};
+    use std::collections::{BTreeMap, BTreeSet};
+
+    const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data");
+    /// First and last scored frames (`temporalROI.txt`); earlier masks carry no motion labels.
+    const FRAMES: std::ops::RangeInclusive<u64> = 470..=1700;
+
+    /// 8-connected components of `fg` with at least `min_area` pixels.
+    fn components(fg: &[bool], w: usize, h: usize, min_area: u32) -> Vec<DetectedObject> {
+        let mut seen = vec![false; w * h];
+        let mut out = Vec::new();
+        let mut stack = Vec::new();
+        for start in 0..w * h {
+            if !fg[start] || seen[start] {
+                continue;
+            }
+            seen[start] = true;
+            stack.push(start);
+            let (mut sx, mut sy, mut n) = (0f64, 0f64, 0u32);
+            let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0, 0);
+            while let Some(i) = stack.pop() {
+                let (x, y) = (i % w, i / w);
+                sx += x as f64;
+                sy += y as f64;
+                n += 1;
+                (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+                for ny in y.saturating_sub(1)..=(y + 1).min(h - 1) {
+                    for nx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
+                        let j = ny * w + nx;
+                        if fg[j] && !seen[j] {
+                            seen[j] = true;
+                            stack.push(j);
+                        }
+                    }
+                }
+            }
+            if n >= min_area {
+                out.push(DetectedObject {
+                    index: out.len() as u32,
+                    bbox: BBox {
+                        x: x0 as u32,
+                        y: y0 as u32,
+                        width: (x1 - x0 + 1) as u32,
+                        height: (y1 - y0 + 1) as u32,
+                    },
+                    centroid: ((sx / n as f64) as f32, (sy / n as f64) as f32),
+                    area_px: n,
+                    mean_rgb: [0.0; 3],
+                    mask: Mask::new(1, 1),
+                    patch: RgbFrame::new(1, 1),
+                });
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn every_vehicle_crosses_three_lines_once_in_order() {
+        // All traffic on highway comes towards the camera (down the image): horizontal lines at
+        // y = 100, 150, 200 across the whole frame must each count the same vehicles, "down"
+        // only, in that order in time.
+        let ys = [100.0, 150.0, 200.0];
+        let lines = ys
+            .iter()
+            .enumerate()
+            .map(|(i, &y)| CountingLine {
+                name: format!("y{i}"),
+                start: [0.0, y],
+                end: [320.0, y],
+                lanes: vec![],
+                directions: default_directions(),
+            })
+            .collect();
+        let cfg = CountingConfig {
+            lines,
+            ..Default::default()
+        };
+        cfg.validate_in_frame(320, 240).unwrap();
+        let reference = cfg.reference_point;
+        let mut counter = Counter::new(cfg).unwrap();
+        let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+        let mut crossings = Vec::new();
+        let mut summaries = Vec::new();
+        let mut obs = Vec::new();
+        let mut born_at = BTreeMap::new();
+        for f in FRAMES {
+            let path = format!("{DATA}/cdnet/highway/groundtruth/gt{f:06}.png");
+            let img = image::open(&path)
+                .unwrap_or_else(|e| panic!("{path}: {e}"))
+                .to_luma8();
+            let (w, h) = img.dimensions();
+            let fg: Vec<bool> = img.as_raw().iter().map(|&v| v == 255).collect();
+            let objects = components(&fg, w as usize, h as usize, 50);
+            let meta = FrameMeta {
+                index: f,
+                pts_seconds: f as f64 / 30.0,
+            };
+            let mut pairs = Vec::new();
+            for (i, o) in objects.iter().enumerate() {
+                for t in 0..tracker.previous_level().len() {
+                    if tracker.is_plausible(t, o, f) {
+                        let p = tracker.predicted_centroid(t, f);
+                        let d = (o.centroid.0 - p.0).hypot(o.centroid.1 - p.1);
+                        pairs.push((d, i, t));
+                    }
+                }
+            }
+            pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then((a.1, a.2).cmp(&(b.1, b.2))));
+            let mut assignment = vec![None; objects.len()];
+            let mut taken = vec![false; tracker.previous_level().len()];
+            for (_, i, t) in pairs {
+                if assignment[i].is_none() && !taken[t] {
+                    assignment[i] = Some(t);
+                    taken[t] = true;
+                }
+            }
+            let update = tracker.update(meta, objects, &assignment);
+            tracker.observations(&update, reference, &mut obs);
+            for (o, m) in obs.iter().zip(&update.matched_previous) {
+                if m.is_none() {
+                    born_at.insert(o.track_id, o.point);
+                }
+            }
+            let ended: Vec<u64> = update.ended_ids().collect();
+            crossings.extend(counter.update(meta, &obs, &ended));
+            summaries.extend(update.ended);
+        }
+        let at_end = tracker.finish();
+        let alive_at_end: BTreeSet<u64> = at_end.iter().map(|s| s.id).collect();
+        summaries.extend(at_end);
+
+        assert!(
+            crossings.iter().all(|c| c.direction == "down"),
+            "{crossings:?}"
+        );
+        let mut per_line: Vec<BTreeMap<u64, u64>> = vec![BTreeMap::new(); ys.len()];
+        for c in &crossings {
+            let li = c.line[1..].parse::<usize>().unwrap();
+            assert!(
+                per_line[li].insert(c.track_id, c.frame).is_none(),
+                "track {} counted twice on {}",
+                c.track_id,
+                c.line
+            );
+        }
+        let counted: BTreeSet<u64> = per_line.iter().flat_map(|m| m.keys().copied()).collect();
+        assert!(!counted.is_empty());
+        let h = DEFAULT_HYSTERESIS_PX;
+        for id in &counted {
+            let s = summaries.iter().find(|s| s.id == *id).unwrap();
+            assert!(s.confirmed, "track {id}");
+            let frames: Vec<Option<u64>> = per_line.iter().map(|m| m.get(id).copied()).collect();
+            let crossed: Vec<usize> = (0..ys.len()).filter(|&i| frames[i].is_some()).collect();
+            let (first, last) = (crossed[0], crossed[crossed.len() - 1]);
+            // The lines crossed are consecutive, in time order, within the track's life.
+            assert_eq!(
+                crossed,
+                (first..=last).collect::<Vec<_>>(),
+                "track {id}: {frames:?}"
+            );
+            for w in crossed.windows(2) {
+                assert!(frames[w[0]] < frames[w[1]], "track {id}: {frames:?}");
+            }
+            assert!(s.first_frame <= frames[first].unwrap());
+            assert!(frames[last].unwrap() <= s.last_frame);
+            // Skipping an earlier line only if born beyond it (split from a merged blob).
+            if first > 0 {
+                assert!(
+                    born_at[id].1 >= ys[first - 1] - h,
+                    "track {id}: born at {:?}",
+                    born_at[id]
+                );
+            }
+            // Missing a later line only if still in view when the stream ends.
+            if last + 1 < ys.len() {
+                assert!(
+                    alive_at_end.contains(id),
+                    "track {id} lost before line {}",
+                    last + 1
+                );
+            }
+        }
+        // The totals agree with the crossings.
+        let totals = counter.totals();
+        for (li, m) in per_line.iter().enumerate() {
+            assert_eq!(totals[2 * li].count, m.len() as u64);
+            assert_eq!(totals[2 * li + 1].count, 0);
+        }
+    }
+}

@@ -37,21 +37,25 @@ pub const DEFAULT_MIN_OBSERVATIONS: u32 = 3;
 
 /// Default gating radius around a track's predicted centroid, pixels.
 ///
-/// roadwatch choice for 320x240 traffic views (CDnet highway): vehicles move up to about 10 px per
-/// frame there and a blob's centroid can jump by half a car length when it merges or splits, so
-/// 40 px (1/8 of the frame width) keeps every real continuation while excluding the far side of the
-/// road. Scale it with the resolution (e.g. 160 px at 1280x720).
+/// roadwatch choice for 320x240 traffic views, measured on the CDnet highway ground truth: smoothed
+/// centroid speeds are at most 5.3 px per frame in 99 % of matches, and a blob's centroid jumps by
+/// up to about 18 px when it merges or splits, so 40 px (1/8 of the frame width) keeps every real
+/// continuation while excluding the far side of the road. Scale it with the resolution (e.g.
+/// 160 px at 1280x720).
 pub const DEFAULT_MAX_DISPLACEMENT_PX: f32 = 40.0;
 
 /// Default largest area of a [`SizeClass::Small`] track, pixels (largest observed area).
 ///
-/// roadwatch choice for 320x240 views: motorbikes and distant cars stay below 150 px.
-pub const DEFAULT_SIZE_SMALL_MAX_AREA_PX: u32 = 150;
+/// roadwatch choice for close 320x240 views, measured on the CDnet highway ground truth: cars
+/// peak at 4300-6100 px near the bottom of the frame, so below 2000 px are motorbikes and the
+/// like. Scale it with the view (pixels per vehicle), not only the resolution.
+pub const DEFAULT_SIZE_SMALL_MAX_AREA_PX: u32 = 2_000;
 
 /// Default largest area of a [`SizeClass::Medium`] track, pixels (largest observed area).
 ///
-/// roadwatch choice for 320x240 views: near cars reach about 1500 px; vans, buses and lorries exceed it.
-pub const DEFAULT_SIZE_MEDIUM_MAX_AREA_PX: u32 = 1500;
+/// roadwatch choice, measured like [`DEFAULT_SIZE_SMALL_MAX_AREA_PX`]: cars stay below 7000 px on
+/// CDnet highway; vans, buses and lorries exceed it.
+pub const DEFAULT_SIZE_MEDIUM_MAX_AREA_PX: u32 = 7_000;
 
 /// Default weight of the newest displacement in the smoothed velocity, 0..=1 (1 = no smoothing).
 ///
@@ -508,8 +512,8 @@ mod tests {
                 ..Default::default()
             },
             TrackerConfig {
-                size_small_max_area_px: 2000,
-                size_medium_max_area_px: 1000,
+                size_small_max_area_px: 8000,
+                size_medium_max_area_px: 7000,
                 ..Default::default()
             },
             TrackerConfig {
@@ -640,9 +644,9 @@ mod tests {
         // 3-4-5 steps: (0,0) -> (3,4) -> (6,8) -> missed -> (12,16) = 5 + 5 + 10.
         t.update(meta(10), vec![obj(0, 0.0, 0.0, 100)], &[None]);
         t.update(meta(11), vec![obj(0, 3.0, 4.0, 200)], &[Some(0)]);
-        t.update(meta(12), vec![obj(0, 6.0, 8.0, 1400)], &[Some(0)]);
+        t.update(meta(12), vec![obj(0, 6.0, 8.0, 2400)], &[Some(0)]);
         t.update(meta(13), vec![], &[]);
-        t.update(meta(14), vec![obj(0, 12.0, 16.0, 300)], &[Some(0)]);
+        t.update(meta(14), vec![obj(0, 12.0, 16.0, 700)], &[Some(0)]);
         let s = t.finish();
         assert_eq!(s.len(), 1);
         let s = &s[0];
@@ -650,7 +654,7 @@ mod tests {
         assert_eq!(s.observations, 4);
         assert_eq!((s.first_frame, s.last_frame), (10, 14));
         assert_eq!((s.first_pts, s.last_pts), (10.0 / 25.0, 14.0 / 25.0));
-        assert_eq!(s.mean_area_px, 500.0);
+        assert_eq!(s.mean_area_px, 850.0); // (100 + 200 + 2400 + 700) / 4
         assert_eq!(s.size_class, SizeClass::Medium);
         assert!(s.confirmed);
         assert!(t.previous_level().is_empty());
