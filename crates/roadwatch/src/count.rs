@@ -402,6 +402,19 @@ impl Counter {
         ended: &[u64],
     ) -> Vec<Crossing> {
         let mut out = Vec::new();
+        self.update_into(meta, observations, ended, &mut out);
+        out
+    }
+
+    /// [`Counter::update`] appending the crossings to `out` (not cleared), so a caller reusing one
+    /// vector allocates nothing in the steady state.
+    pub fn update_into(
+        &mut self,
+        meta: FrameMeta,
+        observations: &[TrackObservation],
+        ended: &[u64],
+        out: &mut Vec<Crossing>,
+    ) {
         let h = self.cfg.hysteresis_px;
         let n_lines = self.cfg.lines.len();
         for obs in observations {
@@ -478,7 +491,6 @@ impl Counter {
         for id in ended {
             self.tracks.remove(id);
         }
-        out
     }
 
     /// Every line x lane x direction total, zeros included, in line order, then lane, then
@@ -1023,8 +1035,9 @@ mod highway {
     use std::collections::{BTreeMap, BTreeSet};
 
     const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data");
-    /// First and last scored frames (`temporalROI.txt`); earlier masks carry no motion labels.
-    const FRAMES: std::ops::RangeInclusive<u64> = 470..=1700;
+    /// From the first scored frame (`temporalROI.txt`; earlier masks carry no motion labels), about
+    /// 20 s of traffic (half the sequence, to keep debug test runs short).
+    const FRAMES: std::ops::RangeInclusive<u64> = 470..=1100;
 
     /// 8-connected components of `fg` with at least `min_area` pixels.
     fn components(fg: &[bool], w: usize, h: usize, min_area: u32) -> Vec<DetectedObject> {

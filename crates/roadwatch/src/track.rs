@@ -276,6 +276,8 @@ pub struct Tracker {
     next_id: u64,
     /// Scratch: which previous-level tracks were taken this frame.
     taken: Vec<bool>,
+    /// Scratch: old index -> new index when tracks end.
+    remap: Vec<usize>,
 }
 
 impl Tracker {
@@ -287,6 +289,7 @@ impl Tracker {
             tracks: Vec::new(),
             next_id: 1,
             taken: Vec::new(),
+            remap: Vec::new(),
         })
     }
 
@@ -356,18 +359,28 @@ impl Tracker {
         objects: Vec<DetectedObject>,
         assignment: &[Option<usize>],
     ) -> TrackerUpdate {
+        let mut out = TrackerUpdate::default();
+        self.update_into(meta, objects, assignment, &mut out);
+        out
+    }
+
+    /// [`Tracker::update`] writing into `out` (cleared first), so that a caller keeping one
+    /// `TrackerUpdate` across frames allocates nothing in the steady state.
+    pub fn update_into(
+        &mut self,
+        meta: FrameMeta,
+        objects: Vec<DetectedObject>,
+        assignment: &[Option<usize>],
+        out: &mut TrackerUpdate,
+    ) {
         let n_prev = self.tracks.len();
         self.taken.clear();
         self.taken.resize(n_prev, false);
-
-        let n = objects.len();
-        let mut out = TrackerUpdate {
-            track_ids: Vec::with_capacity(n),
-            matched_previous: Vec::with_capacity(n),
-            confirmed: Vec::with_capacity(n),
-            level_index: Vec::with_capacity(n),
-            ended: Vec::new(),
-        };
+        out.track_ids.clear();
+        out.matched_previous.clear();
+        out.confirmed.clear();
+        out.level_index.clear();
+        out.ended.clear();
 
         for (i, object) in objects.into_iter().enumerate() {
             let target = assignment
@@ -414,19 +427,18 @@ impl Tracker {
             let limit = self.cfg.max_missed_frames;
             // Map old indices to new ones for `level_index` before removing.
             let mut new_index = 0usize;
-            let mut remap = Vec::with_capacity(self.tracks.len());
+            self.remap.clear();
             for track in &self.tracks {
-                remap.push(new_index);
+                self.remap.push(new_index);
                 if track.missed <= limit {
                     new_index += 1;
                 }
             }
             for li in &mut out.level_index {
-                *li = remap[*li];
+                *li = self.remap[*li];
             }
             self.tracks.retain(|t| t.missed <= limit);
         }
-        out
     }
 
     /// Ends every alive track (end of stream) and returns their summaries in id order.
@@ -786,6 +798,26 @@ mod tests {
         let ids: Vec<u64> = t.finish().iter().map(|s| s.id).collect();
         assert_eq!(ids, vec![1, 2, 3]);
         assert!(t.finish().is_empty());
+    }
+
+    #[test]
+    fn update_into_reuses_the_buffer_and_matches_update() {
+        let mut a = tracker();
+        let mut b = tracker();
+        let mut out = TrackerUpdate::default();
+        for f in 0..12u64 {
+            let objs = if f % 5 == 4 {
+                vec![]
+            } else {
+                vec![obj(0, f as f32 * 2.0, 5.0, 40), obj(1, 90.0, f as f32, 40)]
+            };
+            let asg: Vec<Option<usize>> = (0..objs.len())
+                .map(|i| (i < a.previous_level().len()).then_some(i))
+                .collect();
+            let expected = a.update(meta(f), objs.clone(), &asg);
+            b.update_into(meta(f), objs, &asg, &mut out);
+            assert_eq!(out, expected, "frame {f}");
+        }
     }
 
     #[test]
