@@ -7,7 +7,8 @@
 //! - a track is counted **at most once per line**, so stop-and-go traffic, a vehicle that turns
 //!   back or a blob that flickers at the line adds nothing;
 //! - only **confirmed** tracks count; a passage made while the track was still unconfirmed is
-//!   reported when it gets confirmed, with the frame and time of the actual passage;
+//!   reported when it gets confirmed, with the frame and time of the actual passage (unless the
+//!   track went back over the line before that: no net passage, nothing pending);
 //! - a passage is a move from one side to the other **beyond `hysteresis_px`** from the line on
 //!   both sides, so jitter on the line never counts, and its point (where the path meets the
 //!   line) must lie **within the segment**, extended by nothing;
@@ -456,12 +457,18 @@ impl Counter {
                     None
                 };
                 if let Some(side) = side {
-                    if ls.settled.is_some_and(|s| s != side) && ls.status == Status::Open {
-                        if let Some(m) = ls
-                            .meeting
-                            .filter(|m| m.towards == side && (0.0..=1.0).contains(&m.fraction))
-                        {
-                            ls.status = Status::Pending(m);
+                    if ls.settled.is_some_and(|s| s != side) {
+                        match ls.status {
+                            Status::Open => {
+                                if let Some(m) = ls.meeting.filter(|m| {
+                                    m.towards == side && (0.0..=1.0).contains(&m.fraction)
+                                }) {
+                                    ls.status = Status::Pending(m);
+                                }
+                            }
+                            // Back where it came from before being confirmed: no net passage.
+                            Status::Pending(m) if m.towards != side => ls.status = Status::Open,
+                            _ => {}
                         }
                     }
                     ls.settled = Some(side);
@@ -707,6 +714,27 @@ mod tests {
             }
         }
         assert_eq!(c.totals()[0].count, 1);
+    }
+
+    #[test]
+    fn unconfirmed_passage_undone_before_confirmation_is_dropped() {
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        // Down at frame 1, back up at frame 2, both unconfirmed: nothing pending.
+        let ys = [90.0, 110.0, 90.0, 90.0, 90.0];
+        for (f, &y) in ys.iter().enumerate() {
+            let got = c.update(meta(f as u64), &[obs(1, 50.0, y, f >= 3)], &[]);
+            assert!(got.is_empty(), "frame {f}: {got:?}");
+        }
+        // Down again once confirmed: counted then, once.
+        let got = c.update(meta(5), &[obs(1, 50.0, 110.0, true)], &[]);
+        assert_eq!(got, vec![crossing(1, 0, "down", 5)]);
+        // Down, up, down while unconfirmed: the last passage is the one that stands.
+        let ys = [90.0, 110.0, 90.0, 110.0, 115.0];
+        let mut got = Vec::new();
+        for (f, &y) in ys.iter().enumerate() {
+            got.extend(c.update(meta(f as u64), &[obs(2, 50.0, y, f >= 4)], &[]));
+        }
+        assert_eq!(got, vec![crossing(2, 0, "down", 3)]);
     }
 
     #[test]
