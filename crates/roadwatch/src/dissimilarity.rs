@@ -1,1 +1,529 @@
-//! TODO: dissimilarity stage (being written).
+//! Dissimilarity of two objects under a transform (paper, eq. 3 under the mapping of eq. 4).
+//!
+//! The **smaller** object (by area) is mapped onto the **bigger** one: each of its pixels `(x, y)`,
+//! taken relative to its own centroid, goes to `x' = kx * x + dx`, `y' = ky * y + dy` relative to the
+//! bigger object's centroid, rounded to the nearest pixel. The dissimilarity is the root mean square,
+//! over the smaller object's pixels, of the Euclidean RGB distance between the pixel and the bigger
+//! object's pixel it lands on, divided by the largest possible RGB distance
+//! ([`MAX_RGB_DISTANCE`] = 255·√3 ≈ 441.67), so it lies in `0..=1`.
+//!
+//! A pixel that lands outside the bigger object (outside its bounding box, or on a pixel of the box that
+//! is not in its mask) has no colour to compare with; it costs
+//! [`DissimilarityConfig::outside_cost`] (a normalised distance, 1.0 = the maximum by default), so a
+//! transform cannot lower the score by pushing pixels off the target.
+//!
+//! [`PairProblem`] does all per-pair work once (sample coordinates and colours of the smaller object,
+//! a colour lookup of the bigger one), so that [`PairProblem::evaluate`], called thousands of times by
+//! the genetic algorithm, is a tight loop over flat `f32` arrays that allocates nothing.
+
+use crate::config::{ConfigError, check_range};
+use crate::object::DetectedObject;
+use crate::report::Transform;
+use serde::{Deserialize, Serialize};
+
+/// The largest Euclidean distance between two 8-bit RGB colours, `255 * sqrt(3)`; the normaliser of eq. 3.
+pub const MAX_RGB_DISTANCE: f32 = 441.672_96;
+
+/// Default cost of a pixel mapped outside the bigger object, as a normalised distance (0..=1).
+///
+/// roadwatch choice: the paper does not say what an unmatched pixel costs; 1.0 (the largest possible
+/// colour distance) makes leaving the target always worse than any colour match.
+pub const DEFAULT_OUTSIDE_COST: f32 = 1.0;
+
+/// Default largest number of the smaller object's pixels compared per evaluation.
+///
+/// roadwatch choice: the GA evaluates the objective hundreds of times per pair; 256 evenly strided
+/// pixels keep one evaluation near a microsecond while still covering the whole object (a vehicle at
+/// 320x240 has a few hundred to a few thousand pixels).
+pub const DEFAULT_MAX_SAMPLES: u32 = 256;
+
+/// Upper bound accepted for [`DissimilarityConfig::max_samples`].
+pub const MAX_MAX_SAMPLES: u32 = 1 << 24;
+
+/// Settings of the dissimilarity measure.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DissimilarityConfig {
+    /// Cost of a pixel mapped outside the bigger object's mask or box, as a normalised distance
+    /// (0..=1; 1.0 = the largest colour distance).
+    pub outside_cost: f32,
+    /// Largest number of the smaller object's pixels compared (1..=2^24); bigger objects are
+    /// subsampled with an even, deterministic stride over their pixels in raster order.
+    pub max_samples: u32,
+}
+
+impl Default for DissimilarityConfig {
+    fn default() -> Self {
+        Self {
+            outside_cost: DEFAULT_OUTSIDE_COST,
+            max_samples: DEFAULT_MAX_SAMPLES,
+        }
+    }
+}
+
+impl DissimilarityConfig {
+    /// Checks every field's range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_range(
+            "dissimilarity.outside_cost",
+            self.outside_cost,
+            0.0_f32,
+            1.0_f32,
+        )?;
+        check_range(
+            "dissimilarity.max_samples",
+            self.max_samples,
+            1,
+            MAX_MAX_SAMPLES,
+        )?;
+        Ok(())
+    }
+}
+
+/// Offset added before truncating a mapped coordinate to an integer, so that truncation rounds down
+/// for every coordinate that can land inside a patch (patch sides are at most 16384 px).
+const ROUND_OFFSET: f32 = 16_384.0;
+
+/// One object pair prepared for repeated evaluation of eq. 3 under different transforms.
+///
+/// Built once per pair; [`evaluate`](Self::evaluate) then allocates nothing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairProblem {
+    /// Sample x coordinates of the smaller object, relative to its centroid.
+    sx: Vec<f32>,
+    /// Sample y coordinates of the smaller object, relative to its centroid.
+    sy: Vec<f32>,
+    /// Sample colours of the smaller object, divided by [`MAX_RGB_DISTANCE`].
+    scol: Vec<[f32; 3]>,
+    /// Colours of the bigger object's box, divided by [`MAX_RGB_DISTANCE`], row-major; `inside`
+    /// tells which of them belong to its mask.
+    bcol: Vec<[f32; 3]>,
+    /// 1 where the bigger object's box pixel is in its mask.
+    inside: Vec<bool>,
+    /// Width of the bigger object's lookup.
+    bw: i32,
+    /// Height of the bigger object's lookup.
+    bh: i32,
+    /// Bigger object's centroid minus its box origin, plus the rounding offset.
+    box_x: f32,
+    /// Same for y.
+    box_y: f32,
+    /// `outside_cost` squared.
+    outside_sq: f32,
+    /// `outside_cost` itself (the result when there are no samples).
+    outside_cost: f32,
+    /// Whether the first object given to [`PairProblem::new`] is the one mapped (the smaller).
+    first_is_smaller: bool,
+}
+
+impl PairProblem {
+    /// Prepares the pair `(a, b)`.
+    ///
+    /// The object with the smaller `area_px` is mapped onto the other; on equal areas `a` is mapped
+    /// onto `b`. [`first_is_smaller`](Self::first_is_smaller) tells which way round it went. Mask values
+    /// other than 0 count as object pixels; if a mask and its patch differ in size, only their common
+    /// top-left part is used.
+    pub fn new(a: &DetectedObject, b: &DetectedObject, cfg: &DissimilarityConfig) -> Self {
+        let first_is_smaller = a.area_px <= b.area_px;
+        let (small, big) = if first_is_smaller { (a, b) } else { (b, a) };
+
+        // Samples of the smaller object: its mask pixels in raster order, evenly strided.
+        let (sw, sh) = common_size(small);
+        let count = (0..sh)
+            .map(|y| {
+                small.mask.row(y)[..sw as usize]
+                    .iter()
+                    .filter(|&&m| m != 0)
+                    .count()
+            })
+            .sum::<usize>();
+        let wanted = count.min(cfg.max_samples.max(1) as usize);
+        let mut sx = Vec::with_capacity(wanted);
+        let mut sy = Vec::with_capacity(wanted);
+        let mut scol = Vec::with_capacity(wanted);
+        // Sample j takes the pixel of rank floor(j * count / wanted): `next` is the next rank wanted.
+        let mut rank = 0usize;
+        let mut j = 0usize;
+        let mut next = 0usize;
+        let (cx, cy) = small.centroid;
+        'rows: for y in 0..sh {
+            let row = &small.mask.row(y)[..sw as usize];
+            for (x, &m) in row.iter().enumerate() {
+                if m == 0 {
+                    continue;
+                }
+                if j < wanted && rank == next {
+                    let c = small.patch.pixel(x as u32, y);
+                    sx.push((small.bbox.x + x as u32) as f32 - cx);
+                    sy.push((small.bbox.y + y) as f32 - cy);
+                    scol.push(normalise(c));
+                    j += 1;
+                    if j == wanted {
+                        break 'rows;
+                    }
+                    next = j * count / wanted;
+                }
+                rank += 1;
+            }
+        }
+
+        // Lookup of the bigger object's box.
+        let (bw, bh) = common_size(big);
+        let mut bcol = Vec::with_capacity(bw as usize * bh as usize);
+        let mut inside = Vec::with_capacity(bw as usize * bh as usize);
+        for y in 0..bh {
+            let row = &big.mask.row(y)[..bw as usize];
+            for (x, &m) in row.iter().enumerate() {
+                bcol.push(normalise(big.patch.pixel(x as u32, y)));
+                inside.push(m != 0);
+            }
+        }
+
+        let outside_cost = cfg.outside_cost;
+        Self {
+            sx,
+            sy,
+            scol,
+            bcol,
+            inside,
+            bw: bw as i32,
+            bh: bh as i32,
+            box_x: big.centroid.0 - big.bbox.x as f32 + 0.5 + ROUND_OFFSET,
+            box_y: big.centroid.1 - big.bbox.y as f32 + 0.5 + ROUND_OFFSET,
+            outside_sq: outside_cost * outside_cost,
+            outside_cost,
+            first_is_smaller,
+        }
+    }
+
+    /// Whether the first object given to [`new`](Self::new) is the one mapped by the transform
+    /// (the smaller one); if not, the transform maps the second object onto the first.
+    pub fn first_is_smaller(&self) -> bool {
+        self.first_is_smaller
+    }
+
+    /// Number of the smaller object's pixels compared per evaluation.
+    pub fn samples(&self) -> usize {
+        self.scol.len()
+    }
+
+    /// The dissimilarity (eq. 3) of the pair under `t`, in `0..=1` (or up to `outside_cost`).
+    ///
+    /// With no samples (an empty smaller object) the result is `outside_cost`.
+    pub fn evaluate(&self, t: &Transform) -> f32 {
+        let n = self.scol.len();
+        if n == 0 {
+            return self.outside_cost;
+        }
+        let ox = self.box_x + t.dx;
+        let oy = self.box_y + t.dy;
+        let (kx, ky) = (t.kx, t.ky);
+        let (bw, bh) = (self.bw, self.bh);
+        let bcol = &self.bcol[..];
+        let inside = &self.inside[..];
+        let mut sum = 0.0f32;
+        for ((&x, &y), c) in self.sx.iter().zip(&self.sy[..n]).zip(&self.scol[..n]) {
+            // Truncation of a value made positive by ROUND_OFFSET is floor; +0.5 (in box_x) rounds.
+            let ix = (kx * x + ox) as i32 - ROUND_OFFSET as i32;
+            let iy = (ky * y + oy) as i32 - ROUND_OFFSET as i32;
+            if ix < 0 || iy < 0 || ix >= bw || iy >= bh {
+                sum += self.outside_sq;
+                continue;
+            }
+            let k = (iy * bw + ix) as usize;
+            if !inside[k] {
+                sum += self.outside_sq;
+                continue;
+            }
+            let b = bcol[k];
+            let d0 = c[0] - b[0];
+            let d1 = c[1] - b[1];
+            let d2 = c[2] - b[2];
+            sum += d0 * d0 + d1 * d1 + d2 * d2;
+        }
+        (sum / n as f32).sqrt()
+    }
+}
+
+/// Dissimilarity of `a` and `b` under `t`: [`PairProblem::new`] then [`PairProblem::evaluate`].
+/// Use a [`PairProblem`] directly to evaluate many transforms.
+pub fn dissimilarity(
+    a: &DetectedObject,
+    b: &DetectedObject,
+    t: &Transform,
+    cfg: &DissimilarityConfig,
+) -> f32 {
+    PairProblem::new(a, b, cfg).evaluate(t)
+}
+
+/// Common size of an object's mask and patch.
+fn common_size(o: &DetectedObject) -> (u32, u32) {
+    (
+        o.mask.width().min(o.patch.width()),
+        o.mask.height().min(o.patch.height()),
+    )
+}
+
+#[inline]
+fn normalise(c: [u8; 3]) -> [f32; 3] {
+    [
+        c[0] as f32 / MAX_RGB_DISTANCE,
+        c[1] as f32 / MAX_RGB_DISTANCE,
+        c[2] as f32 / MAX_RGB_DISTANCE,
+    ]
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::frame::{Mask, RgbFrame};
+    use crate::object::BBox;
+
+    /// Builds an object from a box origin, a mask and a colour function of the pixel's frame coordinates.
+    pub(crate) fn object(
+        x0: u32,
+        y0: u32,
+        mask_rows: &[&[u8]],
+        colour: impl Fn(u32, u32) -> [u8; 3],
+    ) -> DetectedObject {
+        let h = mask_rows.len() as u32;
+        let w = mask_rows[0].len() as u32;
+        let mut mask = Mask::new(w, h);
+        let mut patch = RgbFrame::new(w, h);
+        let (mut sx, mut sy, mut n) = (0.0f64, 0.0f64, 0u32);
+        let mut sum = [0.0f64; 3];
+        for y in 0..h {
+            for x in 0..w {
+                let c = colour(x0 + x, y0 + y);
+                patch.put_pixel(x, y, c);
+                if mask_rows[y as usize][x as usize] != 0 {
+                    mask.set(x, y, 1);
+                    sx += (x0 + x) as f64;
+                    sy += (y0 + y) as f64;
+                    n += 1;
+                    for i in 0..3 {
+                        sum[i] += c[i] as f64;
+                    }
+                }
+            }
+        }
+        let nf = n.max(1) as f64;
+        DetectedObject {
+            index: 0,
+            bbox: BBox {
+                x: x0,
+                y: y0,
+                width: w,
+                height: h,
+            },
+            centroid: ((sx / nf) as f32, (sy / nf) as f32),
+            area_px: n,
+            mean_rgb: [
+                (sum[0] / nf) as f32,
+                (sum[1] / nf) as f32,
+                (sum[2] / nf) as f32,
+            ],
+            mask,
+            patch,
+        }
+    }
+
+    fn full(w: usize, h: usize) -> Vec<Vec<u8>> {
+        vec![vec![1u8; w]; h]
+    }
+
+    fn rows(v: &[Vec<u8>]) -> Vec<&[u8]> {
+        v.iter().map(|r| r.as_slice()).collect()
+    }
+
+    #[test]
+    fn identical_objects_score_zero_at_identity() {
+        let m = full(3, 2);
+        let a = object(10, 20, &rows(&m), |x, y| [x as u8 * 10, y as u8 * 5, 7]);
+        let b = object(50, 60, &rows(&m), |x, y| {
+            [(x - 40) as u8 * 10, (y - 40) as u8 * 5, 7]
+        });
+        let cfg = DissimilarityConfig::default();
+        assert_eq!(dissimilarity(&a, &b, &Transform::IDENTITY, &cfg), 0.0);
+    }
+
+    #[test]
+    fn uniform_colour_difference_is_normalised_distance() {
+        // Every pixel differs by (30, 40, 0): distance 50, RMS 50, normalised 50/441.67.
+        let m = full(2, 2);
+        let a = object(0, 0, &rows(&m), |_, _| [100, 100, 100]);
+        let b = object(5, 5, &rows(&m), |_, _| [130, 140, 100]);
+        let d = dissimilarity(
+            &a,
+            &b,
+            &Transform::IDENTITY,
+            &DissimilarityConfig::default(),
+        );
+        assert!((d - 50.0 / 441.672_96).abs() < 1e-6, "{d}");
+    }
+
+    #[test]
+    fn rms_over_mixed_pixels() {
+        // 1x2 objects; pixel 0 identical, pixel 1 differs by 441.67 (black vs white): RMS = sqrt(1/2).
+        let a = object(
+            0,
+            0,
+            &[&[1, 1]],
+            |x, _| if x == 0 { [9, 9, 9] } else { [0, 0, 0] },
+        );
+        let b = object(0, 0, &[&[1, 1]], |x, _| {
+            if x == 0 { [9, 9, 9] } else { [255, 255, 255] }
+        });
+        let d = dissimilarity(
+            &a,
+            &b,
+            &Transform::IDENTITY,
+            &DissimilarityConfig::default(),
+        );
+        assert!((d - 0.5f32.sqrt()).abs() < 1e-5, "{d}");
+    }
+
+    #[test]
+    fn outside_pixels_cost_outside_cost() {
+        // Same colours; shifting by 2 columns on a 1x2 object puts both pixels outside the box.
+        let a = object(0, 0, &[&[1, 1]], |_, _| [50, 50, 50]);
+        let b = object(0, 0, &[&[1, 1]], |_, _| [50, 50, 50]);
+        let shift = Transform {
+            dx: 2.0,
+            ..Transform::IDENTITY
+        };
+        let cfg = DissimilarityConfig {
+            outside_cost: 0.5,
+            ..DissimilarityConfig::default()
+        };
+        assert!((dissimilarity(&a, &b, &shift, &cfg) - 0.5).abs() < 1e-6);
+        // Shift by one: one pixel lands on the other, one leaves: sqrt((0 + 0.25) / 2).
+        let one = Transform {
+            dx: 1.0,
+            ..Transform::IDENTITY
+        };
+        let d = dissimilarity(&a, &b, &one, &cfg);
+        assert!((d - 0.125f32.sqrt()).abs() < 1e-6, "{d}");
+    }
+
+    #[test]
+    fn pixels_off_the_mask_cost_outside_cost() {
+        // The bigger object's box has a hole where the smaller one's only pixel lands.
+        let a = object(0, 0, &[&[1]], |_, _| [50, 50, 50]);
+        let b = object(0, 0, &[&[1, 0, 1]], |_, _| [50, 50, 50]);
+        // b's centroid is x = 1 (the hole); a maps its pixel onto it at identity.
+        let d = dissimilarity(
+            &a,
+            &b,
+            &Transform::IDENTITY,
+            &DissimilarityConfig::default(),
+        );
+        assert_eq!(d, 1.0);
+        let onto = Transform {
+            dx: 1.0,
+            ..Transform::IDENTITY
+        };
+        assert_eq!(
+            dissimilarity(&a, &b, &onto, &DissimilarityConfig::default()),
+            0.0
+        );
+    }
+
+    #[test]
+    fn smaller_object_is_mapped_and_direction_reported() {
+        let small = object(0, 0, &[&[1]], |_, _| [0, 0, 0]);
+        let big = object(0, 0, &[&[1, 1, 1]], |_, _| [0, 0, 0]);
+        let cfg = DissimilarityConfig::default();
+        assert!(PairProblem::new(&small, &big, &cfg).first_is_smaller());
+        assert!(!PairProblem::new(&big, &small, &cfg).first_is_smaller());
+        assert_eq!(PairProblem::new(&big, &small, &cfg).samples(), 1);
+    }
+
+    #[test]
+    fn scale_maps_about_the_centroids() {
+        // Small: 3 pixels at x = -1, 0, 1 around its centroid; big: 5 pixels; with kx = 2 the small
+        // pixels land on big columns -2, 0, 2 (relative), whose colours we make equal to the small ones.
+        let small = object(0, 0, &[&[1, 1, 1]], |x, _| [x as u8 * 100, 0, 0]);
+        let big = object(10, 0, &[&[1, 1, 1, 1, 1]], |x, _| match x - 10 {
+            0 => [0, 0, 0],
+            2 => [100, 0, 0],
+            4 => [200, 0, 0],
+            _ => [255, 255, 255],
+        });
+        let cfg = DissimilarityConfig::default();
+        let p = PairProblem::new(&small, &big, &cfg);
+        let k2 = Transform {
+            kx: 2.0,
+            ..Transform::IDENTITY
+        };
+        assert_eq!(p.evaluate(&k2), 0.0);
+        assert!(p.evaluate(&Transform::IDENTITY) > 0.3);
+    }
+
+    #[test]
+    fn sampling_is_strided_and_bounded() {
+        let m = full(10, 10);
+        let a = object(0, 0, &rows(&m), |x, y| [x as u8, y as u8, 0]);
+        let b = object(0, 0, &rows(&full(12, 12)), |x, y| [x as u8, y as u8, 0]);
+        let cfg = DissimilarityConfig {
+            max_samples: 7,
+            ..DissimilarityConfig::default()
+        };
+        let p = PairProblem::new(&a, &b, &cfg);
+        assert_eq!(p.samples(), 7);
+        // Ranks 0, 14, 28, ..., 85 of 100: the first sample is the top-left pixel, the last in row 8.
+        assert_eq!((p.sx[0], p.sy[0]), (-4.5, -4.5));
+        assert_eq!((p.sx[6], p.sy[6]), (0.5, 3.5));
+        let all = PairProblem::new(&a, &b, &DissimilarityConfig::default());
+        assert_eq!(all.samples(), 100);
+    }
+
+    #[test]
+    fn empty_object_costs_outside_cost() {
+        let a = object(0, 0, &[&[0, 0]], |_, _| [0, 0, 0]);
+        let b = object(0, 0, &[&[1, 1]], |_, _| [0, 0, 0]);
+        let cfg = DissimilarityConfig {
+            outside_cost: 0.75,
+            ..DissimilarityConfig::default()
+        };
+        assert_eq!(dissimilarity(&a, &b, &Transform::IDENTITY, &cfg), 0.75);
+    }
+
+    #[test]
+    fn validate_rejects_bad_values() {
+        assert!(DissimilarityConfig::default().validate().is_ok());
+        let bad = DissimilarityConfig {
+            outside_cost: 1.5,
+            ..DissimilarityConfig::default()
+        };
+        assert!(bad.validate().is_err());
+        let nan = DissimilarityConfig {
+            outside_cost: f32::NAN,
+            ..DissimilarityConfig::default()
+        };
+        assert!(nan.validate().is_err());
+        let zero = DissimilarityConfig {
+            max_samples: 0,
+            ..DissimilarityConfig::default()
+        };
+        assert!(zero.validate().is_err());
+    }
+
+    #[test]
+    fn config_round_trips_through_json() {
+        let cfg = DissimilarityConfig {
+            outside_cost: 0.8,
+            max_samples: 99,
+        };
+        let s = serde_json::to_string(&cfg).unwrap();
+        assert_eq!(
+            serde_json::from_str::<DissimilarityConfig>(&s).unwrap(),
+            cfg
+        );
+        assert_eq!(
+            serde_json::from_str::<DissimilarityConfig>("{}").unwrap(),
+            DissimilarityConfig::default()
+        );
+        assert!(serde_json::from_str::<DissimilarityConfig>("{\"nope\":1}").is_err());
+    }
+}

@@ -1,1 +1,624 @@
-//! TODO: genetic algorithm (being written).
+//! The genetic algorithm that finds, per object pair, the transform of eq. 4 minimising the
+//! dissimilarity of eq. 3 (paper, step 4), plus an exhaustive solver to compare it with.
+//!
+//! The search space is the paper's 20-bit [`Chromosome`] decoded through a [`Calibration`] (eq. 5).
+//! The GA ([`optimise`], or [`GaWorkspace::optimise`] to reuse buffers):
+//! 1. an initial population of [`GaConfig::population`] chromosomes, uniformly random; with
+//!    [`InitialPopulation::RandomWithIdentity`] (the default, a roadwatch addition) the first one is the
+//!    chromosome nearest the identity transform, because after centroid alignment the same vehicle in
+//!    consecutive frames is usually close to it;
+//! 2. fitness `1 / (D + C)` with `D` the dissimilarity and `C` = [`GaConfig::fitness_offset`];
+//! 3. for [`GaConfig::generations`] generations: the [`GaConfig::elitism`] best chromosomes are copied
+//!    unchanged (0 = the paper's plain generational GA), the rest of the new population comes from pairs
+//!    of parents chosen by roulette wheel, recombined by one-point crossover with probability
+//!    [`GaConfig::crossover_probability`] (copied otherwise), then mutated bit by bit with probability
+//!    [`GaConfig::mutation_probability`];
+//! 4. the result is the best chromosome evaluated in any generation.
+//!
+//! Evaluations are memoised per call: a chromosome seen before in the same call (an elite, a clone
+//! from selection without crossover or mutation) costs no new evaluation. [`Solution::evaluations`]
+//! counts the evaluations actually made.
+
+mod chromosome;
+mod exhaustive;
+mod operators;
+
+pub use chromosome::{
+    CHROMOSOME_BITS, CHROMOSOME_COUNT, Calibration, Chromosome, DEFAULT_SCALE_OFFSET,
+    DEFAULT_SCALE_STEP, DEFAULT_SHIFT_OFFSET, SCALE_BITS, SCALE_CODE_MAX, SHIFT_BITS,
+    SHIFT_CODE_MAX,
+};
+pub use exhaustive::exhaustive;
+pub use operators::{crossover, mutate, random_cut, roulette};
+
+use crate::config::{ConfigError, check_range};
+use crate::dissimilarity::PairProblem;
+use crate::report::Transform;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// Default population size.
+///
+/// roadwatch choice: with [`DEFAULT_GENERATIONS`] this bounds a pair at 1,221 evaluations (about 0.12%
+/// of the 2^20 chromosomes) and reaches the exhaustive optimum within a few percent on real highway
+/// pairs (tests/ga_highway.rs).
+pub const DEFAULT_POPULATION: u32 = 30;
+/// Default number of generations after the initial one (the stop criterion).
+///
+/// roadwatch choice: "a few dozen" as in the paper; see [`DEFAULT_POPULATION`].
+pub const DEFAULT_GENERATIONS: u32 = 40;
+/// Default probability that a pair of parents is recombined by one-point crossover (paper: 0.6).
+pub const DEFAULT_CROSSOVER_PROBABILITY: f64 = 0.6;
+/// Default probability that each bit of a child flips (paper: 0.03 per bit).
+pub const DEFAULT_MUTATION_PROBABILITY: f64 = 0.03;
+/// Default offset `C` of the fitness `1 / (D + C)`, same unit as the dissimilarity (0..=1).
+///
+/// roadwatch choice: the paper adds a constant so that `D = 0` has a finite fitness; 0.01 keeps the
+/// fitness ratio between a good match (D ~ 0.05) and a transform that leaves the target (D ~ 1) near
+/// 17, a strong but not degenerate roulette-wheel pressure.
+pub const DEFAULT_FITNESS_OFFSET: f64 = 0.01;
+/// Default number of best chromosomes copied unchanged into the next generation.
+///
+/// roadwatch choice: the paper's GA has no elitism (set 0 for the paper-exact algorithm); keeping the
+/// best one makes the best dissimilarity non-increasing over generations and costs no evaluation
+/// thanks to the memo.
+pub const DEFAULT_ELITISM: u32 = 1;
+/// Default seed of the GA's random numbers (roadwatch choice: any fixed value; runs are reproducible).
+pub const DEFAULT_SEED: u64 = 0x5EED_0006;
+/// Largest accepted population.
+pub const MAX_POPULATION: u32 = 100_000;
+/// Largest accepted number of generations.
+pub const MAX_GENERATIONS: u32 = 100_000;
+
+/// How the first generation is made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialPopulation {
+    /// Uniformly random chromosomes (paper).
+    Random,
+    /// Uniformly random chromosomes, the first replaced by the one nearest the identity transform
+    /// (roadwatch default).
+    #[default]
+    RandomWithIdentity,
+}
+
+/// Settings of the genetic algorithm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GaConfig {
+    /// Chromosomes per generation (2..=100000).
+    pub population: u32,
+    /// Generations after the initial one (0..=100000); the only stop criterion.
+    pub generations: u32,
+    /// Probability that two selected parents are recombined (0..=1).
+    pub crossover_probability: f64,
+    /// Probability that each bit of a child flips (0..=1).
+    pub mutation_probability: f64,
+    /// `C` in the fitness `1 / (D + C)` (greater than 0, at most 10).
+    pub fitness_offset: f64,
+    /// Code-to-transform mapping (eq. 5).
+    pub calibration: Calibration,
+    /// Best chromosomes copied unchanged into each new generation (0 = paper; below `population`).
+    pub elitism: u32,
+    /// How the first generation is made.
+    pub initial_population: InitialPopulation,
+    /// Seed for [`GaConfig::rng`].
+    pub seed: u64,
+}
+
+impl Default for GaConfig {
+    fn default() -> Self {
+        Self {
+            population: DEFAULT_POPULATION,
+            generations: DEFAULT_GENERATIONS,
+            crossover_probability: DEFAULT_CROSSOVER_PROBABILITY,
+            mutation_probability: DEFAULT_MUTATION_PROBABILITY,
+            fitness_offset: DEFAULT_FITNESS_OFFSET,
+            calibration: Calibration::default(),
+            elitism: DEFAULT_ELITISM,
+            initial_population: InitialPopulation::default(),
+            seed: DEFAULT_SEED,
+        }
+    }
+}
+
+impl GaConfig {
+    /// Checks every field's range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_range("ga.population", self.population, 2, MAX_POPULATION)?;
+        check_range("ga.generations", self.generations, 0, MAX_GENERATIONS)?;
+        check_range(
+            "ga.crossover_probability",
+            self.crossover_probability,
+            0.0,
+            1.0,
+        )?;
+        check_range(
+            "ga.mutation_probability",
+            self.mutation_probability,
+            0.0,
+            1.0,
+        )?;
+        check_range("ga.fitness_offset", self.fitness_offset, 1e-9, 10.0)?;
+        if self.elitism >= self.population {
+            return Err(ConfigError::invalid(
+                "ga.elitism",
+                format!(
+                    "{} must be below the population ({})",
+                    self.elitism, self.population
+                ),
+            ));
+        }
+        self.calibration.validate()
+    }
+
+    /// A random number generator seeded from [`seed`](Self::seed).
+    pub fn rng(&self) -> ChaCha8Rng {
+        ChaCha8Rng::seed_from_u64(self.seed)
+    }
+
+    /// Upper bound on the objective evaluations of one [`optimise`] call.
+    pub fn max_evaluations(&self) -> u32 {
+        let pop = self.population.max(2) as u64;
+        let elite = (self.elitism as u64).min(pop - 1);
+        let total = pop + self.generations as u64 * (pop - elite);
+        total.min(CHROMOSOME_COUNT as u64) as u32
+    }
+}
+
+/// The best transform found for one pair.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Solution {
+    /// The best chromosome.
+    pub chromosome: Chromosome,
+    /// Its transform (eq. 4), mapping the smaller object onto the bigger one.
+    pub transform: Transform,
+    /// Its dissimilarity (eq. 3), 0..=1.
+    pub dissimilarity: f32,
+    /// Objective evaluations made (repeated chromosomes are not re-evaluated).
+    pub evaluations: u32,
+}
+
+/// Runs the genetic algorithm on one pair with fresh buffers; see [`GaWorkspace::optimise`] to reuse them.
+pub fn optimise(problem: &PairProblem, cfg: &GaConfig, rng: &mut ChaCha8Rng) -> Solution {
+    GaWorkspace::new().optimise(problem, cfg, rng)
+}
+
+/// Buffers of the genetic algorithm, kept between calls so that steady-state optimisation allocates
+/// nothing: populations, scores, the roulette wheel and the memo of evaluated chromosomes.
+#[derive(Debug, Clone, Default)]
+pub struct GaWorkspace {
+    population: Vec<Chromosome>,
+    next: Vec<Chromosome>,
+    scores: Vec<f32>,
+    cumulative: Vec<f64>,
+    order: Vec<u32>,
+    memo: Memo,
+}
+
+impl GaWorkspace {
+    /// Empty buffers; they grow on the first call.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Runs the genetic algorithm (module documentation) on `problem`, drawing from `rng`.
+    ///
+    /// The same `cfg` and `rng` state give the same result. `cfg` should have passed
+    /// [`GaConfig::validate`]; out-of-range values are clamped (population at least 2, elitism below
+    /// the population), and probabilities outside 0..=1 act as 0 or 1.
+    pub fn optimise(
+        &mut self,
+        problem: &PairProblem,
+        cfg: &GaConfig,
+        rng: &mut ChaCha8Rng,
+    ) -> Solution {
+        let pop = cfg.population.max(2) as usize;
+        let elite = (cfg.elitism as usize).min(pop - 1);
+        let cal = &cfg.calibration;
+        let offset = cfg.fitness_offset;
+        self.memo.begin(cfg.max_evaluations() as usize);
+        let mut evaluations = 0u32;
+
+        self.population.clear();
+        if cfg.initial_population == InitialPopulation::RandomWithIdentity {
+            self.population.push(cal.nearest(&Transform::IDENTITY));
+        }
+        while self.population.len() < pop {
+            self.population
+                .push(Chromosome::from_bits(rng.random_range(0..CHROMOSOME_COUNT)));
+        }
+
+        let mut best = (f32::INFINITY, Chromosome::default());
+        self.score_population(problem, cal, &mut evaluations, &mut best);
+
+        for _ in 0..cfg.generations {
+            // Roulette wheel over fitness 1 / (D + C).
+            self.cumulative.clear();
+            let mut total = 0.0f64;
+            for &d in &self.scores {
+                total += 1.0 / (d as f64 + offset);
+                self.cumulative.push(total);
+            }
+
+            // Elites: the `elite` best of this generation, ties to the earlier one.
+            self.next.clear();
+            if elite > 0 {
+                self.order.clear();
+                self.order.extend(0..pop as u32);
+                let scores = &self.scores;
+                self.order.sort_by(|&a, &b| {
+                    scores[a as usize]
+                        .total_cmp(&scores[b as usize])
+                        .then(a.cmp(&b))
+                });
+                self.next.extend(
+                    self.order[..elite]
+                        .iter()
+                        .map(|&i| self.population[i as usize]),
+                );
+            }
+
+            while self.next.len() < pop {
+                let a = self.population[roulette(&self.cumulative, rng)];
+                let b = self.population[roulette(&self.cumulative, rng)];
+                let (a, b) = if rng.random::<f64>() < cfg.crossover_probability {
+                    crossover(a, b, random_cut(rng))
+                } else {
+                    (a, b)
+                };
+                self.next.push(mutate(a, cfg.mutation_probability, rng));
+                if self.next.len() < pop {
+                    self.next.push(mutate(b, cfg.mutation_probability, rng));
+                }
+            }
+            std::mem::swap(&mut self.population, &mut self.next);
+            self.score_population(problem, cal, &mut evaluations, &mut best);
+        }
+
+        Solution {
+            chromosome: best.1,
+            transform: best.1.decode(cal),
+            dissimilarity: best.0,
+            evaluations,
+        }
+    }
+
+    /// Scores the current population through the memo and updates the best seen.
+    fn score_population(
+        &mut self,
+        problem: &PairProblem,
+        cal: &Calibration,
+        evaluations: &mut u32,
+        best: &mut (f32, Chromosome),
+    ) {
+        self.scores.clear();
+        for &c in &self.population {
+            let d = match self.memo.get(c) {
+                Some(d) => d,
+                None => {
+                    let d = problem.evaluate(&c.decode(cal));
+                    self.memo.insert(c, d);
+                    *evaluations += 1;
+                    d
+                }
+            };
+            if d < best.0 || (d == best.0 && c < best.1) {
+                *best = (d, c);
+            }
+            self.scores.push(d);
+        }
+    }
+}
+
+/// One slot of the memo: valid when `stamp` equals the memo's current stamp.
+#[derive(Debug, Clone, Copy, Default)]
+struct Slot {
+    stamp: u32,
+    key: u32,
+    value: f32,
+}
+
+/// Open-addressing hash map from chromosome to dissimilarity, cleared in O(1) per call by bumping a
+/// stamp. Sized to at least twice the most entries a call can insert, so it never fills.
+#[derive(Debug, Clone, Default)]
+struct Memo {
+    slots: Vec<Slot>,
+    stamp: u32,
+    shift: u32,
+}
+
+impl Memo {
+    /// Starts a new call that will insert at most `max_entries` keys.
+    fn begin(&mut self, max_entries: usize) {
+        let want = (max_entries.max(1) * 2).next_power_of_two().max(64);
+        if self.slots.len() < want {
+            self.slots = vec![Slot::default(); want];
+            self.stamp = 0;
+        }
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.slots.fill(Slot::default());
+            self.stamp = 1;
+        }
+        self.shift = 32 - self.slots.len().trailing_zeros();
+    }
+
+    #[inline]
+    fn home(&self, key: u32) -> usize {
+        (key.wrapping_mul(0x9E37_79B1) >> self.shift) as usize
+    }
+
+    #[inline]
+    fn get(&self, c: Chromosome) -> Option<f32> {
+        let mask = self.slots.len() - 1;
+        let mut i = self.home(c.bits());
+        loop {
+            let s = self.slots[i];
+            if s.stamp != self.stamp {
+                return None;
+            }
+            if s.key == c.bits() {
+                return Some(s.value);
+            }
+            i = (i + 1) & mask;
+        }
+    }
+
+    #[inline]
+    fn insert(&mut self, c: Chromosome, value: f32) {
+        let mask = self.slots.len() - 1;
+        let mut i = self.home(c.bits());
+        while self.slots[i].stamp == self.stamp && self.slots[i].key != c.bits() {
+            i = (i + 1) & mask;
+        }
+        self.slots[i] = Slot {
+            stamp: self.stamp,
+            key: c.bits(),
+            value,
+        };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dissimilarity::DissimilarityConfig;
+    use crate::dissimilarity::tests::object;
+
+    /// A textured object and a copy scaled by (sx, sy) and shifted by (dx, dy) relative to the
+    /// centroid, with the smaller object first. The copy's mask is the scaled ellipse grown by 30%,
+    /// so that under the true transform no pixel falls off it through rounding.
+    fn pair(sx: f32, sy: f32, dx: f32, dy: f32) -> (crate::DetectedObject, crate::DetectedObject) {
+        let tex = |u: f32, v: f32| -> [u8; 3] {
+            let r = 128.0 + 100.0 * (u * 0.45).sin() * (v * 0.3).cos();
+            let g = 128.0 + 90.0 * (u * 0.2 + v * 0.35).sin();
+            let b = 128.0 + 80.0 * (v * 0.5).sin();
+            [r as u8, g as u8, b as u8]
+        };
+        // Small: an ellipse-ish blob 21x15 around (10, 7).
+        let (w, h) = (21usize, 15usize);
+        let mut small_rows = vec![vec![0u8; w]; h];
+        for (y, row) in small_rows.iter_mut().enumerate() {
+            for (x, m) in row.iter_mut().enumerate() {
+                let (u, v) = (x as f32 - 10.0, y as f32 - 7.0);
+                *m = ((u / 10.5).powi(2) + (v / 7.5).powi(2) <= 1.0) as u8;
+            }
+        }
+        let rows: Vec<&[u8]> = small_rows.iter().map(|r| r.as_slice()).collect();
+        let small = object(100, 100, &rows, |x, y| {
+            tex(x as f32 - 110.0, y as f32 - 107.0)
+        });
+        let (cx, cy) = small.centroid;
+        // Big: a 41x31 box whose mask is symmetric about (20, 15), so that is its centroid; the texture
+        // is the small one mapped by u -> s * u + d relative to that centroid.
+        let (bw, bh) = (41usize, 31usize);
+        let mut big_rows = vec![vec![0u8; bw]; bh];
+        for (y, row) in big_rows.iter_mut().enumerate() {
+            for (x, m) in row.iter_mut().enumerate() {
+                let u = (x as f32 - 20.0) / sx;
+                let v = (y as f32 - 15.0) / sy;
+                *m = ((u / 10.5).powi(2) + (v / 7.5).powi(2) <= 1.3 * 1.3) as u8;
+            }
+        }
+        let rows: Vec<&[u8]> = big_rows.iter().map(|r| r.as_slice()).collect();
+        // Colour of the big pixel = small texture at its preimage (relative to the small centroid).
+        let big = object(300, 50, &rows, |x, y| {
+            let u = (x as f32 - 320.0 - dx) / sx;
+            let v = (y as f32 - 65.0 - dy) / sy;
+            tex(u + cx - 110.0, v + cy - 107.0)
+        });
+        assert_eq!(big.centroid, (320.0, 65.0));
+        (small, big)
+    }
+
+    #[test]
+    fn ga_finds_a_known_scale_and_shift() {
+        // The big object is the small one scaled by 1.2 x 1.1 and shifted by (2, -1) px.
+        let (small, big) = pair(1.2, 1.1, 2.0, -1.0);
+        let problem = PairProblem::new(&small, &big, &DissimilarityConfig::default());
+        assert!(problem.first_is_smaller());
+        let cfg = GaConfig::default();
+        let truth = cfg.calibration.nearest(&Transform {
+            kx: 1.2,
+            ky: 1.1,
+            dx: 2.0,
+            dy: -1.0,
+        });
+        let truth_d = problem.evaluate(&truth.decode(&cfg.calibration));
+        let id_d = problem.evaluate(&Transform::IDENTITY);
+        assert!(truth_d < 0.5 * id_d, "truth {truth_d}, identity {id_d}");
+        let s = optimise(&problem, &cfg, &mut cfg.rng());
+        let t = s.transform;
+        assert!((t.kx - 1.2).abs() <= 0.05, "{t:?}");
+        assert!((t.ky - 1.1).abs() <= 0.05, "{t:?}");
+        assert!(
+            (t.dx - 2.0).abs() <= 1.0 && (t.dy + 1.0).abs() <= 1.0,
+            "{t:?}"
+        );
+        assert!(
+            s.dissimilarity <= truth_d * 1.05,
+            "{} vs {truth_d}",
+            s.dissimilarity
+        );
+        assert!(s.evaluations <= cfg.max_evaluations());
+        assert_eq!(problem.evaluate(&t), s.dissimilarity);
+    }
+
+    #[test]
+    fn ga_matches_exhaustive_on_a_synthetic_pair() {
+        let (small, big) = pair(1.1, 1.25, -1.0, 3.0);
+        let problem = PairProblem::new(
+            &small,
+            &big,
+            &DissimilarityConfig {
+                max_samples: 64,
+                ..DissimilarityConfig::default()
+            },
+        );
+        let cfg = GaConfig::default();
+        let ex = exhaustive(&problem, &cfg.calibration);
+        assert_eq!(ex.evaluations, CHROMOSOME_COUNT);
+        assert_eq!(problem.evaluate(&ex.transform), ex.dissimilarity);
+        let s = optimise(&problem, &cfg, &mut cfg.rng());
+        assert!(s.dissimilarity >= ex.dissimilarity);
+        assert!(
+            s.dissimilarity <= ex.dissimilarity * 1.1 + 1e-3,
+            "ga {} exhaustive {}",
+            s.dissimilarity,
+            ex.dissimilarity
+        );
+    }
+
+    #[test]
+    fn same_seed_same_result_and_workspace_reuse_is_transparent() {
+        let (small, big) = pair(1.15, 1.05, 0.0, 0.0);
+        let problem = PairProblem::new(&small, &big, &DissimilarityConfig::default());
+        let cfg = GaConfig {
+            elitism: 0,
+            initial_population: InitialPopulation::Random,
+            ..GaConfig::default()
+        };
+        let a = optimise(&problem, &cfg, &mut cfg.rng());
+        let b = optimise(&problem, &cfg, &mut cfg.rng());
+        assert_eq!(a, b);
+        let mut ws = GaWorkspace::new();
+        let mut rng = cfg.rng();
+        let c = ws.optimise(&problem, &cfg, &mut rng);
+        assert_eq!(a, c);
+        // A second call on the same workspace from the same rng state gives the same answer too.
+        let d = ws.optimise(&problem, &cfg, &mut cfg.rng());
+        assert_eq!(a, d);
+        // A different seed explores differently (the count of evaluations is a sensitive witness).
+        let other = GaConfig {
+            seed: 99,
+            ..cfg.clone()
+        };
+        let e = optimise(&problem, &other, &mut other.rng());
+        assert!(e != a);
+    }
+
+    #[test]
+    fn memo_counts_only_new_chromosomes() {
+        let (small, big) = pair(1.0, 1.0, 0.0, 0.0);
+        let problem = PairProblem::new(&small, &big, &DissimilarityConfig::default());
+        // No crossover and no mutation: after the first generation only clones appear.
+        let cfg = GaConfig {
+            crossover_probability: 0.0,
+            mutation_probability: 0.0,
+            ..GaConfig::default()
+        };
+        let s = optimise(&problem, &cfg, &mut cfg.rng());
+        assert!(s.evaluations <= cfg.population, "{}", s.evaluations);
+        // Identity is seeded and is the exact optimum here.
+        assert_eq!(s.dissimilarity, 0.0);
+        assert_eq!(s.transform, Transform::IDENTITY);
+    }
+
+    #[test]
+    fn memo_returns_what_was_inserted() {
+        let mut m = Memo::default();
+        m.begin(10);
+        for k in 0..20u32 {
+            m.insert(Chromosome::from_bits(k * 4099), k as f32);
+        }
+        for k in 0..20u32 {
+            assert_eq!(m.get(Chromosome::from_bits(k * 4099)), Some(k as f32));
+        }
+        assert_eq!(m.get(Chromosome::from_bits(1)), None);
+        m.begin(10);
+        assert_eq!(m.get(Chromosome::from_bits(4099)), None);
+    }
+
+    #[test]
+    fn elitism_keeps_the_best_non_increasing() {
+        let (small, big) = pair(1.2, 1.2, 0.0, 0.0);
+        let problem = PairProblem::new(&small, &big, &DissimilarityConfig::default());
+        let mut last = f32::INFINITY;
+        for generations in [0u32, 5, 10, 20] {
+            let cfg = GaConfig {
+                generations,
+                ..GaConfig::default()
+            };
+            let s = optimise(&problem, &cfg, &mut cfg.rng());
+            assert!(s.dissimilarity <= last);
+            last = s.dissimilarity;
+            assert!(s.evaluations <= cfg.max_evaluations());
+        }
+    }
+
+    #[test]
+    fn validate_rejects_bad_values() {
+        assert!(GaConfig::default().validate().is_ok());
+        for bad in [
+            GaConfig {
+                population: 1,
+                ..GaConfig::default()
+            },
+            GaConfig {
+                elitism: 30,
+                ..GaConfig::default()
+            },
+            GaConfig {
+                mutation_probability: 1.5,
+                ..GaConfig::default()
+            },
+            GaConfig {
+                crossover_probability: f64::NAN,
+                ..GaConfig::default()
+            },
+            GaConfig {
+                fitness_offset: 0.0,
+                ..GaConfig::default()
+            },
+            GaConfig {
+                calibration: Calibration {
+                    scale_step: -1.0,
+                    ..Calibration::default()
+                },
+                ..GaConfig::default()
+            },
+        ] {
+            assert!(bad.validate().is_err(), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn config_serde() {
+        let cfg = GaConfig {
+            initial_population: InitialPopulation::Random,
+            ..GaConfig::default()
+        };
+        let s = serde_json::to_string(&cfg).unwrap();
+        assert!(s.contains("\"random\""), "{s}");
+        assert_eq!(serde_json::from_str::<GaConfig>(&s).unwrap(), cfg);
+        let partial: GaConfig =
+            serde_json::from_str("{\"population\": 8, \"calibration\": {\"shift_offset\": -4}}")
+                .unwrap();
+        assert_eq!(partial.population, 8);
+        assert_eq!(partial.calibration.shift_offset, -4.0);
+        assert_eq!(partial.calibration.scale_step, DEFAULT_SCALE_STEP);
+        assert!(serde_json::from_str::<GaConfig>("{\"populaton\": 8}").is_err());
+    }
+}
