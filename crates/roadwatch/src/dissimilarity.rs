@@ -84,27 +84,34 @@ impl DissimilarityConfig {
 /// for every coordinate that can land inside a patch (patch sides are at most 16384 px).
 const ROUND_OFFSET: f32 = 16_384.0;
 
+/// One sample of the smaller object: position relative to its centroid and colour divided by
+/// [`MAX_RGB_DISTANCE`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Sample {
+    x: f32,
+    y: f32,
+    c: [f32; 3],
+}
+
 /// One object pair prepared for repeated evaluation of eq. 3 under different transforms.
 ///
 /// Built once per pair; [`evaluate`](Self::evaluate) then allocates nothing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PairProblem {
-    /// Sample x coordinates of the smaller object, relative to its centroid.
-    sx: Vec<f32>,
-    /// Sample y coordinates of the smaller object, relative to its centroid.
-    sy: Vec<f32>,
-    /// Sample colours of the smaller object, divided by [`MAX_RGB_DISTANCE`].
-    scol: Vec<[f32; 3]>,
-    /// Colours of the bigger object's box, divided by [`MAX_RGB_DISTANCE`], row-major; `inside`
-    /// tells which of them belong to its mask.
-    bcol: Vec<[f32; 3]>,
-    /// 1 where the bigger object's box pixel is in its mask.
-    inside: Vec<bool>,
-    /// Width of the bigger object's lookup.
+    /// Samples of the smaller object.
+    samples: Vec<Sample>,
+    /// The bigger object's box with a one-pixel border, row-major, `(bw + 2) x (bh + 2)`: colour divided
+    /// by [`MAX_RGB_DISTANCE`] in lanes 0..3, 1.0 in lane 3 for a mask pixel, 0.0 for a pixel off the
+    /// mask or on the border. Mapped coordinates are clamped onto the border, so one lookup decides
+    /// both "inside" and the colour.
+    lut: Vec<[f32; 4]>,
+    /// Row stride of `lut`, `bw + 2`.
+    stride: usize,
+    /// Width of the bigger object's box.
     bw: i32,
-    /// Height of the bigger object's lookup.
+    /// Height of the bigger object's box.
     bh: i32,
-    /// Bigger object's centroid minus its box origin, plus the rounding offset.
+    /// Bigger object's centroid minus its box origin, plus 0.5 (rounding) and the rounding offset.
     box_x: f32,
     /// Same for y.
     box_y: f32,
@@ -138,12 +145,9 @@ impl PairProblem {
             })
             .sum::<usize>();
         let wanted = count.min(cfg.max_samples.max(1) as usize);
-        let mut sx = Vec::with_capacity(wanted);
-        let mut sy = Vec::with_capacity(wanted);
-        let mut scol = Vec::with_capacity(wanted);
+        let mut samples = Vec::with_capacity(wanted);
         // Sample j takes the pixel of rank floor(j * count / wanted): `next` is the next rank wanted.
         let mut rank = 0usize;
-        let mut j = 0usize;
         let mut next = 0usize;
         let (cx, cy) = small.centroid;
         'rows: for y in 0..sh {
@@ -152,40 +156,40 @@ impl PairProblem {
                 if m == 0 {
                     continue;
                 }
-                if j < wanted && rank == next {
+                if rank == next {
                     let c = small.patch.pixel(x as u32, y);
-                    sx.push((small.bbox.x + x as u32) as f32 - cx);
-                    sy.push((small.bbox.y + y) as f32 - cy);
-                    scol.push(normalise(c));
-                    j += 1;
-                    if j == wanted {
+                    samples.push(Sample {
+                        x: (small.bbox.x + x as u32) as f32 - cx,
+                        y: (small.bbox.y + y) as f32 - cy,
+                        c: normalise(c),
+                    });
+                    if samples.len() == wanted {
                         break 'rows;
                     }
-                    next = j * count / wanted;
+                    next = samples.len() * count / wanted;
                 }
                 rank += 1;
             }
         }
 
-        // Lookup of the bigger object's box.
+        // Lookup of the bigger object's box, with a border of "outside" pixels.
         let (bw, bh) = common_size(big);
-        let mut bcol = Vec::with_capacity(bw as usize * bh as usize);
-        let mut inside = Vec::with_capacity(bw as usize * bh as usize);
+        let stride = bw as usize + 2;
+        let mut lut = vec![[0.0f32; 4]; stride * (bh as usize + 2)];
         for y in 0..bh {
             let row = &big.mask.row(y)[..bw as usize];
-            for (x, &m) in row.iter().enumerate() {
-                bcol.push(normalise(big.patch.pixel(x as u32, y)));
-                inside.push(m != 0);
+            let out = &mut lut[(y as usize + 1) * stride + 1..][..bw as usize];
+            for (x, (&m, o)) in row.iter().zip(out.iter_mut()).enumerate() {
+                let [r, g, b] = normalise(big.patch.pixel(x as u32, y));
+                *o = [r, g, b, if m != 0 { 1.0 } else { 0.0 }];
             }
         }
 
         let outside_cost = cfg.outside_cost;
         Self {
-            sx,
-            sy,
-            scol,
-            bcol,
-            inside,
+            samples,
+            lut,
+            stride,
             bw: bw as i32,
             bh: bh as i32,
             box_x: big.centroid.0 - big.bbox.x as f32 + 0.5 + ROUND_OFFSET,
@@ -204,14 +208,14 @@ impl PairProblem {
 
     /// Number of the smaller object's pixels compared per evaluation.
     pub fn samples(&self) -> usize {
-        self.scol.len()
+        self.samples.len()
     }
 
     /// The dissimilarity (eq. 3) of the pair under `t`, in `0..=1` (or up to `outside_cost`).
     ///
     /// With no samples (an empty smaller object) the result is `outside_cost`.
     pub fn evaluate(&self, t: &Transform) -> f32 {
-        let n = self.scol.len();
+        let n = self.samples.len();
         if n == 0 {
             return self.outside_cost;
         }
@@ -219,27 +223,23 @@ impl PairProblem {
         let oy = self.box_y + t.dy;
         let (kx, ky) = (t.kx, t.ky);
         let (bw, bh) = (self.bw, self.bh);
-        let bcol = &self.bcol[..];
-        let inside = &self.inside[..];
+        let stride = self.stride;
+        let lut = &self.lut[..];
+        let outside_sq = self.outside_sq;
+        let off = ROUND_OFFSET as i32;
         let mut sum = 0.0f32;
-        for ((&x, &y), c) in self.sx.iter().zip(&self.sy[..n]).zip(&self.scol[..n]) {
-            // Truncation of a value made positive by ROUND_OFFSET is floor; +0.5 (in box_x) rounds.
-            let ix = (kx * x + ox) as i32 - ROUND_OFFSET as i32;
-            let iy = (ky * y + oy) as i32 - ROUND_OFFSET as i32;
-            if ix < 0 || iy < 0 || ix >= bw || iy >= bh {
-                sum += self.outside_sq;
-                continue;
-            }
-            let k = (iy * bw + ix) as usize;
-            if !inside[k] {
-                sum += self.outside_sq;
-                continue;
-            }
-            let b = bcol[k];
-            let d0 = c[0] - b[0];
-            let d1 = c[1] - b[1];
-            let d2 = c[2] - b[2];
-            sum += d0 * d0 + d1 * d1 + d2 * d2;
+        for s in &self.samples {
+            // Truncating a value made positive by ROUND_OFFSET is floor, and box_x holds +0.5: this
+            // rounds. Anything left of or above the box clamps to -1, anything past it to bw / bh,
+            // both on the border (wrapping_sub keeps a saturated i32::MIN far past the box too).
+            let ix = ((kx * s.x + ox) as i32).wrapping_sub(off).clamp(-1, bw) + 1;
+            let iy = ((ky * s.y + oy) as i32).wrapping_sub(off).clamp(-1, bh) + 1;
+            let b = lut[iy as usize * stride + ix as usize];
+            let d0 = s.c[0] - b[0];
+            let d1 = s.c[1] - b[1];
+            let d2 = s.c[2] - b[2];
+            let d = d0 * d0 + d1 * d1 + d2 * d2;
+            sum += if b[3] > 0.5 { d } else { outside_sq };
         }
         (sum / n as f32).sqrt()
     }
@@ -430,6 +430,45 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn rounding_at_the_box_edges_and_extreme_transforms() {
+        // One pixel mapped onto a 1x1 target: within half a pixel it lands, past that it leaves.
+        let a = object(0, 0, &[&[1]], |_, _| [50, 50, 50]);
+        let b = object(7, 3, &[&[1]], |_, _| [50, 50, 50]);
+        let p = PairProblem::new(&a, &b, &DissimilarityConfig::default());
+        let shifted = |dx: f32, dy: f32| Transform {
+            dx,
+            dy,
+            ..Transform::IDENTITY
+        };
+        for (dx, dy, want) in [
+            (0.4, 0.0, 0.0),
+            (-0.4, 0.0, 0.0),
+            (0.0, -0.4, 0.0),
+            (0.6, 0.0, 1.0),
+            (-0.6, 0.0, 1.0),
+            (0.0, 0.6, 1.0),
+            (0.0, -0.6, 1.0),
+            (-1e9, 0.0, 1.0),
+            (1e9, 1e9, 1.0),
+            (f32::NAN, 0.0, 1.0),
+        ] {
+            assert_eq!(p.evaluate(&shifted(dx, dy)), want, "dx {dx} dy {dy}");
+        }
+        let huge = Transform {
+            kx: 1e30,
+            ky: -1e30,
+            dx: 0.0,
+            dy: 0.0,
+        };
+        // The pixel sits on the centroid (x = 0), so any scale keeps it there.
+        assert_eq!(p.evaluate(&huge), 0.0);
+        let two = object(0, 0, &[&[1, 1]], |_, _| [50, 50, 50]);
+        let big = object(0, 0, &[&[1, 1, 1]], |_, _| [50, 50, 50]);
+        let q = PairProblem::new(&two, &big, &DissimilarityConfig::default());
+        assert_eq!(q.evaluate(&huge), 1.0);
+    }
+
+    #[test]
     fn smaller_object_is_mapped_and_direction_reported() {
         let small = object(0, 0, &[&[1]], |_, _| [0, 0, 0]);
         let big = object(0, 0, &[&[1, 1, 1]], |_, _| [0, 0, 0]);
@@ -472,8 +511,8 @@ pub(crate) mod tests {
         let p = PairProblem::new(&a, &b, &cfg);
         assert_eq!(p.samples(), 7);
         // Ranks 0, 14, 28, ..., 85 of 100: the first sample is the top-left pixel, the last in row 8.
-        assert_eq!((p.sx[0], p.sy[0]), (-4.5, -4.5));
-        assert_eq!((p.sx[6], p.sy[6]), (0.5, 3.5));
+        assert_eq!((p.samples[0].x, p.samples[0].y), (-4.5, -4.5));
+        assert_eq!((p.samples[6].x, p.samples[6].y), (0.5, 3.5));
         let all = PairProblem::new(&a, &b, &DissimilarityConfig::default());
         assert_eq!(all.samples(), 100);
     }

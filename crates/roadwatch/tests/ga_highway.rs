@@ -8,7 +8,7 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use roadwatch::dissimilarity::{DissimilarityConfig, PairProblem};
-use roadwatch::ga::{CHROMOSOME_COUNT, GaConfig, GaWorkspace, exhaustive, optimise};
+use roadwatch::ga::{CHROMOSOME_COUNT, GaConfig, GaWorkspace, Refinement, exhaustive, optimise};
 use roadwatch::{BBox, DetectedObject, Mask, RgbFrame};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -17,6 +17,16 @@ const MIN_AREA_PX: usize = 200;
 /// Largest centroid distance between a vehicle and its previous-frame self, pixels.
 const MAX_STEP_PX: f32 = 25.0;
 const WANTED_PAIRS: usize = 30;
+/// Pixels compared per evaluation in these tests: fewer than the default to keep 30 exhaustive searches
+/// (2^20 evaluations each) quick.
+const TEST_MAX_SAMPLES: u32 = 128;
+
+fn test_dissimilarity() -> DissimilarityConfig {
+    DissimilarityConfig {
+        max_samples: TEST_MAX_SAMPLES,
+        ..DissimilarityConfig::default()
+    }
+}
 
 fn data_dir() -> PathBuf {
     PathBuf::from(concat!(
@@ -177,7 +187,7 @@ fn ga_reaches_the_exhaustive_optimum_on_highway_pairs() {
         pairs.len()
     );
     let cfg = GaConfig::default();
-    let dcfg = DissimilarityConfig::default();
+    let dcfg = test_dissimilarity();
     let mut rng = cfg.rng();
     let mut ws = GaWorkspace::new();
     let mut ratios = Vec::new();
@@ -290,4 +300,64 @@ fn ga_speed_report() {
         ex.evaluations,
         problems[0].samples()
     );
+}
+
+/// Prints how often several GA settings reach the exhaustive optimum on the highway pairs (4 seeds
+/// each). Slow (one exhaustive search per pair); used to choose the defaults.
+#[test]
+#[ignore = "settings sweep for choosing defaults; slow; run with --ignored --nocapture"]
+fn ga_settings_sweep() {
+    let pairs = highway_pairs();
+    let dcfg = test_dissimilarity();
+    let problems: Vec<PairProblem> = pairs
+        .iter()
+        .map(|(_, c, p)| PairProblem::new(c, p, &dcfg))
+        .collect();
+    let cal = GaConfig::default().calibration;
+    let optimum: Vec<f32> = problems
+        .iter()
+        .map(|p| exhaustive(p, &cal).dissimilarity)
+        .collect();
+    for (population, generations, fitness_offset) in [
+        (30u32, 40u32, 0.01f64),
+        (40, 30, 0.01),
+        (40, 40, 0.01),
+        (40, 40, 0.001),
+        (40, 40, 0.05),
+        (60, 60, 0.01),
+    ] {
+        for refinement in [Refinement::None, Refinement::HillClimb] {
+            let mut ratios = Vec::new();
+            let mut evaluations = 0u64;
+            for seed in 0..4u64 {
+                let cfg = GaConfig {
+                    population,
+                    generations,
+                    fitness_offset,
+                    refinement,
+                    seed,
+                    ..GaConfig::default()
+                };
+                let mut rng = cfg.rng();
+                for (p, best) in problems.iter().zip(&optimum) {
+                    let s = optimise(p, &cfg, &mut rng);
+                    ratios.push(s.dissimilarity / best);
+                    evaluations += s.evaluations as u64;
+                }
+            }
+            ratios.sort_by(f32::total_cmp);
+            let n = ratios.len();
+            println!(
+                "{population}x{generations} C={fitness_offset} {refinement:?}: median {:.4} p75 {:.4} \
+                 p90 {:.4} max {:.4}, within 5% {}/{n}, exact {}, evaluations/run {:.0}",
+                ratios[n / 2],
+                ratios[n * 3 / 4],
+                ratios[n * 9 / 10],
+                ratios[n - 1],
+                ratios.iter().filter(|&&r| r <= 1.05).count(),
+                ratios.iter().filter(|&&r| r <= 1.0).count(),
+                evaluations as f64 / n as f64
+            );
+        }
+    }
 }

@@ -13,7 +13,13 @@
 //!    of parents chosen by roulette wheel, recombined by one-point crossover with probability
 //!    [`GaConfig::crossover_probability`] (copied otherwise), then mutated bit by bit with probability
 //!    [`GaConfig::mutation_probability`];
-//! 4. the result is the best chromosome evaluated in any generation.
+//! 4. the best chromosome evaluated in any generation is the result; with
+//!    [`Refinement::HillClimb`] (the default, a roadwatch addition) it is first polished by steepest
+//!    descent over its neighbours one code away in each field. Binary codes have "Hamming cliffs"
+//!    (shift code 7 = `0111` and 8 = `1000` are one pixel apart but four bit flips apart), so the GA
+//!    often stops one code from the optimum; a few dozen extra evaluations close that gap.
+//!
+//! [`Refinement::None`], [`InitialPopulation::Random`] and `elitism = 0` give the paper's plain GA.
 //!
 //! Evaluations are memoised per call: a chromosome seen before in the same call (an elite, a clone
 //! from selection without crossover or mutation) costs no new evaluation. [`Solution::evaluations`]
@@ -40,10 +46,12 @@ use serde::{Deserialize, Serialize};
 
 /// Default population size.
 ///
-/// roadwatch choice: with [`DEFAULT_GENERATIONS`] this bounds a pair at 1,221 evaluations (about 0.12%
-/// of the 2^20 chromosomes) and reaches the exhaustive optimum within a few percent on real highway
-/// pairs (tests/ga_highway.rs).
-pub const DEFAULT_POPULATION: u32 = 30;
+/// roadwatch choice: with [`DEFAULT_GENERATIONS`], elitism 1 and hill climbing this bounds a pair at
+/// 1,856 evaluations (0.18% of the 2^20 chromosomes; about 780 are made in practice thanks to the
+/// memo). On 30 real highway pairs x 4 seeds it reached the exhaustive optimum exactly in 62% of the
+/// runs and within 5% in 78% (median ratio 1.0, 75th percentile 1.03); 30 x 40 did slightly worse,
+/// 60 x 60 better at twice the cost (tests/ga_highway.rs, `ga_settings_sweep`).
+pub const DEFAULT_POPULATION: u32 = 40;
 /// Default number of generations after the initial one (the stop criterion).
 ///
 /// roadwatch choice: "a few dozen" as in the paper; see [`DEFAULT_POPULATION`].
@@ -83,6 +91,22 @@ pub enum InitialPopulation {
     RandomWithIdentity,
 }
 
+/// What is done with the GA's best chromosome before it is returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Refinement {
+    /// Return it as is (paper).
+    None,
+    /// Steepest descent over the 8 chromosomes one code away (each of `dx`, `dy`, `kx`, `ky` by ±1),
+    /// at most [`MAX_HILL_CLIMB_STEPS`] moves (roadwatch default).
+    #[default]
+    HillClimb,
+}
+
+/// Largest number of moves of [`Refinement::HillClimb`] (roadwatch choice: far more than the few
+/// moves seen in practice, a bound on the cost of a pathological landscape).
+pub const MAX_HILL_CLIMB_STEPS: u32 = 32;
+
 /// Settings of the genetic algorithm.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -103,6 +127,8 @@ pub struct GaConfig {
     pub elitism: u32,
     /// How the first generation is made.
     pub initial_population: InitialPopulation,
+    /// What is done with the best chromosome at the end.
+    pub refinement: Refinement,
     /// Seed for [`GaConfig::rng`].
     pub seed: u64,
 }
@@ -118,6 +144,7 @@ impl Default for GaConfig {
             calibration: Calibration::default(),
             elitism: DEFAULT_ELITISM,
             initial_population: InitialPopulation::default(),
+            refinement: Refinement::default(),
             seed: DEFAULT_SEED,
         }
     }
@@ -162,7 +189,10 @@ impl GaConfig {
     pub fn max_evaluations(&self) -> u32 {
         let pop = self.population.max(2) as u64;
         let elite = (self.elitism as u64).min(pop - 1);
-        let total = pop + self.generations as u64 * (pop - elite);
+        let mut total = pop + self.generations as u64 * (pop - elite);
+        if self.refinement == Refinement::HillClimb {
+            total += 8 * MAX_HILL_CLIMB_STEPS as u64;
+        }
         total.min(CHROMOSOME_COUNT as u64) as u32
     }
 }
@@ -277,11 +307,79 @@ impl GaWorkspace {
             self.score_population(problem, cal, &mut evaluations, &mut best);
         }
 
+        if cfg.refinement == Refinement::HillClimb {
+            best = self.hill_climb(problem, cal, best, &mut evaluations);
+        }
+
         Solution {
             chromosome: best.1,
             transform: best.1.decode(cal),
             dissimilarity: best.0,
             evaluations,
+        }
+    }
+
+    /// Steepest descent from `start` over the neighbours one code away; ties keep the current
+    /// chromosome, and among equally good neighbours the first in the order dx-, dx+, dy-, dy+, kx-,
+    /// kx+, ky-, ky+ wins.
+    fn hill_climb(
+        &mut self,
+        problem: &PairProblem,
+        cal: &Calibration,
+        start: (f32, Chromosome),
+        evaluations: &mut u32,
+    ) -> (f32, Chromosome) {
+        let mut best = start;
+        for _ in 0..MAX_HILL_CLIMB_STEPS {
+            let c = best.1;
+            let codes = [c.dx_code(), c.dy_code(), c.kx_code(), c.ky_code()];
+            let maxima = [
+                SHIFT_CODE_MAX,
+                SHIFT_CODE_MAX,
+                SCALE_CODE_MAX,
+                SCALE_CODE_MAX,
+            ];
+            let mut step = best;
+            for field in 0..4 {
+                for up in [false, true] {
+                    let code = codes[field];
+                    if (!up && code == 0) || (up && code == maxima[field]) {
+                        continue;
+                    }
+                    let mut n = codes;
+                    n[field] = if up { code + 1 } else { code - 1 };
+                    let nc = Chromosome::encode(n[0], n[1], n[2], n[3]);
+                    let d = self.score(problem, cal, nc, evaluations);
+                    if d < step.0 {
+                        step = (d, nc);
+                    }
+                }
+            }
+            if step.1 == best.1 {
+                break;
+            }
+            best = step;
+        }
+        best
+    }
+
+    /// The dissimilarity of `c`, from the memo or evaluated (and counted).
+    #[inline]
+    fn score(
+        &mut self,
+        problem: &PairProblem,
+        cal: &Calibration,
+        c: Chromosome,
+        evaluations: &mut u32,
+    ) -> f32 {
+        match self.memo.get(c) {
+            Some(d) => d,
+            None => {
+                let d = problem.evaluate(&c.decode(cal));
+                self.memo.insert(c, d);
+                *evaluations += 1;
+                d
+            }
         }
     }
 
@@ -294,16 +392,9 @@ impl GaWorkspace {
         best: &mut (f32, Chromosome),
     ) {
         self.scores.clear();
-        for &c in &self.population {
-            let d = match self.memo.get(c) {
-                Some(d) => d,
-                None => {
-                    let d = problem.evaluate(&c.decode(cal));
-                    self.memo.insert(c, d);
-                    *evaluations += 1;
-                    d
-                }
-            };
+        for i in 0..self.population.len() {
+            let c = self.population[i];
+            let d = self.score(problem, cal, c, evaluations);
             if d < best.0 || (d == best.0 && c < best.1) {
                 *best = (d, c);
             }
@@ -449,21 +540,65 @@ mod tests {
         let truth_d = problem.evaluate(&truth.decode(&cfg.calibration));
         let id_d = problem.evaluate(&Transform::IDENTITY);
         assert!(truth_d < 0.5 * id_d, "truth {truth_d}, identity {id_d}");
-        let s = optimise(&problem, &cfg, &mut cfg.rng());
-        let t = s.transform;
-        assert!((t.kx - 1.2).abs() <= 0.05, "{t:?}");
-        assert!((t.ky - 1.1).abs() <= 0.05, "{t:?}");
-        assert!(
-            (t.dx - 2.0).abs() <= 1.0 && (t.dy + 1.0).abs() <= 1.0,
-            "{t:?}"
-        );
-        assert!(
-            s.dissimilarity <= truth_d * 1.05,
-            "{} vs {truth_d}",
-            s.dissimilarity
-        );
-        assert!(s.evaluations <= cfg.max_evaluations());
-        assert_eq!(problem.evaluate(&t), s.dissimilarity);
+        // A stochastic search: over 10 seeds at least 9 must land on the truth (within 5% of its
+        // dissimilarity, each coefficient within a code or a pixel of it); a sweep over 20 seeds found
+        // 19 or 20 for populations of 40 to 60.
+        let mut hits = 0;
+        for seed in 0..10 {
+            let cfg = GaConfig {
+                seed,
+                ..GaConfig::default()
+            };
+            let s = optimise(&problem, &cfg, &mut cfg.rng());
+            let t = s.transform;
+            assert!(s.evaluations <= cfg.max_evaluations());
+            assert_eq!(problem.evaluate(&t), s.dissimilarity);
+            let near = (t.kx - 1.2).abs() <= 0.015
+                && (t.ky - 1.1).abs() <= 0.015
+                && (t.dx - 2.0).abs() <= 1.0
+                && (t.dy + 1.0).abs() <= 1.0;
+            if near && s.dissimilarity <= truth_d * 1.05 {
+                hits += 1;
+            }
+        }
+        assert!(hits >= 9, "{hits} of 10 seeds found the transform");
+    }
+
+    #[test]
+    fn hill_climb_ends_in_a_local_minimum() {
+        let (small, big) = pair(1.05, 1.2, 1.0, 1.0);
+        let problem = PairProblem::new(&small, &big, &DissimilarityConfig::default());
+        let cal = Calibration::default();
+        for seed in 0..4 {
+            let cfg = GaConfig {
+                seed,
+                generations: 3,
+                ..GaConfig::default()
+            };
+            let s = optimise(&problem, &cfg, &mut cfg.rng());
+            let c = s.chromosome;
+            let codes = [c.dx_code(), c.dy_code(), c.kx_code(), c.ky_code()];
+            for field in 0..4 {
+                for delta in [-1i32, 1] {
+                    let mut n = codes.map(|x| x as i32);
+                    n[field] += delta;
+                    if n.iter().any(|&x| x < 0) || n[0] > 15 || n[1] > 15 || n[2] > 63 || n[3] > 63
+                    {
+                        continue;
+                    }
+                    let nc = Chromosome::encode(n[0] as u32, n[1] as u32, n[2] as u32, n[3] as u32);
+                    assert!(problem.evaluate(&nc.decode(&cal)) >= s.dissimilarity);
+                }
+            }
+            // The paper's GA (no refinement) from the same seed is never better.
+            let plain = GaConfig {
+                refinement: Refinement::None,
+                ..cfg.clone()
+            };
+            let p = optimise(&problem, &plain, &mut plain.rng());
+            assert!(p.dissimilarity >= s.dissimilarity);
+            assert!(p.evaluations <= s.evaluations);
+        }
     }
 
     #[test]
@@ -527,6 +662,7 @@ mod tests {
         let cfg = GaConfig {
             crossover_probability: 0.0,
             mutation_probability: 0.0,
+            refinement: Refinement::None,
             ..GaConfig::default()
         };
         let s = optimise(&problem, &cfg, &mut cfg.rng());
@@ -577,7 +713,7 @@ mod tests {
                 ..GaConfig::default()
             },
             GaConfig {
-                elitism: 30,
+                elitism: DEFAULT_POPULATION,
                 ..GaConfig::default()
             },
             GaConfig {
@@ -608,10 +744,12 @@ mod tests {
     fn config_serde() {
         let cfg = GaConfig {
             initial_population: InitialPopulation::Random,
+            refinement: Refinement::None,
             ..GaConfig::default()
         };
         let s = serde_json::to_string(&cfg).unwrap();
         assert!(s.contains("\"random\""), "{s}");
+        assert!(s.contains("\"refinement\":\"none\""), "{s}");
         assert_eq!(serde_json::from_str::<GaConfig>(&s).unwrap(), cfg);
         let partial: GaConfig =
             serde_json::from_str("{\"population\": 8, \"calibration\": {\"shift_offset\": -4}}")
