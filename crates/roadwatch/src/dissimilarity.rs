@@ -80,10 +80,6 @@ impl DissimilarityConfig {
     }
 }
 
-/// Offset added before truncating a mapped coordinate to an integer, so that truncation rounds down
-/// for every coordinate that can land inside a patch (patch sides are at most 16384 px).
-const ROUND_OFFSET: f32 = 16_384.0;
-
 /// One sample of the smaller object: position relative to its centroid and colour divided by
 /// [`MAX_RGB_DISTANCE`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -107,11 +103,11 @@ pub struct PairProblem {
     lut: Vec<[f32; 4]>,
     /// Row stride of `lut`, `bw + 2`.
     stride: usize,
-    /// Width of the bigger object's box.
-    bw: i32,
-    /// Height of the bigger object's box.
-    bh: i32,
-    /// Bigger object's centroid minus its box origin, plus 0.5 (rounding) and the rounding offset.
+    /// Width of the bigger object's box, pixels.
+    bw: f32,
+    /// Height of the bigger object's box, pixels.
+    bh: f32,
+    /// Bigger object's centroid minus its box origin, plus 0.5 (for rounding).
     box_x: f32,
     /// Same for y.
     box_y: f32,
@@ -190,10 +186,10 @@ impl PairProblem {
             samples,
             lut,
             stride,
-            bw: bw as i32,
-            bh: bh as i32,
-            box_x: big.centroid.0 - big.bbox.x as f32 + 0.5 + ROUND_OFFSET,
-            box_y: big.centroid.1 - big.bbox.y as f32 + 0.5 + ROUND_OFFSET,
+            bw: bw as f32,
+            bh: bh as f32,
+            box_x: big.centroid.0 - big.bbox.x as f32 + 0.5,
+            box_y: big.centroid.1 - big.bbox.y as f32 + 0.5,
             outside_sq: outside_cost * outside_cost,
             outside_cost,
             first_is_smaller,
@@ -222,19 +218,18 @@ impl PairProblem {
         let ox = self.box_x + t.dx;
         let oy = self.box_y + t.dy;
         let (kx, ky) = (t.kx, t.ky);
-        let (bw, bh) = (self.bw, self.bh);
+        let (wmax, hmax) = (self.bw, self.bh);
         let stride = self.stride;
         let lut = &self.lut[..];
         let outside_sq = self.outside_sq;
-        let off = ROUND_OFFSET as i32;
         let mut sum = 0.0f32;
         for s in &self.samples {
-            // Truncating a value made positive by ROUND_OFFSET is floor, and box_x holds +0.5: this
-            // rounds. Anything left of or above the box clamps to -1, anything past it to bw / bh,
-            // both on the border (wrapping_sub keeps a saturated i32::MIN far past the box too).
-            let ix = ((kx * s.x + ox) as i32).wrapping_sub(off).clamp(-1, bw) + 1;
-            let iy = ((ky * s.y + oy) as i32).wrapping_sub(off).clamp(-1, bh) + 1;
-            let b = lut[iy as usize * stride + ix as usize];
+            // Box coordinate + 0.5 (box_x holds the 0.5), clamped to [-1, w] so that anything off the
+            // box lands on the border (max/min also turn NaN into -1); +1 makes it non-negative, so
+            // truncation is floor: the rounded coordinate shifted onto the bordered lookup, 0..=w+1.
+            let ix = ((kx * s.x + ox).max(-1.0).min(wmax) + 1.0) as i32 as usize;
+            let iy = ((ky * s.y + oy).max(-1.0).min(hmax) + 1.0) as i32 as usize;
+            let b = lut[iy * stride + ix];
             let d0 = s.c[0] - b[0];
             let d1 = s.c[1] - b[1];
             let d2 = s.c[2] - b[2];

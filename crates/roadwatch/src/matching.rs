@@ -109,10 +109,12 @@ pub const DEFAULT_MATCHING_METHOD: MatchingMethod = MatchingMethod::Greedy;
 /// Default largest dissimilarity (eq. 3, 0..=1) of a pair that may be matched.
 ///
 /// roadwatch choice: the paper drops pairs past a threshold without giving its value. On the CDnet
-/// highway pairs of the same vehicle in consecutive frames (tests/ga_highway.rs) the optimised
-/// dissimilarity is about 0.03 to 0.12, while a pixel mapped off the target alone costs 1.0;
-/// 0.25 keeps every same-vehicle pair seen there with a wide margin.
-pub const DEFAULT_MAX_DISSIMILARITY: f32 = 0.25;
+/// highway ground truth at the GA defaults (tests/ga_highway.rs, `dissimilarity_distribution`), 179
+/// same-vehicle pairs of consecutive frames scored median 0.095, 95th percentile 0.153, max 0.24
+/// (98.9% at or below 0.2), while 546 pairs of different vehicles scored median 0.236 (28% at or
+/// below 0.2). Greedy matching takes the best pairs first, so the threshold only has to reject
+/// what is left over: 0.2.
+pub const DEFAULT_MAX_DISSIMILARITY: f32 = 0.2;
 
 /// Settings of the matching step.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -2,8 +2,11 @@
 //! `highway` sequence, cut out with the published ground-truth masks, paired with themselves in the
 //! previous frame.
 //!
-//! Run with `cargo test -p roadwatch --release --test ga_highway -- --nocapture` to see the table.
-//! The ignored `ga_speed_report` prints evaluations per second and the time per pair at the defaults.
+//! Run with `cargo test -p roadwatch --release --test ga_highway -- --nocapture` to see the table
+//! (pairs compare at most 128 pixels here, to keep the 30 exhaustive searches quick). Ignored reports,
+//! run with `-- --ignored --nocapture`: `ga_speed_report` (evaluations per second and time per pair
+//! at the defaults), `ga_settings_sweep` (how often several GA settings reach the optimum) and
+//! `dissimilarity_distribution` (same- versus different-vehicle dissimilarities).
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -254,6 +257,14 @@ fn ga_reaches_the_exhaustive_optimum_on_highway_pairs() {
     );
 }
 
+/// CPU time of this thread in seconds, from `/proc/thread-self/schedstat` (Linux), if readable: on a
+/// shared machine it is a fairer clock than the wall clock.
+fn thread_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
 #[test]
 #[ignore = "timing report, not a check; run with --ignored --nocapture in release mode"]
 fn ga_speed_report() {
@@ -264,39 +275,55 @@ fn ga_speed_report() {
         .iter()
         .map(|(_, c, p)| PairProblem::new(c, p, &dcfg))
         .collect();
+    let samples: usize = problems.iter().map(|p| p.samples()).sum();
+    println!(
+        "{} pairs, {:.0} samples per pair on average",
+        problems.len(),
+        samples as f64 / problems.len() as f64
+    );
     let mut ws = GaWorkspace::new();
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
     let rounds = 20;
     let mut evaluations = 0u64;
+    let cpu0 = thread_cpu_seconds();
     let start = Instant::now();
     for _ in 0..rounds {
         for p in &problems {
             evaluations += ws.optimise(p, &cfg, &mut rng).evaluations as u64;
         }
     }
-    let secs = start.elapsed().as_secs_f64();
+    let wall = start.elapsed().as_secs_f64();
+    let cpu = cpu0.and_then(|c0| thread_cpu_seconds().map(|c1| c1 - c0));
     let runs = (rounds * problems.len()) as f64;
     println!(
-        "GA at defaults: {runs} runs, {:.0} evaluations/run, {:.2} M evaluations/s, {:.1} us per pair",
+        "GA at defaults: {runs} runs, {:.0} evaluations/run; wall clock: {:.2} M evaluations/s, \
+         {:.0} us per pair",
         evaluations as f64 / runs,
-        evaluations as f64 / secs / 1e6,
-        secs / runs * 1e6
+        evaluations as f64 / wall / 1e6,
+        wall / runs * 1e6
     );
+    if let Some(cpu) = cpu {
+        println!(
+            "GA at defaults, thread CPU time: {:.2} M evaluations/s, {:.0} us per pair",
+            evaluations as f64 / cpu / 1e6,
+            cpu / runs * 1e6
+        );
+    }
     // The allocating wrapper, for comparison.
     let start = Instant::now();
     for p in &problems {
         let _ = optimise(p, &cfg, &mut rng);
     }
-    let secs = start.elapsed().as_secs_f64();
     println!(
-        "optimise() with fresh buffers: {:.1} us per pair",
-        secs / problems.len() as f64 * 1e6
+        "optimise() with fresh buffers: {:.0} us per pair (wall clock)",
+        start.elapsed().as_secs_f64() / problems.len() as f64 * 1e6
     );
     let start = Instant::now();
     let ex = exhaustive(&problems[0], &cfg.calibration);
     println!(
-        "exhaustive: {:.0} ms per pair ({} evaluations, {} samples)",
+        "exhaustive: {:.0} ms per pair, wall clock on {} rayon threads ({} evaluations, {} samples)",
         start.elapsed().as_secs_f64() * 1e3,
+        rayon::current_num_threads(),
         ex.evaluations,
         problems[0].samples()
     );
@@ -357,6 +384,64 @@ fn ga_settings_sweep() {
                 ratios.iter().filter(|&&r| r <= 1.05).count(),
                 ratios.iter().filter(|&&r| r <= 1.0).count(),
                 evaluations as f64 / n as f64
+            );
+        }
+    }
+}
+
+/// Prints the GA dissimilarity of same-vehicle pairs (nearest centroid in the previous frame) and of
+/// different-vehicle pairs (every other object of the previous frame), at the defaults; used to choose
+/// `matching::DEFAULT_MAX_DISSIMILARITY`.
+#[test]
+#[ignore = "distribution report for choosing the matching threshold; run with --ignored --nocapture"]
+fn dissimilarity_distribution() {
+    let cfg = GaConfig::default();
+    let dcfg = DissimilarityConfig::default();
+    let mut ws = GaWorkspace::new();
+    let mut rng = cfg.rng();
+    let (mut same, mut other) = (Vec::new(), Vec::new());
+    for f in (471..=1700).step_by(23) {
+        let (prev_frame, prev_gt) = load_frame(f - 1);
+        let (cur_frame, cur_gt) = load_frame(f);
+        let prev = objects(&prev_frame, &prev_gt);
+        for cur in objects(&cur_frame, &cur_gt) {
+            let Some(nearest) = (0..prev.len())
+                .min_by(|&a, &b| dist(&prev[a], &cur).total_cmp(&dist(&prev[b], &cur)))
+            else {
+                continue;
+            };
+            for (i, p) in prev.iter().enumerate() {
+                let problem = PairProblem::new(&cur, p, &dcfg);
+                let d = ws.optimise(&problem, &cfg, &mut rng).dissimilarity;
+                if i == nearest && dist(p, &cur) <= MAX_STEP_PX {
+                    same.push(d);
+                } else if i != nearest {
+                    other.push(d);
+                }
+            }
+        }
+    }
+    for (name, v) in [
+        ("same vehicle", &mut same),
+        ("different vehicles", &mut other),
+    ] {
+        v.sort_by(f32::total_cmp);
+        let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+        println!(
+            "{name}: n {}, min {:.3} p5 {:.3} p25 {:.3} median {:.3} p75 {:.3} p95 {:.3} max {:.3}",
+            v.len(),
+            v[0],
+            q(0.05),
+            q(0.25),
+            q(0.5),
+            q(0.75),
+            q(0.95),
+            v[v.len() - 1]
+        );
+        for t in [0.15f32, 0.2, 0.25, 0.3] {
+            println!(
+                "  share <= {t}: {:.3}",
+                v.iter().filter(|&&d| d <= t).count() as f64 / v.len() as f64
             );
         }
     }
