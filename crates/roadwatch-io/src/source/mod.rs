@@ -1,1 +1,370 @@
-//! Frame sources (being written).
+//! Frame sources: a folder of images, an MP4 with H.264 (decoded natively), a YUV4MPEG2 file, and
+//! anything else through the `ffmpeg` program.
+//!
+//! Every source implements [`FrameSource`]: [`FrameSource::next_frame`] gives one [`SourceFrame`] per
+//! call and `Ok(None)` at the end of the stream. [`open_source`] picks the source from the input:
+//!
+//! | input | source |
+//! |---|---|
+//! | a directory | [`ImageSequence`] (also the CDnet layout `DIR/input/in000001.jpg`) |
+//! | `*.y4m` | [`Y4mSource`] |
+//! | `*.mp4`, `*.m4v`, `*.mov` with an H.264 (`avc1`) track | [`Mp4Source`] |
+//! | anything else, URLs (`rtsp://`, `http://`, ...), `/dev/video*` | [`FfmpegSource`] |
+//!
+//! Errors are [`DecodeError`]s that name the file or URL. A [`DecodeError::CorruptFrame`] is
+//! recoverable ([`DecodeError::is_recoverable`]): the frame is lost, and the next call continues with
+//! the next frame. After any other error the source is finished and further calls return `Ok(None)`.
+
+mod ffmpeg;
+mod images;
+mod mp4;
+mod y4m;
+mod yuv;
+
+use std::path::Path;
+
+use roadwatch::config::ConfigError;
+use roadwatch::{FrameMeta, RgbFrame};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+pub use self::ffmpeg::{ENV_FFMPEG, ENV_FFPROBE, FfmpegPrograms, FfmpegSource};
+pub use self::images::{ImageSequence, natural_cmp};
+pub use self::mp4::Mp4Source;
+pub use self::y4m::Y4mSource;
+
+/// One decoded frame and where it sits in its stream.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SourceFrame {
+    /// Index (0-based, presentation order) and presentation time in seconds from the stream's start.
+    pub meta: FrameMeta,
+    /// The decoded pixels.
+    pub image: RgbFrame,
+}
+
+/// Which kind of source produces the frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SourceKind {
+    /// A folder of JPEG/PNG/BMP images.
+    ImageSequence,
+    /// An MP4/MOV file with an H.264 track, decoded natively (openh264).
+    Mp4H264,
+    /// A YUV4MPEG2 file.
+    Y4m,
+    /// Any input read through the `ffmpeg` program.
+    Ffmpeg,
+}
+
+/// What is known about a source when it is opened.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SourceInfo {
+    /// The file, folder or URL as given.
+    pub path: String,
+    /// Which source reads it.
+    pub kind: SourceKind,
+    /// Frame width in pixels.
+    pub width: u32,
+    /// Frame height in pixels.
+    pub height: u32,
+    /// Nominal frame rate in frames per second, when known.
+    pub fps: Option<f64>,
+    /// Number of frames, when known in advance.
+    pub frame_count: Option<u64>,
+}
+
+/// A source of frames, read one at a time.
+pub trait FrameSource {
+    /// What was learned when the source was opened.
+    fn info(&self) -> &SourceInfo;
+
+    /// The next frame in presentation order, or `Ok(None)` at the end of the stream.
+    ///
+    /// After an error for which [`DecodeError::is_recoverable`] is true, the next call continues with
+    /// the next frame; after any other error the source is finished and returns `Ok(None)`.
+    fn next_frame(&mut self) -> Result<Option<SourceFrame>, DecodeError>;
+}
+
+impl<S: FrameSource + ?Sized> FrameSource for Box<S> {
+    fn info(&self) -> &SourceInfo {
+        (**self).info()
+    }
+
+    fn next_frame(&mut self) -> Result<Option<SourceFrame>, DecodeError> {
+        (**self).next_frame()
+    }
+}
+
+/// Decoding failed. Every variant names the file or URL (`path`).
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum DecodeError {
+    /// The input does not exist.
+    #[error("{path}: no such file or directory")]
+    NotFound {
+        /// The input as given.
+        path: String,
+    },
+    /// Reading failed at the operating-system level.
+    #[error("{path}: cannot read: {source}")]
+    Unreadable {
+        /// The input as given.
+        path: String,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The input is valid but uses something this source cannot decode, or is not what it claims.
+    #[error("{path}: unsupported input: {why}")]
+    Unsupported {
+        /// The input as given.
+        path: String,
+        /// What is not supported.
+        why: String,
+    },
+    /// The input ends in the middle of a frame or of its structure.
+    #[error("{path}: truncated: {why}")]
+    Truncated {
+        /// The input as given.
+        path: String,
+        /// Where it ends.
+        why: String,
+    },
+    /// One frame could not be decoded; the next call continues with the next frame.
+    #[error("{path}: frame {index} is corrupt: {why}")]
+    CorruptFrame {
+        /// The input as given.
+        path: String,
+        /// The lost frame's 0-based index.
+        index: u64,
+        /// What went wrong.
+        why: String,
+    },
+    /// A frame's size differs from the stream's first frame.
+    #[error("{path}: frame {index} is {}x{} but the stream is {}x{}", to.0, to.1, from.0, from.1)]
+    SizeChanged {
+        /// The input as given.
+        path: String,
+        /// The 0-based index of the first frame with the new size.
+        index: u64,
+        /// The stream's size `(width, height)`.
+        from: (u32, u32),
+        /// The new size `(width, height)`.
+        to: (u32, u32),
+    },
+    /// The input holds no frame at all.
+    #[error("{path}: no frames found")]
+    NoFrames {
+        /// The input as given.
+        path: String,
+    },
+    /// The input needs the `ffmpeg` program, which is not installed.
+    #[error("{path}: decoding this input needs `{program}`, which was not found; {hint}")]
+    FfmpegMissing {
+        /// The input as given.
+        path: String,
+        /// The program that was looked for.
+        program: String,
+        /// How to install it.
+        hint: String,
+    },
+    /// The `ffmpeg` or `ffprobe` program failed.
+    #[error("{path}: {program} failed: {why}")]
+    Ffmpeg {
+        /// The input as given.
+        path: String,
+        /// The program that failed.
+        program: String,
+        /// Its exit status and error output.
+        why: String,
+    },
+}
+
+impl DecodeError {
+    /// True when only one frame is lost and the source can go on ([`DecodeError::CorruptFrame`]).
+    pub fn is_recoverable(&self) -> bool {
+        matches!(self, DecodeError::CorruptFrame { .. })
+    }
+
+    /// The file or URL the error is about.
+    pub fn path(&self) -> &str {
+        match self {
+            DecodeError::NotFound { path }
+            | DecodeError::Unreadable { path, .. }
+            | DecodeError::Unsupported { path, .. }
+            | DecodeError::Truncated { path, .. }
+            | DecodeError::CorruptFrame { path, .. }
+            | DecodeError::SizeChanged { path, .. }
+            | DecodeError::NoFrames { path }
+            | DecodeError::FfmpegMissing { path, .. }
+            | DecodeError::Ffmpeg { path, .. } => path,
+        }
+    }
+
+    /// An I/O error on `path`, mapped to [`DecodeError::NotFound`] when the file does not exist.
+    pub(crate) fn io(path: &str, source: std::io::Error) -> Self {
+        if source.kind() == std::io::ErrorKind::NotFound {
+            DecodeError::NotFound {
+                path: path.to_owned(),
+            }
+        } else {
+            DecodeError::Unreadable {
+                path: path.to_owned(),
+                source,
+            }
+        }
+    }
+
+    pub(crate) fn unsupported(path: &str, why: impl Into<String>) -> Self {
+        DecodeError::Unsupported {
+            path: path.to_owned(),
+            why: why.into(),
+        }
+    }
+
+    pub(crate) fn truncated(path: &str, why: impl Into<String>) -> Self {
+        DecodeError::Truncated {
+            path: path.to_owned(),
+            why: why.into(),
+        }
+    }
+}
+
+/// Default frame rate of an image folder in frames per second (roadwatch choice: CDnet sequences and
+/// most traffic cameras run at 30 fps; image files carry no timing).
+pub const DEFAULT_IMAGE_FPS: f64 = 30.0;
+
+/// Options for [`open_source_with`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SourceOptions {
+    /// Frame rate of an image folder in frames per second; pts = index / fps. Ignored by the other
+    /// sources, which take timing from the stream.
+    pub image_fps: f64,
+}
+
+impl Default for SourceOptions {
+    fn default() -> Self {
+        Self {
+            image_fps: DEFAULT_IMAGE_FPS,
+        }
+    }
+}
+
+impl SourceOptions {
+    /// Checks that the frame rate is positive and finite (at most 10,000 fps).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if !(self.image_fps > 0.0) {
+            return Err(ConfigError::invalid(
+                "source.image_fps",
+                format!("{} must be > 0", self.image_fps),
+            ));
+        }
+        roadwatch::config::check_range("source.image_fps", self.image_fps, 1e-6, 10_000.0)
+    }
+}
+
+/// Opens `input` with default [`SourceOptions`]; see the [module documentation](self) for the choice.
+pub fn open_source(input: &str) -> Result<Box<dyn FrameSource>, DecodeError> {
+    open_source_with(input, &SourceOptions::default())
+}
+
+/// True for inputs that are not local files: URLs (`scheme://...`) and capture devices (`/dev/...`).
+pub(crate) fn is_stream_input(input: &str) -> bool {
+    let is_url = input.split_once("://").is_some_and(|(scheme, _)| {
+        !scheme.is_empty()
+            && scheme
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '+' || c == '-' || c == '.')
+    });
+    is_url || input.starts_with("/dev/")
+}
+
+/// Opens `input`, choosing the source as in the [module documentation](self).
+///
+/// # Errors
+/// [`DecodeError::NotFound`] naming `input` when a local input does not exist;
+/// [`DecodeError::Unsupported`] if `options` are invalid; otherwise whatever the chosen source's
+/// `open` returns.
+pub fn open_source_with(
+    input: &str,
+    options: &SourceOptions,
+) -> Result<Box<dyn FrameSource>, DecodeError> {
+    options
+        .validate()
+        .map_err(|e| DecodeError::unsupported(input, e.to_string()))?;
+    if is_stream_input(input) {
+        return Ok(Box::new(FfmpegSource::open(input)?));
+    }
+    let path = Path::new(input);
+    let meta = std::fs::metadata(path).map_err(|e| DecodeError::io(input, e))?;
+    if meta.is_dir() {
+        return Ok(Box::new(ImageSequence::open(
+            input,
+            Some(options.image_fps),
+        )?));
+    }
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .unwrap_or_default();
+    match ext.as_str() {
+        "y4m" => Ok(Box::new(Y4mSource::open(input)?)),
+        "mp4" | "m4v" | "mov" => match Mp4Source::open(input) {
+            Ok(s) => Ok(Box::new(s)),
+            // No H.264 track (HEVC, AV1, MPEG-4 part 2...): let ffmpeg try.
+            Err(DecodeError::Unsupported { .. }) => Ok(Box::new(FfmpegSource::open(input)?)),
+            Err(e) => Err(e),
+        },
+        _ => Ok(Box::new(FfmpegSource::open(input)?)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stream_inputs_are_recognised() {
+        assert!(is_stream_input("rtsp://cam.local/stream1"));
+        assert!(is_stream_input("http://example.com/a.mp4"));
+        assert!(is_stream_input("/dev/video0"));
+        assert!(!is_stream_input("/data/highway.mp4"));
+        assert!(!is_stream_input("frames/in000001.jpg"));
+        assert!(!is_stream_input("weird:/name"));
+    }
+
+    #[test]
+    fn missing_input_is_not_found_naming_it() {
+        let err = open_source("/nonexistent/roadwatch/clip.mp4").err();
+        match err {
+            Some(DecodeError::NotFound { path }) => {
+                assert_eq!(path, "/nonexistent/roadwatch/clip.mp4")
+            }
+            other => panic!("expected NotFound, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn only_corrupt_frames_are_recoverable() {
+        let c = DecodeError::CorruptFrame {
+            path: "a".into(),
+            index: 3,
+            why: "x".into(),
+        };
+        assert!(c.is_recoverable());
+        assert!(c.to_string().contains('a') && c.to_string().contains('3'));
+        assert!(!DecodeError::truncated("a", "x").is_recoverable());
+        assert!(!DecodeError::NoFrames { path: "a".into() }.is_recoverable());
+    }
+
+    #[test]
+    fn options_validate() {
+        assert!(SourceOptions::default().validate().is_ok());
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let o = SourceOptions { image_fps: bad };
+            assert!(o.validate().is_err(), "{bad}");
+        }
+    }
+}

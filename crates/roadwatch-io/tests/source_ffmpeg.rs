@@ -1,0 +1,140 @@
+//! Decoding through the ffmpeg program. Skips (with a printed reason) when ffmpeg is not installed.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use roadwatch_io::source::{
+    DecodeError, FfmpegPrograms, FfmpegSource, FrameSource, SourceKind, open_source,
+};
+
+const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data");
+
+fn jpeg_dir() -> PathBuf {
+    let p = PathBuf::from(DATA).join("cdnet/highway/input");
+    assert!(p.is_dir(), "test data missing: {}", p.display());
+    p
+}
+
+fn mean_abs_diff(a: &[u8], b: &[u8]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| u64::from(x.abs_diff(y)))
+        .sum::<u64>() as f64
+        / a.len() as f64
+}
+
+fn ffmpeg_or_skip() -> bool {
+    if FfmpegPrograms::from_env().available() {
+        return true;
+    }
+    println!("SKIPPED: ffmpeg/ffprobe not found on PATH (apt-get install ffmpeg)");
+    false
+}
+
+#[test]
+fn avi_made_by_ffmpeg_decodes_close_to_the_jpegs() {
+    if !ffmpeg_or_skip() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let avi = dir.path().join("highway100.avi");
+    let status = Command::new(FfmpegPrograms::from_env().ffmpeg)
+        .args([
+            "-nostdin",
+            "-v",
+            "error",
+            "-framerate",
+            "30",
+            "-start_number",
+            "1",
+            "-i",
+        ])
+        .arg(jpeg_dir().join("in%06d.jpg"))
+        .args(["-frames:v", "100", "-c:v", "mpeg4", "-q:v", "2"])
+        .arg(&avi)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let mut src = open_source(&avi.to_string_lossy()).unwrap();
+    let info = src.info().clone();
+    assert_eq!(info.kind, SourceKind::Ffmpeg);
+    assert_eq!((info.width, info.height), (320, 240));
+    assert!((info.fps.unwrap() - 30.0).abs() < 1e-6);
+    let mut n = 0u64;
+    let mut max: f64 = 0.0;
+    let mut last_pts = -1.0;
+    while let Some(f) = src.next_frame().unwrap() {
+        assert_eq!(f.meta.index, n);
+        if n == 0 {
+            assert!(f.meta.pts_seconds.abs() < 1e-9);
+        } else {
+            assert!(
+                (f.meta.pts_seconds - last_pts - 1.0 / 30.0).abs() < 2e-3,
+                "pts {} after {last_pts}",
+                f.meta.pts_seconds
+            );
+        }
+        last_pts = f.meta.pts_seconds;
+        let want = image::open(jpeg_dir().join(format!("in{:06}.jpg", n + 1)))
+            .unwrap()
+            .into_rgb8();
+        let d = mean_abs_diff(f.image.as_raw(), want.as_raw());
+        assert!(d < 6.0, "frame {n}: mean abs diff {d}");
+        max = max.max(d);
+        n += 1;
+    }
+    println!("avi (mpeg4 q2): {n} frames, max mean abs diff to JPEG {max:.3}");
+    assert_eq!(n, 100);
+}
+
+#[test]
+fn mp4_through_ffmpeg_matches_native_frame_count() {
+    if !ffmpeg_or_skip() {
+        return;
+    }
+    let path = PathBuf::from(DATA).join("video/highway_high.mp4");
+    assert!(path.is_file(), "test data missing: {}", path.display());
+    let mut src = FfmpegSource::open(&path.to_string_lossy()).unwrap();
+    assert_eq!(src.info().frame_count, Some(1700));
+    let mut n = 0;
+    let mut last = -1.0;
+    while let Some(f) = src.next_frame().unwrap() {
+        assert!(f.meta.pts_seconds > last);
+        last = f.meta.pts_seconds;
+        n += 1;
+    }
+    assert_eq!(n, 1700);
+    assert!((last - 1699.0 / 30.0).abs() < 1e-3, "last pts {last}");
+}
+
+#[test]
+fn garbage_input_is_an_ffmpeg_error_naming_it() {
+    if !ffmpeg_or_skip() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("junk.avi");
+    std::fs::write(&p, vec![7u8; 5000]).unwrap();
+    let path = p.to_string_lossy().into_owned();
+    match open_source(&path) {
+        Err(e @ (DecodeError::Ffmpeg { .. } | DecodeError::Unsupported { .. })) => {
+            assert!(e.to_string().contains(&path), "{e}")
+        }
+        other => panic!(
+            "expected an ffmpeg error, got {:?}",
+            other.map(|s| s.info().clone())
+        ),
+    }
+}
+
+#[test]
+fn dropping_an_unfinished_source_kills_ffmpeg() {
+    if !ffmpeg_or_skip() {
+        return;
+    }
+    let path = PathBuf::from(DATA).join("video/highway_baseline.mp4");
+    let mut src = FfmpegSource::open(&path.to_string_lossy()).unwrap();
+    assert!(src.next_frame().unwrap().is_some());
+    drop(src); // must return promptly (the child is killed, not waited for to the end)
+}

@@ -1,0 +1,264 @@
+//! Native MP4/H.264 decoding against the CDnet highway JPEG frames (needs ../shared/data).
+
+use std::path::PathBuf;
+
+use roadwatch_io::source::{DecodeError, FrameSource, SourceFrame, SourceKind, open_source};
+
+const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data");
+
+/// Mean absolute difference per channel sample allowed between a decoded frame and its JPEG (grey
+/// levels). Both are lossy encodings of the same source; a wrong frame or colour conversion gives far
+/// more.
+const MAX_MEAN_ABS_DIFF: f64 = 6.0;
+
+fn video(name: &str) -> String {
+    let p = PathBuf::from(DATA).join("video").join(name);
+    assert!(p.is_file(), "test data missing: {}", p.display());
+    p.to_string_lossy().into_owned()
+}
+
+fn jpeg(index: u64) -> Vec<u8> {
+    let p = PathBuf::from(DATA).join(format!("cdnet/highway/input/in{:06}.jpg", index + 1));
+    image::open(&p)
+        .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+        .into_rgb8()
+        .into_raw()
+}
+
+fn mean_abs_diff(a: &[u8], b: &[u8]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| u64::from(x.abs_diff(y)))
+        .sum::<u64>() as f64
+        / a.len() as f64
+}
+
+fn decode_all(src: &mut dyn FrameSource) -> Vec<SourceFrame> {
+    let mut frames = Vec::new();
+    while let Some(f) = src.next_frame().unwrap_or_else(|e| panic!("{e}")) {
+        frames.push(f);
+    }
+    frames
+}
+
+fn check_pts(frames: &[SourceFrame]) {
+    for (i, f) in frames.iter().enumerate() {
+        assert_eq!(f.meta.index, i as u64);
+    }
+    assert!(
+        frames[0].meta.pts_seconds.abs() < 1e-9,
+        "first pts {}",
+        frames[0].meta.pts_seconds
+    );
+    for w in frames.windows(2) {
+        let d = w[1].meta.pts_seconds - w[0].meta.pts_seconds;
+        assert!(
+            (d - 1.0 / 30.0).abs() < 1e-3,
+            "pts step {d} at frame {}",
+            w[1].meta.index
+        );
+    }
+}
+
+/// Checks every frame against its JPEG; returns (mean, max) of the per-frame mean absolute differences.
+fn check_against_jpegs(frames: &[SourceFrame], name: &str) -> (f64, f64) {
+    let mut sum = 0.0;
+    let mut max: f64 = 0.0;
+    for f in frames {
+        let d = mean_abs_diff(f.image.as_raw(), &jpeg(f.meta.index));
+        assert!(
+            d < MAX_MEAN_ABS_DIFF,
+            "{name}: frame {} differs from its JPEG by {d:.2}",
+            f.meta.index
+        );
+        sum += d;
+        max = max.max(d);
+    }
+    // Order: a frame is closer to its own JPEG than to the JPEG 5 frames later (cars move).
+    for f in frames
+        .iter()
+        .step_by(97)
+        .filter(|f| f.meta.index + 5 < 1700)
+    {
+        let own = mean_abs_diff(f.image.as_raw(), &jpeg(f.meta.index));
+        let later = mean_abs_diff(f.image.as_raw(), &jpeg(f.meta.index + 5));
+        assert!(
+            own < later,
+            "{name}: frame {} is closer to a later JPEG ({own:.2} vs {later:.2})",
+            f.meta.index
+        );
+    }
+    let mean = sum / frames.len() as f64;
+    println!(
+        "{name}: {} frames, mean abs diff to JPEG mean {mean:.3}, max {max:.3}",
+        frames.len()
+    );
+    (mean, max)
+}
+
+#[test]
+fn baseline_mp4_matches_jpeg_frames() {
+    let path = video("highway_baseline.mp4");
+    let mut src = open_source(&path).unwrap();
+    let info = src.info().clone();
+    assert_eq!(info.kind, SourceKind::Mp4H264);
+    assert_eq!((info.width, info.height), (320, 240));
+    assert_eq!(info.frame_count, Some(1700));
+    assert!((info.fps.unwrap() - 30.0).abs() < 1e-6);
+    let frames = decode_all(&mut src);
+    assert_eq!(frames.len(), 1700);
+    assert!(frames.iter().all(|f| f.image.size() == (320, 240)));
+    check_pts(&frames);
+    check_against_jpegs(&frames, "highway_baseline.mp4");
+}
+
+#[test]
+fn high_profile_mp4_with_b_frames_matches_jpeg_frames() {
+    let path = video("highway_high.mp4");
+    let mut src = open_source(&path).unwrap();
+    assert_eq!(src.info().kind, SourceKind::Mp4H264);
+    let frames = decode_all(&mut src);
+    assert_eq!(frames.len(), 1700);
+    assert!(frames.iter().all(|f| f.image.size() == (320, 240)));
+    check_pts(&frames);
+    check_against_jpegs(&frames, "highway_high.mp4");
+}
+
+#[test]
+fn full_hd_mp4_decodes_600_frames() {
+    let path = video("highway_1080p_high.mp4");
+    let mut src = open_source(&path).unwrap();
+    assert_eq!((src.info().width, src.info().height), (1920, 1080));
+    let mut n = 0u64;
+    let mut last_pts = -1.0;
+    while let Some(f) = src.next_frame().unwrap() {
+        assert_eq!(f.image.size(), (1920, 1080));
+        assert_eq!(f.meta.index, n);
+        assert!(f.meta.pts_seconds > last_pts);
+        last_pts = f.meta.pts_seconds;
+        n += 1;
+    }
+    assert_eq!(n, 600);
+}
+
+#[test]
+fn truncated_mp4_gives_its_frames_then_an_error_naming_it() {
+    for name in ["highway_baseline.mp4", "highway_high.mp4"] {
+        let bytes = std::fs::read(video(name)).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let cut = dir.path().join(format!("cut_{name}"));
+        std::fs::write(&cut, &bytes[..bytes.len() * 6 / 10]).unwrap();
+        let cut = cut.to_string_lossy().into_owned();
+        let mut src = open_source(&cut).unwrap();
+        let mut frames = Vec::new();
+        let err = loop {
+            match src.next_frame() {
+                Ok(Some(f)) => frames.push(f),
+                Ok(None) => panic!("{name}: truncated file ended without an error"),
+                Err(e) => break e,
+            }
+        };
+        assert!(
+            matches!(err, DecodeError::Truncated { .. }),
+            "{name}: {err:?}"
+        );
+        assert!(!err.is_recoverable());
+        assert!(err.to_string().contains(&cut), "{err}");
+        println!("{name}: {} frames before: {err}", frames.len());
+        assert!(
+            frames.len() > 800 && frames.len() < 1700,
+            "{name}: {} frames",
+            frames.len()
+        );
+        check_pts(&frames);
+        for f in frames.iter().step_by(50) {
+            let d = mean_abs_diff(f.image.as_raw(), &jpeg(f.meta.index));
+            assert!(d < MAX_MEAN_ABS_DIFF, "{name}: frame {}: {d}", f.meta.index);
+        }
+        assert!(src.next_frame().unwrap().is_none());
+    }
+}
+
+/// Offset in the file of sample `sample` (1-based) of the video track, found by its bytes.
+fn sample_offset(bytes: &[u8], sample: u32) -> usize {
+    let mut r =
+        mp4::Mp4Reader::read_header(std::io::Cursor::new(bytes), bytes.len() as u64).unwrap();
+    let track = r.tracks().keys().copied().next().unwrap();
+    let s = r.read_sample(track, sample).unwrap().unwrap();
+    let needle = &s.bytes[..64.min(s.bytes.len())];
+    bytes
+        .windows(needle.len())
+        .position(|w| w == needle)
+        .unwrap()
+}
+
+#[test]
+fn corrupt_sample_is_recoverable_and_decoding_goes_on() {
+    let bytes = std::fs::read(video("highway_baseline.mp4")).unwrap();
+    let mut broken = bytes.clone();
+    // Sample 851 (frame index 850): its first NAL length now overruns the sample.
+    let at = sample_offset(&bytes, 851);
+    broken[at..at + 4].copy_from_slice(&[0x7f, 0xff, 0xff, 0xff]);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("corrupt.mp4");
+    std::fs::write(&path, &broken).unwrap();
+    let path = path.to_string_lossy().into_owned();
+    let mut src = open_source(&path).unwrap();
+    let mut frames = Vec::new();
+    let mut errors = Vec::new();
+    loop {
+        match src.next_frame() {
+            Ok(Some(f)) => frames.push(f),
+            Ok(None) => break,
+            Err(e) => {
+                assert!(e.is_recoverable(), "{e}");
+                assert!(e.to_string().contains(&path));
+                errors.push(e);
+            }
+        }
+    }
+    println!(
+        "{} frames, {} corrupt: first {}",
+        frames.len(),
+        errors.len(),
+        errors[0]
+    );
+    assert!(
+        matches!(errors[0], DecodeError::CorruptFrame { index: 850, .. }),
+        "{:?}",
+        errors[0]
+    );
+    assert_eq!(frames.len() + errors.len(), 1700);
+    assert!(
+        frames
+            .iter()
+            .take(850)
+            .enumerate()
+            .all(|(i, f)| f.meta.index == i as u64)
+    );
+    assert!(frames.last().unwrap().meta.index == 1699);
+    // The frames before the damage are intact.
+    for f in frames.iter().take(850).step_by(100) {
+        assert!(mean_abs_diff(f.image.as_raw(), &jpeg(f.meta.index)) < MAX_MEAN_ABS_DIFF);
+    }
+}
+
+#[test]
+#[ignore = "speed report: cargo test --release -p roadwatch-io --test source_mp4 -- --ignored --nocapture"]
+fn mp4_decode_speed() {
+    for name in [
+        "highway_baseline.mp4",
+        "highway_high.mp4",
+        "highway_1080p_high.mp4",
+    ] {
+        let mut src = open_source(&video(name)).unwrap();
+        let t = std::time::Instant::now();
+        let mut n = 0u64;
+        while src.next_frame().unwrap().is_some() {
+            n += 1;
+        }
+        let s = t.elapsed().as_secs_f64();
+        println!("{name}: {n} frames in {s:.2} s = {:.0} fps", n as f64 / s);
+    }
+}
