@@ -244,6 +244,16 @@ fn corrupt_sample_is_recoverable_and_decoding_goes_on() {
     }
 }
 
+/// This thread's user + system CPU time in seconds (Linux; 0 elsewhere), so that the speed report
+/// means something on a loaded machine.
+fn thread_cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").unwrap_or_default();
+    let after = stat.rsplit_once(')').map_or("", |(_, r)| r);
+    let f: Vec<&str> = after.split_whitespace().collect();
+    let tick = |i: usize| f.get(i).and_then(|x| x.parse::<f64>().ok()).unwrap_or(0.0);
+    (tick(11) + tick(12)) / 100.0
+}
+
 #[test]
 #[ignore = "speed report: cargo test --release -p roadwatch-io --test source_mp4 -- --ignored --nocapture"]
 fn mp4_decode_speed() {
@@ -254,11 +264,17 @@ fn mp4_decode_speed() {
     ] {
         let mut src = open_source(&video(name)).unwrap();
         let t = std::time::Instant::now();
+        let cpu = thread_cpu_seconds();
         let mut n = 0u64;
         while src.next_frame().unwrap().is_some() {
             n += 1;
         }
         let s = t.elapsed().as_secs_f64();
-        println!("{name}: {n} frames in {s:.2} s = {:.0} fps", n as f64 / s);
+        let c = thread_cpu_seconds() - cpu;
+        println!(
+            "{name}: {n} frames in {s:.2} s wall = {:.0} fps; {c:.2} s CPU = {:.0} fps",
+            n as f64 / s,
+            n as f64 / c
+        );
     }
 }

@@ -116,7 +116,7 @@ impl ImageSequence {
     /// header cannot be read or its size is out of range.
     pub fn open(dir: &str, fps: Option<f64>) -> Result<Self, DecodeError> {
         let fps = fps.unwrap_or(DEFAULT_IMAGE_FPS);
-        if !(fps > 0.0 && fps.is_finite()) {
+        if fps.partial_cmp(&0.0) != Some(Ordering::Greater) || !fps.is_finite() {
             return Err(DecodeError::unsupported(
                 dir,
                 format!("frame rate {fps} must be > 0"),

@@ -254,12 +254,6 @@ impl Default for SourceOptions {
 impl SourceOptions {
     /// Checks that the frame rate is positive and finite (at most 10,000 fps).
     pub fn validate(&self) -> Result<(), ConfigError> {
-        if !(self.image_fps > 0.0) {
-            return Err(ConfigError::invalid(
-                "source.image_fps",
-                format!("{} must be > 0", self.image_fps),
-            ));
-        }
         roadwatch::config::check_range("source.image_fps", self.image_fps, 1e-6, 10_000.0)
     }
 }

@@ -121,14 +121,21 @@ pub(crate) fn yuv_to_rgb(
         let crow = row >> sy;
         let u_row = &planes.u[crow * planes.uv_stride..crow * planes.uv_stride + cw];
         let v_row = &planes.v[crow * planes.uv_stride..crow * planes.uv_stride + cw];
-        let pixel = |px: &mut [u8], yv: u8, uv: u8, vv: u8| {
-            let yy = (i32::from(yv) - y_off) * y_mul + HALF;
+        // Chroma terms once per chroma sample: (R, G, B) offsets.
+        let chroma = |uv: u8, vv: u8| {
             let d = i32::from(uv) - 128;
             let e = i32::from(vv) - 128;
-            px[0] = clamp_u8(yy + rv * e);
-            px[1] = clamp_u8(yy - gu * d - gv * e);
-            px[2] = clamp_u8(yy + bu * d);
+            (rv * e, -gu * d - gv * e, bu * d)
         };
+        let luma = |yv: u8| (i32::from(yv) - y_off) * y_mul + HALF;
+        #[inline(always)]
+        fn put(px: &mut [u8], yy: i32, (cr, cg, cb): (i32, i32, i32)) {
+            if let [r, g, b] = px {
+                *r = clamp_u8(yy + cr);
+                *g = clamp_u8(yy + cg);
+                *b = clamp_u8(yy + cb);
+            }
+        }
         if sx == 1 {
             // Two luma samples share one chroma sample.
             let mut out_pairs = out_row.chunks_exact_mut(6);
@@ -137,21 +144,22 @@ pub(crate) fn yuv_to_rgb(
                 .zip(&mut y_pairs)
                 .zip(u_row.iter().zip(v_row))
             {
+                let c = chroma(uv, vv);
                 let (a, b) = px.split_at_mut(3);
-                pixel(a, yp[0], uv, vv);
-                pixel(b, yp[1], uv, vv);
+                put(a, luma(yp[0]), c);
+                put(b, luma(yp[1]), c);
             }
             if let (Some(&yv), Some(px)) = (
                 y_pairs.remainder().first(),
                 out_pairs.into_remainder().get_mut(..3),
             ) {
-                pixel(px, yv, u_row[cw - 1], v_row[cw - 1]);
+                put(px, luma(yv), chroma(u_row[cw - 1], v_row[cw - 1]));
             }
         } else {
             for (((px, &yv), &uv), &vv) in
                 out_row.chunks_exact_mut(3).zip(y_row).zip(u_row).zip(v_row)
             {
-                pixel(px, yv, uv, vv);
+                put(px, luma(yv), chroma(uv, vv));
             }
         }
     }
@@ -302,5 +310,54 @@ mod tests {
             &mut out
         ));
         assert_eq!(out, [9u8; 12]);
+    }
+}
+
+#[cfg(test)]
+mod speed {
+    use super::*;
+
+    /// This thread's user + system CPU time in seconds (Linux; 0 elsewhere).
+    fn thread_cpu_seconds() -> f64 {
+        let stat = std::fs::read_to_string("/proc/thread-self/stat").unwrap_or_default();
+        let after = stat.rsplit_once(')').map_or("", |(_, r)| r);
+        let f: Vec<&str> = after.split_whitespace().collect();
+        // Fields 14 and 15 (utime, stime, clock ticks) are the 12th and 13th after the command name.
+        let tick = |i: usize| f.get(i).and_then(|x| x.parse::<f64>().ok()).unwrap_or(0.0);
+        (tick(11) + tick(12)) / 100.0
+    }
+
+    #[test]
+    #[ignore = "speed report: cargo test --release -p roadwatch-io --lib yuv_speed -- --ignored --nocapture"]
+    fn yuv_speed() {
+        let (w, h) = (1920u32, 1080u32);
+        let y: Vec<u8> = (0..w * h).map(|i| (i % 251) as u8).collect();
+        let u: Vec<u8> = (0..w * h / 4).map(|i| (i % 241) as u8).collect();
+        let v = u.clone();
+        let planes = YuvPlanes {
+            y: &y,
+            u: &u,
+            v: &v,
+            y_stride: w as usize,
+            uv_stride: w as usize / 2,
+        };
+        let mut out = vec![0u8; (w * h * 3) as usize];
+        let t = std::time::Instant::now();
+        let cpu = thread_cpu_seconds();
+        for _ in 0..200 {
+            assert!(yuv_to_rgb(
+                &planes,
+                w,
+                h,
+                ChromaLayout::Yuv420,
+                YuvRange::Limited,
+                &mut out
+            ));
+        }
+        println!(
+            "yuv_to_rgb 1080p: {:.2} ms/frame wall, {:.2} ms/frame CPU",
+            t.elapsed().as_secs_f64() * 1000.0 / 200.0,
+            (thread_cpu_seconds() - cpu) * 1000.0 / 200.0
+        );
     }
 }
