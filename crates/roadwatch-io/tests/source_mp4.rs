@@ -2,7 +2,9 @@
 
 use std::path::PathBuf;
 
-use roadwatch_io::source::{DecodeError, FrameSource, SourceFrame, SourceKind, open_source};
+use roadwatch_io::source::{
+    DecodeError, FrameSource, Mp4Source, SourceFrame, SourceKind, open_source,
+};
 
 const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data");
 
@@ -238,9 +240,27 @@ fn corrupt_sample_is_recoverable_and_decoding_goes_on() {
             .all(|(i, f)| f.meta.index == i as u64)
     );
     assert!(frames.last().unwrap().meta.index == 1699);
-    // The frames before the damage are intact.
-    for f in frames.iter().take(850).step_by(100) {
-        assert!(mean_abs_diff(f.image.as_raw(), &jpeg(f.meta.index)) < MAX_MEAN_ABS_DIFF);
+    // The frames before the damage are intact, and so are those after the decoder recovers (at
+    // the next IDR frame; openh264 rejects the P frames whose reference is lost).
+    let last_error = errors
+        .iter()
+        .map(|e| match e {
+            DecodeError::CorruptFrame { index, .. } => *index,
+            _ => unreachable!(),
+        })
+        .max()
+        .unwrap();
+    assert!(
+        last_error < 1300,
+        "decoder never recovered: last error at {last_error}"
+    );
+    for f in frames
+        .iter()
+        .filter(|f| f.meta.index < 850 || f.meta.index > last_error)
+        .step_by(25)
+    {
+        let d = mean_abs_diff(f.image.as_raw(), &jpeg(f.meta.index));
+        assert!(d < MAX_MEAN_ABS_DIFF, "frame {}: {d}", f.meta.index);
     }
 }
 
@@ -277,4 +297,56 @@ fn mp4_decode_speed() {
             n as f64 / c
         );
     }
+}
+
+#[test]
+fn oversized_header_is_rejected_before_allocating() {
+    let mut bytes = std::fs::read(video("highway_baseline.mp4")).unwrap();
+    // The avc1 sample entry: type, then 24 bytes before the 16-bit width and height.
+    // (The first "avc1" is a brand in ftyp; the sample entry is inside stsd.)
+    let stsd = bytes.windows(4).position(|w| w == b"stsd").unwrap();
+    let at = stsd + bytes[stsd..].windows(4).position(|w| w == b"avc1").unwrap() + 4 + 24;
+    assert_eq!(
+        &bytes[at..at + 4],
+        &[1, 64, 0, 240],
+        "320x240 expected in the avc1 box"
+    );
+    bytes[at..at + 4].copy_from_slice(&[0xff, 0xff, 0xff, 0xff]);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("huge.mp4");
+    std::fs::write(&path, &bytes).unwrap();
+    let path = path.to_string_lossy().into_owned();
+    for result in [
+        Mp4Source::open(&path).map(|s| s.info().clone()),
+        open_source(&path).map(|s| s.info().clone()),
+    ] {
+        match result {
+            Err(e @ DecodeError::Unsupported { .. }) => {
+                assert!(e.to_string().contains("65535x65535"), "{e}");
+                assert!(e.to_string().contains(&path), "{e}");
+            }
+            other => panic!("expected Unsupported, got {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn non_mp4_file_is_unsupported() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("fake.mp4");
+    std::fs::write(
+        &path,
+        b"\x00\x00\x00\x10ftypisom\x00\x00\x00\x00\x00\x00\x00\x08free",
+    )
+    .unwrap();
+    let path = path.to_string_lossy().into_owned();
+    match Mp4Source::open(&path) {
+        Err(e @ DecodeError::Unsupported { .. }) => assert!(e.to_string().contains("moov"), "{e}"),
+        other => panic!(
+            "expected Unsupported, got {:?}",
+            other.map(|s| s.info().clone())
+        ),
+    }
+    std::fs::write(&path, [0u8; 3]).unwrap();
+    assert!(Mp4Source::open(&path).is_err());
 }

@@ -308,7 +308,9 @@ pub fn open_source_with(
         "mp4" | "m4v" | "mov" => match Mp4Source::open(input) {
             Ok(s) => Ok(Box::new(s)),
             // No H.264 track (HEVC, AV1, MPEG-4 part 2...): let ffmpeg try.
-            Err(DecodeError::Unsupported { .. }) => Ok(Box::new(FfmpegSource::open(input)?)),
+            Err(DecodeError::Unsupported { why, .. }) if why == self::mp4::NO_H264_TRACK => {
+                Ok(Box::new(FfmpegSource::open(input)?))
+            }
             Err(e) => Err(e),
         },
         _ => Ok(Box::new(FfmpegSource::open(input)?)),

@@ -31,6 +31,10 @@ const MAX_SAMPLE_BYTES: u32 = 64 << 20;
 
 const START_CODE: [u8; 4] = [0, 0, 0, 1];
 
+/// The `why` of the [`DecodeError::Unsupported`] for a file without an H.264 track, which
+/// `open_source` hands to ffmpeg instead.
+pub(crate) const NO_H264_TRACK: &str = "no H.264 (avc1) video track";
+
 /// One sample in decoding order.
 #[derive(Debug, Clone, Copy)]
 struct Sample {
@@ -336,13 +340,10 @@ impl Mp4Source {
             .traks
             .iter()
             .find(|t| t.mdia.minf.stbl.stsd.avc1.is_some())
-            .ok_or_else(|| DecodeError::unsupported(path, "no H.264 (avc1) video track"))?;
+            .ok_or_else(|| DecodeError::unsupported(path, NO_H264_TRACK))?;
         let stbl = &trak.mdia.minf.stbl;
         let Some(avc1) = stbl.stsd.avc1.as_ref() else {
-            return Err(DecodeError::unsupported(
-                path,
-                "no H.264 (avc1) video track",
-            ));
+            return Err(DecodeError::unsupported(path, NO_H264_TRACK));
         };
         let (width, height) = (u32::from(avc1.width), u32::from(avc1.height));
         roadwatch::frame::check_size(width, height)
