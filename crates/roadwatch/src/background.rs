@@ -1,1 +1,220 @@
-//! TODO: background stage (being written).
+//! The background model and its selective running-average update (paper, step 6):
+//! `B(t+1) = B(t) + [a1 * (1 - M) + a2 * M] * (F(t) - B(t))` per channel, with `M` the object mask.
+//!
+//! The model is kept in `f32` so that small rates keep moving it (an 8-bit model stalls when
+//! `rate * |F - B| < 0.5`).
+
+use crate::config::{ConfigError, check_range};
+use crate::filter::{MAX_RADIUS_PX, dilate};
+use crate::frame::{FrameError, Mask, RgbFrame, check_same_size};
+use serde::{Deserialize, Serialize};
+
+/// Default update rate `a1` off objects, per frame, 0..=1 (paper, step 6: a fast rate away from
+/// objects lets the model follow lighting; 0.05 forgets a frame's weight by half in ~14 frames).
+pub const DEFAULT_RATE_OFF_OBJECTS: f32 = 0.05;
+/// Default update rate `a2` on objects, per frame, 0..=1 (paper, step 6: much smaller than `a1`
+/// so passing vehicles are not absorbed; a stopped vehicle fades into the background over ~10 s at
+/// 30 fps).
+pub const DEFAULT_RATE_ON_OBJECTS: f32 = 0.002;
+/// Default growth of the object mask before the update, in pixels (roadwatch choice: a 5x5
+/// dilation keeps the blurred vehicle edges, which the threshold misses, out of the road model).
+pub const DEFAULT_MASK_GROWTH_PX: u32 = 2;
+
+/// Configuration of the selective running average.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BackgroundConfig {
+    /// `a1`: update rate where the grown mask is 0, per frame, 0..=1.
+    pub rate_off_objects: f32,
+    /// `a2`: update rate where the grown mask is 1, per frame, 0..=1.
+    pub rate_on_objects: f32,
+    /// Dilation radius of the object mask before the update, 0..=[`MAX_RADIUS_PX`] pixels.
+    pub mask_growth_px: u32,
+}
+
+impl Default for BackgroundConfig {
+    fn default() -> Self {
+        Self {
+            rate_off_objects: DEFAULT_RATE_OFF_OBJECTS,
+            rate_on_objects: DEFAULT_RATE_ON_OBJECTS,
+            mask_growth_px: DEFAULT_MASK_GROWTH_PX,
+        }
+    }
+}
+
+impl BackgroundConfig {
+    /// Checks both rates are in 0..=1 and the growth radius is supported.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_range(
+            "background.rate_off_objects",
+            self.rate_off_objects,
+            0.0,
+            1.0,
+        )?;
+        check_range("background.rate_on_objects", self.rate_on_objects, 0.0, 1.0)?;
+        check_range(
+            "background.mask_growth_px",
+            self.mask_growth_px,
+            0,
+            MAX_RADIUS_PX,
+        )
+    }
+}
+
+/// The background image, `f32` RGB interleaved, 0.0..=255.0.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Background {
+    width: u32,
+    height: u32,
+    data: Vec<f32>,
+    grown: Mask,
+}
+
+impl Background {
+    /// A background copied from `frame` (paper: the first frame is the initial background).
+    pub fn from_frame(frame: &RgbFrame) -> Self {
+        let (width, height) = frame.size();
+        Self {
+            width,
+            height,
+            data: frame.as_raw().iter().map(|&v| v as f32).collect(),
+            grown: Mask::new(width, height),
+        }
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// `(width, height)`.
+    pub fn size(&self) -> (u32, u32) {
+        (self.width, self.height)
+    }
+
+    /// The model, `R G B R G B ...` as `f32`.
+    pub fn as_raw(&self) -> &[f32] {
+        &self.data
+    }
+
+    /// The model rounded to 8 bits, for display.
+    pub fn to_rgb(&self) -> RgbFrame {
+        let data = self
+            .data
+            .iter()
+            .map(|&v| (v + 0.5).clamp(0.0, 255.0) as u8)
+            .collect();
+        // The length is width * height * 3 by construction.
+        RgbFrame::from_raw(self.width, self.height, data)
+            .unwrap_or_else(|_| RgbFrame::new(self.width, self.height))
+    }
+
+    /// The object mask after growth used by the last [`Background::update`].
+    pub fn grown_mask(&self) -> &Mask {
+        &self.grown
+    }
+
+    /// Applies one selective update with `frame` and the object mask `mask` (1 = object), both of
+    /// the model's size. `mask` is first dilated by `cfg.mask_growth_px`.
+    pub fn update(
+        &mut self,
+        frame: &RgbFrame,
+        mask: &Mask,
+        cfg: &BackgroundConfig,
+    ) -> Result<(), FrameError> {
+        check_same_size(self.size(), frame.size())?;
+        check_same_size(self.size(), mask.size())?;
+        dilate(mask, &mut self.grown, cfg.mask_growth_px)?;
+        let (a1, a2) = (cfg.rate_off_objects, cfg.rate_on_objects);
+        for ((b, f), &m) in self
+            .data
+            .chunks_exact_mut(3)
+            .zip(frame.as_raw().chunks_exact(3))
+            .zip(self.grown.as_raw())
+        {
+            let a = if m != 0 { a2 } else { a1 };
+            b[0] += a * (f[0] as f32 - b[0]);
+            b[1] += a * (f[1] as f32 - b[1]);
+            b[2] += a * (f[2] as f32 - b[2]);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn selective_update_by_hand() {
+        let bg_frame = RgbFrame::from_raw(2, 2, vec![100; 12]).unwrap();
+        let mut bg = Background::from_frame(&bg_frame);
+        assert_eq!(bg.as_raw(), &[100.0; 12]);
+        #[rustfmt::skip]
+        let frame = RgbFrame::from_raw(2, 2, vec![
+            200, 0, 100,   150, 150, 150,
+            100, 100, 100, 0, 0, 0,
+        ]).unwrap();
+        let mask = Mask::from_raw(2, 2, vec![0, 1, 0, 0]).unwrap();
+        let cfg = BackgroundConfig {
+            rate_off_objects: 0.5,
+            rate_on_objects: 0.1,
+            mask_growth_px: 0,
+        };
+        bg.update(&frame, &mask, &cfg).unwrap();
+        // Pixel 0 off objects: 100 + 0.5*(200-100) = 150; 100 + 0.5*(0-100) = 50; 100.
+        // Pixel 1 on the object: 100 + 0.1*(150-100) = 105.
+        // Pixel 3 off objects: 100 + 0.5*(0-100) = 50.
+        #[rustfmt::skip]
+        let expected = [
+            150.0, 50.0, 100.0,  105.0, 105.0, 105.0,
+            100.0, 100.0, 100.0, 50.0, 50.0, 50.0,
+        ];
+        assert_eq!(bg.as_raw(), &expected);
+        // With growth 1 the whole 2x2 frame is on the object: 0.1 everywhere.
+        let grow = BackgroundConfig {
+            mask_growth_px: 1,
+            ..cfg
+        };
+        bg.update(&frame, &mask, &grow).unwrap();
+        // Pixel 0: 150 + 0.1*(200-150) = 155; 50 + 0.1*(0-50) = 45.
+        assert!((bg.as_raw()[0] - 155.0).abs() < 1e-4);
+        assert!((bg.as_raw()[1] - 45.0).abs() < 1e-4);
+        // Pixel 3: 50 + 0.1*(0-50) = 45.
+        assert!((bg.as_raw()[9] - 45.0).abs() < 1e-4);
+        assert_eq!(bg.grown_mask().as_raw(), &[1, 1, 1, 1]);
+        assert_eq!(bg.to_rgb().pixel(0, 0), [155, 45, 100]);
+        assert!(bg.update(&frame, &Mask::new(1, 2), &cfg).is_err());
+    }
+
+    #[test]
+    fn small_rates_do_not_stall() {
+        let mut bg = Background::from_frame(&RgbFrame::from_raw(1, 1, vec![100; 3]).unwrap());
+        let f = RgbFrame::from_raw(1, 1, vec![101; 3]).unwrap();
+        let m = Mask::new(1, 1);
+        let cfg = BackgroundConfig {
+            rate_off_objects: 0.001,
+            ..Default::default()
+        };
+        for _ in 0..1000 {
+            bg.update(&f, &m, &cfg).unwrap();
+        }
+        // 100 + (1 - 0.999^1000) = 100.632...
+        assert!((bg.as_raw()[0] - 100.632).abs() < 1e-2);
+    }
+
+    #[test]
+    fn validation() {
+        assert!(BackgroundConfig::default().validate().is_ok());
+        let bad = BackgroundConfig {
+            rate_off_objects: 1.5,
+            ..Default::default()
+        };
+        assert!(bad.validate().is_err());
+    }
+}

@@ -16,6 +16,7 @@
 pub mod background;
 pub mod config;
 pub mod count;
+pub mod detect;
 pub mod difference;
 pub mod dissimilarity;
 pub mod eval;

@@ -1,1 +1,465 @@
-//! TODO: segment stage (being written).
+//! Segmentation (paper, step 4): iterative connected-component labelling of the cleaned mask, a
+//! minimum area, and per-object statistics and colour patches.
+//!
+//! Labelling is the classic two-pass union-find (Rosenfeld and Pfaltz) with a decision tree on the
+//! already-scanned neighbours (Wu, Otoo and Suzuki); no recursion, no per-pixel allocation.
+
+use crate::config::{ConfigError, check_range};
+use crate::frame::{FrameError, LabelMap, Mask, RgbFrame, check_same_size};
+use crate::object::{BBox, DetectedObject};
+use serde::{Deserialize, Serialize};
+
+/// Pixel adjacency used to join foreground pixels into components.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Connectivity {
+    /// Left, right, up, down.
+    Four,
+    /// The four plus the diagonals.
+    #[default]
+    Eight,
+}
+
+/// Default connectivity (roadwatch choice: 8-connectivity keeps thin diagonal vehicle parts
+/// together).
+pub const DEFAULT_CONNECTIVITY: Connectivity = Connectivity::Eight;
+/// Default minimum object area in pixels (roadwatch choice for 320x240: the smallest far-away car
+/// on CDnet highway covers about 60 px; blobs below 40 px are noise or leftover shadow).
+pub const DEFAULT_MIN_AREA_PX: u32 = 40;
+
+/// Configuration of the segmentation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SegmentConfig {
+    /// Smallest component kept, in pixels (at least 1).
+    pub min_area_px: u32,
+    /// Four or eight neighbours.
+    pub connectivity: Connectivity,
+}
+
+impl Default for SegmentConfig {
+    fn default() -> Self {
+        Self {
+            min_area_px: DEFAULT_MIN_AREA_PX,
+            connectivity: DEFAULT_CONNECTIVITY,
+        }
+    }
+}
+
+impl SegmentConfig {
+    /// Checks that the minimum area is at least 1.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_range("segmentation.min_area_px", self.min_area_px, 1, u32::MAX)
+    }
+}
+
+#[inline]
+fn find(parent: &mut [u32], mut l: u32) -> u32 {
+    while parent[l as usize] != l {
+        let p = parent[l as usize];
+        let gp = parent[p as usize];
+        parent[l as usize] = gp; // path halving
+        l = gp;
+    }
+    l
+}
+
+/// Joins the sets of `a` and `b`; the smaller root becomes the root, so `parent[l] <= l` always.
+#[inline]
+fn union(parent: &mut [u32], a: u32, b: u32) -> u32 {
+    let ra = find(parent, a);
+    let rb = find(parent, b);
+    let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+    parent[hi as usize] = lo;
+    lo
+}
+
+/// Labels the connected components of `mask` (nonzero = foreground) into `labels`: 0 for
+/// background, `1..=n` for components numbered in raster order of their first pixel. Returns `n`.
+/// `parent` is scratch space (reused to avoid allocation).
+pub fn label_components(
+    mask: &Mask,
+    labels: &mut LabelMap,
+    connectivity: Connectivity,
+    parent: &mut Vec<u32>,
+) -> Result<u32, FrameError> {
+    check_same_size(mask.size(), labels.size())?;
+    let (w, h) = (mask.width() as usize, mask.height() as usize);
+    let m = mask.as_raw();
+    let lab = labels.as_raw_mut();
+    parent.clear();
+    parent.push(0);
+    let eight = connectivity == Connectivity::Eight;
+    for y in 0..h {
+        let (done, cur) = lab.split_at_mut(y * w);
+        let up: &[u32] = if y > 0 { &done[(y - 1) * w..] } else { &[] };
+        let cur = &mut cur[..w];
+        let mrow = &m[y * w..y * w + w];
+        for x in 0..w {
+            if mrow[x] == 0 {
+                cur[x] = 0;
+                continue;
+            }
+            let left = if x > 0 { cur[x - 1] } else { 0 };
+            let (u, ul, ur) = if y > 0 {
+                (
+                    up[x],
+                    if eight && x > 0 { up[x - 1] } else { 0 },
+                    if eight && x + 1 < w { up[x + 1] } else { 0 },
+                )
+            } else {
+                (0, 0, 0)
+            };
+            let l = if u != 0 {
+                // Up is adjacent to left, up-left and up-right (8-connectivity): they are already
+                // joined with it. With 4-connectivity left still has to be joined.
+                if !eight && left != 0 && left != u {
+                    union(parent, u, left);
+                }
+                u
+            } else if eight && ur != 0 {
+                let other = if left != 0 { left } else { ul };
+                if other != 0 && other != ur {
+                    union(parent, ur, other);
+                }
+                ur
+            } else if left != 0 {
+                left
+            } else if ul != 0 {
+                ul
+            } else {
+                let n = parent.len() as u32;
+                parent.push(n);
+                n
+            };
+            cur[x] = l;
+        }
+    }
+    // Resolve: parent[l] <= l, so one increasing sweep gives every label its root, and roots come in
+    // raster order of their components' first pixels.
+    let mut next = 0u32;
+    for l in 1..parent.len() {
+        let p = parent[l] as usize;
+        if p == l {
+            next += 1;
+            parent[l] = next;
+        } else {
+            // p < l is already resolved to its final number.
+            parent[l] = parent[p];
+        }
+    }
+    for v in lab.iter_mut() {
+        *v = parent[*v as usize];
+    }
+    Ok(next)
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct Stats {
+    area: u32,
+    sum_x: u64,
+    sum_y: u64,
+    min_x: u32,
+    min_y: u32,
+    max_x: u32,
+    max_y: u32,
+    sum_rgb: [u64; 3],
+}
+
+/// Connected-component segmentation with reusable buffers.
+#[derive(Debug, Clone)]
+pub struct Segmenter {
+    labels: LabelMap,
+    parent: Vec<u32>,
+    stats: Vec<Stats>,
+    keep: Vec<u32>,
+}
+
+impl Default for Segmenter {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Segmenter {
+    /// A segmenter; its buffers are sized on first use and re-made when the frame size changes.
+    pub fn new() -> Self {
+        Self {
+            labels: LabelMap::new(1, 1),
+            parent: Vec::new(),
+            stats: Vec::new(),
+            keep: Vec::new(),
+        }
+    }
+
+    /// The label map of the last [`Segmenter::segment`]: 0 for background and dropped components,
+    /// `k + 1` for the pixels of object `k`.
+    pub fn labels(&self) -> &LabelMap {
+        &self.labels
+    }
+
+    /// Labels `mask` (nonzero = foreground), keeps the components of at least `cfg.min_area_px`
+    /// pixels and describes them with colours from `frame` (same size). Objects are indexed `0..` in
+    /// raster order of their first pixel.
+    pub fn segment(
+        &mut self,
+        mask: &Mask,
+        frame: &RgbFrame,
+        cfg: &SegmentConfig,
+    ) -> Result<Vec<DetectedObject>, FrameError> {
+        check_same_size(mask.size(), frame.size())?;
+        if self.labels.size() != mask.size() {
+            self.labels = LabelMap::new(mask.width(), mask.height());
+        }
+        let n = label_components(mask, &mut self.labels, cfg.connectivity, &mut self.parent)?;
+        let w = mask.width() as usize;
+        self.stats.clear();
+        self.stats.resize(
+            n as usize + 1,
+            Stats {
+                min_x: u32::MAX,
+                min_y: u32::MAX,
+                ..Stats::default()
+            },
+        );
+        let rgb = frame.as_raw();
+        for (y, row) in self.labels.as_raw().chunks_exact(w).enumerate() {
+            for (x, &l) in row.iter().enumerate() {
+                if l == 0 {
+                    continue;
+                }
+                let s = &mut self.stats[l as usize];
+                let (xu, yu) = (x as u32, y as u32);
+                s.area += 1;
+                s.sum_x += x as u64;
+                s.sum_y += y as u64;
+                s.min_x = s.min_x.min(xu);
+                s.max_x = s.max_x.max(xu);
+                s.min_y = s.min_y.min(yu);
+                s.max_y = s.max_y.max(yu);
+                let i = 3 * (y * w + x);
+                s.sum_rgb[0] += rgb[i] as u64;
+                s.sum_rgb[1] += rgb[i + 1] as u64;
+                s.sum_rgb[2] += rgb[i + 2] as u64;
+            }
+        }
+        // keep[l] = object index + 1 or 0.
+        self.keep.clear();
+        self.keep.push(0);
+        let mut kept = 0u32;
+        for s in &self.stats[1..] {
+            if s.area >= cfg.min_area_px {
+                kept += 1;
+                self.keep.push(kept);
+            } else {
+                self.keep.push(0);
+            }
+        }
+        if kept as usize != n as usize {
+            for v in self.labels.as_raw_mut() {
+                *v = self.keep[*v as usize];
+            }
+        }
+        let mut objects = Vec::with_capacity(kept as usize);
+        for (l, s) in self.stats.iter().enumerate().skip(1) {
+            let k = self.keep[l];
+            if k == 0 {
+                continue;
+            }
+            let bbox = BBox {
+                x: s.min_x,
+                y: s.min_y,
+                width: s.max_x - s.min_x + 1,
+                height: s.max_y - s.min_y + 1,
+            };
+            let (bw, bh) = (bbox.width as usize, bbox.height as usize);
+            let mut omask = vec![0u8; bw * bh];
+            let mut patch = vec![0u8; bw * bh * 3];
+            for dy in 0..bh {
+                let fy = bbox.y as usize + dy;
+                let lrow = &self.labels.as_raw()[fy * w + bbox.x as usize..][..bw];
+                let frow = &rgb[3 * (fy * w + bbox.x as usize)..][..3 * bw];
+                omask[dy * bw..(dy + 1) * bw]
+                    .iter_mut()
+                    .zip(lrow)
+                    .for_each(|(o, &v)| *o = (v == k) as u8);
+                patch[3 * dy * bw..3 * (dy + 1) * bw].copy_from_slice(frow);
+            }
+            let a = s.area as f64;
+            objects.push(DetectedObject {
+                index: k - 1,
+                bbox,
+                centroid: ((s.sum_x as f64 / a) as f32, (s.sum_y as f64 / a) as f32),
+                area_px: s.area,
+                mean_rgb: [
+                    (s.sum_rgb[0] as f64 / a) as f32,
+                    (s.sum_rgb[1] as f64 / a) as f32,
+                    (s.sum_rgb[2] as f64 / a) as f32,
+                ],
+                mask: Mask::from_raw(bbox.width, bbox.height, omask)?,
+                patch: RgbFrame::from_raw(bbox.width, bbox.height, patch)?,
+            });
+        }
+        Ok(objects)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn mask(w: u32, h: u32, v: &[u8]) -> Mask {
+        Mask::from_raw(w, h, v.to_vec()).unwrap()
+    }
+
+    /// Flood fill with an explicit stack: the reference labelling.
+    fn flood(m: &Mask, conn: Connectivity) -> Vec<u32> {
+        let (w, h) = (m.width() as i64, m.height() as i64);
+        let mut lab = vec![0u32; (w * h) as usize];
+        let mut next = 0;
+        let nbrs: &[(i64, i64)] = match conn {
+            Connectivity::Four => &[(1, 0), (-1, 0), (0, 1), (0, -1)],
+            Connectivity::Eight => &[
+                (1, 0),
+                (-1, 0),
+                (0, 1),
+                (0, -1),
+                (1, 1),
+                (1, -1),
+                (-1, 1),
+                (-1, -1),
+            ],
+        };
+        for start in 0..(w * h) as usize {
+            if m.as_raw()[start] == 0 || lab[start] != 0 {
+                continue;
+            }
+            next += 1;
+            lab[start] = next;
+            let mut stack = vec![start as i64];
+            while let Some(i) = stack.pop() {
+                let (x, y) = (i % w, i / w);
+                for &(dx, dy) in nbrs {
+                    let (nx, ny) = (x + dx, y + dy);
+                    if nx < 0 || ny < 0 || nx >= w || ny >= h {
+                        continue;
+                    }
+                    let j = (ny * w + nx) as usize;
+                    if m.as_raw()[j] != 0 && lab[j] == 0 {
+                        lab[j] = next;
+                        stack.push(j as i64);
+                    }
+                }
+            }
+        }
+        lab
+    }
+
+    #[test]
+    fn u_shape_and_diagonals_by_hand() {
+        #[rustfmt::skip]
+        let m = mask(5, 4, &[
+            1, 0, 1, 0, 0,
+            1, 0, 1, 0, 1,
+            1, 1, 1, 0, 0,
+            0, 0, 0, 1, 0,
+        ]);
+        let mut lab = LabelMap::new(5, 4);
+        let mut p = Vec::new();
+        // 8-connectivity: the U, (4,1) and (3,3) touches (2,2) diagonally -> 2 components.
+        assert_eq!(
+            label_components(&m, &mut lab, Connectivity::Eight, &mut p).unwrap(),
+            2
+        );
+        #[rustfmt::skip]
+        assert_eq!(lab.as_raw(), &[
+            1, 0, 1, 0, 0,
+            1, 0, 1, 0, 2,
+            1, 1, 1, 0, 0,
+            0, 0, 0, 1, 0,
+        ]);
+        assert_eq!(
+            label_components(&m, &mut lab, Connectivity::Four, &mut p).unwrap(),
+            3
+        );
+        assert_eq!(lab.get(3, 3), 3);
+        assert_eq!(lab.get(4, 1), 2);
+    }
+
+    #[test]
+    fn segmenter_statistics_and_min_area() {
+        #[rustfmt::skip]
+        let m = mask(4, 3, &[
+            0, 1, 1, 0,
+            0, 1, 0, 0,
+            0, 0, 0, 1,
+        ]);
+        let mut f = RgbFrame::new(4, 3);
+        f.put_pixel(1, 0, [10, 20, 30]);
+        f.put_pixel(2, 0, [20, 20, 30]);
+        f.put_pixel(1, 1, [30, 20, 30]);
+        f.put_pixel(3, 2, [255, 255, 255]);
+        let mut s = Segmenter::new();
+        let cfg = SegmentConfig {
+            min_area_px: 2,
+            connectivity: Connectivity::Eight,
+        };
+        let objs = s.segment(&m, &f, &cfg).unwrap();
+        assert_eq!(objs.len(), 1);
+        let o = &objs[0];
+        assert_eq!(o.index, 0);
+        assert_eq!(
+            o.bbox,
+            BBox {
+                x: 1,
+                y: 0,
+                width: 2,
+                height: 2
+            }
+        );
+        assert_eq!(o.area_px, 3);
+        assert_eq!(o.centroid, (4.0 / 3.0, 1.0 / 3.0));
+        assert_eq!(o.mean_rgb, [20.0, 20.0, 30.0]);
+        assert_eq!(o.mask.as_raw(), &[1, 1, 1, 0]);
+        assert_eq!(o.patch.pixel(1, 0), [20, 20, 30]);
+        assert_eq!(o.patch.pixel(1, 1), [0, 0, 0]);
+        // The lone pixel is dropped from the label map too.
+        assert_eq!(s.labels().as_raw(), &[0, 1, 1, 0, 0, 1, 0, 0, 0, 0, 0, 0]);
+        let all = s
+            .segment(
+                &m,
+                &f,
+                &SegmentConfig {
+                    min_area_px: 1,
+                    ..cfg
+                },
+            )
+            .unwrap();
+        assert_eq!(all.len(), 2);
+        assert_eq!(all[1].index, 1);
+        assert_eq!(all[1].centroid, (3.0, 2.0));
+    }
+
+    fn arb_mask() -> impl Strategy<Value = Mask> {
+        (1u32..14, 1u32..14).prop_flat_map(|(w, h)| {
+            proptest::collection::vec(proptest::bool::weighted(0.55), (w * h) as usize).prop_map(
+                move |v| Mask::from_raw(w, h, v.into_iter().map(u8::from).collect()).unwrap(),
+            )
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn labelling_equals_flood_fill(m in arb_mask(), eight in any::<bool>()) {
+            let conn = if eight { Connectivity::Eight } else { Connectivity::Four };
+            let mut lab = LabelMap::new(m.width(), m.height());
+            let n = label_components(&m, &mut lab, conn, &mut Vec::new()).unwrap();
+            let reference = flood(&m, conn);
+            // Both number components in raster order of their first pixel, so equal partitions
+            // give identical label maps.
+            prop_assert_eq!(lab.as_raw(), &reference[..]);
+            prop_assert_eq!(n, reference.iter().copied().max().unwrap_or(0));
+        }
+    }
+}

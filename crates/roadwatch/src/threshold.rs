@@ -1,1 +1,231 @@
-//! TODO: threshold stage (being written).
+//! Thresholding of the (smoothed) differential image into a binary mask (paper, step 3).
+//!
+//! Convention: a pixel is foreground (1) when its value is **greater than or equal to** the threshold.
+
+use crate::config::{ConfigError, check_range};
+use crate::frame::{DiffImage, FrameError, Mask, check_same_size};
+use serde::{Deserialize, Serialize};
+
+/// Number of histogram bins: difference values 0..=441.
+pub const HISTOGRAM_BINS: usize = 442;
+
+/// How the threshold is chosen per frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ThresholdMethod {
+    /// Always `fixed_value`.
+    Fixed,
+    /// Otsu's method on the 442-bin histogram of the frame, never below `floor`.
+    #[default]
+    Otsu,
+}
+
+/// Default method (roadwatch choice: Otsu adapts to lighting and traffic density; the floor keeps an
+/// empty road empty).
+pub const DEFAULT_THRESHOLD_METHOD: ThresholdMethod = ThresholdMethod::Otsu;
+/// Default fixed threshold, in difference units (RGB vector length, 0..441) (roadwatch choice: about
+/// 7% of the range, above JPEG/H.264 noise on a 3x3-averaged difference).
+pub const DEFAULT_FIXED_THRESHOLD: f32 = 30.0;
+/// Default floor under Otsu's threshold, in difference units (roadwatch choice, tuned on CDnet
+/// highway: sensor and compression noise of the averaged difference stays well below it, while dark
+/// vehicles on a grey road still exceed it).
+pub const DEFAULT_THRESHOLD_FLOOR: f32 = 20.0;
+
+/// Configuration of the thresholding.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ThresholdConfig {
+    /// Fixed or Otsu.
+    pub method: ThresholdMethod,
+    /// Threshold used by [`ThresholdMethod::Fixed`], 0..=442 difference units.
+    pub fixed_value: f32,
+    /// Lowest threshold [`ThresholdMethod::Otsu`] may return, 0..=442 difference units.
+    pub floor: f32,
+}
+
+impl Default for ThresholdConfig {
+    fn default() -> Self {
+        Self {
+            method: DEFAULT_THRESHOLD_METHOD,
+            fixed_value: DEFAULT_FIXED_THRESHOLD,
+            floor: DEFAULT_THRESHOLD_FLOOR,
+        }
+    }
+}
+
+impl ThresholdConfig {
+    /// Checks both values are within 0..=442.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_range("threshold.fixed_value", self.fixed_value, 0.0, 442.0)?;
+        check_range("threshold.floor", self.floor, 0.0, 442.0)
+    }
+}
+
+/// The histogram of `img` over [`HISTOGRAM_BINS`] bins (values above 441 count as 441).
+pub fn histogram(img: &DiffImage) -> [u32; HISTOGRAM_BINS] {
+    // Four interleaved sub-histograms avoid store-to-load stalls on runs of equal values.
+    let mut h = [[0u32; HISTOGRAM_BINS]; 4];
+    let data = img.as_raw();
+    let mut chunks = data.chunks_exact(4);
+    for c in &mut chunks {
+        h[0][(c[0] as usize).min(HISTOGRAM_BINS - 1)] += 1;
+        h[1][(c[1] as usize).min(HISTOGRAM_BINS - 1)] += 1;
+        h[2][(c[2] as usize).min(HISTOGRAM_BINS - 1)] += 1;
+        h[3][(c[3] as usize).min(HISTOGRAM_BINS - 1)] += 1;
+    }
+    for &v in chunks.remainder() {
+        h[0][(v as usize).min(HISTOGRAM_BINS - 1)] += 1;
+    }
+    let mut out = [0u32; HISTOGRAM_BINS];
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = h[0][i] + h[1][i] + h[2][i] + h[3][i];
+    }
+    out
+}
+
+/// Otsu's threshold of a histogram: the `t` maximising the between-class variance of the classes
+/// `< t` and `>= t`. When a range of `t` ties (empty bins between two modes) the middle of the range is
+/// returned. `None` if the histogram holds fewer than two distinct values.
+pub fn otsu(hist: &[u32]) -> Option<u32> {
+    let total: f64 = hist.iter().map(|&c| c as f64).sum();
+    if total == 0.0 {
+        return None;
+    }
+    let sum_all: f64 = hist
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| i as f64 * c as f64)
+        .sum();
+    let (mut w0, mut sum0) = (0.0f64, 0.0f64);
+    let mut best = 0.0f64;
+    let (mut first, mut last) = (None::<usize>, 0usize);
+    // Split after bin k: class 0 = 0..=k, class 1 = k+1.. ; threshold = k + 1.
+    for (k, &c) in hist.iter().enumerate().take(hist.len().saturating_sub(1)) {
+        w0 += c as f64;
+        sum0 += k as f64 * c as f64;
+        let w1 = total - w0;
+        if w0 == 0.0 || w1 == 0.0 {
+            continue;
+        }
+        let d = sum0 / w0 - (sum_all - sum0) / w1;
+        let var = w0 * w1 * d * d;
+        if var > best {
+            best = var;
+            first = Some(k);
+            last = k;
+        } else if var == best && first.is_some() && k == last + 1 {
+            last = k;
+        }
+    }
+    first.map(|f| ((f + last) / 2 + 1) as u32)
+}
+
+/// The threshold for `img`: `fixed_value`, or Otsu's threshold raised to at least `floor` (just
+/// `floor` when the image has a single value).
+pub fn choose_threshold(img: &DiffImage, cfg: &ThresholdConfig) -> f32 {
+    match cfg.method {
+        ThresholdMethod::Fixed => cfg.fixed_value,
+        ThresholdMethod::Otsu => {
+            let h = histogram(img);
+            otsu(&h).map_or(cfg.floor, |t| (t as f32).max(cfg.floor))
+        }
+    }
+}
+
+/// Sets `out` to 1 where `img >= t`, else 0 (`t <= 0` selects everything, NaN nothing).
+pub fn apply_threshold(img: &DiffImage, t: f32, out: &mut Mask) -> Result<(), FrameError> {
+    check_same_size(img.size(), out.size())?;
+    let ti: u32 = if t.is_nan() {
+        u32::MAX
+    } else if t <= 0.0 {
+        0
+    } else {
+        t.ceil().min(65_536.0) as u32
+    };
+    for (o, &v) in out.as_raw_mut().iter_mut().zip(img.as_raw()) {
+        *o = (v as u32 >= ti) as u8;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn otsu_splits_two_modes_in_the_middle_of_the_gap() {
+        let img = DiffImage::from_raw(4, 2, vec![0, 0, 2, 2, 100, 100, 100, 98]).unwrap();
+        let h = histogram(&img);
+        assert_eq!(h[0], 2);
+        assert_eq!(h[100], 3);
+        // Every split k in 2..=97 gives the same classes; middle k = 49, threshold 50.
+        assert_eq!(otsu(&h), Some(50));
+        let cfg = ThresholdConfig::default();
+        assert_eq!(choose_threshold(&img, &cfg), 50.0);
+        let mut m = Mask::new(4, 2);
+        apply_threshold(&img, 50.0, &mut m).unwrap();
+        assert_eq!(m.as_raw(), &[0, 0, 0, 0, 1, 1, 1, 1]);
+        apply_threshold(&img, 2.0, &mut m).unwrap();
+        assert_eq!(m.as_raw(), &[0, 0, 1, 1, 1, 1, 1, 1]);
+        apply_threshold(&img, 2.5, &mut m).unwrap();
+        assert_eq!(m.as_raw(), &[0, 0, 0, 0, 1, 1, 1, 1]);
+    }
+
+    #[test]
+    fn floor_keeps_an_empty_road_empty() {
+        // Noise only: values 0..=6.
+        let img = DiffImage::from_raw(7, 1, (0..7).collect()).unwrap();
+        let cfg = ThresholdConfig::default();
+        let t = choose_threshold(&img, &cfg);
+        assert_eq!(t, DEFAULT_THRESHOLD_FLOOR);
+        let mut m = Mask::new(7, 1);
+        apply_threshold(&img, t, &mut m).unwrap();
+        assert!(m.as_raw().iter().all(|&v| v == 0));
+        // A constant image has no Otsu split: the floor.
+        let flat = DiffImage::from_raw(2, 1, vec![300, 300]).unwrap();
+        assert_eq!(choose_threshold(&flat, &cfg), DEFAULT_THRESHOLD_FLOOR);
+        let fixed = ThresholdConfig {
+            method: ThresholdMethod::Fixed,
+            ..cfg
+        };
+        assert_eq!(choose_threshold(&flat, &fixed), DEFAULT_FIXED_THRESHOLD);
+        assert!(
+            ThresholdConfig {
+                floor: -1.0,
+                ..Default::default()
+            }
+            .validate()
+            .is_err()
+        );
+    }
+
+    #[test]
+    fn otsu_matches_exhaustive_search() {
+        // Brute force of the between-class variance on a small skewed histogram.
+        let hist = [5u32, 9, 3, 0, 1, 7, 2, 0, 0, 4];
+        let total: f64 = hist.iter().map(|&c| c as f64).sum();
+        let mut best = (0.0, 0usize);
+        for t in 1..hist.len() {
+            let (lo, hi) = hist.split_at(t);
+            let w0: f64 = lo.iter().map(|&c| c as f64).sum();
+            let w1 = total - w0;
+            let m0: f64 = lo
+                .iter()
+                .enumerate()
+                .map(|(i, &c)| i as f64 * c as f64)
+                .sum::<f64>()
+                / w0;
+            let m1: f64 = hi
+                .iter()
+                .enumerate()
+                .map(|(i, &c)| (i + t) as f64 * c as f64)
+                .sum::<f64>()
+                / w1;
+            let v = w0 * w1 * (m0 - m1) * (m0 - m1);
+            if v > best.0 + 1e-9 {
+                best = (v, t);
+            }
+        }
+        assert_eq!(otsu(&hist), Some(best.1 as u32));
+    }
+}

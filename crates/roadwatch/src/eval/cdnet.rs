@@ -1,1 +1,205 @@
-//! TODO: cdnet metrics (being written).
+//! CDnet 2014 change-detection scoring (Wang et al., CVPR Workshops 2014).
+//!
+//! Ground-truth masks use five labels: [`GT_STATIC`] (0) and [`GT_SHADOW`] (50) are negative,
+//! [`GT_MOTION`] (255) is positive, [`GT_OUTSIDE_ROI`] (85) and [`GT_UNKNOWN`] (170) are not scored.
+//! A pixel is scored only where the spatial region of interest is nonzero and its label is scored.
+//! Counts are summed over the scored pixels of all scored frames, then turned into [`Metrics`].
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Ground-truth label of a static (background) pixel: negative.
+pub const GT_STATIC: u8 = 0;
+/// Ground-truth label of a hard shadow: negative.
+pub const GT_SHADOW: u8 = 50;
+/// Ground-truth label of a pixel outside the region of interest: not scored.
+pub const GT_OUTSIDE_ROI: u8 = 85;
+/// Ground-truth label of an unknown (motion-blurred) pixel: not scored.
+pub const GT_UNKNOWN: u8 = 170;
+/// Ground-truth label of a moving pixel: positive.
+pub const GT_MOTION: u8 = 255;
+
+/// The buffers given to [`Confusion::add_frame`] do not have the same length.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[error("buffer lengths differ: mask {mask}, ground truth {gt}, region of interest {roi}")]
+pub struct LengthMismatch {
+    /// Length of the detection mask.
+    pub mask: usize,
+    /// Length of the ground truth.
+    pub gt: usize,
+    /// Length of the region of interest.
+    pub roi: usize,
+}
+
+/// Pixel counts of a binary classification against ground truth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Confusion {
+    /// True positives: detected and labelled motion.
+    pub tp: u64,
+    /// False positives: detected but labelled static or shadow.
+    pub fp: u64,
+    /// False negatives: not detected but labelled motion.
+    pub fn_: u64,
+    /// True negatives: not detected and labelled static or shadow.
+    pub tn: u64,
+}
+
+impl Confusion {
+    /// Adds one frame. `mask` is the detection (nonzero = foreground, e.g. a [`crate::Mask`]'s
+    /// `as_raw()` of 0/1), `gt` the CDnet labels, `roi` the spatial region of interest (nonzero =
+    /// scored); all three row-major with the same length.
+    pub fn add_frame(&mut self, mask: &[u8], gt: &[u8], roi: &[u8]) -> Result<(), LengthMismatch> {
+        if mask.len() != gt.len() || mask.len() != roi.len() {
+            return Err(LengthMismatch {
+                mask: mask.len(),
+                gt: gt.len(),
+                roi: roi.len(),
+            });
+        }
+        let (mut tp, mut fp, mut fn_, mut tn) = (0u64, 0u64, 0u64, 0u64);
+        for ((&m, &g), &r) in mask.iter().zip(gt).zip(roi) {
+            if r == 0 {
+                continue;
+            }
+            let detected = m != 0;
+            match g {
+                GT_MOTION => {
+                    if detected {
+                        tp += 1;
+                    } else {
+                        fn_ += 1;
+                    }
+                }
+                GT_STATIC | GT_SHADOW => {
+                    if detected {
+                        fp += 1;
+                    } else {
+                        tn += 1;
+                    }
+                }
+                _ => {}
+            }
+        }
+        self.tp += tp;
+        self.fp += fp;
+        self.fn_ += fn_;
+        self.tn += tn;
+        Ok(())
+    }
+
+    /// Adds another confusion's counts to this one.
+    pub fn merge(&mut self, other: &Confusion) {
+        self.tp += other.tp;
+        self.fp += other.fp;
+        self.fn_ += other.fn_;
+        self.tn += other.tn;
+    }
+
+    /// Number of scored pixels.
+    pub fn total(&self) -> u64 {
+        self.tp + self.fp + self.fn_ + self.tn
+    }
+
+    /// The CDnet metrics of these counts.
+    pub fn metrics(&self) -> Metrics {
+        Metrics::from_confusion(self)
+    }
+}
+
+/// The CDnet 2014 metrics. A ratio whose denominator is zero is reported as 0.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Metrics {
+    /// TP / (TP + FN).
+    pub recall: f64,
+    /// TN / (TN + FP).
+    pub specificity: f64,
+    /// False positive rate, FP / (FP + TN).
+    pub fpr: f64,
+    /// False negative rate, FN / (TP + FN).
+    pub fnr: f64,
+    /// Percentage of wrong classifications, 100 * (FN + FP) / (TP + FN + FP + TN).
+    pub pwc: f64,
+    /// TP / (TP + FP).
+    pub precision: f64,
+    /// 2 * precision * recall / (precision + recall).
+    pub f_measure: f64,
+}
+
+fn ratio(num: f64, den: f64) -> f64 {
+    if den > 0.0 { num / den } else { 0.0 }
+}
+
+impl Metrics {
+    /// Computes the metrics exactly as CDnet 2014 defines them.
+    pub fn from_confusion(c: &Confusion) -> Self {
+        let (tp, fp, fn_, tn) = (c.tp as f64, c.fp as f64, c.fn_ as f64, c.tn as f64);
+        let recall = ratio(tp, tp + fn_);
+        let precision = ratio(tp, tp + fp);
+        Metrics {
+            recall,
+            specificity: ratio(tn, tn + fp),
+            fpr: ratio(fp, fp + tn),
+            fnr: ratio(fn_, tp + fn_),
+            pwc: 100.0 * ratio(fn_ + fp, tp + fn_ + fp + tn),
+            precision,
+            f_measure: ratio(2.0 * precision * recall, precision + recall),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hand_computed_case() {
+        // Pixels (mask, gt, roi):
+        // 0: (1,255,1) TP   1: (0,255,1) FN   2: (1,0,1) FP   3: (0,0,1) TN
+        // 4: (1,50,1) FP    5: (0,50,1) TN    6: (1,85,1) -   7: (1,170,1) -
+        // 8: (1,255,0) -    9: (0,0,0) -      10: (1,255,1) TP 11: (0,0,1) TN
+        let mask = [1, 0, 1, 0, 1, 0, 1, 1, 1, 0, 1, 0];
+        let gt = [255, 255, 0, 0, 50, 50, 85, 170, 255, 0, 255, 0];
+        let roi = [1, 1, 1, 1, 1, 1, 1, 1, 0, 0, 255, 1];
+        let mut c = Confusion::default();
+        c.add_frame(&mask, &gt, &roi).unwrap();
+        assert_eq!(
+            c,
+            Confusion {
+                tp: 2,
+                fp: 2,
+                fn_: 1,
+                tn: 3
+            }
+        );
+        let m = c.metrics();
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(close(m.recall, 2.0 / 3.0));
+        assert!(close(m.specificity, 3.0 / 5.0));
+        assert!(close(m.fpr, 2.0 / 5.0));
+        assert!(close(m.fnr, 1.0 / 3.0));
+        assert!(close(m.pwc, 100.0 * 3.0 / 8.0));
+        assert!(close(m.precision, 0.5));
+        // F = 2 * 0.5 * 2/3 / (0.5 + 2/3) = (2/3) / (7/6) = 4/7.
+        assert!(close(m.f_measure, 4.0 / 7.0));
+    }
+
+    #[test]
+    fn merge_adds_and_lengths_are_checked() {
+        let mut a = Confusion {
+            tp: 1,
+            fp: 2,
+            fn_: 3,
+            tn: 4,
+        };
+        a.merge(&Confusion {
+            tp: 10,
+            fp: 20,
+            fn_: 30,
+            tn: 40,
+        });
+        assert_eq!((a.tp, a.fp, a.fn_, a.tn), (11, 22, 33, 44));
+        assert_eq!(a.total(), 110);
+        assert!(a.add_frame(&[0, 1], &[0], &[1, 1]).is_err());
+        assert_eq!(Confusion::default().metrics(), Metrics::default());
+    }
+}

@@ -1,0 +1,265 @@
+//! The detection stages of one frame together (paper, steps 2, 3, 4-segmentation and 6): difference
+//! against the background, smoothing, threshold, shadow suppression, binary cleaning, connected
+//! components, then the selective background update with the final mask.
+
+use crate::background::{Background, BackgroundConfig};
+use crate::config::ConfigError;
+use crate::difference::difference;
+use crate::filter::{CleaningConfig, FilterConfig, FilterScratch, clean, smooth};
+use crate::frame::{DiffImage, FrameError, Mask, RgbFrame};
+use crate::object::DetectedObject;
+use crate::segment::{SegmentConfig, Segmenter};
+use crate::shadow::{ShadowConfig, suppress_shadows};
+use crate::threshold::{ThresholdConfig, apply_threshold, choose_threshold};
+use serde::{Deserialize, Serialize};
+
+/// Configuration of all detection stages.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DetectionConfig {
+    /// Selective running-average background (step 6).
+    pub background: BackgroundConfig,
+    /// Smoothing of the differential image (step 3).
+    pub filter: FilterConfig,
+    /// Threshold of the smoothed difference (step 3).
+    pub threshold: ThresholdConfig,
+    /// Cast-shadow suppression on the thresholded mask.
+    pub shadow: ShadowConfig,
+    /// Binary cleaning of the mask (step 3).
+    pub cleaning: CleaningConfig,
+    /// Connected components and minimum area (step 4).
+    pub segmentation: SegmentConfig,
+}
+
+impl DetectionConfig {
+    /// Validates every stage's configuration.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.background.validate()?;
+        self.filter.validate()?;
+        self.threshold.validate()?;
+        self.shadow.validate()?;
+        self.cleaning.validate()?;
+        self.segmentation.validate()
+    }
+}
+
+/// What [`Detector::detect`] found in one frame.
+#[derive(Debug)]
+pub struct Detection<'a> {
+    /// The threshold applied to the smoothed difference (difference units, `>=` is foreground).
+    pub threshold: f32,
+    /// The objects, indexed `0..` in raster order of their first pixel.
+    pub objects: Vec<DetectedObject>,
+    /// The final foreground mask: the cleaned mask restricted to the kept objects (components
+    /// smaller than the minimum area are removed). This is the mask the background update used.
+    pub mask: &'a Mask,
+}
+
+#[derive(Debug, Clone)]
+struct State {
+    bg: Background,
+    diff: DiffImage,
+    smoothed: DiffImage,
+    raw: Mask,
+    mask: Mask,
+}
+
+impl State {
+    fn new(frame: &RgbFrame) -> Self {
+        let (w, h) = frame.size();
+        Self {
+            bg: Background::from_frame(frame),
+            diff: DiffImage::new(w, h),
+            smoothed: DiffImage::new(w, h),
+            raw: Mask::new(w, h),
+            mask: Mask::new(w, h),
+        }
+    }
+}
+
+/// Runs the detection stages frame after frame; owns the background and every buffer.
+///
+/// The background starts as the first frame (which therefore has no objects) and restarts from the
+/// current frame whenever the frame size changes.
+#[derive(Debug, Clone)]
+pub struct Detector {
+    cfg: DetectionConfig,
+    state: Option<State>,
+    scratch: FilterScratch,
+    segmenter: Segmenter,
+}
+
+impl Detector {
+    /// A detector with a validated configuration.
+    pub fn new(cfg: DetectionConfig) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        Ok(Self {
+            cfg,
+            state: None,
+            scratch: FilterScratch::new(),
+            segmenter: Segmenter::new(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &DetectionConfig {
+        &self.cfg
+    }
+
+    /// The background model (after the last update), `None` before the first frame.
+    pub fn background(&self) -> Option<&Background> {
+        self.state.as_ref().map(|s| &s.bg)
+    }
+
+    /// The last raw differential image `|F - B|`, `None` before the first frame.
+    pub fn difference(&self) -> Option<&DiffImage> {
+        self.state.as_ref().map(|s| &s.diff)
+    }
+
+    /// The last smoothed differential image, `None` before the first frame.
+    pub fn smoothed(&self) -> Option<&DiffImage> {
+        self.state.as_ref().map(|s| &s.smoothed)
+    }
+
+    /// The last thresholded mask after shadow suppression and before cleaning, `None` before the
+    /// first frame.
+    pub fn raw_mask(&self) -> Option<&Mask> {
+        self.state.as_ref().map(|s| &s.raw)
+    }
+
+    /// Forgets the background; the next frame starts a new one.
+    pub fn reset(&mut self) {
+        self.state = None;
+    }
+
+    /// Detects the moving objects of `frame`, then updates the background with the final mask.
+    pub fn detect(&mut self, frame: &RgbFrame) -> Result<Detection<'_>, FrameError> {
+        let fresh = !matches!(&self.state, Some(s) if s.bg.size() == frame.size());
+        if fresh {
+            self.state = Some(State::new(frame));
+        }
+        let Self {
+            cfg,
+            state,
+            scratch,
+            segmenter,
+        } = self;
+        let Some(st) = state.as_mut() else {
+            unreachable!("state was just set")
+        };
+        let (threshold, objects) = if fresh {
+            // B = F: the difference is zero, nothing moves, the update is a no-op.
+            st.diff.fill(0);
+            st.smoothed.fill(0);
+            st.raw.fill(0);
+            st.mask.fill(0);
+            (cfg.threshold.floor.max(0.0), Vec::new())
+        } else {
+            difference(frame, &st.bg, &mut st.diff)?;
+            smooth(&st.diff, &mut st.smoothed, &cfg.filter, scratch)?;
+            let t = choose_threshold(&st.smoothed, &cfg.threshold);
+            apply_threshold(&st.smoothed, t, &mut st.raw)?;
+            suppress_shadows(frame, &st.bg, &mut st.raw, &cfg.shadow)?;
+            clean(&st.raw, &mut st.mask, &cfg.cleaning, scratch)?;
+            let objects = segmenter.segment(&st.mask, frame, &cfg.segmentation)?;
+            for (m, &l) in st
+                .mask
+                .as_raw_mut()
+                .iter_mut()
+                .zip(segmenter.labels().as_raw())
+            {
+                *m = (l != 0) as u8;
+            }
+            st.bg.update(frame, &st.mask, &cfg.background)?;
+            (t, objects)
+        };
+        Ok(Detection {
+            threshold,
+            objects,
+            mask: &st.mask,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grey(w: u32, h: u32, v: u8) -> RgbFrame {
+        RgbFrame::from_raw(w, h, vec![v; (w * h * 3) as usize]).unwrap()
+    }
+
+    #[test]
+    fn finds_a_square_on_a_flat_road_and_restarts_on_resize() {
+        // No smoothing, so the thresholded block has exact edges.
+        let cfg = DetectionConfig {
+            filter: FilterConfig {
+                kind: crate::filter::SmoothingFilter::None,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let mut d = Detector::new(cfg).unwrap();
+        let road = grey(40, 30, 100);
+        let first = d.detect(&road).unwrap();
+        assert!(first.objects.is_empty());
+        assert!(first.mask.as_raw().iter().all(|&v| v == 0));
+        let mut f = road.clone();
+        // A saturated red 10x8 block at (12, 9): difference sqrt(155^2 + 100^2 + 100^2) = 209.8.
+        for y in 9..17 {
+            for x in 12..22 {
+                f.put_pixel(x, y, [255, 0, 0]);
+            }
+        }
+        let det = d.detect(&f).unwrap();
+        assert_eq!(det.objects.len(), 1);
+        let o = &det.objects[0];
+        assert_eq!(
+            o.bbox,
+            crate::BBox {
+                x: 12,
+                y: 9,
+                width: 10,
+                height: 8
+            }
+        );
+        // The 5x5 majority vote rounds the block's corners: 80 - 4 * 3 = 68 pixels.
+        assert_eq!(o.area_px, 68);
+        assert!(det.threshold >= DEFAULT_FLOOR);
+        assert_eq!(det.mask.as_raw().iter().filter(|&&v| v == 1).count(), 68);
+        // The road under the block moved at the slow rate only.
+        let bg = d.background().unwrap();
+        let i = 3 * (12 * 40 + 16);
+        assert!((bg.as_raw()[i] - (100.0 + 155.0 * DEFAULT_A2)).abs() < 1e-3);
+        assert_eq!(d.difference().unwrap().get(16, 12), 210);
+        // A new size restarts the background: no objects.
+        assert!(d.detect(&grey(20, 10, 50)).unwrap().objects.is_empty());
+        assert_eq!(d.background().unwrap().size(), (20, 10));
+    }
+
+    const DEFAULT_FLOOR: f32 = crate::threshold::DEFAULT_THRESHOLD_FLOOR;
+    const DEFAULT_A2: f32 = crate::background::DEFAULT_RATE_ON_OBJECTS;
+
+    #[test]
+    fn config_round_trips_and_rejects_unknown_fields() {
+        let cfg = DetectionConfig::default();
+        let json = serde_json::to_string(&cfg).unwrap();
+        assert_eq!(serde_json::from_str::<DetectionConfig>(&json).unwrap(), cfg);
+        assert!(serde_json::from_str::<DetectionConfig>(r#"{"bogus": 1}"#).is_err());
+        let partial: DetectionConfig =
+            serde_json::from_str(r#"{"filter": {"kind": "median"}}"#).unwrap();
+        assert_eq!(partial.filter.kind, crate::filter::SmoothingFilter::Median);
+        assert_eq!(
+            partial.filter.radius_px,
+            crate::filter::DEFAULT_SMOOTHING_RADIUS_PX
+        );
+        let bad = DetectionConfig {
+            segmentation: SegmentConfig {
+                min_area_px: 0,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        assert!(Detector::new(bad).is_err());
+    }
+}
