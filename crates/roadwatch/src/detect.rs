@@ -10,7 +10,7 @@ use crate::frame::{DiffImage, FrameError, Mask, RgbFrame};
 use crate::object::DetectedObject;
 use crate::segment::{SegmentConfig, Segmenter};
 use crate::shadow::{ShadowConfig, suppress_shadows};
-use crate::threshold::{ThresholdConfig, apply_threshold, choose_threshold};
+use crate::threshold::{ThresholdConfig, ThresholdMethod, apply_threshold, choose_threshold};
 use serde::{Deserialize, Serialize};
 
 /// Configuration of all detection stages.
@@ -153,7 +153,11 @@ impl Detector {
             st.smoothed.fill(0);
             st.raw.fill(0);
             st.mask.fill(0);
-            (cfg.threshold.floor.max(0.0), Vec::new())
+            let t = match cfg.threshold.method {
+                ThresholdMethod::Fixed => cfg.threshold.fixed_value,
+                ThresholdMethod::Otsu => cfg.threshold.floor,
+            };
+            (t, Vec::new())
         } else {
             difference(frame, &st.bg, &mut st.diff)?;
             smooth(&st.diff, &mut st.smoothed, &cfg.filter, scratch)?;
@@ -191,11 +195,20 @@ mod tests {
 
     #[test]
     fn finds_a_square_on_a_flat_road_and_restarts_on_resize() {
-        // No smoothing, so the thresholded block has exact edges.
+        // No smoothing, so the thresholded block has exact edges; a 5x5 majority vote.
         let cfg = DetectionConfig {
             filter: FilterConfig {
                 kind: crate::filter::SmoothingFilter::None,
                 ..Default::default()
+            },
+            threshold: ThresholdConfig {
+                method: crate::threshold::ThresholdMethod::Fixed,
+                fixed_value: 40.0,
+                ..Default::default()
+            },
+            cleaning: CleaningConfig {
+                method: crate::filter::CleaningMethod::Majority,
+                radius_px: 2,
             },
             ..Default::default()
         };
@@ -225,7 +238,7 @@ mod tests {
         );
         // The 5x5 majority vote rounds the block's corners: 80 - 4 * 3 = 68 pixels.
         assert_eq!(o.area_px, 68);
-        assert!(det.threshold >= DEFAULT_FLOOR);
+        assert_eq!(det.threshold, 40.0);
         assert_eq!(det.mask.as_raw().iter().filter(|&&v| v == 1).count(), 68);
         // The road under the block moved at the slow rate only.
         let bg = d.background().unwrap();
@@ -237,7 +250,6 @@ mod tests {
         assert_eq!(d.background().unwrap().size(), (20, 10));
     }
 
-    const DEFAULT_FLOOR: f32 = crate::threshold::DEFAULT_THRESHOLD_FLOOR;
     const DEFAULT_A2: f32 = crate::background::DEFAULT_RATE_ON_OBJECTS;
 
     #[test]

@@ -79,9 +79,10 @@ pub enum CleaningMethod {
 /// Default cleaning method (roadwatch choice: a majority vote both removes isolated noise pixels and
 /// fills small holes, in one pass).
 pub const DEFAULT_CLEANING: CleaningMethod = CleaningMethod::Majority;
-/// Default cleaning radius in pixels (roadwatch choice, tuned on CDnet highway: a 5x5 vote
-/// smooths vehicle outlines at 320x240 without merging neighbouring lanes).
-pub const DEFAULT_CLEANING_RADIUS_PX: u32 = 2;
+/// Default cleaning radius in pixels (roadwatch choice, tuned on CDnet highway: a 7x7 vote closes the
+/// gaps inside vehicles at 320x240 (F 0.944 at 5x5, 0.951 at 7x7, 0.955 at 11x11) while staying
+/// narrower than the gap between lanes).
+pub const DEFAULT_CLEANING_RADIUS_PX: u32 = 3;
 
 /// Configuration of the binary cleaning.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -27,6 +27,23 @@ pub const DEFAULT_CONNECTIVITY: Connectivity = Connectivity::Eight;
 /// on CDnet highway covers about 60 px; blobs below 40 px are noise or leftover shadow).
 pub const DEFAULT_MIN_AREA_PX: u32 = 40;
 
+/// What to do with background pixels enclosed by an object (e.g. a vehicle roof the colour of the
+/// road).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HoleFilling {
+    /// Holes stay background.
+    Keep,
+    /// Background pixels that cannot reach the object's bounding-box border without crossing the
+    /// object join it (pixels of other objects are never taken).
+    #[default]
+    Fill,
+}
+
+/// Default hole handling (roadwatch choice, measured on CDnet highway: uniform vehicle roofs and
+/// windows leave holes that the ground truth counts as motion).
+pub const DEFAULT_HOLE_FILLING: HoleFilling = HoleFilling::Fill;
+
 /// Configuration of the segmentation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -35,6 +52,8 @@ pub struct SegmentConfig {
     pub min_area_px: u32,
     /// Four or eight neighbours.
     pub connectivity: Connectivity,
+    /// Whether enclosed holes join their object (before the area test).
+    pub holes: HoleFilling,
 }
 
 impl Default for SegmentConfig {
@@ -42,6 +61,7 @@ impl Default for SegmentConfig {
         Self {
             min_area_px: DEFAULT_MIN_AREA_PX,
             connectivity: DEFAULT_CONNECTIVITY,
+            holes: DEFAULT_HOLE_FILLING,
         }
     }
 }
@@ -167,12 +187,17 @@ struct Stats {
 }
 
 /// Connected-component segmentation with reusable buffers.
+///
+/// Per frame: label, optionally fill each component's holes, drop components below the minimum
+/// area, then describe the rest.
 #[derive(Debug, Clone)]
 pub struct Segmenter {
     labels: LabelMap,
     parent: Vec<u32>,
     stats: Vec<Stats>,
     keep: Vec<u32>,
+    stack: Vec<u32>,
+    outside: Vec<u8>,
 }
 
 impl Default for Segmenter {
@@ -189,6 +214,8 @@ impl Segmenter {
             parent: Vec::new(),
             stats: Vec::new(),
             keep: Vec::new(),
+            stack: Vec::new(),
+            outside: Vec::new(),
         }
     }
 
@@ -198,8 +225,93 @@ impl Segmenter {
         &self.labels
     }
 
-    /// Labels `mask` (nonzero = foreground), keeps the components of at least `cfg.min_area_px`
-    /// pixels and describes them with colours from `frame` (same size). Objects are indexed `0..` in
+    /// Gives component `l` the background pixels of its bounding box that the box border cannot
+    /// reach through non-`l` pixels (background adjacency is the dual of `conn`).
+    fn fill_holes(&mut self, l: u32, frame: &RgbFrame, conn: Connectivity) {
+        let s = self.stats[l as usize];
+        if s.area == 0 {
+            return;
+        }
+        let (bw, bh) = (
+            (s.max_x - s.min_x + 1) as usize,
+            (s.max_y - s.min_y + 1) as usize,
+        );
+        if bw < 3 || bh < 3 {
+            return;
+        }
+        let w = self.labels.width() as usize;
+        let (x0, y0) = (s.min_x as usize, s.min_y as usize);
+        let labels = self.labels.as_raw_mut();
+        let at = |x: usize, y: usize| (y0 + y) * w + x0 + x;
+        self.outside.clear();
+        self.outside.resize(bw * bh, 0);
+        self.stack.clear();
+        for y in 0..bh {
+            for x in 0..bw {
+                let border = x == 0 || y == 0 || x == bw - 1 || y == bh - 1;
+                if border && labels[at(x, y)] != l {
+                    self.outside[y * bw + x] = 1;
+                    self.stack.push((y * bw + x) as u32);
+                }
+            }
+        }
+        let diag = conn == Connectivity::Four;
+        while let Some(i) = self.stack.pop() {
+            let (x, y) = (i as usize % bw, i as usize / bw);
+            let mut visit = |nx: usize, ny: usize| {
+                let j = ny * bw + nx;
+                if self.outside[j] == 0 && labels[at(nx, ny)] != l {
+                    self.outside[j] = 1;
+                    self.stack.push(j as u32);
+                }
+            };
+            if x > 0 {
+                visit(x - 1, y);
+            }
+            if x + 1 < bw {
+                visit(x + 1, y);
+            }
+            if y > 0 {
+                visit(x, y - 1);
+            }
+            if y + 1 < bh {
+                visit(x, y + 1);
+            }
+            if diag {
+                if x > 0 && y > 0 {
+                    visit(x - 1, y - 1);
+                }
+                if x + 1 < bw && y > 0 {
+                    visit(x + 1, y - 1);
+                }
+                if x > 0 && y + 1 < bh {
+                    visit(x - 1, y + 1);
+                }
+                if x + 1 < bw && y + 1 < bh {
+                    visit(x + 1, y + 1);
+                }
+            }
+        }
+        let rgb = frame.as_raw();
+        let st = &mut self.stats[l as usize];
+        for y in 1..bh - 1 {
+            for x in 1..bw - 1 {
+                let i = at(x, y);
+                if self.outside[y * bw + x] == 0 && labels[i] == 0 {
+                    labels[i] = l;
+                    st.area += 1;
+                    st.sum_x += (x0 + x) as u64;
+                    st.sum_y += (y0 + y) as u64;
+                    st.sum_rgb[0] += rgb[3 * i] as u64;
+                    st.sum_rgb[1] += rgb[3 * i + 1] as u64;
+                    st.sum_rgb[2] += rgb[3 * i + 2] as u64;
+                }
+            }
+        }
+    }
+
+    /// Labels `mask` (nonzero = foreground), fills holes if `cfg.holes` says so, keeps the components
+    /// of at least `cfg.min_area_px` pixels (holes included) and describes them with colours from `frame` (same size). Objects are indexed `0..` in
     /// raster order of their first pixel.
     pub fn segment(
         &mut self,
@@ -241,6 +353,11 @@ impl Segmenter {
                 s.sum_rgb[0] += rgb[i] as u64;
                 s.sum_rgb[1] += rgb[i + 1] as u64;
                 s.sum_rgb[2] += rgb[i + 2] as u64;
+            }
+        }
+        if cfg.holes == HoleFilling::Fill {
+            for l in 1..=n {
+                self.fill_holes(l, frame, cfg.connectivity);
             }
         }
         // keep[l] = object index + 1 or 0.
@@ -404,6 +521,7 @@ mod tests {
         let cfg = SegmentConfig {
             min_area_px: 2,
             connectivity: Connectivity::Eight,
+            holes: HoleFilling::Keep,
         };
         let objs = s.segment(&m, &f, &cfg).unwrap();
         assert_eq!(objs.len(), 1);
@@ -439,6 +557,65 @@ mod tests {
         assert_eq!(all.len(), 2);
         assert_eq!(all[1].index, 1);
         assert_eq!(all[1].centroid, (3.0, 2.0));
+    }
+
+    #[test]
+    fn holes_are_filled_but_not_bays_or_other_objects() {
+        #[rustfmt::skip]
+        let m = mask(7, 6, &[
+            1, 1, 1, 1, 1, 1, 0,
+            1, 0, 0, 1, 0, 1, 0,
+            1, 0, 1, 1, 0, 1, 0,
+            1, 1, 1, 1, 1, 1, 0,
+            1, 0, 0, 0, 0, 1, 0,
+            1, 0, 0, 0, 0, 1, 0,
+        ]);
+        let f = RgbFrame::from_raw(7, 6, vec![30; 7 * 6 * 3]).unwrap();
+        let mut s = Segmenter::new();
+        let cfg = SegmentConfig {
+            min_area_px: 1,
+            connectivity: Connectivity::Eight,
+            holes: HoleFilling::Fill,
+        };
+        let objs = s.segment(&m, &f, &cfg).unwrap();
+        assert_eq!(objs.len(), 1);
+        // Holes (1,1),(2,1),(1,2) and (4,1),(4,2) are filled; the open bay in rows 4-5 is not.
+        assert_eq!(objs[0].area_px, 23 + 5);
+        #[rustfmt::skip]
+        assert_eq!(s.labels().as_raw(), &[
+            1, 1, 1, 1, 1, 1, 0,
+            1, 1, 1, 1, 1, 1, 0,
+            1, 1, 1, 1, 1, 1, 0,
+            1, 1, 1, 1, 1, 1, 0,
+            1, 0, 0, 0, 0, 1, 0,
+            1, 0, 0, 0, 0, 1, 0,
+        ]);
+        assert_eq!(objs[0].mean_rgb, [30.0; 3]);
+        // A 2-pixel ring with min area 9 survives thanks to its hole; an object inside a ring stays
+        // its own object.
+        #[rustfmt::skip]
+        let ring = mask(5, 5, &[
+            1, 1, 1, 1, 1,
+            1, 0, 0, 0, 1,
+            1, 0, 1, 0, 1,
+            1, 0, 0, 0, 1,
+            1, 1, 1, 1, 1,
+        ]);
+        let f = RgbFrame::new(5, 5);
+        let objs = s
+            .segment(
+                &ring,
+                &f,
+                &SegmentConfig {
+                    min_area_px: 1,
+                    ..cfg
+                },
+            )
+            .unwrap();
+        assert_eq!(objs.len(), 2);
+        assert_eq!(objs[0].area_px, 24);
+        assert_eq!(objs[1].area_px, 1);
+        assert_eq!(objs[1].bbox.x, 2);
     }
 
     fn arb_mask() -> impl Strategy<Value = Mask> {

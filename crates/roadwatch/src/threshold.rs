@@ -20,15 +20,17 @@ pub enum ThresholdMethod {
     Otsu,
 }
 
-/// Default method (roadwatch choice: Otsu adapts to lighting and traffic density; the floor keeps an
-/// empty road empty).
-pub const DEFAULT_THRESHOLD_METHOD: ThresholdMethod = ThresholdMethod::Otsu;
-/// Default fixed threshold, in difference units (RGB vector length, 0..441) (roadwatch choice: about
-/// 7% of the range, above JPEG/H.264 noise on a 3x3-averaged difference).
-pub const DEFAULT_FIXED_THRESHOLD: f32 = 30.0;
-/// Default floor under Otsu's threshold, in difference units (roadwatch choice, tuned on CDnet
-/// highway: sensor and compression noise of the averaged difference stays well below it, while dark
-/// vehicles on a grey road still exceed it).
+/// Default method (roadwatch choice, measured on CDnet highway: Otsu splits the vehicles themselves
+/// into dark and light classes whenever traffic is present, raising the threshold to ~70-100 and
+/// losing ~30% of the moving pixels (F 0.80 against 0.95 for a fixed threshold)).
+pub const DEFAULT_THRESHOLD_METHOD: ThresholdMethod = ThresholdMethod::Fixed;
+/// Default fixed threshold, in difference units (RGB vector length, 0..441) (roadwatch choice, tuned
+/// on CDnet highway: about 9% of the range, above JPEG noise and swaying-tree shadows on a
+/// 3x3-averaged difference; F is flat within 0.005 from 40 to 45, lower at 35 and 50).
+pub const DEFAULT_FIXED_THRESHOLD: f32 = 40.0;
+/// Default floor under Otsu's threshold, in difference units (roadwatch choice: sensor and
+/// compression noise of a 3x3-averaged difference stays well below it, so an empty road stays empty
+/// when Otsu has only noise to split).
 pub const DEFAULT_THRESHOLD_FLOOR: f32 = 20.0;
 
 /// Configuration of the thresholding.
@@ -160,7 +162,10 @@ mod tests {
         assert_eq!(h[100], 3);
         // Every split k in 2..=97 gives the same classes; middle k = 49, threshold 50.
         assert_eq!(otsu(&h), Some(50));
-        let cfg = ThresholdConfig::default();
+        let cfg = ThresholdConfig {
+            method: ThresholdMethod::Otsu,
+            ..Default::default()
+        };
         assert_eq!(choose_threshold(&img, &cfg), 50.0);
         let mut m = Mask::new(4, 2);
         apply_threshold(&img, 50.0, &mut m).unwrap();
@@ -175,7 +180,10 @@ mod tests {
     fn floor_keeps_an_empty_road_empty() {
         // Noise only: values 0..=6.
         let img = DiffImage::from_raw(7, 1, (0..7).collect()).unwrap();
-        let cfg = ThresholdConfig::default();
+        let cfg = ThresholdConfig {
+            method: ThresholdMethod::Otsu,
+            ..Default::default()
+        };
         let t = choose_threshold(&img, &cfg);
         assert_eq!(t, DEFAULT_THRESHOLD_FLOOR);
         let mut m = Mask::new(7, 1);

@@ -1,0 +1,186 @@
+//! CDnet 2014 `highway` (baseline): the detector with its DEFAULT configuration, scored like the
+//! benchmark (temporal and spatial regions of interest, shadows negative, unknown pixels ignored).
+//!
+//! Needs `shared/data` (see its README) beside the checkout, or its path in `ROADWATCH_DATA`; fails
+//! when it is missing.
+
+use roadwatch::RgbFrame;
+use roadwatch::detect::{DetectionConfig, Detector};
+use roadwatch::eval::cdnet::{Confusion, Metrics};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data");
+
+fn highway() -> PathBuf {
+    let root =
+        std::env::var_os("ROADWATCH_DATA").map_or_else(|| PathBuf::from(DATA), PathBuf::from);
+    let dir = root.join("cdnet/highway");
+    assert!(
+        dir.join("input").is_dir(),
+        "CDnet highway data missing at {} (see shared/data/README.md)",
+        dir.display()
+    );
+    dir
+}
+
+fn read_frame(dir: &Path, i: u32) -> RgbFrame {
+    let p = dir.join(format!("input/in{i:06}.jpg"));
+    let img = image::open(&p)
+        .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+        .to_rgb8();
+    let (w, h) = img.dimensions();
+    RgbFrame::from_raw(w, h, img.into_raw()).expect("decoded frame has a consistent size")
+}
+
+fn read_gray(p: &Path) -> Vec<u8> {
+    image::open(p)
+        .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+        .to_luma8()
+        .into_raw()
+}
+
+struct Sequence {
+    frames: Vec<RgbFrame>,
+    /// Ground truth of frames `first..=last` (1-based), in order.
+    gt: Vec<Vec<u8>>,
+    roi: Vec<u8>,
+    first: u32,
+    last: u32,
+}
+
+fn load() -> Sequence {
+    let dir = highway();
+    let troi = std::fs::read_to_string(dir.join("temporalROI.txt")).expect("temporalROI.txt");
+    let mut it = troi
+        .split_whitespace()
+        .map(|s| s.parse::<u32>().expect("frame number"));
+    let (first, last) = (it.next().expect("first"), it.next().expect("last"));
+    let frames: Vec<RgbFrame> = (1..=last).map(|i| read_frame(&dir, i)).collect();
+    let gt = (first..=last)
+        .map(|i| read_gray(&dir.join(format!("groundtruth/gt{i:06}.png"))))
+        .collect();
+    let roi = read_gray(&dir.join("ROI.bmp"));
+    assert_eq!(roi.len(), frames[0].as_raw().len() / 3, "ROI size");
+    Sequence {
+        frames,
+        gt,
+        roi,
+        first,
+        last,
+    }
+}
+
+fn score(seq: &Sequence, cfg: &DetectionConfig) -> Confusion {
+    let mut det = Detector::new(cfg.clone()).expect("valid config");
+    let mut c = Confusion::default();
+    for (i, f) in seq.frames.iter().enumerate() {
+        let n = i as u32 + 1;
+        let d = det.detect(f).expect("frame size");
+        if n >= seq.first && n <= seq.last {
+            c.add_frame(d.mask.as_raw(), &seq.gt[(n - seq.first) as usize], &seq.roi)
+                .expect("same sizes");
+        }
+    }
+    c
+}
+
+/// As [`score`], also counting the false positives on pixels labelled as shadow (50).
+fn score_with_shadow_fp(seq: &Sequence, cfg: &DetectionConfig) -> (Confusion, u64) {
+    let mut det = Detector::new(cfg.clone()).expect("valid config");
+    let mut c = Confusion::default();
+    let mut fp_shadow = 0u64;
+    for (i, f) in seq.frames.iter().enumerate() {
+        let n = i as u32 + 1;
+        let d = det.detect(f).expect("frame size");
+        if n >= seq.first && n <= seq.last {
+            let gt = &seq.gt[(n - seq.first) as usize];
+            c.add_frame(d.mask.as_raw(), gt, &seq.roi)
+                .expect("same sizes");
+            fp_shadow += d
+                .mask
+                .as_raw()
+                .iter()
+                .zip(gt)
+                .zip(&seq.roi)
+                .filter(|((m, g), r)| **m != 0 && **g == 50 && **r != 0)
+                .count() as u64;
+        }
+    }
+    (c, fp_shadow)
+}
+
+fn print(label: &str, c: &Confusion, m: &Metrics) {
+    println!(
+        "{label}: TP {} FP {} FN {} TN {} | recall {:.4} specificity {:.4} FPR {:.5} FNR {:.4} \
+         PWC {:.4} precision {:.4} F {:.4}",
+        c.tp,
+        c.fp,
+        c.fn_,
+        c.tn,
+        m.recall,
+        m.specificity,
+        m.fpr,
+        m.fnr,
+        m.pwc,
+        m.precision,
+        m.f_measure
+    );
+}
+
+#[test]
+fn highway_default_config_f_measure() {
+    let seq = load();
+    assert_eq!(seq.frames.len(), 1700);
+    let c = score(&seq, &DetectionConfig::default());
+    let m = c.metrics();
+    print("highway default", &c, &m);
+    assert!(m.f_measure >= 0.90, "F-measure {:.4} < 0.90", m.f_measure);
+}
+
+/// Speed of `Detector::detect` alone on the decoded highway frames (single thread). Prints fps;
+/// asserts nothing about time. `cargo test -p roadwatch --release --test cdnet_highway -- --ignored
+/// --nocapture detect_speed`.
+#[test]
+#[ignore = "speed measurement, run on demand in release"]
+fn detect_speed() {
+    let seq = load();
+    let mut det = Detector::new(DetectionConfig::default()).expect("valid config");
+    let mut objects = 0usize;
+    // Warm-up pass (sizes the buffers), then timed passes.
+    for f in &seq.frames {
+        objects += det.detect(f).expect("frame").objects.len();
+    }
+    let passes = 3;
+    let start = Instant::now();
+    for _ in 0..passes {
+        for f in &seq.frames {
+            objects += det.detect(f).expect("frame").objects.len();
+        }
+    }
+    let secs = start.elapsed().as_secs_f64();
+    let n = (passes * seq.frames.len()) as f64;
+    println!(
+        "detect: {n} frames 320x240 in {secs:.3} s = {:.0} fps ({:.1} us/frame), {objects} objects",
+        n / secs,
+        1e6 * secs / n
+    );
+}
+
+/// Scores every configuration of a JSON-lines file named by `ROADWATCH_SWEEP` (one
+/// `DetectionConfig` per line) on highway; for tuning the defaults.
+#[test]
+#[ignore = "tuning aid, needs ROADWATCH_SWEEP"]
+fn sweep() {
+    let Ok(path) = std::env::var("ROADWATCH_SWEEP") else {
+        panic!("set ROADWATCH_SWEEP to a JSON-lines file of DetectionConfig");
+    };
+    let text = std::fs::read_to_string(&path).expect("sweep file");
+    let seq = load();
+    for line in text.lines().filter(|l| !l.trim().is_empty()) {
+        let cfg: DetectionConfig = serde_json::from_str(line).expect("config line");
+        let (c, fp_shadow) = score_with_shadow_fp(&seq, &cfg);
+        print(line, &c, &c.metrics());
+        println!("  of which FP on labelled shadows: {fp_shadow}");
+    }
+}
