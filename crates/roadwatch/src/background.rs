@@ -133,16 +133,37 @@ impl Background {
         check_same_size(self.size(), mask.size())?;
         dilate(mask, &mut self.grown, cfg.mask_growth_px)?;
         let (a1, a2) = (cfg.rate_off_objects, cfg.rate_on_objects);
-        for ((b, f), &m) in self
-            .data
-            .chunks_exact_mut(3)
-            .zip(frame.as_raw().chunks_exact(3))
-            .zip(self.grown.as_raw())
+        // Eight pixels (24 values) at a time: a chunk without objects (most of a road) is a plain
+        // vectorised blend at rate a1; others get per-value rates from fixed-size arrays.
+        const P: usize = 8;
+        let f = frame.as_raw();
+        let m = self.grown.as_raw();
+        let body = m.len() / P * P;
+        for ((bc, fc), mc) in self.data[..3 * body]
+            .chunks_exact_mut(3 * P)
+            .zip(f.chunks_exact(3 * P))
+            .zip(m[..body].chunks_exact(P))
         {
-            let a = if m != 0 { a2 } else { a1 };
-            b[0] += a * (f[0] as f32 - b[0]);
-            b[1] += a * (f[1] as f32 - b[1]);
-            b[2] += a * (f[2] as f32 - b[2]);
+            if mc.iter().all(|&v| v == 0) {
+                for j in 0..3 * P {
+                    bc[j] += a1 * (fc[j] as f32 - bc[j]);
+                }
+            } else {
+                let mut a = [0f32; 3 * P];
+                for j in 0..3 * P {
+                    a[j] = if mc[j / 3] != 0 { a2 } else { a1 };
+                }
+                for j in 0..3 * P {
+                    bc[j] += a[j] * (fc[j] as f32 - bc[j]);
+                }
+            }
+        }
+        for (i, &mv) in m.iter().enumerate().skip(body) {
+            let a = if mv != 0 { a2 } else { a1 };
+            for c in 0..3 {
+                let j = 3 * i + c;
+                self.data[j] += a * (f[j] as f32 - self.data[j]);
+            }
         }
         Ok(())
     }
@@ -192,6 +213,28 @@ mod tests {
         assert_eq!(bg.grown_mask().as_raw(), &[1, 1, 1, 1]);
         assert_eq!(bg.to_rgb().pixel(0, 0), [155, 45, 100]);
         assert!(bg.update(&frame, &Mask::new(1, 2), &cfg).is_err());
+    }
+
+    #[test]
+    fn chunked_update_matches_the_equation() {
+        // 5x4 = 20 pixels: two 8-pixel chunks (one without objects) and a remainder of 4.
+        let bv: Vec<u8> = (0..60).map(|i| (i * 53 % 256) as u8).collect();
+        let fv: Vec<u8> = (0..60).map(|i| (i * 29 % 256) as u8).collect();
+        let mv: Vec<u8> = (0..20).map(|i| u8::from(i >= 8 && i % 3 == 0)).collect();
+        let mut bg = Background::from_frame(&RgbFrame::from_raw(5, 4, bv.clone()).unwrap());
+        let cfg = BackgroundConfig {
+            rate_off_objects: 0.25,
+            rate_on_objects: 0.125,
+            mask_growth_px: 0,
+        };
+        let f = RgbFrame::from_raw(5, 4, fv.clone()).unwrap();
+        bg.update(&f, &Mask::from_raw(5, 4, mv.clone()).unwrap(), &cfg)
+            .unwrap();
+        for j in 0..60 {
+            let a = if mv[j / 3] == 1 { 0.125 } else { 0.25 };
+            let want = bv[j] as f32 + a * (fv[j] as f32 - bv[j] as f32);
+            assert!((bg.as_raw()[j] - want).abs() < 1e-4, "value {j}");
+        }
     }
 
     #[test]

@@ -16,19 +16,46 @@ pub fn difference(
 ) -> Result<(), FrameError> {
     check_same_size(bg.size(), frame.size())?;
     check_same_size(bg.size(), out.size())?;
-    for ((o, f), b) in out
-        .as_raw_mut()
-        .iter_mut()
-        .zip(frame.as_raw().chunks_exact(3))
-        .zip(bg.as_raw().chunks_exact(3))
+    // Eight pixels at a time through fixed-size arrays so the compiler vectorises the
+    // de-interleaving, the squares and the square roots.
+    const P: usize = 8;
+    let out = out.as_raw_mut();
+    let (f, b) = (frame.as_raw(), bg.as_raw());
+    let body = out.len() / P * P;
+    for ((o, fc), bc) in out[..body]
+        .chunks_exact_mut(P)
+        .zip(f.chunks_exact(3 * P))
+        .zip(b.chunks_exact(3 * P))
     {
-        let dr = f[0] as f32 - b[0];
-        let dg = f[1] as f32 - b[1];
-        let db = f[2] as f32 - b[2];
-        let d = (dr * dr + dg * dg + db * db).sqrt() + 0.5;
-        *o = (d as u16).min(MAX_DIFFERENCE);
+        // Widen the bytes first (contiguous, vectorised), then square the differences.
+        let mut ff = [0f32; 3 * P];
+        for (d, &s) in ff.iter_mut().zip(fc) {
+            *d = s as f32;
+        }
+        let mut sq = [0f32; 3 * P];
+        for j in 0..3 * P {
+            let d = ff[j] - bc[j];
+            sq[j] = d * d;
+        }
+        for k in 0..P {
+            o[k] = pixel_length(sq[3 * k] + sq[3 * k + 1] + sq[3 * k + 2]);
+        }
+    }
+    for i in body..out.len() {
+        let mut s = 0.0;
+        for c in 0..3 {
+            let d = f[3 * i + c] as f32 - b[3 * i + c];
+            s += d * d;
+        }
+        out[i] = pixel_length(s);
     }
     Ok(())
+}
+
+/// Rounded square root of a squared RGB distance, clamped to [`MAX_DIFFERENCE`].
+#[inline(always)]
+fn pixel_length(sq: f32) -> u16 {
+    ((sq.sqrt() + 0.5) as i32).min(MAX_DIFFERENCE as i32) as u16
 }
 
 #[cfg(test)]
@@ -55,6 +82,27 @@ mod tests {
         difference(&f, &bg, &mut out).unwrap();
         // (3,4,0) -> 5; full white vs black -> 441.67 clamped to 441; (1,1,0) -> 1.414 -> 1.
         assert_eq!(out.as_raw(), &[5, 441, 441, 1]);
+        // A 5x3 frame covers both the 8-pixel body and the remainder: compare with the formula.
+        let fv: Vec<u8> = (0..45).map(|i| (i * 37 % 256) as u8).collect();
+        let bv: Vec<u8> = (0..45).map(|i| (i * 91 % 256) as u8).collect();
+        let bg = Background::from_frame(&RgbFrame::from_raw(5, 3, bv.clone()).unwrap());
+        let mut out = DiffImage::new(5, 3);
+        difference(
+            &RgbFrame::from_raw(5, 3, fv.clone()).unwrap(),
+            &bg,
+            &mut out,
+        )
+        .unwrap();
+        for i in 0..15 {
+            let s: f64 = (0..3)
+                .map(|c| (fv[3 * i + c] as f64 - bv[3 * i + c] as f64).powi(2))
+                .sum();
+            assert_eq!(
+                out.as_raw()[i],
+                (s.sqrt().round() as u16).min(441),
+                "pixel {i}"
+            );
+        }
         assert!(difference(&f, &bg, &mut DiffImage::new(1, 1)).is_err());
     }
 }

@@ -131,9 +131,7 @@ mod tests {
 
     #[test]
     fn darker_copy_is_removed_and_coloured_object_kept() {
-        let bg = Background::from_frame(
-            &RgbFrame::from_raw(4, 1, vec![120, 120, 120].repeat(4)).unwrap(),
-        );
+        let bg = Background::from_frame(&RgbFrame::from_raw(4, 1, vec![120; 12]).unwrap());
         #[rustfmt::skip]
         let f = RgbFrame::from_raw(4, 1, vec![
             72, 72, 72,    // alpha 0.6, no distortion: shadow
