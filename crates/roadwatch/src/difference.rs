@@ -16,29 +16,25 @@ pub fn difference(
 ) -> Result<(), FrameError> {
     check_same_size(bg.size(), frame.size())?;
     check_same_size(bg.size(), out.size())?;
-    // Eight pixels at a time through fixed-size arrays so the compiler vectorises the
-    // de-interleaving, the squares and the square roots.
-    const P: usize = 8;
+    // Blocks of 64 pixels through fixed-size arrays: the squares are a contiguous loop, the sum
+    // of each pixel's three squares a stride-3 loop, and the rounding a bit trick; all three
+    // vectorise (no per-pixel branches).
+    const P: usize = 64;
     let out = out.as_raw_mut();
     let (f, b) = (frame.as_raw(), bg.as_raw());
     let body = out.len() / P * P;
+    let mut sq = [0f32; 3 * P];
     for ((o, fc), bc) in out[..body]
         .chunks_exact_mut(P)
         .zip(f.chunks_exact(3 * P))
         .zip(b.chunks_exact(3 * P))
     {
-        // Widen the bytes first (contiguous, vectorised), then square the differences.
-        let mut ff = [0f32; 3 * P];
-        for (d, &s) in ff.iter_mut().zip(fc) {
-            *d = s as f32;
+        for ((s, &fv), &bv) in sq.iter_mut().zip(fc).zip(bc) {
+            let d = fv as f32 - bv;
+            *s = d * d;
         }
-        let mut sq = [0f32; 3 * P];
-        for j in 0..3 * P {
-            let d = ff[j] - bc[j];
-            sq[j] = d * d;
-        }
-        for k in 0..P {
-            o[k] = pixel_length(sq[3 * k] + sq[3 * k + 1] + sq[3 * k + 2]);
+        for (k, o) in o.iter_mut().enumerate() {
+            *o = pixel_length(sq[3 * k] + sq[3 * k + 1] + sq[3 * k + 2]);
         }
     }
     for i in body..out.len() {
@@ -52,10 +48,14 @@ pub fn difference(
     Ok(())
 }
 
-/// Rounded square root of a squared RGB distance, clamped to [`MAX_DIFFERENCE`].
+/// Square root of a squared RGB distance (at most 3 * 255^2), rounded to the nearest integer and
+/// clamped to [`MAX_DIFFERENCE`]. Adding 2^23 leaves the rounded value in the low mantissa bits,
+/// which avoids a branchy float-to-integer conversion.
 #[inline(always)]
 fn pixel_length(sq: f32) -> u16 {
-    ((sq.sqrt() + 0.5) as i32).min(MAX_DIFFERENCE as i32) as u16
+    const MAGIC: f32 = 8_388_608.0; // 2^23
+    let v = sq.max(0.0).sqrt() + MAGIC;
+    (v.to_bits().wrapping_sub(MAGIC.to_bits())).min(MAX_DIFFERENCE as u32) as u16
 }
 
 #[cfg(test)]
