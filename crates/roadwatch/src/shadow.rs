@@ -15,7 +15,8 @@ use serde::{Deserialize, Serialize};
 
 /// Default: shadow suppression off (roadwatch choice, measured on CDnet highway: its hard shadows
 /// keep only 10-25% of the road's brightness, as dark as the dark vehicles and windows, so every
-/// colour test tried removed more vehicle pixels than shadow pixels and lowered F by 0.02 to 0.08).
+/// colour test tried (brightness ratio, chromaticity distortion, blue shift) removed more vehicle
+/// pixels than shadow pixels; enabling the values below lowers F from 0.951 to 0.842).
 pub const DEFAULT_SHADOW_ENABLED: bool = false;
 /// Default lowest brightness ratio of a shadow, 0..=1 (roadwatch choice: hard shadows on asphalt
 /// keep about half of the light; darker pixels are left to be objects).
