@@ -127,6 +127,12 @@ impl Detector {
         self.state.as_ref().map(|s| &s.raw)
     }
 
+    /// The final foreground mask of the last frame (the one the background update used), `None`
+    /// before the first frame.
+    pub fn mask(&self) -> Option<&Mask> {
+        self.state.as_ref().map(|s| &s.mask)
+    }
+
     /// Forgets the background; the next frame starts a new one.
     pub fn reset(&mut self) {
         self.state = None;
