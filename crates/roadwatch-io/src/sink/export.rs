@@ -1,0 +1,482 @@
+//! Plain-file exports: CSV, JSON and MOTChallenge text in one output folder.
+//!
+//! | file | written | content |
+//! | --- | --- | --- |
+//! | `tracks.csv` | per frame | one row per object observation: `frame,pts,track_id,x,y,w,h,cx,cy,area` |
+//! | `tracks_mot.txt` | per frame | MOTChallenge rows `frame+1,id,x,y,w,h,1,-1,-1,-1` (1-based frame, box in pixels as stored) |
+//! | `crossings.csv` | per frame | `frame,pts,track_id,line,lane,direction` |
+//! | `skipped.csv` | per skipped frame | `frame,reason` |
+//! | `tracks.json` | at finish | array of track summaries (fields of [`TrackSummary`] plus `open_at_end`), by id |
+//! | `crossings.json` | at finish | array of [`Crossing`]s in stream order |
+//! | `counts.csv` | at finish | `interval_start_s,line,lane,direction,count` per [`ExportConfig::interval_s`] interval, non-empty intervals only |
+//! | `summary.json` | at finish | an [`ExportSummary`] |
+//!
+//! The per-frame files are buffered and flushed every [`ExportConfig::flush_frames`] frames and at
+//! finish, so a run cut short keeps its rows up to the last flush. Text fields are quoted as CSV
+//! requires (RFC 4180) when they hold a comma, quote or line break. One run per folder: a new
+//! `begin` truncates the files.
+
+use super::{RunEnd, RunInfo, RunStatus, Sink, SinkError, interval_bucket};
+use roadwatch::config::{ConfigError, check_range};
+use roadwatch::report::{Crossing, FrameReport, TrackSummary};
+use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// Object observations, one CSV row each.
+pub const TRACKS_CSV: &str = "tracks.csv";
+/// Object observations in MOTChallenge format.
+pub const TRACKS_MOT: &str = "tracks_mot.txt";
+/// Crossings as CSV.
+pub const CROSSINGS_CSV: &str = "crossings.csv";
+/// Skipped frames as CSV.
+pub const SKIPPED_CSV: &str = "skipped.csv";
+/// Track summaries as JSON.
+pub const TRACKS_JSON: &str = "tracks.json";
+/// Crossings as JSON.
+pub const CROSSINGS_JSON: &str = "crossings.json";
+/// Counts per interval as CSV.
+pub const COUNTS_CSV: &str = "counts.csv";
+/// Run summary as JSON.
+pub const SUMMARY_JSON: &str = "summary.json";
+
+/// Default length of a `counts.csv` interval, seconds (roadwatch choice: traffic counts are
+/// customarily reported per minute, matching the store's `counts_per_minute` view).
+pub const DEFAULT_INTERVAL_S: f64 = 60.0;
+
+/// Default number of frames between flushes of the per-frame files (roadwatch choice: the same
+/// bound on loss as the SQLite store's default batch, at negligible syscall cost).
+pub const DEFAULT_FLUSH_FRAMES: u32 = 100;
+
+/// Settings of the [`CsvJsonSink`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExportConfig {
+    /// Length of a `counts.csv` interval in seconds of presentation time, `0.001..=86400`.
+    pub interval_s: f64,
+    /// Frames between flushes of the per-frame files, `1..=1_000_000`.
+    pub flush_frames: u32,
+}
+
+impl Default for ExportConfig {
+    fn default() -> Self {
+        ExportConfig {
+            interval_s: DEFAULT_INTERVAL_S,
+            flush_frames: DEFAULT_FLUSH_FRAMES,
+        }
+    }
+}
+
+impl ExportConfig {
+    /// Checks every field's range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_range("export.interval_s", self.interval_s, 0.001, 86_400.0)?;
+        check_range("export.flush_frames", self.flush_frames, 1, 1_000_000)?;
+        Ok(())
+    }
+}
+
+/// Crossings of one line, lane and direction over a run, as in `summary.json`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LineCount {
+    /// Counting line name.
+    pub line: String,
+    /// Lane along the line.
+    pub lane: u32,
+    /// Direction name.
+    pub direction: String,
+    /// Number of crossings.
+    pub count: u64,
+}
+
+/// Content of `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExportSummary {
+    /// The input as given by the user.
+    pub input: String,
+    /// Program version.
+    pub version: String,
+    /// Wall-clock start, RFC 3339 UTC.
+    pub started_at: String,
+    /// Wall-clock end, RFC 3339 UTC.
+    pub ended_at: String,
+    /// How the run ended.
+    pub status: RunStatus,
+    /// Why the run stopped early, if it did.
+    pub error: Option<String>,
+    /// Frame width in pixels.
+    pub width: u32,
+    /// Frame height in pixels.
+    pub height: u32,
+    /// Nominal frame rate, if known.
+    pub fps: Option<f64>,
+    /// Frames processed (as given at finish).
+    pub frames: u64,
+    /// Frames skipped (as given at finish).
+    pub skipped_frames: u64,
+    /// Object observations written to `tracks.csv`.
+    pub objects: u64,
+    /// Tracks (ended during the stream or open at its end).
+    pub tracks: u64,
+    /// Of which confirmed.
+    pub confirmed_tracks: u64,
+    /// Crossings counted.
+    pub crossings: u64,
+    /// Length of a `counts.csv` interval, seconds.
+    pub interval_s: f64,
+    /// Crossings per line, lane and direction: every lane and direction of every configured line
+    /// (zero included), then any other seen in the crossings, ordered by line, lane, direction.
+    pub counts: Vec<LineCount>,
+}
+
+/// One entry of `tracks.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrackRecord {
+    /// The summary.
+    #[serde(flatten)]
+    pub summary: TrackSummary,
+    /// Whether the track was still open when the stream ended.
+    pub open_at_end: bool,
+}
+
+struct OpenFiles {
+    tracks_csv: BufWriter<File>,
+    mot: BufWriter<File>,
+    crossings_csv: BufWriter<File>,
+    skipped_csv: BufWriter<File>,
+}
+
+/// Writes CSV/JSON/MOT files into a folder (see the [module docs](self)).
+pub struct CsvJsonSink {
+    dir: PathBuf,
+    config: ExportConfig,
+    files: Option<OpenFiles>,
+    run: Option<RunInfo>,
+    tracks: Vec<TrackRecord>,
+    crossings: Vec<Crossing>,
+    objects: u64,
+    pending: u32,
+}
+
+impl std::fmt::Debug for CsvJsonSink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CsvJsonSink")
+            .field("dir", &self.dir)
+            .field("config", &self.config)
+            .field("open", &self.files.is_some())
+            .finish()
+    }
+}
+
+/// Quotes a CSV field if it holds a comma, quote or line break.
+fn csv_field(s: &str) -> Cow<'_, str> {
+    if s.contains([',', '"', '\n', '\r']) {
+        Cow::Owned(format!("\"{}\"", s.replace('"', "\"\"")))
+    } else {
+        Cow::Borrowed(s)
+    }
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> SinkError + '_ {
+    move |source| SinkError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+impl CsvJsonSink {
+    /// Creates the output folder (and its parents) if needed, with the default [`ExportConfig`].
+    /// Files are created at [`Sink::begin`].
+    pub fn create(dir: impl AsRef<Path>) -> Result<Self, SinkError> {
+        Self::create_with_config(dir, ExportConfig::default())
+    }
+
+    /// Like [`CsvJsonSink::create`] with explicit settings.
+    pub fn create_with_config(
+        dir: impl AsRef<Path>,
+        config: ExportConfig,
+    ) -> Result<Self, SinkError> {
+        let dir = dir.as_ref().to_path_buf();
+        config.validate().map_err(|source| SinkError::Config {
+            path: dir.clone(),
+            source,
+        })?;
+        std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
+        Ok(CsvJsonSink {
+            dir,
+            config,
+            files: None,
+            run: None,
+            tracks: Vec::new(),
+            crossings: Vec::new(),
+            objects: 0,
+            pending: 0,
+        })
+    }
+
+    /// The output folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    fn usage(&self, message: &str) -> SinkError {
+        SinkError::Usage {
+            path: self.dir.clone(),
+            message: message.to_string(),
+        }
+    }
+
+    fn open_file(&self, name: &str, header: &str) -> Result<BufWriter<File>, SinkError> {
+        let path = self.dir.join(name);
+        let file = File::create(&path).map_err(io_err(&path))?;
+        let mut w = BufWriter::new(file);
+        if !header.is_empty() {
+            writeln!(w, "{header}").map_err(io_err(&path))?;
+        }
+        Ok(w)
+    }
+
+    fn flush_files(&mut self) -> Result<(), SinkError> {
+        let Some(files) = self.files.as_mut() else {
+            return Ok(());
+        };
+        for (w, name) in [
+            (&mut files.tracks_csv, TRACKS_CSV),
+            (&mut files.mot, TRACKS_MOT),
+            (&mut files.crossings_csv, CROSSINGS_CSV),
+            (&mut files.skipped_csv, SKIPPED_CSV),
+        ] {
+            w.flush().map_err(io_err(&self.dir.join(name)))?;
+        }
+        self.pending = 0;
+        Ok(())
+    }
+
+    fn end_item(&mut self) -> Result<(), SinkError> {
+        self.pending += 1;
+        if self.pending >= self.config.flush_frames {
+            self.flush_files()?;
+        }
+        Ok(())
+    }
+
+    fn write_json<T: Serialize + ?Sized>(&self, name: &str, value: &T) -> Result<(), SinkError> {
+        let path = self.dir.join(name);
+        let file = File::create(&path).map_err(io_err(&path))?;
+        let mut w = BufWriter::new(file);
+        serde_json::to_writer_pretty(&mut w, value).map_err(|source| SinkError::Json {
+            path: path.clone(),
+            source,
+        })?;
+        writeln!(w).map_err(io_err(&path))?;
+        w.flush().map_err(io_err(&path))
+    }
+
+    fn write_counts(&self) -> Result<(), SinkError> {
+        let path = self.dir.join(COUNTS_CSV);
+        let mut counts: BTreeMap<(i64, &str, u32, &str), u64> = BTreeMap::new();
+        for c in &self.crossings {
+            let bucket = interval_bucket(c.pts_seconds, self.config.interval_s);
+            *counts
+                .entry((bucket, &c.line, c.lane, &c.direction))
+                .or_default() += 1;
+        }
+        let mut w = self.open_file(COUNTS_CSV, "interval_start_s,line,lane,direction,count")?;
+        for ((bucket, line, lane, direction), count) in counts {
+            writeln!(
+                w,
+                "{},{},{lane},{},{count}",
+                bucket as f64 * self.config.interval_s,
+                csv_field(line),
+                csv_field(direction)
+            )
+            .map_err(io_err(&path))?;
+        }
+        w.flush().map_err(io_err(&path))
+    }
+
+    fn line_counts(&self, run: &RunInfo) -> Vec<LineCount> {
+        let mut totals: BTreeMap<(String, u32, String), u64> = BTreeMap::new();
+        for line in &run.lines {
+            for lane in 0..=line.lanes.len() as u32 {
+                for direction in &line.directions {
+                    totals
+                        .entry((line.name.clone(), lane, direction.clone()))
+                        .or_default();
+                }
+            }
+        }
+        for c in &self.crossings {
+            *totals
+                .entry((c.line.clone(), c.lane, c.direction.clone()))
+                .or_default() += 1;
+        }
+        totals
+            .into_iter()
+            .map(|((line, lane, direction), count)| LineCount {
+                line,
+                lane,
+                direction,
+                count,
+            })
+            .collect()
+    }
+}
+
+impl Sink for CsvJsonSink {
+    /// Creates (truncating) the per-frame files and writes their headers.
+    fn begin(&mut self, run: &RunInfo) -> Result<(), SinkError> {
+        if self.run.is_some() {
+            return Err(self.usage("a run is still open: call finish first"));
+        }
+        let files = OpenFiles {
+            tracks_csv: self.open_file(TRACKS_CSV, "frame,pts,track_id,x,y,w,h,cx,cy,area")?,
+            mot: self.open_file(TRACKS_MOT, "")?,
+            crossings_csv: self
+                .open_file(CROSSINGS_CSV, "frame,pts,track_id,line,lane,direction")?,
+            skipped_csv: self.open_file(SKIPPED_CSV, "frame,reason")?,
+        };
+        self.files = Some(files);
+        self.run = Some(run.clone());
+        self.tracks.clear();
+        self.crossings.clear();
+        self.objects = 0;
+        self.pending = 0;
+        Ok(())
+    }
+
+    fn frame(&mut self, report: &FrameReport) -> Result<(), SinkError> {
+        let Some(files) = self.files.as_mut() else {
+            return Err(self.usage("no run is open: call begin first"));
+        };
+        let frame = report.meta.index;
+        let pts = report.meta.pts_seconds;
+        let tracks_path = || self.dir.join(TRACKS_CSV);
+        for o in &report.objects {
+            let b = o.bbox;
+            writeln!(
+                files.tracks_csv,
+                "{frame},{pts},{},{},{},{},{},{},{},{}",
+                o.track_id, b.x, b.y, b.width, b.height, o.centroid.0, o.centroid.1, o.area_px
+            )
+            .map_err(|e| io_err(&tracks_path())(e))?;
+            writeln!(
+                files.mot,
+                "{},{},{},{},{},{},1,-1,-1,-1",
+                frame + 1,
+                o.track_id,
+                b.x,
+                b.y,
+                b.width,
+                b.height
+            )
+            .map_err(|e| io_err(&self.dir.join(TRACKS_MOT))(e))?;
+        }
+        for c in &report.crossings {
+            writeln!(
+                files.crossings_csv,
+                "{},{},{},{},{},{}",
+                c.frame,
+                c.pts_seconds,
+                c.track_id,
+                csv_field(&c.line),
+                c.lane,
+                csv_field(&c.direction)
+            )
+            .map_err(|e| io_err(&self.dir.join(CROSSINGS_CSV))(e))?;
+        }
+        self.objects += report.objects.len() as u64;
+        self.crossings.extend_from_slice(&report.crossings);
+        self.tracks
+            .extend(report.ended_tracks.iter().map(|t| TrackRecord {
+                summary: t.clone(),
+                open_at_end: false,
+            }));
+        self.end_item()
+    }
+
+    fn skipped_frame(&mut self, index: u64, reason: &str) -> Result<(), SinkError> {
+        let Some(files) = self.files.as_mut() else {
+            return Err(self.usage("no run is open: call begin first"));
+        };
+        // Keep the file one row per line: a reason is a single CSV field.
+        let reason = reason.replace(['\n', '\r'], " ");
+        writeln!(files.skipped_csv, "{index},{}", csv_field(&reason))
+            .map_err(io_err(&self.dir.join(SKIPPED_CSV)))?;
+        self.end_item()
+    }
+
+    /// Flushes the per-frame files and writes `tracks.json`, `crossings.json`, `counts.csv` and
+    /// `summary.json`.
+    fn finish(&mut self, end: &RunEnd) -> Result<(), SinkError> {
+        let Some(run) = self.run.clone() else {
+            return Err(self.usage("no run is open: call begin first"));
+        };
+        self.flush_files()?;
+        self.files = None;
+        self.tracks
+            .extend(end.remaining_tracks.iter().map(|t| TrackRecord {
+                summary: t.clone(),
+                open_at_end: true,
+            }));
+        // Stable sort: a track reported twice keeps both entries in report order; ids ascend.
+        self.tracks.sort_by_key(|t| t.summary.id);
+        self.write_json(TRACKS_JSON, &self.tracks)?;
+        self.write_json(CROSSINGS_JSON, &self.crossings)?;
+        self.write_counts()?;
+        let summary = ExportSummary {
+            input: run.input.clone(),
+            version: run.version.clone(),
+            started_at: run.started_at.clone(),
+            ended_at: end.ended_at.clone(),
+            status: end.status,
+            error: end.error.clone(),
+            width: run.width,
+            height: run.height,
+            fps: run.fps,
+            frames: end.frames,
+            skipped_frames: end.skipped_frames,
+            objects: self.objects,
+            tracks: self.tracks.len() as u64,
+            confirmed_tracks: self.tracks.iter().filter(|t| t.summary.confirmed).count() as u64,
+            crossings: self.crossings.len() as u64,
+            interval_s: self.config.interval_s,
+            counts: self.line_counts(&run),
+        };
+        self.write_json(SUMMARY_JSON, &summary)?;
+        self.run = None;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_fields_are_quoted_only_when_needed() {
+        assert_eq!(csv_field("north"), "north");
+        assert_eq!(csv_field("a,b"), "\"a,b\"");
+        assert_eq!(csv_field("say \"hi\""), "\"say \"\"hi\"\"\"");
+        assert_eq!(csv_field("two\nlines"), "\"two\nlines\"");
+    }
+
+    #[test]
+    fn config_validation() {
+        assert!(ExportConfig::default().validate().is_ok());
+        let bad = ExportConfig {
+            interval_s: 0.0,
+            ..ExportConfig::default()
+        };
+        assert!(bad.validate().is_err());
+        let bad = ExportConfig {
+            interval_s: f64::NAN,
+            ..ExportConfig::default()
+        };
+        assert!(bad.validate().is_err());
+        assert!(serde_json::from_str::<ExportConfig>("{\"interval\": 5}").is_err());
+    }
+}
