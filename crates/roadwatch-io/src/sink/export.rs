@@ -327,7 +327,7 @@ impl CsvJsonSink {
 }
 
 impl Sink for CsvJsonSink {
-    /// Creates (truncating) the per-frame files and writes their headers.
+    /// Creates (truncating) the per-frame files and writes their headers to disk.
     fn begin(&mut self, run: &RunInfo) -> Result<(), SinkError> {
         if self.run.is_some() {
             return Err(self.usage("a run is still open: call finish first"));
@@ -344,8 +344,9 @@ impl Sink for CsvJsonSink {
         self.tracks.clear();
         self.crossings.clear();
         self.objects = 0;
-        self.pending = 0;
-        Ok(())
+        // Headers reach the disk at once: a run cut before its first flush still leaves valid,
+        // empty CSV files.
+        self.flush_files()
     }
 
     fn frame(&mut self, report: &FrameReport) -> Result<(), SinkError> {
