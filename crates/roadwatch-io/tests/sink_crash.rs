@@ -6,33 +6,39 @@ use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 
-/// The `store_writer` example, next to this test binary (`cargo test` builds examples); built on
-/// demand when the test was built alone (`cargo test --test sink_crash`).
+/// The `store_writer` example, (re)built by cargo into this test binary's target folder and
+/// profile, so that a test run alone (`cargo test --test sink_crash`) never uses a stale binary.
 fn store_writer() -> PathBuf {
     let exe = std::env::current_exe().expect("test binary path");
     let profile_dir = exe
         .parent()
         .and_then(|deps| deps.parent())
         .expect("test binary lives in <target>/<profile>/deps");
+    let profile = match profile_dir.file_name().and_then(|n| n.to_str()) {
+        Some("debug") | None => "dev".to_string(),
+        Some(other) => other.to_string(),
+    };
+    let target_dir = profile_dir.parent().expect("target dir");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let status = Command::new(cargo)
+        .args([
+            "build",
+            "--quiet",
+            "-p",
+            "roadwatch-io",
+            "--example",
+            "store_writer",
+        ])
+        .args(["--profile", &profile])
+        .arg("--target-dir")
+        .arg(target_dir)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .status()
+        .expect("run cargo to build the store_writer example");
+    assert!(status.success(), "building the store_writer example failed");
     let bin = profile_dir
         .join("examples")
         .join(format!("store_writer{}", std::env::consts::EXE_SUFFIX));
-    if !bin.exists() {
-        let profile = match profile_dir.file_name().and_then(|n| n.to_str()) {
-            Some("debug") | None => "dev".to_string(),
-            Some(other) => other.to_string(),
-        };
-        let target_dir = profile_dir.parent().expect("target dir");
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status = Command::new(cargo)
-            .args(["build", "-p", "roadwatch-io", "--example", "store_writer"])
-            .args(["--profile", &profile])
-            .arg("--target-dir")
-            .arg(target_dir)
-            .status()
-            .expect("run cargo to build the store_writer example");
-        assert!(status.success(), "building the store_writer example failed");
-    }
     assert!(bin.exists(), "{} is missing", bin.display());
     bin
 }
