@@ -472,3 +472,28 @@ fn calls_out_of_order_are_usage_errors() {
     assert!(matches!(err, SinkError::Config { .. }), "{err:?}");
     assert!(err.to_string().contains("batch_frames"), "{err}");
 }
+
+#[test]
+fn a_failed_frame_leaves_no_rows_and_the_batch_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("dup.db");
+    let mut store = SqliteStore::create(&db).unwrap();
+    store.begin(&run_info("dup")).unwrap();
+    let reports = reports();
+    store.frame(&reports[0]).unwrap();
+    // Frame 250 again, with other objects and a crossing: the frames row conflicts.
+    let mut dup = reports[1].clone();
+    dup.meta = reports[0].meta;
+    let err = store.frame(&dup).unwrap_err();
+    assert!(matches!(err, SinkError::Sqlite { .. }), "{err:?}");
+    store.frame(&reports[2]).unwrap();
+    store.finish(&run_end(RunStatus::Incomplete)).unwrap();
+    let run_id = store.runs().unwrap()[0].id;
+    assert_eq!(store.frame_count(run_id).unwrap(), 2);
+    // Objects and crossings of frames 250 and 1500 only.
+    assert_eq!(store.track_points(run_id).unwrap().len(), 2 + 1);
+    assert_eq!(
+        store.crossings(run_id).unwrap(),
+        [crossings()[0].clone(), crossings()[3].clone()]
+    );
+}

@@ -955,10 +955,23 @@ impl Sink for SqliteStore {
         Ok(())
     }
 
+    /// Stores the frame's row, objects, matches, crossings and ended tracks. A frame is stored
+    /// whole or not at all: if an insert fails (e.g. a frame index given twice), its rows are
+    /// rolled back, the error returned, and the batch goes on.
     fn frame(&mut self, report: &FrameReport) -> Result<(), SinkError> {
         self.ensure_tx()?;
         let id = self.open_run()?.id;
-        insert_frame(&self.conn, id, report).map_err(sql_err(&self.path))?;
+        let conn = &self.conn;
+        conn.execute_batch("SAVEPOINT frame")
+            .map_err(sql_err(&self.path))?;
+        if let Err(e) = insert_frame(conn, id, report) {
+            // The insert error is the one to report; a failed rollback leaves the savepoint's
+            // rows to the batch.
+            let _ = conn.execute_batch("ROLLBACK TO frame; RELEASE frame");
+            return Err(sql_err(&self.path)(e));
+        }
+        conn.execute_batch("RELEASE frame")
+            .map_err(sql_err(&self.path))?;
         self.open_run()?.frames += 1;
         self.end_item()
     }
