@@ -2,6 +2,7 @@
 //! (SQLite store, CSV/JSON/MOT exports, rendering).
 #![deny(missing_docs)]
 
+pub mod cdnet;
 pub mod render;
 pub mod report;
 pub mod sink;

@@ -1,0 +1,197 @@
+//! Command-line arguments (clap derive). Flags map onto the config in `commands::run` only.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// Finds, follows and counts the vehicles seen by a fixed traffic camera.
+#[derive(Debug, Parser)]
+#[command(name = "roadwatch", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Runs the pipeline on a video, a Y4M file or a folder of frames and stores what it finds.
+    Run(RunArgs),
+    /// Generates a synthetic scene, runs the whole pipeline on it and scores it against the truth.
+    Demo(DemoArgs),
+    /// Writes a synthetic traffic scene with exact ground truth (frames, gt.txt, crossings.json).
+    Synth(SynthArgs),
+    /// Scores detections, tracks or counts against ground truth.
+    #[command(subcommand)]
+    Eval(EvalCommand),
+    /// Draws charts, a trajectory map and an HTML page from a run's database.
+    Report(ReportArgs),
+    /// Measures the speed of each stage and of the whole pipeline.
+    Bench(BenchArgs),
+    /// Prints the default config file (TOML), every key with its default.
+    Config,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Input: an MP4/Y4M file, a folder of JPEG/PNG frames (or a CDnet sequence folder), or anything
+    /// ffmpeg reads (AVI, MKV, rtsp:// URLs, /dev/video0) when ffmpeg is installed.
+    pub input: String,
+    /// Config file (TOML); see `roadwatch config` for every key.
+    #[arg(long, short)]
+    pub config: Option<PathBuf>,
+    /// Output folder: roadwatch.db, tracks.csv, crossings.csv, counts.csv, summary.json, ...
+    #[arg(long, short, default_value = "roadwatch-out")]
+    pub out: PathBuf,
+    /// SQLite database to write (default OUT/roadwatch.db); several runs can share one file.
+    #[arg(long)]
+    pub db: Option<PathBuf>,
+    /// Frame rate for image folders (their frames carry no timestamps).
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// Stop after this many frames.
+    #[arg(long)]
+    pub max_frames: Option<u64>,
+    /// Also write an annotated video (input, ids, trails, lines; background; mask).
+    #[arg(long, value_enum)]
+    pub render: Option<RenderKind>,
+    /// Write the final foreground mask of every frame as PNG into OUT/masks (for `eval cdnet --masks`).
+    #[arg(long)]
+    pub masks: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RenderKind {
+    /// OUT/annotated.mp4 (H.264).
+    Mp4,
+    /// OUT/annotated/frame000001.png ...
+    Png,
+}
+
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Output folder for the scene and the run.
+    #[arg(long, short, default_value = "roadwatch-demo")]
+    pub out: PathBuf,
+    /// Seed of the synthetic scene.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Scene kind.
+    #[arg(long, value_enum, default_value_t = SceneModeArg::Separated)]
+    pub mode: SceneModeArg,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SceneModeArg {
+    /// Vehicles never touch in the image.
+    Separated,
+    /// Faster vehicles overtake slower ones; they may touch and occlude.
+    Overtaking,
+}
+
+#[derive(Debug, Args)]
+pub struct SynthArgs {
+    /// Folder to write (input/, gt/gt.txt, crossings.json, scene.json, roadwatch.toml).
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    #[arg(long, value_enum, default_value_t = SceneModeArg::Separated)]
+    pub mode: SceneModeArg,
+    /// Number of frames.
+    #[arg(long)]
+    pub frames: Option<u32>,
+    /// Number of vehicles.
+    #[arg(long)]
+    pub vehicles: Option<u32>,
+    /// Number of lanes (at least 3).
+    #[arg(long)]
+    pub lanes: Option<u32>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum EvalCommand {
+    /// CDnet 2014 change-detection metrics on sequences (folders with input/, groundtruth/, ROI.bmp,
+    /// temporalROI.txt): runs the pipeline, or scores masks already written.
+    Cdnet(EvalCdnetArgs),
+    /// CLEAR-MOT (MOTA, MOTP, switches, fragmentations, MT/ML) and IDF1 on MOTChallenge files.
+    Mot(EvalMotArgs),
+    /// Counting-line counts against a truth JSON: totals, error %, event precision/recall.
+    Counts(EvalCountsArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct EvalCdnetArgs {
+    /// Sequence folders.
+    #[arg(required = true)]
+    pub sequences: Vec<PathBuf>,
+    /// Score the masks in this folder (one per sequence: DIR/<sequence name>/...) instead of running.
+    #[arg(long)]
+    pub masks: Option<PathBuf>,
+    /// Config file for the pipeline.
+    #[arg(long, short)]
+    pub config: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct EvalMotArgs {
+    /// Ground truth, MOTChallenge gt.txt.
+    pub gt: PathBuf,
+    /// Predictions, MOTChallenge format (e.g. OUT/tracks_mot.txt).
+    pub pred: PathBuf,
+    /// IoU needed for a match.
+    #[arg(long, default_value_t = 0.5)]
+    pub iou: f64,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct EvalCountsArgs {
+    /// Truth JSON (the testkit's crossings.json format).
+    pub truth: PathBuf,
+    /// A run: its output folder (crossings.json) or its database.
+    pub run: PathBuf,
+    /// A counted crossing matches a true one within this many frames.
+    #[arg(long, default_value_t = 5)]
+    pub tolerance: u64,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// The run's SQLite database.
+    pub db: PathBuf,
+    /// Run id (default: the last run in the file).
+    #[arg(long)]
+    pub run: Option<i64>,
+    /// Output folder (default: beside the database, report/).
+    #[arg(long, short)]
+    pub out: Option<PathBuf>,
+    /// Interval of the counts over time, seconds.
+    #[arg(long, default_value_t = 60.0)]
+    pub interval: f64,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Frames per measurement.
+    #[arg(long, default_value_t = 300)]
+    pub frames: u32,
+    /// Only the quick sizes (320x240).
+    #[arg(long)]
+    pub quick: bool,
+}

@@ -1,0 +1,145 @@
+//! `roadwatch eval`: CDnet change-detection metrics, CLEAR-MOT/IDF1, counting-line counts.
+
+use crate::args::{EvalCdnetArgs, EvalCommand, EvalCountsArgs, EvalMotArgs};
+use crate::config_file;
+use crate::exit::{Exit, WithExit};
+use anyhow::{Context, Result, bail};
+use roadwatch::Crossing;
+use roadwatch::detect::Detector;
+use roadwatch::eval::cdnet::{Confusion, Metrics};
+use roadwatch::eval::counts::CountTruth;
+use roadwatch::eval::mot::{evaluate, parse_mot};
+use roadwatch_io::cdnet::CdnetSequence;
+use roadwatch_io::sink::sqlite::SqliteStore;
+use std::path::Path;
+
+pub fn command(cmd: EvalCommand) -> Result<Exit> {
+    match cmd {
+        EvalCommand::Cdnet(a) => cdnet(&a),
+        EvalCommand::Mot(a) => mot(&a),
+        EvalCommand::Counts(a) => counts(&a),
+    }
+}
+
+fn read(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display())).exit(Exit::Input)
+}
+
+fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
+    if let Some(n) = args.threads {
+        rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build_global().ok();
+    }
+    let config = config_file::load(args.config.as_deref())?;
+    let mut total = Confusion::default();
+    let mut rows = Vec::new();
+    for seq_dir in &args.sequences {
+        let seq = CdnetSequence::open(seq_dir).exit(Exit::Input)?;
+        let name = seq.name().to_string();
+        let mut conf = Confusion::default();
+        let mut detecting = std::time::Duration::ZERO;
+        let mut frames = 0u64;
+        if let Some(masks) = &args.masks {
+            let dir = masks.join(&name);
+            let dir = if dir.is_dir() { dir } else { masks.clone() };
+            for index in seq.scored_frames() {
+                let mask = roadwatch_io::cdnet::read_mask(&dir, index).exit(Exit::Input)?;
+                let gt = seq.ground_truth(index).exit(Exit::Input)?;
+                conf.add_frame(mask.as_raw(), gt.as_raw(), seq.roi().as_raw())
+                    .with_context(|| format!("{}: frame {index}: mask, ground truth and ROI sizes differ", seq_dir.display()))
+                    .exit(Exit::Input)?;
+                frames += 1;
+            }
+        } else {
+            let mut detector = Detector::new(config.detection()).exit(Exit::Usage)?;
+            let last = seq.last_frame();
+            for index in 1..=last {
+                let frame = seq.input(index).exit(Exit::Input)?;
+                let t0 = std::time::Instant::now();
+                let det = detector.detect(&frame).exit(Exit::Input)?;
+                detecting += t0.elapsed();
+                if seq.is_scored(index) {
+                    let gt = seq.ground_truth(index).exit(Exit::Input)?;
+                    conf.add_frame(det.mask.as_raw(), gt.as_raw(), seq.roi().as_raw())
+                        .with_context(|| format!("{}: frame {index}: frame, ground truth and ROI sizes differ", seq_dir.display()))
+                        .exit(Exit::Input)?;
+                }
+                frames += 1;
+            }
+        }
+        let secs = detecting.as_secs_f64();
+        total.merge(&conf);
+        let fps = if secs > 0.0 { Some(frames as f64 / secs) } else { None };
+        rows.push((name, conf.metrics(), fps));
+    }
+    let overall = total.metrics();
+    if args.json {
+        let seqs: Vec<_> = rows
+            .iter()
+            .map(|(n, m, fps)| serde_json::json!({"sequence": n, "metrics": m, "detection_fps": fps}))
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&serde_json::json!({"sequences": seqs, "overall": overall}))?);
+    } else {
+        println!(
+            "{:<14} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>8}",
+            "sequence", "Recall", "Spec", "FPR", "FNR", "PWC", "Prec", "F", "det. fps"
+        );
+        let line = |n: &str, m: &Metrics, fps: Option<f64>| {
+            println!(
+                "{:<14} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>8}",
+                n,
+                m.recall,
+                m.specificity,
+                m.fpr,
+                m.fnr,
+                m.pwc,
+                m.precision,
+                m.f_measure,
+                fps.map(|f| format!("{f:.0}")).unwrap_or_default()
+            )
+        };
+        for (n, m, fps) in &rows {
+            line(n, m, *fps);
+        }
+        if rows.len() > 1 {
+            line("overall", &overall, None);
+        }
+    }
+    Ok(Exit::Success)
+}
+
+fn mot(args: &EvalMotArgs) -> Result<Exit> {
+    let gt = parse_mot(&read(&args.gt)?).with_context(|| format!("{}", args.gt.display())).exit(Exit::Input)?;
+    let pred = parse_mot(&read(&args.pred)?).with_context(|| format!("{}", args.pred.display())).exit(Exit::Input)?;
+    let m = evaluate(&gt, &pred, args.iou);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&m)?);
+    } else {
+        print!("{}", m.to_table());
+    }
+    Ok(Exit::Success)
+}
+
+/// Crossings of a run: from its database (last run) or its output folder's crossings.json.
+fn load_crossings(run: &Path) -> Result<Vec<Crossing>> {
+    if run.is_dir() {
+        let p = run.join("crossings.json");
+        return serde_json::from_str(&read(&p)?).with_context(|| format!("{}", p.display())).exit(Exit::Input);
+    }
+    let store = SqliteStore::open_read(run).exit(Exit::Input)?;
+    let runs = store.runs().exit(Exit::Input)?;
+    let Some(last) = runs.last() else { bail!("{}: the database holds no run", run.display()) };
+    store.crossings(last.id).exit(Exit::Input)
+}
+
+fn counts(args: &EvalCountsArgs) -> Result<Exit> {
+    let truth: CountTruth =
+        serde_json::from_str(&read(&args.truth)?).with_context(|| format!("{}", args.truth.display())).exit(Exit::Input)?;
+    let predicted = load_crossings(&args.run)?;
+    let report = truth.evaluate(&predicted, args.tolerance);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{}", report.to_table());
+    }
+    Ok(Exit::Success)
+}

@@ -1,0 +1,27 @@
+//! One module per subcommand.
+
+mod bench;
+mod eval;
+mod report;
+pub mod run;
+mod synth;
+
+use crate::args::{Cli, Command};
+use crate::exit::Exit;
+use anyhow::Result;
+
+/// Runs the chosen subcommand.
+pub fn dispatch(cli: Cli) -> Result<Exit> {
+    match cli.command {
+        Command::Run(a) => run::command(&a),
+        Command::Demo(a) => synth::demo(&a),
+        Command::Synth(a) => synth::synth(&a),
+        Command::Eval(e) => eval::command(e),
+        Command::Report(a) => report::command(&a),
+        Command::Bench(a) => bench::command(&a),
+        Command::Config => {
+            print!("{}", crate::config_file::to_toml(&roadwatch::pipeline::PipelineConfig::default())?);
+            Ok(Exit::Success)
+        }
+    }
+}

@@ -1,0 +1,45 @@
+//! `roadwatch report DB`: charts, trajectory map and an HTML page from a stored run.
+
+use crate::args::ReportArgs;
+use crate::exit::{Exit, WithExit};
+use anyhow::{Context, Result, bail};
+use roadwatch_io::report::{ReportData, write_report};
+use roadwatch_io::sink::sqlite::SqliteStore;
+use std::collections::BTreeMap;
+
+pub fn command(args: &ReportArgs) -> Result<Exit> {
+    let store = SqliteStore::open_read(&args.db).exit(Exit::Input)?;
+    let runs = store.runs().exit(Exit::Input)?;
+    let run = match args.run {
+        Some(id) => runs.iter().find(|r| r.id == id).with_context(|| format!("{}: no run {id}", args.db.display())).exit(Exit::Input)?,
+        None => match runs.last() {
+            Some(r) => r,
+            None => bail!("{}: the database holds no run", args.db.display()),
+        },
+    };
+    let crossings = store.crossings(run.id).exit(Exit::Input)?;
+    let mut paths: BTreeMap<u64, Vec<(f32, f32)>> = BTreeMap::new();
+    for (track, _frame, cx, cy) in store.track_points(run.id).exit(Exit::Input)? {
+        paths.entry(track).or_default().push((cx, cy));
+    }
+    let dir = args.db.parent().map(|p| p.to_path_buf()).unwrap_or_default();
+    let bg_path = dir.join("background.png");
+    let background = if bg_path.exists() { roadwatch_io::cdnet::read_rgb_image(&bg_path).ok() } else { None };
+    let fps = run.fps.unwrap_or(30.0);
+    let data = ReportData {
+        title: format!("roadwatch run {} — {}", run.id, run.input),
+        background,
+        width: run.width,
+        height: run.height,
+        lines: store.lines(run.id).exit(Exit::Input)?,
+        crossings,
+        track_paths: paths.into_iter().collect(),
+        duration_s: run.frames as f64 / fps,
+        interval_s: args.interval,
+    };
+    let out = args.out.clone().unwrap_or_else(|| dir.join("report"));
+    let files = write_report(&data, &out).exit(Exit::Output)?;
+    println!("report written to {}", out.display());
+    println!("{files:#?}");
+    Ok(Exit::Success)
+}

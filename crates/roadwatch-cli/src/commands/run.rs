@@ -1,0 +1,251 @@
+//! `roadwatch run`: source -> pipeline -> sinks, with progress, Ctrl-C handling and a summary.
+
+use crate::args::{RenderKind, RunArgs};
+use crate::config_file;
+use crate::exit::{Exit, WithExit};
+use crate::summary::{RunSummary, print_summary};
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use roadwatch::pipeline::{Pipeline, PipelineConfig};
+use roadwatch_io::render::{Annotator, FrameWriter, Mp4Writer, PngSequenceWriter};
+use roadwatch_io::sink::export::CsvJsonSink;
+use roadwatch_io::sink::sqlite::SqliteStore;
+use roadwatch_io::sink::{MultiSink, RunEnd, RunInfo, RunStatus, Sink};
+use roadwatch_io::source::{DecodeError, FrameSource, SourceOptions, open_source_with};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// Everything `run` needs besides the config.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    pub input: String,
+    pub out: PathBuf,
+    pub db: Option<PathBuf>,
+    pub fps: f64,
+    pub max_frames: Option<u64>,
+    pub render: Option<RenderKind>,
+    pub masks: bool,
+    pub quiet: bool,
+}
+
+/// `roadwatch run` entry point.
+pub fn command(args: &RunArgs) -> Result<Exit> {
+    if let Some(n) = args.threads {
+        rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build_global().ok();
+    }
+    let config = config_file::load(args.config.as_deref())?;
+    let opts = RunOptions {
+        input: args.input.clone(),
+        out: args.out.clone(),
+        db: args.db.clone(),
+        fps: args.fps,
+        max_frames: args.max_frames,
+        render: args.render,
+        masks: args.masks,
+        quiet: args.quiet,
+    };
+    let summary = execute(config, &opts)?;
+    print_summary(&summary);
+    Ok(summary.exit())
+}
+
+fn now_rfc3339() -> String {
+    humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()
+}
+
+fn interrupt_flag() -> Arc<AtomicBool> {
+    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    FLAG.get_or_init(|| {
+        let flag = Arc::new(AtomicBool::new(false));
+        let f = flag.clone();
+        // If a handler cannot be installed (already installed), Ctrl-C just kills the run; the
+        // database still holds every committed batch.
+        let _ = ctrlc::set_handler(move || f.store(true, Ordering::SeqCst));
+        flag
+    })
+    .clone()
+}
+
+fn create_out_dir(out: &Path) -> Result<()> {
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("cannot create output folder {}", out.display()))
+        .exit(Exit::Output)?;
+    // Fail early, before decoding anything, if the folder is not writable.
+    let probe = out.join(".roadwatch-write-test");
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("output folder {} is not writable", out.display()))
+        .exit(Exit::Output)?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
+}
+
+/// Runs the pipeline over a whole input and stores everything.
+pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> {
+    let started = Instant::now();
+    let mut source: Box<dyn FrameSource> =
+        open_source_with(&opts.input, &SourceOptions { image_fps: opts.fps }).map_err(anyhow::Error::new).exit(Exit::Input)?;
+    let info = source.info().clone();
+    create_out_dir(&opts.out)?;
+    let db_path = opts.db.clone().unwrap_or_else(|| opts.out.join("roadwatch.db"));
+    let mut pipeline = Pipeline::new(config.clone()).with_context(|| "invalid config").exit(Exit::Usage)?;
+    pipeline
+        .config()
+        .counting
+        .validate_in_frame(info.width, info.height)
+        .with_context(|| format!("counting lines do not fit the {}x{} frames of {}", info.width, info.height, opts.input))
+        .exit(Exit::Usage)?;
+
+    let store = SqliteStore::create(&db_path).exit(Exit::Output)?;
+    let exports = CsvJsonSink::create(&opts.out).exit(Exit::Output)?;
+    let mut sinks = MultiSink(vec![Box::new(store), Box::new(exports)]);
+    let run_info = RunInfo {
+        input: opts.input.clone(),
+        config_json: serde_json::to_string(&config)?,
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        started_at: now_rfc3339(),
+        width: info.width,
+        height: info.height,
+        fps: info.fps,
+        lines: config.counting.lines.clone(),
+    };
+    sinks.begin(&run_info).exit(Exit::Output)?;
+
+    let mut writer: Option<Box<dyn FrameWriter>> = match opts.render {
+        None => None,
+        Some(RenderKind::Png) => {
+            Some(Box::new(PngSequenceWriter::new(&opts.out.join("annotated")).exit(Exit::Output)?))
+        }
+        Some(RenderKind::Mp4) => None, // created at the first frame, when the composed size is known
+    };
+    let mut annotator = opts.render.map(|_| Annotator::new(config.counting.lines.clone(), 30));
+    let masks_dir = opts.out.join("masks");
+    if opts.masks {
+        std::fs::create_dir_all(&masks_dir)
+            .with_context(|| format!("cannot create {}", masks_dir.display()))
+            .exit(Exit::Output)?;
+    }
+
+    let bar = if opts.quiet { ProgressBar::hidden() } else { ProgressBar::new(info.frame_count.unwrap_or(0)) };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} frames {per_sec} ETA {eta} {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let interrupted = interrupt_flag();
+    let mut summary = RunSummary::new(&opts.input, &opts.out, &db_path);
+    let mut failure: Option<anyhow::Error> = None;
+    let mut processing = std::time::Duration::ZERO;
+
+    loop {
+        if interrupted.load(Ordering::SeqCst) {
+            summary.interrupted = true;
+            break;
+        }
+        if opts.max_frames.is_some_and(|m| summary.frames >= m) {
+            break;
+        }
+        let frame = match source.next_frame() {
+            Ok(Some(f)) => f,
+            Ok(None) => break,
+            Err(e) if e.is_recoverable() => {
+                bar.suspend(|| eprintln!("roadwatch: warning: {e}; frame skipped"));
+                summary.skipped += 1;
+                let index = match &e {
+                    DecodeError::CorruptFrame { index, .. } => *index,
+                    _ => summary.frames + summary.skipped,
+                };
+                sinks.skipped_frame(index, &e.to_string()).exit(Exit::Output)?;
+                continue;
+            }
+            Err(e) => {
+                failure = Some(anyhow::Error::new(e));
+                break;
+            }
+        };
+        let t0 = Instant::now();
+        let report = match pipeline.process(frame.meta, &frame.image) {
+            Ok(r) => r,
+            Err(e) => {
+                failure = Some(anyhow::Error::new(e).context(format!("{}: frame {}", opts.input, frame.meta.index)));
+                break;
+            }
+        };
+        processing += t0.elapsed();
+        summary.add_frame(&report);
+        if let Err(e) = sinks.frame(&report) {
+            failure = Some(anyhow::Error::new(Tagged::output(e)));
+            break;
+        }
+        if opts.masks {
+            if let Some(mask) = pipeline.mask() {
+                let path = masks_dir.join(format!("bin{:06}.png", frame.meta.index + 1));
+                write_mask_png(&path, mask).exit(Exit::Output)?;
+            }
+        }
+        if let Some(annotator) = annotator.as_mut() {
+            let background = pipeline.background_rgb().unwrap_or_else(|| frame.image.clone());
+            let Some(mask) = pipeline.mask() else { continue };
+            let composed = annotator.annotate(&frame.image, &background, mask, &report).exit(Exit::Output)?;
+            if writer.is_none() {
+                let path = opts.out.join("annotated.mp4");
+                let fps = info.fps.unwrap_or(opts.fps);
+                writer = Some(Box::new(
+                    Mp4Writer::create(&path, composed.width(), composed.height(), fps).exit(Exit::Output)?,
+                ));
+            }
+            if let Some(w) = writer.as_mut() {
+                w.write(&composed).exit(Exit::Output)?;
+            }
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+
+    let remaining = pipeline.finish();
+    summary.add_tracks(&remaining);
+    summary.totals = pipeline.totals();
+    summary.stats = pipeline.stats();
+    summary.processing_seconds = processing.as_secs_f64();
+    summary.wall_seconds = started.elapsed().as_secs_f64();
+    if summary.frames == 0 && failure.is_none() {
+        failure = Some(anyhow::anyhow!("{}: no frames could be read", opts.input));
+    }
+    let status = if failure.is_none() && !summary.interrupted { RunStatus::Complete } else { RunStatus::Incomplete };
+    let end = RunEnd {
+        status,
+        ended_at: now_rfc3339(),
+        frames: summary.frames,
+        skipped_frames: summary.skipped,
+        remaining_tracks: remaining,
+        error: failure.as_ref().map(|e| format!("{e:#}")),
+    };
+    if let Some(w) = writer.as_mut() {
+        w.finish().exit(Exit::Output)?;
+    }
+    sinks.finish(&end).exit(Exit::Output)?;
+    if let Some(err) = failure {
+        print_summary(&summary);
+        let exit = if err.chain().any(|e| e.downcast_ref::<Tagged>().is_some()) { Exit::Output } else { Exit::Input };
+        return Err(err).exit(exit);
+    }
+    Ok(summary)
+}
+
+use crate::exit::Tagged;
+
+impl Tagged {
+    fn output(e: impl Into<anyhow::Error>) -> Self {
+        Tagged { exit: Exit::Output, source: e.into() }
+    }
+}
+
+fn write_mask_png(path: &Path, mask: &roadwatch::Mask) -> Result<()> {
+    let data: Vec<u8> = mask.as_raw().iter().map(|&v| if v != 0 { 255 } else { 0 }).collect();
+    let img = image::GrayImage::from_raw(mask.width(), mask.height(), data)
+        .context("mask buffer has the wrong size")?;
+    img.save(path).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
