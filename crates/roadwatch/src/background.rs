@@ -145,16 +145,16 @@ impl Background {
             .zip(m[..body].chunks_exact(P))
         {
             if mc.iter().all(|&v| v == 0) {
-                for j in 0..3 * P {
-                    bc[j] += a1 * (fc[j] as f32 - bc[j]);
+                for (b, &f) in bc.iter_mut().zip(fc) {
+                    *b += a1 * (f as f32 - *b);
                 }
             } else {
                 let mut a = [0f32; 3 * P];
-                for j in 0..3 * P {
-                    a[j] = if mc[j / 3] != 0 { a2 } else { a1 };
+                for (ac, &m) in a.chunks_exact_mut(3).zip(mc) {
+                    ac.fill(if m != 0 { a2 } else { a1 });
                 }
-                for j in 0..3 * P {
-                    bc[j] += a[j] * (fc[j] as f32 - bc[j]);
+                for ((b, &f), &a) in bc.iter_mut().zip(fc).zip(&a) {
+                    *b += a * (f as f32 - *b);
                 }
             }
         }

@@ -33,8 +33,8 @@ pub fn difference(
             let d = fv as f32 - bv;
             *s = d * d;
         }
-        for (k, o) in o.iter_mut().enumerate() {
-            *o = pixel_length(sq[3 * k] + sq[3 * k + 1] + sq[3 * k + 2]);
+        for (o, t) in o.iter_mut().zip(sq.chunks_exact(3)) {
+            *o = pixel_length(t[0] + t[1] + t[2]);
         }
     }
     for i in body..out.len() {

@@ -230,10 +230,14 @@ fn mean_filter(src: &[u16], dst: &mut [u16], w: usize, h: usize, r: usize, s: &m
     let n = ((2 * r + 1) * (2 * r + 1)) as f32;
     // The window count is odd, so a mean is never exactly halfway between integers and f32 rounding is
     // exact for these magnitudes (sum < 2^20, distance from .5 at least 1/(2n)).
+    // Rounding by adding 2^23 (the rounded value lands in the low mantissa bits) keeps the loop
+    // free of the branchy saturating float-to-integer conversion; sums < 2^31 convert exactly.
+    const MAGIC: f32 = 8_388_608.0;
     let inv = 1.0 / n;
     box_sums(src, w, h, r, &mut s.col, &mut s.row, |y, sums| {
         for (o, &v) in dst[y * w..y * w + w].iter_mut().zip(sums) {
-            *o = (v as f32 * inv + 0.5) as u16;
+            let q = v as i32 as f32 * inv + MAGIC;
+            *o = q.to_bits().wrapping_sub(MAGIC.to_bits()) as u16;
         }
     });
 }
