@@ -116,14 +116,37 @@ pub const DEFAULT_MATCHING_METHOD: MatchingMethod = MatchingMethod::Greedy;
 /// what is left over: 0.2.
 pub const DEFAULT_MAX_DISSIMILARITY: f32 = 0.2;
 
+/// Default weight of the motion term in the pairing cost.
+///
+/// roadwatch addition (0 = the paper: dissimilarity alone). The cost of a pair that passed the
+/// dissimilarity threshold is `dissimilarity + position_weight * distance / max_displacement_px`,
+/// where distance is from the track's constant-velocity prediction to the object's centroid. Among
+/// look-alike vehicles (same colour, adjacent lanes) and among an object's own recent
+/// observations, the one that moved as predicted wins; 0.1 keeps appearance the main criterion
+/// (a full gate of distance weighs as much as half the dissimilarity threshold).
+pub const DEFAULT_POSITION_WEIGHT: f32 = 0.1;
+
+/// Default radius of the recovery pass, pixels.
+///
+/// roadwatch addition (0 = off, the paper): an object left unmatched after the dissimilarity
+/// pairing is given to an unmatched track whose predicted centroid lies within this radius (the
+/// nearest first). The dissimilarity of partly visible vehicles (entering or leaving the image) and
+/// of tiny far-away ones can pass the threshold now and then although the motion is unambiguous;
+/// without this pass each such frame would start a new track.
+pub const DEFAULT_RECOVERY_RADIUS_PX: f32 = 6.0;
+
 /// Settings of the matching step.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MatchingConfig {
     /// How pairs are chosen.
     pub method: MatchingMethod,
-    /// Largest cost of a pair that may be matched (0..=1, inclusive).
+    /// Largest dissimilarity of a pair that may be matched (0..=1, inclusive).
     pub max_dissimilarity: f32,
+    /// Weight of the distance to the predicted position in the pairing cost (0 = paper).
+    pub position_weight: f32,
+    /// Radius of the position-only recovery pass for objects left unmatched, pixels (0 = off).
+    pub recovery_radius_px: f32,
 }
 
 impl Default for MatchingConfig {
@@ -131,6 +154,8 @@ impl Default for MatchingConfig {
         Self {
             method: DEFAULT_MATCHING_METHOD,
             max_dissimilarity: DEFAULT_MAX_DISSIMILARITY,
+            position_weight: DEFAULT_POSITION_WEIGHT,
+            recovery_radius_px: DEFAULT_RECOVERY_RADIUS_PX,
         }
     }
 }
@@ -138,12 +163,9 @@ impl Default for MatchingConfig {
 impl MatchingConfig {
     /// Checks every field's range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check_range(
-            "matching.max_dissimilarity",
-            self.max_dissimilarity,
-            0.0,
-            1.0,
-        )
+        check_range("matching.max_dissimilarity", self.max_dissimilarity, 0.0, 1.0)?;
+        check_range("matching.position_weight", self.position_weight, 0.0, 10.0)?;
+        check_range("matching.recovery_radius_px", self.recovery_radius_px, 0.0, 1000.0)
     }
 }
 
@@ -376,6 +398,7 @@ mod tests {
         MatchingConfig {
             method: MatchingMethod::Greedy,
             max_dissimilarity: max,
+            ..MatchingConfig::default()
         }
     }
 
@@ -383,6 +406,7 @@ mod tests {
         MatchingConfig {
             method: MatchingMethod::Hungarian,
             max_dissimilarity: max,
+            ..MatchingConfig::default()
         }
     }
 

@@ -158,6 +158,11 @@ impl Pipeline {
         self.counter.totals()
     }
 
+    /// The previous object level: the tracks alive after the last frame.
+    pub fn tracker_level(&self) -> &[crate::track::Track] {
+        self.tracker.previous_level()
+    }
+
     /// Work done so far.
     pub fn stats(&self) -> PipelineStats {
         self.stats
@@ -191,13 +196,48 @@ impl Pipeline {
                 PairScore { dissimilarity: s.dissimilarity, transform: s.transform, evaluations: s.evaluations }
             })
             .collect();
+        // Pairing cost: the paper's dissimilarity, pairs past its threshold rejected, plus the
+        // (roadwatch) motion term; then the recovery pass by position alone.
+        let mcfg = &self.config.matching;
+        let gate = self.config.tracking.max_displacement_px.max(1.0);
+        let distances: Vec<f32> = candidates
+            .iter()
+            .map(|&(r, c)| {
+                let p = self.tracker.predicted_centroid(c, meta.index);
+                let o = objects[r].centroid;
+                ((o.0 - p.0).powi(2) + (o.1 - p.1).powi(2)).sqrt()
+            })
+            .collect();
         let mut costs = CostMatrix::new(rows, cols);
-        for (&(r, c), s) in candidates.iter().zip(&scores) {
-            costs.set(r, c, s.dissimilarity);
+        for (k, &(r, c)) in candidates.iter().enumerate() {
+            let d = scores[k].dissimilarity;
+            if d <= mcfg.max_dissimilarity {
+                costs.set(r, c, d + mcfg.position_weight * distances[k] / gate);
+            }
         }
-
-        // Step 5: pairing.
-        let pairs = matching::assign(&costs, &self.config.matching);
+        let unlimited = MatchingConfig { max_dissimilarity: f32::MAX, ..mcfg.clone() };
+        let mut pairs = matching::assign(&costs, &unlimited);
+        if mcfg.recovery_radius_px > 0.0 {
+            let mut row_used = vec![false; rows];
+            let mut col_used = vec![false; cols];
+            for &(r, c) in &pairs {
+                row_used[r] = true;
+                col_used[c] = true;
+            }
+            let mut near: Vec<(f32, usize)> = (0..candidates.len())
+                .filter(|&k| distances[k] <= mcfg.recovery_radius_px)
+                .map(|k| (distances[k], k))
+                .collect();
+            near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            for (_, k) in near {
+                let (r, c) = candidates[k];
+                if !row_used[r] && !col_used[c] {
+                    row_used[r] = true;
+                    col_used[c] = true;
+                    pairs.push((r, c));
+                }
+            }
+        }
         let mut assignment = vec![None; rows];
         let mut pair_score = vec![None; rows];
         for &(r, c) in &pairs {

@@ -19,7 +19,7 @@
 use crate::config::{ConfigError, check_range};
 use crate::count::{ReferencePoint, TrackObservation};
 use crate::frame::FrameMeta;
-use crate::object::DetectedObject;
+use crate::object::{BBox, DetectedObject};
 use crate::report::{SizeClass, TrackSummary};
 use serde::{Deserialize, Serialize};
 
@@ -63,6 +63,14 @@ pub const DEFAULT_SIZE_MEDIUM_MAX_AREA_PX: u32 = 7_000;
 /// centroid jitter of blob segmentation in the prediction.
 pub const DEFAULT_VELOCITY_SMOOTHING: f32 = 0.5;
 
+/// Default observations after which a fragment (a track split off another) is a vehicle of its own.
+///
+/// roadwatch choice: a vehicle whose colour is close to the road's is sometimes segmented in two
+/// pieces for a few frames; the piece that starts a new track merges back within a handful of
+/// frames. 10 frames (1/3 s at 30 fps) outlasts such splits, while a vehicle that really emerges
+/// from a merged blob (overtaking) is counted with its true passage frame once it is past them.
+pub const DEFAULT_FRAGMENT_FRAMES: u32 = 10;
+
 /// Tracker settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -79,6 +87,8 @@ pub struct TrackerConfig {
     pub size_medium_max_area_px: u32,
     /// Weight of the newest displacement in the smoothed velocity, `0 < w <= 1`.
     pub velocity_smoothing: f32,
+    /// Observations after which a track split off another one stops being a fragment, frames.
+    pub fragment_frames: u32,
 }
 
 impl Default for TrackerConfig {
@@ -90,6 +100,7 @@ impl Default for TrackerConfig {
             size_small_max_area_px: DEFAULT_SIZE_SMALL_MAX_AREA_PX,
             size_medium_max_area_px: DEFAULT_SIZE_MEDIUM_MAX_AREA_PX,
             velocity_smoothing: DEFAULT_VELOCITY_SMOOTHING,
+            fragment_frames: DEFAULT_FRAGMENT_FRAMES,
         }
     }
 }
@@ -170,6 +181,11 @@ pub struct Track {
     pub area_sum_px: u64,
     /// Largest observed area, pixels.
     pub max_area_px: u32,
+    /// The track this one split off from, while it is still a fragment: it was born inside the
+    /// previous box of that track, which continued in the same frame. A fragment that merges back
+    /// into its parent ends there; it counts at lines only once it has lived on its own for
+    /// [`TrackerConfig::fragment_frames`] observations or its parent has ended.
+    pub fragment_of: Option<u64>,
 }
 
 impl Track {
@@ -187,8 +203,14 @@ impl Track {
             path_length_px: 0.0,
             area_sum_px: object.area_px as u64,
             max_area_px: object.area_px,
+            fragment_of: None,
             last: object,
         }
+    }
+
+    /// Whether crossings of this track may be counted now: confirmed and not a fragment.
+    pub fn countable(&self) -> bool {
+        self.confirmed && self.fragment_of.is_none()
     }
 
     fn observe(&mut self, meta: FrameMeta, object: DetectedObject, cfg: &TrackerConfig) {
@@ -278,6 +300,18 @@ pub struct Tracker {
     taken: Vec<bool>,
     /// Scratch: old index -> new index when tracks end.
     remap: Vec<usize>,
+    /// Scratch: boxes of the objects that continued a track this frame, with the track id.
+    continued: Vec<(u64, BBox)>,
+    /// Scratch: the previous boxes of the tracks continued this frame, with the track id.
+    parents: Vec<(u64, BBox)>,
+}
+
+/// Whether `(x, y)` lies inside `b` grown by `margin` pixels.
+fn contains(b: &BBox, x: f32, y: f32, margin: f32) -> bool {
+    x >= b.x as f32 - margin
+        && y >= b.y as f32 - margin
+        && x < (b.x + b.width) as f32 + margin
+        && y < (b.y + b.height) as f32 + margin
 }
 
 impl Tracker {
@@ -290,6 +324,8 @@ impl Tracker {
             next_id: 1,
             taken: Vec::new(),
             remap: Vec::new(),
+            continued: Vec::new(),
+            parents: Vec::new(),
         })
     }
 
@@ -381,6 +417,13 @@ impl Tracker {
         out.confirmed.clear();
         out.level_index.clear();
         out.ended.clear();
+        self.continued.clear();
+        self.parents.clear();
+        for &target in assignment.iter().take(objects.len()) {
+            if let Some(track) = target.and_then(|k| self.tracks.get(k)) {
+                self.parents.push((track.id, track.last.bbox));
+            }
+        }
 
         for (i, object) in objects.into_iter().enumerate() {
             let target = assignment
@@ -394,29 +437,49 @@ impl Tracker {
                     let track = &mut self.tracks[t];
                     out.matched_previous
                         .push(Some((track.last_frame, track.last.index)));
+                    self.continued.push((track.id, object.bbox));
                     track.observe(meta, object, &self.cfg);
+                    if track.fragment_of.is_some() && track.observations >= self.cfg.fragment_frames {
+                        track.fragment_of = None;
+                    }
                     t
                 }
                 None => {
                     let id = self.next_id;
                     self.next_id += 1;
-                    self.tracks
-                        .push(Track::start(id, meta, object, self.cfg.min_observations));
+                    let (cx, cy) = object.centroid;
+                    let parent = self
+                        .parents
+                        .iter()
+                        .find(|(_, b)| contains(b, cx, cy, 0.0))
+                        .map(|&(pid, _)| pid);
+                    let mut track = Track::start(id, meta, object, self.cfg.min_observations);
+                    track.fragment_of = parent;
+                    self.tracks.push(track);
                     out.matched_previous.push(None);
                     self.tracks.len() - 1
                 }
             };
             out.track_ids.push(self.tracks[t].id);
-            out.confirmed.push(self.tracks[t].confirmed);
+            out.confirmed.push(self.tracks[t].countable());
             out.level_index.push(t);
         }
 
         // Age the tracks not continued; end those past the limit (old tracks only: new ones sit
-        // at n_prev.. and were all observed).
+        // at n_prev.. and were all observed). An unconfirmed track predicted inside an object that
+        // continued another track was a fragment of that object (a vehicle split for a frame or
+        // two): it ends now, so the two never take turns at the same vehicle.
         let mut ended_any = false;
         for (track, &taken) in self.tracks[..n_prev].iter_mut().zip(&self.taken) {
             if !taken {
                 track.missed = track.missed.saturating_add(1);
+                let (px, py) = track.predicted_centroid(meta.index);
+                let merged_back = self.continued.iter().any(|(id, b)| {
+                    (!track.confirmed || track.fragment_of == Some(*id)) && contains(b, px, py, 2.0)
+                });
+                if merged_back {
+                    track.missed = self.cfg.max_missed_frames.saturating_add(1);
+                }
                 if track.missed > self.cfg.max_missed_frames {
                     out.ended.push(track.summary(&self.cfg));
                     ended_any = true;
@@ -438,6 +501,14 @@ impl Tracker {
                 *li = self.remap[*li];
             }
             self.tracks.retain(|t| t.missed <= limit);
+            // A fragment whose parent has ended is the vehicle now.
+            for i in 0..self.tracks.len() {
+                if let Some(pid) = self.tracks[i].fragment_of {
+                    if self.tracks.binary_search_by_key(&pid, |t| t.id).is_err() {
+                        self.tracks[i].fragment_of = None;
+                    }
+                }
+            }
         }
     }
 
