@@ -8,9 +8,11 @@ use crate::difference::difference;
 use crate::filter::{CleaningConfig, FilterConfig, FilterScratch, clean, smooth};
 use crate::frame::{DiffImage, FrameError, Mask, RgbFrame};
 use crate::object::DetectedObject;
-use crate::segment::{SegmentConfig, Segmenter};
+use crate::segment::{SegmentConfig, Segmenter, merge_close_objects};
 use crate::shadow::{ShadowConfig, suppress_shadows};
-use crate::threshold::{ThresholdConfig, ThresholdMethod, apply_threshold, choose_threshold};
+use crate::threshold::{
+    ThresholdConfig, ThresholdMethod, apply_hysteresis, apply_threshold, choose_threshold,
+};
 use serde::{Deserialize, Serialize};
 
 /// Configuration of all detection stages.
@@ -61,6 +63,9 @@ struct State {
     diff: DiffImage,
     smoothed: DiffImage,
     raw: Mask,
+    labels: crate::frame::LabelMap,
+    parent: Vec<u32>,
+    keep: Vec<bool>,
     mask: Mask,
 }
 
@@ -72,6 +77,9 @@ impl State {
             diff: DiffImage::new(w, h),
             smoothed: DiffImage::new(w, h),
             raw: Mask::new(w, h),
+            labels: crate::frame::LabelMap::new(w, h),
+            parent: Vec::new(),
+            keep: Vec::new(),
             mask: Mask::new(w, h),
         }
     }
@@ -168,10 +176,16 @@ impl Detector {
             difference(frame, &st.bg, &mut st.diff)?;
             smooth(&st.diff, &mut st.smoothed, &cfg.filter, scratch)?;
             let t = choose_threshold(&st.smoothed, &cfg.threshold);
-            apply_threshold(&st.smoothed, t, &mut st.raw)?;
+            let low = cfg.threshold.hysteresis_low;
+            if low > 0.0 && low < t {
+                apply_hysteresis(&st.smoothed, t, low, &mut st.raw, &mut st.labels, &mut st.parent, &mut st.keep)?;
+            } else {
+                apply_threshold(&st.smoothed, t, &mut st.raw)?;
+            }
             suppress_shadows(frame, &st.bg, &mut st.raw, &cfg.shadow)?;
             clean(&st.raw, &mut st.mask, &cfg.cleaning, scratch)?;
             let objects = segmenter.segment(&st.mask, frame, &cfg.segmentation)?;
+            let objects = merge_close_objects(objects, frame, cfg.segmentation.merge_gap_px)?;
             for (m, &l) in st
                 .mask
                 .as_raw_mut()

@@ -33,6 +33,18 @@ pub const DEFAULT_FIXED_THRESHOLD: f32 = 40.0;
 /// when Otsu has only noise to split).
 pub const DEFAULT_THRESHOLD_FLOOR: f32 = 20.0;
 
+/// Default lower threshold of the hysteresis, difference units.
+///
+/// roadwatch addition: a vehicle whose colour is close to the road's (dark grey on asphalt)
+/// differs from the background by little more than the threshold over its body, so a single
+/// threshold cuts it into pieces (windscreen, roof, bonnet) and its track into fragments. Pixels
+/// down to 30 that touch a pixel over the threshold join it; isolated weak differences (noise)
+/// stay background. Measured: on the synthetic scenes (dark-grey cars at a colour distance of 45
+/// from the road) identity switches fall from 1-7 per scene to 0-1; on CDnet highway, where weak
+/// pixels around vehicles are mostly the edges of their cast shadows, F falls from 0.951 (off)
+/// to 0.931 (26 gives 0.911, 34 gives 0.941 but leaves switches).
+pub const DEFAULT_HYSTERESIS_LOW: f32 = 30.0;
+
 /// Configuration of the thresholding.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -43,6 +55,9 @@ pub struct ThresholdConfig {
     pub fixed_value: f32,
     /// Lowest threshold [`ThresholdMethod::Otsu`] may return, 0..=442 difference units.
     pub floor: f32,
+    /// Hysteresis: pixels at or above this lower value are foreground too when 8-connected to a
+    /// pixel at or above the threshold (0 = off, the paper's single threshold).
+    pub hysteresis_low: f32,
 }
 
 impl Default for ThresholdConfig {
@@ -51,6 +66,7 @@ impl Default for ThresholdConfig {
             method: DEFAULT_THRESHOLD_METHOD,
             fixed_value: DEFAULT_FIXED_THRESHOLD,
             floor: DEFAULT_THRESHOLD_FLOOR,
+            hysteresis_low: DEFAULT_HYSTERESIS_LOW,
         }
     }
 }
@@ -59,7 +75,8 @@ impl ThresholdConfig {
     /// Checks both values are within 0..=442.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check_range("threshold.fixed_value", self.fixed_value, 0.0, 442.0)?;
-        check_range("threshold.floor", self.floor, 0.0, 442.0)
+        check_range("threshold.floor", self.floor, 0.0, 442.0)?;
+        check_range("threshold.hysteresis_low", self.hysteresis_low, 0.0, 442.0)
     }
 }
 
@@ -235,5 +252,47 @@ mod tests {
             }
         }
         assert_eq!(otsu(&hist), Some(best.1 as u32));
+    }
+}
+
+/// Hysteresis thresholding: `out` is 1 where `img >= low` and the pixel's 8-connected component
+/// of such pixels holds at least one pixel `>= high`. `labels`, `parent` and `keep` are scratch.
+pub fn apply_hysteresis(
+    img: &DiffImage,
+    high: f32,
+    low: f32,
+    out: &mut Mask,
+    labels: &mut crate::frame::LabelMap,
+    parent: &mut Vec<u32>,
+    keep: &mut Vec<bool>,
+) -> Result<(), FrameError> {
+    apply_threshold(img, low.min(high), out)?;
+    let n = crate::segment::label_components(out, labels, crate::segment::Connectivity::Eight, parent)?;
+    keep.clear();
+    keep.resize(n as usize + 1, false);
+    for (&l, &v) in labels.as_raw().iter().zip(img.as_raw()) {
+        if l != 0 && v as f32 >= high {
+            keep[l as usize] = true;
+        }
+    }
+    for (m, &l) in out.as_raw_mut().iter_mut().zip(labels.as_raw()) {
+        *m = keep[l as usize] as u8;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod hysteresis_tests {
+    use super::*;
+
+    #[test]
+    fn weak_pixels_join_only_when_touching_a_strong_one() {
+        // 6x1: [50 30 30 0 30 30] with high 40, low 25: the first run is kept, the second not.
+        let img = DiffImage::from_raw(6, 1, vec![50, 30, 30, 0, 30, 30]).unwrap();
+        let mut out = Mask::new(6, 1);
+        let mut labels = crate::frame::LabelMap::new(6, 1);
+        let (mut p, mut k) = (Vec::new(), Vec::new());
+        apply_hysteresis(&img, 40.0, 25.0, &mut out, &mut labels, &mut p, &mut k).unwrap();
+        assert_eq!(out.as_raw(), &[1, 1, 1, 0, 0, 0]);
     }
 }

@@ -39,10 +39,12 @@ pub const DEFAULT_MIN_OBSERVATIONS: u32 = 3;
 ///
 /// roadwatch choice for 320x240 traffic views, measured on the CDnet highway ground truth: smoothed
 /// centroid speeds are at most 5.3 px per frame in 99 % of matches, and a blob's centroid jumps by
-/// up to about 18 px when it merges or splits, so 40 px (1/8 of the frame width) keeps every real
-/// continuation while excluding the far side of the road. Scale it with the resolution (e.g.
-/// 160 px at 1280x720).
-pub const DEFAULT_MAX_DISPLACEMENT_PX: f32 = 40.0;
+/// up to about 18 px when it merges or splits, so 20 px around the constant-velocity prediction
+/// keeps the real continuations. A wider gate (40 px was tried) lets a track that leaves the image
+/// jump to a vehicle entering beside it in the opposite lane (seen on the synthetic scenes), and
+/// since a track counts once per line, the newcomer then goes uncounted. Scale it with the
+/// resolution (e.g. 80 px at 1280x720).
+pub const DEFAULT_MAX_DISPLACEMENT_PX: f32 = 20.0;
 
 /// Default largest area of a [`SizeClass::Small`] track, pixels (largest observed area).
 ///
