@@ -13,13 +13,16 @@ pub fn load(path: Option<&Path>) -> Result<PipelineConfig> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read config file {}", path.display()))
         .exit(Exit::Usage)?;
-    let config = parse(&text).with_context(|| format!("config file {}", path.display())).exit(Exit::Usage)?;
+    let config = parse(&text)
+        .with_context(|| format!("config file {}", path.display()))
+        .exit(Exit::Usage)?;
     Ok(config)
 }
 
 /// Parses and validates config text.
 pub fn parse(text: &str) -> Result<PipelineConfig> {
-    let config: PipelineConfig = toml::from_str(text).map_err(|e| anyhow::anyhow!("{}", e.to_string().trim_end()))?;
+    let config: PipelineConfig =
+        toml::from_str(text).map_err(|e| anyhow::anyhow!("{}", e.to_string().trim_end()))?;
     config.validate()?;
     Ok(config)
 }
@@ -49,6 +52,9 @@ mod tests {
     #[test]
     fn out_of_range_value_is_an_error_naming_the_field() {
         let err = parse("[ga]\nmutation_probability = 1.5\n").unwrap_err();
-        assert!(format!("{err:#}").contains("mutation_probability"), "{err:#}");
+        assert!(
+            format!("{err:#}").contains("mutation_probability"),
+            "{err:#}"
+        );
     }
 }

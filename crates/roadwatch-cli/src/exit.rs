@@ -42,7 +42,12 @@ pub trait WithExit<T> {
 
 impl<T, E: Into<anyhow::Error>> WithExit<T> for Result<T, E> {
     fn exit(self, exit: Exit) -> anyhow::Result<T> {
-        self.map_err(|e| anyhow::Error::new(Tagged { exit, source: e.into() }))
+        self.map_err(|e| {
+            anyhow::Error::new(Tagged {
+                exit,
+                source: e.into(),
+            })
+        })
     }
 }
 
@@ -51,11 +56,16 @@ pub fn code_of(err: &anyhow::Error) -> Exit {
     if is_broken_pipe(err) {
         return Exit::Success;
     }
-    err.chain().find_map(|e| e.downcast_ref::<Tagged>()).map(|t| t.exit).unwrap_or(Exit::Failure)
+    err.chain()
+        .find_map(|e| e.downcast_ref::<Tagged>())
+        .map(|t| t.exit)
+        .unwrap_or(Exit::Failure)
 }
 
 /// A closed stdout (`roadwatch ... | head`) is not an error.
 pub fn is_broken_pipe(err: &anyhow::Error) -> bool {
-    err.chain()
-        .any(|e| e.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe))
+    err.chain().any(|e| {
+        e.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }

@@ -27,7 +27,12 @@ pub struct RunSummary {
 
 impl RunSummary {
     pub fn new(input: &str, out: &Path, db: &Path) -> Self {
-        Self { input: input.to_string(), out: out.to_path_buf(), db: db.to_path_buf(), ..Default::default() }
+        Self {
+            input: input.to_string(),
+            out: out.to_path_buf(),
+            db: db.to_path_buf(),
+            ..Default::default()
+        }
     }
 
     pub fn add_frame(&mut self, report: &FrameReport) {
@@ -54,21 +59,45 @@ impl RunSummary {
 }
 
 pub fn print_summary(s: &RunSummary) {
-    let fps = if s.processing_seconds > 0.0 { s.frames as f64 / s.processing_seconds } else { 0.0 };
-    let wall_fps = if s.wall_seconds > 0.0 { s.frames as f64 / s.wall_seconds } else { 0.0 };
+    let fps = if s.processing_seconds > 0.0 {
+        s.frames as f64 / s.processing_seconds
+    } else {
+        0.0
+    };
+    let wall_fps = if s.wall_seconds > 0.0 {
+        s.frames as f64 / s.wall_seconds
+    } else {
+        0.0
+    };
     println!("input            {}", s.input);
-    println!("frames           {} processed, {} skipped{}", s.frames, s.skipped, if s.interrupted { " (interrupted)" } else { "" });
+    println!(
+        "frames           {} processed, {} skipped{}",
+        s.frames,
+        s.skipped,
+        if s.interrupted { " (interrupted)" } else { "" }
+    );
     println!("objects          {}", s.objects);
-    println!("tracks           {} ({} confirmed)", s.tracks, s.confirmed_tracks);
+    println!(
+        "tracks           {} ({} confirmed)",
+        s.tracks, s.confirmed_tracks
+    );
     println!("crossings        {}", s.crossings);
-    println!("speed            {fps:.0} fps pipeline, {wall_fps:.0} fps end to end (decoding and storage included)");
+    println!(
+        "speed            {fps:.0} fps pipeline, {wall_fps:.0} fps end to end (decoding and storage included)"
+    );
     println!("database         {}", s.db.display());
     println!("outputs          {}", s.out.display());
     if !s.totals.is_empty() {
         println!();
-        println!("{:<16} {:>4}  {:<10} {:>6}", "line", "lane", "direction", "count");
+        println!(
+            "{:<16} {:>4}  {:<10} {:>6}",
+            "line", "lane", "direction", "count"
+        );
         for t in &s.totals {
-            println!("{:<16} {:>4}  {:<10} {:>6}", t.line, t.lane, t.direction, t.count);
+            println!(
+                "{:<16} {:>4}  {:<10} {:>6}",
+                t.line, t.lane, t.direction, t.count
+            );
         }
     }
 }

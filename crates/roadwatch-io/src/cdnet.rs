@@ -10,7 +10,9 @@ use thiserror::Error;
 #[derive(Debug, Error)]
 pub enum CdnetError {
     /// A file or folder the layout needs is not there.
-    #[error("{path}: not found (a CDnet sequence has input/, groundtruth/, ROI.bmp and temporalROI.txt)")]
+    #[error(
+        "{path}: not found (a CDnet sequence has input/, groundtruth/, ROI.bmp and temporalROI.txt)"
+    )]
     Missing {
         /// The missing path.
         path: PathBuf,
@@ -27,7 +29,10 @@ pub enum CdnetError {
 
 /// Reads an image file as RGB.
 pub fn read_rgb_image(path: &Path) -> Result<RgbFrame, CdnetError> {
-    let unreadable = |why: String| CdnetError::Unreadable { path: path.to_path_buf(), why };
+    let unreadable = |why: String| CdnetError::Unreadable {
+        path: path.to_path_buf(),
+        why,
+    };
     let img = ImageReader::open(path)
         .map_err(|e| unreadable(e.to_string()))?
         .with_guessed_format()
@@ -41,7 +46,10 @@ pub fn read_rgb_image(path: &Path) -> Result<RgbFrame, CdnetError> {
 
 /// Reads an image file as one 8-bit channel (grey).
 pub fn read_gray_image(path: &Path) -> Result<Plane<u8>, CdnetError> {
-    let unreadable = |why: String| CdnetError::Unreadable { path: path.to_path_buf(), why };
+    let unreadable = |why: String| CdnetError::Unreadable {
+        path: path.to_path_buf(),
+        why,
+    };
     let img = ImageReader::open(path)
         .map_err(|e| unreadable(e.to_string()))?
         .with_guessed_format()
@@ -57,9 +65,15 @@ pub fn read_gray_image(path: &Path) -> Result<Plane<u8>, CdnetError> {
 pub fn read_mask(dir: &Path, index: u32) -> Result<Mask, CdnetError> {
     let g = read_gray_image(&dir.join(format!("bin{index:06}.png")))?;
     let (w, h) = g.size();
-    let data = g.into_raw().into_iter().map(|v| u8::from(v >= 128)).collect();
-    Plane::from_raw(w, h, data)
-        .map_err(|e| CdnetError::Unreadable { path: dir.to_path_buf(), why: e.to_string() })
+    let data = g
+        .into_raw()
+        .into_iter()
+        .map(|v| u8::from(v >= 128))
+        .collect();
+    Plane::from_raw(w, h, data).map_err(|e| CdnetError::Unreadable {
+        path: dir.to_path_buf(),
+        why: e.to_string(),
+    })
 }
 
 /// One CDnet sequence folder.
@@ -82,9 +96,14 @@ impl CdnetSequence {
             }
         }
         let troi_path = dir.join("temporalROI.txt");
-        let text = std::fs::read_to_string(&troi_path)
-            .map_err(|e| CdnetError::Unreadable { path: troi_path.clone(), why: e.to_string() })?;
-        let nums: Vec<u32> = text.split_whitespace().filter_map(|t| t.parse().ok()).collect();
+        let text = std::fs::read_to_string(&troi_path).map_err(|e| CdnetError::Unreadable {
+            path: troi_path.clone(),
+            why: e.to_string(),
+        })?;
+        let nums: Vec<u32> = text
+            .split_whitespace()
+            .filter_map(|t| t.parse().ok())
+            .collect();
         let [first_scored, last_scored] = nums[..] else {
             return Err(CdnetError::Unreadable {
                 path: troi_path,
@@ -97,7 +116,13 @@ impl CdnetSequence {
             .ok()
             .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
             .unwrap_or_else(|| "sequence".to_string());
-        Ok(Self { dir: dir.to_path_buf(), name, roi, first_scored, last_scored })
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            name,
+            roi,
+            first_scored,
+            last_scored,
+        })
     }
 
     /// The folder's name.
@@ -132,6 +157,11 @@ impl CdnetSequence {
 
     /// Ground-truth labels of frame `index` (1-based): 0, 50, 85, 170, 255.
     pub fn ground_truth(&self, index: u32) -> Result<Plane<u8>, CdnetError> {
-        read_gray_image(&self.dir.join("groundtruth").join(format!("gt{index:06}.png")))
+        read_gray_image(
+            &self
+                .dir
+                .join("groundtruth")
+                .join(format!("gt{index:06}.png")),
+        )
     }
 }

@@ -16,7 +16,12 @@ struct Outcome {
 }
 
 fn run_scene(seed: u64, mode: SceneMode) -> Outcome {
-    let scene = Scene::new(SceneConfig { seed, mode, ..SceneConfig::default() }).expect("scene");
+    let scene = Scene::new(SceneConfig {
+        seed,
+        mode,
+        ..SceneConfig::default()
+    })
+    .expect("scene");
     let mut config = PipelineConfig::default();
     config.counting.lines = scene.counting_lines();
     // The scene's true crossings are those of the box centres.
@@ -27,10 +32,18 @@ fn run_scene(seed: u64, mode: SceneMode) -> Outcome {
     let mut boxes = Vec::new();
     for i in 0..scene.config().frames {
         let frame = scene.render(i);
-        let meta = FrameMeta { index: i as u64, pts_seconds: i as f64 / fps };
+        let meta = FrameMeta {
+            index: i as u64,
+            pts_seconds: i as f64 / fps,
+        };
         let report = pipeline.process(meta, &frame).expect("process");
         crossings.extend(report.crossings);
-        boxes.extend(report.objects.iter().map(|o| MotBox::from_record(i as u64, o)));
+        boxes.extend(
+            report
+                .objects
+                .iter()
+                .map(|o| MotBox::from_record(i as u64, o)),
+        );
     }
     pipeline.finish();
     let truth: CountTruth = serde_json::from_str(&scene.crossings_json()).expect("truth json");
@@ -49,16 +62,28 @@ fn separated_scenes_count_exactly_with_no_identity_switch() {
     let mut failures = Vec::new();
     for seed in 1..=10 {
         let o = run_scene(seed, SceneMode::Separated);
-        println!("seed {seed}: {} true crossings, {} lanes, IDSW {}, MOTA {:.3}, IDF1 {:.3}", o.true_crossings, o.lanes, o.mot.id_switches, o.mot.mota, o.mot.idf1);
+        println!(
+            "seed {seed}: {} true crossings, {} lanes, IDSW {}, MOTA {:.3}, IDF1 {:.3}",
+            o.true_crossings, o.lanes, o.mot.id_switches, o.mot.mota, o.mot.idf1
+        );
         print!("{}", o.counts.to_table());
-        assert!(o.true_crossings >= 20 && o.lanes >= 3, "scene {seed} too small");
+        assert!(
+            o.true_crossings >= 20 && o.lanes >= 3,
+            "scene {seed} too small"
+        );
         for row in &o.counts.rows {
             if row.stats.counted != row.stats.true_count {
-                failures.push(format!("seed {seed} {} lane {} {}: counted {} true {}", row.line, row.lane, row.direction, row.stats.counted, row.stats.true_count));
+                failures.push(format!(
+                    "seed {seed} {} lane {} {}: counted {} true {}",
+                    row.line, row.lane, row.direction, row.stats.counted, row.stats.true_count
+                ));
             }
         }
         if o.mot.id_switches != 0 {
-            failures.push(format!("seed {seed}: {} identity switches", o.mot.id_switches));
+            failures.push(format!(
+                "seed {seed}: {} identity switches",
+                o.mot.id_switches
+            ));
         }
     }
     assert!(failures.is_empty(), "{failures:#?}");
@@ -74,9 +99,16 @@ fn overtaking_scenes_count_within_five_percent() {
             counted += row.stats.counted;
             abs_err += row.stats.true_count.abs_diff(row.stats.counted);
         }
-        println!("seed {seed}: IDSW {}, MOTA {:.3}\n{}", o.mot.id_switches, o.mot.mota, o.counts.to_table());
+        println!(
+            "seed {seed}: IDSW {}, MOTA {:.3}\n{}",
+            o.mot.id_switches,
+            o.mot.mota,
+            o.counts.to_table()
+        );
     }
     let err = abs_err as f64 / truth as f64 * 100.0;
-    println!("overtaking: {truth} true, {counted} counted, sum of per-row absolute errors {abs_err} = {err:.2}%");
+    println!(
+        "overtaking: {truth} true, {counted} counted, sum of per-row absolute errors {abs_err} = {err:.2}%"
+    );
     assert!(err <= 5.0, "count error {err:.2}% > 5%");
 }

@@ -178,7 +178,15 @@ impl Detector {
             let t = choose_threshold(&st.smoothed, &cfg.threshold);
             let low = cfg.threshold.hysteresis_low;
             if low > 0.0 && low < t {
-                apply_hysteresis(&st.smoothed, t, low, &mut st.raw, &mut st.labels, &mut st.parent, &mut st.keep)?;
+                apply_hysteresis(
+                    &st.smoothed,
+                    t,
+                    low,
+                    &mut st.raw,
+                    &mut st.labels,
+                    &mut st.parent,
+                    &mut st.keep,
+                )?;
             } else {
                 apply_threshold(&st.smoothed, t, &mut st.raw)?;
             }

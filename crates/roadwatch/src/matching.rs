@@ -163,9 +163,19 @@ impl Default for MatchingConfig {
 impl MatchingConfig {
     /// Checks every field's range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check_range("matching.max_dissimilarity", self.max_dissimilarity, 0.0, 1.0)?;
+        check_range(
+            "matching.max_dissimilarity",
+            self.max_dissimilarity,
+            0.0,
+            1.0,
+        )?;
         check_range("matching.position_weight", self.position_weight, 0.0, 10.0)?;
-        check_range("matching.recovery_radius_px", self.recovery_radius_px, 0.0, 1000.0)
+        check_range(
+            "matching.recovery_radius_px",
+            self.recovery_radius_px,
+            0.0,
+            1000.0,
+        )
     }
 }
 

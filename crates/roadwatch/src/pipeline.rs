@@ -127,7 +127,8 @@ pub struct Pipeline {
 /// so pairs can be scored in any order or in parallel with the same result.
 fn pair_seed(seed: u64, frame: u64, row: usize, col: usize) -> u64 {
     let mut z = seed ^ frame.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z ^= (row as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9) ^ (col as u64).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= (row as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9)
+        ^ (col as u64).wrapping_mul(0x94D0_49BB_1331_11EB);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
@@ -140,7 +141,14 @@ impl Pipeline {
         let detector = Detector::new(config.detection())?;
         let tracker = Tracker::new(config.tracking.clone())?;
         let counter = Counter::new(config.counting.clone())?;
-        Ok(Self { config, detector, tracker, counter, checked_size: None, stats: PipelineStats::default() })
+        Ok(Self {
+            config,
+            detector,
+            tracker,
+            counter,
+            checked_size: None,
+            stats: PipelineStats::default(),
+        })
     }
 
     /// The config in force.
@@ -169,9 +177,15 @@ impl Pipeline {
     }
 
     /// Runs the six steps on one frame.
-    pub fn process(&mut self, meta: FrameMeta, frame: &RgbFrame) -> Result<FrameReport, PipelineError> {
+    pub fn process(
+        &mut self,
+        meta: FrameMeta,
+        frame: &RgbFrame,
+    ) -> Result<FrameReport, PipelineError> {
         if self.checked_size != Some(frame.size()) {
-            self.config.counting.validate_in_frame(frame.width(), frame.height())?;
+            self.config
+                .counting
+                .validate_in_frame(frame.width(), frame.height())?;
             self.checked_size = Some(frame.size());
         }
         let detection = self.detector.detect(frame)?;
@@ -193,7 +207,11 @@ impl Pipeline {
                 let problem = PairProblem::new(&objects[r], &previous[c].last, dcfg);
                 let mut rng = ChaCha8Rng::seed_from_u64(pair_seed(gcfg.seed, meta.index, r, c));
                 let s = ga::optimise(&problem, gcfg, &mut rng);
-                PairScore { dissimilarity: s.dissimilarity, transform: s.transform, evaluations: s.evaluations }
+                PairScore {
+                    dissimilarity: s.dissimilarity,
+                    transform: s.transform,
+                    evaluations: s.evaluations,
+                }
             })
             .collect();
         // Pairing cost: the paper's dissimilarity, pairs past its threshold rejected, plus the
@@ -215,7 +233,10 @@ impl Pipeline {
                 costs.set(r, c, d + mcfg.position_weight * distances[k] / gate);
             }
         }
-        let unlimited = MatchingConfig { max_dissimilarity: f32::MAX, ..mcfg.clone() };
+        let unlimited = MatchingConfig {
+            max_dissimilarity: f32::MAX,
+            ..mcfg.clone()
+        };
         let mut pairs = matching::assign(&costs, &unlimited);
         if mcfg.recovery_radius_px > 0.0 {
             let mut row_used = vec![false; rows];
@@ -262,8 +283,10 @@ impl Pipeline {
                 mean_rgb: o.mean_rgb,
             })
             .collect();
-        let points: Vec<(f32, f32)> =
-            objects.iter().map(|o| self.config.counting.reference_point.point(o)).collect();
+        let points: Vec<(f32, f32)> = objects
+            .iter()
+            .map(|o| self.config.counting.reference_point.point(o))
+            .collect();
 
         // Tracks: the current level becomes the previous level of the next frame.
         let update = self.tracker.update(meta, objects, &assignment);
@@ -286,13 +309,23 @@ impl Pipeline {
                     track_id: rec.track_id,
                     dissimilarity: score.dissimilarity,
                     transform: score.transform,
-                    displacement: (rec.centroid.0 - prev_centroid.0, rec.centroid.1 - prev_centroid.1),
+                    displacement: (
+                        rec.centroid.0 - prev_centroid.0,
+                        rec.centroid.1 - prev_centroid.1,
+                    ),
                 });
             }
         }
         let ended_ids: Vec<u64> = update.ended_ids().collect();
         let crossings = self.counter.update(meta, &observations, &ended_ids);
-        Ok(FrameReport { meta, threshold, objects: records, matches, crossings, ended_tracks: update.ended })
+        Ok(FrameReport {
+            meta,
+            threshold,
+            objects: records,
+            matches,
+            crossings,
+            ended_tracks: update.ended,
+        })
     }
 
     /// Ends every open track at the end of the stream and returns their summaries.

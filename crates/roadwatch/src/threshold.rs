@@ -267,7 +267,8 @@ pub fn apply_hysteresis(
     keep: &mut Vec<bool>,
 ) -> Result<(), FrameError> {
     apply_threshold(img, low.min(high), out)?;
-    let n = crate::segment::label_components(out, labels, crate::segment::Connectivity::Eight, parent)?;
+    let n =
+        crate::segment::label_components(out, labels, crate::segment::Connectivity::Eight, parent)?;
     keep.clear();
     keep.resize(n as usize + 1, false);
     for (&l, &v) in labels.as_raw().iter().zip(img.as_raw()) {

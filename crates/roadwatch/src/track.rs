@@ -441,7 +441,8 @@ impl Tracker {
                         .push(Some((track.last_frame, track.last.index)));
                     self.continued.push((track.id, object.bbox));
                     track.observe(meta, object, &self.cfg);
-                    if track.fragment_of.is_some() && track.observations >= self.cfg.fragment_frames {
+                    if track.fragment_of.is_some() && track.observations >= self.cfg.fragment_frames
+                    {
                         track.fragment_of = None;
                     }
                     t

@@ -21,12 +21,20 @@ pub fn peak_rss_mib() -> Option<f64> {
 }
 
 fn frames_for(width: u32, height: u32, count: u32) -> Result<Vec<RgbFrame>> {
-    let scene = Scene::new(SceneConfig { width, height, frames: count.max(300), seed: 7, ..SceneConfig::default() })?;
+    let scene = Scene::new(SceneConfig {
+        width,
+        height,
+        frames: count.max(300),
+        seed: 7,
+        ..SceneConfig::default()
+    })?;
     Ok((0..count).map(|i| scene.render(i)).collect())
 }
 
 fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> Result<T> {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
     Ok(pool.install(f))
 }
 
@@ -51,7 +59,10 @@ fn pipeline_fps(frames: &[RgbFrame], total: u32) -> Result<(f64, f64)> {
     for i in 0..total as usize {
         let k = i % (2 * n - 2);
         let k = if k < n { k } else { 2 * n - 2 - k };
-        let meta = FrameMeta { index: i as u64 + 1, pts_seconds: (i + 1) as f64 / 30.0 };
+        let meta = FrameMeta {
+            index: i as u64 + 1,
+            pts_seconds: (i + 1) as f64 / 30.0,
+        };
         std::hint::black_box(p.process(meta, &frames[k])?);
     }
     let secs = t0.elapsed().as_secs_f64();
@@ -59,18 +70,43 @@ fn pipeline_fps(frames: &[RgbFrame], total: u32) -> Result<(f64, f64)> {
 }
 
 pub fn command(args: &BenchArgs) -> Result<Exit> {
-    let sizes: &[(u32, u32)] = if args.quick { &[(320, 240)] } else { &[(320, 240), (1280, 720), (1920, 1080)] };
-    println!("{:<22} {:>10} {:>14} {:>14} {:>14}", "workload", "threads", "fps", "ms/frame", "GA evals/s");
+    let sizes: &[(u32, u32)] = if args.quick {
+        &[(320, 240)]
+    } else {
+        &[(320, 240), (1280, 720), (1920, 1080)]
+    };
+    println!(
+        "{:<22} {:>10} {:>14} {:>14} {:>14}",
+        "workload", "threads", "fps", "ms/frame", "GA evals/s"
+    );
     for &(w, h) in sizes {
         let frames = frames_for(w, h, 60)?;
-        let total = if w >= 1280 { args.frames.min(150) } else { args.frames * 4 };
+        let total = if w >= 1280 {
+            args.frames.min(150)
+        } else {
+            args.frames * 4
+        };
         for threads in [1, 2] {
             let fps = in_pool(threads, || detection_fps(&frames, total))??;
-            println!("{:<22} {:>10} {:>14.0} {:>14.3} {:>14}", format!("detection {w}x{h}"), threads, fps, 1000.0 / fps, "-");
+            println!(
+                "{:<22} {:>10} {:>14.0} {:>14.3} {:>14}",
+                format!("detection {w}x{h}"),
+                threads,
+                fps,
+                1000.0 / fps,
+                "-"
+            );
         }
         for threads in [1, 2] {
             let (fps, evals) = in_pool(threads, || pipeline_fps(&frames, total))??;
-            println!("{:<22} {:>10} {:>14.0} {:>14.3} {:>14.0}", format!("pipeline {w}x{h}"), threads, fps, 1000.0 / fps, evals);
+            println!(
+                "{:<22} {:>10} {:>14.0} {:>14.3} {:>14.0}",
+                format!("pipeline {w}x{h}"),
+                threads,
+                fps,
+                1000.0 / fps,
+                evals
+            );
         }
     }
     let data = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data");
@@ -78,13 +114,26 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
     if highway.is_dir() {
         let mut frames = Vec::new();
         for i in 1..=300u32 {
-            frames.push(roadwatch_io::cdnet::read_rgb_image(&highway.join(format!("in{i:06}.jpg")))?);
+            frames.push(roadwatch_io::cdnet::read_rgb_image(
+                &highway.join(format!("in{i:06}.jpg")),
+            )?);
         }
         for threads in [1, 2] {
             let (fps, evals) = in_pool(threads, || pipeline_fps(&frames, args.frames * 4))??;
-            println!("{:<22} {:>10} {:>14.0} {:>14.3} {:>14.0}", "pipeline highway", threads, fps, 1000.0 / fps, evals);
+            println!(
+                "{:<22} {:>10} {:>14.0} {:>14.3} {:>14.0}",
+                "pipeline highway",
+                threads,
+                fps,
+                1000.0 / fps,
+                evals
+            );
         }
-        for file in ["highway_baseline.mp4", "highway_high.mp4", "highway_1080p_high.mp4"] {
+        for file in [
+            "highway_baseline.mp4",
+            "highway_high.mp4",
+            "highway_1080p_high.mp4",
+        ] {
             let path = std::path::Path::new(data).join("video").join(file);
             if !path.exists() {
                 continue;
@@ -101,11 +150,21 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
                     }
                     Ok(n as f64 / t0.elapsed().as_secs_f64())
                 })??;
-                println!("{:<22} {:>10} {:>14.0} {:>14.3} {:>14}", format!("decode+run {file}"), threads, fps, 1000.0 / fps, "-");
+                println!(
+                    "{:<22} {:>10} {:>14.0} {:>14.3} {:>14}",
+                    format!("decode+run {file}"),
+                    threads,
+                    fps,
+                    1000.0 / fps,
+                    "-"
+                );
             }
         }
     } else {
-        println!("({} not found: highway and MP4 rows skipped)", highway.display());
+        println!(
+            "({} not found: highway and MP4 rows skipped)",
+            highway.display()
+        );
     }
     if let Some(rss) = peak_rss_mib() {
         println!("peak memory (RSS) of this process: {rss:.0} MiB");

@@ -22,12 +22,17 @@ pub fn command(cmd: EvalCommand) -> Result<Exit> {
 }
 
 fn read(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display())).exit(Exit::Input)
+    std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read {}", path.display()))
+        .exit(Exit::Input)
 }
 
 fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
     if let Some(n) = args.threads {
-        rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build_global().ok();
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n.max(1))
+            .build_global()
+            .ok();
     }
     let config = config_file::load(args.config.as_deref())?;
     let mut total = Confusion::default();
@@ -45,7 +50,12 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
                 let mask = roadwatch_io::cdnet::read_mask(&dir, index).exit(Exit::Input)?;
                 let gt = seq.ground_truth(index).exit(Exit::Input)?;
                 conf.add_frame(mask.as_raw(), gt.as_raw(), seq.roi().as_raw())
-                    .with_context(|| format!("{}: frame {index}: mask, ground truth and ROI sizes differ", seq_dir.display()))
+                    .with_context(|| {
+                        format!(
+                            "{}: frame {index}: mask, ground truth and ROI sizes differ",
+                            seq_dir.display()
+                        )
+                    })
                     .exit(Exit::Input)?;
                 frames += 1;
             }
@@ -60,7 +70,12 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
                 if seq.is_scored(index) {
                     let gt = seq.ground_truth(index).exit(Exit::Input)?;
                     conf.add_frame(det.mask.as_raw(), gt.as_raw(), seq.roi().as_raw())
-                        .with_context(|| format!("{}: frame {index}: frame, ground truth and ROI sizes differ", seq_dir.display()))
+                        .with_context(|| {
+                            format!(
+                                "{}: frame {index}: frame, ground truth and ROI sizes differ",
+                                seq_dir.display()
+                            )
+                        })
                         .exit(Exit::Input)?;
                 }
                 frames += 1;
@@ -68,7 +83,11 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
         }
         let secs = detecting.as_secs_f64();
         total.merge(&conf);
-        let fps = if secs > 0.0 { Some(frames as f64 / secs) } else { None };
+        let fps = if secs > 0.0 {
+            Some(frames as f64 / secs)
+        } else {
+            None
+        };
         rows.push((name, conf.metrics(), fps));
     }
     let overall = total.metrics();
@@ -77,7 +96,12 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
             .iter()
             .map(|(n, m, fps)| serde_json::json!({"sequence": n, "metrics": m, "detection_fps": fps}))
             .collect();
-        println!("{}", serde_json::to_string_pretty(&serde_json::json!({"sequences": seqs, "overall": overall}))?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(
+                &serde_json::json!({"sequences": seqs, "overall": overall})
+            )?
+        );
     } else {
         println!(
             "{:<14} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>8}",
@@ -108,8 +132,12 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
 }
 
 fn mot(args: &EvalMotArgs) -> Result<Exit> {
-    let gt = parse_mot(&read(&args.gt)?).with_context(|| format!("{}", args.gt.display())).exit(Exit::Input)?;
-    let pred = parse_mot(&read(&args.pred)?).with_context(|| format!("{}", args.pred.display())).exit(Exit::Input)?;
+    let gt = parse_mot(&read(&args.gt)?)
+        .with_context(|| format!("{}", args.gt.display()))
+        .exit(Exit::Input)?;
+    let pred = parse_mot(&read(&args.pred)?)
+        .with_context(|| format!("{}", args.pred.display()))
+        .exit(Exit::Input)?;
     let m = evaluate(&gt, &pred, args.iou);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&m)?);
@@ -123,17 +151,22 @@ fn mot(args: &EvalMotArgs) -> Result<Exit> {
 fn load_crossings(run: &Path) -> Result<Vec<Crossing>> {
     if run.is_dir() {
         let p = run.join("crossings.json");
-        return serde_json::from_str(&read(&p)?).with_context(|| format!("{}", p.display())).exit(Exit::Input);
+        return serde_json::from_str(&read(&p)?)
+            .with_context(|| format!("{}", p.display()))
+            .exit(Exit::Input);
     }
     let store = SqliteStore::open_read(run).exit(Exit::Input)?;
     let runs = store.runs().exit(Exit::Input)?;
-    let Some(last) = runs.last() else { bail!("{}: the database holds no run", run.display()) };
+    let Some(last) = runs.last() else {
+        bail!("{}: the database holds no run", run.display())
+    };
     store.crossings(last.id).exit(Exit::Input)
 }
 
 fn counts(args: &EvalCountsArgs) -> Result<Exit> {
-    let truth: CountTruth =
-        serde_json::from_str(&read(&args.truth)?).with_context(|| format!("{}", args.truth.display())).exit(Exit::Input)?;
+    let truth: CountTruth = serde_json::from_str(&read(&args.truth)?)
+        .with_context(|| format!("{}", args.truth.display()))
+        .exit(Exit::Input)?;
     let predicted = load_crossings(&args.run)?;
     let report = truth.evaluate(&predicted, args.tolerance);
     if args.json {

@@ -20,7 +20,10 @@ pub fn dispatch(cli: Cli) -> Result<Exit> {
         Command::Report(a) => report::command(&a),
         Command::Bench(a) => bench::command(&a),
         Command::Config => {
-            print!("{}", crate::config_file::to_toml(&roadwatch::pipeline::PipelineConfig::default())?);
+            print!(
+                "{}",
+                crate::config_file::to_toml(&roadwatch::pipeline::PipelineConfig::default())?
+            );
             Ok(Exit::Success)
         }
     }

@@ -11,7 +11,11 @@ pub fn command(args: &ReportArgs) -> Result<Exit> {
     let store = SqliteStore::open_read(&args.db).exit(Exit::Input)?;
     let runs = store.runs().exit(Exit::Input)?;
     let run = match args.run {
-        Some(id) => runs.iter().find(|r| r.id == id).with_context(|| format!("{}: no run {id}", args.db.display())).exit(Exit::Input)?,
+        Some(id) => runs
+            .iter()
+            .find(|r| r.id == id)
+            .with_context(|| format!("{}: no run {id}", args.db.display()))
+            .exit(Exit::Input)?,
         None => match runs.last() {
             Some(r) => r,
             None => bail!("{}: the database holds no run", args.db.display()),
@@ -22,9 +26,17 @@ pub fn command(args: &ReportArgs) -> Result<Exit> {
     for (track, _frame, cx, cy) in store.track_points(run.id).exit(Exit::Input)? {
         paths.entry(track).or_default().push((cx, cy));
     }
-    let dir = args.db.parent().map(|p| p.to_path_buf()).unwrap_or_default();
+    let dir = args
+        .db
+        .parent()
+        .map(|p| p.to_path_buf())
+        .unwrap_or_default();
     let bg_path = dir.join("background.png");
-    let background = if bg_path.exists() { roadwatch_io::cdnet::read_rgb_image(&bg_path).ok() } else { None };
+    let background = if bg_path.exists() {
+        roadwatch_io::cdnet::read_rgb_image(&bg_path).ok()
+    } else {
+        None
+    };
     let fps = run.fps.unwrap_or(30.0);
     let data = ReportData {
         title: format!("roadwatch run {} — {}", run.id, run.input),

@@ -33,7 +33,10 @@ pub struct RunOptions {
 /// `roadwatch run` entry point.
 pub fn command(args: &RunArgs) -> Result<Exit> {
     if let Some(n) = args.threads {
-        rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build_global().ok();
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n.max(1))
+            .build_global()
+            .ok();
     }
     let config = config_file::load(args.config.as_deref())?;
     let opts = RunOptions {
@@ -84,17 +87,33 @@ fn create_out_dir(out: &Path) -> Result<()> {
 /// Runs the pipeline over a whole input and stores everything.
 pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> {
     let started = Instant::now();
-    let mut source: Box<dyn FrameSource> =
-        open_source_with(&opts.input, &SourceOptions { image_fps: opts.fps }).map_err(anyhow::Error::new).exit(Exit::Input)?;
+    let mut source: Box<dyn FrameSource> = open_source_with(
+        &opts.input,
+        &SourceOptions {
+            image_fps: opts.fps,
+        },
+    )
+    .map_err(anyhow::Error::new)
+    .exit(Exit::Input)?;
     let info = source.info().clone();
     create_out_dir(&opts.out)?;
-    let db_path = opts.db.clone().unwrap_or_else(|| opts.out.join("roadwatch.db"));
-    let mut pipeline = Pipeline::new(config.clone()).with_context(|| "invalid config").exit(Exit::Usage)?;
+    let db_path = opts
+        .db
+        .clone()
+        .unwrap_or_else(|| opts.out.join("roadwatch.db"));
+    let mut pipeline = Pipeline::new(config.clone())
+        .with_context(|| "invalid config")
+        .exit(Exit::Usage)?;
     pipeline
         .config()
         .counting
         .validate_in_frame(info.width, info.height)
-        .with_context(|| format!("counting lines do not fit the {}x{} frames of {}", info.width, info.height, opts.input))
+        .with_context(|| {
+            format!(
+                "counting lines do not fit the {}x{} frames of {}",
+                info.width, info.height, opts.input
+            )
+        })
         .exit(Exit::Usage)?;
 
     let store = SqliteStore::create(&db_path).exit(Exit::Output)?;
@@ -114,12 +133,14 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
 
     let mut writer: Option<Box<dyn FrameWriter>> = match opts.render {
         None => None,
-        Some(RenderKind::Png) => {
-            Some(Box::new(PngSequenceWriter::new(&opts.out.join("annotated")).exit(Exit::Output)?))
-        }
+        Some(RenderKind::Png) => Some(Box::new(
+            PngSequenceWriter::new(opts.out.join("annotated")).exit(Exit::Output)?,
+        )),
         Some(RenderKind::Mp4) => None, // created at the first frame, when the composed size is known
     };
-    let mut annotator = opts.render.map(|_| Annotator::new(config.counting.lines.clone(), 30));
+    let mut annotator = opts
+        .render
+        .map(|_| Annotator::new(config.counting.lines.clone(), 30));
     let masks_dir = opts.out.join("masks");
     if opts.masks {
         std::fs::create_dir_all(&masks_dir)
@@ -127,7 +148,11 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
             .exit(Exit::Output)?;
     }
 
-    let bar = if opts.quiet { ProgressBar::hidden() } else { ProgressBar::new(info.frame_count.unwrap_or(0)) };
+    let bar = if opts.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(info.frame_count.unwrap_or(0))
+    };
     bar.set_style(
         ProgressStyle::with_template(
             "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} frames {per_sec} ETA {eta} {msg}",
@@ -157,7 +182,9 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
                     DecodeError::CorruptFrame { index, .. } => *index,
                     _ => summary.frames + summary.skipped,
                 };
-                sinks.skipped_frame(index, &e.to_string()).exit(Exit::Output)?;
+                sinks
+                    .skipped_frame(index, &e.to_string())
+                    .exit(Exit::Output)?;
                 continue;
             }
             Err(e) => {
@@ -169,7 +196,10 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
         let report = match pipeline.process(frame.meta, &frame.image) {
             Ok(r) => r,
             Err(e) => {
-                failure = Some(anyhow::Error::new(e).context(format!("{}: frame {}", opts.input, frame.meta.index)));
+                failure = Some(
+                    anyhow::Error::new(e)
+                        .context(format!("{}: frame {}", opts.input, frame.meta.index)),
+                );
                 break;
             }
         };
@@ -186,14 +216,21 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
             }
         }
         if let Some(annotator) = annotator.as_mut() {
-            let background = pipeline.background_rgb().unwrap_or_else(|| frame.image.clone());
-            let Some(mask) = pipeline.mask() else { continue };
-            let composed = annotator.annotate(&frame.image, &background, mask, &report).exit(Exit::Output)?;
+            let background = pipeline
+                .background_rgb()
+                .unwrap_or_else(|| frame.image.clone());
+            let Some(mask) = pipeline.mask() else {
+                continue;
+            };
+            let composed = annotator
+                .annotate(&frame.image, &background, mask, &report)
+                .exit(Exit::Output)?;
             if writer.is_none() {
                 let path = opts.out.join("annotated.mp4");
                 let fps = info.fps.unwrap_or(opts.fps);
                 writer = Some(Box::new(
-                    Mp4Writer::create(&path, composed.width(), composed.height(), fps).exit(Exit::Output)?,
+                    Mp4Writer::create(&path, composed.width(), composed.height(), fps)
+                        .exit(Exit::Output)?,
                 ));
             }
             if let Some(w) = writer.as_mut() {
@@ -213,7 +250,11 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
     if summary.frames == 0 && failure.is_none() {
         failure = Some(anyhow::anyhow!("{}: no frames could be read", opts.input));
     }
-    let status = if failure.is_none() && !summary.interrupted { RunStatus::Complete } else { RunStatus::Incomplete };
+    let status = if failure.is_none() && !summary.interrupted {
+        RunStatus::Complete
+    } else {
+        RunStatus::Incomplete
+    };
     let end = RunEnd {
         status,
         ended_at: now_rfc3339(),
@@ -228,7 +269,11 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
     sinks.finish(&end).exit(Exit::Output)?;
     if let Some(err) = failure {
         print_summary(&summary);
-        let exit = if err.chain().any(|e| e.downcast_ref::<Tagged>().is_some()) { Exit::Output } else { Exit::Input };
+        let exit = if err.chain().any(|e| e.downcast_ref::<Tagged>().is_some()) {
+            Exit::Output
+        } else {
+            Exit::Input
+        };
         return Err(err).exit(exit);
     }
     Ok(summary)
@@ -238,14 +283,22 @@ use crate::exit::Tagged;
 
 impl Tagged {
     fn output(e: impl Into<anyhow::Error>) -> Self {
-        Tagged { exit: Exit::Output, source: e.into() }
+        Tagged {
+            exit: Exit::Output,
+            source: e.into(),
+        }
     }
 }
 
 fn write_mask_png(path: &Path, mask: &roadwatch::Mask) -> Result<()> {
-    let data: Vec<u8> = mask.as_raw().iter().map(|&v| if v != 0 { 255 } else { 0 }).collect();
+    let data: Vec<u8> = mask
+        .as_raw()
+        .iter()
+        .map(|&v| if v != 0 { 255 } else { 0 })
+        .collect();
     let img = image::GrayImage::from_raw(mask.width(), mask.height(), data)
         .context("mask buffer has the wrong size")?;
-    img.save(path).with_context(|| format!("cannot write {}", path.display()))?;
+    img.save(path)
+        .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }

@@ -26,7 +26,9 @@ fn scene_config(seed: u64, mode: SceneModeArg) -> SceneConfig {
 
 /// Writes the scene and a roadwatch.toml holding its counting lines; returns that config.
 fn write_with_config(scene: &Scene, dir: &Path) -> Result<PipelineConfig> {
-    write_scene(scene, dir).with_context(|| format!("cannot write the scene to {}", dir.display())).exit(Exit::Output)?;
+    write_scene(scene, dir)
+        .with_context(|| format!("cannot write the scene to {}", dir.display()))
+        .exit(Exit::Output)?;
     let mut config = PipelineConfig::default();
     config.counting.lines = scene.counting_lines();
     // The scene's true crossings are those of the box centres.
@@ -66,7 +68,12 @@ pub fn demo(args: &DemoArgs) -> Result<Exit> {
     let scene = Scene::new(scene_config(args.seed, args.mode)).exit(Exit::Usage)?;
     let scene_dir = args.out.join("scene");
     let config = write_with_config(&scene, &scene_dir)?;
-    println!("synthetic scene: {} frames, seed {}, written to {}", scene.config().frames, args.seed, scene_dir.display());
+    println!(
+        "synthetic scene: {} frames, seed {}, written to {}",
+        scene.config().frames,
+        args.seed,
+        scene_dir.display()
+    );
     let opts = RunOptions {
         input: scene_dir.join("input").display().to_string(),
         out: args.out.join("run"),
@@ -83,13 +90,20 @@ pub fn demo(args: &DemoArgs) -> Result<Exit> {
     let truth: CountTruth = serde_json::from_str(&scene.crossings_json())?;
     let crossings_path = opts.out.join("crossings.json");
     let predicted: Vec<roadwatch::Crossing> = serde_json::from_str(
-        &std::fs::read_to_string(&crossings_path).with_context(|| format!("cannot read {}", crossings_path.display()))?,
+        &std::fs::read_to_string(&crossings_path)
+            .with_context(|| format!("cannot read {}", crossings_path.display()))?,
     )?;
     let counts = truth.evaluate(&predicted, 5);
-    println!("\ncounts against the truth (event tolerance ±5 frames)\n{}", counts.to_table());
+    println!(
+        "\ncounts against the truth (event tolerance ±5 frames)\n{}",
+        counts.to_table()
+    );
     let gt = parse_mot(&scene.mot_text())?;
     let pred_path = opts.out.join("tracks_mot.txt");
-    let pred = parse_mot(&std::fs::read_to_string(&pred_path).with_context(|| format!("cannot read {}", pred_path.display()))?)?;
+    let pred = parse_mot(
+        &std::fs::read_to_string(&pred_path)
+            .with_context(|| format!("cannot read {}", pred_path.display()))?,
+    )?;
     let mot = evaluate(&gt, &pred, 0.5);
     println!("tracking against the truth (IoU 0.5)\n{}", mot.to_table());
     Ok(summary.exit())
