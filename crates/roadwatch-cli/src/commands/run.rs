@@ -241,6 +241,14 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
     }
     bar.finish_and_clear();
 
+    if let Some(bg) = pipeline.background_rgb() {
+        let path = opts.out.join("background.png");
+        if let Some(img) = image::RgbImage::from_raw(bg.width(), bg.height(), bg.into_raw()) {
+            if let Err(e) = img.save(&path) {
+                eprintln!("roadwatch: warning: cannot write {}: {e}", path.display());
+            }
+        }
+    }
     let remaining = pipeline.finish();
     summary.add_tracks(&remaining);
     summary.totals = pipeline.totals();
