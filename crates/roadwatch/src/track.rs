@@ -780,7 +780,10 @@ mod tests {
 
     #[test]
     fn gating_around_the_predicted_centroid() {
-        let cfg = TrackerConfig { max_displacement_px: 40.0, ..TrackerConfig::default() };
+        let cfg = TrackerConfig {
+            max_displacement_px: 40.0,
+            ..TrackerConfig::default()
+        };
         let mut t = Tracker::new(cfg).unwrap();
         t.update(meta(0), vec![obj(0, 100.0, 100.0, 50)], &[None]);
         t.update(meta(1), vec![obj(0, 110.0, 100.0, 50)], &[Some(0)]);

@@ -1,0 +1,175 @@
+//! The `roadwatch` command end to end: the demo, hard inputs (each with its message and exit code)
+//! and a run killed with SIGKILL.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn roadwatch() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_roadwatch"))
+}
+
+fn data() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
+}
+
+fn run(args: &[&str]) -> Output {
+    roadwatch().args(args).output().expect("roadwatch runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn demo_runs_and_counts_every_vehicle() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let o = run(&["demo", "-q", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("TOTAL"), "{stdout}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["status"], "complete", "{summary}");
+    assert!(out.join("run/roadwatch.db").exists());
+    assert!(out.join("scene/gt/gt.txt").exists());
+}
+
+#[test]
+fn missing_input_names_the_file_and_exits_3() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(&[
+        "run",
+        "-q",
+        "/nonexistent/clip.mp4",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(3));
+    assert!(
+        stderr(&o).contains("/nonexistent/clip.mp4"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn empty_folder_has_no_frames_and_exits_3() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("frames");
+    std::fs::create_dir(&input).unwrap();
+    let o = run(&[
+        "run",
+        "-q",
+        input.to_str().unwrap(),
+        "--out",
+        dir.path().join("o").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(stderr(&o).contains("frames"), "{}", stderr(&o));
+}
+
+fn config_error(text: &str, expect: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("bad.toml");
+    std::fs::write(&cfg, text).unwrap();
+    let input = data().join("cdnet/highway");
+    let o = run(&[
+        "run",
+        "-q",
+        input.to_str().unwrap(),
+        "-c",
+        cfg.to_str().unwrap(),
+        "--out",
+        dir.path().join("o").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains(expect), "expected {expect:?} in: {e}");
+}
+
+#[test]
+fn config_with_an_unknown_key_names_it_and_the_file() {
+    config_error("[ga]\npopulaton = 30\n", "populaton");
+    config_error("[ga]\npopulaton = 30\n", "bad.toml");
+}
+
+#[test]
+fn config_with_an_out_of_range_value_names_the_field() {
+    config_error("[ga]\nmutation_probability = 2.0\n", "mutation_probability");
+}
+
+#[test]
+fn counting_line_outside_the_frame_names_the_line() {
+    config_error(
+        "[[counting.lines]]\nname = \"far\"\nstart = [0.0, 100.0]\nend = [900.0, 100.0]\n",
+        "far",
+    );
+}
+
+#[test]
+fn unwritable_output_folder_exits_4_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("a-file");
+    std::fs::write(&file, b"x").unwrap();
+    let out = file.join("out");
+    let input = data().join("cdnet/highway");
+    let o = run(&[
+        "run",
+        "-q",
+        input.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--max-frames",
+        "3",
+    ]);
+    assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
+    assert!(stderr(&o).contains("a-file"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_run_killed_with_sigkill_leaves_a_valid_incomplete_database() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("roadwatch.db");
+    let input = data().join("cdnet/highway");
+    let mut child = roadwatch()
+        .args([
+            "run",
+            "-q",
+            input.to_str().unwrap(),
+            "--out",
+            dir.path().to_str().unwrap(),
+        ])
+        .spawn()
+        .unwrap();
+    // Wait until at least two batches are committed, then kill.
+    let started = std::time::Instant::now();
+    loop {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        let frames = roadwatch_io::sink::SqliteStore::open_read(&db)
+            .ok()
+            .and_then(|s| s.runs().ok())
+            .and_then(|r| r.last().map(|r| r.frames))
+            .unwrap_or(0);
+        if frames >= 200 {
+            break;
+        }
+        assert!(
+            started.elapsed().as_secs() < 120,
+            "the run stored no frames"
+        );
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the run ended ({status}) before it could be killed");
+        }
+    }
+    child.kill().unwrap(); // SIGKILL on Unix
+    child.wait().unwrap();
+    let store = roadwatch_io::sink::SqliteStore::open_read(&db).unwrap();
+    assert_eq!(store.integrity_check().unwrap(), vec!["ok".to_string()]);
+    let runs = store.runs().unwrap();
+    let last = runs.last().unwrap();
+    assert_eq!(last.status, roadwatch_io::sink::RunStatus::Incomplete);
+    let stored = store.frame_count(last.id).unwrap();
+    assert!(stored >= 200 && stored < 1700, "{stored} frames stored");
+}
