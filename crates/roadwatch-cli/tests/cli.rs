@@ -171,5 +171,5 @@ fn a_run_killed_with_sigkill_leaves_a_valid_incomplete_database() {
     let last = runs.last().unwrap();
     assert_eq!(last.status, roadwatch_io::sink::RunStatus::Incomplete);
     let stored = store.frame_count(last.id).unwrap();
-    assert!(stored >= 200 && stored < 1700, "{stored} frames stored");
+    assert!((200..1700).contains(&stored), "{stored} frames stored");
 }
