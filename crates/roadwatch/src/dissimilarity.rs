@@ -34,7 +34,8 @@ pub const DEFAULT_OUTSIDE_COST: f32 = 1.0;
 ///
 /// roadwatch choice: the GA evaluates the objective hundreds of times per pair; 256 evenly strided
 /// pixels keep one evaluation near a microsecond while still covering the whole object (a vehicle at
-/// 320x240 has a few hundred to a few thousand pixels).
+/// 320x240 has a few hundred to a few thousand pixels). 128 doubles the pipeline's speed but the GA
+/// then finds a known scale-and-shift in 8 of 10 seeds instead of 9-10 (unit test in `ga`).
 pub const DEFAULT_MAX_SAMPLES: u32 = 256;
 
 /// Upper bound accepted for [`DissimilarityConfig::max_samples`].

@@ -12,7 +12,7 @@ use crate::detect::{DetectionConfig, Detector};
 use crate::dissimilarity::{DissimilarityConfig, PairProblem};
 use crate::filter::{CleaningConfig, FilterConfig};
 use crate::frame::{DiffImage, FrameError, FrameMeta, Mask, RgbFrame};
-use crate::ga::{self, GaConfig};
+use crate::ga::{GaConfig, GaWorkspace};
 use crate::matching::{self, CostMatrix, MatchingConfig};
 use crate::report::{FrameReport, MatchRecord, ObjectRecord, TrackSummary, Transform};
 use crate::segment::SegmentConfig;
@@ -203,10 +203,10 @@ impl Pipeline {
         let (dcfg, gcfg) = (&self.config.dissimilarity, &self.config.ga);
         let scores: Vec<PairScore> = candidates
             .par_iter()
-            .map(|&(r, c)| {
+            .map_init(GaWorkspace::new, |workspace, &(r, c)| {
                 let problem = PairProblem::new(&objects[r], &previous[c].last, dcfg);
                 let mut rng = ChaCha8Rng::seed_from_u64(pair_seed(gcfg.seed, meta.index, r, c));
-                let s = ga::optimise(&problem, gcfg, &mut rng);
+                let s = workspace.optimise(&problem, gcfg, &mut rng);
                 PairScore {
                     dissimilarity: s.dissimilarity,
                     transform: s.transform,

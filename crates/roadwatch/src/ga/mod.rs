@@ -52,6 +52,16 @@ use serde::{Deserialize, Serialize};
 /// runs and within 5% in 78% (median ratio 1.0, 75th percentile 1.03); 30 x 40 did slightly worse,
 /// 60 x 60 better at twice the cost (tests/ga_highway.rs, `ga_settings_sweep`).
 pub const DEFAULT_POPULATION: u32 = 40;
+/// Default early stop: generations without improvement of the best before the search ends.
+///
+/// roadwatch addition (0 = the paper's fixed generation count): on real pairs the best is usually
+/// found within the first 10-20 generations, and the remaining ones only re-evaluate near copies
+/// of it. Stopping after 12 generations without improvement halves the pipeline's GA time on
+/// highway; on the 30 highway pairs of tests/ga_highway.rs the median GA/exhaustive ratio stays
+/// 1.000, and the known-transform unit test still succeeds in at least 9 of 10 seeds (8 stalled
+/// generations: 8 of 10; 5: the highway median rises to 1.008).
+pub const DEFAULT_STALL_GENERATIONS: u32 = 12;
+
 /// Default number of generations after the initial one (the stop criterion).
 ///
 /// roadwatch choice: "a few dozen" as in the paper; see [`DEFAULT_POPULATION`].
@@ -129,6 +139,9 @@ pub struct GaConfig {
     pub initial_population: InitialPopulation,
     /// What is done with the best chromosome at the end.
     pub refinement: Refinement,
+    /// Stop early once the best dissimilarity has not improved for this many generations
+    /// (0 = never: the paper's fixed number of generations).
+    pub stall_generations: u32,
     /// Seed for [`GaConfig::rng`].
     pub seed: u64,
 }
@@ -141,6 +154,7 @@ impl Default for GaConfig {
             crossover_probability: DEFAULT_CROSSOVER_PROBABILITY,
             mutation_probability: DEFAULT_MUTATION_PROBABILITY,
             fitness_offset: DEFAULT_FITNESS_OFFSET,
+            stall_generations: DEFAULT_STALL_GENERATIONS,
             calibration: Calibration::default(),
             elitism: DEFAULT_ELITISM,
             initial_population: InitialPopulation::default(),
@@ -263,7 +277,12 @@ impl GaWorkspace {
         let mut best = (f32::INFINITY, Chromosome::default());
         self.score_population(problem, cal, &mut evaluations, &mut best);
 
+        let mut stalled = 0u32;
         for _ in 0..cfg.generations {
+            if cfg.stall_generations > 0 && stalled >= cfg.stall_generations {
+                break;
+            }
+            let before = best.0;
             // Roulette wheel over fitness 1 / (D + C).
             self.cumulative.clear();
             let mut total = 0.0f64;
@@ -305,6 +324,7 @@ impl GaWorkspace {
             }
             std::mem::swap(&mut self.population, &mut self.next);
             self.score_population(problem, cal, &mut evaluations, &mut best);
+            stalled = if best.0 < before { 0 } else { stalled + 1 };
         }
 
         if cfg.refinement == Refinement::HillClimb {
