@@ -29,10 +29,11 @@ impl From<Exit> for ExitCode {
 
 /// An error tagged with the exit code it should produce.
 #[derive(Debug, thiserror::Error)]
-#[error("{source:#}")]
+#[error("{inner:#}")]
 pub struct Tagged {
     pub exit: Exit,
-    pub source: anyhow::Error,
+    /// The error itself (not an error `source`: its chain is printed by this error's Display).
+    pub inner: anyhow::Error,
 }
 
 /// Extension to tag a result with an exit code.
@@ -45,7 +46,7 @@ impl<T, E: Into<anyhow::Error>> WithExit<T> for Result<T, E> {
         self.map_err(|e| {
             anyhow::Error::new(Tagged {
                 exit,
-                source: e.into(),
+                inner: e.into(),
             })
         })
     }

@@ -173,3 +173,123 @@ fn a_run_killed_with_sigkill_leaves_a_valid_incomplete_database() {
     let stored = store.frame_count(last.id).unwrap();
     assert!((200..1700).contains(&stored), "{stored} frames stored");
 }
+
+fn copy_frames(dir: &Path, first: u32, count: u32) {
+    std::fs::create_dir_all(dir).unwrap();
+    let src = data().join("cdnet/highway/input");
+    for i in first..first + count {
+        let name = format!("in{i:06}.jpg");
+        std::fs::copy(src.join(&name), dir.join(&name)).unwrap();
+    }
+}
+
+fn open_last_run(db: &Path) -> (roadwatch_io::sink::SqliteStore, roadwatch_io::sink::RunRow) {
+    let store = roadwatch_io::sink::SqliteStore::open_read(db).unwrap();
+    let run = store.runs().unwrap().pop().expect("a run is stored");
+    (store, run)
+}
+
+#[test]
+fn truncated_mp4_keeps_the_decoded_frames_and_exits_3() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = std::fs::read(data().join("video/highway_baseline.mp4")).unwrap();
+    let clip = dir.path().join("cut.mp4");
+    std::fs::write(&clip, &full[..full.len() * 6 / 10]).unwrap();
+    let out = dir.path().join("o");
+    let o = run(&[
+        "run",
+        "-q",
+        clip.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(stderr(&o).contains("cut.mp4"), "{}", stderr(&o));
+    let (store, run) = open_last_run(&out.join("roadwatch.db"));
+    assert_eq!(run.status, roadwatch_io::sink::RunStatus::Incomplete);
+    let frames = store.frame_count(run.id).unwrap();
+    assert!(frames > 500 && frames < 1700, "{frames} frames stored");
+    assert!(run.error.unwrap_or_default().contains("cut.mp4"));
+}
+
+#[test]
+fn corrupt_frame_in_the_middle_is_skipped_counted_and_exits_5() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("frames");
+    copy_frames(&input, 1, 6);
+    std::fs::write(input.join("in000004.jpg"), b"not a jpeg at all").unwrap();
+    let out = dir.path().join("o");
+    let o = run(&[
+        "run",
+        "-q",
+        input.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(5), "{}", stderr(&o));
+    assert!(stderr(&o).contains("in000004.jpg"), "{}", stderr(&o));
+    let (store, run) = open_last_run(&out.join("roadwatch.db"));
+    assert_eq!(run.status, roadwatch_io::sink::RunStatus::Complete);
+    assert_eq!((run.frames, run.skipped_frames), (5, 1));
+    assert_eq!(store.frame_count(run.id).unwrap(), 5);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["skipped_frames"], 1, "{summary}");
+}
+
+#[test]
+fn frame_size_change_mid_stream_stops_with_a_message_and_keeps_what_was_stored() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("frames");
+    copy_frames(&input, 1, 4);
+    image::RgbImage::new(64, 48)
+        .save(input.join("in000005.png"))
+        .unwrap();
+    let out = dir.path().join("o");
+    let o = run(&[
+        "run",
+        "-q",
+        input.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("frames") && e.contains("64x48") && e.contains("320x240"),
+        "{e}"
+    );
+    assert_eq!(
+        e.matches("64x48").count(),
+        1,
+        "the message is printed once: {e}"
+    );
+    let (store, run) = open_last_run(&out.join("roadwatch.db"));
+    assert_eq!(run.status, roadwatch_io::sink::RunStatus::Incomplete);
+    assert_eq!(store.frame_count(run.id).unwrap(), 4);
+}
+
+#[test]
+fn unsupported_codec_without_ffmpeg_says_how_to_install_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let clip = dir.path().join("camera.avi");
+    std::fs::write(&clip, b"RIFF....AVI ").unwrap();
+    let o = roadwatch()
+        .args([
+            "run",
+            "-q",
+            clip.to_str().unwrap(),
+            "--out",
+            dir.path().join("o").to_str().unwrap(),
+        ])
+        .env("ROADWATCH_FFMPEG", "/nonexistent/ffmpeg")
+        .env("ROADWATCH_FFPROBE", "/nonexistent/ffprobe")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("camera.avi") && e.contains("ffmpeg") && e.contains("install"),
+        "{e}"
+    );
+}

@@ -293,7 +293,7 @@ impl Tagged {
     fn output(e: impl Into<anyhow::Error>) -> Self {
         Tagged {
             exit: Exit::Output,
-            source: e.into(),
+            inner: e.into(),
         }
     }
 }
