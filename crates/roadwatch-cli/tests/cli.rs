@@ -293,3 +293,110 @@ fn unsupported_codec_without_ffmpeg_says_how_to_install_it() {
         "{e}"
     );
 }
+
+#[test]
+fn eval_mot_scores_hand_made_files() {
+    // Two frames, one truth box each; the prediction finds frame 1 and misses frame 2:
+    // TP 1, FN 1, FP 0, IDSW 0 -> MOTA = 1 - 1/2 = 0.5.
+    let dir = tempfile::tempdir().unwrap();
+    let gt = dir.path().join("gt.txt");
+    let pred = dir.path().join("pred.txt");
+    std::fs::write(
+        &gt,
+        "1,1,10,10,20,20,1,-1,-1,-1\n2,1,12,10,20,20,1,-1,-1,-1\n",
+    )
+    .unwrap();
+    std::fs::write(&pred, "1,7,10,10,20,20,1,-1,-1,-1\n").unwrap();
+    let o = run(&[
+        "eval",
+        "mot",
+        gt.to_str().unwrap(),
+        pred.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(m["mota"], 0.5, "{m}");
+    assert_eq!(m["misses"], 1, "{m}");
+    assert_eq!(m["id_switches"], 0, "{m}");
+}
+
+#[test]
+fn eval_counts_scores_a_run_folder_against_truth() {
+    // Truth: two crossings in lane 0 down; the run counted one of them (frame 12 vs 10: within
+    // the tolerance of 5) and one in lane 1 that never happened.
+    let dir = tempfile::tempdir().unwrap();
+    let truth = dir.path().join("truth.json");
+    std::fs::write(
+        &truth,
+        r#"{"lines": {"main": [0, 100, 320, 100]}, "crossings": [
+            {"line": "main", "frame": 10, "lane": 0, "direction": "down"},
+            {"line": "main", "frame": 50, "lane": 0, "direction": "down"}]}"#,
+    )
+    .unwrap();
+    let run_dir = dir.path().join("run");
+    std::fs::create_dir(&run_dir).unwrap();
+    std::fs::write(
+        run_dir.join("crossings.json"),
+        r#"[{"track_id": 3, "line": "main", "lane": 0, "direction": "down", "frame": 12, "pts_seconds": 0.4},
+            {"track_id": 4, "line": "main", "lane": 1, "direction": "down", "frame": 70, "pts_seconds": 2.3}]"#,
+    )
+    .unwrap();
+    let o = run(&[
+        "eval",
+        "counts",
+        truth.to_str().unwrap(),
+        run_dir.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let overall = &r["overall"];
+    assert_eq!(
+        (overall["true_count"].as_u64(), overall["counted"].as_u64()),
+        (Some(2), Some(2)),
+        "{r}"
+    );
+    assert_eq!(overall["matched"], 1, "{r}");
+    assert_eq!(overall["precision"], 0.5, "{r}");
+    assert_eq!(overall["recall"], 0.5, "{r}");
+}
+
+#[test]
+fn eval_cdnet_scores_written_masks_like_a_fresh_run() {
+    // Masks written by `run --masks` on highway score the same F-measure as `eval cdnet` running
+    // the detector itself (same frames, same defaults).
+    let dir = tempfile::tempdir().unwrap();
+    let seq = data().join("cdnet/highway");
+    let out = dir.path().join("o");
+    let o = run(&[
+        "run",
+        "-q",
+        seq.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--masks",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let f = |args: &[&str]| -> f64 {
+        let o = run(args);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v["overall"]["f_measure"].as_f64().unwrap()
+    };
+    let masks = out.join("masks");
+    let scored = f(&[
+        "eval",
+        "cdnet",
+        "--json",
+        seq.to_str().unwrap(),
+        "--masks",
+        masks.to_str().unwrap(),
+    ]);
+    let fresh = f(&["eval", "cdnet", "--json", seq.to_str().unwrap()]);
+    assert!(scored >= 0.90, "F {scored}");
+    assert!(
+        (scored - fresh).abs() < 1e-9,
+        "masks {scored} vs fresh {fresh}"
+    );
+}
