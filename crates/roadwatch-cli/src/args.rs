@@ -131,7 +131,7 @@ pub struct EvalCdnetArgs {
     /// Sequence folders.
     #[arg(required = true)]
     pub sequences: Vec<PathBuf>,
-    /// Score the masks in this folder (one per sequence: DIR/<sequence name>/...) instead of running.
+    /// Score the masks in this folder (`DIR/SEQUENCE_NAME/bin000001.png`, or `DIR/bin000001.png`) instead of running.
     #[arg(long)]
     pub masks: Option<PathBuf>,
     /// Config file for the pipeline.
