@@ -7,6 +7,7 @@
 use crate::config::{ConfigError, check_range};
 use crate::filter::{MAX_RADIUS_PX, dilate};
 use crate::frame::{FrameError, Mask, RgbFrame, check_same_size};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Default update rate `a1` off objects, per frame, 0..=1 (paper, step 6: a fast rate away from
@@ -133,44 +134,83 @@ impl Background {
         check_same_size(self.size(), mask.size())?;
         dilate(mask, &mut self.grown, cfg.mask_growth_px)?;
         let (a1, a2) = (cfg.rate_off_objects, cfg.rate_on_objects);
-        // Eight pixels (24 values) at a time: a chunk without objects (most of a road) is a plain
-        // vectorised blend at rate a1; others get per-value rates from fixed-size arrays.
-        const P: usize = 8;
         let f = frame.as_raw();
         let m = self.grown.as_raw();
-        let body = m.len() / P * P;
-        for ((bc, fc), mc) in self.data[..3 * body]
-            .chunks_exact_mut(3 * P)
-            .zip(f.chunks_exact(3 * P))
-            .zip(m[..body].chunks_exact(P))
-        {
-            if mc.iter().all(|&v| v == 0) {
-                for (b, &f) in bc.iter_mut().zip(fc) {
-                    *b += a1 * (f as f32 - *b);
-                }
-            } else {
-                let mut a = [0f32; 3 * P];
-                for (ac, &m) in a.chunks_exact_mut(3).zip(mc) {
-                    ac.fill(if m != 0 { a2 } else { a1 });
-                }
-                for ((b, &f), &a) in bc.iter_mut().zip(fc).zip(&a) {
-                    *b += a * (f as f32 - *b);
-                }
-            }
-        }
-        for (i, &mv) in m.iter().enumerate().skip(body) {
-            let a = if mv != 0 { a2 } else { a1 };
-            for c in 0..3 {
-                let j = 3 * i + c;
-                self.data[j] += a * (f[j] as f32 - self.data[j]);
-            }
+        let band = crate::difference::PARALLEL_BAND_PX;
+        if m.len() >= 2 * band {
+            // Large frames: bands of rows on the rayon pool (same result, any thread count).
+            self.data
+                .par_chunks_mut(3 * band)
+                .zip(f.par_chunks(3 * band))
+                .zip(m.par_chunks(band))
+                .for_each(|((b, f), m)| blend_band(b, f, m, a1, a2));
+        } else {
+            blend_band(&mut self.data, f, m, a1, a2);
         }
         Ok(())
     }
 }
 
+/// `b += a * (f - b)` per value, `a = a2` on object pixels (`m != 0`) and `a1` elsewhere.
+fn blend_band(data: &mut [f32], f: &[u8], m: &[u8], a1: f32, a2: f32) {
+    // Eight pixels (24 values) at a time: a chunk without objects (most of a road) is a plain
+    // vectorised blend at rate a1; others get per-value rates from fixed-size arrays.
+    const P: usize = 8;
+    let body = m.len() / P * P;
+    for ((bc, fc), mc) in data[..3 * body]
+        .chunks_exact_mut(3 * P)
+        .zip(f.chunks_exact(3 * P))
+        .zip(m[..body].chunks_exact(P))
+    {
+        if mc.iter().all(|&v| v == 0) {
+            for (b, &f) in bc.iter_mut().zip(fc) {
+                *b += a1 * (f as f32 - *b);
+            }
+        } else {
+            let mut a = [0f32; 3 * P];
+            for (ac, &m) in a.chunks_exact_mut(3).zip(mc) {
+                ac.fill(if m != 0 { a2 } else { a1 });
+            }
+            for ((b, &f), &a) in bc.iter_mut().zip(fc).zip(&a) {
+                *b += a * (f as f32 - *b);
+            }
+        }
+    }
+    for (i, &mv) in m.iter().enumerate().skip(body) {
+        let a = if mv != 0 { a2 } else { a1 };
+        for c in 0..3 {
+            let j = 3 * i + c;
+            data[j] += a * (f[j] as f32 - data[j]);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn parallel_bands_equal_one_pass() {
+        let (w, h) = (640u32, 240u32);
+        let n = (w * h) as usize;
+        let frame =
+            RgbFrame::from_raw(w, h, (0..3 * n).map(|i| (i * 7 % 251) as u8).collect()).unwrap();
+        let mask = Mask::from_raw(w, h, (0..n).map(|i| u8::from(i % 13 < 4)).collect()).unwrap();
+        let cfg = BackgroundConfig {
+            mask_growth_px: 0,
+            ..BackgroundConfig::default()
+        };
+        let mut bg = Background::from_frame(&RgbFrame::new(w, h));
+        bg.update(&frame, &mask, &cfg).unwrap();
+        let mut whole = vec![0f32; 3 * n];
+        blend_band(
+            &mut whole,
+            frame.as_raw(),
+            mask.as_raw(),
+            cfg.rate_off_objects,
+            cfg.rate_on_objects,
+        );
+        assert_eq!(bg.as_raw(), &whole[..]);
+    }
+
     use super::*;
 
     #[test]

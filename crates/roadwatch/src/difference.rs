@@ -3,6 +3,7 @@
 
 use crate::background::Background;
 use crate::frame::{DiffImage, FrameError, RgbFrame, check_same_size};
+use rayon::prelude::*;
 
 /// Largest difference value: `sqrt(3) * 255 = 441.67`, clamped to 441 after rounding.
 pub const MAX_DIFFERENCE: u16 = 441;
@@ -16,12 +17,30 @@ pub fn difference(
 ) -> Result<(), FrameError> {
     check_same_size(bg.size(), frame.size())?;
     check_same_size(bg.size(), out.size())?;
+    let out = out.as_raw_mut();
+    let (f, b) = (frame.as_raw(), bg.as_raw());
+    if out.len() >= 2 * PARALLEL_BAND_PX {
+        // Large frames: bands of rows on the rayon pool (same result, any thread count).
+        out.par_chunks_mut(PARALLEL_BAND_PX)
+            .zip(f.par_chunks(3 * PARALLEL_BAND_PX))
+            .zip(b.par_chunks(3 * PARALLEL_BAND_PX))
+            .for_each(|((o, f), b)| difference_band(o, f, b));
+    } else {
+        difference_band(out, f, b);
+    }
+    Ok(())
+}
+
+/// Pixels per parallel band of the per-pixel stages (a multiple of their 64-pixel blocks): frames of
+/// at least two bands (about 640x200 and up) are split over the rayon pool.
+pub const PARALLEL_BAND_PX: usize = 64 * 1024;
+
+/// The difference of one run of pixels: `out[i] = |f[3i..3i+3] - b[3i..3i+3]|`.
+fn difference_band(out: &mut [u16], f: &[u8], b: &[f32]) {
     // Blocks of 64 pixels through fixed-size arrays: the squares are a contiguous loop, the sum
     // of each pixel's three squares a stride-3 loop, and the rounding a bit trick; all three
     // vectorise (no per-pixel branches).
     const P: usize = 64;
-    let out = out.as_raw_mut();
-    let (f, b) = (frame.as_raw(), bg.as_raw());
     let body = out.len() / P * P;
     let mut sq = [0f32; 3 * P];
     for ((o, fc), bc) in out[..body]
@@ -45,7 +64,6 @@ pub fn difference(
         }
         out[i] = pixel_length(s);
     }
-    Ok(())
 }
 
 /// Square root of a squared RGB distance (at most 3 * 255^2), rounded to the nearest integer and
@@ -60,6 +78,26 @@ fn pixel_length(sq: f32) -> u16 {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn parallel_bands_equal_one_pass() {
+        // 640x240 is above the parallel threshold; values from a simple LCG.
+        let (w, h) = (640u32, 240u32);
+        let mut x = 12345u32;
+        let mut next = || {
+            x = x.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+            (x >> 16) as u8
+        };
+        let bg_frame = RgbFrame::from_raw(w, h, (0..w * h * 3).map(|_| next()).collect()).unwrap();
+        let frame = RgbFrame::from_raw(w, h, (0..w * h * 3).map(|_| next()).collect()).unwrap();
+        let bg = Background::from_frame(&bg_frame);
+        let mut banded = DiffImage::new(w, h);
+        difference(&frame, &bg, &mut banded).unwrap();
+        let mut whole = vec![0u16; (w * h) as usize];
+        difference_band(&mut whole, frame.as_raw(), bg.as_raw());
+        assert_eq!(banded.as_raw(), &whole[..]);
+        assert!(whole.iter().any(|&v| v > 100));
+    }
+
     use super::*;
 
     #[test]
