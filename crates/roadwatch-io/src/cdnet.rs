@@ -27,38 +27,37 @@ pub enum CdnetError {
     },
 }
 
-/// Reads an image file as RGB.
-pub fn read_rgb_image(path: &Path) -> Result<RgbFrame, CdnetError> {
+fn decode(path: &Path) -> Result<image::DynamicImage, CdnetError> {
     let unreadable = |why: String| CdnetError::Unreadable {
         path: path.to_path_buf(),
         why,
     };
-    let img = ImageReader::open(path)
+    ImageReader::open(path)
         .map_err(|e| unreadable(e.to_string()))?
         .with_guessed_format()
         .map_err(|e| unreadable(e.to_string()))?
         .decode()
-        .map_err(|e| unreadable(e.to_string()))?
-        .into_rgb8();
+        .map_err(|e| unreadable(e.to_string()))
+}
+
+/// Reads an image file as RGB.
+pub fn read_rgb_image(path: &Path) -> Result<RgbFrame, CdnetError> {
+    let img = decode(path)?.into_rgb8();
     let (w, h) = img.dimensions();
-    RgbFrame::from_raw(w, h, img.into_raw()).map_err(|e| unreadable(e.to_string()))
+    RgbFrame::from_raw(w, h, img.into_raw()).map_err(|e| CdnetError::Unreadable {
+        path: path.to_path_buf(),
+        why: e.to_string(),
+    })
 }
 
 /// Reads an image file as one 8-bit channel (grey).
 pub fn read_gray_image(path: &Path) -> Result<Plane<u8>, CdnetError> {
-    let unreadable = |why: String| CdnetError::Unreadable {
-        path: path.to_path_buf(),
-        why,
-    };
-    let img = ImageReader::open(path)
-        .map_err(|e| unreadable(e.to_string()))?
-        .with_guessed_format()
-        .map_err(|e| unreadable(e.to_string()))?
-        .decode()
-        .map_err(|e| unreadable(e.to_string()))?
-        .into_luma8();
+    let img = decode(path)?.into_luma8();
     let (w, h) = img.dimensions();
-    Plane::from_raw(w, h, img.into_raw()).map_err(|e| unreadable(e.to_string()))
+    Plane::from_raw(w, h, img.into_raw()).map_err(|e| CdnetError::Unreadable {
+        path: path.to_path_buf(),
+        why: e.to_string(),
+    })
 }
 
 /// Reads the mask `DIR/bin%06d.png` (CDnet's result naming) as 0/1.
