@@ -194,4 +194,8 @@ pub struct BenchArgs {
     /// Only the quick sizes (320x240).
     #[arg(long)]
     pub quick: bool,
+    /// Instead of the table: run the whole pipeline on this many synthetic 320x240 frames and
+    /// print the resident memory every tenth of the way (memory must stay flat).
+    #[arg(long)]
+    pub soak: Option<u64>,
 }

@@ -69,7 +69,53 @@ fn pipeline_fps(frames: &[RgbFrame], total: u32) -> Result<(f64, f64)> {
     Ok((total as f64 / secs, p.stats().ga_evaluations as f64 / secs))
 }
 
+/// Current resident set size of this process in MiB (Linux `VmRSS`), if known.
+fn rss_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
+/// The whole pipeline over `total` frames of a looping synthetic scene, with the resident memory
+/// printed every tenth of the way.
+fn soak(total: u64) -> Result<Exit> {
+    let scene = Scene::new(SceneConfig {
+        seed: 11,
+        ..SceneConfig::default()
+    })?;
+    let n = scene.frames() as u64;
+    let mut frame = scene.render(0);
+    let mut p = Pipeline::new(PipelineConfig::default())?;
+    let step = (total / 10).max(1);
+    let t0 = Instant::now();
+    println!(
+        "{:>10} {:>10} {:>10} {:>10}",
+        "frames", "RSS MiB", "tracks", "fps"
+    );
+    let mut tracks = 0u64;
+    for i in 0..total {
+        scene.render_into((i % n) as u32, &mut frame)?;
+        let meta = FrameMeta {
+            index: i,
+            pts_seconds: i as f64 / 30.0,
+        };
+        tracks += p.process(meta, &frame)?.ended_tracks.len() as u64;
+        if (i + 1) % step == 0 || i + 1 == total {
+            let fps = (i + 1) as f64 / t0.elapsed().as_secs_f64();
+            let rss = rss_mib()
+                .map(|r| format!("{r:.1}"))
+                .unwrap_or_else(|| "?".into());
+            println!("{:>10} {:>10} {:>10} {:>10.0}", i + 1, rss, tracks, fps);
+        }
+    }
+    Ok(Exit::Success)
+}
+
 pub fn command(args: &BenchArgs) -> Result<Exit> {
+    if let Some(total) = args.soak {
+        return soak(total);
+    }
     let sizes: &[(u32, u32)] = if args.quick {
         &[(320, 240)]
     } else {
