@@ -7,7 +7,7 @@
 
 use crate::background::BackgroundConfig;
 use crate::config::ConfigError;
-use crate::count::{CountTotal, Counter, CountingConfig, TrackObservation};
+use crate::count::{CountTotal, Counter, CountingConfig};
 use crate::detect::{DetectionConfig, Detector};
 use crate::dissimilarity::{DissimilarityConfig, PairProblem};
 use crate::filter::{CleaningConfig, FilterConfig};
@@ -166,11 +166,6 @@ impl Pipeline {
         self.counter.totals()
     }
 
-    /// The previous object level: the tracks alive after the last frame.
-    pub fn tracker_level(&self) -> &[crate::track::Track] {
-        self.tracker.previous_level()
-    }
-
     /// Work done so far.
     pub fn stats(&self) -> PipelineStats {
         self.stats
@@ -263,7 +258,8 @@ impl Pipeline {
         let mut pair_score = vec![None; rows];
         for &(r, c) in &pairs {
             assignment[r] = Some(c);
-            let k = candidates.iter().position(|&rc| rc == (r, c));
+            // Candidates were generated in (row, column) order.
+            let k = candidates.binary_search(&(r, c)).ok();
             pair_score[r] = k.map(|k| (scores[k], previous[c].last.centroid));
         }
         self.stats.frames += 1;
@@ -283,22 +279,18 @@ impl Pipeline {
                 mean_rgb: o.mean_rgb,
             })
             .collect();
-        let points: Vec<(f32, f32)> = objects
-            .iter()
-            .map(|o| self.config.counting.reference_point.point(o))
-            .collect();
 
         // Tracks: the current level becomes the previous level of the next frame.
         let update = self.tracker.update(meta, objects, &assignment);
-        let mut matches = Vec::with_capacity(pairs.len());
         let mut observations = Vec::with_capacity(rows);
+        self.tracker.observations(
+            &update,
+            self.config.counting.reference_point,
+            &mut observations,
+        );
+        let mut matches = Vec::with_capacity(pairs.len());
         for (i, rec) in records.iter_mut().enumerate() {
             rec.track_id = update.track_ids[i];
-            observations.push(TrackObservation {
-                track_id: rec.track_id,
-                point: points[i],
-                confirmed: update.confirmed[i],
-            });
             if let (Some((prev_frame, prev_index)), Some((score, prev_centroid))) =
                 (update.matched_previous[i], pair_score[i])
             {
