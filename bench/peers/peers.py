@@ -1,22 +1,49 @@
-"""Run OpenCV MOG2 and KNN (+ median filter + connected components) and roadwatch on one CDnet
-sequence; score all with the CDnet 2014 rules; print F-measures, frame rates and ratios.
+"""Run peers and roadwatch on one CDnet sequence; score all with the CDnet 2014 rules; print F-measures,
+frame rates and roadwatch's ratios.
 
-Timing covers background subtraction, the median filter and connected components on frames already
-decoded in memory, one thread (cv2.setNumThreads(1)). roadwatch's figure comes from
-`roadwatch eval cdnet --json --threads 1`-style runs, which include JPEG decoding, so the ratio is
-conservative for roadwatch.
+Peers (choose with --peers, default all):
+  mog2, knn   OpenCV's MOG2 and KNN (opencv-python-headless) + a 5x5 median filter + connected components
+              with a 30-pixel minimum area; shadows (127) count as background.
+  subsense    BGSLibrary's SuBSENSE (St-Charles et al. 2015), through pybgs, default parameters.
+  asbl        BGSLibrary's AdaptiveSelectiveBackgroundLearning, a selective running average on grey
+              levels (threshold 15, 3x3 median inside, alpha 0.05), through pybgs, default parameters.
+The BGSLibrary methods are scored on their own output (their post-processing is part of them), with no
+filter added.
+
+Each peer runs in its own process (a crash or a missing pybgs skips that peer, not the run), on all the
+sequence's frames decoded into memory first; the timing covers only the per-frame work (background
+subtraction and, for mog2/knn, the median filter and components), one thread: cv2.setNumThreads(1) for
+opencv-python, OPENCV_FOR_THREADS_NUM=1 and OMP_NUM_THREADS=1 for the system OpenCV that pybgs links; the
+`threads` column is the worker's thread count after its run, as a check. `fps` is frames per second
+of wall-clock time; `cpu fps` is frames per second of the process's CPU time over the same loop, a figure
+that other load on the machine disturbs less (for roadwatch: the whole `roadwatch eval` process's CPU
+time, loading and decoding included). pybgs runs in a fresh temporary
+directory since BGSLibrary writes ./config/<Algorithm>.xml. roadwatch's figure comes from
+`roadwatch eval cdnet --json --threads 1`, which includes JPEG decoding, so the ratios are conservative
+for roadwatch.
 """
 import argparse
 import json
 import os
+import resource
+import shutil
 import subprocess
+import sys
+import tempfile
 import time
 
-import cv2
-import numpy as np
+PEERS = {
+    "mog2": "OpenCV MOG2",
+    "knn": "OpenCV KNN",
+    "subsense": "SuBSENSE",
+    "asbl": "BGS sel. avg",
+}
+RESULT = "PEERS_RESULT "
 
 
 def load(seq):
+    import cv2
+
     with open(os.path.join(seq, "temporalROI.txt")) as f:
         first, last = map(int, f.read().split())
     roi = cv2.imread(os.path.join(seq, "ROI.bmp"), cv2.IMREAD_GRAYSCALE) > 0
@@ -26,7 +53,16 @@ def load(seq):
     return first, last, roi, frames, gts
 
 
+def n_frames(seq):
+    with open(os.path.join(seq, "temporalROI.txt")) as f:
+        return int(f.read().split()[1])
+
+
 def score(masks, first, last, roi, gts):
+    """CDnet 2014: 255 positive, 0 and 50 negative, 85 and 170 ignored, only inside ROI.bmp, frames of
+    temporalROI.txt. masks[i - 1] is the boolean mask of frame i."""
+    import numpy as np
+
     tp = fp = fn = tn = 0
     for i in range(first, last + 1):
         gt = gts[i]
@@ -39,13 +75,17 @@ def score(masks, first, last, roi, gts):
         tn += int(np.count_nonzero(~m & ~pos & scored))
     prec = tp / (tp + fp) if tp + fp else 0.0
     rec = tp / (tp + fn) if tp + fn else 0.0
-    return 2 * prec * rec / (prec + rec) if prec + rec else 0.0
+    f = 2 * prec * rec / (prec + rec) if prec + rec else 0.0
+    return {"f_measure": f, "precision": prec, "recall": rec}
 
 
 def run_cv(make, frames, min_area=30):
+    import cv2
+    import numpy as np
+
     sub = make()
     masks = []
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     for fr in frames:
         fg = sub.apply(fr)
         fg = np.where(fg == 255, 255, 0).astype(np.uint8)  # shadows (127) are background
@@ -54,33 +94,116 @@ def run_cv(make, frames, min_area=30):
         keep = np.zeros(n, dtype=bool)
         keep[1:] = stats[1:, cv2.CC_STAT_AREA] >= min_area
         masks.append(keep[labels])
-    dt = time.perf_counter() - t0
-    return masks, len(frames) / dt
+    dt, dc = time.perf_counter() - t0, time.process_time() - c0
+    return masks, len(frames) / dt, len(frames) / dc
+
+
+def run_pybgs(make, frames):
+    # The algorithm's own output, 0 or 255 per pixel; conversion to booleans is outside the timing.
+    bgs = make()
+    fgs = []
+    c0, t0 = time.process_time(), time.perf_counter()
+    for fr in frames:
+        fgs.append(bgs.apply(fr))
+    dt, dc = time.perf_counter() - t0, time.process_time() - c0
+    return [fg > 0 for fg in fgs], len(frames) / dt, len(frames) / dc
+
+
+def worker(peer, seq):
+    """Runs one peer in this process and prints its result as one JSON line after RESULT."""
+    import cv2
+
+    cv2.setNumThreads(1)
+    if peer in ("mog2", "knn"):
+        make = {
+            "mog2": lambda: cv2.createBackgroundSubtractorMOG2(history=500, varThreshold=16, detectShadows=True),
+            "knn": lambda: cv2.createBackgroundSubtractorKNN(history=500, dist2Threshold=400, detectShadows=True),
+        }[peer]
+        run = run_cv
+        version = f"opencv-python {cv2.__version__}"
+    else:
+        try:
+            import pybgs
+        except ImportError as e:
+            print(RESULT + json.dumps({"skipped": f"pybgs not importable ({e})"}), flush=True)
+            return
+        make = {"subsense": pybgs.SuBSENSE, "asbl": pybgs.AdaptiveSelectiveBackgroundLearning}[peer]
+        run = run_pybgs
+        try:
+            from importlib.metadata import version as dist_version
+
+            version = "pybgs " + dist_version("pybgs")
+        except Exception:  # noqa: BLE001 - the version is only a label
+            version = "pybgs " + getattr(pybgs, "__version__", "?")
+    first, last, roi, frames, gts = load(seq)
+    masks, fps, cpu_fps = run(make, frames)
+    threads = len(os.listdir("/proc/self/task")) if os.path.isdir("/proc/self/task") else 0
+    out = score(masks, first, last, roi, gts)
+    out.update(fps=fps, cpu_fps=cpu_fps, frames=len(frames), threads=threads, version=version)
+    print(RESULT + json.dumps(out), flush=True)
+
+
+def run_worker(peer, seq):
+    env = dict(os.environ, OPENCV_FOR_THREADS_NUM="1", OMP_NUM_THREADS="1")
+    cwd = tempfile.mkdtemp(prefix=f"peers-{peer}-")
+    try:
+        os.mkdir(os.path.join(cwd, "config"))
+        p = subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", peer, "--sequence", seq],
+                           cwd=cwd, env=env, capture_output=True, text=True)
+    finally:
+        shutil.rmtree(cwd, ignore_errors=True)
+    for line in p.stdout.splitlines():
+        if line.startswith(RESULT):
+            return json.loads(line[len(RESULT):])
+    how = f"signal {-p.returncode}" if p.returncode < 0 else f"exit code {p.returncode}"
+    tail = " | ".join(p.stderr.strip().splitlines()[-3:])
+    return {"skipped": f"worker failed ({how}){': ' + tail if tail else ''}"}
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--sequence", required=True)
-    ap.add_argument("--roadwatch", required=True)
+    ap.add_argument("--roadwatch", help="the roadwatch binary (required unless --worker)")
+    ap.add_argument("--peers", default=",".join(PEERS),
+                    help=f"comma-separated, from {','.join(PEERS)} (default all)")
+    ap.add_argument("--worker", choices=list(PEERS), help=argparse.SUPPRESS)
     a = ap.parse_args()
-    cv2.setNumThreads(1)
-    first, last, roi, frames, gts = load(a.sequence)
+    seq = os.path.abspath(a.sequence)
+    if a.worker:
+        worker(a.worker, seq)
+        return
+    if not a.roadwatch:
+        ap.error("--roadwatch is required")
+    peers = [p.strip() for p in a.peers.split(",") if p.strip()]
+    unknown = [p for p in peers if p not in PEERS]
+    if unknown:
+        ap.error(f"unknown peer(s) {','.join(unknown)}; choose from {','.join(PEERS)}")
+
     rows = []
-    for name, make in [
-        ("OpenCV MOG2", lambda: cv2.createBackgroundSubtractorMOG2(history=500, varThreshold=16, detectShadows=True)),
-        ("OpenCV KNN", lambda: cv2.createBackgroundSubtractorKNN(history=500, dist2Threshold=400, detectShadows=True)),
-    ]:
-        masks, fps = run_cv(make, frames)
-        rows.append((name, score(masks, first, last, roi, gts), fps))
-    out = subprocess.run([a.roadwatch, "eval", "cdnet", "--json", "--threads", "1", a.sequence],
+    for peer in peers:
+        r = run_worker(peer, seq)
+        if "skipped" in r:
+            print(f"{PEERS[peer]}: skipped, {r['skipped']}", flush=True)
+        else:
+            rows.append((PEERS[peer], r))
+    cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    out = subprocess.run([a.roadwatch, "eval", "cdnet", "--json", "--threads", "1", seq],
                          check=True, capture_output=True, text=True).stdout
-    rw = json.loads(out)["sequences"][0]
-    rows.append(("roadwatch", rw["metrics"]["f_measure"], rw["detection_fps"]))
-    print(f"{'method':<14} {'F-measure':>10} {'fps':>10}")
-    for n, f, fps in rows:
-        print(f"{n:<14} {f:>10.4f} {fps:>10.0f}")
-    for n, f, fps in rows[:-1]:
-        print(f"roadwatch / {n}: speed x{rw['detection_fps'] / fps:.1f}, F {rw['metrics']['f_measure']:.4f} vs {f:.4f}")
+    cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    rw_cpu = (cpu1.ru_utime + cpu1.ru_stime) - (cpu0.ru_utime + cpu0.ru_stime)
+    rw_seq = json.loads(out)["sequences"][0]
+    rw = {"f_measure": rw_seq["metrics"]["f_measure"], "precision": rw_seq["metrics"]["precision"],
+          "recall": rw_seq["metrics"]["recall"], "fps": rw_seq["detection_fps"],
+          "cpu_fps": n_frames(seq) / rw_cpu, "frames": n_frames(seq), "threads": 1, "version": "roadwatch --threads 1"}
+    rows.append(("roadwatch", rw))
+
+    print(f"{'method':<14} {'F-measure':>10} {'precision':>10} {'recall':>8} {'fps':>8} {'cpu fps':>8} {'frames':>7} "
+          f"{'threads':>7}  version")
+    for n, r in rows:
+        print(f"{n:<14} {r['f_measure']:>10.4f} {r['precision']:>10.4f} {r['recall']:>8.4f} {r['fps']:>8.0f} {r['cpu_fps']:>8.0f} "
+              f"{r['frames']:>7} {r['threads']:>7}  {r['version']}")
+    for n, r in rows[:-1]:
+        print(f"roadwatch / {n}: speed x{rw['fps'] / r['fps']:.1f}, F {rw['f_measure']:.4f} vs {r['f_measure']:.4f}")
 
 
 if __name__ == "__main__":
