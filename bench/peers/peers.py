@@ -16,11 +16,13 @@ subtraction and, for mog2/knn, the median filter and components), one thread: cv
 opencv-python, OPENCV_FOR_THREADS_NUM=1 and OMP_NUM_THREADS=1 for the system OpenCV that pybgs links; the
 `threads` column is the worker's thread count after its run, as a check. `fps` is frames per second
 of wall-clock time; `cpu fps` is frames per second of the process's CPU time over the same loop, a figure
-that other load on the machine disturbs less (for roadwatch: the whole `roadwatch eval` process's CPU
-time, loading and decoding included). pybgs runs in a fresh temporary
-directory since BGSLibrary writes ./config/<Algorithm>.xml. roadwatch's figure comes from
-`roadwatch eval cdnet --json --threads 1`, which includes JPEG decoding, so the ratios are conservative
-for roadwatch.
+that other load on the machine disturbs less. pybgs runs in a fresh temporary directory since
+BGSLibrary writes ./config/<Algorithm>.xml.
+
+roadwatch's F and fps come from `roadwatch eval cdnet --json --threads 1`, whose `detection_fps` times
+only the detector's calls on decoded frames (wall clock), like the peers' `fps`. Its `cpu fps` is the
+whole `roadwatch eval` process's CPU time (JPEG decoding, ground truth reading and scoring included), so
+it is only a lower bound and the ratio lines use wall-clock fps alone.
 """
 import argparse
 import json
@@ -194,7 +196,7 @@ def main():
     rw_seq = json.loads(out)["sequences"][0]
     rw = {"f_measure": rw_seq["metrics"]["f_measure"], "precision": rw_seq["metrics"]["precision"],
           "recall": rw_seq["metrics"]["recall"], "fps": rw_seq["detection_fps"],
-          "cpu_fps": n_frames(seq) / rw_cpu, "frames": n_frames(seq), "threads": 1, "version": "roadwatch --threads 1"}
+          "cpu_fps": n_frames(seq) / rw_cpu, "frames": n_frames(seq), "threads": 1, "version": "roadwatch --threads 1 (cpu fps: whole process)"}
     rows.append(("roadwatch", rw))
 
     print(f"{'method':<14} {'F-measure':>10} {'precision':>10} {'recall':>8} {'fps':>8} {'cpu fps':>8} {'frames':>7} "

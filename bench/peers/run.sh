@@ -75,17 +75,16 @@ build_pybgs() {
     || { echo "pip install setuptools wheel failed (see $bdir/build.log)" >"$bdir/FAILED"; return 1; }
   local t0=$SECONDS
   echo "pybgs: building from the PyPI sdist (nice -n 19, $jobs jobs; a few minutes), log in $bdir/build.log" >&2
+  # setup.py hard-codes `cmake --build ... -- -j8`, which overrides MAKEFLAGS: sed puts $jobs there.
+  # (&& chains: set -e does not act inside a function called as a condition.)
   (
-    set -e
-    cd "$bdir"
-    rm -rf pybgs-3.3.1
-    [ -e pybgs-3.3.1.tar.gz ] || "$venv/bin/pip" download -q --disable-pip-version-check --no-deps \
-      --no-build-isolation -d . "pybgs==3.3.1"
-    tar xzf pybgs-3.3.1.tar.gz
-    # setup.py hard-codes `cmake --build ... -- -j8`, which overrides MAKEFLAGS: use $jobs instead.
-    sed -i "s/\"-j8\"/\"-j$jobs\"/" pybgs-3.3.1/setup.py
-    MAKEFLAGS="-j$jobs" CMAKE_BUILD_PARALLEL_LEVEL="$jobs" nice -n 19 "$venv/bin/pip" install -v \
-      --disable-pip-version-check --no-build-isolation ./pybgs-3.3.1
+    cd "$bdir" && rm -rf pybgs-3.3.1 \
+      && { [ -e pybgs-3.3.1.tar.gz ] || "$venv/bin/pip" download -q --disable-pip-version-check --no-deps \
+             --no-build-isolation -d . "pybgs==3.3.1"; } \
+      && tar xzf pybgs-3.3.1.tar.gz \
+      && sed -i "s/\"-j8\"/\"-j$jobs\"/" pybgs-3.3.1/setup.py \
+      && MAKEFLAGS="-j$jobs" CMAKE_BUILD_PARALLEL_LEVEL="$jobs" nice -n 19 "$venv/bin/pip" install -v \
+           --disable-pip-version-check --no-build-isolation ./pybgs-3.3.1
   ) >>"$bdir/build.log" 2>&1 \
     || { echo "build failed after $((SECONDS - t0)) s (see $bdir/build.log)" >"$bdir/FAILED"; return 1; }
   echo "pybgs: built and installed in $((SECONDS - t0)) s" >&2
