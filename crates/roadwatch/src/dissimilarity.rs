@@ -81,22 +81,19 @@ impl DissimilarityConfig {
     }
 }
 
-/// One sample of the smaller object: position relative to its centroid and colour divided by
-/// [`MAX_RGB_DISTANCE`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Sample {
-    x: f32,
-    y: f32,
-    c: [f32; 3],
-}
-
 /// One object pair prepared for repeated evaluation of eq. 3 under different transforms.
 ///
-/// Built once per pair; [`evaluate`](Self::evaluate) then allocates nothing.
+/// Built once per pair; [`evaluate`](Self::evaluate) then allocates nothing. The samples of the
+/// smaller object are stored as structure of arrays (positions relative to its centroid, colours
+/// divided by [`MAX_RGB_DISTANCE`]) so that four of them are mapped at once with SSE2 on x86-64.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PairProblem {
-    /// Samples of the smaller object.
-    samples: Vec<Sample>,
+    /// Sample x relative to the smaller object's centroid.
+    xs: Vec<f32>,
+    /// Sample y relative to the smaller object's centroid.
+    ys: Vec<f32>,
+    /// Sample colours divided by [`MAX_RGB_DISTANCE`], one array per channel.
+    cs: [Vec<f32>; 3],
     /// The bigger object's box with a one-pixel border, row-major, `(bw + 2) x (bh + 2)`: colour divided
     /// by [`MAX_RGB_DISTANCE`] in lanes 0..3, 1.0 in lane 3 for a mask pixel, 0.0 for a pixel off the
     /// mask or on the border. Mapped coordinates are clamped onto the border, so one lookup decides
@@ -142,7 +139,9 @@ impl PairProblem {
             })
             .sum::<usize>();
         let wanted = count.min(cfg.max_samples.max(1) as usize);
-        let mut samples = Vec::with_capacity(wanted);
+        let mut xs = Vec::with_capacity(wanted);
+        let mut ys = Vec::with_capacity(wanted);
+        let mut cs: [Vec<f32>; 3] = std::array::from_fn(|_| Vec::with_capacity(wanted));
         // Sample j takes the pixel of rank floor(j * count / wanted): `next` is the next rank wanted.
         let mut rank = 0usize;
         let mut next = 0usize;
@@ -154,16 +153,16 @@ impl PairProblem {
                     continue;
                 }
                 if rank == next {
-                    let c = small.patch.pixel(x as u32, y);
-                    samples.push(Sample {
-                        x: (small.bbox.x + x as u32) as f32 - cx,
-                        y: (small.bbox.y + y) as f32 - cy,
-                        c: normalise(c),
-                    });
-                    if samples.len() == wanted {
+                    let c = normalise(small.patch.pixel(x as u32, y));
+                    xs.push((small.bbox.x + x as u32) as f32 - cx);
+                    ys.push((small.bbox.y + y) as f32 - cy);
+                    for (plane, v) in cs.iter_mut().zip(c) {
+                        plane.push(v);
+                    }
+                    if xs.len() == wanted {
                         break 'rows;
                     }
-                    next = samples.len() * count / wanted;
+                    next = xs.len() * count / wanted;
                 }
                 rank += 1;
             }
@@ -184,7 +183,9 @@ impl PairProblem {
 
         let outside_cost = cfg.outside_cost;
         Self {
-            samples,
+            xs,
+            ys,
+            cs,
             lut,
             stride,
             bw: bw as f32,
@@ -205,39 +206,151 @@ impl PairProblem {
 
     /// Number of the smaller object's pixels compared per evaluation.
     pub fn samples(&self) -> usize {
-        self.samples.len()
+        self.xs.len()
     }
 
     /// The dissimilarity (eq. 3) of the pair under `t`, in `0..=1` (or up to `outside_cost`).
     ///
-    /// With no samples (an empty smaller object) the result is `outside_cost`.
+    /// With no samples (an empty smaller object) the result is `outside_cost`. On x86-64 four samples
+    /// are mapped and compared at once with SSE2; the per-sample terms are computed with the same
+    /// operations as the scalar loop and summed in the same order, so the result is bit-identical to
+    /// it (property-tested), and so is every GA result.
     pub fn evaluate(&self, t: &Transform) -> f32 {
-        let n = self.samples.len();
+        let n = self.xs.len();
         if n == 0 {
             return self.outside_cost;
         }
+        // u32 lookup indices: a box of fewer than 2^32 pixels (always, for real frames).
+        #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+        if sse2::usable(self) {
+            // SAFETY: `sse2::sum` only needs SSE2, which this build enables statically (the cfg
+            // above; it is part of the x86-64 baseline).
+            #[allow(unsafe_code)]
+            let sum = unsafe { sse2::sum(self, t) };
+            return (sum / n as f32).sqrt();
+        }
+        (self.sum_scalar(t, 0, 0.0) / n as f32).sqrt()
+    }
+
+    /// Mapped lookup index of sample `i` under the transform's offsets and scales.
+    #[inline(always)]
+    fn index(&self, i: usize, kx: f32, ky: f32, ox: f32, oy: f32) -> usize {
+        // Box coordinate + 0.5 (box_x holds the 0.5), clamped to [-1, w] so that anything off the
+        // box lands on the border (max/min also turn NaN into -1); +1 makes it non-negative, so
+        // truncation is floor: the rounded coordinate shifted onto the bordered lookup, 0..=w+1.
+        let ix = ((kx * self.xs[i] + ox).max(-1.0).min(self.bw) + 1.0) as i32 as usize;
+        let iy = ((ky * self.ys[i] + oy).max(-1.0).min(self.bh) + 1.0) as i32 as usize;
+        iy * self.stride + ix
+    }
+
+    /// Sum of the squared normalised distances of samples `from..` under `t`, added in order to `sum`.
+    fn sum_scalar(&self, t: &Transform, from: usize, mut sum: f32) -> f32 {
         let ox = self.box_x + t.dx;
         let oy = self.box_y + t.dy;
-        let (kx, ky) = (t.kx, t.ky);
-        let (wmax, hmax) = (self.bw, self.bh);
-        let stride = self.stride;
-        let lut = &self.lut[..];
-        let outside_sq = self.outside_sq;
-        let mut sum = 0.0f32;
-        for s in &self.samples {
-            // Box coordinate + 0.5 (box_x holds the 0.5), clamped to [-1, w] so that anything off the
-            // box lands on the border (max/min also turn NaN into -1); +1 makes it non-negative, so
-            // truncation is floor: the rounded coordinate shifted onto the bordered lookup, 0..=w+1.
-            let ix = ((kx * s.x + ox).max(-1.0).min(wmax) + 1.0) as i32 as usize;
-            let iy = ((ky * s.y + oy).max(-1.0).min(hmax) + 1.0) as i32 as usize;
-            let b = lut[iy * stride + ix];
-            let d0 = s.c[0] - b[0];
-            let d1 = s.c[1] - b[1];
-            let d2 = s.c[2] - b[2];
+        let [c0, c1, c2] = &self.cs;
+        for i in from..self.xs.len() {
+            let b = self.lut[self.index(i, t.kx, t.ky, ox, oy)];
+            let d0 = c0[i] - b[0];
+            let d1 = c1[i] - b[1];
+            let d2 = c2[i] - b[2];
             let d = d0 * d0 + d1 * d1 + d2 * d2;
-            sum += if b[3] > 0.5 { d } else { outside_sq };
+            sum += if b[3] > 0.5 { d } else { self.outside_sq };
         }
-        (sum / n as f32).sqrt()
+        sum
+    }
+}
+
+/// The x86-64 path of [`PairProblem::evaluate`]: four samples per step in SSE2 registers.
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+mod sse2 {
+    use super::PairProblem;
+    use crate::report::Transform;
+    use std::arch::x86_64::*;
+
+    /// Whether [`sum`] may be used: the lookup coordinates must fit 16-bit lanes.
+    pub(super) fn usable(p: &PairProblem) -> bool {
+        p.stride < 1 << 15 && p.lut.len() / p.stride < 1 << 15
+    }
+
+    /// [`PairProblem::sum_scalar`] from sample 0, four samples at a time; bit-identical to it.
+    /// Needs [`usable`].
+    #[target_feature(enable = "sse2")]
+    pub(super) fn sum(p: &PairProblem, t: &Transform) -> f32 {
+        let n = p.xs.len();
+        let quads = n / 4;
+        let ox = p.box_x + t.dx;
+        let oy = p.box_y + t.dy;
+        let lut = &p.lut[..];
+        let [c0, c1, c2] = &p.cs;
+        let kx = _mm_set1_ps(t.kx);
+        let ky = _mm_set1_ps(t.ky);
+        let vox = _mm_set1_ps(ox);
+        let voy = _mm_set1_ps(oy);
+        let lo = _mm_set1_ps(-1.0);
+        let one = _mm_set1_ps(1.0);
+        let half = _mm_set1_ps(0.5);
+        let wmax = _mm_set1_ps(p.bw);
+        let hmax = _mm_set1_ps(p.bh);
+        let outside = _mm_set1_ps(p.outside_sq);
+        // 16-bit pairs (ix, iy) times (1, stride), summed per 32-bit lane: ix + iy * stride.
+        let madd = _mm_set1_epi32(1 | ((p.stride as i32) << 16));
+        let mut sum = 0.0f32;
+        let load = |v: &[f32], o: usize| -> __m128 {
+            let a: [f32; 4] = v[o..o + 4].try_into().unwrap_or([0.0; 4]);
+            _mm_set_ps(a[3], a[2], a[1], a[0])
+        };
+        let pixel = |i: i32| -> __m128 {
+            let [r, g, b, m] = lut[i as usize];
+            _mm_set_ps(m, b, g, r)
+        };
+        for q in 0..quads {
+            let o = q * 4;
+            let (x, y) = (load(&p.xs, o), load(&p.ys, o));
+            let (r, g, b) = (load(c0, o), load(c1, o), load(c2, o));
+            // Same operations as `PairProblem::index`; maxps returns its second operand for a NaN
+            // first one, like f32::max(NaN, -1) = -1.
+            let fx = _mm_add_ps(
+                _mm_min_ps(_mm_max_ps(_mm_add_ps(_mm_mul_ps(kx, x), vox), lo), wmax),
+                one,
+            );
+            let fy = _mm_add_ps(
+                _mm_min_ps(_mm_max_ps(_mm_add_ps(_mm_mul_ps(ky, y), voy), lo), hmax),
+                one,
+            );
+            let packed = _mm_or_si128(
+                _mm_cvttps_epi32(fx),
+                _mm_slli_epi32(_mm_cvttps_epi32(fy), 16),
+            );
+            let idx = _mm_madd_epi16(packed, madd);
+            let v0 = pixel(_mm_cvtsi128_si32(idx));
+            let v1 = pixel(_mm_cvtsi128_si32(_mm_shuffle_epi32::<1>(idx)));
+            let v2 = pixel(_mm_cvtsi128_si32(_mm_shuffle_epi32::<2>(idx)));
+            let v3 = pixel(_mm_cvtsi128_si32(_mm_shuffle_epi32::<3>(idx)));
+            // Transpose: lanes of `lr` are the four red values, and so on.
+            let t0 = _mm_unpacklo_ps(v0, v1);
+            let t1 = _mm_unpacklo_ps(v2, v3);
+            let t2 = _mm_unpackhi_ps(v0, v1);
+            let t3 = _mm_unpackhi_ps(v2, v3);
+            let lr = _mm_movelh_ps(t0, t1);
+            let lg = _mm_movehl_ps(t1, t0);
+            let lb = _mm_movelh_ps(t2, t3);
+            let lm = _mm_movehl_ps(t3, t2);
+            let d0 = _mm_sub_ps(r, lr);
+            let d1 = _mm_sub_ps(g, lg);
+            let d2 = _mm_sub_ps(b, lb);
+            let d = _mm_add_ps(
+                _mm_add_ps(_mm_mul_ps(d0, d0), _mm_mul_ps(d1, d1)),
+                _mm_mul_ps(d2, d2),
+            );
+            let inside = _mm_cmpgt_ps(lm, half);
+            let term = _mm_or_ps(_mm_and_ps(inside, d), _mm_andnot_ps(inside, outside));
+            // In sample order, as the scalar loop adds them.
+            sum += _mm_cvtss_f32(term);
+            sum += _mm_cvtss_f32(_mm_shuffle_ps::<1>(term, term));
+            sum += _mm_cvtss_f32(_mm_shuffle_ps::<2>(term, term));
+            sum += _mm_cvtss_f32(_mm_shuffle_ps::<3>(term, term));
+        }
+        p.sum_scalar(t, quads * 4, sum)
     }
 }
 
@@ -507,10 +620,89 @@ pub(crate) mod tests {
         let p = PairProblem::new(&a, &b, &cfg);
         assert_eq!(p.samples(), 7);
         // Ranks 0, 14, 28, ..., 85 of 100: the first sample is the top-left pixel, the last in row 8.
-        assert_eq!((p.samples[0].x, p.samples[0].y), (-4.5, -4.5));
-        assert_eq!((p.samples[6].x, p.samples[6].y), (0.5, 3.5));
+        assert_eq!((p.xs[0], p.ys[0]), (-4.5, -4.5));
+        assert_eq!((p.xs[6], p.ys[6]), (0.5, 3.5));
         let all = PairProblem::new(&a, &b, &DissimilarityConfig::default());
         assert_eq!(all.samples(), 100);
+    }
+
+    /// The scalar loop, the reference of the SIMD one.
+    pub(crate) fn evaluate_scalar(p: &PairProblem, t: &Transform) -> f32 {
+        (p.sum_scalar(t, 0, 0.0) / p.samples() as f32).sqrt()
+    }
+
+    fn textured(x0: u32, y0: u32, w: usize, h: usize, seed: u32) -> DetectedObject {
+        let m: Vec<Vec<u8>> = (0..h)
+            .map(|y| {
+                (0..w)
+                    .map(|x| ((x * 7 + y * 3 + seed as usize) % 5 != 0) as u8)
+                    .collect()
+            })
+            .collect();
+        object(x0, y0, &rows(&m), |x, y| {
+            let v = x
+                .wrapping_mul(2_654_435_761)
+                .wrapping_add(y.wrapping_mul(40_503) ^ seed);
+            [(v >> 3) as u8, (v >> 11) as u8, (v >> 19) as u8]
+        })
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn simd_evaluate_is_bit_identical_to_scalar(
+            sw in 1usize..19, sh in 1usize..13, bw in 1usize..40, bh in 1usize..30,
+            kx in -3.0f32..3.0, ky in -3.0f32..3.0, dx in -40.0f32..40.0, dy in -40.0f32..40.0,
+            seed in 0u32..1000, samples in 1u32..300,
+        ) {
+            let a = textured(3, 5, sw, sh, seed);
+            let b = textured(40, 9, bw, bh, seed ^ 0x55);
+            let cfg = DissimilarityConfig { max_samples: samples, outside_cost: 0.7 };
+            let p = PairProblem::new(&a, &b, &cfg);
+            let t = Transform { kx, ky, dx, dy };
+            if p.samples() > 0 {
+                proptest::prop_assert_eq!(p.evaluate(&t).to_bits(), evaluate_scalar(&p, &t).to_bits());
+            }
+        }
+    }
+
+    #[test]
+    fn simd_evaluate_handles_extreme_transforms_like_scalar() {
+        let a = textured(0, 0, 11, 7, 3);
+        let b = textured(20, 20, 17, 9, 4);
+        let p = PairProblem::new(&a, &b, &DissimilarityConfig::default());
+        for v in [
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            1e30,
+            -1e30,
+            0.0,
+            -0.0,
+            0.49,
+            0.5,
+        ] {
+            for t in [
+                Transform {
+                    kx: v,
+                    ..Transform::IDENTITY
+                },
+                Transform {
+                    ky: v,
+                    ..Transform::IDENTITY
+                },
+                Transform {
+                    dx: v,
+                    dy: -v,
+                    ..Transform::IDENTITY
+                },
+            ] {
+                assert_eq!(
+                    p.evaluate(&t).to_bits(),
+                    evaluate_scalar(&p, &t).to_bits(),
+                    "{t:?}"
+                );
+            }
+        }
     }
 
     #[test]
