@@ -27,6 +27,7 @@ pub mod matching;
 pub mod object;
 pub mod pipeline;
 pub mod report;
+pub mod resample;
 pub mod segment;
 pub mod shadow;
 pub mod threshold;
