@@ -125,6 +125,33 @@ impl PairProblem {
     /// other than 0 count as object pixels; if a mask and its patch differ in size, only their common
     /// top-left part is used.
     pub fn new(a: &DetectedObject, b: &DetectedObject, cfg: &DissimilarityConfig) -> Self {
+        let mut p = Self::empty();
+        p.prepare(a, b, cfg);
+        p
+    }
+
+    /// A problem with no samples (evaluates to its `outside_cost`, here 1), to be filled by
+    /// [`prepare`](Self::prepare).
+    pub fn empty() -> Self {
+        Self {
+            xs: Vec::new(),
+            ys: Vec::new(),
+            cs: [Vec::new(), Vec::new(), Vec::new()],
+            lut: Vec::new(),
+            stride: 1,
+            bw: 0.0,
+            bh: 0.0,
+            box_x: 0.0,
+            box_y: 0.0,
+            outside_sq: 1.0,
+            outside_cost: 1.0,
+            first_is_smaller: true,
+        }
+    }
+
+    /// Re-prepares this problem for the pair `(a, b)` exactly as [`new`](Self::new) would, reusing
+    /// its buffers (no allocation once they are big enough).
+    pub fn prepare(&mut self, a: &DetectedObject, b: &DetectedObject, cfg: &DissimilarityConfig) {
         let first_is_smaller = a.area_px <= b.area_px;
         let (small, big) = if first_is_smaller { (a, b) } else { (b, a) };
 
@@ -139,9 +166,14 @@ impl PairProblem {
             })
             .sum::<usize>();
         let wanted = count.min(cfg.max_samples.max(1) as usize);
-        let mut xs = Vec::with_capacity(wanted);
-        let mut ys = Vec::with_capacity(wanted);
-        let mut cs: [Vec<f32>; 3] = std::array::from_fn(|_| Vec::with_capacity(wanted));
+        let Self {
+            xs, ys, cs, lut, ..
+        } = self;
+        xs.clear();
+        ys.clear();
+        for plane in cs.iter_mut() {
+            plane.clear();
+        }
         // Sample j takes the pixel of rank floor(j * count / wanted): `next` is the next rank wanted.
         let mut rank = 0usize;
         let mut next = 0usize;
@@ -171,7 +203,8 @@ impl PairProblem {
         // Lookup of the bigger object's box, with a border of "outside" pixels.
         let (bw, bh) = common_size(big);
         let stride = bw as usize + 2;
-        let mut lut = vec![[0.0f32; 4]; stride * (bh as usize + 2)];
+        lut.clear();
+        lut.resize(stride * (bh as usize + 2), [0.0f32; 4]);
         for y in 0..bh {
             let row = &big.mask.row(y)[..bw as usize];
             let out = &mut lut[(y as usize + 1) * stride + 1..][..bw as usize];
@@ -182,20 +215,14 @@ impl PairProblem {
         }
 
         let outside_cost = cfg.outside_cost;
-        Self {
-            xs,
-            ys,
-            cs,
-            lut,
-            stride,
-            bw: bw as f32,
-            bh: bh as f32,
-            box_x: big.centroid.0 - big.bbox.x as f32 + 0.5,
-            box_y: big.centroid.1 - big.bbox.y as f32 + 0.5,
-            outside_sq: outside_cost * outside_cost,
-            outside_cost,
-            first_is_smaller,
-        }
+        self.stride = stride;
+        self.bw = bw as f32;
+        self.bh = bh as f32;
+        self.box_x = big.centroid.0 - big.bbox.x as f32 + 0.5;
+        self.box_y = big.centroid.1 - big.bbox.y as f32 + 0.5;
+        self.outside_sq = outside_cost * outside_cost;
+        self.outside_cost = outside_cost;
+        self.first_is_smaller = first_is_smaller;
     }
 
     /// Whether the first object given to [`new`](Self::new) is the one mapped by the transform
@@ -703,6 +730,20 @@ pub(crate) mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn prepare_reuses_buffers_like_new() {
+        let a = textured(3, 5, 13, 9, 1);
+        let b = textured(40, 9, 20, 14, 2);
+        let c = textured(0, 0, 6, 4, 3);
+        let cfg = DissimilarityConfig::default();
+        let mut p = PairProblem::empty();
+        assert_eq!(p.evaluate(&Transform::IDENTITY), 1.0);
+        p.prepare(&a, &b, &cfg);
+        assert_eq!(p, PairProblem::new(&a, &b, &cfg));
+        p.prepare(&b, &c, &cfg);
+        assert_eq!(p, PairProblem::new(&b, &c, &cfg));
     }
 
     #[test]

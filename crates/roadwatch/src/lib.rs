@@ -11,6 +11,9 @@
 //! 4. segmentation and GA-based dissimilarity — [`segment`], [`dissimilarity`], [`ga`];
 //! 5. matching — [`matching`]; tracks and counting lines — [`track`], [`count`];
 //! 6. selective background update — [`background`].
+//!
+//! Frames much wider than the paper's are first box-averaged to the processing scale —
+//! [`resample`], [`pipeline::InputConfig`]; outputs stay in input pixels.
 #![deny(missing_docs)]
 
 pub mod background;

@@ -96,37 +96,42 @@ fn box_row<const F: usize>(rows: &[u8], stride: usize, out: &mut [u8]) {
     }
 }
 
-/// Replicates every pixel of `src` into a `factor x factor` block of `dst`, which must be
-/// `factor` times as big in each direction (for display of processed-size images). Factor 1 copies.
+/// Checks that `dst` is `factor` times `src` in each direction, plus at most `factor - 1` pixels (the
+/// remainder [`downscale_box`] leaves out); returns the factor clamped to 1..=[`MAX_FACTOR`].
+fn check_upscaled(src: (u32, u32), factor: u32, dst: (u32, u32)) -> Result<u32, FrameError> {
+    let f = factor.clamp(1, MAX_FACTOR);
+    let fits = |s: u32, d: u32| d >= s.saturating_mul(f) && d / f == s;
+    if fits(src.0, dst.0) && fits(src.1, dst.1) {
+        Ok(f)
+    } else {
+        check_same_size((src.0.saturating_mul(f), src.1.saturating_mul(f)), dst)?;
+        Ok(f)
+    }
+}
+
+/// Replicates every pixel of `src` into a `factor x factor` block of `dst` (for display of
+/// processed-size images at the input size). `dst` may be up to `factor - 1` pixels bigger than
+/// `factor` times `src` in each direction, like the input `src` was reduced from: the extra columns
+/// and rows repeat the last ones. Factor 1 copies.
 ///
 /// # Errors
-/// [`FrameError`] if `dst` has the wrong size.
+/// [`FrameError::SizeMismatch`] if `dst` has another size.
 pub fn upscale_nearest<T: Copy + Default>(
     src: &Plane<T>,
     factor: u32,
     dst: &mut Plane<T>,
 ) -> Result<(), FrameError> {
-    let f = factor.max(1);
-    check_same_size(
-        (
-            src.width().saturating_mul(f),
-            src.height().saturating_mul(f),
-        ),
-        dst.size(),
-    )?;
-    let (w, f) = (src.width() as usize, f as usize);
-    if w == 0 {
+    let f = check_upscaled(src.size(), factor, dst.size())? as usize;
+    let (sw, sh) = (src.width() as usize, src.height() as usize);
+    let dw = dst.width() as usize;
+    if sw == 0 || sh == 0 {
         return Ok(());
     }
     let src = src.as_raw();
-    for (y, out_rows) in dst.as_raw_mut().chunks_exact_mut(w * f * f).enumerate() {
-        let row = &src[y * w..(y + 1) * w];
-        let (first, rest) = out_rows.split_at_mut(w * f);
-        for (o, &v) in first.chunks_exact_mut(f).zip(row) {
-            o.fill(v);
-        }
-        for r in rest.chunks_exact_mut(w * f) {
-            r.copy_from_slice(first);
+    for (y, out) in dst.as_raw_mut().chunks_exact_mut(dw).enumerate() {
+        let row = &src[(y / f).min(sh - 1) * sw..][..sw];
+        for (x, o) in out.iter_mut().enumerate() {
+            *o = row[(x / f).min(sw - 1)];
         }
     }
     Ok(())
@@ -135,35 +140,21 @@ pub fn upscale_nearest<T: Copy + Default>(
 /// [`upscale_nearest`] for RGB frames.
 ///
 /// # Errors
-/// [`FrameError`] if `dst` has the wrong size.
+/// [`FrameError::SizeMismatch`] if `dst` has the wrong size.
 pub fn upscale_rgb_nearest(
     src: &RgbFrame,
     factor: u32,
     dst: &mut RgbFrame,
 ) -> Result<(), FrameError> {
-    let f = factor.max(1);
-    check_same_size(
-        (
-            src.width().saturating_mul(f),
-            src.height().saturating_mul(f),
-        ),
-        dst.size(),
-    )?;
-    let (w, f) = (src.width() as usize, f as usize);
-    if w == 0 {
-        return Ok(());
-    }
+    let f = check_upscaled(src.size(), factor, dst.size())? as usize;
+    let (sw, sh) = (src.width() as usize, src.height() as usize);
+    let dw = dst.width() as usize;
     let src = src.as_raw();
-    for (y, out_rows) in dst.as_raw_mut().chunks_exact_mut(w * 3 * f * f).enumerate() {
-        let row = &src[y * w * 3..(y + 1) * w * 3];
-        let (first, rest) = out_rows.split_at_mut(w * 3 * f);
-        for (o, px) in first.chunks_exact_mut(3 * f).zip(row.chunks_exact(3)) {
-            for p in o.chunks_exact_mut(3) {
-                p.copy_from_slice(px);
-            }
-        }
-        for r in rest.chunks_exact_mut(w * 3 * f) {
-            r.copy_from_slice(first);
+    for (y, out) in dst.as_raw_mut().chunks_exact_mut(dw * 3).enumerate() {
+        let row = &src[(y / f).min(sh - 1) * sw * 3..][..sw * 3];
+        for (x, o) in out.chunks_exact_mut(3).enumerate() {
+            let i = (x / f).min(sw - 1) * 3;
+            o.copy_from_slice(&row[i..i + 3]);
         }
     }
     Ok(())
@@ -259,6 +250,14 @@ mod tests {
         upscale_nearest(&mask, 3, &mut big).unwrap();
         assert_eq!(big.row(2), &[0, 0, 0, 1, 1, 1]);
         assert!(upscale_nearest(&mask, 2, &mut big).is_err());
+        // Up to factor - 1 extra columns and rows repeat the last ones.
+        let mut bigger = Plane::<u8>::new(8, 5);
+        upscale_nearest(&mask, 3, &mut bigger).unwrap();
+        assert_eq!(bigger.row(4), &[0, 0, 0, 1, 1, 1, 1, 1]);
+        assert!(upscale_nearest(&mask, 3, &mut Plane::<u8>::new(9, 3)).is_err());
+        let mut rgb = RgbFrame::new(17, 11);
+        upscale_rgb_nearest(&src, 3, &mut rgb).unwrap();
+        assert_eq!(rgb.pixel(16, 10), src.pixel(4, 2));
     }
 
     #[test]
