@@ -1,14 +1,19 @@
 //! `roadwatch bench`: frames per second of the detection stages and of the whole pipeline at three
-//! sizes (frames already in memory), with 1 and 2 threads; end to end with decoding for the MP4 files
-//! in ../shared/data/video; GA evaluations per second; peak memory. Prints a table.
+//! sizes (frames already in memory), with 1 and 2 threads, and with 2 threads overlapping the
+//! detection of a frame with the association of the previous one ("overlap", as `roadwatch run`
+//! does); end to end with decoding for the MP4 files in ../shared/data/video ("e2e", at the default
+//! processing scale `s=auto(factor)`, and the 1080p file also at `s=1`; with "overlap" decoding runs
+//! on its own thread too); decoding alone at 1080p; GA evaluations per second; peak memory. Prints a
+//! table.
 
+use super::run::Decoder;
 use crate::args::BenchArgs;
 use crate::exit::Exit;
 use anyhow::Result;
 use roadwatch::FrameMeta;
 use roadwatch::RgbFrame;
 use roadwatch::detect::Detector;
-use roadwatch::pipeline::{Pipeline, PipelineConfig};
+use roadwatch::pipeline::{Pipeline, PipelineConfig, ProcessingScale};
 use roadwatch_testkit::{Scene, SceneConfig};
 use std::time::Instant;
 
@@ -50,12 +55,13 @@ fn detection_fps(frames: &[RgbFrame], total: u32) -> Result<f64> {
     Ok(total as f64 / t0.elapsed().as_secs_f64())
 }
 
-fn pipeline_fps(frames: &[RgbFrame], total: u32) -> Result<(f64, f64)> {
+fn pipeline_fps(frames: &[RgbFrame], total: u32, overlap: bool) -> Result<(f64, f64)> {
     let mut p = Pipeline::new(PipelineConfig::default())?;
     p.process(FrameMeta::default(), &frames[0])?;
     let t0 = Instant::now();
     // Frames are taken in order, forwards then backwards, so motion stays continuous.
     let n = frames.len();
+    let mut pending = None;
     for i in 0..total as usize {
         let k = i % (2 * n - 2);
         let k = if k < n { k } else { 2 * n - 2 - k };
@@ -63,10 +69,63 @@ fn pipeline_fps(frames: &[RgbFrame], total: u32) -> Result<(f64, f64)> {
             index: i as u64 + 1,
             pts_seconds: (i + 1) as f64 / 30.0,
         };
-        std::hint::black_box(p.process(meta, &frames[k])?);
+        if overlap {
+            let (report, detected) = p.process_overlapped(pending.take(), meta, &frames[k]);
+            std::hint::black_box(report);
+            pending = Some(detected?);
+        } else {
+            std::hint::black_box(p.process(meta, &frames[k])?);
+        }
+    }
+    if let Some(d) = pending {
+        std::hint::black_box(p.associate(d));
     }
     let secs = t0.elapsed().as_secs_f64();
     Ok((total as f64 / secs, p.stats().ga_evaluations as f64 / secs))
+}
+
+/// End to end over an MP4 file: decoding (on its own thread when `overlap`, as `roadwatch run`
+/// does) and the pipeline at `scale`; returns the fps and the factor used.
+fn e2e_fps(path: &std::path::Path, scale: ProcessingScale, overlap: bool) -> Result<(f64, u32)> {
+    let src = roadwatch_io::source::open_source(&path.display().to_string())?;
+    let mut cfg = PipelineConfig::default();
+    cfg.input.scale = scale;
+    let mut p = Pipeline::new(cfg)?;
+    let t0 = Instant::now();
+    let mut n = 0u64;
+    if overlap {
+        let mut frames = Decoder::spawn(src)?;
+        let mut pending = None;
+        while let Some(f) = frames.next()? {
+            let (report, detected) = p.process_overlapped(pending.take(), f.meta, &f.image);
+            std::hint::black_box(report);
+            pending = Some(detected?);
+            n += 1;
+        }
+        if let Some(d) = pending {
+            std::hint::black_box(p.associate(d));
+        }
+        frames.finish();
+    } else {
+        let mut src = src;
+        while let Some(f) = src.next_frame()? {
+            std::hint::black_box(p.process(f.meta, &f.image)?);
+            n += 1;
+        }
+    }
+    Ok((n as f64 / t0.elapsed().as_secs_f64(), p.scale()))
+}
+
+/// Decoding alone (H.264 to RGB), frames per second.
+fn decode_fps(path: &std::path::Path) -> Result<f64> {
+    let mut src = roadwatch_io::source::open_source(&path.display().to_string())?;
+    let t0 = Instant::now();
+    let mut n = 0u64;
+    while let Some(f) = src.next_frame()? {
+        std::hint::black_box(f);
+        n += 1;
+    }
+    Ok(n as f64 / t0.elapsed().as_secs_f64())
 }
 
 /// Current resident set size of this process in MiB (Linux `VmRSS`), if known.
@@ -122,7 +181,7 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
         &[(320, 240), (1280, 720), (1920, 1080)]
     };
     println!(
-        "{:<22} {:>10} {:>14} {:>14} {:>14}",
+        "{:<34} {:>8} {:>10} {:>10} {:>12}",
         "workload", "threads", "fps", "ms/frame", "GA evals/s"
     );
     for &(w, h) in sizes {
@@ -135,7 +194,7 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
         for threads in [1, 2] {
             let fps = in_pool(threads, || detection_fps(&frames, total))??;
             println!(
-                "{:<22} {:>10} {:>14.0} {:>14.3} {:>14}",
+                "{:<34} {:>8} {:>10.0} {:>10.3} {:>12}",
                 format!("detection {w}x{h}"),
                 threads,
                 fps,
@@ -143,11 +202,12 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
                 "-"
             );
         }
-        for threads in [1, 2] {
-            let (fps, evals) = in_pool(threads, || pipeline_fps(&frames, total))??;
+        for (threads, overlap) in [(1, false), (2, false), (2, true)] {
+            let (fps, evals) = in_pool(threads, || pipeline_fps(&frames, total, overlap))??;
+            let label = if overlap { " overlap" } else { "" };
             println!(
-                "{:<22} {:>10} {:>14.0} {:>14.3} {:>14.0}",
-                format!("pipeline {w}x{h}"),
+                "{:<34} {:>8} {:>10.0} {:>10.3} {:>12.0}",
+                format!("pipeline {w}x{h}{label}"),
                 threads,
                 fps,
                 1000.0 / fps,
@@ -164,47 +224,64 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
                 &highway.join(format!("in{i:06}.jpg")),
             )?);
         }
-        for threads in [1, 2] {
-            let (fps, evals) = in_pool(threads, || pipeline_fps(&frames, args.frames * 4))??;
+        for (threads, overlap) in [(1, false), (2, false), (2, true)] {
+            let (fps, evals) =
+                in_pool(threads, || pipeline_fps(&frames, args.frames * 4, overlap))??;
+            let label = if overlap { " overlap" } else { "" };
             println!(
-                "{:<22} {:>10} {:>14.0} {:>14.3} {:>14.0}",
-                "pipeline highway",
+                "{:<34} {:>8} {:>10.0} {:>10.3} {:>12.0}",
+                format!("pipeline highway{label}"),
                 threads,
                 fps,
                 1000.0 / fps,
                 evals
             );
         }
-        for file in [
-            "highway_baseline.mp4",
-            "highway_high.mp4",
-            "highway_1080p_high.mp4",
+        drop(frames);
+        for (file, scale) in [
+            ("highway_baseline.mp4", ProcessingScale::Auto),
+            ("highway_high.mp4", ProcessingScale::Auto),
+            ("highway_1080p_high.mp4", ProcessingScale::Auto),
+            ("highway_1080p_high.mp4", ProcessingScale::Factor(1)),
         ] {
             let path = std::path::Path::new(data).join("video").join(file);
             if !path.exists() {
                 continue;
             }
-            for threads in [1, 2] {
-                let fps = in_pool(threads, || -> Result<f64> {
-                    let mut src = roadwatch_io::source::open_source(&path.display().to_string())?;
-                    let mut p = Pipeline::new(PipelineConfig::default())?;
-                    let t0 = Instant::now();
-                    let mut n = 0u64;
-                    while let Some(f) = src.next_frame()? {
-                        std::hint::black_box(p.process(f.meta, &f.image)?);
-                        n += 1;
-                    }
-                    Ok(n as f64 / t0.elapsed().as_secs_f64())
-                })??;
+            let scale_label = match scale {
+                ProcessingScale::Auto => "auto".to_string(),
+                ProcessingScale::Factor(f) => f.to_string(),
+            };
+            let mut rows = vec![(1, false), (2, false), (2, true)];
+            if scale == ProcessingScale::Factor(1) {
+                rows = vec![(2, true)];
+            }
+            for (threads, overlap) in rows {
+                let (fps, factor) = in_pool(threads, || e2e_fps(&path, scale, overlap))??;
+                let label = if overlap { " overlap" } else { "" };
                 println!(
-                    "{:<22} {:>10} {:>14.0} {:>14.3} {:>14}",
-                    format!("decode+run {file}"),
+                    "{:<34} {:>8} {:>10.0} {:>10.3} {:>12}",
+                    format!("e2e {file} s={scale_label}({factor}){label}"),
                     threads,
                     fps,
                     1000.0 / fps,
                     "-"
                 );
             }
+        }
+        let path = std::path::Path::new(data)
+            .join("video")
+            .join("highway_1080p_high.mp4");
+        if path.exists() {
+            let fps = decode_fps(&path)?;
+            println!(
+                "{:<34} {:>8} {:>10.0} {:>10.3} {:>12}",
+                "decode only highway_1080p_high.mp4",
+                1,
+                fps,
+                1000.0 / fps,
+                "-"
+            );
         }
     } else {
         println!(

@@ -6,12 +6,16 @@ use crate::exit::{Exit, WithExit};
 use crate::summary::{RunSummary, print_summary};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use roadwatch::pipeline::{Pipeline, PipelineConfig};
+use roadwatch::pipeline::{Detected, Pipeline, PipelineConfig, PipelineError};
+use roadwatch::resample::{upscale_nearest, upscale_rgb_nearest};
+use roadwatch::{FrameReport, Mask, RgbFrame};
 use roadwatch_io::render::{Annotator, FrameWriter, Mp4Writer, PngSequenceWriter};
 use roadwatch_io::sink::export::CsvJsonSink;
 use roadwatch_io::sink::sqlite::SqliteStore;
 use roadwatch_io::sink::{MultiSink, RunEnd, RunInfo, RunStatus, Sink};
-use roadwatch_io::source::{DecodeError, FrameSource, SourceOptions, open_source_with};
+use roadwatch_io::source::{
+    DecodeError, FrameSource, SourceFrame, SourceOptions, open_source_with,
+};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -87,7 +91,7 @@ fn create_out_dir(out: &Path) -> Result<()> {
 /// Runs the pipeline over a whole input and stores everything.
 pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> {
     let started = Instant::now();
-    let mut source: Box<dyn FrameSource> = open_source_with(
+    let source: Box<dyn FrameSource> = open_source_with(
         &opts.input,
         &SourceOptions {
             image_fps: opts.fps,
@@ -163,16 +167,24 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
     let mut summary = RunSummary::new(&opts.input, &opts.out, &db_path);
     let mut failure: Option<anyhow::Error> = None;
     let mut processing = std::time::Duration::ZERO;
+    // Rendering and mask files need the detector's images of the frame being reported, so they
+    // process one frame at a time; otherwise detection of frame t + 1 overlaps the association of
+    // frame t (identical reports).
+    let overlap = opts.render.is_none() && !opts.masks;
+    let mut pending: Option<Detected> = None;
+    // Frames handed to the pipeline successfully (with `overlap`, one more than reported).
+    let mut processed = 0u64;
+    let mut frames = Decoder::spawn(source).exit(Exit::Input)?;
 
     loop {
         if interrupted.load(Ordering::SeqCst) {
             summary.interrupted = true;
             break;
         }
-        if opts.max_frames.is_some_and(|m| summary.frames >= m) {
+        if opts.max_frames.is_some_and(|m| processed >= m) {
             break;
         }
-        let frame = match source.next_frame() {
+        let frame = match frames.next() {
             Ok(Some(f)) => f,
             Ok(None) => break,
             Err(e) if e.is_recoverable() => {
@@ -180,7 +192,7 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
                 summary.skipped += 1;
                 let index = match &e {
                     DecodeError::CorruptFrame { index, .. } => *index,
-                    _ => summary.frames + summary.skipped,
+                    _ => processed + summary.skipped,
                 };
                 sinks
                     .skipped_frame(index, &e.to_string())
@@ -193,37 +205,67 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
             }
         };
         let t0 = Instant::now();
+        let frame_error = |e: PipelineError| {
+            anyhow::Error::new(e).context(format!("{}: frame {}", opts.input, frame.meta.index))
+        };
+        if overlap {
+            let (report, detected) =
+                pipeline.process_overlapped(pending.take(), frame.meta, &frame.image);
+            processing += t0.elapsed();
+            if let Some(report) = report {
+                if let Err(e) = deliver(&report, &mut summary, &mut sinks) {
+                    failure = Some(e);
+                    break;
+                }
+            }
+            match detected {
+                Ok(d) => pending = Some(d),
+                Err(e) => {
+                    failure = Some(frame_error(e));
+                    break;
+                }
+            }
+            processed += 1;
+            bar.inc(1);
+            continue;
+        }
         let report = match pipeline.process(frame.meta, &frame.image) {
             Ok(r) => r,
             Err(e) => {
-                failure = Some(
-                    anyhow::Error::new(e)
-                        .context(format!("{}: frame {}", opts.input, frame.meta.index)),
-                );
+                failure = Some(frame_error(e));
                 break;
             }
         };
         processing += t0.elapsed();
-        summary.add_frame(&report);
-        if let Err(e) = sinks.frame(&report) {
-            failure = Some(anyhow::Error::new(Tagged::output(e)));
+        processed += 1;
+        if let Err(e) = deliver(&report, &mut summary, &mut sinks) {
+            failure = Some(e);
             break;
         }
         if opts.masks {
             if let Some(mask) = pipeline.mask() {
                 let path = masks_dir.join(format!("bin{:06}.png", frame.meta.index + 1));
-                write_mask_png(&path, mask).exit(Exit::Output)?;
+                write_mask_png(&path, &upscaled_mask(mask, pipeline.scale(), &frame.image))
+                    .exit(Exit::Output)?;
             }
         }
         if let Some(annotator) = annotator.as_mut() {
-            let background = pipeline
-                .background_rgb()
-                .unwrap_or_else(|| frame.image.clone());
             let Some(mask) = pipeline.mask() else {
                 continue;
             };
+            let scale = pipeline.scale();
+            let mask = upscaled_mask(mask, scale, &frame.image);
+            let background = match pipeline.background_rgb() {
+                Some(bg) if scale > 1 => {
+                    let mut up = RgbFrame::new(frame.image.width(), frame.image.height());
+                    upscale_rgb_nearest(&bg, scale, &mut up).exit(Exit::Output)?;
+                    up
+                }
+                Some(bg) => bg,
+                None => frame.image.clone(),
+            };
             let composed = annotator
-                .annotate(&frame.image, &background, mask, &report)
+                .annotate(&frame.image, &background, &mask, &report)
                 .exit(Exit::Output)?;
             if writer.is_none() {
                 let path = opts.out.join("annotated.mp4");
@@ -239,6 +281,21 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
         }
         bar.inc(1);
     }
+    // The last frame detected ahead; not after a storage failure (nothing more is stored then).
+    if let Some(d) = pending.take() {
+        let stored_ok = failure
+            .as_ref()
+            .is_none_or(|e| !e.chain().any(|e| e.downcast_ref::<Tagged>().is_some()));
+        if stored_ok {
+            let t0 = Instant::now();
+            let report = pipeline.associate(d);
+            processing += t0.elapsed();
+            if let Err(e) = deliver(&report, &mut summary, &mut sinks) {
+                failure.get_or_insert(e);
+            }
+        }
+    }
+    frames.finish();
     bar.finish_and_clear();
 
     if let Some(bg) = pipeline.background_rgb() {
@@ -288,6 +345,102 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
 }
 
 use crate::exit::Tagged;
+
+/// Adds one report to the summary and the sinks.
+fn deliver(
+    report: &FrameReport,
+    summary: &mut RunSummary,
+    sinks: &mut MultiSink,
+) -> Result<(), anyhow::Error> {
+    summary.add_frame(report);
+    sinks
+        .frame(report)
+        .map_err(|e| anyhow::Error::new(Tagged::output(e)))
+}
+
+/// A processed-size mask at the input frame's size (nearest neighbour), for display and files.
+fn upscaled_mask(mask: &Mask, scale: u32, frame: &RgbFrame) -> Mask {
+    if scale <= 1 {
+        return mask.clone();
+    }
+    let mut up = Mask::new(frame.width(), frame.height());
+    // The input is `scale` times the mask plus a remainder below `scale`, so this cannot fail.
+    if upscale_nearest(mask, scale, &mut up).is_err() {
+        return mask.clone();
+    }
+    up
+}
+
+/// Item the decoding thread sends.
+type Decoded = Result<Option<SourceFrame>, DecodeError>;
+
+/// Frames decoded ahead on their own thread, through a bounded channel, in the source's order and
+/// with its errors unchanged.
+pub(crate) struct Decoder {
+    rx: Option<std::sync::mpsc::Receiver<Decoded>>,
+    handle: Option<std::thread::JoinHandle<()>>,
+    done: bool,
+}
+
+/// Frames decoded ahead of processing (roadwatch choice: enough to absorb the decoder's jitter;
+/// each 1080p frame is 6 MB).
+const DECODE_AHEAD_FRAMES: usize = 3;
+
+impl Decoder {
+    pub(crate) fn spawn(mut source: Box<dyn FrameSource>) -> Result<Self> {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Decoded>(DECODE_AHEAD_FRAMES);
+        let handle = std::thread::Builder::new()
+            .name("roadwatch-decode".into())
+            .spawn(move || {
+                loop {
+                    let item = source.next_frame();
+                    let last = match &item {
+                        Ok(None) => true,
+                        Ok(Some(_)) => false,
+                        Err(e) => !e.is_recoverable(),
+                    };
+                    if tx.send(item).is_err() || last {
+                        break;
+                    }
+                }
+            });
+        Ok(Self {
+            rx: Some(rx),
+            handle: Some(handle.context("cannot start the decoding thread")?),
+            done: false,
+        })
+    }
+
+    /// The source's next item; `Ok(None)` once the stream (or the thread) ended.
+    pub(crate) fn next(&mut self) -> Decoded {
+        if self.done {
+            return Ok(None);
+        }
+        match self.rx.as_ref().map(|rx| rx.recv()) {
+            Some(Ok(item)) => {
+                if matches!(&item, Ok(None)) || matches!(&item, Err(e) if !e.is_recoverable()) {
+                    self.done = true;
+                }
+                item
+            }
+            _ => {
+                self.done = true;
+                Ok(None)
+            }
+        }
+    }
+
+    /// Stops reading: the thread ends at its next send. Waits for it only if the stream was read
+    /// to its end (a live source could block it in a read forever).
+    pub(crate) fn finish(&mut self) {
+        self.rx = None;
+        if let Some(h) = self.handle.take() {
+            if self.done {
+                let _ = h.join();
+            }
+        }
+    }
+}
 
 impl Tagged {
     fn output(e: impl Into<anyhow::Error>) -> Self {

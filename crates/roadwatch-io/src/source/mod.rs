@@ -73,8 +73,9 @@ pub struct SourceInfo {
     pub frame_count: Option<u64>,
 }
 
-/// A source of frames, read one at a time.
-pub trait FrameSource {
+/// A source of frames, read one at a time. Sources are `Send` so that decoding can run on its own
+/// thread.
+pub trait FrameSource: Send {
     /// What was learned when the source was opened.
     fn info(&self) -> &SourceInfo;
 
