@@ -253,10 +253,40 @@ impl PairProblem {
             // SAFETY: `sse2::sum` only needs SSE2, which this build enables statically (the cfg
             // above; it is part of the x86-64 baseline).
             #[allow(unsafe_code)]
-            let sum = unsafe { sse2::sum(self, t) };
+            let [sum] = unsafe { sse2::sum(self, &[*t]) };
             return (sum / n as f32).sqrt();
         }
         (self.sum_scalar(t, 0, 0.0) / n as f32).sqrt()
+    }
+
+    /// [`evaluate`](Self::evaluate) of every transform of `ts` into `out` (same length; extra
+    /// entries of either are ignored), bit-identical to it; on x86-64 four transforms share each
+    /// pass over the samples, which is faster than four calls.
+    pub fn evaluate_many(&self, ts: &[Transform], out: &mut [f32]) {
+        let n = self.xs.len();
+        let len = ts.len().min(out.len());
+        let (ts, out) = (&ts[..len], &mut out[..len]);
+        #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+        if n > 0 && sse2::usable(self) {
+            let mut ts4 = ts.chunks_exact(4);
+            let mut out4 = out.chunks_exact_mut(4);
+            for (t, o) in (&mut ts4).zip(&mut out4) {
+                let t: [Transform; 4] = [t[0], t[1], t[2], t[3]];
+                // SAFETY: as in `evaluate`.
+                #[allow(unsafe_code)]
+                let sums = unsafe { sse2::sum(self, &t) };
+                for (o, s) in o.iter_mut().zip(sums) {
+                    *o = (s / n as f32).sqrt();
+                }
+            }
+            for (t, o) in ts4.remainder().iter().zip(out4.into_remainder()) {
+                *o = self.evaluate(t);
+            }
+            return;
+        }
+        for (t, o) in ts.iter().zip(out.iter_mut()) {
+            *o = self.evaluate(t);
+        }
     }
 
     /// Mapped lookup index of sample `i` under the transform's offsets and scales.
@@ -299,20 +329,19 @@ mod sse2 {
         p.stride < 1 << 15 && p.lut.len() / p.stride < 1 << 15
     }
 
-    /// [`PairProblem::sum_scalar`] from sample 0, four samples at a time; bit-identical to it.
-    /// Needs [`usable`].
+    /// [`PairProblem::sum_scalar`] from sample 0 for each of the `N` transforms, four samples at a
+    /// time; bit-identical to it. The `N` running sums are independent chains, so several
+    /// transforms cost less than one after the other. Needs [`usable`].
     #[target_feature(enable = "sse2")]
-    pub(super) fn sum(p: &PairProblem, t: &Transform) -> f32 {
+    pub(super) fn sum<const N: usize>(p: &PairProblem, ts: &[Transform; N]) -> [f32; N] {
         let n = p.xs.len();
         let quads = n / 4;
-        let ox = p.box_x + t.dx;
-        let oy = p.box_y + t.dy;
         let lut = &p.lut[..];
         let [c0, c1, c2] = &p.cs;
-        let kx = _mm_set1_ps(t.kx);
-        let ky = _mm_set1_ps(t.ky);
-        let vox = _mm_set1_ps(ox);
-        let voy = _mm_set1_ps(oy);
+        let kx = ts.map(|t| _mm_set1_ps(t.kx));
+        let ky = ts.map(|t| _mm_set1_ps(t.ky));
+        let vox = ts.map(|t| _mm_set1_ps(p.box_x + t.dx));
+        let voy = ts.map(|t| _mm_set1_ps(p.box_y + t.dy));
         let lo = _mm_set1_ps(-1.0);
         let one = _mm_set1_ps(1.0);
         let half = _mm_set1_ps(0.5);
@@ -321,7 +350,7 @@ mod sse2 {
         let outside = _mm_set1_ps(p.outside_sq);
         // 16-bit pairs (ix, iy) times (1, stride), summed per 32-bit lane: ix + iy * stride.
         let madd = _mm_set1_epi32(1 | ((p.stride as i32) << 16));
-        let mut sum = 0.0f32;
+        let mut sums = [0.0f32; N];
         let load = |v: &[f32], o: usize| -> __m128 {
             let a: [f32; 4] = v[o..o + 4].try_into().unwrap_or([0.0; 4]);
             _mm_set_ps(a[3], a[2], a[1], a[0])
@@ -330,54 +359,74 @@ mod sse2 {
             let [r, g, b, m] = lut[i as usize];
             _mm_set_ps(m, b, g, r)
         };
+        let mut terms = [_mm_setzero_ps(); N];
         for q in 0..quads {
             let o = q * 4;
             let (x, y) = (load(&p.xs, o), load(&p.ys, o));
             let (r, g, b) = (load(c0, o), load(c1, o), load(c2, o));
-            // Same operations as `PairProblem::index`; maxps returns its second operand for a NaN
-            // first one, like f32::max(NaN, -1) = -1.
-            let fx = _mm_add_ps(
-                _mm_min_ps(_mm_max_ps(_mm_add_ps(_mm_mul_ps(kx, x), vox), lo), wmax),
-                one,
-            );
-            let fy = _mm_add_ps(
-                _mm_min_ps(_mm_max_ps(_mm_add_ps(_mm_mul_ps(ky, y), voy), lo), hmax),
-                one,
-            );
-            let packed = _mm_or_si128(
-                _mm_cvttps_epi32(fx),
-                _mm_slli_epi32(_mm_cvttps_epi32(fy), 16),
-            );
-            let idx = _mm_madd_epi16(packed, madd);
-            let v0 = pixel(_mm_cvtsi128_si32(idx));
-            let v1 = pixel(_mm_cvtsi128_si32(_mm_shuffle_epi32::<1>(idx)));
-            let v2 = pixel(_mm_cvtsi128_si32(_mm_shuffle_epi32::<2>(idx)));
-            let v3 = pixel(_mm_cvtsi128_si32(_mm_shuffle_epi32::<3>(idx)));
-            // Transpose: lanes of `lr` are the four red values, and so on.
-            let t0 = _mm_unpacklo_ps(v0, v1);
-            let t1 = _mm_unpacklo_ps(v2, v3);
-            let t2 = _mm_unpackhi_ps(v0, v1);
-            let t3 = _mm_unpackhi_ps(v2, v3);
-            let lr = _mm_movelh_ps(t0, t1);
-            let lg = _mm_movehl_ps(t1, t0);
-            let lb = _mm_movelh_ps(t2, t3);
-            let lm = _mm_movehl_ps(t3, t2);
-            let d0 = _mm_sub_ps(r, lr);
-            let d1 = _mm_sub_ps(g, lg);
-            let d2 = _mm_sub_ps(b, lb);
-            let d = _mm_add_ps(
-                _mm_add_ps(_mm_mul_ps(d0, d0), _mm_mul_ps(d1, d1)),
-                _mm_mul_ps(d2, d2),
-            );
-            let inside = _mm_cmpgt_ps(lm, half);
-            let term = _mm_or_ps(_mm_and_ps(inside, d), _mm_andnot_ps(inside, outside));
-            // In sample order, as the scalar loop adds them.
-            sum += _mm_cvtss_f32(term);
-            sum += _mm_cvtss_f32(_mm_shuffle_ps::<1>(term, term));
-            sum += _mm_cvtss_f32(_mm_shuffle_ps::<2>(term, term));
-            sum += _mm_cvtss_f32(_mm_shuffle_ps::<3>(term, term));
+            for j in 0..N {
+                // Same operations as `PairProblem::index`; maxps returns its second operand for a
+                // NaN first one, like f32::max(NaN, -1) = -1.
+                let fx = _mm_add_ps(
+                    _mm_min_ps(
+                        _mm_max_ps(_mm_add_ps(_mm_mul_ps(kx[j], x), vox[j]), lo),
+                        wmax,
+                    ),
+                    one,
+                );
+                let fy = _mm_add_ps(
+                    _mm_min_ps(
+                        _mm_max_ps(_mm_add_ps(_mm_mul_ps(ky[j], y), voy[j]), lo),
+                        hmax,
+                    ),
+                    one,
+                );
+                let packed = _mm_or_si128(
+                    _mm_cvttps_epi32(fx),
+                    _mm_slli_epi32(_mm_cvttps_epi32(fy), 16),
+                );
+                let idx = _mm_madd_epi16(packed, madd);
+                let v0 = pixel(_mm_cvtsi128_si32(idx));
+                let v1 = pixel(_mm_cvtsi128_si32(_mm_shuffle_epi32::<1>(idx)));
+                let v2 = pixel(_mm_cvtsi128_si32(_mm_shuffle_epi32::<2>(idx)));
+                let v3 = pixel(_mm_cvtsi128_si32(_mm_shuffle_epi32::<3>(idx)));
+                // Transpose: lanes of `lr` are the four red values, and so on.
+                let t0 = _mm_unpacklo_ps(v0, v1);
+                let t1 = _mm_unpacklo_ps(v2, v3);
+                let t2 = _mm_unpackhi_ps(v0, v1);
+                let t3 = _mm_unpackhi_ps(v2, v3);
+                let lr = _mm_movelh_ps(t0, t1);
+                let lg = _mm_movehl_ps(t1, t0);
+                let lb = _mm_movelh_ps(t2, t3);
+                let lm = _mm_movehl_ps(t3, t2);
+                let d0 = _mm_sub_ps(r, lr);
+                let d1 = _mm_sub_ps(g, lg);
+                let d2 = _mm_sub_ps(b, lb);
+                let d = _mm_add_ps(
+                    _mm_add_ps(_mm_mul_ps(d0, d0), _mm_mul_ps(d1, d1)),
+                    _mm_mul_ps(d2, d2),
+                );
+                let inside = _mm_cmpgt_ps(lm, half);
+                terms[j] = _mm_or_ps(_mm_and_ps(inside, d), _mm_andnot_ps(inside, outside));
+            }
+            // In sample order per transform, as the scalar loop adds them.
+            for j in 0..N {
+                sums[j] += _mm_cvtss_f32(terms[j]);
+            }
+            for j in 0..N {
+                sums[j] += _mm_cvtss_f32(_mm_shuffle_ps::<1>(terms[j], terms[j]));
+            }
+            for j in 0..N {
+                sums[j] += _mm_cvtss_f32(_mm_shuffle_ps::<2>(terms[j], terms[j]));
+            }
+            for j in 0..N {
+                sums[j] += _mm_cvtss_f32(_mm_shuffle_ps::<3>(terms[j], terms[j]));
+            }
         }
-        p.sum_scalar(t, quads * 4, sum)
+        for j in 0..N {
+            sums[j] = p.sum_scalar(&ts[j], quads * 4, sums[j]);
+        }
+        sums
     }
 }
 
@@ -690,6 +739,34 @@ pub(crate) mod tests {
                 proptest::prop_assert_eq!(p.evaluate(&t).to_bits(), evaluate_scalar(&p, &t).to_bits());
             }
         }
+    }
+
+    #[test]
+    fn evaluate_many_is_bit_identical_to_evaluate() {
+        let a = textured(0, 0, 13, 7, 5);
+        let b = textured(20, 20, 19, 11, 6);
+        let p = PairProblem::new(&a, &b, &DissimilarityConfig::default());
+        let ts: Vec<Transform> = (0..11)
+            .map(|i| Transform {
+                kx: 0.8 + 0.05 * i as f32,
+                ky: 1.3 - 0.04 * i as f32,
+                dx: i as f32 - 5.0,
+                dy: if i == 7 {
+                    f32::NAN
+                } else {
+                    2.0 - 0.5 * i as f32
+                },
+            })
+            .collect();
+        let mut out = vec![0.0f32; ts.len()];
+        p.evaluate_many(&ts, &mut out);
+        for (t, o) in ts.iter().zip(&out) {
+            assert_eq!(o.to_bits(), evaluate_scalar(&p, t).to_bits(), "{t:?}");
+        }
+        let empty = PairProblem::empty();
+        let mut one = [0.0f32; 5];
+        empty.evaluate_many(&ts[..5], &mut one);
+        assert_eq!(one, [1.0; 5]);
     }
 
     #[test]

@@ -239,6 +239,10 @@ pub struct GaWorkspace {
     cumulative: Vec<f64>,
     order: Vec<u32>,
     memo: Memo,
+    /// Chromosomes to evaluate together, their transforms and their dissimilarities.
+    batch: Vec<Chromosome>,
+    transforms: Vec<Transform>,
+    values: Vec<f32>,
 }
 
 impl GaWorkspace {
@@ -297,11 +301,15 @@ impl GaWorkspace {
                 self.order.clear();
                 self.order.extend(0..pop as u32);
                 let scores = &self.scores;
-                self.order.sort_by(|&a, &b| {
-                    scores[a as usize]
-                        .total_cmp(&scores[b as usize])
-                        .then(a.cmp(&b))
-                });
+                let by_score = |a: &u32, b: &u32| {
+                    scores[*a as usize]
+                        .total_cmp(&scores[*b as usize])
+                        .then(a.cmp(b))
+                };
+                // A total order (ties by index): selecting then sorting the first `elite` gives
+                // exactly the first `elite` of a full sort.
+                self.order.select_nth_unstable_by(elite - 1, by_score);
+                self.order[..elite].sort_unstable_by(by_score);
                 self.next.extend(
                     self.order[..elite]
                         .iter()
@@ -359,7 +367,9 @@ impl GaWorkspace {
                 SCALE_CODE_MAX,
                 SCALE_CODE_MAX,
             ];
-            let mut step = best;
+            // The neighbours in order; those not in the memo are evaluated together first.
+            let mut neighbours = [Chromosome::default(); 8];
+            let mut count = 0;
             for field in 0..4 {
                 for up in [false, true] {
                     let code = codes[field];
@@ -368,11 +378,23 @@ impl GaWorkspace {
                     }
                     let mut n = codes;
                     n[field] = if up { code + 1 } else { code - 1 };
-                    let nc = Chromosome::encode(n[0], n[1], n[2], n[3]);
-                    let d = self.score(problem, cal, nc, evaluations);
-                    if d < step.0 {
-                        step = (d, nc);
-                    }
+                    neighbours[count] = Chromosome::encode(n[0], n[1], n[2], n[3]);
+                    count += 1;
+                }
+            }
+            self.batch.clear();
+            for &nc in &neighbours[..count] {
+                if self.memo.get(nc).is_none() {
+                    self.memo.insert(nc, f32::NAN);
+                    self.batch.push(nc);
+                }
+            }
+            self.evaluate_batch(problem, cal, evaluations);
+            let mut step = best;
+            for &nc in &neighbours[..count] {
+                let d = self.memo.get(nc).unwrap_or(f32::NAN);
+                if d < step.0 {
+                    step = (d, nc);
                 }
             }
             if step.1 == best.1 {
@@ -383,27 +405,11 @@ impl GaWorkspace {
         best
     }
 
-    /// The dissimilarity of `c`, from the memo or evaluated (and counted).
-    #[inline]
-    fn score(
-        &mut self,
-        problem: &PairProblem,
-        cal: &Calibration,
-        c: Chromosome,
-        evaluations: &mut u32,
-    ) -> f32 {
-        match self.memo.get(c) {
-            Some(d) => d,
-            None => {
-                let d = problem.evaluate(&c.decode(cal));
-                self.memo.insert(c, d);
-                *evaluations += 1;
-                d
-            }
-        }
-    }
-
     /// Scores the current population through the memo and updates the best seen.
+    ///
+    /// The chromosomes not in the memo are evaluated first, together
+    /// ([`PairProblem::evaluate_many`], bit-identical to one at a time), each once; then the
+    /// population is scored in order, so the result is the same as scoring one by one.
     fn score_population(
         &mut self,
         problem: &PairProblem,
@@ -411,15 +417,40 @@ impl GaWorkspace {
         evaluations: &mut u32,
         best: &mut (f32, Chromosome),
     ) {
+        self.batch.clear();
+        for i in 0..self.population.len() {
+            let c = self.population[i];
+            if self.memo.get(c).is_none() {
+                // A placeholder, so that a repeat in this generation is queued once.
+                self.memo.insert(c, f32::NAN);
+                self.batch.push(c);
+            }
+        }
+        self.evaluate_batch(problem, cal, evaluations);
         self.scores.clear();
         for i in 0..self.population.len() {
             let c = self.population[i];
-            let d = self.score(problem, cal, c, evaluations);
+            let d = self.memo.get(c).unwrap_or(f32::NAN);
             if d < best.0 || (d == best.0 && c < best.1) {
                 *best = (d, c);
             }
             self.scores.push(d);
         }
+    }
+
+    /// Evaluates the chromosomes of `batch` (distinct, not in the memo), stores them in the memo
+    /// and counts them.
+    fn evaluate_batch(&mut self, problem: &PairProblem, cal: &Calibration, evaluations: &mut u32) {
+        self.transforms.clear();
+        self.transforms
+            .extend(self.batch.iter().map(|c| c.decode(cal)));
+        self.values.clear();
+        self.values.resize(self.batch.len(), 0.0);
+        problem.evaluate_many(&self.transforms, &mut self.values);
+        for (&c, &d) in self.batch.iter().zip(&self.values) {
+            self.memo.insert(c, d);
+        }
+        *evaluations += self.batch.len() as u32;
     }
 }
 
