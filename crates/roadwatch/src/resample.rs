@@ -68,30 +68,38 @@ pub fn downscale_box(src: &RgbFrame, factor: u32, dst: &mut RgbFrame) -> Result<
     Ok(())
 }
 
-/// One output row from the `F` input rows in `rows` (each `stride` bytes).
+/// One output row from the `F` input rows in `rows` (each `stride` bytes): the rows are first
+/// summed column by column into 16-bit sums (a loop the compiler vectorises), then each output
+/// pixel adds its `F` columns per channel.
 #[inline(always)]
 fn box_row<const F: usize>(rows: &[u8], stride: usize, out: &mut [u8]) {
-    const MAX_W: usize = 256;
+    /// Output pixels per chunk, so that the column sums fit on the stack (12 KiB at F = 8).
+    const CHUNK_PX: usize = 256;
     let n = (F * F) as u32;
-    // Column sums of the F rows, a chunk of output pixels at a time (kept on the stack).
-    let mut sums = [0u32; MAX_W * 3];
-    for (chunk_index, out_chunk) in out.chunks_mut(MAX_W * 3).enumerate() {
-        let x0 = chunk_index * MAX_W * 3 * F;
+    let mut acc = [0u16; CHUNK_PX * 3 * 8];
+    for (chunk_index, out_chunk) in out.chunks_mut(CHUNK_PX * 3).enumerate() {
+        let x0 = chunk_index * CHUNK_PX * 3 * F;
         let len = out_chunk.len() * F;
-        let sums = &mut sums[..out_chunk.len()];
-        sums.fill(0);
-        for r in 0..F {
+        let acc = &mut acc[..len];
+        for (a, &v) in acc.iter_mut().zip(&rows[x0..x0 + len]) {
+            *a = v as u16;
+        }
+        for r in 1..F {
             let row = &rows[r * stride + x0..r * stride + x0 + len];
-            for (s, px) in sums.chunks_exact_mut(3).zip(row.chunks_exact(3 * F)) {
-                for k in 0..F {
-                    s[0] += px[3 * k] as u32;
-                    s[1] += px[3 * k + 1] as u32;
-                    s[2] += px[3 * k + 2] as u32;
-                }
+            for (a, &v) in acc.iter_mut().zip(row) {
+                *a += v as u16;
             }
         }
-        for (o, &s) in out_chunk.iter_mut().zip(sums.iter()) {
-            *o = ((s + n / 2) / n) as u8;
+        for (o, block) in out_chunk.chunks_exact_mut(3).zip(acc.chunks_exact(3 * F)) {
+            let mut s = [0u32; 3];
+            for px in block.chunks_exact(3) {
+                s[0] += px[0] as u32;
+                s[1] += px[1] as u32;
+                s[2] += px[2] as u32;
+            }
+            o[0] = ((s[0] + n / 2) / n) as u8;
+            o[1] = ((s[1] + n / 2) / n) as u8;
+            o[2] = ((s[2] + n / 2) / n) as u8;
         }
     }
 }
