@@ -55,7 +55,9 @@ fn detection_fps(frames: &[RgbFrame], total: u32) -> Result<f64> {
     Ok(total as f64 / t0.elapsed().as_secs_f64())
 }
 
-fn pipeline_fps(frames: &[RgbFrame], total: u32, overlap: bool) -> Result<(f64, f64)> {
+/// The whole pipeline at the default config (processing scale `auto`) over `total` frames; returns
+/// the fps, the GA evaluations per second and the scale factor used.
+fn pipeline_fps(frames: &[RgbFrame], total: u32, overlap: bool) -> Result<(f64, f64, u32)> {
     let mut p = Pipeline::new(PipelineConfig::default())?;
     p.process(FrameMeta::default(), &frames[0])?;
     let t0 = Instant::now();
@@ -81,7 +83,11 @@ fn pipeline_fps(frames: &[RgbFrame], total: u32, overlap: bool) -> Result<(f64, 
         std::hint::black_box(p.associate(d));
     }
     let secs = t0.elapsed().as_secs_f64();
-    Ok((total as f64 / secs, p.stats().ga_evaluations as f64 / secs))
+    Ok((
+        total as f64 / secs,
+        p.stats().ga_evaluations as f64 / secs,
+        p.scale(),
+    ))
 }
 
 /// End to end over an MP4 file: decoding (on its own thread when `overlap`, as `roadwatch run`
@@ -203,11 +209,11 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
             );
         }
         for (threads, overlap) in [(1, false), (2, false), (2, true)] {
-            let (fps, evals) = in_pool(threads, || pipeline_fps(&frames, total, overlap))??;
+            let (fps, evals, factor) = in_pool(threads, || pipeline_fps(&frames, total, overlap))??;
             let label = if overlap { " overlap" } else { "" };
             println!(
                 "{:<34} {:>8} {:>10.0} {:>10.3} {:>12.0}",
-                format!("pipeline {w}x{h}{label}"),
+                format!("pipeline {w}x{h} s=auto({factor}){label}"),
                 threads,
                 fps,
                 1000.0 / fps,
@@ -225,7 +231,7 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
             )?);
         }
         for (threads, overlap) in [(1, false), (2, false), (2, true)] {
-            let (fps, evals) =
+            let (fps, evals, _) =
                 in_pool(threads, || pipeline_fps(&frames, args.frames * 4, overlap))??;
             let label = if overlap { " overlap" } else { "" };
             println!(
