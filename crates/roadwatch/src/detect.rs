@@ -190,7 +190,7 @@ impl Detector {
             } else {
                 apply_threshold(&st.smoothed, t, &mut st.raw)?;
             }
-            suppress_shadows(frame, &st.bg, &mut st.raw, &cfg.shadow)?;
+            suppress_shadows(frame, &st.bg, &st.smoothed, t, &mut st.raw, &cfg.shadow)?;
             clean(&st.raw, &mut st.mask, &cfg.cleaning, scratch)?;
             let objects = segmenter.segment(&st.mask, frame, &cfg.segmentation)?;
             let objects = merge_close_objects(objects, frame, cfg.segmentation.merge_gap_px)?;

@@ -1,54 +1,100 @@
-//! Cast-shadow suppression: a foreground pixel whose colour is a darker copy of the background is
-//! a shadow, not an object (CDnet labels cast shadows as negatives).
+//! Illumination-change (shadow) suppression by texture: a foreground pixel whose neighbourhood in
+//! the frame is a darker (or brighter) copy of the background's is a change of light, not an
+//! object.
 //!
-//! After Horprasert, Harwood and Davis (1999): with `F` the frame colour and `B` the background colour,
-//! the brightness ratio is `alpha = F.B / B.B` (the scale of `B` closest to `F`) and the chromaticity
-//! distortion is `|F - alpha B| / |B|` (how far `F` is from the line through `B`, relative to the
-//! background's brightness). A pixel is a shadow when
-//! `min_brightness_ratio <= alpha <= max_brightness_ratio` and the distortion is at most
-//! `max_chroma_distortion`.
+//! A cast shadow, or the shadow of a swaying tree moving over the road and verge, scales the light
+//! falling on the surface: `F ~ alpha * B` with `alpha` smooth in space, so the frame keeps the
+//! background's local structure (asphalt grain, grass, kerbs). A vehicle replaces that structure
+//! with its own (body, windows, edges). The test is the normalised cross-correlation (NCC) of the
+//! frame's and the background's luminance in a `(2r+1) x (2r+1)` window:
+//!
+//! `ncc = cov(F, B) / (sd(F) sd(B))`, and a pixel is an illumination change when
+//! `ncc >= min_correlation`, `sd(B) >= min_texture` (there is background structure to compare
+//! with, well above the sensor and compression noise: over flat asphalt the NCC is noise and says
+//! nothing) and the window's brightness ratio `alpha = mean(F) / mean(B)` is within
+//! `min_brightness_ratio..=max_brightness_ratio`.
+//!
+//! Where it applies ([`ShadowScope`]): by default only to the pixels the hysteresis added (smoothed
+//! difference below the threshold): weak differences are where a moving shadow's fringe and a
+//! dark-grey vehicle's weakly contrasting body are both found, and where colour tests cannot tell
+//! them apart. Deep cast shadows (10-25% of the road's brightness, as on CDnet highway) have
+//! lost their texture under the noise floor (`alpha * sd(B)` below a grey level); no local test can
+//! separate them from a flat dark vehicle, so the default leaves strong differences alone.
 
 use crate::background::Background;
 use crate::config::{ConfigError, check_range};
-use crate::frame::{FrameError, Mask, RgbFrame, check_same_size};
+use crate::frame::{DiffImage, FrameError, Mask, RgbFrame, check_same_size};
 use serde::{Deserialize, Serialize};
 
-/// Default: shadow suppression off (roadwatch choice, measured on CDnet highway: its hard shadows
-/// keep only 10-25% of the road's brightness, as dark as the dark vehicles and windows, so every
-/// colour test tried (brightness ratio, chromaticity distortion, blue shift) removed more vehicle
-/// pixels than shadow pixels; enabling the values below lowers F from 0.951 to 0.842).
-pub const DEFAULT_SHADOW_ENABLED: bool = false;
-/// Default lowest brightness ratio of a shadow, 0..=1 (roadwatch choice: hard shadows on asphalt
-/// keep about half of the light; darker pixels are left to be objects).
-pub const DEFAULT_MIN_BRIGHTNESS_RATIO: f32 = 0.45;
-/// Default highest brightness ratio of a shadow, 0..=1 (roadwatch choice: a pixel must be at least
-/// 10% darker than the background to count as a shadow).
-pub const DEFAULT_MAX_BRIGHTNESS_RATIO: f32 = 0.9;
-/// Default largest relative chromaticity distortion of a shadow, dimensionless (roadwatch choice:
-/// a shadow keeps the hue of grey asphalt within a few percent; coloured vehicles do not).
-pub const DEFAULT_MAX_CHROMA_DISTORTION: f32 = 0.06;
+/// Which foreground pixels the texture test examines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShadowScope {
+    /// Only the pixels whose smoothed difference is below the threshold (added by the
+    /// hysteresis); cheap, as they are few.
+    #[default]
+    Growth,
+    /// Every foreground pixel (costs a window per foreground pixel).
+    All,
+}
 
-/// Configuration of shadow suppression.
+/// Default: suppression on (roadwatch choice, measured on CDnet highway: F 0.931 -> see
+/// `DEFAULT_MIN_CORRELATION`; the synthetic scenes, whose roads have texture but no shadows, keep
+/// their exact counts and zero identity switches).
+pub const DEFAULT_SHADOW_ENABLED: bool = true;
+/// Default scope of the test (roadwatch choice: the hysteresis growth, see the module doc).
+pub const DEFAULT_SHADOW_SCOPE: ShadowScope = ShadowScope::Growth;
+/// Default half-size of the correlation window, pixels (roadwatch choice: 5x5, 25 samples, small
+/// enough for the shadow ratio to be constant over the window, large enough for the NCC of
+/// unrelated textures to stay mostly below 0.6 (its spread is about `1/sqrt(25) = 0.2`)).
+pub const DEFAULT_WINDOW_RADIUS_PX: u32 = 2;
+/// Default lowest NCC of an illumination change, -1..=1 (roadwatch choice: a shadowed copy of the
+/// background correlates at 0.8-1.0 up to noise; three standard deviations of the NCC of
+/// unrelated 25-sample textures lie at 0.6).
+pub const DEFAULT_MIN_CORRELATION: f32 = 0.6;
+/// Default lowest standard deviation of the background's luminance in the window, grey levels
+/// (roadwatch choice: about three times the sensor and JPEG noise of a settled background
+/// (~1-1.5 grey levels), so that a correlation is a correlation of structure, not of noise).
+pub const DEFAULT_MIN_TEXTURE: f32 = 4.0;
+/// Default lowest brightness ratio `mean(F) / mean(B)` of an illumination change, > 0 (roadwatch
+/// choice: a shadow keeping less than a quarter of the light has lost the background's texture
+/// under the noise anyway: `0.25 * sd(B)` is about a grey level on asphalt).
+pub const DEFAULT_MIN_BRIGHTNESS_RATIO: f32 = 0.25;
+/// Default highest brightness ratio, `min_brightness_ratio..` (roadwatch choice: the reciprocal of
+/// the lowest, `1 / 0.25`: a shadow moving off a surface brightens it by the same factor as it
+/// darkened it).
+pub const DEFAULT_MAX_BRIGHTNESS_RATIO: f32 = 4.0;
+
+/// Configuration of the illumination-change (shadow) suppression.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ShadowConfig {
-    /// Whether shadows are removed from the mask.
+    /// Whether illumination changes are removed from the mask.
     pub enabled: bool,
-    /// Lowest brightness ratio `alpha` of a shadow, 0..=1.
+    /// Which foreground pixels are tested.
+    pub scope: ShadowScope,
+    /// Half-size `r` of the `(2r+1) x (2r+1)` correlation window, 1..=7 pixels.
+    pub window_radius_px: u32,
+    /// Lowest normalised cross-correlation of frame and background, -1..=1.
+    pub min_correlation: f32,
+    /// Lowest standard deviation of the background luminance in the window, 0..=255 grey levels.
+    pub min_texture: f32,
+    /// Lowest brightness ratio `mean(F) / mean(B)` in the window, 0..=1.
     pub min_brightness_ratio: f32,
-    /// Highest brightness ratio `alpha` of a shadow, `min_brightness_ratio..=1`.
+    /// Highest brightness ratio, `min_brightness_ratio..=16`.
     pub max_brightness_ratio: f32,
-    /// Largest chromaticity distortion `|F - alpha B| / |B|` of a shadow, 0..=1.
-    pub max_chroma_distortion: f32,
 }
 
 impl Default for ShadowConfig {
     fn default() -> Self {
         Self {
             enabled: DEFAULT_SHADOW_ENABLED,
+            scope: DEFAULT_SHADOW_SCOPE,
+            window_radius_px: DEFAULT_WINDOW_RADIUS_PX,
+            min_correlation: DEFAULT_MIN_CORRELATION,
+            min_texture: DEFAULT_MIN_TEXTURE,
             min_brightness_ratio: DEFAULT_MIN_BRIGHTNESS_RATIO,
             max_brightness_ratio: DEFAULT_MAX_BRIGHTNESS_RATIO,
-            max_chroma_distortion: DEFAULT_MAX_CHROMA_DISTORTION,
         }
     }
 }
@@ -56,6 +102,9 @@ impl Default for ShadowConfig {
 impl ShadowConfig {
     /// Checks the ranges and that the brightness bounds are ordered.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        check_range("shadow.window_radius_px", self.window_radius_px, 1, 7)?;
+        check_range("shadow.min_correlation", self.min_correlation, -1.0, 1.0)?;
+        check_range("shadow.min_texture", self.min_texture, 0.0, 255.0)?;
         check_range(
             "shadow.min_brightness_ratio",
             self.min_brightness_ratio,
@@ -66,62 +115,125 @@ impl ShadowConfig {
             "shadow.max_brightness_ratio",
             self.max_brightness_ratio,
             self.min_brightness_ratio,
-            1.0,
-        )?;
-        check_range(
-            "shadow.max_chroma_distortion",
-            self.max_chroma_distortion,
-            0.0,
-            1.0,
+            16.0,
         )
     }
 }
 
-/// Whether the colour `f` over the background colour `b` looks like a cast shadow.
-#[inline]
-pub fn is_shadow(f: [f32; 3], b: [f32; 3], cfg: &ShadowConfig) -> bool {
-    let bb = b[0] * b[0] + b[1] * b[1] + b[2] * b[2];
-    if bb < 1.0 {
-        return false; // a black background cannot get darker
-    }
-    let alpha = (f[0] * b[0] + f[1] * b[1] + f[2] * b[2]) / bb;
-    if !(alpha >= cfg.min_brightness_ratio && alpha <= cfg.max_brightness_ratio) {
-        return false;
-    }
-    let e = [
-        f[0] - alpha * b[0],
-        f[1] - alpha * b[1],
-        f[2] - alpha * b[2],
-    ];
-    let ee = e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
-    let t = cfg.max_chroma_distortion;
-    ee <= t * t * bb
+/// Window statistics of frame and background luminance (mean of R, G, B) around one pixel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TextureMatch {
+    /// Normalised cross-correlation of frame and background luminance, -1..=1 (0 when either
+    /// is flat).
+    pub correlation: f32,
+    /// Standard deviation of the background luminance, grey levels.
+    pub background_sd: f32,
+    /// `mean(F) / mean(B)` (0 when the background is black).
+    pub brightness_ratio: f32,
 }
 
-/// Clears the mask pixels of `mask` that [`is_shadow`] says are shadows; does nothing unless
-/// `cfg.enabled`. `frame`, `bg` and `mask` must have the same size.
+/// The [`TextureMatch`] of the window of half-size `radius` around `(x, y)` (clipped at the image
+/// border). `frame` and `bg` must have the same size and `(x, y)` must be inside; not checked here
+/// (see [`suppress_shadows`]).
+#[inline]
+pub fn texture_match(
+    frame: &[u8],
+    bg: &[f32],
+    width: usize,
+    height: usize,
+    x: usize,
+    y: usize,
+    radius: usize,
+) -> TextureMatch {
+    let (x0, x1) = (x.saturating_sub(radius), (x + radius + 1).min(width));
+    let (y0, y1) = (y.saturating_sub(radius), (y + radius + 1).min(height));
+    let (mut sf, mut sb, mut sff, mut sbb, mut sfb) = (0f32, 0f32, 0f32, 0f32, 0f32);
+    for yy in y0..y1 {
+        let (a, b) = (3 * (yy * width + x0), 3 * (yy * width + x1));
+        let (Some(fr), Some(br)) = (frame.get(a..b), bg.get(a..b)) else {
+            continue;
+        };
+        for (f, b) in fr.chunks_exact(3).zip(br.chunks_exact(3)) {
+            // Luminance as the channel sum (three times the mean); scaled back below.
+            let lf = f[0] as f32 + f[1] as f32 + f[2] as f32;
+            let lb = b[0] + b[1] + b[2];
+            sf += lf;
+            sb += lb;
+            sff += lf * lf;
+            sbb += lb * lb;
+            sfb += lf * lb;
+        }
+    }
+    let n = ((x1 - x0) * (y1 - y0)) as f32;
+    let (mf, mb) = (sf / n, sb / n);
+    let vf = (sff / n - mf * mf).max(0.0);
+    let vb = (sbb / n - mb * mb).max(0.0);
+    let cov = sfb / n - mf * mb;
+    let den = (vf * vb).sqrt();
+    TextureMatch {
+        correlation: if den > 1e-3 { cov / den } else { 0.0 },
+        background_sd: vb.sqrt() / 3.0,
+        brightness_ratio: if mb > 0.0 { mf / mb } else { 0.0 },
+    }
+}
+
+/// Whether a [`TextureMatch`] is an illumination change under `cfg`.
+#[inline]
+pub fn is_illumination_change(m: &TextureMatch, cfg: &ShadowConfig) -> bool {
+    m.background_sd >= cfg.min_texture
+        && m.correlation >= cfg.min_correlation
+        && m.brightness_ratio >= cfg.min_brightness_ratio
+        && m.brightness_ratio <= cfg.max_brightness_ratio
+}
+
+/// Clears the foreground pixels of `mask` that are illumination changes (see the module doc);
+/// does nothing unless `cfg.enabled`. With [`ShadowScope::Growth`] only pixels whose `smoothed`
+/// difference is below `threshold` are tested. `frame`, `bg`, `smoothed` and `mask` must have
+/// the same size.
 pub fn suppress_shadows(
     frame: &RgbFrame,
     bg: &Background,
+    smoothed: &DiffImage,
+    threshold: f32,
     mask: &mut Mask,
     cfg: &ShadowConfig,
 ) -> Result<(), FrameError> {
     check_same_size(bg.size(), frame.size())?;
     check_same_size(bg.size(), mask.size())?;
+    check_same_size(bg.size(), smoothed.size())?;
     if !cfg.enabled {
         return Ok(());
     }
-    let f = frame.as_raw();
-    let b = bg.as_raw();
-    for (i, m) in mask.as_raw_mut().iter_mut().enumerate() {
-        if *m == 0 {
-            continue;
+    let (w, h) = (mask.width() as usize, mask.height() as usize);
+    let r = cfg.window_radius_px as usize;
+    // Pixels with `smoothed < limit` are tested (`>=` the threshold is a core pixel).
+    let limit: u32 = match cfg.scope {
+        ShadowScope::All => u32::MAX,
+        ShadowScope::Growth if threshold.is_nan() => 0,
+        ShadowScope::Growth => threshold.ceil().clamp(0.0, 65_536.0) as u32,
+    };
+    let (f, b, s) = (frame.as_raw(), bg.as_raw(), smoothed.as_raw());
+    let m = mask.as_raw_mut();
+    // Skip runs of background eight pixels at a time.
+    let mut i = 0;
+    while i < m.len() {
+        if let Some(word) = m.get(i..i + 8) {
+            if word.iter().all(|&v| v == 0) {
+                i += 8;
+                continue;
+            }
         }
-        let fp = [f[3 * i] as f32, f[3 * i + 1] as f32, f[3 * i + 2] as f32];
-        let bp = [b[3 * i], b[3 * i + 1], b[3 * i + 2]];
-        if is_shadow(fp, bp, cfg) {
-            *m = 0;
+        let end = (i + 8).min(m.len());
+        for k in i..end {
+            if m[k] == 0 || s[k] as u32 >= limit {
+                continue;
+            }
+            let t = texture_match(f, b, w, h, k % w, k / w, r);
+            if is_illumination_change(&t, cfg) {
+                m[k] = 0;
+            }
         }
+        i = end;
     }
     Ok(())
 }
@@ -130,51 +242,120 @@ pub fn suppress_shadows(
 mod tests {
     use super::*;
 
-    #[test]
-    fn darker_copy_is_removed_and_coloured_object_kept() {
-        let bg = Background::from_frame(&RgbFrame::from_raw(4, 1, vec![120; 12]).unwrap());
-        #[rustfmt::skip]
-        let f = RgbFrame::from_raw(4, 1, vec![
-            72, 72, 72,    // alpha 0.6, no distortion: shadow
-            30, 30, 30,    // alpha 0.25: too dark, an object
-            120, 40, 40,   // alpha 0.556 but red: distortion 0.31, an object
-            72, 72, 72,    // shadow colour but not in the mask: stays 0
-        ]).unwrap();
-        let mut m = Mask::from_raw(4, 1, vec![1, 1, 1, 0]).unwrap();
-        let on = ShadowConfig {
-            enabled: true,
+    /// A 9x9 road with a strong deterministic texture: luminance 120 +- 30 in a checker-like
+    /// pattern of varied amplitude.
+    fn textured_road() -> Vec<u8> {
+        let mut v = Vec::new();
+        for y in 0..9u32 {
+            for x in 0..9u32 {
+                let t = ((x * 7 + y * 13) % 11) as i32 * 6 - 30; // -30..=30
+                let g = (120 + t) as u8;
+                v.extend_from_slice(&[g, g, g.saturating_add(4)]);
+            }
+        }
+        v
+    }
+
+    fn all_scope() -> ShadowConfig {
+        ShadowConfig {
+            scope: ShadowScope::All,
             ..Default::default()
-        };
-        suppress_shadows(&f, &bg, &mut m, &on).unwrap();
-        assert_eq!(m.as_raw(), &[0, 1, 1, 0]);
-        let mut m2 = Mask::from_raw(4, 1, vec![1, 1, 1, 0]).unwrap();
-        let off = ShadowConfig {
-            enabled: false,
-            ..Default::default()
-        };
-        suppress_shadows(&f, &bg, &mut m2, &off).unwrap();
-        assert_eq!(m2.as_raw(), &[1, 1, 1, 0]);
+        }
     }
 
     #[test]
-    fn brightness_and_distortion_by_hand() {
-        let cfg = ShadowConfig::default();
-        // F = (60, 66, 60) over B = (100, 100, 100): alpha = 186/300 = 0.62;
-        // e = (-2, 4, -2), |e|^2 = 24, |B|^2 = 30000 -> distortion sqrt(0.0008) = 0.028 <= 0.06.
-        assert!(is_shadow([60.0, 66.0, 60.0], [100.0; 3], &cfg));
-        // F = (60, 80, 60): alpha = 0.6667, e = (-6.67, 13.33, -6.67), |e|^2 = 266.7,
-        // distortion sqrt(266.7/30000) = 0.094 > 0.06.
-        assert!(!is_shadow([60.0, 80.0, 60.0], [100.0; 3], &cfg));
-        // Brighter than the background: never a shadow.
-        assert!(!is_shadow([110.0; 3], [100.0; 3], &cfg));
-        assert!(
-            ShadowConfig {
-                min_brightness_ratio: 0.9,
-                max_brightness_ratio: 0.5,
-                ..cfg
-            }
-            .validate()
-            .is_err()
+    fn darkened_texture_is_removed_and_a_flat_dark_block_kept() {
+        let road = textured_road();
+        let bg = Background::from_frame(&RgbFrame::from_raw(9, 9, road.clone()).unwrap());
+        let smoothed = DiffImage::new(9, 9);
+        // The road darkened to 30% of its light: a shadow.
+        let shadow: Vec<u8> = road.iter().map(|&c| (c as f32 * 0.3).round() as u8).collect();
+        let shadow = RgbFrame::from_raw(9, 9, shadow).unwrap();
+        let mut m = Mask::from_raw(9, 9, vec![1; 81]).unwrap();
+        suppress_shadows(&shadow, &bg, &smoothed, 40.0, &mut m, &all_scope()).unwrap();
+        assert!(m.as_raw().iter().all(|&v| v == 0), "{:?}", m.as_raw());
+        // The same brightness as a flat block (a dark vehicle): kept.
+        let flat = RgbFrame::from_raw(9, 9, vec![36; 243]).unwrap();
+        let mut m = Mask::from_raw(9, 9, vec![1; 81]).unwrap();
+        suppress_shadows(&flat, &bg, &smoothed, 40.0, &mut m, &all_scope()).unwrap();
+        assert!(m.as_raw().iter().all(|&v| v == 1));
+        // A flat block with its own texture, unrelated to the road's (a vehicle's details): kept.
+        let own: Vec<u8> = (0..81u32)
+            .flat_map(|i| {
+                let g = (40 + ((i * 5) % 7) * 5) as u8;
+                [g, g, g]
+            })
+            .collect();
+        let own = RgbFrame::from_raw(9, 9, own).unwrap();
+        let tm = texture_match(own.as_raw(), bg.as_raw(), 9, 9, 4, 4, 2);
+        assert!(tm.correlation < 0.6, "{tm:?}");
+        // Disabled: nothing changes.
+        let mut m = Mask::from_raw(9, 9, vec![1; 81]).unwrap();
+        let off = ShadowConfig {
+            enabled: false,
+            ..all_scope()
+        };
+        suppress_shadows(&shadow, &bg, &smoothed, 40.0, &mut m, &off).unwrap();
+        assert!(m.as_raw().iter().all(|&v| v == 1));
+    }
+
+    #[test]
+    fn growth_scope_tests_only_weak_pixels_and_flat_roads_are_not_judged() {
+        let road = textured_road();
+        let bg = Background::from_frame(&RgbFrame::from_raw(9, 9, road.clone()).unwrap());
+        let shadow: Vec<u8> = road.iter().map(|&c| (c as f32 * 0.6).round() as u8).collect();
+        let shadow = RgbFrame::from_raw(9, 9, shadow).unwrap();
+        // Left column strong (>= threshold 40), the rest weak.
+        let smoothed: Vec<u16> = (0..81).map(|i| if i % 9 == 0 { 50 } else { 30 }).collect();
+        let smoothed = DiffImage::from_raw(9, 9, smoothed).unwrap();
+        let mut m = Mask::from_raw(9, 9, vec![1; 81]).unwrap();
+        suppress_shadows(&shadow, &bg, &smoothed, 40.0, &mut m, &ShadowConfig::default()).unwrap();
+        for (i, &v) in m.as_raw().iter().enumerate() {
+            assert_eq!(v, (i % 9 == 0) as u8, "pixel {i}");
+        }
+        // Over a flat background the correlation means nothing: nothing is removed.
+        let flat_bg = Background::from_frame(&RgbFrame::from_raw(9, 9, vec![120; 243]).unwrap());
+        let dark = RgbFrame::from_raw(9, 9, vec![72; 243]).unwrap();
+        let mut m = Mask::from_raw(9, 9, vec![1; 81]).unwrap();
+        suppress_shadows(&dark, &flat_bg, &smoothed, 40.0, &mut m, &all_scope()).unwrap();
+        assert!(m.as_raw().iter().all(|&v| v == 1));
+    }
+
+    #[test]
+    fn correlation_by_hand_and_config_checks() {
+        // 3x1 window, background luminance 10, 20, 30; frame 5, 10, 15 (half): ncc 1, ratio 0.5,
+        // sd(B) = sqrt(200/3) = 8.165.
+        let bg = Background::from_frame(
+            &RgbFrame::from_raw(3, 1, vec![10, 10, 10, 20, 20, 20, 30, 30, 30]).unwrap(),
         );
+        let f = [5u8, 5, 5, 10, 10, 10, 15, 15, 15];
+        let t = texture_match(&f, bg.as_raw(), 3, 1, 1, 0, 1);
+        assert!((t.correlation - 1.0).abs() < 1e-4, "{t:?}");
+        assert!((t.brightness_ratio - 0.5).abs() < 1e-6);
+        assert!((t.background_sd - 8.165).abs() < 1e-3);
+        // Reversed texture: ncc -1.
+        let f = [15u8, 15, 15, 10, 10, 10, 5, 5, 5];
+        let t = texture_match(&f, bg.as_raw(), 3, 1, 1, 0, 1);
+        assert!((t.correlation + 1.0).abs() < 1e-4);
+        assert!(!is_illumination_change(&t, &ShadowConfig::default()));
+        let cfg = ShadowConfig::default();
+        assert!(cfg.validate().is_ok());
+        let bad = |c: ShadowConfig| c.validate().is_err();
+        assert!(bad(ShadowConfig {
+            min_brightness_ratio: 0.9,
+            max_brightness_ratio: 0.5,
+            ..cfg.clone()
+        }));
+        assert!(bad(ShadowConfig {
+            window_radius_px: 0,
+            ..cfg.clone()
+        }));
+        assert!(bad(ShadowConfig {
+            min_correlation: 1.5,
+            ..cfg.clone()
+        }));
+        let mut m = Mask::new(3, 1);
+        let small = DiffImage::new(2, 1);
+        assert!(suppress_shadows(&RgbFrame::new(3, 1), &bg, &small, 40.0, &mut m, &cfg).is_err());
     }
 }
