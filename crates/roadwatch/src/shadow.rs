@@ -38,11 +38,14 @@ pub enum ShadowScope {
     All,
 }
 
-/// Default: suppression on (roadwatch choice, measured on CDnet highway: F 0.931 -> see
-/// `DEFAULT_MIN_CORRELATION`; the synthetic scenes, whose roads have texture but no shadows, keep
-/// their exact counts and zero identity switches).
+/// Default: suppression on (roadwatch choice, measured on CDnet highway with the other defaults:
+/// F 0.9314 -> 0.9418, false positives -17% (763 k -> 631 k pixels), true positives -0.07%; the
+/// synthetic scenes, whose roads have texture but no shadows, keep their exact counts and zero
+/// identity switches on the separated seeds 1-10).
 pub const DEFAULT_SHADOW_ENABLED: bool = true;
-/// Default scope of the test (roadwatch choice: the hysteresis growth, see the module doc).
+/// Default scope of the test (roadwatch choice: the hysteresis growth, see the module doc.
+/// Measured on CDnet highway: [`ShadowScope::All`] lowers F to 0.895, as vehicle pixels removed
+/// from the mask are then absorbed by the background at the fast rate and leave ghosts).
 pub const DEFAULT_SHADOW_SCOPE: ShadowScope = ShadowScope::Growth;
 /// Default half-size of the correlation window, pixels (roadwatch choice: 5x5, 25 samples, small
 /// enough for the shadow ratio to be constant over the window, large enough for the NCC of
@@ -50,7 +53,9 @@ pub const DEFAULT_SHADOW_SCOPE: ShadowScope = ShadowScope::Growth;
 pub const DEFAULT_WINDOW_RADIUS_PX: u32 = 2;
 /// Default lowest NCC of an illumination change, -1..=1 (roadwatch choice: a shadowed copy of the
 /// background correlates at 0.8-1.0 up to noise; three standard deviations of the NCC of
-/// unrelated 25-sample textures lie at 0.6).
+/// unrelated 25-sample textures lie at 0.6. Measured on CDnet highway: F 0.9469 at 0.3, 0.9418 at
+/// 0.6, 0.9328 at 0.9; lower values trade vehicle pixels over textured ground for fewer
+/// false positives, so the default stays at the statistical bound rather than the best F).
 pub const DEFAULT_MIN_CORRELATION: f32 = 0.6;
 /// Default lowest standard deviation of the background's luminance in the window, grey levels
 /// (roadwatch choice: about three times the sensor and JPEG noise of a settled background
@@ -306,7 +311,10 @@ mod tests {
         let bg = Background::from_frame(&RgbFrame::from_raw(9, 9, road.clone()).unwrap());
         let smoothed = DiffImage::new(9, 9);
         // The road darkened to 30% of its light: a shadow.
-        let shadow: Vec<u8> = road.iter().map(|&c| (c as f32 * 0.3).round() as u8).collect();
+        let shadow: Vec<u8> = road
+            .iter()
+            .map(|&c| (c as f32 * 0.3).round() as u8)
+            .collect();
         let shadow = RgbFrame::from_raw(9, 9, shadow).unwrap();
         let mut m = Mask::from_raw(9, 9, vec![1; 81]).unwrap();
         suppress_shadows(&shadow, &bg, &smoothed, 40.0, &mut m, &all_scope()).unwrap();
@@ -340,13 +348,24 @@ mod tests {
     fn growth_scope_tests_only_weak_pixels_and_flat_roads_are_not_judged() {
         let road = textured_road();
         let bg = Background::from_frame(&RgbFrame::from_raw(9, 9, road.clone()).unwrap());
-        let shadow: Vec<u8> = road.iter().map(|&c| (c as f32 * 0.6).round() as u8).collect();
+        let shadow: Vec<u8> = road
+            .iter()
+            .map(|&c| (c as f32 * 0.6).round() as u8)
+            .collect();
         let shadow = RgbFrame::from_raw(9, 9, shadow).unwrap();
         // Left column strong (>= threshold 40), the rest weak.
         let smoothed: Vec<u16> = (0..81).map(|i| if i % 9 == 0 { 50 } else { 30 }).collect();
         let smoothed = DiffImage::from_raw(9, 9, smoothed).unwrap();
         let mut m = Mask::from_raw(9, 9, vec![1; 81]).unwrap();
-        suppress_shadows(&shadow, &bg, &smoothed, 40.0, &mut m, &ShadowConfig::default()).unwrap();
+        suppress_shadows(
+            &shadow,
+            &bg,
+            &smoothed,
+            40.0,
+            &mut m,
+            &ShadowConfig::default(),
+        )
+        .unwrap();
         for (i, &v) in m.as_raw().iter().enumerate() {
             assert_eq!(v, (i % 9 == 0) as u8, "pixel {i}");
         }

@@ -132,10 +132,56 @@ fn print(label: &str, c: &Confusion, m: &Metrics) {
 fn highway_default_config_f_measure() {
     let seq = load();
     assert_eq!(seq.frames.len(), 1700);
-    let c = score(&seq, &DetectionConfig::default());
+    let (c, fp_shadow) = score_with_shadow_fp(&seq, &DetectionConfig::default());
     let m = c.metrics();
     print("highway default", &c, &m);
+    let n_shadow = shadow_pixels(&seq);
+    println!(
+        "  labelled shadow pixels marked foreground: {fp_shadow} of {n_shadow} ({:.4})",
+        fp_shadow as f64 / n_shadow as f64
+    );
     assert!(m.f_measure >= 0.90, "F-measure {:.4} < 0.90", m.f_measure);
+    assert!(m.f_measure >= 0.94, "F-measure {:.4} < 0.94", m.f_measure);
+}
+
+/// Labelled shadow (50) pixels inside the spatial region of interest over the scored frames.
+fn shadow_pixels(seq: &Sequence) -> u64 {
+    seq.gt
+        .iter()
+        .map(|gt| {
+            gt.iter()
+                .zip(&seq.roi)
+                .filter(|(g, r)| **g == 50 && **r != 0)
+                .count() as u64
+        })
+        .sum()
+}
+
+/// The texture test removes illumination changes (moving tree shadows, shadow fringes) from the
+/// hysteresis growth: at least 10% fewer false positives than with the suppression off, at a
+/// cost of under 0.2% of the true positives.
+#[test]
+fn highway_shadow_suppression_removes_false_positives() {
+    let seq = load();
+    let on = score(&seq, &DetectionConfig::default());
+    let mut cfg = DetectionConfig::default();
+    cfg.shadow.enabled = false;
+    let off = score(&seq, &cfg);
+    print("shadow suppression on", &on, &on.metrics());
+    print("shadow suppression off", &off, &off.metrics());
+    assert!(
+        (on.fp as f64) <= 0.9 * off.fp as f64,
+        "false positives {} vs {} without suppression",
+        on.fp,
+        off.fp
+    );
+    assert!(
+        (on.tp as f64) >= 0.998 * off.tp as f64,
+        "true positives {} vs {} without suppression",
+        on.tp,
+        off.tp
+    );
+    assert!(on.metrics().f_measure > off.metrics().f_measure);
 }
 
 /// Speed of `Detector::detect` alone on the decoded highway frames (single thread). Prints fps;
