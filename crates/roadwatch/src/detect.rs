@@ -9,8 +9,10 @@ use crate::filter::{CleaningConfig, FilterConfig, FilterScratch, clean, smooth};
 use crate::frame::{DiffImage, FrameError, Mask, RgbFrame};
 use crate::object::DetectedObject;
 use crate::segment::{SegmentConfig, Segmenter, merge_close_objects};
-use crate::shadow::{ShadowConfig, hysteresis_without_shadows, suppress_shadows};
-use crate::threshold::{ThresholdConfig, ThresholdMethod, apply_threshold, choose_threshold};
+use crate::shadow::{ShadowConfig, suppress_shadows};
+use crate::threshold::{
+    ThresholdConfig, ThresholdMethod, apply_hysteresis, apply_threshold, choose_threshold,
+};
 use serde::{Deserialize, Serialize};
 
 /// Configuration of all detection stages.
@@ -176,9 +178,7 @@ impl Detector {
             let t = choose_threshold(&st.smoothed, &cfg.threshold);
             let low = cfg.threshold.hysteresis_low;
             if low > 0.0 && low < t {
-                hysteresis_without_shadows(
-                    frame,
-                    &st.bg,
+                apply_hysteresis(
                     &st.smoothed,
                     t,
                     low,
@@ -186,12 +186,11 @@ impl Detector {
                     &mut st.labels,
                     &mut st.parent,
                     &mut st.keep,
-                    &cfg.shadow,
                 )?;
             } else {
                 apply_threshold(&st.smoothed, t, &mut st.raw)?;
-                suppress_shadows(frame, &st.bg, &st.smoothed, t, &mut st.raw, &cfg.shadow)?;
             }
+            suppress_shadows(frame, &st.bg, &st.smoothed, t, &mut st.raw, &cfg.shadow)?;
             clean(&st.raw, &mut st.mask, &cfg.cleaning, scratch)?;
             let objects = segmenter.segment(&st.mask, frame, &cfg.segmentation)?;
             let objects = merge_close_objects(objects, frame, cfg.segmentation.merge_gap_px)?;

@@ -243,43 +243,6 @@ pub fn suppress_shadows(
     Ok(())
 }
 
-/// Hysteresis thresholding that does not grow through illumination changes: `out` is 1 where
-/// `smoothed >= low`, the pixel is not an illumination change when below `high` (tested as in
-/// [`suppress_shadows`] with [`ShadowScope::Growth`], unless `cfg.enabled` is false) and its
-/// 8-connected component of such pixels holds a pixel `>= high`. Removing the weak shadow pixels
-/// before the components are formed keeps them from bridging a vehicle to the weak differences
-/// beyond them (a moving tree shadow's fringe, a fading ghost). `labels`, `parent` and `keep`
-/// are scratch; with [`ShadowScope::All`] the strong pixels are tested too.
-#[allow(clippy::too_many_arguments)]
-pub fn hysteresis_without_shadows(
-    frame: &RgbFrame,
-    bg: &Background,
-    smoothed: &DiffImage,
-    high: f32,
-    low: f32,
-    out: &mut Mask,
-    labels: &mut crate::frame::LabelMap,
-    parent: &mut Vec<u32>,
-    keep: &mut Vec<bool>,
-    cfg: &ShadowConfig,
-) -> Result<(), FrameError> {
-    crate::threshold::apply_threshold(smoothed, low.min(high), out)?;
-    suppress_shadows(frame, bg, smoothed, high, out, cfg)?;
-    let n =
-        crate::segment::label_components(out, labels, crate::segment::Connectivity::Eight, parent)?;
-    keep.clear();
-    keep.resize(n as usize + 1, false);
-    for (&l, &v) in labels.as_raw().iter().zip(smoothed.as_raw()) {
-        if l != 0 && v as f32 >= high {
-            keep[l as usize] = true;
-        }
-    }
-    for (m, &l) in out.as_raw_mut().iter_mut().zip(labels.as_raw()) {
-        *m = keep[l as usize] as u8;
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
