@@ -39,7 +39,7 @@ pub enum ShadowScope {
 }
 
 /// Default: suppression on (roadwatch choice, measured on CDnet highway with the other defaults:
-/// F 0.9314 -> 0.9418, false positives -17% (763 k -> 631 k pixels), true positives -0.07%; the
+/// F 0.9314 -> 0.9417, false positives -17% (763 k -> 631 k pixels), true positives -0.07%; the
 /// synthetic scenes, whose roads have texture but no shadows, keep their exact counts and zero
 /// identity switches on the separated seeds 1-10).
 pub const DEFAULT_SHADOW_ENABLED: bool = true;
@@ -53,7 +53,7 @@ pub const DEFAULT_SHADOW_SCOPE: ShadowScope = ShadowScope::Growth;
 pub const DEFAULT_WINDOW_RADIUS_PX: u32 = 2;
 /// Default lowest NCC of an illumination change, -1..=1 (roadwatch choice: a shadowed copy of the
 /// background correlates at 0.8-1.0 up to noise; three standard deviations of the NCC of
-/// unrelated 25-sample textures lie at 0.6. Measured on CDnet highway: F 0.9469 at 0.3, 0.9418 at
+/// unrelated 25-sample textures lie at 0.6. Measured on CDnet highway: F 0.9469 at 0.3, 0.9417 at
 /// 0.6, 0.9328 at 0.9; lower values trade vehicle pixels over textured ground for fewer
 /// false positives, so the default stays at the statistical bound rather than the best F).
 pub const DEFAULT_MIN_CORRELATION: f32 = 0.6;
@@ -137,10 +137,86 @@ pub struct TextureMatch {
     pub brightness_ratio: f32,
 }
 
+/// Sums of the luminances (channel sums) of frame `f` and background `b` over some pixels, in
+/// `f64` so that sliding a window (adding and removing columns) stays exact enough.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sums {
+    n: f64,
+    f: f64,
+    b: f64,
+    ff: f64,
+    bb: f64,
+    fb: f64,
+}
+
+impl Sums {
+    /// The sums over column `x`, rows `y0..y1`.
+    #[inline]
+    fn column(frame: &[u8], bg: &[f32], width: usize, x: usize, y0: usize, y1: usize) -> Self {
+        let mut s = Sums::default();
+        for y in y0..y1 {
+            let i = 3 * (y * width + x);
+            let (Some(fp), Some(bp)) = (frame.get(i..i + 3), bg.get(i..i + 3)) else {
+                continue;
+            };
+            let lf = (fp[0] as u32 + fp[1] as u32 + fp[2] as u32) as f64;
+            let lb = (bp[0] + bp[1] + bp[2]) as f64;
+            s.n += 1.0;
+            s.f += lf;
+            s.b += lb;
+            s.ff += lf * lf;
+            s.bb += lb * lb;
+            s.fb += lf * lb;
+        }
+        s
+    }
+
+    #[inline]
+    fn add(&mut self, o: &Sums) {
+        self.n += o.n;
+        self.f += o.f;
+        self.b += o.b;
+        self.ff += o.ff;
+        self.bb += o.bb;
+        self.fb += o.fb;
+    }
+
+    #[inline]
+    fn sub(&mut self, o: &Sums) {
+        self.n -= o.n;
+        self.f -= o.f;
+        self.b -= o.b;
+        self.ff -= o.ff;
+        self.bb -= o.bb;
+        self.fb -= o.fb;
+    }
+
+    /// The window's statistics; luminance scaled back from channel sums to the mean of R, G, B.
+    #[inline]
+    fn texture_match(&self) -> TextureMatch {
+        if self.n <= 0.0 {
+            return TextureMatch {
+                correlation: 0.0,
+                background_sd: 0.0,
+                brightness_ratio: 0.0,
+            };
+        }
+        let (mf, mb) = (self.f / self.n, self.b / self.n);
+        let vf = (self.ff / self.n - mf * mf).max(0.0);
+        let vb = (self.bb / self.n - mb * mb).max(0.0);
+        let cov = self.fb / self.n - mf * mb;
+        let den = (vf * vb).sqrt();
+        TextureMatch {
+            correlation: if den > 1e-3 { (cov / den) as f32 } else { 0.0 },
+            background_sd: (vb.sqrt() / 3.0) as f32,
+            brightness_ratio: if mb > 0.0 { (mf / mb) as f32 } else { 0.0 },
+        }
+    }
+}
+
 /// The [`TextureMatch`] of the window of half-size `radius` around `(x, y)` (clipped at the image
-/// border). `frame` and `bg` must have the same size and `(x, y)` must be inside; not checked here
-/// (see [`suppress_shadows`]).
-#[inline]
+/// border) of an interleaved RGB `frame` and background `bg` of `width x height` pixels; pixels
+/// outside the buffers count as missing.
 pub fn texture_match(
     frame: &[u8],
     bg: &[f32],
@@ -150,36 +226,12 @@ pub fn texture_match(
     y: usize,
     radius: usize,
 ) -> TextureMatch {
-    let (x0, x1) = (x.saturating_sub(radius), (x + radius + 1).min(width));
     let (y0, y1) = (y.saturating_sub(radius), (y + radius + 1).min(height));
-    let (mut sf, mut sb, mut sff, mut sbb, mut sfb) = (0f32, 0f32, 0f32, 0f32, 0f32);
-    for yy in y0..y1 {
-        let (a, b) = (3 * (yy * width + x0), 3 * (yy * width + x1));
-        let (Some(fr), Some(br)) = (frame.get(a..b), bg.get(a..b)) else {
-            continue;
-        };
-        for (f, b) in fr.chunks_exact(3).zip(br.chunks_exact(3)) {
-            // Luminance as the channel sum (three times the mean); scaled back below.
-            let lf = f[0] as f32 + f[1] as f32 + f[2] as f32;
-            let lb = b[0] + b[1] + b[2];
-            sf += lf;
-            sb += lb;
-            sff += lf * lf;
-            sbb += lb * lb;
-            sfb += lf * lb;
-        }
+    let mut s = Sums::default();
+    for xx in x.saturating_sub(radius)..(x + radius + 1).min(width) {
+        s.add(&Sums::column(frame, bg, width, xx, y0, y1));
     }
-    let n = ((x1 - x0) * (y1 - y0)) as f32;
-    let (mf, mb) = (sf / n, sb / n);
-    let vf = (sff / n - mf * mf).max(0.0);
-    let vb = (sbb / n - mb * mb).max(0.0);
-    let cov = sfb / n - mf * mb;
-    let den = (vf * vb).sqrt();
-    TextureMatch {
-        correlation: if den > 1e-3 { cov / den } else { 0.0 },
-        background_sd: vb.sqrt() / 3.0,
-        brightness_ratio: if mb > 0.0 { mf / mb } else { 0.0 },
-    }
+    s.texture_match()
 }
 
 /// Whether a [`TextureMatch`] is an illumination change under `cfg`.
@@ -219,26 +271,50 @@ pub fn suppress_shadows(
     };
     let (f, b, s) = (frame.as_raw(), bg.as_raw(), smoothed.as_raw());
     let m = mask.as_raw_mut();
-    // Skip runs of background eight pixels at a time.
-    let mut i = 0;
-    while i < m.len() {
-        if let Some(word) = m.get(i..i + 8) {
-            if word.iter().all(|&v| v == 0) {
-                i += 8;
-                continue;
+    for y in 0..h {
+        let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
+        let row = &mut m[y * w..(y + 1) * w];
+        let srow = &s[y * w..(y + 1) * w];
+        // The window sums of the last tested pixel of this row, to slide along runs.
+        let mut last: Option<(usize, Sums)> = None;
+        let mut x = 0;
+        while x < w {
+            // Skip background eight pixels at a time.
+            if let Some(word) = row.get(x..x + 8) {
+                if u64::from_ne_bytes([
+                    word[0], word[1], word[2], word[3], word[4], word[5], word[6], word[7],
+                ]) == 0
+                {
+                    x += 8;
+                    continue;
+                }
             }
+            if row[x] != 0 && (srow[x] as u32) < limit {
+                let sums = match last {
+                    Some((px, mut sums)) if px + 1 == x => {
+                        if px >= r {
+                            sums.sub(&Sums::column(f, b, w, px - r, y0, y1));
+                        }
+                        if x + r < w {
+                            sums.add(&Sums::column(f, b, w, x + r, y0, y1));
+                        }
+                        sums
+                    }
+                    _ => {
+                        let mut sums = Sums::default();
+                        for xx in x.saturating_sub(r)..(x + r + 1).min(w) {
+                            sums.add(&Sums::column(f, b, w, xx, y0, y1));
+                        }
+                        sums
+                    }
+                };
+                last = Some((x, sums));
+                if is_illumination_change(&sums.texture_match(), cfg) {
+                    row[x] = 0;
+                }
+            }
+            x += 1;
         }
-        let end = (i + 8).min(m.len());
-        for k in i..end {
-            if m[k] == 0 || s[k] as u32 >= limit {
-                continue;
-            }
-            let t = texture_match(f, b, w, h, k % w, k / w, r);
-            if is_illumination_change(&t, cfg) {
-                m[k] = 0;
-            }
-        }
-        i = end;
     }
     Ok(())
 }
@@ -376,5 +452,40 @@ mod tests {
         let mut m = Mask::new(3, 1);
         let small = DiffImage::new(2, 1);
         assert!(suppress_shadows(&RgbFrame::new(3, 1), &bg, &small, 40.0, &mut m, &cfg).is_err());
+    }
+
+    proptest::proptest! {
+        /// The sliding-window suppression equals the obvious per-pixel reference.
+        #[test]
+        fn sliding_windows_match_the_per_pixel_reference(
+            w in 1u32..14,
+            h in 1u32..10,
+            r in 1u32..4,
+            seed in proptest::prelude::any::<u64>(),
+        ) {
+            use rand::{Rng, SeedableRng};
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let n = (w * h) as usize;
+            let bgf: Vec<u8> = (0..3 * n).map(|_| rng.random_range(60..200)).collect();
+            // Half the pixels a darkened copy of the background, half random.
+            let fr: Vec<u8> = bgf
+                .iter()
+                .map(|&v| if rng.random_bool(0.5) { (v as f32 * 0.5) as u8 } else { rng.random() })
+                .collect();
+            let mask: Vec<u8> = (0..n).map(|_| rng.random_bool(0.7) as u8).collect();
+            let sm: Vec<u16> = (0..n).map(|_| rng.random_range(20..60)).collect();
+            let frame = RgbFrame::from_raw(w, h, fr).unwrap();
+            let bg = Background::from_frame(&RgbFrame::from_raw(w, h, bgf).unwrap());
+            let smoothed = DiffImage::from_raw(w, h, sm.clone()).unwrap();
+            let cfg = ShadowConfig { window_radius_px: r, min_texture: 2.0, ..Default::default() };
+            let mut got = Mask::from_raw(w, h, mask.clone()).unwrap();
+            suppress_shadows(&frame, &bg, &smoothed, 40.0, &mut got, &cfg).unwrap();
+            for k in 0..n {
+                let (x, y) = (k % w as usize, k / w as usize);
+                let t = texture_match(frame.as_raw(), bg.as_raw(), w as usize, h as usize, x, y, r as usize);
+                let removed = mask[k] == 1 && sm[k] < 40 && is_illumination_change(&t, &cfg);
+                proptest::prop_assert_eq!(got.as_raw()[k], (mask[k] == 1 && !removed) as u8, "pixel {}", k);
+            }
+        }
     }
 }
