@@ -277,19 +277,16 @@ pub fn suppress_shadows(
         let srow = &s[y * w..(y + 1) * w];
         // The window sums of the last tested pixel of this row, to slide along runs.
         let mut last: Option<(usize, Sums)> = None;
-        let mut x = 0;
-        while x < w {
-            // Skip background eight pixels at a time.
-            if let Some(word) = row.get(x..x + 8) {
-                if u64::from_ne_bytes([
-                    word[0], word[1], word[2], word[3], word[4], word[5], word[6], word[7],
-                ]) == 0
-                {
-                    x += 8;
+        // Skip background 32 pixels at a time (the OR of a chunk vectorises).
+        for (c, chunk) in row.chunks_mut(32).enumerate() {
+            if chunk.iter().fold(0u8, |a, &v| a | v) == 0 {
+                continue;
+            }
+            for (j, mv) in chunk.iter_mut().enumerate() {
+                let x = 32 * c + j;
+                if *mv == 0 || srow.get(x).is_none_or(|&v| v as u32 >= limit) {
                     continue;
                 }
-            }
-            if row[x] != 0 && (srow[x] as u32) < limit {
                 let sums = match last {
                     Some((px, mut sums)) if px + 1 == x => {
                         if px >= r {
@@ -310,10 +307,9 @@ pub fn suppress_shadows(
                 };
                 last = Some((x, sums));
                 if is_illumination_change(&sums.texture_match(), cfg) {
-                    row[x] = 0;
+                    *mv = 0;
                 }
             }
-            x += 1;
         }
     }
     Ok(())
