@@ -38,6 +38,14 @@ pub enum ShadowScope {
     All,
 }
 
+/// Largest supported half-size of the correlation window, pixels.
+pub const MAX_WINDOW_RADIUS_PX: u32 = 7;
+/// Pixels of a row handled together: their windows share one band of luminances.
+const CHUNK_PX: usize = 32;
+/// Columns and rows of that band.
+const BAND_COLS: usize = CHUNK_PX + 2 * MAX_WINDOW_RADIUS_PX as usize;
+const BAND_ROWS: usize = 2 * MAX_WINDOW_RADIUS_PX as usize + 1;
+
 /// Default: suppression on (roadwatch choice, measured on CDnet highway with the other defaults:
 /// F 0.9314 -> 0.9417, false positives -17% (763 k -> 631 k pixels), true positives -0.07%; the
 /// synthetic scenes, whose roads have texture but no shadows, keep their exact counts and zero
@@ -78,7 +86,8 @@ pub struct ShadowConfig {
     pub enabled: bool,
     /// Which foreground pixels are tested.
     pub scope: ShadowScope,
-    /// Half-size `r` of the `(2r+1) x (2r+1)` correlation window, 1..=7 pixels.
+    /// Half-size `r` of the `(2r+1) x (2r+1)` correlation window, 1..=[`MAX_WINDOW_RADIUS_PX`]
+    /// pixels.
     pub window_radius_px: u32,
     /// Lowest normalised cross-correlation of frame and background, -1..=1.
     pub min_correlation: f32,
@@ -107,7 +116,12 @@ impl Default for ShadowConfig {
 impl ShadowConfig {
     /// Checks the ranges and that the brightness bounds are ordered.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check_range("shadow.window_radius_px", self.window_radius_px, 1, 7)?;
+        check_range(
+            "shadow.window_radius_px",
+            self.window_radius_px,
+            1,
+            MAX_WINDOW_RADIUS_PX,
+        )?;
         check_range("shadow.min_correlation", self.min_correlation, -1.0, 1.0)?;
         check_range("shadow.min_texture", self.min_texture, 0.0, 255.0)?;
         check_range(
@@ -138,7 +152,7 @@ pub struct TextureMatch {
 }
 
 /// Sums of the luminances (channel sums) of frame `f` and background `b` over some pixels, in
-/// `f64` so that sliding a window (adding and removing columns) stays exact enough.
+/// `f64` (the sums of squares exceed the 24-bit mantissa of `f32`).
 #[derive(Debug, Clone, Copy, Default)]
 struct Sums {
     n: f64,
@@ -179,16 +193,6 @@ impl Sums {
         self.ff += o.ff;
         self.bb += o.bb;
         self.fb += o.fb;
-    }
-
-    #[inline]
-    fn sub(&mut self, o: &Sums) {
-        self.n -= o.n;
-        self.f -= o.f;
-        self.b -= o.b;
-        self.ff -= o.ff;
-        self.bb -= o.bb;
-        self.fb -= o.fb;
     }
 
     /// The window's statistics; luminance scaled back from channel sums to the mean of R, G, B.
@@ -271,41 +275,61 @@ pub fn suppress_shadows(
     };
     let (f, b, s) = (frame.as_raw(), bg.as_raw(), smoothed.as_raw());
     let m = mask.as_raw_mut();
+    // Luminances (channel sums) of the band of rows and columns the windows of one chunk of a row
+    // read, computed once per chunk that has a pixel to test.
+    let mut lf = [0f32; BAND_ROWS * BAND_COLS];
+    let mut lb = [0f32; BAND_ROWS * BAND_COLS];
     for y in 0..h {
         let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
         let row = &mut m[y * w..(y + 1) * w];
         let srow = &s[y * w..(y + 1) * w];
-        // The window sums of the last tested pixel of this row, to slide along runs.
-        let mut last: Option<(usize, Sums)> = None;
-        // Skip background 32 pixels at a time (the OR of a chunk vectorises).
-        for (c, chunk) in row.chunks_mut(32).enumerate() {
+        for (c, chunk) in row.chunks_mut(CHUNK_PX).enumerate() {
+            // Skip background a chunk at a time (the OR vectorises).
             if chunk.iter().fold(0u8, |a, &v| a | v) == 0 {
                 continue;
             }
-            for (j, mv) in chunk.iter_mut().enumerate() {
-                let x = 32 * c + j;
-                if *mv == 0 || srow.get(x).is_none_or(|&v| v as u32 >= limit) {
+            let xs = c * CHUNK_PX;
+            let sc = &srow[xs..xs + chunk.len()];
+            let tested = |mv: u8, sv: u16| mv != 0 && (sv as u32) < limit;
+            if !chunk.iter().zip(sc).any(|(&mv, &sv)| tested(mv, sv)) {
+                continue;
+            }
+            let (bx0, bx1) = (xs.saturating_sub(r), (xs + chunk.len() + r).min(w));
+            for (i, yy) in (y0..y1).enumerate() {
+                let (p0, p1) = (3 * (yy * w + bx0), 3 * (yy * w + bx1));
+                let band = i * BAND_COLS..i * BAND_COLS + (bx1 - bx0);
+                let (lfr, lbr) = (&mut lf[band.clone()], &mut lb[band]);
+                for (((o, q), fp), bp) in lfr
+                    .iter_mut()
+                    .zip(lbr.iter_mut())
+                    .zip(f[p0..p1].chunks_exact(3))
+                    .zip(b[p0..p1].chunks_exact(3))
+                {
+                    *o = fp[0] as f32 + fp[1] as f32 + fp[2] as f32;
+                    *q = bp[0] + bp[1] + bp[2];
+                }
+            }
+            for (j, (mv, &sv)) in chunk.iter_mut().zip(sc).enumerate() {
+                if !tested(*mv, sv) {
                     continue;
                 }
-                let sums = match last {
-                    Some((px, mut sums)) if px + 1 == x => {
-                        if px >= r {
-                            sums.sub(&Sums::column(f, b, w, px - r, y0, y1));
-                        }
-                        if x + r < w {
-                            sums.add(&Sums::column(f, b, w, x + r, y0, y1));
-                        }
-                        sums
-                    }
-                    _ => {
-                        let mut sums = Sums::default();
-                        for xx in x.saturating_sub(r)..(x + r + 1).min(w) {
-                            sums.add(&Sums::column(f, b, w, xx, y0, y1));
-                        }
-                        sums
-                    }
+                let x = xs + j;
+                let (wx0, wx1) = (x.saturating_sub(r) - bx0, (x + r + 1).min(w) - bx0);
+                let mut sums = Sums {
+                    n: ((y1 - y0) * (wx1 - wx0)) as f64,
+                    ..Sums::default()
                 };
-                last = Some((x, sums));
+                for i in 0..y1 - y0 {
+                    let band = i * BAND_COLS + wx0..i * BAND_COLS + wx1;
+                    for (&a, &q) in lf[band.clone()].iter().zip(&lb[band]) {
+                        let (a, q) = (a as f64, q as f64);
+                        sums.f += a;
+                        sums.b += q;
+                        sums.ff += a * a;
+                        sums.bb += q * q;
+                        sums.fb += a * q;
+                    }
+                }
                 if is_illumination_change(&sums.texture_match(), cfg) {
                     *mv = 0;
                 }
@@ -451,12 +475,12 @@ mod tests {
     }
 
     proptest::proptest! {
-        /// The sliding-window suppression equals the obvious per-pixel reference.
+        /// The banded suppression equals the obvious per-pixel reference.
         #[test]
-        fn sliding_windows_match_the_per_pixel_reference(
-            w in 1u32..14,
-            h in 1u32..10,
-            r in 1u32..4,
+        fn banded_windows_match_the_per_pixel_reference(
+            w in 1u32..80,
+            h in 1u32..12,
+            r in 1u32..=MAX_WINDOW_RADIUS_PX,
             seed in proptest::prelude::any::<u64>(),
         ) {
             use rand::{Rng, SeedableRng};
