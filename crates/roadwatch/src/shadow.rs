@@ -20,6 +20,14 @@
 //! them apart. Deep cast shadows (10-25% of the road's brightness, as on CDnet highway) have
 //! lost their texture under the noise floor (`alpha * sd(B)` below a grey level); no local test can
 //! separate them from a flat dark vehicle, so the default leaves strong differences alone.
+//!
+//! Measured on CDnet highway (1231 scored frames): the NCC of the labelled hard-shadow pixels and
+//! of the vehicle pixels have the same distribution (about 57% at or below 0.1 for both), and the
+//! labelled shadows stay foreground (99.99% of them, with or without this stage). What this stage
+//! removes are the moving tree shadows and shadow fringes the hysteresis grew into (false
+//! positives on static pixels 393 k -> 270 k). Removing pixels from the mask that the background
+//! update uses is not free: the running average then absorbs them at the fast rate, so any
+//! shadow pixel wrongly removed from a vehicle leaves a ghost ([`ShadowScope::All`]: F 0.895).
 
 use crate::background::Background;
 use crate::config::{ConfigError, check_range};
@@ -40,11 +48,8 @@ pub enum ShadowScope {
 
 /// Largest supported half-size of the correlation window, pixels.
 pub const MAX_WINDOW_RADIUS_PX: u32 = 7;
-/// Pixels of a row handled together: their windows share one band of luminances.
+/// Mask bytes checked together for foreground.
 const CHUNK_PX: usize = 32;
-/// Columns and rows of that band.
-const BAND_COLS: usize = CHUNK_PX + 2 * MAX_WINDOW_RADIUS_PX as usize;
-const BAND_ROWS: usize = 2 * MAX_WINDOW_RADIUS_PX as usize + 1;
 
 /// Default: suppression on (roadwatch choice, measured on CDnet highway with the other defaults:
 /// F 0.9314 -> 0.9417, false positives -17% (763 k -> 631 k pixels), true positives -0.07%; the
@@ -151,76 +156,10 @@ pub struct TextureMatch {
     pub brightness_ratio: f32,
 }
 
-/// Sums of the luminances (channel sums) of frame `f` and background `b` over some pixels, in
-/// `f64` (the sums of squares exceed the 24-bit mantissa of `f32`).
-#[derive(Debug, Clone, Copy, Default)]
-struct Sums {
-    n: f64,
-    f: f64,
-    b: f64,
-    ff: f64,
-    bb: f64,
-    fb: f64,
-}
-
-impl Sums {
-    /// The sums over column `x`, rows `y0..y1`.
-    #[inline]
-    fn column(frame: &[u8], bg: &[f32], width: usize, x: usize, y0: usize, y1: usize) -> Self {
-        let mut s = Sums::default();
-        for y in y0..y1 {
-            let i = 3 * (y * width + x);
-            let (Some(fp), Some(bp)) = (frame.get(i..i + 3), bg.get(i..i + 3)) else {
-                continue;
-            };
-            let lf = (fp[0] as u32 + fp[1] as u32 + fp[2] as u32) as f64;
-            let lb = (bp[0] + bp[1] + bp[2]) as f64;
-            s.n += 1.0;
-            s.f += lf;
-            s.b += lb;
-            s.ff += lf * lf;
-            s.bb += lb * lb;
-            s.fb += lf * lb;
-        }
-        s
-    }
-
-    #[inline]
-    fn add(&mut self, o: &Sums) {
-        self.n += o.n;
-        self.f += o.f;
-        self.b += o.b;
-        self.ff += o.ff;
-        self.bb += o.bb;
-        self.fb += o.fb;
-    }
-
-    /// The window's statistics; luminance scaled back from channel sums to the mean of R, G, B.
-    #[inline]
-    fn texture_match(&self) -> TextureMatch {
-        if self.n <= 0.0 {
-            return TextureMatch {
-                correlation: 0.0,
-                background_sd: 0.0,
-                brightness_ratio: 0.0,
-            };
-        }
-        let (mf, mb) = (self.f / self.n, self.b / self.n);
-        let vf = (self.ff / self.n - mf * mf).max(0.0);
-        let vb = (self.bb / self.n - mb * mb).max(0.0);
-        let cov = self.fb / self.n - mf * mb;
-        let den = (vf * vb).sqrt();
-        TextureMatch {
-            correlation: if den > 1e-3 { (cov / den) as f32 } else { 0.0 },
-            background_sd: (vb.sqrt() / 3.0) as f32,
-            brightness_ratio: if mb > 0.0 { (mf / mb) as f32 } else { 0.0 },
-        }
-    }
-}
-
 /// The [`TextureMatch`] of the window of half-size `radius` around `(x, y)` (clipped at the image
-/// border) of an interleaved RGB `frame` and background `bg` of `width x height` pixels; pixels
-/// outside the buffers count as missing.
+/// border). `frame` and `bg` must have the same size and `(x, y)` must be inside; not checked here
+/// (see [`suppress_shadows`]).
+#[inline]
 pub fn texture_match(
     frame: &[u8],
     bg: &[f32],
@@ -230,12 +169,36 @@ pub fn texture_match(
     y: usize,
     radius: usize,
 ) -> TextureMatch {
+    let (x0, x1) = (x.saturating_sub(radius), (x + radius + 1).min(width));
     let (y0, y1) = (y.saturating_sub(radius), (y + radius + 1).min(height));
-    let mut s = Sums::default();
-    for xx in x.saturating_sub(radius)..(x + radius + 1).min(width) {
-        s.add(&Sums::column(frame, bg, width, xx, y0, y1));
+    let (mut sf, mut sb, mut sff, mut sbb, mut sfb) = (0f32, 0f32, 0f32, 0f32, 0f32);
+    for yy in y0..y1 {
+        let (a, b) = (3 * (yy * width + x0), 3 * (yy * width + x1));
+        let (Some(fr), Some(br)) = (frame.get(a..b), bg.get(a..b)) else {
+            continue;
+        };
+        for (f, b) in fr.chunks_exact(3).zip(br.chunks_exact(3)) {
+            // Luminance as the channel sum (three times the mean); scaled back below.
+            let lf = f[0] as f32 + f[1] as f32 + f[2] as f32;
+            let lb = b[0] + b[1] + b[2];
+            sf += lf;
+            sb += lb;
+            sff += lf * lf;
+            sbb += lb * lb;
+            sfb += lf * lb;
+        }
     }
-    s.texture_match()
+    let n = ((x1 - x0) * (y1 - y0)) as f32;
+    let (mf, mb) = (sf / n, sb / n);
+    let vf = (sff / n - mf * mf).max(0.0);
+    let vb = (sbb / n - mb * mb).max(0.0);
+    let cov = sfb / n - mf * mb;
+    let den = (vf * vb).sqrt();
+    TextureMatch {
+        correlation: if den > 1e-3 { cov / den } else { 0.0 },
+        background_sd: vb.sqrt() / 3.0,
+        brightness_ratio: if mb > 0.0 { mf / mb } else { 0.0 },
+    }
 }
 
 /// Whether a [`TextureMatch`] is an illumination change under `cfg`.
@@ -275,64 +238,19 @@ pub fn suppress_shadows(
     };
     let (f, b, s) = (frame.as_raw(), bg.as_raw(), smoothed.as_raw());
     let m = mask.as_raw_mut();
-    // Luminances (channel sums) of the band of rows and columns the windows of one chunk of a row
-    // read, computed once per chunk that has a pixel to test.
-    let mut lf = [0f32; BAND_ROWS * BAND_COLS];
-    let mut lb = [0f32; BAND_ROWS * BAND_COLS];
-    for y in 0..h {
-        let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
-        let row = &mut m[y * w..(y + 1) * w];
-        let srow = &s[y * w..(y + 1) * w];
-        for (c, chunk) in row.chunks_mut(CHUNK_PX).enumerate() {
-            // Skip background a chunk at a time (the OR vectorises).
-            if chunk.iter().fold(0u8, |a, &v| a | v) == 0 {
+    for (c, (chunk, sc)) in m.chunks_mut(CHUNK_PX).zip(s.chunks(CHUNK_PX)).enumerate() {
+        // Skip background a chunk at a time (the OR vectorises).
+        if chunk.iter().fold(0u8, |a, &v| a | v) == 0 {
+            continue;
+        }
+        for (j, (mv, &sv)) in chunk.iter_mut().zip(sc).enumerate() {
+            if *mv == 0 || sv as u32 >= limit {
                 continue;
             }
-            let xs = c * CHUNK_PX;
-            let sc = &srow[xs..xs + chunk.len()];
-            let tested = |mv: u8, sv: u16| mv != 0 && (sv as u32) < limit;
-            if !chunk.iter().zip(sc).any(|(&mv, &sv)| tested(mv, sv)) {
-                continue;
-            }
-            let (bx0, bx1) = (xs.saturating_sub(r), (xs + chunk.len() + r).min(w));
-            for (i, yy) in (y0..y1).enumerate() {
-                let (p0, p1) = (3 * (yy * w + bx0), 3 * (yy * w + bx1));
-                let band = i * BAND_COLS..i * BAND_COLS + (bx1 - bx0);
-                let (lfr, lbr) = (&mut lf[band.clone()], &mut lb[band]);
-                for (((o, q), fp), bp) in lfr
-                    .iter_mut()
-                    .zip(lbr.iter_mut())
-                    .zip(f[p0..p1].chunks_exact(3))
-                    .zip(b[p0..p1].chunks_exact(3))
-                {
-                    *o = fp[0] as f32 + fp[1] as f32 + fp[2] as f32;
-                    *q = bp[0] + bp[1] + bp[2];
-                }
-            }
-            for (j, (mv, &sv)) in chunk.iter_mut().zip(sc).enumerate() {
-                if !tested(*mv, sv) {
-                    continue;
-                }
-                let x = xs + j;
-                let (wx0, wx1) = (x.saturating_sub(r) - bx0, (x + r + 1).min(w) - bx0);
-                let mut sums = Sums {
-                    n: ((y1 - y0) * (wx1 - wx0)) as f64,
-                    ..Sums::default()
-                };
-                for i in 0..y1 - y0 {
-                    let band = i * BAND_COLS + wx0..i * BAND_COLS + wx1;
-                    for (&a, &q) in lf[band.clone()].iter().zip(&lb[band]) {
-                        let (a, q) = (a as f64, q as f64);
-                        sums.f += a;
-                        sums.b += q;
-                        sums.ff += a * a;
-                        sums.bb += q * q;
-                        sums.fb += a * q;
-                    }
-                }
-                if is_illumination_change(&sums.texture_match(), cfg) {
-                    *mv = 0;
-                }
+            let k = c * CHUNK_PX + j;
+            let t = texture_match(f, b, w, h, k % w, k / w, r);
+            if is_illumination_change(&t, cfg) {
+                *mv = 0;
             }
         }
     }
@@ -475,9 +393,9 @@ mod tests {
     }
 
     proptest::proptest! {
-        /// The banded suppression equals the obvious per-pixel reference.
+        /// The chunked scan tests exactly the weak foreground pixels, each with its own window.
         #[test]
-        fn banded_windows_match_the_per_pixel_reference(
+        fn chunked_scan_matches_the_per_pixel_reference(
             w in 1u32..80,
             h in 1u32..12,
             r in 1u32..=MAX_WINDOW_RADIUS_PX,
