@@ -11,7 +11,8 @@ use crate::object::DetectedObject;
 use crate::segment::{SegmentConfig, Segmenter, merge_close_objects};
 use crate::shadow::{ShadowConfig, suppress_shadows};
 use crate::threshold::{
-    ThresholdConfig, ThresholdMethod, apply_hysteresis, apply_threshold, choose_threshold,
+    HysteresisScratch, ThresholdConfig, ThresholdMethod, apply_hysteresis, apply_threshold,
+    choose_threshold,
 };
 use serde::{Deserialize, Serialize};
 
@@ -63,9 +64,6 @@ struct State {
     diff: DiffImage,
     smoothed: DiffImage,
     raw: Mask,
-    labels: crate::frame::LabelMap,
-    parent: Vec<u32>,
-    keep: Vec<bool>,
     mask: Mask,
 }
 
@@ -77,9 +75,6 @@ impl State {
             diff: DiffImage::new(w, h),
             smoothed: DiffImage::new(w, h),
             raw: Mask::new(w, h),
-            labels: crate::frame::LabelMap::new(w, h),
-            parent: Vec::new(),
-            keep: Vec::new(),
             mask: Mask::new(w, h),
         }
     }
@@ -94,6 +89,7 @@ pub struct Detector {
     cfg: DetectionConfig,
     state: Option<State>,
     scratch: FilterScratch,
+    hysteresis: HysteresisScratch,
     segmenter: Segmenter,
 }
 
@@ -105,6 +101,7 @@ impl Detector {
             cfg,
             state: None,
             scratch: FilterScratch::new(),
+            hysteresis: HysteresisScratch::new(),
             segmenter: Segmenter::new(),
         })
     }
@@ -156,6 +153,7 @@ impl Detector {
             cfg,
             state,
             scratch,
+            hysteresis,
             segmenter,
         } = self;
         let Some(st) = state.as_mut() else {
@@ -178,15 +176,7 @@ impl Detector {
             let t = choose_threshold(&st.smoothed, &cfg.threshold);
             let low = cfg.threshold.hysteresis_low;
             if low > 0.0 && low < t {
-                apply_hysteresis(
-                    &st.smoothed,
-                    t,
-                    low,
-                    &mut st.raw,
-                    &mut st.labels,
-                    &mut st.parent,
-                    &mut st.keep,
-                )?;
+                apply_hysteresis(&st.smoothed, t, low, &mut st.raw, hysteresis)?;
             } else {
                 apply_threshold(&st.smoothed, t, &mut st.raw)?;
             }
@@ -194,14 +184,8 @@ impl Detector {
             clean(&st.raw, &mut st.mask, &cfg.cleaning, scratch)?;
             let objects = segmenter.segment(&st.mask, frame, &cfg.segmentation)?;
             let objects = merge_close_objects(objects, frame, cfg.segmentation.merge_gap_px)?;
-            for (m, &l) in st
-                .mask
-                .as_raw_mut()
-                .iter_mut()
-                .zip(segmenter.labels().as_raw())
-            {
-                *m = (l != 0) as u8;
-            }
+            // The cleaned mask restricted to the kept objects: `labels != 0`.
+            segmenter.restrict_mask(&mut st.mask);
             st.bg.update(frame, &st.mask, &cfg.background)?;
             (t, objects)
         };

@@ -1,11 +1,12 @@
 //! Segmentation (paper, step 4): iterative connected-component labelling of the cleaned mask, a
 //! minimum area, and per-object statistics and colour patches.
 //!
-//! Labelling is the classic two-pass union-find (Rosenfeld and Pfaltz) with a decision tree on the
-//! already-scanned neighbours (Wu, Otoo and Suzuki); no recursion, no per-pixel allocation.
+//! Labelling works on runs of foreground pixels (run-length union-find, after Rosenfeld and Pfaltz's
+//! two passes): rows are scanned into runs through 64-pixel bit words, touching runs of adjacent rows
+//! are joined, and the label map is painted run by run; no recursion, no per-pixel allocation.
 
 use crate::config::{ConfigError, check_range};
-use crate::frame::{FrameError, LabelMap, Mask, RgbFrame, check_same_size};
+use crate::frame::{DiffImage, FrameError, LabelMap, Mask, RgbFrame, check_same_size};
 use crate::object::{BBox, DetectedObject};
 use serde::{Deserialize, Serialize};
 
@@ -84,6 +85,128 @@ impl SegmentConfig {
     }
 }
 
+/// One run of foreground pixels: row `y`, columns `start..end`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Run {
+    /// Row.
+    pub y: u32,
+    /// First column of the run.
+    pub start: u32,
+    /// One past the last column of the run.
+    pub end: u32,
+}
+
+impl Run {
+    /// Number of pixels.
+    #[inline]
+    pub fn len(&self) -> u32 {
+        self.end - self.start
+    }
+
+    /// Whether the run holds no pixel (never true for runs found in a mask).
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        self.end == self.start
+    }
+}
+
+/// Run-length connected components: each row of a binary image is scanned into runs of foreground
+/// pixels (through 64-pixel bit words), runs of adjacent rows that touch are joined by union-find,
+/// and components are numbered `1..=n` in raster order of their first pixel, like a pixel labelling.
+///
+/// Traffic masks are mostly background, so the work is a fast scan of the rows plus a little per
+/// run, instead of per-pixel label look-ups. All buffers are reused between frames.
+#[derive(Debug, Clone, Default)]
+pub struct RunComponents {
+    runs: Vec<Run>,
+    /// Index of the first run of each row; `height + 1` entries.
+    row_start: Vec<u32>,
+    /// Per run: the union-find parent, then (after [`RunComponents::connect`]) its component.
+    label: Vec<u32>,
+    count: u32,
+    bits: Vec<u64>,
+    bytes: Vec<u8>,
+}
+
+/// Packs eight bytes (little-endian in `x`) into eight bits: bit `i` is set when byte `i` is nonzero.
+#[inline(always)]
+fn pack8(x: u64) -> u64 {
+    const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
+    // High bit of each byte: set when the byte is nonzero (no carries cross bytes).
+    let nz = (((x & LOW7) + LOW7) | x) & !LOW7;
+    // The 0/1 bytes times this constant gather bit i of byte i into bit 56 + i.
+    ((nz >> 7).wrapping_mul(0x0102_0408_1020_4080)) >> 56
+}
+
+/// Fills `bits` (`row.len().div_ceil(64)` words) with the nonzero bytes of `row`, bit `x % 64` of
+/// word `x / 64` for pixel `x`; bits past the row's end are 0.
+fn row_bits(row: &[u8], bits: &mut [u64]) {
+    let mut chunks = row.chunks_exact(64);
+    let mut words = bits.iter_mut();
+    for (c, word) in (&mut chunks).zip(&mut words) {
+        // A background block (most of a road) costs one wide OR.
+        if c.iter().fold(0u8, |a, &b| a | b) == 0 {
+            *word = 0;
+            continue;
+        }
+        let mut v = 0u64;
+        for (k, c8) in c.chunks_exact(8).enumerate() {
+            if let Ok(a) = <[u8; 8]>::try_from(c8) {
+                v |= pack8(u64::from_le_bytes(a)) << (8 * k);
+            }
+        }
+        *word = v;
+    }
+    if let Some(word) = words.next() {
+        let mut v = 0u64;
+        for (k, &b) in chunks.remainder().iter().enumerate() {
+            v |= ((b != 0) as u64) << k;
+        }
+        *word = v;
+    }
+}
+
+/// Calls `emit(start, end)` for every run of set bits of a bit row (pixel `x` = bit `x % 64` of word
+/// `x / 64`, bits past `width` clear), in increasing order.
+#[inline]
+fn bit_runs(bits: &[u64], width: u32, mut emit: impl FnMut(u32, u32)) {
+    // Set bits of `t` mark the transitions between background and foreground.
+    let mut carry = 0u64;
+    let mut start = 0u32;
+    let mut open = false;
+    for (wi, &word) in bits.iter().enumerate() {
+        let mut t = word ^ ((word << 1) | carry);
+        carry = word >> 63;
+        let base = wi as u32 * 64;
+        while t != 0 {
+            let p = base + t.trailing_zeros();
+            t &= t - 1;
+            if open {
+                emit(start, p);
+            } else {
+                start = p;
+            }
+            open = !open;
+        }
+    }
+    if open {
+        emit(start, width);
+    }
+}
+
+/// Whether any bit in `start..end` is set.
+#[inline]
+fn any_bit(bits: &[u64], start: u32, end: u32) -> bool {
+    let (s, e) = (start as usize, end as usize);
+    let (ws, we) = (s / 64, (e - 1) / 64);
+    let lo = !0u64 << (s % 64);
+    let hi = !0u64 >> (63 - (e - 1) % 64);
+    if ws == we {
+        return bits[ws] & lo & hi != 0;
+    }
+    bits[ws] & lo != 0 || bits[ws + 1..we].iter().any(|&w| w != 0) || bits[we] & hi != 0
+}
+
 #[inline]
 fn find(parent: &mut [u32], mut l: u32) -> u32 {
     while parent[l as usize] != l {
@@ -97,92 +220,173 @@ fn find(parent: &mut [u32], mut l: u32) -> u32 {
 
 /// Joins the sets of `a` and `b`; the smaller root becomes the root, so `parent[l] <= l` always.
 #[inline]
-fn union(parent: &mut [u32], a: u32, b: u32) -> u32 {
+fn union(parent: &mut [u32], a: u32, b: u32) {
     let ra = find(parent, a);
     let rb = find(parent, b);
-    let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
-    parent[hi as usize] = lo;
-    lo
+    if ra != rb {
+        let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+        parent[hi as usize] = lo;
+    }
+}
+
+impl RunComponents {
+    /// Empty buffers; they grow to the largest image seen.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Starts a new image: no runs yet.
+    fn begin(&mut self, width: usize) {
+        self.runs.clear();
+        self.row_start.clear();
+        self.label.clear();
+        self.count = 0;
+        let words = width.div_ceil(64);
+        if self.bits.len() != words {
+            self.bits.resize(words, 0);
+        }
+    }
+
+    /// Scans the foreground (nonzero) runs of every row of `mask`.
+    fn scan_mask(&mut self, mask: &Mask) {
+        let w = mask.width() as usize;
+        self.begin(w);
+        for (y, row) in mask.as_raw().chunks_exact(w).enumerate() {
+            self.row_start.push(self.runs.len() as u32);
+            row_bits(row, &mut self.bits);
+            let (runs, y) = (&mut self.runs, y as u32);
+            bit_runs(&self.bits, w as u32, |start, end| {
+                runs.push(Run { y, start, end })
+            });
+        }
+        self.row_start.push(self.runs.len() as u32);
+    }
+
+    /// Scans the runs of pixels `>= low` of every row of `img` and flags in `strong` (one entry per
+    /// run) those holding a pixel `>= high`. Thresholds are integers: `v >= t`.
+    pub(crate) fn scan_hysteresis(
+        &mut self,
+        img: &DiffImage,
+        low: u32,
+        high: u32,
+        strong: &mut Vec<bool>,
+    ) {
+        let w = img.width() as usize;
+        self.begin(w);
+        strong.clear();
+        if self.bytes.len() != 2 * w {
+            self.bytes.resize(2 * w, 0);
+        }
+        let (lo_bytes, hi_bytes) = self.bytes.split_at_mut(w);
+        for (y, row) in img.as_raw().chunks_exact(w).enumerate() {
+            self.row_start.push(self.runs.len() as u32);
+            for ((l, h), &v) in lo_bytes.iter_mut().zip(hi_bytes.iter_mut()).zip(row) {
+                *l = (v as u32 >= low) as u8;
+                *h = (v as u32 >= high) as u8;
+            }
+            row_bits(lo_bytes, &mut self.bits);
+            let before = self.runs.len();
+            let (runs, y) = (&mut self.runs, y as u32);
+            bit_runs(&self.bits, w as u32, |start, end| {
+                runs.push(Run { y, start, end })
+            });
+            if self.runs.len() > before {
+                row_bits(hi_bytes, &mut self.bits);
+                for r in &self.runs[before..] {
+                    strong.push(any_bit(&self.bits, r.start, r.end));
+                }
+            }
+        }
+        self.row_start.push(self.runs.len() as u32);
+    }
+
+    /// Joins touching runs of adjacent rows and numbers the components `1..=n` in raster order of
+    /// their first pixel; returns `n`.
+    pub(crate) fn connect(&mut self, connectivity: Connectivity) -> u32 {
+        let eight = connectivity == Connectivity::Eight;
+        let n = self.runs.len();
+        self.label.clear();
+        self.label.extend(0..n as u32);
+        let runs = &self.runs;
+        let parent = &mut self.label[..];
+        for y in 1..self.row_start.len().saturating_sub(1) {
+            let (p0, p1) = (self.row_start[y - 1] as usize, self.row_start[y] as usize);
+            let c1 = self.row_start[y + 1] as usize;
+            let (mut i, mut j) = (p1, p0);
+            while i < c1 && j < p1 {
+                let (a, b) = (runs[i], runs[j]);
+                let touch = if eight {
+                    b.start <= a.end && a.start <= b.end
+                } else {
+                    b.start < a.end && a.start < b.end
+                };
+                if touch {
+                    union(parent, i as u32, j as u32);
+                }
+                if a.end < b.end {
+                    i += 1;
+                } else {
+                    j += 1;
+                }
+            }
+        }
+        // parent[r] <= r: one increasing sweep gives every run its root's number, and roots (the
+        // first run of each component) come in raster order.
+        let mut next = 0u32;
+        for r in 0..n {
+            let p = parent[r] as usize;
+            if p == r {
+                next += 1;
+                parent[r] = next;
+            } else {
+                parent[r] = parent[p];
+            }
+        }
+        self.count = next;
+        next
+    }
+
+    /// The runs found, in raster order.
+    pub fn runs(&self) -> &[Run] {
+        &self.runs
+    }
+
+    /// The component (`1..=n`) of each run, parallel to [`RunComponents::runs`].
+    pub fn labels(&self) -> &[u32] {
+        &self.label
+    }
+
+    /// Number of components of the last labelling.
+    pub fn count(&self) -> u32 {
+        self.count
+    }
+
+    /// Labels the components of `mask` (nonzero = foreground); returns their number.
+    pub fn label_mask(&mut self, mask: &Mask, connectivity: Connectivity) -> u32 {
+        self.scan_mask(mask);
+        self.connect(connectivity)
+    }
 }
 
 /// Labels the connected components of `mask` (nonzero = foreground) into `labels`: 0 for
 /// background, `1..=n` for components numbered in raster order of their first pixel. Returns `n`.
-/// `parent` is scratch space (reused to avoid allocation).
+/// `scratch` holds the runs (reused to avoid allocation).
 pub fn label_components(
     mask: &Mask,
     labels: &mut LabelMap,
     connectivity: Connectivity,
-    parent: &mut Vec<u32>,
+    scratch: &mut RunComponents,
 ) -> Result<u32, FrameError> {
     check_same_size(mask.size(), labels.size())?;
-    let (w, h) = (mask.width() as usize, mask.height() as usize);
-    let m = mask.as_raw();
+    let n = scratch.label_mask(mask, connectivity);
+    let w = mask.width() as usize;
     let lab = labels.as_raw_mut();
-    parent.clear();
-    parent.push(0);
-    let eight = connectivity == Connectivity::Eight;
-    for y in 0..h {
-        let (done, cur) = lab.split_at_mut(y * w);
-        let up: &[u32] = if y > 0 { &done[(y - 1) * w..] } else { &[] };
-        let cur = &mut cur[..w];
-        let mrow = &m[y * w..y * w + w];
-        for x in 0..w {
-            if mrow[x] == 0 {
-                cur[x] = 0;
-                continue;
-            }
-            let left = if x > 0 { cur[x - 1] } else { 0 };
-            let (u, ul, ur) = if y > 0 {
-                (
-                    up[x],
-                    if eight && x > 0 { up[x - 1] } else { 0 },
-                    if eight && x + 1 < w { up[x + 1] } else { 0 },
-                )
-            } else {
-                (0, 0, 0)
-            };
-            let l = if u != 0 {
-                // Up is adjacent to left, up-left and up-right (8-connectivity): they are already
-                // joined with it. With 4-connectivity left still has to be joined.
-                if !eight && left != 0 && left != u {
-                    union(parent, u, left);
-                }
-                u
-            } else if eight && ur != 0 {
-                let other = if left != 0 { left } else { ul };
-                if other != 0 && other != ur {
-                    union(parent, ur, other);
-                }
-                ur
-            } else if left != 0 {
-                left
-            } else if ul != 0 {
-                ul
-            } else {
-                let n = parent.len() as u32;
-                parent.push(n);
-                n
-            };
-            cur[x] = l;
-        }
+    lab.fill(0);
+    for (r, &l) in scratch.runs.iter().zip(&scratch.label) {
+        let i = r.y as usize * w;
+        lab[i + r.start as usize..i + r.end as usize].fill(l);
     }
-    // Resolve: parent[l] <= l, so one increasing sweep gives every label its root, and roots come in
-    // raster order of their components' first pixels.
-    let mut next = 0u32;
-    for l in 1..parent.len() {
-        let p = parent[l] as usize;
-        if p == l {
-            next += 1;
-            parent[l] = next;
-        } else {
-            // p < l is already resolved to its final number.
-            parent[l] = parent[p];
-        }
-    }
-    for v in lab.iter_mut() {
-        *v = parent[*v as usize];
-    }
-    Ok(next)
+    Ok(n)
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -199,14 +403,21 @@ struct Stats {
 
 /// Connected-component segmentation with reusable buffers.
 ///
-/// Per frame: label, optionally fill each component's holes, drop components below the minimum
-/// area, then describe the rest.
+/// Per frame: label (by runs, see [`RunComponents`]), optionally fill each component's holes, drop
+/// components below the minimum area, then describe the rest.
 #[derive(Debug, Clone)]
 pub struct Segmenter {
     labels: LabelMap,
-    parent: Vec<u32>,
+    comps: RunComponents,
     stats: Vec<Stats>,
     keep: Vec<u32>,
+    /// Per component: the last row where one of its runs was seen, then whether a row holds two of
+    /// its runs (only then can it have holes).
+    last_row: Vec<u32>,
+    split: Vec<bool>,
+    filled: Vec<bool>,
+    /// Boxes of the objects of the last frame: every nonzero label lies inside one of them.
+    dirty: Vec<BBox>,
     stack: Vec<u32>,
     outside: Vec<u8>,
 }
@@ -222,9 +433,13 @@ impl Segmenter {
     pub fn new() -> Self {
         Self {
             labels: LabelMap::new(1, 1),
-            parent: Vec::new(),
+            comps: RunComponents::new(),
             stats: Vec::new(),
             keep: Vec::new(),
+            last_row: Vec::new(),
+            split: Vec::new(),
+            filled: Vec::new(),
+            dirty: Vec::new(),
             stack: Vec::new(),
             outside: Vec::new(),
         }
@@ -322,8 +537,8 @@ impl Segmenter {
     }
 
     /// Labels `mask` (nonzero = foreground), fills holes if `cfg.holes` says so, keeps the components
-    /// of at least `cfg.min_area_px` pixels (holes included) and describes them with colours from `frame` (same size). Objects are indexed `0..` in
-    /// raster order of their first pixel.
+    /// of at least `cfg.min_area_px` pixels (holes included) and describes them with colours from
+    /// `frame` (same size). Objects are indexed `0..` in raster order of their first pixel.
     pub fn segment(
         &mut self,
         mask: &Mask,
@@ -331,44 +546,82 @@ impl Segmenter {
         cfg: &SegmentConfig,
     ) -> Result<Vec<DetectedObject>, FrameError> {
         check_same_size(mask.size(), frame.size())?;
+        let w = mask.width() as usize;
         if self.labels.size() != mask.size() {
             self.labels = LabelMap::new(mask.width(), mask.height());
+            self.dirty.clear();
         }
-        let n = label_components(mask, &mut self.labels, cfg.connectivity, &mut self.parent)?;
-        let w = mask.width() as usize;
+        // The previous labels all lie in the previous objects' boxes.
+        for b in self.dirty.drain(..) {
+            let lab = self.labels.as_raw_mut();
+            for y in b.y as usize..(b.y + b.height) as usize {
+                lab[y * w + b.x as usize..y * w + (b.x + b.width) as usize].fill(0);
+            }
+        }
+        let n = self.comps.label_mask(mask, cfg.connectivity) as usize;
         self.stats.clear();
         self.stats.resize(
-            n as usize + 1,
+            n + 1,
             Stats {
                 min_x: u32::MAX,
                 min_y: u32::MAX,
                 ..Stats::default()
             },
         );
+        self.last_row.clear();
+        self.last_row.resize(n + 1, u32::MAX);
+        self.split.clear();
+        self.split.resize(n + 1, false);
         let rgb = frame.as_raw();
-        for (y, row) in self.labels.as_raw().chunks_exact(w).enumerate() {
-            for (x, &l) in row.iter().enumerate() {
-                if l == 0 {
-                    continue;
-                }
-                let s = &mut self.stats[l as usize];
-                let (xu, yu) = (x as u32, y as u32);
-                s.area += 1;
-                s.sum_x += x as u64;
-                s.sum_y += y as u64;
-                s.min_x = s.min_x.min(xu);
-                s.max_x = s.max_x.max(xu);
-                s.min_y = s.min_y.min(yu);
-                s.max_y = s.max_y.max(yu);
-                let i = 3 * (y * w + x);
-                s.sum_rgb[0] += rgb[i] as u64;
-                s.sum_rgb[1] += rgb[i + 1] as u64;
-                s.sum_rgb[2] += rgb[i + 2] as u64;
+        for (r, &l) in self.comps.runs.iter().zip(&self.comps.label) {
+            let l = l as usize;
+            let s = &mut self.stats[l];
+            let len = r.len();
+            s.area += len;
+            // Sum of start..end: an integer, as (start + end - 1) * len is even.
+            s.sum_x += (r.start + r.end - 1) as u64 * len as u64 / 2;
+            s.sum_y += r.y as u64 * len as u64;
+            s.min_x = s.min_x.min(r.start);
+            s.max_x = s.max_x.max(r.end - 1);
+            s.min_y = s.min_y.min(r.y);
+            s.max_y = s.max_y.max(r.y);
+            let i = 3 * (r.y as usize * w + r.start as usize);
+            let mut c = [0u64; 3];
+            for p in rgb[i..i + 3 * len as usize].chunks_exact(3) {
+                c[0] += p[0] as u64;
+                c[1] += p[1] as u64;
+                c[2] += p[2] as u64;
             }
+            for (t, v) in s.sum_rgb.iter_mut().zip(c) {
+                *t += v;
+            }
+            if self.last_row[l] == r.y {
+                self.split[l] = true;
+            }
+            self.last_row[l] = r.y;
         }
-        if cfg.holes == HoleFilling::Fill {
+        // A component with a single run per row has no holes: every background pixel of its box
+        // lies left or right of its run and sees the box border along the row.
+        let fill = cfg.holes == HoleFilling::Fill
+            && (1..=n).any(|l| {
+                let s = &self.stats[l];
+                self.split[l] && s.max_x - s.min_x >= 2 && s.max_y - s.min_y >= 2
+            });
+        self.filled.clear();
+        self.filled.resize(n + 1, false);
+        if fill {
+            // Hole filling reads the label map: paint the provisional labels first.
+            let lab = self.labels.as_raw_mut();
+            for (r, &l) in self.comps.runs.iter().zip(&self.comps.label) {
+                let i = r.y as usize * w;
+                lab[i + r.start as usize..i + r.end as usize].fill(l);
+            }
             for l in 1..=n {
-                self.fill_holes(l, frame, cfg.connectivity);
+                if self.split[l] {
+                    let before = self.stats[l].area;
+                    self.fill_holes(l as u32, frame, cfg.connectivity);
+                    self.filled[l] = self.stats[l].area != before;
+                }
             }
         }
         // keep[l] = object index + 1 or 0.
@@ -383,9 +636,34 @@ impl Segmenter {
                 self.keep.push(0);
             }
         }
-        if kept as usize != n as usize {
-            for v in self.labels.as_raw_mut() {
-                *v = self.keep[*v as usize];
+        let lab = self.labels.as_raw_mut();
+        if fill {
+            // Components with filled holes: renumber inside their box, in increasing order (a
+            // renumbered label is never larger, so it is never renumbered again).
+            for l in 1..=n {
+                let k = self.keep[l];
+                if self.filled[l] && k != l as u32 {
+                    let s = &self.stats[l];
+                    for y in s.min_y as usize..=s.max_y as usize {
+                        for v in &mut lab[y * w + s.min_x as usize..=y * w + s.max_x as usize] {
+                            if *v == l as u32 {
+                                *v = k;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        for (r, &l) in self.comps.runs.iter().zip(&self.comps.label) {
+            let k = self.keep[l as usize];
+            let repaint = if fill {
+                k != l && !self.filled[l as usize]
+            } else {
+                k != 0
+            };
+            if repaint {
+                let i = r.y as usize * w;
+                lab[i + r.start as usize..i + r.end as usize].fill(k);
             }
         }
         let mut objects = Vec::with_capacity(kept as usize);
@@ -400,6 +678,7 @@ impl Segmenter {
                 width: s.max_x - s.min_x + 1,
                 height: s.max_y - s.min_y + 1,
             };
+            self.dirty.push(bbox);
             let (bw, bh) = (bbox.width as usize, bbox.height as usize);
             let mut omask = vec![0u8; bw * bh];
             let mut patch = vec![0u8; bw * bh * 3];
@@ -429,6 +708,29 @@ impl Segmenter {
             });
         }
         Ok(objects)
+    }
+
+    /// Turns `mask`, the mask given to the last [`Segmenter::segment`], into the mask of the kept
+    /// objects: 1 where [`Segmenter::labels`] is nonzero, else 0. Only the runs found and the boxes
+    /// of objects with filled holes are written.
+    pub(crate) fn restrict_mask(&self, mask: &mut Mask) {
+        let w = mask.width() as usize;
+        let m = mask.as_raw_mut();
+        for (r, &l) in self.comps.runs.iter().zip(&self.comps.label) {
+            let i = r.y as usize * w;
+            m[i + r.start as usize..i + r.end as usize].fill((self.keep[l as usize] != 0) as u8);
+        }
+        let lab = self.labels.as_raw();
+        for (l, s) in self.stats.iter().enumerate().skip(1) {
+            if self.filled[l] && self.keep[l] != 0 {
+                for y in s.min_y as usize..=s.max_y as usize {
+                    let row = y * w + s.min_x as usize..=y * w + s.max_x as usize;
+                    for (o, &v) in m[row.clone()].iter_mut().zip(&lab[row]) {
+                        *o = (v != 0) as u8;
+                    }
+                }
+            }
+        }
     }
 }
 
@@ -610,7 +912,7 @@ mod tests {
             0, 0, 0, 1, 0,
         ]);
         let mut lab = LabelMap::new(5, 4);
-        let mut p = Vec::new();
+        let mut p = RunComponents::new();
         // 8-connectivity: the U, (4,1) and (3,3) touches (2,2) diagonally -> 2 components.
         assert_eq!(
             label_components(&m, &mut lab, Connectivity::Eight, &mut p).unwrap(),
@@ -760,12 +1062,277 @@ mod tests {
         fn labelling_equals_flood_fill(m in arb_mask(), eight in any::<bool>()) {
             let conn = if eight { Connectivity::Eight } else { Connectivity::Four };
             let mut lab = LabelMap::new(m.width(), m.height());
-            let n = label_components(&m, &mut lab, conn, &mut Vec::new()).unwrap();
+            let n = label_components(&m, &mut lab, conn, &mut RunComponents::new()).unwrap();
             let reference = flood(&m, conn);
             // Both number components in raster order of their first pixel, so equal partitions
             // give identical label maps.
             prop_assert_eq!(lab.as_raw(), &reference[..]);
             prop_assert_eq!(n, reference.iter().copied().max().unwrap_or(0));
+        }
+    }
+
+    /// The reference segmentation: flood-fill labels, per-pixel statistics, the hole filling of
+    /// every component in label order over its box, the area test and a relabelling of every pixel.
+    fn reference_segment(
+        m: &Mask,
+        frame: &RgbFrame,
+        cfg: &SegmentConfig,
+    ) -> (Vec<u32>, Vec<(BBox, u32, (f32, f32), [f32; 3], Vec<u8>)>) {
+        let (w, h) = (m.width() as usize, m.height() as usize);
+        let mut lab = flood(m, cfg.connectivity);
+        let n = lab.iter().copied().max().unwrap_or(0) as usize;
+        let rgb = frame.as_raw();
+        // (area, sum_x, sum_y, min_x, min_y, max_x, max_y, sum_rgb)
+        let mut st = vec![(0u32, 0u64, 0u64, u32::MAX, u32::MAX, 0u32, 0u32, [0u64; 3]); n + 1];
+        for y in 0..h {
+            for x in 0..w {
+                let l = lab[y * w + x] as usize;
+                if l == 0 {
+                    continue;
+                }
+                let s = &mut st[l];
+                s.0 += 1;
+                s.1 += x as u64;
+                s.2 += y as u64;
+                s.3 = s.3.min(x as u32);
+                s.4 = s.4.min(y as u32);
+                s.5 = s.5.max(x as u32);
+                s.6 = s.6.max(y as u32);
+                for c in 0..3 {
+                    s.7[c] += rgb[3 * (y * w + x) + c] as u64;
+                }
+            }
+        }
+        if cfg.holes == HoleFilling::Fill {
+            for l in 1..=n {
+                let s = st[l];
+                let (x0, y0) = (s.3 as usize, s.4 as usize);
+                let (bw, bh) = (s.5 as usize - x0 + 1, s.6 as usize - y0 + 1);
+                if bw < 3 || bh < 3 {
+                    continue;
+                }
+                // Outside: reachable from the box border through non-l pixels (dual adjacency).
+                let mut outside = vec![false; bw * bh];
+                let mut stack = Vec::new();
+                for y in 0..bh {
+                    for x in 0..bw {
+                        let border = x == 0 || y == 0 || x == bw - 1 || y == bh - 1;
+                        if border && lab[(y0 + y) * w + x0 + x] != l as u32 {
+                            outside[y * bw + x] = true;
+                            stack.push((x, y));
+                        }
+                    }
+                }
+                while let Some((x, y)) = stack.pop() {
+                    for (dx, dy) in [
+                        (-1i64, 0i64),
+                        (1, 0),
+                        (0, -1),
+                        (0, 1),
+                        (-1, -1),
+                        (1, -1),
+                        (-1, 1),
+                        (1, 1),
+                    ] {
+                        if cfg.connectivity == Connectivity::Eight && dx != 0 && dy != 0 {
+                            continue;
+                        }
+                        let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                        if nx < 0 || ny < 0 || nx >= bw as i64 || ny >= bh as i64 {
+                            continue;
+                        }
+                        let (nx, ny) = (nx as usize, ny as usize);
+                        if !outside[ny * bw + nx] && lab[(y0 + ny) * w + x0 + nx] != l as u32 {
+                            outside[ny * bw + nx] = true;
+                            stack.push((nx, ny));
+                        }
+                    }
+                }
+                for y in 0..bh {
+                    for x in 0..bw {
+                        let i = (y0 + y) * w + x0 + x;
+                        if !outside[y * bw + x] && lab[i] == 0 {
+                            lab[i] = l as u32;
+                            let s = &mut st[l];
+                            s.0 += 1;
+                            s.1 += (x0 + x) as u64;
+                            s.2 += (y0 + y) as u64;
+                            for c in 0..3 {
+                                s.7[c] += rgb[3 * i + c] as u64;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let mut keep = vec![0u32; n + 1];
+        let mut k = 0;
+        for l in 1..=n {
+            if st[l].0 >= cfg.min_area_px {
+                k += 1;
+                keep[l] = k;
+            }
+        }
+        for v in &mut lab {
+            *v = keep[*v as usize];
+        }
+        let mut objs = Vec::new();
+        for l in 1..=n {
+            if keep[l] == 0 {
+                continue;
+            }
+            let s = st[l];
+            let bbox = BBox {
+                x: s.3,
+                y: s.4,
+                width: s.5 - s.3 + 1,
+                height: s.6 - s.4 + 1,
+            };
+            let mut om = Vec::new();
+            for y in bbox.y..bbox.y + bbox.height {
+                for x in bbox.x..bbox.x + bbox.width {
+                    om.push((lab[y as usize * w + x as usize] == keep[l]) as u8);
+                }
+            }
+            let a = s.0 as f64;
+            objs.push((
+                bbox,
+                s.0,
+                ((s.1 as f64 / a) as f32, (s.2 as f64 / a) as f32),
+                [
+                    (s.7[0] as f64 / a) as f32,
+                    (s.7[1] as f64 / a) as f32,
+                    (s.7[2] as f64 / a) as f32,
+                ],
+                om,
+            ));
+        }
+        (lab, objs)
+    }
+
+    fn arb_frame(w: u32, h: u32) -> RgbFrame {
+        let v = (0..w * h * 3)
+            .map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8)
+            .collect();
+        RgbFrame::from_raw(w, h, v).unwrap()
+    }
+
+    /// Masks with blobs, rings and holes: dense random pixels, then a 3x3 majority-like smoothing
+    /// in about half of the cases so that components are larger than single pixels.
+    fn arb_blobby_mask() -> impl Strategy<Value = Mask> {
+        (1u32..40, 1u32..30, 0.2f64..0.8, any::<bool>()).prop_flat_map(|(w, h, p, smooth)| {
+            proptest::collection::vec(proptest::bool::weighted(p), (w * h) as usize).prop_map(
+                move |v| {
+                    let (wi, hi) = (w as i64, h as i64);
+                    let at =
+                        |x: i64, y: i64| v[(y.clamp(0, hi - 1) * wi + x.clamp(0, wi - 1)) as usize];
+                    let px = (0..h as i64)
+                        .flat_map(|y| (0..w as i64).map(move |x| (x, y)))
+                        .map(|(x, y)| {
+                            if smooth {
+                                let c = (-1..=1)
+                                    .flat_map(|dy| (-1..=1).map(move |dx| (dx, dy)))
+                                    .filter(|&(dx, dy)| at(x + dx, y + dy))
+                                    .count();
+                                u8::from(c >= 5)
+                            } else {
+                                u8::from(at(x, y))
+                            }
+                        })
+                        .collect();
+                    Mask::from_raw(w, h, px).unwrap()
+                },
+            )
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn segmenter_equals_reference(
+            m in arb_blobby_mask(),
+            eight in any::<bool>(),
+            fill in any::<bool>(),
+            min_area in 1u32..12,
+            again in arb_blobby_mask(),
+        ) {
+            let cfg = SegmentConfig {
+                min_area_px: min_area,
+                connectivity: if eight { Connectivity::Eight } else { Connectivity::Four },
+                holes: if fill { HoleFilling::Fill } else { HoleFilling::Keep },
+                merge_gap_px: 0,
+            };
+            let mut s = Segmenter::new();
+            // Twice with one segmenter (the second frame clears the first's labels), with a frame of
+            // another size in between when the sizes differ.
+            for m in [&again, &m] {
+                let f = arb_frame(m.width(), m.height());
+                let objs = s.segment(m, &f, &cfg).unwrap();
+                let (lab, reference) = reference_segment(m, &f, &cfg);
+                prop_assert_eq!(s.labels().as_raw(), &lab[..]);
+                prop_assert_eq!(objs.len(), reference.len());
+                for (k, (o, r)) in objs.iter().zip(&reference).enumerate() {
+                    prop_assert_eq!(o.index as usize, k);
+                    prop_assert_eq!(o.bbox, r.0);
+                    prop_assert_eq!(o.area_px, r.1);
+                    prop_assert_eq!(o.centroid, r.2);
+                    prop_assert_eq!(o.mean_rgb, r.3);
+                    prop_assert_eq!(o.mask.as_raw(), &r.4[..]);
+                }
+                let mut restricted = m.clone();
+                s.restrict_mask(&mut restricted);
+                let want: Vec<u8> = lab.iter().map(|&l| u8::from(l != 0)).collect();
+                prop_assert_eq!(restricted.as_raw(), &want[..]);
+            }
+        }
+
+        #[test]
+        fn bit_rows_and_runs_match_the_bytes(v in proptest::collection::vec(0u8..=3, 1..300)) {
+            let mut bits = vec![0u64; v.len().div_ceil(64)];
+            row_bits(&v, &mut bits);
+            for (x, &b) in v.iter().enumerate() {
+                prop_assert_eq!((bits[x / 64] >> (x % 64)) & 1 == 1, b != 0);
+            }
+            prop_assert!(v.len() % 64 == 0 || bits[v.len() / 64] >> (v.len() % 64) == 0);
+            let mut runs = Vec::new();
+            bit_runs(&bits, v.len() as u32, |s, e| runs.push((s as usize, e as usize)));
+            let mut expect = Vec::new();
+            let mut x = 0;
+            while x < v.len() {
+                if v[x] != 0 {
+                    let s = x;
+                    while x < v.len() && v[x] != 0 {
+                        x += 1;
+                    }
+                    expect.push((s, x));
+                } else {
+                    x += 1;
+                }
+            }
+            prop_assert_eq!(&runs, &expect);
+            for a in 0..v.len() {
+                let mut any = false;
+                for b in a + 1..=v.len().min(a + 130) {
+                    any |= v[b - 1] != 0;
+                    prop_assert_eq!(any_bit(&bits, a as u32, b as u32), any);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn pack8_gathers_every_byte_pattern() {
+        for p in 0u32..256 {
+            let mut bytes = [0u8; 8];
+            for (i, b) in bytes.iter_mut().enumerate() {
+                if p >> i & 1 == 1 {
+                    *b = [1, 2, 128, 255, 7, 64, 200, 3][i];
+                }
+            }
+            assert_eq!(
+                pack8(u64::from_le_bytes(bytes)),
+                p as u64,
+                "pattern {p:08b}"
+            );
         }
     }
 

@@ -4,6 +4,7 @@
 
 use crate::config::{ConfigError, check_range};
 use crate::frame::{DiffImage, FrameError, Mask, check_same_size};
+use crate::segment::{Connectivity, RunComponents};
 use serde::{Deserialize, Serialize};
 
 /// Number of histogram bins: difference values 0..=441.
@@ -154,13 +155,7 @@ pub fn choose_threshold(img: &DiffImage, cfg: &ThresholdConfig) -> f32 {
 /// Sets `out` to 1 where `img >= t`, else 0 (`t <= 0` selects everything, NaN nothing).
 pub fn apply_threshold(img: &DiffImage, t: f32, out: &mut Mask) -> Result<(), FrameError> {
     check_same_size(img.size(), out.size())?;
-    let ti: u32 = if t.is_nan() {
-        u32::MAX
-    } else if t <= 0.0 {
-        0
-    } else {
-        t.ceil().min(65_536.0) as u32
-    };
+    let ti = int_threshold(t);
     for (o, &v) in out.as_raw_mut().iter_mut().zip(img.as_raw()) {
         *o = (v as u32 >= ti) as u8;
     }
@@ -255,29 +250,67 @@ mod tests {
     }
 }
 
+/// Reusable buffers of [`apply_hysteresis`].
+#[derive(Debug, Clone, Default)]
+pub struct HysteresisScratch {
+    comps: RunComponents,
+    strong: Vec<bool>,
+    keep: Vec<bool>,
+}
+
+impl HysteresisScratch {
+    /// Empty buffers; they grow to the largest image seen.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+/// The integer form of the test `v >= t` for `u16` values: `v >= t` exactly when
+/// `v as u32 >= int_threshold(t)` (`t <= 0` selects everything, NaN nothing).
+fn int_threshold(t: f32) -> u32 {
+    if t.is_nan() {
+        u32::MAX
+    } else if t <= 0.0 {
+        0
+    } else {
+        t.ceil().min(65_536.0) as u32
+    }
+}
+
 /// Hysteresis thresholding: `out` is 1 where `img >= low` and the pixel's 8-connected component
-/// of such pixels holds at least one pixel `>= high`. `labels`, `parent` and `keep` are scratch.
+/// of such pixels holds at least one pixel `>= high` (with `low` lowered to `high` if above it).
+///
+/// Components are found on runs (see [`RunComponents`]): no label map is needed, and the mask is
+/// painted run by run.
 pub fn apply_hysteresis(
     img: &DiffImage,
     high: f32,
     low: f32,
     out: &mut Mask,
-    labels: &mut crate::frame::LabelMap,
-    parent: &mut Vec<u32>,
-    keep: &mut Vec<bool>,
+    scratch: &mut HysteresisScratch,
 ) -> Result<(), FrameError> {
-    apply_threshold(img, low.min(high), out)?;
-    let n =
-        crate::segment::label_components(out, labels, crate::segment::Connectivity::Eight, parent)?;
+    check_same_size(img.size(), out.size())?;
+    let (lo, hi) = (int_threshold(low.min(high)), int_threshold(high));
+    let HysteresisScratch {
+        comps,
+        strong,
+        keep,
+    } = scratch;
+    comps.scan_hysteresis(img, lo, hi, strong);
+    let n = comps.connect(Connectivity::Eight);
     keep.clear();
     keep.resize(n as usize + 1, false);
-    for (&l, &v) in labels.as_raw().iter().zip(img.as_raw()) {
-        if l != 0 && v as f32 >= high {
-            keep[l as usize] = true;
-        }
+    for (&l, &s) in comps.labels().iter().zip(strong.iter()) {
+        keep[l as usize] |= s;
     }
-    for (m, &l) in out.as_raw_mut().iter_mut().zip(labels.as_raw()) {
-        *m = keep[l as usize] as u8;
+    let w = img.width() as usize;
+    let m = out.as_raw_mut();
+    m.fill(0);
+    for (r, &l) in comps.runs().iter().zip(comps.labels()) {
+        if keep[l as usize] {
+            let i = r.y as usize * w;
+            m[i + r.start as usize..i + r.end as usize].fill(1);
+        }
     }
     Ok(())
 }
@@ -291,9 +324,82 @@ mod hysteresis_tests {
         // 6x1: [50 30 30 0 30 30] with high 40, low 25: the first run is kept, the second not.
         let img = DiffImage::from_raw(6, 1, vec![50, 30, 30, 0, 30, 30]).unwrap();
         let mut out = Mask::new(6, 1);
-        let mut labels = crate::frame::LabelMap::new(6, 1);
-        let (mut p, mut k) = (Vec::new(), Vec::new());
-        apply_hysteresis(&img, 40.0, 25.0, &mut out, &mut labels, &mut p, &mut k).unwrap();
+        let mut s = HysteresisScratch::new();
+        apply_hysteresis(&img, 40.0, 25.0, &mut out, &mut s).unwrap();
         assert_eq!(out.as_raw(), &[1, 1, 1, 0, 0, 0]);
+    }
+}
+
+#[cfg(test)]
+mod hysteresis_props {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The reference: threshold at `low`, flood-fill each 8-connected component, keep it when one
+    /// of its pixels is `>= high`.
+    fn reference(img: &DiffImage, high: f32, low: f32) -> Vec<u8> {
+        let (w, h) = (img.width() as i64, img.height() as i64);
+        let v = img.as_raw();
+        let low = low.min(high);
+        let on: Vec<bool> = v.iter().map(|&x| x as f32 >= low).collect();
+        let mut out = vec![0u8; v.len()];
+        let mut seen = vec![false; v.len()];
+        for start in 0..v.len() {
+            if !on[start] || seen[start] {
+                continue;
+            }
+            seen[start] = true;
+            let (mut comp, mut stack, mut strong) = (Vec::new(), vec![start], false);
+            while let Some(i) = stack.pop() {
+                comp.push(i);
+                strong |= v[i] as f32 >= high;
+                let (x, y) = (i as i64 % w, i as i64 / w);
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        let (nx, ny) = (x + dx, y + dy);
+                        if nx >= 0 && ny >= 0 && nx < w && ny < h {
+                            let j = (ny * w + nx) as usize;
+                            if on[j] && !seen[j] {
+                                seen[j] = true;
+                                stack.push(j);
+                            }
+                        }
+                    }
+                }
+            }
+            if strong {
+                for i in comp {
+                    out[i] = 1;
+                }
+            }
+        }
+        out
+    }
+
+    fn arb_image() -> impl Strategy<Value = DiffImage> {
+        (1u32..150, 1u32..12).prop_flat_map(|(w, h)| {
+            proptest::collection::vec(
+                prop_oneof![0u16..20, 20u16..60, 60u16..=441],
+                (w * h) as usize,
+            )
+            .prop_map(move |v| DiffImage::from_raw(w, h, v).unwrap())
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn hysteresis_equals_flood_fill(
+            img in arb_image(),
+            high in 0.0f32..80.0,
+            low in 0.0f32..80.0,
+        ) {
+            let mut out = Mask::new(img.width(), img.height());
+            let mut s = HysteresisScratch::new();
+            // Twice with the same scratch, to cover reused buffers.
+            for _ in 0..2 {
+                apply_hysteresis(&img, high, low, &mut out, &mut s).unwrap();
+                prop_assert_eq!(out.as_raw(), &reference(&img, high, low)[..]);
+            }
+        }
     }
 }
