@@ -151,18 +151,32 @@ impl Background {
     }
 }
 
+/// Whether 16 mask bytes are all 0, with one 16-byte load (an `all` or a byte-wise fold tests
+/// byte by byte).
+#[inline(always)]
+fn all_zero(m: &[u8]) -> bool {
+    <[u8; 16]>::try_from(m).map_or_else(
+        |_| m.iter().all(|&v| v == 0),
+        |a| u128::from_le_bytes(a) == 0,
+    )
+}
+
 /// `b += a * (f - b)` per value, `a = a2` on object pixels (`m != 0`) and `a1` elsewhere.
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
 fn blend_band(data: &mut [f32], f: &[u8], m: &[u8], a1: f32, a2: f32) {
     // Eight pixels (24 values) at a time: a chunk without objects (most of a road) is a plain
     // vectorised blend at rate a1; others get per-value rates from fixed-size arrays.
-    const P: usize = 8;
+    const P: usize = 16;
     let body = m.len() / P * P;
     for ((bc, fc), mc) in data[..3 * body]
         .chunks_exact_mut(3 * P)
         .zip(f.chunks_exact(3 * P))
         .zip(m[..body].chunks_exact(P))
     {
-        if mc.iter().all(|&v| v == 0) {
+        if all_zero(mc) {
             for (b, &f) in bc.iter_mut().zip(fc) {
                 *b += a1 * (f as f32 - *b);
             }

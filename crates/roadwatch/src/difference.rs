@@ -36,6 +36,10 @@ pub fn difference(
 pub const PARALLEL_BAND_PX: usize = 64 * 1024;
 
 /// The difference of one run of pixels: `out[i] = |f[3i..3i+3] - b[3i..3i+3]|`.
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
 fn difference_band(out: &mut [u16], f: &[u8], b: &[f32]) {
     // Blocks of 64 pixels through fixed-size arrays: the squares are a contiguous loop, the sum
     // of each pixel's three squares a stride-3 loop, and the rounding a bit trick; all three

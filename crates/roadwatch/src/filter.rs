@@ -213,7 +213,21 @@ pub fn smooth(
     }
     match cfg.kind {
         SmoothingFilter::None => unreachable!("handled above"),
-        SmoothingFilter::Mean => mean_filter(src.as_raw(), dst.as_raw_mut(), w, h, r, scratch),
+        SmoothingFilter::Mean => {
+            // 3x3 window in 16-bit lanes when the sums cannot overflow (always, for differences).
+            if r == 1 && 9 * max_u16(src.as_raw()) as u32 + 4 <= MEAN3_MAX_SUM {
+                resize(&mut scratch.rows16, w + 2);
+                mean3_u16(
+                    src.as_raw(),
+                    dst.as_raw_mut(),
+                    w,
+                    h,
+                    &mut scratch.rows16[..w + 2],
+                );
+            } else {
+                mean_filter(src.as_raw(), dst.as_raw_mut(), w, h, r, scratch)
+            }
+        }
         SmoothingFilter::Median => {
             if r == 1 {
                 median3(src.as_raw(), dst.as_raw_mut(), w, h, scratch)
@@ -240,6 +254,116 @@ fn mean_filter(src: &[u16], dst: &mut [u16], w: usize, h: usize, r: usize, s: &m
             *o = q.to_bits().wrapping_sub(MAGIC.to_bits()) as u16;
         }
     });
+}
+
+/// Marks a hot kernel for runtime CPU dispatch (AVX-512, AVX2, else the plain x86-64 build); the
+/// same target list is spelt out on the kernels of `difference` and `background`.
+macro_rules! simd_kernel {
+    ($(#[$m:meta])* fn $($rest:tt)*) => {
+        $(#[$m])*
+        #[multiversion::multiversion(targets(
+            "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+            "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+        ))]
+        fn $($rest)*
+    };
+}
+
+simd_kernel! {
+    /// Largest value (0 for an empty slice).
+    fn max_u16(v: &[u16]) -> u16 {
+        v.iter().fold(0, |a, &b| a.max(b))
+    }
+}
+
+simd_kernel! {
+    /// Largest value (0 for an empty slice).
+    fn max_u8(v: &[u8]) -> u8 {
+        v.iter().fold(0, |a, &b| a.max(b))
+    }
+}
+
+/// Largest `sum + 4` of a 3x3 window for which [`mean3_u16`]'s division by 9 is exact.
+const MEAN3_MAX_SUM: u32 = 32_767;
+
+/// `floor(x / 9)` for `x <= MEAN3_MAX_SUM` by a 16-bit multiply-high (`x * 7282 >> 16`; the error
+/// `x * 2 / (9 * 65536) < 1/9` never crosses an integer).
+#[inline(always)]
+fn div9(x: u16) -> u16 {
+    ((x as u32 * 7282) >> 16) as u16
+}
+
+simd_kernel! {
+    /// 3x3 mean (replicated borders, rounded to nearest) in 16-bit lanes; every `9 * v + 4` must be
+    /// at most [`MEAN3_MAX_SUM`]. `col` holds `w + 2` values.
+    fn mean3_u16(src: &[u16], dst: &mut [u16], w: usize, h: usize, col: &mut [u16]) {
+        for (y, out) in dst.chunks_exact_mut(w).enumerate().take(h) {
+            let a = &src[y.saturating_sub(1) * w..][..w];
+            let b = &src[y * w..][..w];
+            let c = &src[(y + 1).min(h - 1) * w..][..w];
+            for (((o, &a), &b), &c) in col[1..w + 1].iter_mut().zip(a).zip(b).zip(c) {
+                *o = a + b + c;
+            }
+            col[0] = col[1];
+            col[w + 1] = col[w];
+            for (((o, &l), &m), &r) in out.iter_mut().zip(&col[..w]).zip(&col[1..w + 1]).zip(&col[2..w + 2]) {
+                *o = div9(l + m + r + 4);
+            }
+        }
+    }
+}
+
+/// Largest radius of [`majority_u8`]: a 15x15 window counts at most 225, within a byte.
+const MAJORITY_U8_MAX_RADIUS: usize = 7;
+
+simd_kernel! {
+    /// Majority vote of a 0/1 mask (replicated borders) in 8-bit lanes: a pixel is set when more
+    /// than half of its `(2r+1)^2` window is set; `r <= MAJORITY_U8_MAX_RADIUS`. `col` holds
+    /// `w + 2r` column counts.
+    fn majority_u8(src: &[u8], dst: &mut [u8], w: usize, h: usize, r: usize, col: &mut [u8]) {
+        const L: usize = 32;
+        let k = 2 * r + 1;
+        let half = (k * k / 2) as u8;
+        let row = |y: isize| &src[clamp_idx(y, h) * w..][..w];
+        for (y, out) in dst.chunks_exact_mut(w).enumerate().take(h) {
+            let inner = &mut col[r..r + w];
+            if y == 0 {
+                inner.fill(0);
+                for dy in -(r as isize)..=r as isize {
+                    for (c, &v) in inner.iter_mut().zip(row(dy)) {
+                        *c += v;
+                    }
+                }
+            } else {
+                let (add, sub) = (y as isize + r as isize, y as isize - 1 - r as isize);
+                if clamp_idx(add, h) != clamp_idx(sub, h) {
+                    for ((c, &a), &s) in inner.iter_mut().zip(row(add)).zip(row(sub)) {
+                        *c = *c + a - s;
+                    }
+                }
+            }
+            let (first, last) = (col[r], col[r + w - 1]);
+            col[..r].fill(first);
+            col[r + w..].fill(last);
+            let body = w / L * L;
+            for (x0, o) in (0..body).step_by(L).zip(out[..body].chunks_exact_mut(L)) {
+                let seg = &col[x0..x0 + L + k - 1];
+                let mut s = [0u8; L];
+                for dx in 0..k {
+                    for (s, &v) in s.iter_mut().zip(&seg[dx..dx + L]) {
+                        *s += v;
+                    }
+                }
+                for (o, &s) in o.iter_mut().zip(&s) {
+                    *o = (s > half) as u8;
+                }
+            }
+            for (x, o) in out.iter_mut().enumerate().skip(body) {
+                let s: u32 = col[x..x + k].iter().map(|&v| v as u32).sum();
+                *o = (s > half as u32) as u8;
+            }
+        }
+    }
 }
 
 /// Median of nine values with the 19-exchange network (Devillard's `opt_med9`).
@@ -413,6 +537,17 @@ pub fn clean(
     }
     match cfg.method {
         CleaningMethod::None => unreachable!("handled above"),
+        CleaningMethod::Majority if r <= MAJORITY_U8_MAX_RADIUS && max_u8(src.as_raw()) <= 1 => {
+            resize(&mut scratch.mask, w + 2 * r);
+            majority_u8(
+                src.as_raw(),
+                dst.as_raw_mut(),
+                w,
+                h,
+                r,
+                &mut scratch.mask[..w + 2 * r],
+            );
+        }
         CleaningMethod::Majority => {
             let half = (((2 * r + 1) * (2 * r + 1)) / 2) as u32;
             let out = dst.as_raw_mut();
@@ -687,7 +822,58 @@ mod tests {
         })
     }
 
+    #[test]
+    fn div9_is_exact_up_to_its_bound() {
+        for x in 0..=MEAN3_MAX_SUM {
+            assert_eq!(div9(x as u16) as u32, x / 9, "x = {x}");
+        }
+    }
+
+    fn arb_wide_image() -> impl Strategy<Value = DiffImage> {
+        (1u32..100, 1u32..9).prop_flat_map(|(w, h)| {
+            proptest::collection::vec(0u16..=441, (w * h) as usize)
+                .prop_map(move |v| DiffImage::from_raw(w, h, v).unwrap())
+        })
+    }
+
+    fn arb_wide_mask() -> impl Strategy<Value = Mask> {
+        (1u32..100, 1u32..24, 0.3f64..0.7).prop_flat_map(|(w, h, p)| {
+            proptest::collection::vec(proptest::bool::weighted(p), (w * h) as usize).prop_map(
+                move |v| Mask::from_raw(w, h, v.into_iter().map(u8::from).collect()).unwrap(),
+            )
+        })
+    }
+
     proptest! {
+        /// The 16-bit 3x3 mean, over rows wider than its vector blocks, and the 32-bit path it
+        /// replaces (taken for values too large for 16 bits).
+        #[test]
+        fn mean3_fast_path_matches_naive(img in arb_wide_image(), big in any::<bool>()) {
+            let img = if big {
+                DiffImage::from_raw(img.width(), img.height(),
+                    img.as_raw().iter().map(|&v| v * 100).collect()).unwrap()
+            } else {
+                img
+            };
+            prop_assert_eq!(run(&img, SmoothingFilter::Mean, 1), naive(&img, 1, naive_mean));
+        }
+
+        /// The 8-bit majority vote (radius up to 7) over rows wider than its 32-pixel blocks, and
+        /// the 32-bit path above it.
+        #[test]
+        fn majority_fast_path_matches_naive(m in arb_wide_mask(), r in 0u32..=8) {
+            let img = DiffImage::from_raw(m.width(), m.height(),
+                m.as_raw().iter().map(|&v| v as u16).collect()).unwrap();
+            let mut d = Mask::new(m.width(), m.height());
+            let cfg = CleaningConfig { method: CleaningMethod::Majority, radius_px: r };
+            clean(&m, &mut d, &cfg, &mut FilterScratch::new()).unwrap();
+            let nm = naive(&img, r, |v| {
+                let n = v.len();
+                (v.iter().filter(|&&x| x == 1).count() > n / 2) as u16
+            });
+            prop_assert_eq!(d.as_raw().iter().map(|&v| v as u16).collect::<Vec<_>>(), nm.into_raw());
+        }
+
         #[test]
         fn mean_matches_naive(img in arb_image(), r in 0u32..4) {
             prop_assert_eq!(run(&img, SmoothingFilter::Mean, r), naive(&img, r, naive_mean));
