@@ -207,6 +207,17 @@ fn any_bit(bits: &[u64], start: u32, end: u32) -> bool {
     bits[ws] & lo != 0 || bits[ws + 1..we].iter().any(|&w| w != 0) || bits[we] & hi != 0
 }
 
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
+/// `out[i] = (v >= low) + 2 * (v >= high)` for `v = src[i]`.
+fn hysteresis_codes(src: &[u16], low: u16, high: u16, out: &mut [u8]) {
+    for (o, &v) in out.iter_mut().zip(src) {
+        *o = (v >= low) as u8 | ((v >= high) as u8) << 1;
+    }
+}
+
 #[inline]
 fn find(parent: &mut [u32], mut l: u32) -> u32 {
     while parent[l as usize] != l {
@@ -263,39 +274,32 @@ impl RunComponents {
     }
 
     /// Scans the runs of pixels `>= low` of every row of `img` and flags in `strong` (one entry per
-    /// run) those holding a pixel `>= high`. Thresholds are integers: `v >= t`.
+    /// run) those holding a pixel `>= high`. Thresholds are integers (`v >= t`) with
+    /// `low <= high <= 65535`.
     pub(crate) fn scan_hysteresis(
         &mut self,
         img: &DiffImage,
-        low: u32,
-        high: u32,
+        low: u16,
+        high: u16,
         strong: &mut Vec<bool>,
     ) {
         let w = img.width() as usize;
         self.begin(w);
         strong.clear();
-        if self.bytes.len() != 2 * w {
-            self.bytes.resize(2 * w, 0);
+        let src = img.as_raw();
+        if self.bytes.len() != src.len() {
+            self.bytes.resize(src.len(), 0);
         }
-        let (lo_bytes, hi_bytes) = self.bytes.split_at_mut(w);
-        for (y, row) in img.as_raw().chunks_exact(w).enumerate() {
+        // Per pixel: bit 0 for `>= low`, bit 1 for `>= high`.
+        hysteresis_codes(src, low, high, &mut self.bytes);
+        for (y, row) in self.bytes.chunks_exact(w).enumerate() {
             self.row_start.push(self.runs.len() as u32);
-            for ((l, h), &v) in lo_bytes.iter_mut().zip(hi_bytes.iter_mut()).zip(row) {
-                *l = (v as u32 >= low) as u8;
-                *h = (v as u32 >= high) as u8;
-            }
-            row_bits(lo_bytes, &mut self.bits);
-            let before = self.runs.len();
+            row_bits(row, &mut self.bits);
             let (runs, y) = (&mut self.runs, y as u32);
             bit_runs(&self.bits, w as u32, |start, end| {
-                runs.push(Run { y, start, end })
+                runs.push(Run { y, start, end });
+                strong.push(row[start as usize..end as usize].iter().any(|&c| c > 1));
             });
-            if self.runs.len() > before {
-                row_bits(hi_bytes, &mut self.bits);
-                for r in &self.runs[before..] {
-                    strong.push(any_bit(&self.bits, r.start, r.end));
-                }
-            }
         }
         self.row_start.push(self.runs.len() as u32);
     }

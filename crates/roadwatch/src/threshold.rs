@@ -291,6 +291,12 @@ pub fn apply_hysteresis(
 ) -> Result<(), FrameError> {
     check_same_size(img.size(), out.size())?;
     let (lo, hi) = (int_threshold(low.min(high)), int_threshold(high));
+    let m = out.as_raw_mut();
+    m.fill(0);
+    // lo <= hi; above every u16 no pixel is strong and nothing is kept.
+    let (Ok(lo), Ok(hi)) = (u16::try_from(lo), u16::try_from(hi)) else {
+        return Ok(());
+    };
     let HysteresisScratch {
         comps,
         strong,
@@ -304,8 +310,6 @@ pub fn apply_hysteresis(
         keep[l as usize] |= s;
     }
     let w = img.width() as usize;
-    let m = out.as_raw_mut();
-    m.fill(0);
     for (r, &l) in comps.runs().iter().zip(comps.labels()) {
         if keep[l as usize] {
             let i = r.y as usize * w;
