@@ -4,8 +4,8 @@
 
 use crate::background::{Background, BackgroundConfig};
 use crate::config::ConfigError;
-use crate::difference::difference;
-use crate::filter::{CleaningConfig, FilterConfig, FilterScratch, clean, smooth};
+use crate::difference::{MAX_DIFFERENCE, difference};
+use crate::filter::{CleaningConfig, FilterConfig, FilterScratch, clean, smooth_bounded};
 use crate::frame::{DiffImage, FrameError, Mask, RgbFrame};
 use crate::object::DetectedObject;
 use crate::segment::{SegmentConfig, Segmenter, merge_close_objects};
@@ -172,7 +172,13 @@ impl Detector {
             (t, Vec::new())
         } else {
             difference(frame, &st.bg, &mut st.diff)?;
-            smooth(&st.diff, &mut st.smoothed, &cfg.filter, scratch)?;
+            smooth_bounded(
+                &st.diff,
+                &mut st.smoothed,
+                &cfg.filter,
+                scratch,
+                Some(MAX_DIFFERENCE),
+            )?;
             let t = choose_threshold(&st.smoothed, &cfg.threshold);
             let low = cfg.threshold.hysteresis_low;
             if low > 0.0 && low < t {

@@ -7,6 +7,7 @@
 
 use crate::config::{ConfigError, check_range};
 use crate::frame::{DiffImage, FrameError, Mask, check_same_size};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Largest window radius accepted by every filter here, in pixels (roadwatch choice: a 21x21 window
@@ -204,6 +205,18 @@ pub fn smooth(
     cfg: &FilterConfig,
     scratch: &mut FilterScratch,
 ) -> Result<(), FrameError> {
+    smooth_bounded(src, dst, cfg, scratch, None)
+}
+
+/// [`smooth`] for an image known to hold no value above `max_value` (e.g. a difference image,
+/// at most [`crate::difference::MAX_DIFFERENCE`]), which saves a pass looking for its largest value.
+pub(crate) fn smooth_bounded(
+    src: &DiffImage,
+    dst: &mut DiffImage,
+    cfg: &FilterConfig,
+    scratch: &mut FilterScratch,
+    max_value: Option<u16>,
+) -> Result<(), FrameError> {
     check_same_size(src.size(), dst.size())?;
     let (w, h) = (src.width() as usize, src.height() as usize);
     let r = cfg.radius_px.min(MAX_RADIUS_PX) as usize;
@@ -215,15 +228,10 @@ pub fn smooth(
         SmoothingFilter::None => unreachable!("handled above"),
         SmoothingFilter::Mean => {
             // 3x3 window in 16-bit lanes when the sums cannot overflow (always, for differences).
-            if r == 1 && 9 * max_u16(src.as_raw()) as u32 + 4 <= MEAN3_MAX_SUM {
-                resize(&mut scratch.rows16, w + 2);
-                mean3_u16(
-                    src.as_raw(),
-                    dst.as_raw_mut(),
-                    w,
-                    h,
-                    &mut scratch.rows16[..w + 2],
-                );
+            let max = max_value.unwrap_or_else(|| max_u16(src.as_raw()));
+            if r == 1 && 9 * max as u32 + 4 <= MEAN3_MAX_SUM {
+                let (src, dst) = (src.as_raw(), dst.as_raw_mut());
+                for_row_bands(dst, w, |y0, band| mean3_u16(src, band, w, h, y0));
             } else {
                 mean_filter(src.as_raw(), dst.as_raw_mut(), w, h, r, scratch)
             }
@@ -283,6 +291,26 @@ simd_kernel! {
     }
 }
 
+/// Runs `kernel(y0, band)` over bands of whole rows of `dst` (row `y0` first): bands of about
+/// [`crate::difference::PARALLEL_BAND_PX`] pixels on the rayon pool for large images, one band
+/// otherwise. Kernels compute each output row from the source alone, so the result is the same for
+/// any split and any thread count.
+pub(crate) fn for_row_bands<T: Send>(
+    dst: &mut [T],
+    w: usize,
+    kernel: impl Fn(usize, &mut [T]) + Sync,
+) {
+    let band_px = crate::difference::PARALLEL_BAND_PX;
+    if dst.len() >= 2 * band_px {
+        let rows = (band_px / w).max(1);
+        dst.par_chunks_mut(rows * w)
+            .enumerate()
+            .for_each(|(i, band)| kernel(i * rows, band));
+    } else {
+        kernel(0, dst);
+    }
+}
+
 /// Largest `sum + 4` of a 3x3 window for which [`mean3_u16`]'s division by 9 is exact.
 const MEAN3_MAX_SUM: u32 = 32_767;
 
@@ -294,10 +322,14 @@ fn div9(x: u16) -> u16 {
 }
 
 simd_kernel! {
-    /// 3x3 mean (replicated borders, rounded to nearest) in 16-bit lanes; every `9 * v + 4` must be
-    /// at most [`MEAN3_MAX_SUM`]. `col` holds `w + 2` values.
-    fn mean3_u16(src: &[u16], dst: &mut [u16], w: usize, h: usize, col: &mut [u16]) {
-        for (y, out) in dst.chunks_exact_mut(w).enumerate().take(h) {
+    /// 3x3 mean (replicated borders, rounded to nearest) in 16-bit lanes of the rows of `dst`, a
+    /// band of whole rows of the `w x h` image starting at row `y0`; every `9 * v + 4` must be at
+    /// most [`MEAN3_MAX_SUM`].
+    fn mean3_u16(src: &[u16], dst: &mut [u16], w: usize, h: usize, y0: usize) {
+        let mut buf = [0u16; crate::frame::MAX_FRAME_SIDE_PX as usize + 2];
+        let col = &mut buf[..w + 2];
+        for (dy, out) in dst.chunks_exact_mut(w).enumerate() {
+            let y = y0 + dy;
             let a = &src[y.saturating_sub(1) * w..][..w];
             let b = &src[y * w..][..w];
             let c = &src[(y + 1).min(h - 1) * w..][..w];
@@ -306,7 +338,12 @@ simd_kernel! {
             }
             col[0] = col[1];
             col[w + 1] = col[w];
-            for (((o, &l), &m), &r) in out.iter_mut().zip(&col[..w]).zip(&col[1..w + 1]).zip(&col[2..w + 2]) {
+            for (((o, &l), &m), &r) in out
+                .iter_mut()
+                .zip(&col[..w])
+                .zip(&col[1..w + 1])
+                .zip(&col[2..w + 2])
+            {
                 *o = div9(l + m + r + 4);
             }
         }
@@ -318,19 +355,22 @@ const MAJORITY_U8_MAX_RADIUS: usize = 7;
 
 simd_kernel! {
     /// Majority vote of a 0/1 mask (replicated borders) in 8-bit lanes: a pixel is set when more
-    /// than half of its `(2r+1)^2` window is set; `r <= MAJORITY_U8_MAX_RADIUS`. `col` holds
-    /// `w + 2r` column counts.
-    fn majority_u8(src: &[u8], dst: &mut [u8], w: usize, h: usize, r: usize, col: &mut [u8]) {
+    /// than half of its `(2r+1)^2` window is set; `r <= MAJORITY_U8_MAX_RADIUS`. Writes the rows of
+    /// `dst`, a band of whole rows of the `w x h` image starting at row `y0`.
+    fn majority_u8(src: &[u8], dst: &mut [u8], w: usize, h: usize, r: usize, y0: usize) {
         const L: usize = 32;
         let k = 2 * r + 1;
         let half = (k * k / 2) as u8;
+        let mut buf = [0u8; crate::frame::MAX_FRAME_SIDE_PX as usize + 2 * MAJORITY_U8_MAX_RADIUS];
+        let col = &mut buf[..w + 2 * r];
         let row = |y: isize| &src[clamp_idx(y, h) * w..][..w];
-        for (y, out) in dst.chunks_exact_mut(w).enumerate().take(h) {
+        for (dy, out) in dst.chunks_exact_mut(w).enumerate() {
+            let y = y0 + dy;
             let inner = &mut col[r..r + w];
-            if y == 0 {
+            if dy == 0 {
                 inner.fill(0);
-                for dy in -(r as isize)..=r as isize {
-                    for (c, &v) in inner.iter_mut().zip(row(dy)) {
+                for sy in y as isize - r as isize..=y as isize + r as isize {
+                    for (c, &v) in inner.iter_mut().zip(row(sy)) {
                         *c += v;
                     }
                 }
@@ -538,15 +578,8 @@ pub fn clean(
     match cfg.method {
         CleaningMethod::None => unreachable!("handled above"),
         CleaningMethod::Majority if r <= MAJORITY_U8_MAX_RADIUS && max_u8(src.as_raw()) <= 1 => {
-            resize(&mut scratch.mask, w + 2 * r);
-            majority_u8(
-                src.as_raw(),
-                dst.as_raw_mut(),
-                w,
-                h,
-                r,
-                &mut scratch.mask[..w + 2 * r],
-            );
+            let (src, dst) = (src.as_raw(), dst.as_raw_mut());
+            for_row_bands(dst, w, |y0, band| majority_u8(src, band, w, h, r, y0));
         }
         CleaningMethod::Majority => {
             let half = (((2 * r + 1) * (2 * r + 1)) / 2) as u32;

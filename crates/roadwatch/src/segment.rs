@@ -194,19 +194,6 @@ fn bit_runs(bits: &[u64], width: u32, mut emit: impl FnMut(u32, u32)) {
     }
 }
 
-/// Whether any bit in `start..end` is set.
-#[inline]
-fn any_bit(bits: &[u64], start: u32, end: u32) -> bool {
-    let (s, e) = (start as usize, end as usize);
-    let (ws, we) = (s / 64, (e - 1) / 64);
-    let lo = !0u64 << (s % 64);
-    let hi = !0u64 >> (63 - (e - 1) % 64);
-    if ws == we {
-        return bits[ws] & lo & hi != 0;
-    }
-    bits[ws] & lo != 0 || bits[ws + 1..we].iter().any(|&w| w != 0) || bits[we] & hi != 0
-}
-
 #[multiversion::multiversion(targets(
     "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
     "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
@@ -291,7 +278,9 @@ impl RunComponents {
             self.bytes.resize(src.len(), 0);
         }
         // Per pixel: bit 0 for `>= low`, bit 1 for `>= high`.
-        hysteresis_codes(src, low, high, &mut self.bytes);
+        crate::filter::for_row_bands(&mut self.bytes, 1, |i, band| {
+            hysteresis_codes(&src[i..i + band.len()], low, high, band)
+        });
         for (y, row) in self.bytes.chunks_exact(w).enumerate() {
             self.row_start.push(self.runs.len() as u32);
             row_bits(row, &mut self.bits);
@@ -1313,13 +1302,6 @@ mod tests {
                 }
             }
             prop_assert_eq!(&runs, &expect);
-            for a in 0..v.len() {
-                let mut any = false;
-                for b in a + 1..=v.len().min(a + 130) {
-                    any |= v[b - 1] != 0;
-                    prop_assert_eq!(any_bit(&bits, a as u32, b as u32), any);
-                }
-            }
         }
     }
 

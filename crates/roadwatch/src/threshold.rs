@@ -292,7 +292,7 @@ pub fn apply_hysteresis(
     check_same_size(img.size(), out.size())?;
     let (lo, hi) = (int_threshold(low.min(high)), int_threshold(high));
     let m = out.as_raw_mut();
-    m.fill(0);
+    crate::filter::for_row_bands(m, 1, |_, band| band.fill(0));
     // lo <= hi; above every u16 no pixel is strong and nothing is kept.
     let (Ok(lo), Ok(hi)) = (u16::try_from(lo), u16::try_from(hi)) else {
         return Ok(());
