@@ -268,6 +268,85 @@ mod tests {
         assert_eq!(d.background().unwrap().size(), (20, 10));
     }
 
+    /// Frames of `w x h` with a noisy road and blocks of several colours that move, from an LCG.
+    fn moving_blocks(w: u32, h: u32, frames: u32) -> Vec<RgbFrame> {
+        let mut seed = 99u32;
+        let mut next = move || {
+            seed = seed.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+            seed >> 16
+        };
+        (0..frames)
+            .map(|t| {
+                let mut f = RgbFrame::new(w, h);
+                for v in f.as_raw_mut() {
+                    *v = 90 + (next() % 12) as u8;
+                }
+                for k in 0..6u32 {
+                    let (bx, by) = (
+                        (17 + 53 * k + 9 * t) % (w - 30),
+                        (11 + 37 * k + 3 * t) % (h - 20),
+                    );
+                    let c = [(40 * k) as u8, 200, (255 - 30 * k) as u8];
+                    for y in by..by + 12 + k {
+                        for x in bx..bx + 20 + 2 * k {
+                            // A hole in some blocks, so that hole filling runs.
+                            if k % 2 == 0 || (x - bx) % 7 != 3 || (y - by) % 5 != 2 {
+                                f.put_pixel(x, y, c);
+                            }
+                        }
+                    }
+                }
+                f
+            })
+            .collect()
+    }
+
+    #[test]
+    fn one_and_two_threads_give_identical_results() {
+        // 640x240 is split into row bands by every banded stage.
+        let frames = moving_blocks(640, 240, 8);
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut d = Detector::new(DetectionConfig::default()).unwrap();
+                let mut out = Vec::new();
+                for f in &frames {
+                    let det = d.detect(f).unwrap();
+                    out.push((det.mask.clone(), det.objects.clone()));
+                }
+                let bg: Vec<u32> = d
+                    .background()
+                    .unwrap()
+                    .as_raw()
+                    .iter()
+                    .map(|v| v.to_bits())
+                    .collect();
+                (
+                    out,
+                    bg,
+                    d.smoothed().unwrap().clone(),
+                    d.raw_mask().unwrap().clone(),
+                )
+            })
+        };
+        let (one, two) = (run(1), run(2));
+        assert!(
+            one.0.iter().map(|(_, o)| o.len()).sum::<usize>() >= 8,
+            "objects found"
+        );
+        assert_eq!(one.0.len(), two.0.len());
+        for ((m1, o1), (m2, o2)) in one.0.iter().zip(&two.0) {
+            assert_eq!(m1, m2);
+            assert_eq!(o1, o2);
+        }
+        assert_eq!(one.1, two.1);
+        assert_eq!(one.2, two.2);
+        assert_eq!(one.3, two.3);
+    }
+
     const DEFAULT_A2: f32 = crate::background::DEFAULT_RATE_ON_OBJECTS;
 
     #[test]

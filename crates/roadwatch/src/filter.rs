@@ -856,6 +856,39 @@ mod tests {
     }
 
     #[test]
+    fn row_bands_of_a_large_image_equal_the_naive_filters() {
+        // 700x200 = 140000 pixels: split into row bands (of 93 rows) by the mean and the vote.
+        let (w, h) = (700u32, 200u32);
+        let mut x = 7u32;
+        let mut next = || {
+            x = x.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+            x >> 16
+        };
+        let img =
+            DiffImage::from_raw(w, h, (0..w * h).map(|_| (next() % 442) as u16).collect()).unwrap();
+        assert_eq!(
+            run(&img, SmoothingFilter::Mean, 1),
+            naive(&img, 1, naive_mean)
+        );
+        let m = Mask::from_raw(w, h, (0..w * h).map(|_| (next() % 2) as u8).collect()).unwrap();
+        let mut d = Mask::new(w, h);
+        let cfg = CleaningConfig {
+            method: CleaningMethod::Majority,
+            radius_px: 3,
+        };
+        clean(&m, &mut d, &cfg, &mut FilterScratch::new()).unwrap();
+        let as16 =
+            DiffImage::from_raw(w, h, m.as_raw().iter().map(|&v| v as u16).collect()).unwrap();
+        let nm = naive(&as16, 3, |v| {
+            (v.iter().filter(|&&x| x == 1).count() > 24) as u16
+        });
+        assert_eq!(
+            d.as_raw().iter().map(|&v| v as u16).collect::<Vec<_>>(),
+            nm.into_raw()
+        );
+    }
+
+    #[test]
     fn div9_is_exact_up_to_its_bound() {
         for x in 0..=MEAN3_MAX_SUM {
             assert_eq!(div9(x as u16) as u32, x / 9, "x = {x}");

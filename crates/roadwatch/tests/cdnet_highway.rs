@@ -194,7 +194,10 @@ fn stage_times() {
     use roadwatch::difference::difference;
     use roadwatch::filter::{FilterScratch, clean, smooth};
     use roadwatch::segment::Segmenter;
-    use roadwatch::threshold::{apply_threshold, choose_threshold};
+    use roadwatch::segment::merge_close_objects;
+    use roadwatch::threshold::{
+        HysteresisScratch, apply_hysteresis, apply_threshold, choose_threshold,
+    };
     use roadwatch::{DiffImage, Mask};
     let dir = highway();
     let frames: Vec<RgbFrame> = (1..=700).map(|i| read_frame(&dir, i)).collect();
@@ -210,6 +213,7 @@ fn stage_times() {
     let (mut raw, mut mask) = (Mask::new(w, h), Mask::new(w, h));
     let mut scratch = FilterScratch::new();
     let mut seg = Segmenter::new();
+    let mut hyst = HysteresisScratch::new();
     let mut t = [0f64; 6];
     let reps = 10;
     for _ in 0..reps {
@@ -219,12 +223,20 @@ fn stage_times() {
             let s1 = Instant::now();
             smooth(&diff, &mut smoothed, &cfg.filter, &mut scratch).expect("size");
             let s2 = Instant::now();
+            // As the detector: hysteresis when its lower value is below the threshold.
             let th = choose_threshold(&smoothed, &cfg.threshold);
-            apply_threshold(&smoothed, th, &mut raw).expect("size");
+            let low = cfg.threshold.hysteresis_low;
+            if low > 0.0 && low < th {
+                apply_hysteresis(&smoothed, th, low, &mut raw, &mut hyst).expect("size");
+            } else {
+                apply_threshold(&smoothed, th, &mut raw).expect("size");
+            }
             let s3 = Instant::now();
             clean(&raw, &mut mask, &cfg.cleaning, &mut scratch).expect("size");
             let s4 = Instant::now();
             let objects = seg.segment(&mask, f, &cfg.segmentation).expect("size");
+            let objects =
+                merge_close_objects(objects, f, cfg.segmentation.merge_gap_px).expect("size");
             std::hint::black_box(&objects);
             let s5 = Instant::now();
             bg.update(f, &mask, &cfg.background).expect("size");
