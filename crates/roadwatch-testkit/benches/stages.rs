@@ -38,6 +38,63 @@ fn detection(c: &mut Criterion) {
     g.finish();
 }
 
+/// Each detection stage alone on a settled background, as `Detector::detect` runs them (default
+/// configuration), at 320x240 and 1920x1080.
+fn stages(c: &mut Criterion) {
+    use roadwatch::difference::difference;
+    use roadwatch::filter::{FilterScratch, clean, smooth};
+    use roadwatch::segment::Segmenter;
+    use roadwatch::threshold::{HysteresisScratch, apply_hysteresis};
+    use roadwatch::{DiffImage, Mask};
+    let cfg = PipelineConfig::default().detection();
+    let mut g = c.benchmark_group("stages");
+    for (w, h) in [SIZES[0], SIZES[2]] {
+        let frames = frames(w, h);
+        let mut det = Detector::new(cfg.clone()).expect("config");
+        for f in &frames {
+            det.detect(f).expect("detect");
+        }
+        let mut bg = det.background().expect("background").clone();
+        let f = &frames[frames.len() / 2];
+        let (mut diff, mut smoothed) = (DiffImage::new(w, h), DiffImage::new(w, h));
+        let (mut raw, mut mask) = (Mask::new(w, h), Mask::new(w, h));
+        let mut scratch = FilterScratch::new();
+        let mut hyst = HysteresisScratch::new();
+        let mut seg = Segmenter::new();
+        let t = cfg.threshold.fixed_value;
+        let low = cfg.threshold.hysteresis_low;
+        difference(f, &bg, &mut diff).expect("size");
+        smooth(&diff, &mut smoothed, &cfg.filter, &mut scratch).expect("size");
+        apply_hysteresis(&smoothed, t, low, &mut raw, &mut hyst).expect("size");
+        clean(&raw, &mut mask, &cfg.cleaning, &mut scratch).expect("size");
+        let size = format!("{w}x{h}");
+        g.throughput(Throughput::Elements(1));
+        g.bench_function(BenchmarkId::new("difference", &size), |b| {
+            b.iter(|| difference(f, &bg, &mut diff).expect("size"))
+        });
+        g.bench_function(BenchmarkId::new("smooth", &size), |b| {
+            b.iter(|| smooth(&diff, &mut smoothed, &cfg.filter, &mut scratch).expect("size"))
+        });
+        g.bench_function(BenchmarkId::new("hysteresis", &size), |b| {
+            b.iter(|| apply_hysteresis(&smoothed, t, low, &mut raw, &mut hyst).expect("size"))
+        });
+        g.bench_function(BenchmarkId::new("clean", &size), |b| {
+            b.iter(|| clean(&raw, &mut mask, &cfg.cleaning, &mut scratch).expect("size"))
+        });
+        g.bench_function(BenchmarkId::new("segment", &size), |b| {
+            b.iter(|| {
+                seg.segment(&mask, f, &cfg.segmentation)
+                    .expect("size")
+                    .len()
+            })
+        });
+        g.bench_function(BenchmarkId::new("update", &size), |b| {
+            b.iter(|| bg.update(f, &mask, &cfg.background).expect("size"))
+        });
+    }
+    g.finish();
+}
+
 fn pipeline(c: &mut Criterion) {
     let mut g = c.benchmark_group("pipeline");
     for (w, h) in SIZES {
@@ -68,6 +125,6 @@ fn pipeline(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20).measurement_time(std::time::Duration::from_secs(3));
-    targets = detection, pipeline
+    targets = detection, stages, pipeline
 }
 criterion_main!(benches);

@@ -1064,13 +1064,16 @@ mod tests {
         }
     }
 
+    /// An object of the reference: box, area, centroid, mean colour, mask.
+    type RefObject = (BBox, u32, (f32, f32), [f32; 3], Vec<u8>);
+
     /// The reference segmentation: flood-fill labels, per-pixel statistics, the hole filling of
     /// every component in label order over its box, the area test and a relabelling of every pixel.
     fn reference_segment(
         m: &Mask,
         frame: &RgbFrame,
         cfg: &SegmentConfig,
-    ) -> (Vec<u32>, Vec<(BBox, u32, (f32, f32), [f32; 3], Vec<u8>)>) {
+    ) -> (Vec<u32>, Vec<RefObject>) {
         let (w, h) = (m.width() as usize, m.height() as usize);
         let mut lab = flood(m, cfg.connectivity);
         let n = lab.iter().copied().max().unwrap_or(0) as usize;
@@ -1097,6 +1100,7 @@ mod tests {
             }
         }
         if cfg.holes == HoleFilling::Fill {
+            #[allow(clippy::needless_range_loop)] // `st[l]` is updated inside
             for l in 1..=n {
                 let s = st[l];
                 let (x0, y0) = (s.3 as usize, s.4 as usize);
