@@ -618,6 +618,14 @@ pub fn clean(
 pub fn dilate(src: &Mask, dst: &mut Mask, radius_px: u32) -> Result<(), FrameError> {
     check_same_size(src.size(), dst.size())?;
     let (w, h) = (src.width() as usize, src.height() as usize);
+    if radius_px == 0 {
+        // A copy (the background update's default), in row bands for large frames.
+        let src = src.as_raw();
+        for_row_bands(dst.as_raw_mut(), w, |y0, band| {
+            band.copy_from_slice(&src[y0 * w..y0 * w + band.len()])
+        });
+        return Ok(());
+    }
     morph::<true>(
         src.as_raw(),
         dst.as_raw_mut(),
