@@ -4,14 +4,15 @@
 
 use crate::background::{Background, BackgroundConfig};
 use crate::config::ConfigError;
-use crate::difference::difference;
-use crate::filter::{CleaningConfig, FilterConfig, FilterScratch, clean, smooth};
+use crate::difference::{MAX_DIFFERENCE, difference};
+use crate::filter::{CleaningConfig, FilterConfig, FilterScratch, clean, smooth_bounded};
 use crate::frame::{DiffImage, FrameError, Mask, RgbFrame};
 use crate::object::DetectedObject;
 use crate::segment::{SegmentConfig, Segmenter, merge_close_objects};
 use crate::shadow::{ShadowConfig, suppress_shadows};
 use crate::threshold::{
-    ThresholdConfig, ThresholdMethod, apply_hysteresis, apply_threshold, choose_threshold,
+    HysteresisScratch, ThresholdConfig, ThresholdMethod, apply_hysteresis, apply_threshold,
+    choose_threshold,
 };
 use serde::{Deserialize, Serialize};
 
@@ -63,9 +64,6 @@ struct State {
     diff: DiffImage,
     smoothed: DiffImage,
     raw: Mask,
-    labels: crate::frame::LabelMap,
-    parent: Vec<u32>,
-    keep: Vec<bool>,
     mask: Mask,
 }
 
@@ -77,9 +75,6 @@ impl State {
             diff: DiffImage::new(w, h),
             smoothed: DiffImage::new(w, h),
             raw: Mask::new(w, h),
-            labels: crate::frame::LabelMap::new(w, h),
-            parent: Vec::new(),
-            keep: Vec::new(),
             mask: Mask::new(w, h),
         }
     }
@@ -94,6 +89,7 @@ pub struct Detector {
     cfg: DetectionConfig,
     state: Option<State>,
     scratch: FilterScratch,
+    hysteresis: HysteresisScratch,
     segmenter: Segmenter,
 }
 
@@ -105,6 +101,7 @@ impl Detector {
             cfg,
             state: None,
             scratch: FilterScratch::new(),
+            hysteresis: HysteresisScratch::new(),
             segmenter: Segmenter::new(),
         })
     }
@@ -156,6 +153,7 @@ impl Detector {
             cfg,
             state,
             scratch,
+            hysteresis,
             segmenter,
         } = self;
         let Some(st) = state.as_mut() else {
@@ -174,19 +172,17 @@ impl Detector {
             (t, Vec::new())
         } else {
             difference(frame, &st.bg, &mut st.diff)?;
-            smooth(&st.diff, &mut st.smoothed, &cfg.filter, scratch)?;
+            smooth_bounded(
+                &st.diff,
+                &mut st.smoothed,
+                &cfg.filter,
+                scratch,
+                Some(MAX_DIFFERENCE),
+            )?;
             let t = choose_threshold(&st.smoothed, &cfg.threshold);
             let low = cfg.threshold.hysteresis_low;
             if low > 0.0 && low < t {
-                apply_hysteresis(
-                    &st.smoothed,
-                    t,
-                    low,
-                    &mut st.raw,
-                    &mut st.labels,
-                    &mut st.parent,
-                    &mut st.keep,
-                )?;
+                apply_hysteresis(&st.smoothed, t, low, &mut st.raw, hysteresis)?;
             } else {
                 apply_threshold(&st.smoothed, t, &mut st.raw)?;
             }
@@ -194,14 +190,8 @@ impl Detector {
             clean(&st.raw, &mut st.mask, &cfg.cleaning, scratch)?;
             let objects = segmenter.segment(&st.mask, frame, &cfg.segmentation)?;
             let objects = merge_close_objects(objects, frame, cfg.segmentation.merge_gap_px)?;
-            for (m, &l) in st
-                .mask
-                .as_raw_mut()
-                .iter_mut()
-                .zip(segmenter.labels().as_raw())
-            {
-                *m = (l != 0) as u8;
-            }
+            // The cleaned mask restricted to the kept objects: `labels != 0`.
+            segmenter.restrict_mask(&mut st.mask);
             st.bg.update(frame, &st.mask, &cfg.background)?;
             (t, objects)
         };
@@ -276,6 +266,85 @@ mod tests {
         // A new size restarts the background: no objects.
         assert!(d.detect(&grey(20, 10, 50)).unwrap().objects.is_empty());
         assert_eq!(d.background().unwrap().size(), (20, 10));
+    }
+
+    /// Frames of `w x h` with a noisy road and blocks of several colours that move, from an LCG.
+    fn moving_blocks(w: u32, h: u32, frames: u32) -> Vec<RgbFrame> {
+        let mut seed = 99u32;
+        let mut next = move || {
+            seed = seed.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+            seed >> 16
+        };
+        (0..frames)
+            .map(|t| {
+                let mut f = RgbFrame::new(w, h);
+                for v in f.as_raw_mut() {
+                    *v = 90 + (next() % 12) as u8;
+                }
+                for k in 0..6u32 {
+                    let (bx, by) = (
+                        (17 + 53 * k + 9 * t) % (w - 30),
+                        (11 + 37 * k + 3 * t) % (h - 20),
+                    );
+                    let c = [(40 * k) as u8, 200, (255 - 30 * k) as u8];
+                    for y in by..by + 12 + k {
+                        for x in bx..bx + 20 + 2 * k {
+                            // A hole in some blocks, so that hole filling runs.
+                            if k % 2 == 0 || (x - bx) % 7 != 3 || (y - by) % 5 != 2 {
+                                f.put_pixel(x, y, c);
+                            }
+                        }
+                    }
+                }
+                f
+            })
+            .collect()
+    }
+
+    #[test]
+    fn one_and_two_threads_give_identical_results() {
+        // 640x240 is split into row bands by every banded stage.
+        let frames = moving_blocks(640, 240, 8);
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut d = Detector::new(DetectionConfig::default()).unwrap();
+                let mut out = Vec::new();
+                for f in &frames {
+                    let det = d.detect(f).unwrap();
+                    out.push((det.mask.clone(), det.objects.clone()));
+                }
+                let bg: Vec<u32> = d
+                    .background()
+                    .unwrap()
+                    .as_raw()
+                    .iter()
+                    .map(|v| v.to_bits())
+                    .collect();
+                (
+                    out,
+                    bg,
+                    d.smoothed().unwrap().clone(),
+                    d.raw_mask().unwrap().clone(),
+                )
+            })
+        };
+        let (one, two) = (run(1), run(2));
+        assert!(
+            one.0.iter().map(|(_, o)| o.len()).sum::<usize>() >= 8,
+            "objects found"
+        );
+        assert_eq!(one.0.len(), two.0.len());
+        for ((m1, o1), (m2, o2)) in one.0.iter().zip(&two.0) {
+            assert_eq!(m1, m2);
+            assert_eq!(o1, o2);
+        }
+        assert_eq!(one.1, two.1);
+        assert_eq!(one.2, two.2);
+        assert_eq!(one.3, two.3);
     }
 
     const DEFAULT_A2: f32 = crate::background::DEFAULT_RATE_ON_OBJECTS;
