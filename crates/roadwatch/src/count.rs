@@ -239,6 +239,49 @@ impl CountingConfig {
     }
 }
 
+/// Most parents a [`Parents`] list holds; further ones are dropped (three vehicles merging into
+/// one blob in one frame is already rare).
+pub const MAX_PARENTS: usize = 4;
+
+/// Ids of the tracks a new track was born from, at most [`MAX_PARENTS`], in the order given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Parents {
+    ids: [u64; MAX_PARENTS],
+    len: u8,
+}
+
+impl Parents {
+    /// The list of `ids` (the first [`MAX_PARENTS`] of them).
+    pub fn from_slice(ids: &[u64]) -> Self {
+        let mut p = Self::default();
+        for &id in ids {
+            p.push(id);
+        }
+        p
+    }
+
+    /// Appends `id`; returns `false` (and drops it) when the list is full.
+    pub fn push(&mut self, id: u64) -> bool {
+        let n = self.len as usize;
+        if n >= MAX_PARENTS {
+            return false;
+        }
+        self.ids[n] = id;
+        self.len += 1;
+        true
+    }
+
+    /// The ids.
+    pub fn as_slice(&self) -> &[u64] {
+        &self.ids[..self.len as usize]
+    }
+
+    /// Whether there is no parent.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
 /// Where one track is in one frame, as the counter sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackObservation {
@@ -246,8 +289,33 @@ pub struct TrackObservation {
     pub track_id: u64,
     /// Its reference point in this frame, frame pixels.
     pub point: (f32, f32),
+    /// Its centroid in this frame, frame pixels: the direction of a passage must agree with the
+    /// centroid's net motion since the vehicle was first seen.
+    pub centroid: (f32, f32),
     /// Whether the track is confirmed (as of this frame).
     pub confirmed: bool,
+    /// Read on a track's first observation only: the tracks whose vehicles this new track carries
+    /// on (a merge of several vehicles into one blob, or one vehicle re-born under a new id); see
+    /// [`crate::track::TrackerUpdate::merged_from`].
+    pub merged_from: Parents,
+    /// Read on a track's first observation only: the tracks this one may have split off (see
+    /// [`crate::track::TrackerUpdate::split_from`]); it carries their vehicles on only when they
+    /// carry several (a merged blob coming apart).
+    pub split_from: Parents,
+}
+
+impl TrackObservation {
+    /// An observation of `track_id` at `point` (also used as the centroid), with no parents.
+    pub fn new(track_id: u64, point: (f32, f32), confirmed: bool) -> Self {
+        Self {
+            track_id,
+            point,
+            centroid: point,
+            confirmed,
+            merged_from: Parents::default(),
+            split_from: Parents::default(),
+        }
+    }
 }
 
 /// Number of crossings so far of one line, lane and direction.
@@ -307,13 +375,36 @@ const FRESH: LineState = LineState {
     status: Status::Open,
 };
 
+/// One vehicle as carried by one track: its path against every line.
 #[derive(Debug, Clone)]
-struct TrackState {
-    /// Previous observed reference point.
+struct Carried {
+    /// The vehicle: the id of the track it was first seen as.
+    vehicle: u64,
+    /// Previous reference point of the vehicle's path.
     prev: (f32, f32),
     /// Frame of `prev`.
     prev_meta: FrameMeta,
+    /// Centroid where the vehicle was first seen.
+    origin: (f32, f32),
     lines: Vec<LineState>,
+}
+
+impl Carried {
+    /// Whether some line has not counted this vehicle yet.
+    fn open(&self) -> bool {
+        self.lines.iter().any(|l| l.status != Status::Counted)
+    }
+}
+
+#[derive(Debug, Clone)]
+struct TrackState {
+    /// Latest observed reference point.
+    last: (f32, f32),
+    /// Frame of `last`.
+    last_meta: FrameMeta,
+    /// The vehicles this track carries: usually one, several after a merge, none once they have
+    /// moved on to the track it merged into.
+    carried: Vec<Carried>,
 }
 
 /// Where the path step `q -> p` (`d` = signed distance of `p`) reaches or leaves the line, if
@@ -417,38 +508,30 @@ impl Counter {
         out: &mut Vec<Crossing>,
     ) {
         let h = self.cfg.hysteresis_px;
-        let n_lines = self.cfg.lines.len();
         for obs in observations {
             let p = obs.point;
-            if !(p.0.is_finite() && p.1.is_finite()) {
+            let c = obs.centroid;
+            if !(p.0.is_finite() && p.1.is_finite() && c.0.is_finite() && c.1.is_finite()) {
                 continue;
             }
-            let (state, prev) = match self.tracks.get_mut(&obs.track_id) {
-                Some(s) => {
-                    let prev = (s.prev, s.prev_meta);
-                    s.prev = p;
-                    s.prev_meta = meta;
-                    (s, Some(prev))
-                }
-                None => {
-                    let s = self.tracks.entry(obs.track_id).or_insert(TrackState {
-                        prev: p,
-                        prev_meta: meta,
-                        lines: vec![FRESH; n_lines],
-                    });
-                    (s, None)
-                }
+            if !self.tracks.contains_key(&obs.track_id) {
+                let carried = self.born(obs, meta);
+                self.tracks.insert(
+                    obs.track_id,
+                    TrackState {
+                        last: p,
+                        last_meta: meta,
+                        carried,
+                    },
+                );
+            }
+            let Some(state) = self.tracks.get_mut(&obs.track_id) else {
+                continue;
             };
-            for (li, (line, ls)) in self.cfg.lines.iter().zip(&mut state.lines).enumerate() {
-                if ls.status == Status::Counted {
-                    continue;
-                }
+            state.last = p;
+            state.last_meta = meta;
+            for (li, line) in self.cfg.lines.iter().enumerate() {
                 let d = line.signed_distance(p);
-                if let Some((q, q_meta)) = prev {
-                    if let Some(m) = meeting(line, ls.meeting, (q, q_meta), (p, meta), d) {
-                        ls.meeting = Some(m);
-                    }
-                }
                 let side = if d > h {
                     Some(Side::Right)
                 } else if d < -h {
@@ -456,48 +539,136 @@ impl Counter {
                 } else {
                     None
                 };
-                if let Some(side) = side {
-                    if ls.settled.is_some_and(|s| s != side) {
-                        match ls.status {
-                            Status::Open => {
-                                if let Some(m) = ls.meeting.filter(|m| {
-                                    m.towards == side && (0.0..=1.0).contains(&m.fraction)
-                                }) {
-                                    ls.status = Status::Pending(m);
+                // Net motion of the centroid towards the right side since first seen, pixels.
+                let dc = line.signed_distance(c);
+                for v in &mut state.carried {
+                    let ls = &mut v.lines[li];
+                    if ls.status == Status::Counted {
+                        continue;
+                    }
+                    if let Some(m) = meeting(line, ls.meeting, (v.prev, v.prev_meta), (p, meta), d) {
+                        ls.meeting = Some(m);
+                    }
+                    if let Some(side) = side {
+                        if ls.settled.is_some_and(|s| s != side) {
+                            let moved = dc - line.signed_distance(v.origin);
+                            let along = match side {
+                                Side::Right => moved,
+                                Side::Left => -moved,
+                            };
+                            match ls.status {
+                                Status::Open => {
+                                    if let Some(m) = ls.meeting.filter(|m| {
+                                        m.towards == side
+                                            && (0.0..=1.0).contains(&m.fraction)
+                                            && along > 0.0
+                                            && along >= h
+                                    }) {
+                                        ls.status = Status::Pending(m);
+                                    }
                                 }
+                                // Back where it came from before being confirmed: no net passage.
+                                Status::Pending(m) if m.towards != side => ls.status = Status::Open,
+                                _ => {}
                             }
-                            // Back where it came from before being confirmed: no net passage.
-                            Status::Pending(m) if m.towards != side => ls.status = Status::Open,
-                            _ => {}
+                        }
+                        ls.settled = Some(side);
+                        ls.meeting = None;
+                    }
+                    if let Status::Pending(m) = ls.status {
+                        if obs.confirmed {
+                            ls.status = Status::Counted;
+                            let lane = line.lane_at(m.fraction);
+                            let dir = match m.towards {
+                                Side::Right => 0,
+                                Side::Left => 1,
+                            };
+                            self.counts[li][lane as usize][dir] += 1;
+                            out.push(Crossing {
+                                track_id: obs.track_id,
+                                line: line.name.clone(),
+                                lane,
+                                direction: line.directions[dir].clone(),
+                                frame: m.frame,
+                                pts_seconds: m.pts,
+                            });
                         }
                     }
-                    ls.settled = Some(side);
-                    ls.meeting = None;
                 }
-                if let Status::Pending(m) = ls.status {
-                    if obs.confirmed {
-                        ls.status = Status::Counted;
-                        let lane = line.lane_at(m.fraction);
-                        let dir = match m.towards {
-                            Side::Right => 0,
-                            Side::Left => 1,
-                        };
-                        self.counts[li][lane as usize][dir] += 1;
-                        out.push(Crossing {
-                            track_id: obs.track_id,
-                            line: line.name.clone(),
-                            lane,
-                            direction: line.directions[dir].clone(),
-                            frame: m.frame,
-                            pts_seconds: m.pts,
-                        });
+            }
+            for v in &mut state.carried {
+                v.prev = p;
+                v.prev_meta = meta;
+            }
+        }
+        for id in ended {
+            let Some(state) = self.tracks.remove(id) else {
+                continue;
+            };
+            // A vehicle still to be counted goes back to the track it was first seen as, if that
+            // track is alive again without a vehicle (the merge was a passing contact).
+            for mut v in state.carried {
+                if let Some(own) = self.tracks.get_mut(&v.vehicle) {
+                    if own.carried.is_empty() && v.open() {
+                        v.prev = own.last;
+                        v.prev_meta = own.last_meta;
+                        for ls in &mut v.lines {
+                            ls.meeting = None;
+                        }
+                        own.carried.push(v);
                     }
                 }
             }
         }
-        for id in ended {
-            self.tracks.remove(id);
+    }
+
+    /// The vehicles a track seen for the first time carries: every vehicle of the tracks it
+    /// merged from (they move on to it, their paths continuing from where those tracks were last
+    /// seen); else one vehicle of a track it split off that carries several (a merged blob coming
+    /// apart; its path starts here), a vehicle still to be counted first; else a vehicle of its
+    /// own.
+    fn born(&mut self, obs: &TrackObservation, meta: FrameMeta) -> Vec<Carried> {
+        let mut carried: Vec<Carried> = Vec::new();
+        for id in obs.merged_from.as_slice() {
+            if let Some(parent) = self.tracks.get_mut(id) {
+                carried.append(&mut parent.carried);
+            }
         }
+        if carried.is_empty() {
+            for id in obs.split_from.as_slice() {
+                let Some(parent) = self.tracks.get_mut(id) else {
+                    continue;
+                };
+                if parent.carried.len() > 1 {
+                    let k = parent
+                        .carried
+                        .iter()
+                        .position(Carried::open)
+                        .unwrap_or(parent.carried.len() - 1);
+                    let mut v = parent.carried.remove(k);
+                    v.prev = obs.point;
+                    v.prev_meta = meta;
+                    for ls in &mut v.lines {
+                        ls.meeting = None;
+                    }
+                    carried.push(v);
+                    break;
+                }
+            }
+        }
+        if std::env::var("RW_DEBUG").is_ok() && !carried.is_empty() {
+            eprintln!("DBG f{} t{} pt={:?} inherits {:?} (merged {:?} split {:?})", meta.index, obs.track_id, obs.point, carried.iter().map(|c| (c.vehicle, c.prev, c.open())).collect::<Vec<_>>(), obs.merged_from.as_slice(), obs.split_from.as_slice());
+        }
+        if carried.is_empty() {
+            carried.push(Carried {
+                vehicle: obs.track_id,
+                prev: obs.point,
+                prev_meta: meta,
+                origin: obs.centroid,
+                lines: vec![FRESH; self.cfg.lines.len()],
+            });
+        }
+        carried
     }
 
     /// Every line x lane x direction total, zeros included, in line order, then lane, then
@@ -559,11 +730,7 @@ mod tests {
     }
 
     fn obs(track_id: u64, x: f32, y: f32, confirmed: bool) -> TrackObservation {
-        TrackObservation {
-            track_id,
-            point: (x, y),
-            confirmed,
-        }
+        TrackObservation::new(track_id, (x, y), confirmed)
     }
 
     /// Runs one confirmed track along `path` (one point per frame from frame 0) and returns the

@@ -17,7 +17,7 @@
 //! Track ids start at 1, increase by one per new track and are never reused.
 
 use crate::config::{ConfigError, check_range};
-use crate::count::{ReferencePoint, TrackObservation};
+use crate::count::{Parents, ReferencePoint, TrackObservation};
 use crate::frame::FrameMeta;
 use crate::object::{BBox, DetectedObject};
 use crate::report::{SizeClass, TrackSummary};
@@ -179,6 +179,8 @@ pub struct Track {
     pub first_pts: f64,
     /// Length of the centroid path, pixels.
     pub path_length_px: f32,
+    /// Centroid of the first observation, pixels.
+    pub first_centroid: (f32, f32),
     /// Sum of the observed areas, pixels.
     pub area_sum_px: u64,
     /// Largest observed area, pixels.
@@ -203,6 +205,7 @@ impl Track {
             first_frame: meta.index,
             first_pts: meta.pts_seconds,
             path_length_px: 0.0,
+            first_centroid: object.centroid,
             area_sum_px: object.area_px as u64,
             max_area_px: object.area_px,
             fragment_of: None,
@@ -239,6 +242,13 @@ impl Track {
         self.last_frame = meta.index;
         self.last_pts = meta.pts_seconds;
         self.last = object;
+    }
+
+    /// Net centroid displacement from the first observation to the last, pixels.
+    pub fn travel_px(&self) -> f32 {
+        let (x0, y0) = self.first_centroid;
+        let (x1, y1) = self.last.centroid;
+        (x1 - x0).hypot(y1 - y0)
     }
 
     /// Constant-velocity prediction of the centroid at `frame_index`.
@@ -282,6 +292,17 @@ pub struct TrackerUpdate {
     pub level_index: Vec<usize>,
     /// Tracks that ended in this frame (missed for more than `max_missed_frames`), by id.
     pub ended: Vec<TrackSummary>,
+    /// For each object starting a new track: the confirmed tracks it may have merged from, alive
+    /// but not continued in this frame, that have travelled at least [`MERGE_MIN_TRAVEL_PX`] and
+    /// whose predicted centroid lies inside the object's box (grown by [`MERGE_MARGIN_PX`]): two
+    /// vehicles seen as one blob, or one vehicle re-born under a new id. Empty for continuing
+    /// objects.
+    pub merged_from: Vec<Parents>,
+    /// For each object starting a new track: the other alive tracks whose box holds the object's
+    /// centroid (the track's previous box if it continued in this frame, else its last box moved
+    /// to its predicted centroid): the object may have split off them. Empty for continuing
+    /// objects.
+    pub split_from: Vec<Parents>,
 }
 
 impl TrackerUpdate {
@@ -307,6 +328,22 @@ pub struct Tracker {
     /// Scratch: the previous boxes of the tracks continued this frame, with the track id.
     parents: Vec<(u64, BBox)>,
 }
+
+/// Margin around a new object's box within which the predicted centroid of a track not continued
+/// in the same frame makes that track a parent of the new one (see [`TrackerUpdate::merged_from`]),
+/// pixels.
+///
+/// roadwatch choice: the margin of the merge-back rule (2 px), blob edges jitter by 1-2 px.
+pub const MERGE_MARGIN_PX: f32 = 2.0;
+
+/// Least net centroid displacement since its first observation for a track to be a merge parent
+/// (see [`TrackerUpdate::merged_from`]), pixels.
+///
+/// roadwatch choice: a vehicle has travelled from where it entered the view, while a flickering
+/// background blob (leaves, a sign, a compression artefact) that a vehicle drives over stays
+/// within a few pixels of where it appeared; 10 px (two frames of a car at 320x240) tells them
+/// apart.
+pub const MERGE_MIN_TRAVEL_PX: f32 = 10.0;
 
 /// Whether `(x, y)` lies inside `b` grown by `margin` pixels.
 fn contains(b: &BBox, x: f32, y: f32, margin: f32) -> bool {
@@ -419,6 +456,8 @@ impl Tracker {
         out.confirmed.clear();
         out.level_index.clear();
         out.ended.clear();
+        out.merged_from.clear();
+        out.split_from.clear();
         self.continued.clear();
         self.parents.clear();
         for &target in assignment.iter().take(objects.len()) {
@@ -466,6 +505,41 @@ impl Tracker {
             out.track_ids.push(self.tracks[t].id);
             out.confirmed.push(self.tracks[t].countable());
             out.level_index.push(t);
+        }
+
+        // Parents of the new tracks. Merged from: confirmed, travelled old tracks not continued
+        // in this frame whose predicted centroid lies inside the new object's box. Split from:
+        // the other old tracks whose box (the previous one if continued, else shifted to the
+        // prediction) holds the new object's centroid.
+        for &t in &out.level_index {
+            let mut merged = Parents::default();
+            let mut split = Parents::default();
+            if t >= n_prev {
+                let b = self.tracks[t].last.bbox;
+                let (cx, cy) = self.tracks[t].last.centroid;
+                for (old, &taken) in self.tracks[..n_prev].iter().zip(&self.taken) {
+                    if taken {
+                        if let Some((_, pb)) = self.parents.iter().find(|(id, _)| *id == old.id) {
+                            if contains(pb, cx, cy, 0.0) {
+                                split.push(old.id);
+                            }
+                        }
+                        continue;
+                    }
+                    let (px, py) = old.predicted_centroid(meta.index);
+                    let (lx, ly) = old.last.centroid;
+                    if old.confirmed
+                        && old.travel_px() >= MERGE_MIN_TRAVEL_PX
+                        && contains(&b, px, py, MERGE_MARGIN_PX)
+                    {
+                        merged.push(old.id);
+                    } else if contains(&old.last.bbox, cx - (px - lx), cy - (py - ly), 0.0) {
+                        split.push(old.id);
+                    }
+                }
+            }
+            out.merged_from.push(merged);
+            out.split_from.push(split);
         }
 
         // Age the tracks not continued; end those past the limit (old tracks only: new ones sit
@@ -531,16 +605,20 @@ impl Tracker {
         out: &mut Vec<TrackObservation>,
     ) {
         out.clear();
-        for (&li, (&track_id, &confirmed)) in update
+        for (i, (&li, (&track_id, &confirmed))) in update
             .level_index
             .iter()
             .zip(update.track_ids.iter().zip(&update.confirmed))
+            .enumerate()
         {
             if let Some(track) = self.tracks.get(li) {
                 out.push(TrackObservation {
                     track_id,
                     point: reference.point(&track.last),
+                    centroid: track.last.centroid,
                     confirmed,
+                    merged_from: update.merged_from.get(i).copied().unwrap_or_default(),
+                    split_from: update.split_from.get(i).copied().unwrap_or_default(),
                 });
             }
         }
@@ -850,16 +928,8 @@ mod tests {
         assert_eq!(
             obs,
             vec![
-                TrackObservation {
-                    track_id: 3,
-                    point: (90.0, 10.0),
-                    confirmed: false
-                },
-                TrackObservation {
-                    track_id: 2,
-                    point: (52.0, 10.0),
-                    confirmed: false
-                },
+                TrackObservation::new(3, (90.0, 10.0), false),
+                TrackObservation::new(2, (52.0, 10.0), false),
             ]
         );
     }
