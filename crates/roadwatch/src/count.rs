@@ -176,6 +176,23 @@ impl ReferencePoint {
 /// moving one.
 pub const DEFAULT_HYSTERESIS_PX: f32 = 3.0;
 
+/// Least distance between where a vehicle was first seen and where its track was last seen for
+/// the vehicle to move on to a track born from that one (a merge or a re-birth), pixels.
+///
+/// roadwatch choice: a vehicle has travelled from where it entered the view, while a flickering
+/// background blob (leaves, a sign, a compression artefact) that a vehicle drives over stays
+/// within a few pixels of where it appeared and must not be carried along as a vehicle; 5 px is
+/// about eight frames of the slowest car on CDnet highway.
+pub const MIN_VEHICLE_TRAVEL_PX: f32 = 5.0;
+
+/// Least mean speed of a vehicle's centroid since it was first seen for the vehicle to move on to
+/// a track born from its track, pixels per frame.
+///
+/// roadwatch choice, measured on CDnet highway at 320x240: the slowest cars, far away at the top
+/// of the view, move about 0.7 px per frame, while a background blob that grows or flickers where
+/// a vehicle passes drifts by 0.3 px per frame or less.
+pub const MIN_VEHICLE_SPEED_PX: f32 = 0.5;
+
 /// Counting settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -380,12 +397,20 @@ const FRESH: LineState = LineState {
 struct Carried {
     /// The vehicle: the id of the track it was first seen as.
     vehicle: u64,
+    /// The track it moved on from (its own track if it never moved).
+    from: u64,
     /// Previous reference point of the vehicle's path.
     prev: (f32, f32),
     /// Frame of `prev`.
     prev_meta: FrameMeta,
     /// Centroid where the vehicle was first seen.
     origin: (f32, f32),
+    /// Frame index where the vehicle was first seen.
+    origin_frame: u64,
+    /// Latest centroid of the vehicle's path.
+    centroid: (f32, f32),
+    /// Length of the vehicle's centroid path, pixels.
+    path_px: f32,
     lines: Vec<LineState>,
 }
 
@@ -393,6 +418,20 @@ impl Carried {
     /// Whether some line has not counted this vehicle yet.
     fn open(&self) -> bool {
         self.lines.iter().any(|l| l.status != Status::Counted)
+    }
+
+    /// Whether the path up to frame `now` looks like a vehicle's: it has travelled at least
+    /// [`MIN_VEHICLE_TRAVEL_PX`] from where it was first seen, at [`MIN_VEHICLE_SPEED_PX`] or
+    /// more on average, in a fairly straight line (net displacement at least half the path
+    /// length), unlike a flickering or growing background blob.
+    fn travelled(&self, now: u64) -> bool {
+        let (x, y) = self.centroid;
+        let (x0, y0) = self.origin;
+        let net = (x - x0).hypot(y - y0);
+        let frames = now.saturating_sub(self.origin_frame).max(1) as f32;
+        net >= MIN_VEHICLE_TRAVEL_PX
+            && net >= MIN_VEHICLE_SPEED_PX * frames
+            && net >= 0.5 * self.path_px
     }
 }
 
@@ -599,16 +638,18 @@ impl Counter {
             for v in &mut state.carried {
                 v.prev = p;
                 v.prev_meta = meta;
+                v.path_px += (c.0 - v.centroid.0).hypot(c.1 - v.centroid.1);
+                v.centroid = c;
             }
         }
         for id in ended {
             let Some(state) = self.tracks.remove(id) else {
                 continue;
             };
-            // A vehicle still to be counted goes back to the track it was first seen as, if that
+            // A vehicle still to be counted goes back to the track it moved on from, if that
             // track is alive again without a vehicle (the merge was a passing contact).
             for mut v in state.carried {
-                if let Some(own) = self.tracks.get_mut(&v.vehicle) {
+                if let Some(own) = self.tracks.get_mut(&v.from) {
                     if own.carried.is_empty() && v.open() {
                         v.prev = own.last;
                         v.prev_meta = own.last_meta;
@@ -631,7 +672,16 @@ impl Counter {
         let mut carried: Vec<Carried> = Vec::new();
         for id in obs.merged_from.as_slice() {
             if let Some(parent) = self.tracks.get_mut(id) {
-                carried.append(&mut parent.carried);
+                let mut k = 0;
+                while k < parent.carried.len() {
+                    if parent.carried[k].travelled(meta.index) {
+                        let mut v = parent.carried.remove(k);
+                        v.from = *id;
+                        carried.push(v);
+                    } else {
+                        k += 1;
+                    }
+                }
             }
         }
         if carried.is_empty() {
@@ -646,6 +696,7 @@ impl Counter {
                         .position(Carried::open)
                         .unwrap_or(parent.carried.len() - 1);
                     let mut v = parent.carried.remove(k);
+                    v.from = *id;
                     v.prev = obs.point;
                     v.prev_meta = meta;
                     for ls in &mut v.lines {
@@ -656,15 +707,16 @@ impl Counter {
                 }
             }
         }
-        if std::env::var("RW_DEBUG").is_ok() && !carried.is_empty() {
-            eprintln!("DBG f{} t{} pt={:?} inherits {:?} (merged {:?} split {:?})", meta.index, obs.track_id, obs.point, carried.iter().map(|c| (c.vehicle, c.prev, c.open())).collect::<Vec<_>>(), obs.merged_from.as_slice(), obs.split_from.as_slice());
-        }
         if carried.is_empty() {
             carried.push(Carried {
                 vehicle: obs.track_id,
+                from: obs.track_id,
                 prev: obs.point,
                 prev_meta: meta,
                 origin: obs.centroid,
+                origin_frame: meta.index,
+                centroid: obs.centroid,
+                path_px: 0.0,
                 lines: vec![FRESH; self.cfg.lines.len()],
             });
         }

@@ -293,10 +293,9 @@ pub struct TrackerUpdate {
     /// Tracks that ended in this frame (missed for more than `max_missed_frames`), by id.
     pub ended: Vec<TrackSummary>,
     /// For each object starting a new track: the confirmed tracks it may have merged from, alive
-    /// but not continued in this frame, that have travelled at least [`MERGE_MIN_TRAVEL_PX`] and
-    /// whose predicted centroid lies inside the object's box (grown by [`MERGE_MARGIN_PX`]): two
-    /// vehicles seen as one blob, or one vehicle re-born under a new id. Empty for continuing
-    /// objects.
+    /// but not continued in this frame, whose predicted centroid lies inside the object's box
+    /// (grown by [`MERGE_MARGIN_PX`]): two vehicles seen as one blob, or one vehicle re-born under
+    /// a new id. Empty for continuing objects.
     pub merged_from: Vec<Parents>,
     /// For each object starting a new track: the other alive tracks whose box holds the object's
     /// centroid (the track's previous box if it continued in this frame, else its last box moved
@@ -335,15 +334,6 @@ pub struct Tracker {
 ///
 /// roadwatch choice: the margin of the merge-back rule (2 px), blob edges jitter by 1-2 px.
 pub const MERGE_MARGIN_PX: f32 = 2.0;
-
-/// Least net centroid displacement since its first observation for a track to be a merge parent
-/// (see [`TrackerUpdate::merged_from`]), pixels.
-///
-/// roadwatch choice: a vehicle has travelled from where it entered the view, while a flickering
-/// background blob (leaves, a sign, a compression artefact) that a vehicle drives over stays
-/// within a few pixels of where it appeared; 10 px (two frames of a car at 320x240) tells them
-/// apart.
-pub const MERGE_MIN_TRAVEL_PX: f32 = 10.0;
 
 /// Whether `(x, y)` lies inside `b` grown by `margin` pixels.
 fn contains(b: &BBox, x: f32, y: f32, margin: f32) -> bool {
@@ -507,7 +497,7 @@ impl Tracker {
             out.level_index.push(t);
         }
 
-        // Parents of the new tracks. Merged from: confirmed, travelled old tracks not continued
+        // Parents of the new tracks. Merged from: confirmed old tracks not continued
         // in this frame whose predicted centroid lies inside the new object's box. Split from:
         // the other old tracks whose box (the previous one if continued, else shifted to the
         // prediction) holds the new object's centroid.
@@ -528,9 +518,7 @@ impl Tracker {
                     }
                     let (px, py) = old.predicted_centroid(meta.index);
                     let (lx, ly) = old.last.centroid;
-                    if old.confirmed
-                        && old.travel_px() >= MERGE_MIN_TRAVEL_PX
-                        && contains(&b, px, py, MERGE_MARGIN_PX)
+                    if old.confirmed && contains(&b, px, py, MERGE_MARGIN_PX)
                     {
                         merged.push(old.id);
                     } else if contains(&old.last.bbox, cx - (px - lx), cy - (py - ly), 0.0) {
