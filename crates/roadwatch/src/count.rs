@@ -397,7 +397,7 @@ const FRESH: LineState = LineState {
 struct Carried {
     /// The vehicle: the id of the track it was first seen as.
     vehicle: u64,
-    /// The track it moved on from (its own track if it never moved).
+    /// The track it moved on from last (the track it was first seen as if it never moved).
     from: u64,
     /// Previous reference point of the vehicle's path.
     prev: (f32, f32),
@@ -407,6 +407,9 @@ struct Carried {
     origin: (f32, f32),
     /// Frame index where the vehicle was first seen.
     origin_frame: u64,
+    /// Latest reference point of the vehicle while it was the only one of its track: where it
+    /// was last seen on its own, for its lane when it passes a line inside a merged blob.
+    alone: (f32, f32),
     /// Latest centroid of the vehicle's path.
     centroid: (f32, f32),
     /// Length of the vehicle's centroid path, pixels.
@@ -564,9 +567,17 @@ impl Counter {
                     },
                 );
             }
+            if self
+                .tracks
+                .get(&obs.track_id)
+                .is_some_and(|s| s.carried.is_empty())
+            {
+                self.reclaim(obs.track_id);
+            }
             let Some(state) = self.tracks.get_mut(&obs.track_id) else {
                 continue;
             };
+            let merged = state.carried.len() > 1;
             state.last = p;
             state.last_meta = meta;
             for (li, line) in self.cfg.lines.iter().enumerate() {
@@ -585,7 +596,8 @@ impl Counter {
                     if ls.status == Status::Counted {
                         continue;
                     }
-                    if let Some(m) = meeting(line, ls.meeting, (v.prev, v.prev_meta), (p, meta), d) {
+                    if let Some(m) = meeting(line, ls.meeting, (v.prev, v.prev_meta), (p, meta), d)
+                    {
                         ls.meeting = Some(m);
                     }
                     if let Some(side) = side {
@@ -617,7 +629,15 @@ impl Counter {
                     if let Status::Pending(m) = ls.status {
                         if obs.confirmed {
                             ls.status = Status::Counted;
-                            let lane = line.lane_at(m.fraction);
+                            // Inside a merged blob, a vehicle's lane is where it was last
+                            // seen on its own.
+                            let own = line.fraction(v.alone);
+                            let fraction = if merged && (0.0..=1.0).contains(&own) {
+                                own
+                            } else {
+                                m.fraction
+                            };
+                            let lane = line.lane_at(fraction);
                             let dir = match m.towards {
                                 Side::Right => 0,
                                 Side::Left => 1,
@@ -636,6 +656,9 @@ impl Counter {
                 }
             }
             for v in &mut state.carried {
+                if !merged {
+                    v.alone = p;
+                }
                 v.prev = p;
                 v.prev_meta = meta;
                 v.path_px += (c.0 - v.centroid.0).hypot(c.1 - v.centroid.1);
@@ -663,6 +686,37 @@ impl Counter {
         }
     }
 
+    /// A track whose vehicles moved on to a track born from it is seen again: the merge was a
+    /// passing contact, and the vehicles not counted yet come back to it from wherever they are.
+    fn reclaim(&mut self, track_id: u64) {
+        let mut back: Vec<Carried> = Vec::new();
+        for (&id, state) in self.tracks.iter_mut() {
+            if id == track_id {
+                continue;
+            }
+            let mut k = 0;
+            while k < state.carried.len() {
+                if state.carried[k].from == track_id && state.carried[k].open() {
+                    back.push(state.carried.remove(k));
+                } else {
+                    k += 1;
+                }
+            }
+        }
+        if let Some(own) = self.tracks.get_mut(&track_id) {
+            // Map order is arbitrary: restore a deterministic one.
+            back.sort_by_key(|v| (v.origin_frame, v.vehicle));
+            for mut v in back {
+                v.prev = own.last;
+                v.prev_meta = own.last_meta;
+                for ls in &mut v.lines {
+                    ls.meeting = None;
+                }
+                own.carried.push(v);
+            }
+        }
+    }
+
     /// The vehicles a track seen for the first time carries: every vehicle of the tracks it
     /// merged from (they move on to it, their paths continuing from where those tracks were last
     /// seen); else one vehicle of a track it split off that carries several (a merged blob coming
@@ -684,6 +738,10 @@ impl Counter {
                 }
             }
         }
+        // Vehicles all counted already may be a re-birth, but also a vehicle that has just left
+        // beside a new one: the new track gets a vehicle of its own too (born beyond the lines,
+        // a re-born vehicle passes nothing).
+        let mut own = !carried.iter().any(Carried::open);
         if carried.is_empty() {
             for id in obs.split_from.as_slice() {
                 let Some(parent) = self.tracks.get_mut(id) else {
@@ -703,11 +761,12 @@ impl Counter {
                         ls.meeting = None;
                     }
                     carried.push(v);
+                    own = false;
                     break;
                 }
             }
         }
-        if carried.is_empty() {
+        if own {
             carried.push(Carried {
                 vehicle: obs.track_id,
                 from: obs.track_id,
@@ -715,6 +774,7 @@ impl Counter {
                 prev_meta: meta,
                 origin: obs.centroid,
                 origin_frame: meta.index,
+                alone: obs.point,
                 centroid: obs.centroid,
                 path_px: 0.0,
                 lines: vec![FRESH; self.cfg.lines.len()],
@@ -998,6 +1058,164 @@ mod tests {
         // A track born inside the band and leaving it downwards has passed nothing either.
         assert!(run(&mut c, 3, &vertical(50.0, &[101.0, 106.0, 112.0])).is_empty());
         assert!(run(&mut c, 4, &vertical(50.0, &[99.0, 106.0, 112.0])).is_empty());
+    }
+
+    /// An observation of a new track born from `merged` and `split` parents.
+    fn born(id: u64, x: f32, y: f32, merged: &[u64], split: &[u64]) -> TrackObservation {
+        TrackObservation {
+            merged_from: Parents::from_slice(merged),
+            split_from: Parents::from_slice(split),
+            ..obs(id, x, y, true)
+        }
+    }
+
+    #[test]
+    fn parents_hold_at_most_max_parents() {
+        let mut p = Parents::default();
+        assert!(p.is_empty());
+        for id in 1..=MAX_PARENTS as u64 {
+            assert!(p.push(id));
+        }
+        assert!(!p.push(99));
+        assert_eq!(p.as_slice(), &[1, 2, 3, 4]);
+        assert_eq!(
+            Parents::from_slice(&[5, 6, 7, 8, 9]).as_slice(),
+            &[5, 6, 7, 8]
+        );
+    }
+
+    #[test]
+    fn a_merge_born_inside_the_band_counts_every_vehicle_it_carries() {
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        let mut got = Vec::new();
+        // Two vehicles come down side by side, settled above the line.
+        for (f, y) in [(0, 80.0), (1, 88.0), (2, 96.0)] {
+            let o = [obs(1, 40.0, y, true), obs(2, 80.0, y - 6.0, true)];
+            got.extend(c.update(meta(f), &o, &[]));
+        }
+        // Frame 3: one blob, born inside the band; the two tracks are not seen again.
+        got.extend(c.update(meta(3), &[born(3, 60.0, 101.0, &[1, 2], &[])], &[]));
+        for (f, y) in [(4, 106.0), (5, 112.0)] {
+            got.extend(c.update(meta(f), &[obs(3, 60.0, y, true)], &[]));
+        }
+        got.extend(c.update(meta(9), &[], &[1, 2, 3]));
+        // Both vehicles passed; the passage frame is where the blob's path met the line.
+        assert_eq!(
+            got,
+            vec![crossing(3, 0, "down", 3), crossing(3, 0, "down", 3)]
+        );
+        // Without the parents the blob would have passed nothing (born inside the band).
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        assert!(run(&mut c, 3, &vertical(60.0, &[101.0, 106.0, 112.0])).is_empty());
+    }
+
+    #[test]
+    fn a_vehicle_re_born_is_counted_once() {
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        let mut got = Vec::new();
+        for (f, y) in [(0, 80.0), (1, 90.0), (2, 100.0), (3, 110.0)] {
+            got.extend(c.update(meta(f), &[obs(1, 50.0, y, true)], &[]));
+        }
+        // Lost after its passage and re-born under a new id: the vehicle was counted already.
+        got.extend(c.update(meta(4), &[born(2, 50.0, 115.0, &[1], &[])], &[1]));
+        for (f, y) in [(5, 120.0), (6, 130.0)] {
+            got.extend(c.update(meta(f), &[obs(2, 50.0, y, true)], &[]));
+        }
+        assert_eq!(got, vec![crossing(1, 0, "down", 2)]);
+        // Lost before the line and re-born on it: counted once, by the new track.
+        let mut got = Vec::new();
+        for (f, y) in [(10, 80.0), (11, 90.0)] {
+            got.extend(c.update(meta(f), &[obs(5, 150.0, y, true)], &[]));
+        }
+        got.extend(c.update(meta(12), &[born(6, 150.0, 102.0, &[5], &[])], &[5]));
+        got.extend(c.update(meta(13), &[obs(6, 150.0, 110.0, true)], &[]));
+        assert_eq!(got, vec![crossing(6, 0, "down", 12)]);
+    }
+
+    #[test]
+    fn a_static_blob_is_not_carried_as_a_vehicle() {
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        // A flickering background blob that never moves.
+        for f in 0..10 {
+            let y = 80.0 + (f % 2) as f32;
+            c.update(meta(f), &[obs(1, 50.0, y, true)], &[]);
+        }
+        // A vehicle drives over it: the new blob is the vehicle alone.
+        let mut got = c.update(meta(10), &[born(2, 50.0, 90.0, &[1], &[])], &[]);
+        got.extend(c.update(meta(11), &[obs(2, 50.0, 110.0, true)], &[]));
+        assert_eq!(got, vec![crossing(2, 0, "down", 11)]);
+    }
+
+    #[test]
+    fn a_split_of_a_counted_merge_counts_nothing_more() {
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        let mut got = Vec::new();
+        for (f, y) in [(0, 70.0), (1, 80.0)] {
+            let o = [obs(1, 40.0, y, true), obs(2, 80.0, y - 20.0, true)];
+            got.extend(c.update(meta(f), &o, &[]));
+        }
+        // One blob holding both crosses the line: both counted.
+        got.extend(c.update(meta(2), &[born(3, 60.0, 90.0, &[1, 2], &[])], &[1, 2]));
+        got.extend(c.update(meta(3), &[obs(3, 60.0, 110.0, true)], &[]));
+        assert_eq!(got.len(), 2);
+        // The rear vehicle comes out of the blob before the line and then passes it.
+        let mut later = c.update(
+            meta(4),
+            &[obs(3, 40.0, 120.0, true), born(4, 80.0, 95.0, &[], &[3])],
+            &[],
+        );
+        later.extend(c.update(
+            meta(5),
+            &[obs(3, 40.0, 130.0, true), obs(4, 80.0, 110.0, true)],
+            &[],
+        ));
+        assert!(later.is_empty(), "{later:?}");
+        // A split off a blob holding one vehicle is a vehicle of its own.
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        c.update(meta(0), &[obs(1, 40.0, 80.0, true)], &[]);
+        let mut got = c.update(
+            meta(1),
+            &[obs(1, 40.0, 85.0, true), born(2, 80.0, 90.0, &[], &[1])],
+            &[],
+        );
+        got.extend(c.update(meta(2), &[obs(2, 80.0, 110.0, true)], &[]));
+        assert_eq!(got, vec![crossing(2, 0, "down", 2)]);
+    }
+
+    #[test]
+    fn a_vehicle_goes_back_to_its_track_when_the_merge_ends_first() {
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        for (f, y) in [(0, 60.0), (1, 70.0), (2, 80.0)] {
+            c.update(meta(f), &[obs(1, 50.0, y, true)], &[]);
+        }
+        // A passing contact: a new blob takes the vehicle, then vanishes before the line.
+        c.update(meta(3), &[born(2, 50.0, 85.0, &[1], &[])], &[]);
+        assert!(
+            c.update(meta(4), &[obs(1, 50.0, 88.0, true)], &[2])
+                .is_empty()
+        );
+        let got = c.update(meta(5), &[obs(1, 50.0, 110.0, true)], &[]);
+        assert_eq!(got, vec![crossing(1, 0, "down", 5)]);
+    }
+
+    #[test]
+    fn the_direction_must_agree_with_the_centroid_motion() {
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        // A tall blob reaching the bottom of the view whose box shrinks to a fragment near its
+        // middle: the reference point jumps up over the line, the centroid does not move.
+        let mut got = Vec::new();
+        for (f, y) in [(0, 239.0), (1, 239.0), (2, 134.0), (3, 90.0)] {
+            let o = TrackObservation {
+                centroid: (50.0, 128.0 + f as f32 * 0.5),
+                ..obs(1, 50.0, y, true)
+            };
+            got.extend(c.update(meta(f), &o_slice(&o), &[]));
+        }
+        assert!(got.is_empty(), "{got:?}");
+    }
+
+    fn o_slice(o: &TrackObservation) -> [TrackObservation; 1] {
+        [*o]
     }
 
     #[test]

@@ -518,8 +518,7 @@ impl Tracker {
                     }
                     let (px, py) = old.predicted_centroid(meta.index);
                     let (lx, ly) = old.last.centroid;
-                    if old.confirmed && contains(&b, px, py, MERGE_MARGIN_PX)
-                    {
+                    if old.confirmed && contains(&b, px, py, MERGE_MARGIN_PX) {
                         merged.push(old.id);
                     } else if contains(&old.last.bbox, cx - (px - lx), cy - (py - ly), 0.0) {
                         split.push(old.id);
@@ -920,6 +919,57 @@ mod tests {
                 TrackObservation::new(2, (52.0, 10.0), false),
             ]
         );
+    }
+
+    fn boxed(index: u32, x: u32, y: u32, w: u32, h: u32) -> DetectedObject {
+        DetectedObject {
+            bbox: BBox {
+                x,
+                y,
+                width: w,
+                height: h,
+            },
+            ..obj(index, (x + w / 2) as f32, (y + h / 2) as f32, w * h)
+        }
+    }
+
+    #[test]
+    fn new_tracks_name_the_tracks_they_merged_from_or_split_off() {
+        let mut t = tracker();
+        // Two confirmed vehicles moving down side by side, plus an unconfirmed blob.
+        for f in 0..3u64 {
+            let y = 10 + 4 * f as u32;
+            let asg = if f == 0 {
+                vec![None, None]
+            } else {
+                vec![Some(0), Some(1)]
+            };
+            t.update(
+                meta(f),
+                vec![boxed(0, 10, y, 10, 10), boxed(1, 24, y, 10, 10)],
+                &asg,
+            );
+        }
+        t.update(meta(3), vec![boxed(0, 60, 60, 4, 4)], &[None]);
+        // Frame 4: one blob holding both predicted centroids (and the unconfirmed blob's).
+        let u = t.update(meta(4), vec![boxed(0, 8, 20, 30, 16)], &[None]);
+        assert_eq!(u.track_ids, vec![4]);
+        assert_eq!(u.merged_from[0].as_slice(), &[1, 2]);
+        assert!(u.split_from[0].is_empty());
+        // Frame 5: the blob continues and a new object appears inside its previous box.
+        let u = t.update(
+            meta(5),
+            vec![boxed(0, 8, 24, 20, 14), boxed(1, 30, 26, 6, 6)],
+            &[Some(3), None],
+        );
+        assert_eq!(u.track_ids, vec![4, 5]);
+        assert!(u.merged_from.iter().all(|p| p.is_empty()));
+        assert!(u.split_from[0].is_empty());
+        assert_eq!(u.split_from[1].as_slice(), &[4]);
+        let mut obs = Vec::new();
+        t.observations(&u, ReferencePoint::Centroid, &mut obs);
+        assert_eq!(obs[1].split_from.as_slice(), &[4]);
+        assert_eq!(obs[1].centroid, (33.0, 29.0));
     }
 
     #[test]

@@ -1,0 +1,152 @@
+//! The same counts from every way of reading CDnet highway (issue 3): the JPEG frames, the H.264
+//! MP4s in both profiles (decoded natively, no ffmpeg needed) and an MPEG-4 part 2 AVI made with
+//! ffmpeg at test time, all with `configs/highway.toml` (one counting line at y = 150).
+//!
+//! True count, established by hand from row 150 of the input frames stacked over time and from
+//! the CDnet ground-truth masks (frames 470 on): 27 vehicles pass the line in the 1700 frames, all
+//! towards the camera ("down"), first one at frame 136, last at 1668 (1-based file numbers). Two
+//! of them can be seen only inside a blob holding another vehicle for their whole passage: the
+//! car passing at file 272 beside the one at 251 (their shadows join them from the top of the view
+//! on), and the car passing at file 1668, merged with the two cars before it in the other lane
+//! from the top of the view until it is past the line. A counter working on blobs cannot tell
+//! them apart, so the counts here may miss those two and nothing else.
+
+use roadwatch::count::CountTotal;
+use roadwatch::pipeline::{Pipeline, PipelineConfig};
+use roadwatch_io::source::{ENV_FFMPEG, open_source};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+/// Vehicles that pass the line at y = 150 (see the module docs).
+const TRUE_DOWN: u64 = 27;
+/// Of those, vehicles never seen apart from another one while they pass.
+const HIDDEN_IN_MERGES: u64 = 2;
+/// Frames in the sequence.
+const FRAMES: u64 = 1700;
+
+fn data() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
+}
+
+fn config() -> PipelineConfig {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/highway.toml");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let config: PipelineConfig =
+        toml::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    config.validate().expect("valid config");
+    config
+}
+
+/// The totals and the (frame, direction) of every crossing of one whole input.
+#[derive(Debug, Clone, PartialEq)]
+struct Run {
+    totals: Vec<CountTotal>,
+    crossings: Vec<(u64, String)>,
+    frames: u64,
+}
+
+fn run(input: &Path) -> Run {
+    let input = input.to_str().expect("utf-8 path");
+    let mut source = open_source(input).unwrap_or_else(|e| panic!("{input}: {e}"));
+    let mut pipeline = Pipeline::new(config()).expect("pipeline");
+    let mut crossings = Vec::new();
+    let mut frames = 0;
+    while let Some(frame) = source
+        .next_frame()
+        .unwrap_or_else(|e| panic!("{input}: {e}"))
+    {
+        let report = pipeline
+            .process(frame.meta, &frame.image)
+            .unwrap_or_else(|e| panic!("{input}: frame {}: {e}", frame.meta.index));
+        crossings.extend(report.crossings.into_iter().map(|c| (c.frame, c.direction)));
+        frames += 1;
+    }
+    pipeline.finish();
+    Run {
+        totals: pipeline.totals(),
+        crossings,
+        frames,
+    }
+}
+
+/// The JPEG run, shared by the tests of this file.
+fn jpeg() -> &'static Run {
+    static RUN: OnceLock<Run> = OnceLock::new();
+    RUN.get_or_init(|| run(&data().join("cdnet/highway")))
+}
+
+fn count(run: &Run, direction: &str) -> u64 {
+    run.totals
+        .iter()
+        .filter(|t| t.direction == direction)
+        .map(|t| t.count)
+        .sum()
+}
+
+/// Checks one run against the truth, then against the JPEG run: identical per-line, lane and
+/// direction totals.
+fn check_same_as_jpeg(name: &str, other: &Run) {
+    let jpeg = jpeg();
+    for (label, r) in [("jpeg", jpeg), (name, other)] {
+        assert_eq!(r.frames, FRAMES, "{label}");
+        let (down, up) = (count(r, "down"), count(r, "up"));
+        assert_eq!(up, 0, "{label}: nothing drives away from the camera: {r:?}");
+        assert!(
+            down <= TRUE_DOWN && down + HIDDEN_IN_MERGES >= TRUE_DOWN,
+            "{label}: {down} down, {TRUE_DOWN} vehicles passed: {r:?}"
+        );
+    }
+    assert_eq!(
+        jpeg.totals, other.totals,
+        "jpeg {:?}\n{name} {:?}",
+        jpeg.crossings, other.crossings
+    );
+}
+
+#[test]
+fn jpeg_frames_and_both_mp4_profiles_count_the_same() {
+    let video = data().join("video");
+    let (high, baseline) = std::thread::scope(|s| {
+        let jpeg = s.spawn(jpeg);
+        let high = s.spawn(|| run(&video.join("highway_high.mp4")));
+        let baseline = run(&video.join("highway_baseline.mp4"));
+        jpeg.join().expect("jpeg run");
+        (high.join().expect("high run"), baseline)
+    });
+    check_same_as_jpeg("highway_high.mp4", &high);
+    check_same_as_jpeg("highway_baseline.mp4", &baseline);
+}
+
+#[test]
+fn mpeg4_avi_made_with_ffmpeg_counts_the_same() {
+    let ffmpeg = std::env::var(ENV_FFMPEG).unwrap_or_else(|_| "ffmpeg".to_string());
+    if Command::new(&ffmpeg).arg("-version").output().is_err() {
+        eprintln!(
+            "skipped: `{ffmpeg}` is not installed (the AVI is made and read with ffmpeg; CI installs it)"
+        );
+        return;
+    }
+    let dir = tempfile::tempdir().expect("temp dir");
+    let avi = dir.path().join("highway.avi");
+    let pattern = data().join("cdnet/highway/input/in%06d.jpg");
+    let out = Command::new(&ffmpeg)
+        .args(["-nostdin", "-loglevel", "error", "-framerate", "30", "-i"])
+        .arg(&pattern)
+        .args(["-c:v", "mpeg4", "-q:v", "2"])
+        .arg(&avi)
+        .output()
+        .expect("ffmpeg runs");
+    assert!(
+        out.status.success(),
+        "ffmpeg: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let avi_run = std::thread::scope(|s| {
+        let jpeg = s.spawn(jpeg);
+        let avi_run = run(&avi);
+        jpeg.join().expect("jpeg run");
+        avi_run
+    });
+    check_same_as_jpeg("highway.avi", &avi_run);
+}
