@@ -13,7 +13,28 @@
 //!   both sides, so jitter on the line never counts, and its point (where the path meets the
 //!   line) must lie **within the segment**, extended by nothing;
 //! - the side a track is first seen on (beyond the hysteresis band) is where it starts: a track
-//!   born beyond the line, e.g. from a blob that split, has passed nothing.
+//!   born beyond the line, e.g. from a blob that split, has passed nothing;
+//! - the direction of a passage must agree with the **net motion of the centroid** since the
+//!   vehicle was first seen (by at least `hysteresis_px`), so a box whose bottom edge jumps over
+//!   the line while the blob stays where it is (a blob shrinking to a fragment, an artefact
+//!   reaching the edge of the view) counts nothing.
+//!
+//! Tracks carry **vehicles**, and a vehicle is counted at most once per line whatever happens to
+//! its tracks. A new track gets a vehicle of its own, except:
+//! - a track born from a merge or a re-birth (its first box holds the predicted centroid of
+//!   tracks not continued in that frame, [`TrackObservation::merged_from`]) carries their
+//!   vehicles on, each continuing its path from where its track was last seen: two vehicles merged
+//!   into one blob are both counted when the blob passes the line, and a track re-born inside the
+//!   hysteresis band keeps the side its vehicle came from. Only vehicles that have moved like one
+//!   ([`MIN_VEHICLE_TRAVEL_PX`], [`MIN_VEHICLE_SPEED_PX`]) move on: a
+//!   flickering background blob that a vehicle drives over stays behind. If every vehicle carried
+//!   on has been counted everywhere already, the track gets a vehicle of its own as well (a new
+//!   vehicle beside one that has just left);
+//! - a track split off a track carrying several vehicles ([`TrackObservation::split_from`], a
+//!   merged blob coming apart) takes one of them, one still to be counted first;
+//! - a track whose vehicles moved on and that is seen again without any takes back those not
+//!   counted yet (the merge was a passing contact), and a track that ends gives them back to the
+//!   track they came from if that one is alive again without a vehicle.
 //!
 //! The lane comes from where the path meets the line (fraction along `start -> end` against the
 //! lane boundaries), the direction from the side crossed towards (see [`CountingLine`]).
@@ -408,12 +429,13 @@ struct Carried {
     /// Frame index where the vehicle was first seen.
     origin_frame: u64,
     /// Latest reference point of the vehicle while it was the only one of its track: where it
-    /// was last seen on its own, for its lane when it passes a line inside a merged blob.
+    /// was last seen on its own, for its lane when it passes a line inside a merged blob or on
+    /// the step that moves it on to another track.
     alone: (f32, f32),
+    /// Whether the vehicle moved on to its track in this observation (its path jumps).
+    jumped: bool,
     /// Latest centroid of the vehicle's path.
     centroid: (f32, f32),
-    /// Length of the vehicle's centroid path, pixels.
-    path_px: f32,
     lines: Vec<LineState>,
 }
 
@@ -425,16 +447,13 @@ impl Carried {
 
     /// Whether the path up to frame `now` looks like a vehicle's: it has travelled at least
     /// [`MIN_VEHICLE_TRAVEL_PX`] from where it was first seen, at [`MIN_VEHICLE_SPEED_PX`] or
-    /// more on average, in a fairly straight line (net displacement at least half the path
-    /// length), unlike a flickering or growing background blob.
+    /// more on average, unlike a flickering or growing background blob.
     fn travelled(&self, now: u64) -> bool {
         let (x, y) = self.centroid;
         let (x0, y0) = self.origin;
         let net = (x - x0).hypot(y - y0);
         let frames = now.saturating_sub(self.origin_frame).max(1) as f32;
-        net >= MIN_VEHICLE_TRAVEL_PX
-            && net >= MIN_VEHICLE_SPEED_PX * frames
-            && net >= 0.5 * self.path_px
+        net >= MIN_VEHICLE_TRAVEL_PX && net >= MIN_VEHICLE_SPEED_PX * frames
     }
 }
 
@@ -629,10 +648,11 @@ impl Counter {
                     if let Status::Pending(m) = ls.status {
                         if obs.confirmed {
                             ls.status = Status::Counted;
-                            // Inside a merged blob, a vehicle's lane is where it was last
-                            // seen on its own.
+                            // Inside a merged blob, or when it has just moved on from
+                            // another track, a vehicle's lane is where it was last seen on its
+                            // own.
                             let own = line.fraction(v.alone);
-                            let fraction = if merged && (0.0..=1.0).contains(&own) {
+                            let fraction = if (merged || v.jumped) && (0.0..=1.0).contains(&own) {
                                 own
                             } else {
                                 m.fraction
@@ -659,9 +679,9 @@ impl Counter {
                 if !merged {
                     v.alone = p;
                 }
+                v.jumped = false;
                 v.prev = p;
                 v.prev_meta = meta;
-                v.path_px += (c.0 - v.centroid.0).hypot(c.1 - v.centroid.1);
                 v.centroid = c;
             }
         }
@@ -731,6 +751,7 @@ impl Counter {
                     if parent.carried[k].travelled(meta.index) {
                         let mut v = parent.carried.remove(k);
                         v.from = *id;
+                        v.jumped = true;
                         carried.push(v);
                     } else {
                         k += 1;
@@ -775,8 +796,8 @@ impl Counter {
                 origin: obs.centroid,
                 origin_frame: meta.index,
                 alone: obs.point,
+                jumped: false,
                 centroid: obs.centroid,
-                path_px: 0.0,
                 lines: vec![FRESH; self.cfg.lines.len()],
             });
         }

@@ -12,7 +12,10 @@
 //! 2. matches (greedy, paper) and calls [`Tracker::update`] with, per current object, the index of
 //!    its previous-level track or `None` for a new object;
 //! 3. gets back per object its track id, the previous object it continues and whether its track
-//!    is confirmed, plus the summaries of the tracks that ended; [`Tracker::finish`] ends the rest.
+//!    is confirmed, for a new track the tracks it may have merged from or split off
+//!    ([`TrackerUpdate::merged_from`], [`TrackerUpdate::split_from`], passed on to the counter by
+//!    [`Tracker::observations`]), plus the summaries of the tracks that ended; [`Tracker::finish`]
+//!    ends the rest.
 //!
 //! Track ids start at 1, increase by one per new track and are never reused.
 
@@ -179,8 +182,6 @@ pub struct Track {
     pub first_pts: f64,
     /// Length of the centroid path, pixels.
     pub path_length_px: f32,
-    /// Centroid of the first observation, pixels.
-    pub first_centroid: (f32, f32),
     /// Sum of the observed areas, pixels.
     pub area_sum_px: u64,
     /// Largest observed area, pixels.
@@ -205,7 +206,6 @@ impl Track {
             first_frame: meta.index,
             first_pts: meta.pts_seconds,
             path_length_px: 0.0,
-            first_centroid: object.centroid,
             area_sum_px: object.area_px as u64,
             max_area_px: object.area_px,
             fragment_of: None,
@@ -242,13 +242,6 @@ impl Track {
         self.last_frame = meta.index;
         self.last_pts = meta.pts_seconds;
         self.last = object;
-    }
-
-    /// Net centroid displacement from the first observation to the last, pixels.
-    pub fn travel_px(&self) -> f32 {
-        let (x0, y0) = self.first_centroid;
-        let (x1, y1) = self.last.centroid;
-        (x1 - x0).hypot(y1 - y0)
     }
 
     /// Constant-velocity prediction of the centroid at `frame_index`.
