@@ -6,10 +6,11 @@
 //! the CDnet ground-truth masks (frames 470 on): 27 vehicles pass the line in the 1700 frames, all
 //! towards the camera ("down"), first one at frame 136, last at 1668 (1-based file numbers). Two
 //! of them can be seen only inside a blob holding another vehicle for their whole passage: the
-//! car passing at file 272 beside the one at 251 (their shadows join them from the top of the view
-//! on), and the car passing at file 1668, merged with the two cars before it in the other lane
-//! from the top of the view until it is past the line. A counter working on blobs cannot tell
-//! them apart, so the counts here may miss those two and nothing else.
+//! car passing at file 272 beside the one at 251 (one blob with it from the top of the view on),
+//! and the car passing at file 1668, one blob with the two cars before it in the other lane from
+//! the top of the view until it is past the line. A counter working on blobs cannot tell them
+//! apart, so the counts here may miss those two and nothing else. (A 28th car reaches the line in
+//! the very last frame and has not passed it when the sequence ends.)
 
 use roadwatch::count::CountTotal;
 use roadwatch::pipeline::{Pipeline, PipelineConfig};
