@@ -13,7 +13,28 @@
 //!   both sides, so jitter on the line never counts, and its point (where the path meets the
 //!   line) must lie **within the segment**, extended by nothing;
 //! - the side a track is first seen on (beyond the hysteresis band) is where it starts: a track
-//!   born beyond the line, e.g. from a blob that split, has passed nothing.
+//!   born beyond the line, e.g. from a blob that split, has passed nothing;
+//! - the direction of a passage must agree with the **net motion of the centroid** since the
+//!   vehicle was first seen (by at least `hysteresis_px`), so a box whose bottom edge jumps over
+//!   the line while the blob stays where it is (a blob shrinking to a fragment, an artefact
+//!   reaching the edge of the view) counts nothing.
+//!
+//! Tracks carry **vehicles**, and a vehicle is counted at most once per line whatever happens to
+//! its tracks. A new track gets a vehicle of its own, except:
+//! - a track born from a merge or a re-birth (its first box holds the predicted centroid of
+//!   tracks not continued in that frame, [`TrackObservation::merged_from`]) carries their
+//!   vehicles on, each continuing its path from where its track was last seen: two vehicles merged
+//!   into one blob are both counted when the blob passes the line, and a track re-born inside the
+//!   hysteresis band keeps the side its vehicle came from. Only vehicles that have moved like one
+//!   ([`MIN_VEHICLE_TRAVEL_PX`], [`MIN_VEHICLE_SPEED_PX`]) move on: a
+//!   flickering background blob that a vehicle drives over stays behind. If every vehicle carried
+//!   on has been counted everywhere already, the track gets a vehicle of its own as well (a new
+//!   vehicle beside one that has just left);
+//! - a track split off a track carrying several vehicles ([`TrackObservation::split_from`], a
+//!   merged blob coming apart) takes one of them, one still to be counted first;
+//! - a track whose vehicles moved on and that is seen again without any takes back those not
+//!   counted yet (the merge was a passing contact), and a track that ends gives them back to the
+//!   track they came from if that one is alive again without a vehicle.
 //!
 //! The lane comes from where the path meets the line (fraction along `start -> end` against the
 //! lane boundaries), the direction from the side crossed towards (see [`CountingLine`]).
@@ -176,6 +197,23 @@ impl ReferencePoint {
 /// moving one.
 pub const DEFAULT_HYSTERESIS_PX: f32 = 3.0;
 
+/// Least distance between where a vehicle was first seen and where its track was last seen for
+/// the vehicle to move on to a track born from that one (a merge or a re-birth), pixels.
+///
+/// roadwatch choice: a vehicle has travelled from where it entered the view, while a flickering
+/// background blob (leaves, a sign, a compression artefact) that a vehicle drives over stays
+/// within a few pixels of where it appeared and must not be carried along as a vehicle; 5 px is
+/// about eight frames of the slowest car on CDnet highway.
+pub const MIN_VEHICLE_TRAVEL_PX: f32 = 5.0;
+
+/// Least mean speed of a vehicle's centroid since it was first seen for the vehicle to move on to
+/// a track born from its track, pixels per frame.
+///
+/// roadwatch choice, measured on CDnet highway at 320x240: the slowest cars, far away at the top
+/// of the view, move about 0.7 px per frame, while a background blob that grows or flickers where
+/// a vehicle passes drifts by 0.3 px per frame or less.
+pub const MIN_VEHICLE_SPEED_PX: f32 = 0.5;
+
 /// Counting settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -239,6 +277,49 @@ impl CountingConfig {
     }
 }
 
+/// Most parents a [`Parents`] list holds; further ones are dropped (three vehicles merging into
+/// one blob in one frame is already rare).
+pub const MAX_PARENTS: usize = 4;
+
+/// Ids of the tracks a new track was born from, at most [`MAX_PARENTS`], in the order given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Parents {
+    ids: [u64; MAX_PARENTS],
+    len: u8,
+}
+
+impl Parents {
+    /// The list of `ids` (the first [`MAX_PARENTS`] of them).
+    pub fn from_slice(ids: &[u64]) -> Self {
+        let mut p = Self::default();
+        for &id in ids {
+            p.push(id);
+        }
+        p
+    }
+
+    /// Appends `id`; returns `false` (and drops it) when the list is full.
+    pub fn push(&mut self, id: u64) -> bool {
+        let n = self.len as usize;
+        if n >= MAX_PARENTS {
+            return false;
+        }
+        self.ids[n] = id;
+        self.len += 1;
+        true
+    }
+
+    /// The ids.
+    pub fn as_slice(&self) -> &[u64] {
+        &self.ids[..self.len as usize]
+    }
+
+    /// Whether there is no parent.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
 /// Where one track is in one frame, as the counter sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackObservation {
@@ -246,8 +327,33 @@ pub struct TrackObservation {
     pub track_id: u64,
     /// Its reference point in this frame, frame pixels.
     pub point: (f32, f32),
+    /// Its centroid in this frame, frame pixels: the direction of a passage must agree with the
+    /// centroid's net motion since the vehicle was first seen.
+    pub centroid: (f32, f32),
     /// Whether the track is confirmed (as of this frame).
     pub confirmed: bool,
+    /// Read on a track's first observation only: the tracks whose vehicles this new track carries
+    /// on (a merge of several vehicles into one blob, or one vehicle re-born under a new id); see
+    /// [`crate::track::TrackerUpdate::merged_from`].
+    pub merged_from: Parents,
+    /// Read on a track's first observation only: the tracks this one may have split off (see
+    /// [`crate::track::TrackerUpdate::split_from`]); it carries their vehicles on only when they
+    /// carry several (a merged blob coming apart).
+    pub split_from: Parents,
+}
+
+impl TrackObservation {
+    /// An observation of `track_id` at `point` (also used as the centroid), with no parents.
+    pub fn new(track_id: u64, point: (f32, f32), confirmed: bool) -> Self {
+        Self {
+            track_id,
+            point,
+            centroid: point,
+            confirmed,
+            merged_from: Parents::default(),
+            split_from: Parents::default(),
+        }
+    }
 }
 
 /// Number of crossings so far of one line, lane and direction.
@@ -307,13 +413,59 @@ const FRESH: LineState = LineState {
     status: Status::Open,
 };
 
+/// One vehicle as carried by one track: its path against every line.
 #[derive(Debug, Clone)]
-struct TrackState {
-    /// Previous observed reference point.
+struct Carried {
+    /// The vehicle: the id of the track it was first seen as.
+    vehicle: u64,
+    /// The track it moved on from last (the track it was first seen as if it never moved).
+    from: u64,
+    /// Previous reference point of the vehicle's path.
     prev: (f32, f32),
     /// Frame of `prev`.
     prev_meta: FrameMeta,
+    /// Centroid where the vehicle was first seen.
+    origin: (f32, f32),
+    /// Frame index where the vehicle was first seen.
+    origin_frame: u64,
+    /// Latest reference point of the vehicle while it was the only one of its track: where it
+    /// was last seen on its own, for its lane when it passes a line inside a merged blob or on
+    /// the step that moves it on to another track.
+    alone: (f32, f32),
+    /// Whether the vehicle moved on to its track in this observation (its path jumps).
+    jumped: bool,
+    /// Latest centroid of the vehicle's path.
+    centroid: (f32, f32),
     lines: Vec<LineState>,
+}
+
+impl Carried {
+    /// Whether some line has not counted this vehicle yet.
+    fn open(&self) -> bool {
+        self.lines.iter().any(|l| l.status != Status::Counted)
+    }
+
+    /// Whether the path up to frame `now` looks like a vehicle's: it has travelled at least
+    /// [`MIN_VEHICLE_TRAVEL_PX`] from where it was first seen, at [`MIN_VEHICLE_SPEED_PX`] or
+    /// more on average, unlike a flickering or growing background blob.
+    fn travelled(&self, now: u64) -> bool {
+        let (x, y) = self.centroid;
+        let (x0, y0) = self.origin;
+        let net = (x - x0).hypot(y - y0);
+        let frames = now.saturating_sub(self.origin_frame).max(1) as f32;
+        net >= MIN_VEHICLE_TRAVEL_PX && net >= MIN_VEHICLE_SPEED_PX * frames
+    }
+}
+
+#[derive(Debug, Clone)]
+struct TrackState {
+    /// Latest observed reference point.
+    last: (f32, f32),
+    /// Frame of `last`.
+    last_meta: FrameMeta,
+    /// The vehicles this track carries: usually one, several after a merge, none once they have
+    /// moved on to the track it merged into.
+    carried: Vec<Carried>,
 }
 
 /// Where the path step `q -> p` (`d` = signed distance of `p`) reaches or leaves the line, if
@@ -417,38 +569,38 @@ impl Counter {
         out: &mut Vec<Crossing>,
     ) {
         let h = self.cfg.hysteresis_px;
-        let n_lines = self.cfg.lines.len();
         for obs in observations {
             let p = obs.point;
-            if !(p.0.is_finite() && p.1.is_finite()) {
+            let c = obs.centroid;
+            if !(p.0.is_finite() && p.1.is_finite() && c.0.is_finite() && c.1.is_finite()) {
                 continue;
             }
-            let (state, prev) = match self.tracks.get_mut(&obs.track_id) {
-                Some(s) => {
-                    let prev = (s.prev, s.prev_meta);
-                    s.prev = p;
-                    s.prev_meta = meta;
-                    (s, Some(prev))
-                }
-                None => {
-                    let s = self.tracks.entry(obs.track_id).or_insert(TrackState {
-                        prev: p,
-                        prev_meta: meta,
-                        lines: vec![FRESH; n_lines],
-                    });
-                    (s, None)
-                }
+            if !self.tracks.contains_key(&obs.track_id) {
+                let carried = self.born(obs, meta);
+                self.tracks.insert(
+                    obs.track_id,
+                    TrackState {
+                        last: p,
+                        last_meta: meta,
+                        carried,
+                    },
+                );
+            }
+            if self
+                .tracks
+                .get(&obs.track_id)
+                .is_some_and(|s| s.carried.is_empty())
+            {
+                self.reclaim(obs.track_id);
+            }
+            let Some(state) = self.tracks.get_mut(&obs.track_id) else {
+                continue;
             };
-            for (li, (line, ls)) in self.cfg.lines.iter().zip(&mut state.lines).enumerate() {
-                if ls.status == Status::Counted {
-                    continue;
-                }
+            let merged = state.carried.len() > 1;
+            state.last = p;
+            state.last_meta = meta;
+            for (li, line) in self.cfg.lines.iter().enumerate() {
                 let d = line.signed_distance(p);
-                if let Some((q, q_meta)) = prev {
-                    if let Some(m) = meeting(line, ls.meeting, (q, q_meta), (p, meta), d) {
-                        ls.meeting = Some(m);
-                    }
-                }
                 let side = if d > h {
                     Some(Side::Right)
                 } else if d < -h {
@@ -456,48 +608,200 @@ impl Counter {
                 } else {
                     None
                 };
-                if let Some(side) = side {
-                    if ls.settled.is_some_and(|s| s != side) {
-                        match ls.status {
-                            Status::Open => {
-                                if let Some(m) = ls.meeting.filter(|m| {
-                                    m.towards == side && (0.0..=1.0).contains(&m.fraction)
-                                }) {
-                                    ls.status = Status::Pending(m);
+                // Net motion of the centroid towards the right side since first seen, pixels.
+                let dc = line.signed_distance(c);
+                for v in &mut state.carried {
+                    let ls = &mut v.lines[li];
+                    if ls.status == Status::Counted {
+                        continue;
+                    }
+                    if let Some(m) = meeting(line, ls.meeting, (v.prev, v.prev_meta), (p, meta), d)
+                    {
+                        ls.meeting = Some(m);
+                    }
+                    if let Some(side) = side {
+                        if ls.settled.is_some_and(|s| s != side) {
+                            let moved = dc - line.signed_distance(v.origin);
+                            let along = match side {
+                                Side::Right => moved,
+                                Side::Left => -moved,
+                            };
+                            match ls.status {
+                                Status::Open => {
+                                    if let Some(m) = ls.meeting.filter(|m| {
+                                        m.towards == side
+                                            && (0.0..=1.0).contains(&m.fraction)
+                                            && along > 0.0
+                                            && along >= h
+                                    }) {
+                                        ls.status = Status::Pending(m);
+                                    }
                                 }
+                                // Back where it came from before being confirmed: no net passage.
+                                Status::Pending(m) if m.towards != side => ls.status = Status::Open,
+                                _ => {}
                             }
-                            // Back where it came from before being confirmed: no net passage.
-                            Status::Pending(m) if m.towards != side => ls.status = Status::Open,
-                            _ => {}
+                        }
+                        ls.settled = Some(side);
+                        ls.meeting = None;
+                    }
+                    if let Status::Pending(m) = ls.status {
+                        if obs.confirmed {
+                            ls.status = Status::Counted;
+                            // Inside a merged blob, or when it has just moved on from
+                            // another track, a vehicle's lane is where it was last seen on its
+                            // own.
+                            let own = line.fraction(v.alone);
+                            let fraction = if (merged || v.jumped) && (0.0..=1.0).contains(&own) {
+                                own
+                            } else {
+                                m.fraction
+                            };
+                            let lane = line.lane_at(fraction);
+                            let dir = match m.towards {
+                                Side::Right => 0,
+                                Side::Left => 1,
+                            };
+                            self.counts[li][lane as usize][dir] += 1;
+                            out.push(Crossing {
+                                track_id: obs.track_id,
+                                line: line.name.clone(),
+                                lane,
+                                direction: line.directions[dir].clone(),
+                                frame: m.frame,
+                                pts_seconds: m.pts,
+                            });
                         }
                     }
-                    ls.settled = Some(side);
-                    ls.meeting = None;
                 }
-                if let Status::Pending(m) = ls.status {
-                    if obs.confirmed {
-                        ls.status = Status::Counted;
-                        let lane = line.lane_at(m.fraction);
-                        let dir = match m.towards {
-                            Side::Right => 0,
-                            Side::Left => 1,
-                        };
-                        self.counts[li][lane as usize][dir] += 1;
-                        out.push(Crossing {
-                            track_id: obs.track_id,
-                            line: line.name.clone(),
-                            lane,
-                            direction: line.directions[dir].clone(),
-                            frame: m.frame,
-                            pts_seconds: m.pts,
-                        });
+            }
+            for v in &mut state.carried {
+                if !merged {
+                    v.alone = p;
+                }
+                v.jumped = false;
+                v.prev = p;
+                v.prev_meta = meta;
+                v.centroid = c;
+            }
+        }
+        for id in ended {
+            let Some(state) = self.tracks.remove(id) else {
+                continue;
+            };
+            // A vehicle still to be counted goes back to the track it moved on from, if that
+            // track is alive again without a vehicle (the merge was a passing contact).
+            for mut v in state.carried {
+                if let Some(own) = self.tracks.get_mut(&v.from) {
+                    if own.carried.is_empty() && v.open() {
+                        v.prev = own.last;
+                        v.prev_meta = own.last_meta;
+                        for ls in &mut v.lines {
+                            ls.meeting = None;
+                        }
+                        own.carried.push(v);
                     }
                 }
             }
         }
-        for id in ended {
-            self.tracks.remove(id);
+    }
+
+    /// A track whose vehicles moved on to a track born from it is seen again: the merge was a
+    /// passing contact, and the vehicles not counted yet come back to it from wherever they are.
+    fn reclaim(&mut self, track_id: u64) {
+        let mut back: Vec<Carried> = Vec::new();
+        for (&id, state) in self.tracks.iter_mut() {
+            if id == track_id {
+                continue;
+            }
+            let mut k = 0;
+            while k < state.carried.len() {
+                if state.carried[k].from == track_id && state.carried[k].open() {
+                    back.push(state.carried.remove(k));
+                } else {
+                    k += 1;
+                }
+            }
         }
+        if let Some(own) = self.tracks.get_mut(&track_id) {
+            // Map order is arbitrary: restore a deterministic one.
+            back.sort_by_key(|v| (v.origin_frame, v.vehicle));
+            for mut v in back {
+                v.prev = own.last;
+                v.prev_meta = own.last_meta;
+                for ls in &mut v.lines {
+                    ls.meeting = None;
+                }
+                own.carried.push(v);
+            }
+        }
+    }
+
+    /// The vehicles a track seen for the first time carries: every vehicle of the tracks it
+    /// merged from (they move on to it, their paths continuing from where those tracks were last
+    /// seen); else one vehicle of a track it split off that carries several (a merged blob coming
+    /// apart; its path starts here), a vehicle still to be counted first; else a vehicle of its
+    /// own.
+    fn born(&mut self, obs: &TrackObservation, meta: FrameMeta) -> Vec<Carried> {
+        let mut carried: Vec<Carried> = Vec::new();
+        for id in obs.merged_from.as_slice() {
+            if let Some(parent) = self.tracks.get_mut(id) {
+                let mut k = 0;
+                while k < parent.carried.len() {
+                    if parent.carried[k].travelled(meta.index) {
+                        let mut v = parent.carried.remove(k);
+                        v.from = *id;
+                        v.jumped = true;
+                        carried.push(v);
+                    } else {
+                        k += 1;
+                    }
+                }
+            }
+        }
+        // Vehicles all counted already may be a re-birth, but also a vehicle that has just left
+        // beside a new one: the new track gets a vehicle of its own too (born beyond the lines,
+        // a re-born vehicle passes nothing).
+        let mut own = !carried.iter().any(Carried::open);
+        if carried.is_empty() {
+            for id in obs.split_from.as_slice() {
+                let Some(parent) = self.tracks.get_mut(id) else {
+                    continue;
+                };
+                if parent.carried.len() > 1 {
+                    let k = parent
+                        .carried
+                        .iter()
+                        .position(Carried::open)
+                        .unwrap_or(parent.carried.len() - 1);
+                    let mut v = parent.carried.remove(k);
+                    v.from = *id;
+                    v.prev = obs.point;
+                    v.prev_meta = meta;
+                    for ls in &mut v.lines {
+                        ls.meeting = None;
+                    }
+                    carried.push(v);
+                    own = false;
+                    break;
+                }
+            }
+        }
+        if own {
+            carried.push(Carried {
+                vehicle: obs.track_id,
+                from: obs.track_id,
+                prev: obs.point,
+                prev_meta: meta,
+                origin: obs.centroid,
+                origin_frame: meta.index,
+                alone: obs.point,
+                jumped: false,
+                centroid: obs.centroid,
+                lines: vec![FRESH; self.cfg.lines.len()],
+            });
+        }
+        carried
     }
 
     /// Every line x lane x direction total, zeros included, in line order, then lane, then
@@ -559,11 +863,7 @@ mod tests {
     }
 
     fn obs(track_id: u64, x: f32, y: f32, confirmed: bool) -> TrackObservation {
-        TrackObservation {
-            track_id,
-            point: (x, y),
-            confirmed,
-        }
+        TrackObservation::new(track_id, (x, y), confirmed)
     }
 
     /// Runs one confirmed track along `path` (one point per frame from frame 0) and returns the
@@ -779,6 +1079,164 @@ mod tests {
         // A track born inside the band and leaving it downwards has passed nothing either.
         assert!(run(&mut c, 3, &vertical(50.0, &[101.0, 106.0, 112.0])).is_empty());
         assert!(run(&mut c, 4, &vertical(50.0, &[99.0, 106.0, 112.0])).is_empty());
+    }
+
+    /// An observation of a new track born from `merged` and `split` parents.
+    fn born(id: u64, x: f32, y: f32, merged: &[u64], split: &[u64]) -> TrackObservation {
+        TrackObservation {
+            merged_from: Parents::from_slice(merged),
+            split_from: Parents::from_slice(split),
+            ..obs(id, x, y, true)
+        }
+    }
+
+    #[test]
+    fn parents_hold_at_most_max_parents() {
+        let mut p = Parents::default();
+        assert!(p.is_empty());
+        for id in 1..=MAX_PARENTS as u64 {
+            assert!(p.push(id));
+        }
+        assert!(!p.push(99));
+        assert_eq!(p.as_slice(), &[1, 2, 3, 4]);
+        assert_eq!(
+            Parents::from_slice(&[5, 6, 7, 8, 9]).as_slice(),
+            &[5, 6, 7, 8]
+        );
+    }
+
+    #[test]
+    fn a_merge_born_inside_the_band_counts_every_vehicle_it_carries() {
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        let mut got = Vec::new();
+        // Two vehicles come down side by side, settled above the line.
+        for (f, y) in [(0, 80.0), (1, 88.0), (2, 96.0)] {
+            let o = [obs(1, 40.0, y, true), obs(2, 80.0, y - 6.0, true)];
+            got.extend(c.update(meta(f), &o, &[]));
+        }
+        // Frame 3: one blob, born inside the band; the two tracks are not seen again.
+        got.extend(c.update(meta(3), &[born(3, 60.0, 101.0, &[1, 2], &[])], &[]));
+        for (f, y) in [(4, 106.0), (5, 112.0)] {
+            got.extend(c.update(meta(f), &[obs(3, 60.0, y, true)], &[]));
+        }
+        got.extend(c.update(meta(9), &[], &[1, 2, 3]));
+        // Both vehicles passed; the passage frame is where the blob's path met the line.
+        assert_eq!(
+            got,
+            vec![crossing(3, 0, "down", 3), crossing(3, 0, "down", 3)]
+        );
+        // Without the parents the blob would have passed nothing (born inside the band).
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        assert!(run(&mut c, 3, &vertical(60.0, &[101.0, 106.0, 112.0])).is_empty());
+    }
+
+    #[test]
+    fn a_vehicle_re_born_is_counted_once() {
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        let mut got = Vec::new();
+        for (f, y) in [(0, 80.0), (1, 90.0), (2, 100.0), (3, 110.0)] {
+            got.extend(c.update(meta(f), &[obs(1, 50.0, y, true)], &[]));
+        }
+        // Lost after its passage and re-born under a new id: the vehicle was counted already.
+        got.extend(c.update(meta(4), &[born(2, 50.0, 115.0, &[1], &[])], &[1]));
+        for (f, y) in [(5, 120.0), (6, 130.0)] {
+            got.extend(c.update(meta(f), &[obs(2, 50.0, y, true)], &[]));
+        }
+        assert_eq!(got, vec![crossing(1, 0, "down", 2)]);
+        // Lost before the line and re-born on it: counted once, by the new track.
+        let mut got = Vec::new();
+        for (f, y) in [(10, 80.0), (11, 90.0)] {
+            got.extend(c.update(meta(f), &[obs(5, 150.0, y, true)], &[]));
+        }
+        got.extend(c.update(meta(12), &[born(6, 150.0, 102.0, &[5], &[])], &[5]));
+        got.extend(c.update(meta(13), &[obs(6, 150.0, 110.0, true)], &[]));
+        assert_eq!(got, vec![crossing(6, 0, "down", 12)]);
+    }
+
+    #[test]
+    fn a_static_blob_is_not_carried_as_a_vehicle() {
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        // A flickering background blob that never moves.
+        for f in 0..10 {
+            let y = 80.0 + (f % 2) as f32;
+            c.update(meta(f), &[obs(1, 50.0, y, true)], &[]);
+        }
+        // A vehicle drives over it: the new blob is the vehicle alone.
+        let mut got = c.update(meta(10), &[born(2, 50.0, 90.0, &[1], &[])], &[]);
+        got.extend(c.update(meta(11), &[obs(2, 50.0, 110.0, true)], &[]));
+        assert_eq!(got, vec![crossing(2, 0, "down", 11)]);
+    }
+
+    #[test]
+    fn a_split_of_a_counted_merge_counts_nothing_more() {
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        let mut got = Vec::new();
+        for (f, y) in [(0, 70.0), (1, 80.0)] {
+            let o = [obs(1, 40.0, y, true), obs(2, 80.0, y - 20.0, true)];
+            got.extend(c.update(meta(f), &o, &[]));
+        }
+        // One blob holding both crosses the line: both counted.
+        got.extend(c.update(meta(2), &[born(3, 60.0, 90.0, &[1, 2], &[])], &[1, 2]));
+        got.extend(c.update(meta(3), &[obs(3, 60.0, 110.0, true)], &[]));
+        assert_eq!(got.len(), 2);
+        // The rear vehicle comes out of the blob before the line and then passes it.
+        let mut later = c.update(
+            meta(4),
+            &[obs(3, 40.0, 120.0, true), born(4, 80.0, 95.0, &[], &[3])],
+            &[],
+        );
+        later.extend(c.update(
+            meta(5),
+            &[obs(3, 40.0, 130.0, true), obs(4, 80.0, 110.0, true)],
+            &[],
+        ));
+        assert!(later.is_empty(), "{later:?}");
+        // A split off a blob holding one vehicle is a vehicle of its own.
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        c.update(meta(0), &[obs(1, 40.0, 80.0, true)], &[]);
+        let mut got = c.update(
+            meta(1),
+            &[obs(1, 40.0, 85.0, true), born(2, 80.0, 90.0, &[], &[1])],
+            &[],
+        );
+        got.extend(c.update(meta(2), &[obs(2, 80.0, 110.0, true)], &[]));
+        assert_eq!(got, vec![crossing(2, 0, "down", 2)]);
+    }
+
+    #[test]
+    fn a_vehicle_goes_back_to_its_track_when_the_merge_ends_first() {
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        for (f, y) in [(0, 60.0), (1, 70.0), (2, 80.0)] {
+            c.update(meta(f), &[obs(1, 50.0, y, true)], &[]);
+        }
+        // A passing contact: a new blob takes the vehicle, then vanishes before the line.
+        c.update(meta(3), &[born(2, 50.0, 85.0, &[1], &[])], &[]);
+        assert!(
+            c.update(meta(4), &[obs(1, 50.0, 88.0, true)], &[2])
+                .is_empty()
+        );
+        let got = c.update(meta(5), &[obs(1, 50.0, 110.0, true)], &[]);
+        assert_eq!(got, vec![crossing(1, 0, "down", 5)]);
+    }
+
+    #[test]
+    fn the_direction_must_agree_with_the_centroid_motion() {
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        // A tall blob reaching the bottom of the view whose box shrinks to a fragment near its
+        // middle: the reference point jumps up over the line, the centroid does not move.
+        let mut got = Vec::new();
+        for (f, y) in [(0, 239.0), (1, 239.0), (2, 134.0), (3, 90.0)] {
+            let o = TrackObservation {
+                centroid: (50.0, 128.0 + f as f32 * 0.5),
+                ..obs(1, 50.0, y, true)
+            };
+            got.extend(c.update(meta(f), &o_slice(&o), &[]));
+        }
+        assert!(got.is_empty(), "{got:?}");
+    }
+
+    fn o_slice(o: &TrackObservation) -> [TrackObservation; 1] {
+        [*o]
     }
 
     #[test]

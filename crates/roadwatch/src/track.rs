@@ -12,12 +12,15 @@
 //! 2. matches (greedy, paper) and calls [`Tracker::update`] with, per current object, the index of
 //!    its previous-level track or `None` for a new object;
 //! 3. gets back per object its track id, the previous object it continues and whether its track
-//!    is confirmed, plus the summaries of the tracks that ended; [`Tracker::finish`] ends the rest.
+//!    is confirmed, for a new track the tracks it may have merged from or split off
+//!    ([`TrackerUpdate::merged_from`], [`TrackerUpdate::split_from`], passed on to the counter by
+//!    [`Tracker::observations`]), plus the summaries of the tracks that ended; [`Tracker::finish`]
+//!    ends the rest.
 //!
 //! Track ids start at 1, increase by one per new track and are never reused.
 
 use crate::config::{ConfigError, check_range};
-use crate::count::{ReferencePoint, TrackObservation};
+use crate::count::{Parents, ReferencePoint, TrackObservation};
 use crate::frame::FrameMeta;
 use crate::object::{BBox, DetectedObject};
 use crate::report::{SizeClass, TrackSummary};
@@ -282,6 +285,16 @@ pub struct TrackerUpdate {
     pub level_index: Vec<usize>,
     /// Tracks that ended in this frame (missed for more than `max_missed_frames`), by id.
     pub ended: Vec<TrackSummary>,
+    /// For each object starting a new track: the confirmed tracks it may have merged from, alive
+    /// but not continued in this frame, whose predicted centroid lies inside the object's box
+    /// (grown by [`MERGE_MARGIN_PX`]): two vehicles seen as one blob, or one vehicle re-born under
+    /// a new id. Empty for continuing objects.
+    pub merged_from: Vec<Parents>,
+    /// For each object starting a new track: the other alive tracks whose box holds the object's
+    /// centroid (the track's previous box if it continued in this frame, else its last box moved
+    /// to its predicted centroid): the object may have split off them. Empty for continuing
+    /// objects.
+    pub split_from: Vec<Parents>,
 }
 
 impl TrackerUpdate {
@@ -307,6 +320,13 @@ pub struct Tracker {
     /// Scratch: the previous boxes of the tracks continued this frame, with the track id.
     parents: Vec<(u64, BBox)>,
 }
+
+/// Margin around a new object's box within which the predicted centroid of a track not continued
+/// in the same frame makes that track a parent of the new one (see [`TrackerUpdate::merged_from`]),
+/// pixels.
+///
+/// roadwatch choice: the margin of the merge-back rule (2 px), blob edges jitter by 1-2 px.
+pub const MERGE_MARGIN_PX: f32 = 2.0;
 
 /// Whether `(x, y)` lies inside `b` grown by `margin` pixels.
 fn contains(b: &BBox, x: f32, y: f32, margin: f32) -> bool {
@@ -419,6 +439,8 @@ impl Tracker {
         out.confirmed.clear();
         out.level_index.clear();
         out.ended.clear();
+        out.merged_from.clear();
+        out.split_from.clear();
         self.continued.clear();
         self.parents.clear();
         for &target in assignment.iter().take(objects.len()) {
@@ -466,6 +488,38 @@ impl Tracker {
             out.track_ids.push(self.tracks[t].id);
             out.confirmed.push(self.tracks[t].countable());
             out.level_index.push(t);
+        }
+
+        // Parents of the new tracks. Merged from: confirmed old tracks not continued
+        // in this frame whose predicted centroid lies inside the new object's box. Split from:
+        // the other old tracks whose box (the previous one if continued, else shifted to the
+        // prediction) holds the new object's centroid.
+        for &t in &out.level_index {
+            let mut merged = Parents::default();
+            let mut split = Parents::default();
+            if t >= n_prev {
+                let b = self.tracks[t].last.bbox;
+                let (cx, cy) = self.tracks[t].last.centroid;
+                for (old, &taken) in self.tracks[..n_prev].iter().zip(&self.taken) {
+                    if taken {
+                        if let Some((_, pb)) = self.parents.iter().find(|(id, _)| *id == old.id) {
+                            if contains(pb, cx, cy, 0.0) {
+                                split.push(old.id);
+                            }
+                        }
+                        continue;
+                    }
+                    let (px, py) = old.predicted_centroid(meta.index);
+                    let (lx, ly) = old.last.centroid;
+                    if old.confirmed && contains(&b, px, py, MERGE_MARGIN_PX) {
+                        merged.push(old.id);
+                    } else if contains(&old.last.bbox, cx - (px - lx), cy - (py - ly), 0.0) {
+                        split.push(old.id);
+                    }
+                }
+            }
+            out.merged_from.push(merged);
+            out.split_from.push(split);
         }
 
         // Age the tracks not continued; end those past the limit (old tracks only: new ones sit
@@ -531,16 +585,20 @@ impl Tracker {
         out: &mut Vec<TrackObservation>,
     ) {
         out.clear();
-        for (&li, (&track_id, &confirmed)) in update
+        for (i, (&li, (&track_id, &confirmed))) in update
             .level_index
             .iter()
             .zip(update.track_ids.iter().zip(&update.confirmed))
+            .enumerate()
         {
             if let Some(track) = self.tracks.get(li) {
                 out.push(TrackObservation {
                     track_id,
                     point: reference.point(&track.last),
+                    centroid: track.last.centroid,
                     confirmed,
+                    merged_from: update.merged_from.get(i).copied().unwrap_or_default(),
+                    split_from: update.split_from.get(i).copied().unwrap_or_default(),
                 });
             }
         }
@@ -850,18 +908,61 @@ mod tests {
         assert_eq!(
             obs,
             vec![
-                TrackObservation {
-                    track_id: 3,
-                    point: (90.0, 10.0),
-                    confirmed: false
-                },
-                TrackObservation {
-                    track_id: 2,
-                    point: (52.0, 10.0),
-                    confirmed: false
-                },
+                TrackObservation::new(3, (90.0, 10.0), false),
+                TrackObservation::new(2, (52.0, 10.0), false),
             ]
         );
+    }
+
+    fn boxed(index: u32, x: u32, y: u32, w: u32, h: u32) -> DetectedObject {
+        DetectedObject {
+            bbox: BBox {
+                x,
+                y,
+                width: w,
+                height: h,
+            },
+            ..obj(index, (x + w / 2) as f32, (y + h / 2) as f32, w * h)
+        }
+    }
+
+    #[test]
+    fn new_tracks_name_the_tracks_they_merged_from_or_split_off() {
+        let mut t = tracker();
+        // Two confirmed vehicles moving down side by side, plus an unconfirmed blob.
+        for f in 0..3u64 {
+            let y = 10 + 4 * f as u32;
+            let asg = if f == 0 {
+                vec![None, None]
+            } else {
+                vec![Some(0), Some(1)]
+            };
+            t.update(
+                meta(f),
+                vec![boxed(0, 10, y, 10, 10), boxed(1, 24, y, 10, 10)],
+                &asg,
+            );
+        }
+        t.update(meta(3), vec![boxed(0, 60, 60, 4, 4)], &[None]);
+        // Frame 4: one blob holding both predicted centroids (and the unconfirmed blob's).
+        let u = t.update(meta(4), vec![boxed(0, 8, 20, 30, 16)], &[None]);
+        assert_eq!(u.track_ids, vec![4]);
+        assert_eq!(u.merged_from[0].as_slice(), &[1, 2]);
+        assert!(u.split_from[0].is_empty());
+        // Frame 5: the blob continues and a new object appears inside its previous box.
+        let u = t.update(
+            meta(5),
+            vec![boxed(0, 8, 24, 20, 14), boxed(1, 30, 26, 6, 6)],
+            &[Some(3), None],
+        );
+        assert_eq!(u.track_ids, vec![4, 5]);
+        assert!(u.merged_from.iter().all(|p| p.is_empty()));
+        assert!(u.split_from[0].is_empty());
+        assert_eq!(u.split_from[1].as_slice(), &[4]);
+        let mut obs = Vec::new();
+        t.observations(&u, ReferencePoint::Centroid, &mut obs);
+        assert_eq!(obs[1].split_from.as_slice(), &[4]);
+        assert_eq!(obs[1].centroid, (33.0, 29.0));
     }
 
     #[test]
