@@ -497,3 +497,27 @@ fn a_failed_frame_leaves_no_rows_and_the_batch_goes_on() {
         [crossings()[0].clone(), crossings()[3].clone()]
     );
 }
+
+#[test]
+fn reading_leaves_no_wal_files_and_cannot_write() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("read.db");
+    let mut store = SqliteStore::create(&db).unwrap();
+    write_run(&mut store, "cam1.mp4", RunStatus::Complete).unwrap();
+    drop(store);
+    let wal = dir.path().join("read.db-wal");
+    let shm = dir.path().join("read.db-shm");
+    assert!(!wal.exists() && !shm.exists(), "the writer cleans up");
+
+    let store = SqliteStore::open_read(&db).unwrap();
+    assert_eq!(store.runs().unwrap().len(), 1);
+    let write = store.connection().execute("DELETE FROM runs", []);
+    assert!(write.is_err(), "a reader must not write");
+    drop(store);
+    assert!(!wal.exists(), "{} left behind", wal.display());
+    assert!(!shm.exists(), "{} left behind", shm.display());
+    assert_eq!(
+        SqliteStore::open_read(&db).unwrap().runs().unwrap().len(),
+        1
+    );
+}

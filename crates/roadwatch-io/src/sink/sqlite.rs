@@ -378,12 +378,23 @@ impl SqliteStore {
 
     /// Opens an existing store read-only, for the read-back queries. Fails if the file is missing
     /// or is not a roadwatch store of [`SCHEMA_VERSION`]. Works while another process writes.
+    ///
+    /// Where the file is writable the connection is opened read-write with `query_only` set, so
+    /// that, as the last connection, it checkpoints on close and SQLite removes the `-wal` and
+    /// `-shm` files (a read-only connection would leave them behind); otherwise read-only.
     pub fn open_read(path: impl AsRef<Path>) -> Result<Self, SinkError> {
         let path = path.as_ref().to_path_buf();
         let conn = Connection::open_with_flags(
             &path,
-            OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
+            OpenFlags::SQLITE_OPEN_READ_WRITE | OpenFlags::SQLITE_OPEN_NO_MUTEX,
         )
+        .and_then(|c| c.execute_batch("PRAGMA query_only = ON;").map(|()| c))
+        .or_else(|_| {
+            Connection::open_with_flags(
+                &path,
+                OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
+            )
+        })
         .map_err(sql_err(&path))?;
         let config = SqliteConfig::default();
         conn.busy_timeout(Duration::from_millis(u64::from(config.busy_timeout_ms)))
