@@ -241,3 +241,35 @@ fn calls_out_of_order_are_usage_errors() {
         Err(SinkError::Usage { .. })
     ));
 }
+
+#[test]
+fn a_track_reported_twice_is_listed_once_with_its_last_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut sink = CsvJsonSink::create(dir.path()).unwrap();
+    sink.begin(&run_info("twice")).unwrap();
+    let reports = reports();
+    for r in &reports {
+        sink.frame(r).unwrap();
+    }
+    // Track 1 ended during the run; report it again, changed, among those open at the end.
+    let first = reports
+        .iter()
+        .flat_map(|r| r.ended_tracks.iter())
+        .find(|t| t.id == 1)
+        .expect("the fixture ends track 1 during the run")
+        .clone();
+    let mut again = first.clone();
+    again.last_frame += 100;
+    let mut end = run_end(RunStatus::Complete);
+    end.remaining_tracks.push(again.clone());
+    sink.finish(&end).unwrap();
+    let tracks_json: Vec<TrackRecord> =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("tracks.json")).unwrap())
+            .unwrap();
+    let ones: Vec<&TrackRecord> = tracks_json.iter().filter(|t| t.summary.id == 1).collect();
+    assert_eq!(ones.len(), 1);
+    assert_eq!(ones[0].summary, again);
+    assert!(ones[0].open_at_end);
+    let ids: Vec<u64> = tracks_json.iter().map(|t| t.summary.id).collect();
+    assert_eq!(ids, [1, 2, 3, 4, 5, 6, 7]);
+}

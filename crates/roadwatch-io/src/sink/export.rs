@@ -423,8 +423,12 @@ impl Sink for CsvJsonSink {
                 summary: t.clone(),
                 open_at_end: true,
             }));
-        // Stable sort: a track reported twice keeps both entries in report order; ids ascend.
+        // Ids ascend; a track reported twice keeps its last report, as the SQLite store (which
+        // overwrites the row) does. The sort is stable, so the last report is the last of its run.
         self.tracks.sort_by_key(|t| t.summary.id);
+        self.tracks.reverse();
+        self.tracks.dedup_by_key(|t| t.summary.id);
+        self.tracks.reverse();
         self.write_json(TRACKS_JSON, &self.tracks)?;
         self.write_json(CROSSINGS_JSON, &self.crossings)?;
         self.write_counts()?;
