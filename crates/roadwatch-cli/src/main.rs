@@ -1,5 +1,22 @@
 //! The `roadwatch` command: arguments -> config -> pipeline -> sinks.
 
+/// `println!` that returns an error (a closed pipe, say) from the enclosing function instead of
+/// panicking: `roadwatch eval ... | head` must end quietly.
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout(), $($t)*)?;
+    }};
+}
+
+/// `print!` counterpart of [`outln!`].
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        write!(std::io::stdout(), $($t)*)?;
+    }};
+}
+
 mod args;
 mod commands;
 mod config_file;

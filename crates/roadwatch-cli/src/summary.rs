@@ -58,7 +58,8 @@ impl RunSummary {
     }
 }
 
-pub fn print_summary(s: &RunSummary) {
+/// Prints the run summary on stdout; fails if stdout is closed.
+pub fn print_summary(s: &RunSummary) -> std::io::Result<()> {
     let fps = if s.processing_seconds > 0.0 {
         s.frames as f64 / s.processing_seconds
     } else {
@@ -69,35 +70,43 @@ pub fn print_summary(s: &RunSummary) {
     } else {
         0.0
     };
-    println!("input            {}", s.input);
-    println!(
+    outln!("input            {}", s.input);
+    outln!(
         "frames           {} processed, {} skipped{}",
         s.frames,
         s.skipped,
         if s.interrupted { " (interrupted)" } else { "" }
     );
-    println!("objects          {}", s.objects);
-    println!(
+    outln!("objects          {}", s.objects);
+    outln!(
         "tracks           {} ({} confirmed)",
-        s.tracks, s.confirmed_tracks
+        s.tracks,
+        s.confirmed_tracks
     );
-    println!("crossings        {}", s.crossings);
-    println!(
+    outln!("crossings        {}", s.crossings);
+    outln!(
         "speed            {fps:.0} fps pipeline, {wall_fps:.0} fps end to end (decoding and storage included)"
     );
-    println!("database         {}", s.db.display());
-    println!("outputs          {}", s.out.display());
+    outln!("database         {}", s.db.display());
+    outln!("outputs          {}", s.out.display());
     if !s.totals.is_empty() {
-        println!();
-        println!(
+        outln!();
+        outln!(
             "{:<16} {:>4}  {:<10} {:>6}",
-            "line", "lane", "direction", "count"
+            "line",
+            "lane",
+            "direction",
+            "count"
         );
         for t in &s.totals {
-            println!(
+            outln!(
                 "{:<16} {:>4}  {:<10} {:>6}",
-                t.line, t.lane, t.direction, t.count
+                t.line,
+                t.lane,
+                t.direction,
+                t.count
             );
         }
     }
+    Ok(())
 }

@@ -400,3 +400,21 @@ fn eval_cdnet_scores_written_masks_like_a_fresh_run() {
         "masks {scored} vs fresh {fresh}"
     );
 }
+
+#[test]
+fn a_closed_stdout_ends_quietly() {
+    // `roadwatch config | head -0`: the reader is gone before the first write.
+    for args in [&["config"][..], &["eval", "mot", "--help"][..]] {
+        let mut child = roadwatch()
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("roadwatch starts");
+        drop(child.stdout.take());
+        let o = child.wait_with_output().unwrap();
+        let err = stderr(&o);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {err}");
+    }
+}

@@ -154,9 +154,12 @@ fn soak(total: u64) -> Result<Exit> {
     let mut p = Pipeline::new(PipelineConfig::default())?;
     let step = (total / 10).max(1);
     let t0 = Instant::now();
-    println!(
+    outln!(
         "{:>10} {:>10} {:>10} {:>10}",
-        "frames", "RSS MiB", "tracks", "fps"
+        "frames",
+        "RSS MiB",
+        "tracks",
+        "fps"
     );
     let mut tracks = 0u64;
     for i in 0..total {
@@ -171,7 +174,7 @@ fn soak(total: u64) -> Result<Exit> {
             let rss = rss_mib()
                 .map(|r| format!("{r:.1}"))
                 .unwrap_or_else(|| "?".into());
-            println!("{:>10} {:>10} {:>10} {:>10.0}", i + 1, rss, tracks, fps);
+            outln!("{:>10} {:>10} {:>10} {:>10.0}", i + 1, rss, tracks, fps);
         }
     }
     Ok(Exit::Success)
@@ -186,9 +189,13 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
     } else {
         &[(320, 240), (1280, 720), (1920, 1080)]
     };
-    println!(
+    outln!(
         "{:<34} {:>8} {:>10} {:>10} {:>12}",
-        "workload", "threads", "fps", "ms/frame", "GA evals/s"
+        "workload",
+        "threads",
+        "fps",
+        "ms/frame",
+        "GA evals/s"
     );
     for &(w, h) in sizes {
         let frames = frames_for(w, h, 60)?;
@@ -199,7 +206,7 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
         };
         for threads in [1, 2] {
             let fps = in_pool(threads, || detection_fps(&frames, total))??;
-            println!(
+            outln!(
                 "{:<34} {:>8} {:>10.0} {:>10.3} {:>12}",
                 format!("detection {w}x{h}"),
                 threads,
@@ -211,7 +218,7 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
         for (threads, overlap) in [(1, false), (2, false), (2, true)] {
             let (fps, evals, factor) = in_pool(threads, || pipeline_fps(&frames, total, overlap))??;
             let label = if overlap { " overlap" } else { "" };
-            println!(
+            outln!(
                 "{:<34} {:>8} {:>10.0} {:>10.3} {:>12.0}",
                 format!("pipeline {w}x{h} s=auto({factor}){label}"),
                 threads,
@@ -234,7 +241,7 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
             let (fps, evals, _) =
                 in_pool(threads, || pipeline_fps(&frames, args.frames * 4, overlap))??;
             let label = if overlap { " overlap" } else { "" };
-            println!(
+            outln!(
                 "{:<34} {:>8} {:>10.0} {:>10.3} {:>12.0}",
                 format!("pipeline highway{label}"),
                 threads,
@@ -265,7 +272,7 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
             for (threads, overlap) in rows {
                 let (fps, factor) = in_pool(threads, || e2e_fps(&path, scale, overlap))??;
                 let label = if overlap { " overlap" } else { "" };
-                println!(
+                outln!(
                     "{:<34} {:>8} {:>10.0} {:>10.3} {:>12}",
                     format!("e2e {file} s={scale_label}({factor}){label}"),
                     threads,
@@ -280,7 +287,7 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
             .join("highway_1080p_high.mp4");
         if path.exists() {
             let fps = decode_fps(&path)?;
-            println!(
+            outln!(
                 "{:<34} {:>8} {:>10.0} {:>10.3} {:>12}",
                 "decode only highway_1080p_high.mp4",
                 1,
@@ -290,13 +297,13 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
             );
         }
     } else {
-        println!(
+        outln!(
             "({} not found: highway and MP4 rows skipped)",
             highway.display()
         );
     }
     if let Some(rss) = peak_rss_mib() {
-        println!("peak memory (RSS) of this process: {rss:.0} MiB");
+        outln!("peak memory (RSS) of this process: {rss:.0} MiB");
     }
     Ok(Exit::Success)
 }

@@ -96,19 +96,27 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
             .iter()
             .map(|(n, m, fps)| serde_json::json!({"sequence": n, "metrics": m, "detection_fps": fps}))
             .collect();
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(
                 &serde_json::json!({"sequences": seqs, "overall": overall})
             )?
         );
     } else {
-        println!(
+        outln!(
             "{:<14} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>8}",
-            "sequence", "Recall", "Spec", "FPR", "FNR", "PWC", "Prec", "F", "det. fps"
+            "sequence",
+            "Recall",
+            "Spec",
+            "FPR",
+            "FNR",
+            "PWC",
+            "Prec",
+            "F",
+            "det. fps"
         );
-        let line = |n: &str, m: &Metrics, fps: Option<f64>| {
-            println!(
+        let line = |n: &str, m: &Metrics, fps: Option<f64>| -> std::io::Result<()> {
+            outln!(
                 "{:<14} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>8}",
                 n,
                 m.recall,
@@ -119,13 +127,14 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
                 m.precision,
                 m.f_measure,
                 fps.map(|f| format!("{f:.0}")).unwrap_or_default()
-            )
+            );
+            Ok(())
         };
         for (n, m, fps) in &rows {
-            line(n, m, *fps);
+            line(n, m, *fps)?;
         }
         if rows.len() > 1 {
-            line("overall", &overall, None);
+            line("overall", &overall, None)?;
         }
     }
     Ok(Exit::Success)
@@ -140,9 +149,9 @@ fn mot(args: &EvalMotArgs) -> Result<Exit> {
         .exit(Exit::Input)?;
     let m = evaluate(&gt, &pred, args.iou);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&m)?);
+        outln!("{}", serde_json::to_string_pretty(&m)?);
     } else {
-        print!("{}", m.to_table());
+        out!("{}", m.to_table());
     }
     Ok(Exit::Success)
 }
@@ -170,9 +179,9 @@ fn counts(args: &EvalCountsArgs) -> Result<Exit> {
     let predicted = load_crossings(&args.run)?;
     let report = truth.evaluate(&predicted, args.tolerance);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        print!("{}", report.to_table());
+        out!("{}", report.to_table());
     }
     Ok(Exit::Success)
 }

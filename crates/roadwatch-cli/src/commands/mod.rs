@@ -20,7 +20,7 @@ pub fn dispatch(cli: Cli) -> Result<Exit> {
         Command::Report(a) => report::command(&a),
         Command::Bench(a) => bench::command(&a),
         Command::Config => {
-            print!(
+            out!(
                 "{}",
                 crate::config_file::to_toml(&roadwatch::pipeline::PipelineConfig::default())?
             );

@@ -51,7 +51,7 @@ pub fn command(args: &ReportArgs) -> Result<Exit> {
     };
     let out = args.out.clone().unwrap_or_else(|| dir.join("report"));
     let files = write_report(&data, &out).exit(Exit::Output)?;
-    println!("report written to {}", out.display());
-    println!("{files:#?}");
+    outln!("report written to {}", out.display());
+    outln!("{files:#?}");
     Ok(Exit::Success)
 }

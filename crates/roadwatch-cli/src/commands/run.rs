@@ -54,7 +54,7 @@ pub fn command(args: &RunArgs) -> Result<Exit> {
         quiet: args.quiet,
     };
     let summary = execute(config, &opts)?;
-    print_summary(&summary);
+    print_summary(&summary)?;
     Ok(summary.exit())
 }
 
@@ -333,7 +333,8 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
     }
     sinks.finish(&end).exit(Exit::Output)?;
     if let Some(err) = failure {
-        print_summary(&summary);
+        // The failure is what matters; a closed stdout must not hide it.
+        let _ = print_summary(&summary);
         let exit = if err.chain().any(|e| e.downcast_ref::<Tagged>().is_some()) {
             Exit::Output
         } else {

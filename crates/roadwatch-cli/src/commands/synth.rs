@@ -53,7 +53,7 @@ pub fn synth(args: &SynthArgs) -> Result<Exit> {
     }
     let scene = Scene::new(cfg).exit(Exit::Usage)?;
     write_with_config(&scene, &args.out)?;
-    println!(
+    outln!(
         "wrote {} frames, {} true crossings to {} (run it with: roadwatch run {} --config {})",
         scene.config().frames,
         scene.crossings().len(),
@@ -68,7 +68,7 @@ pub fn demo(args: &DemoArgs) -> Result<Exit> {
     let scene = Scene::new(scene_config(args.seed, args.mode)).exit(Exit::Usage)?;
     let scene_dir = args.out.join("scene");
     let config = write_with_config(&scene, &scene_dir)?;
-    println!(
+    outln!(
         "synthetic scene: {} frames, seed {}, written to {}",
         scene.config().frames,
         args.seed,
@@ -85,7 +85,7 @@ pub fn demo(args: &DemoArgs) -> Result<Exit> {
         quiet: args.quiet,
     };
     let summary = execute(config, &opts)?;
-    print_summary(&summary);
+    print_summary(&summary)?;
 
     let truth: CountTruth = serde_json::from_str(&scene.crossings_json())?;
     let crossings_path = opts.out.join("crossings.json");
@@ -94,7 +94,7 @@ pub fn demo(args: &DemoArgs) -> Result<Exit> {
             .with_context(|| format!("cannot read {}", crossings_path.display()))?,
     )?;
     let counts = truth.evaluate(&predicted, 5);
-    println!(
+    outln!(
         "\ncounts against the truth (event tolerance ±5 frames)\n{}",
         counts.to_table()
     );
@@ -105,6 +105,6 @@ pub fn demo(args: &DemoArgs) -> Result<Exit> {
             .with_context(|| format!("cannot read {}", pred_path.display()))?,
     )?;
     let mot = evaluate(&gt, &pred, 0.5);
-    println!("tracking against the truth (IoU 0.5)\n{}", mot.to_table());
+    outln!("tracking against the truth (IoU 0.5)\n{}", mot.to_table());
     Ok(summary.exit())
 }
