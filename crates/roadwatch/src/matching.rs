@@ -259,19 +259,86 @@ impl Matcher {
 /// Kuhn-Munkres with row/column potentials (the O(n^2 m) shortest-augmenting-path form), on the matrix
 /// transposed if needed so that rows <= columns.
 #[derive(Debug, Clone, Default)]
-struct Hungarian {
+pub(crate) struct Hungarian {
     /// Working costs, `n x m` with `n <= m`, row-major, f64.
-    a: Vec<f64>,
+    pub(crate) a: Vec<f64>,
     u: Vec<f64>,
     v: Vec<f64>,
     /// `p[j]` = 1-based row assigned to column `j` (1-based), 0 = none.
-    p: Vec<usize>,
+    pub(crate) p: Vec<usize>,
     way: Vec<usize>,
     minv: Vec<f64>,
     used: Vec<bool>,
 }
 
 impl Hungarian {
+    /// Kuhn-Munkres on the finite `n x m` matrix in `self.a` (row-major, `n <= m`): afterwards
+    /// `self.p[j]` is the 1-based row assigned to 1-based column `j` (0 = none), `min(n, m) = n`
+    /// columns assigned at minimum total cost. The one solver of the crate: matching and the
+    /// MOT evaluation both use it.
+    pub(crate) fn run(&mut self, n: usize, m: usize) {
+        self.u.clear();
+        self.u.resize(n + 1, 0.0);
+        self.v.clear();
+        self.v.resize(m + 1, 0.0);
+        self.p.clear();
+        self.p.resize(m + 1, 0);
+        self.way.clear();
+        self.way.resize(m + 1, 0);
+        for i in 1..=n {
+            self.p[0] = i;
+            let mut j0 = 0usize;
+            self.minv.clear();
+            self.minv.resize(m + 1, f64::INFINITY);
+            self.used.clear();
+            self.used.resize(m + 1, false);
+            loop {
+                self.used[j0] = true;
+                let i0 = self.p[j0];
+                let mut delta = f64::INFINITY;
+                let mut j1 = 0usize;
+                for j in 1..=m {
+                    if self.used[j] {
+                        continue;
+                    }
+                    let cur = self.a[(i0 - 1) * m + (j - 1)] - self.u[i0] - self.v[j];
+                    if cur < self.minv[j] {
+                        self.minv[j] = cur;
+                        self.way[j] = j0;
+                    }
+                    if self.minv[j] < delta {
+                        delta = self.minv[j];
+                        j1 = j;
+                    }
+                }
+                if j1 == 0 {
+                    // Only reachable with NaN costs, which callers remove; stop rather than loop.
+                    break;
+                }
+                for j in 0..=m {
+                    if self.used[j] {
+                        self.u[self.p[j]] += delta;
+                        self.v[j] -= delta;
+                    } else {
+                        self.minv[j] -= delta;
+                    }
+                }
+                j0 = j1;
+                if self.p[j0] == 0 {
+                    break;
+                }
+            }
+            loop {
+                let j1 = self.way[j0];
+                self.p[j0] = self.p[j1];
+                j0 = j1;
+                if j0 == 0 {
+                    break;
+                }
+            }
+        }
+    }
+
     fn solve(&mut self, costs: &CostMatrix, max: f32, out: &mut Vec<(usize, usize)>) {
         let transpose = costs.rows() > costs.cols();
         let (n, m) = if transpose {
@@ -317,62 +384,7 @@ impl Hungarian {
             }
         }
 
-        self.u.clear();
-        self.u.resize(n + 1, 0.0);
-        self.v.clear();
-        self.v.resize(m + 1, 0.0);
-        self.p.clear();
-        self.p.resize(m + 1, 0);
-        self.way.clear();
-        self.way.resize(m + 1, 0);
-        for i in 1..=n {
-            self.p[0] = i;
-            let mut j0 = 0usize;
-            self.minv.clear();
-            self.minv.resize(m + 1, f64::INFINITY);
-            self.used.clear();
-            self.used.resize(m + 1, false);
-            loop {
-                self.used[j0] = true;
-                let i0 = self.p[j0];
-                let mut delta = f64::INFINITY;
-                let mut j1 = 0usize;
-                for j in 1..=m {
-                    if self.used[j] {
-                        continue;
-                    }
-                    let cur = self.a[(i0 - 1) * m + (j - 1)] - self.u[i0] - self.v[j];
-                    if cur < self.minv[j] {
-                        self.minv[j] = cur;
-                        self.way[j] = j0;
-                    }
-                    if self.minv[j] < delta {
-                        delta = self.minv[j];
-                        j1 = j;
-                    }
-                }
-                for j in 0..=m {
-                    if self.used[j] {
-                        self.u[self.p[j]] += delta;
-                        self.v[j] -= delta;
-                    } else {
-                        self.minv[j] -= delta;
-                    }
-                }
-                j0 = j1;
-                if self.p[j0] == 0 {
-                    break;
-                }
-            }
-            loop {
-                let j1 = self.way[j0];
-                self.p[j0] = self.p[j1];
-                j0 = j1;
-                if j0 == 0 {
-                    break;
-                }
-            }
-        }
+        self.run(n, m);
 
         for j in 1..=m {
             let i = self.p[j];

@@ -46,6 +46,7 @@
 //! counts MT as strictly above 80%, and counts a fragmentation per restart of tracking after
 //! any untracked frame (including frames where the id is absent).
 
+use crate::matching::Hungarian;
 use crate::object::BBox;
 use crate::report::ObjectRecord;
 use serde::{Deserialize, Serialize};
@@ -430,76 +431,26 @@ pub fn min_cost_assignment(cost: &[f64], rows: usize, cols: usize) -> Vec<Option
     }
 }
 
-/// Hungarian method for `n <= m`: `n` rows, `m` columns. With `transposed`, `cost` is the `m x n`
-/// matrix whose transpose is solved (entry `(i, j)` read at `j * n + i`).
+/// Hungarian method for `n <= m`: `n` rows, `m` columns, by the crate's one solver
+/// ([`crate::matching`]'s). With `transposed`, `cost` is the `m x n` matrix whose transpose is
+/// solved (entry `(i, j)` read at `j * n + i`).
 fn hungarian(cost: &[f64], n: usize, m: usize, transposed: bool) -> Vec<Option<usize>> {
-    let at = |i: usize, j: usize| {
-        if transposed {
-            cost[j * n + i]
-        } else {
-            cost[i * m + j]
-        }
-    };
-    // 1-based potentials u (rows), v (columns); p[j] = row matched to column j (0 = none).
-    let mut u = vec![0.0_f64; n + 1];
-    let mut v = vec![0.0_f64; m + 1];
-    let mut p = vec![0_usize; m + 1];
-    let mut way = vec![0_usize; m + 1];
-    let mut minv = vec![0.0_f64; m + 1];
-    let mut used = vec![false; m + 1];
-    for i in 1..=n {
-        p[0] = i;
-        let mut j0 = 0;
-        minv.fill(f64::INFINITY);
-        used.fill(false);
-        loop {
-            used[j0] = true;
-            let i0 = p[j0];
-            let mut delta = f64::INFINITY;
-            let mut j1 = 0;
-            for j in 1..=m {
-                if !used[j] {
-                    let cur = at(i0 - 1, j - 1) - u[i0] - v[j];
-                    if cur < minv[j] {
-                        minv[j] = cur;
-                        way[j] = j0;
-                    }
-                    if minv[j] < delta {
-                        delta = minv[j];
-                        j1 = j;
-                    }
-                }
-            }
-            if j1 == 0 {
-                // Only reachable with NaN costs, which the caller removed; stop rather than loop.
-                break;
-            }
-            for j in 0..=m {
-                if used[j] {
-                    u[p[j]] += delta;
-                    v[j] -= delta;
-                } else {
-                    minv[j] -= delta;
-                }
-            }
-            j0 = j1;
-            if p[j0] == 0 {
-                break;
-            }
-        }
-        loop {
-            let j1 = way[j0];
-            p[j0] = p[j1];
-            j0 = j1;
-            if j0 == 0 {
-                break;
-            }
+    let mut solver = Hungarian::default();
+    solver.a.reserve(n * m);
+    for i in 0..n {
+        for j in 0..m {
+            solver.a.push(if transposed {
+                cost[j * n + i]
+            } else {
+                cost[i * m + j]
+            });
         }
     }
+    solver.run(n, m);
     let mut ans = vec![None; n];
     for j in 1..=m {
-        if p[j] != 0 {
-            ans[p[j] - 1] = Some(j - 1);
+        if solver.p[j] != 0 {
+            ans[solver.p[j] - 1] = Some(j - 1);
         }
     }
     ans
