@@ -110,7 +110,9 @@ impl Mp4Writer {
         let config = EncoderConfig::new()
             .bitrate(BitRate::from_bps(bits_per_second.max(10_000)))
             .max_frame_rate(FrameRate::from_hz(fps as f32))
-            .rate_control_mode(RateControlMode::Bitrate)
+            // Buffer-based rate control keeps every frame (no skipping) near the target rate; the
+            // bitrate mode without frame skipping makes OpenH264 print a warning on stderr.
+            .rate_control_mode(RateControlMode::Bufferbased)
             .skip_frames(false)
             .intra_frame_period(IntraFramePeriod::from_num_frames(keyframe_every))
             .num_threads(1);
