@@ -250,10 +250,7 @@ impl PairProblem {
         // u32 lookup indices: a box of fewer than 2^32 pixels (always, for real frames).
         #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
         if sse2::usable(self) {
-            // SAFETY: `sse2::sum` only needs SSE2, which this build enables statically (the cfg
-            // above; it is part of the x86-64 baseline).
-            #[allow(unsafe_code)]
-            let [sum] = unsafe { sse2::sum(self, &[*t]) };
+            let [sum] = sse2::sum(self, &[*t]);
             return (sum / n as f32).sqrt();
         }
         (self.sum_scalar(t, 0, 0.0) / n as f32).sqrt()
@@ -272,9 +269,7 @@ impl PairProblem {
             let mut out4 = out.chunks_exact_mut(4);
             for (t, o) in (&mut ts4).zip(&mut out4) {
                 let t: [Transform; 4] = [t[0], t[1], t[2], t[3]];
-                // SAFETY: as in `evaluate`.
-                #[allow(unsafe_code)]
-                let sums = unsafe { sse2::sum(self, &t) };
+                let sums = sse2::sum(self, &t);
                 for (o, s) in o.iter_mut().zip(sums) {
                     *o = (s / n as f32).sqrt();
                 }
@@ -317,12 +312,13 @@ impl PairProblem {
     }
 }
 
-/// The x86-64 path of [`PairProblem::evaluate`]: four samples per step in SSE2 registers.
+/// The x86-64 path of [`PairProblem::evaluate`]: four samples per step in SSE2 registers, through
+/// the safe wrappers of `safe_arch` (SSE2 is part of the x86-64 baseline, so they always exist there).
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
 mod sse2 {
     use super::PairProblem;
     use crate::report::Transform;
-    use std::arch::x86_64::*;
+    use safe_arch::*;
 
     /// Whether [`sum`] may be used: the lookup coordinates must fit 16-bit lanes.
     pub(super) fn usable(p: &PairProblem) -> bool {
@@ -332,34 +328,28 @@ mod sse2 {
     /// [`PairProblem::sum_scalar`] from sample 0 for each of the `N` transforms, four samples at a
     /// time; bit-identical to it. The `N` running sums are independent chains, so several
     /// transforms cost less than one after the other. Needs [`usable`].
-    #[target_feature(enable = "sse2")]
     pub(super) fn sum<const N: usize>(p: &PairProblem, ts: &[Transform; N]) -> [f32; N] {
         let n = p.xs.len();
         let quads = n / 4;
         let lut = &p.lut[..];
         let [c0, c1, c2] = &p.cs;
-        let kx = ts.map(|t| _mm_set1_ps(t.kx));
-        let ky = ts.map(|t| _mm_set1_ps(t.ky));
-        let vox = ts.map(|t| _mm_set1_ps(p.box_x + t.dx));
-        let voy = ts.map(|t| _mm_set1_ps(p.box_y + t.dy));
-        let lo = _mm_set1_ps(-1.0);
-        let one = _mm_set1_ps(1.0);
-        let half = _mm_set1_ps(0.5);
-        let wmax = _mm_set1_ps(p.bw);
-        let hmax = _mm_set1_ps(p.bh);
-        let outside = _mm_set1_ps(p.outside_sq);
+        let kx = ts.map(|t| set_splat_m128(t.kx));
+        let ky = ts.map(|t| set_splat_m128(t.ky));
+        let vox = ts.map(|t| set_splat_m128(p.box_x + t.dx));
+        let voy = ts.map(|t| set_splat_m128(p.box_y + t.dy));
+        let lo = set_splat_m128(-1.0);
+        let one = set_splat_m128(1.0);
+        let half = set_splat_m128(0.5);
+        let wmax = set_splat_m128(p.bw);
+        let hmax = set_splat_m128(p.bh);
+        let outside = set_splat_m128(p.outside_sq);
         // 16-bit pairs (ix, iy) times (1, stride), summed per 32-bit lane: ix + iy * stride.
-        let madd = _mm_set1_epi32(1 | ((p.stride as i32) << 16));
+        let madd = set_splat_i32_m128i(1 | ((p.stride as i32) << 16));
         let mut sums = [0.0f32; N];
-        let load = |v: &[f32], o: usize| -> __m128 {
-            let a: [f32; 4] = v[o..o + 4].try_into().unwrap_or([0.0; 4]);
-            _mm_set_ps(a[3], a[2], a[1], a[0])
+        let load = |v: &[f32], o: usize| -> m128 {
+            m128::from_array(v[o..o + 4].try_into().unwrap_or([0.0; 4]))
         };
-        let pixel = |i: i32| -> __m128 {
-            let [r, g, b, m] = lut[i as usize];
-            _mm_set_ps(m, b, g, r)
-        };
-        let mut terms = [_mm_setzero_ps(); N];
+        let mut terms = [[0.0f32; 4]; N];
         for q in 0..quads {
             let o = q * 4;
             let (x, y) = (load(&p.xs, o), load(&p.ys, o));
@@ -367,60 +357,45 @@ mod sse2 {
             for j in 0..N {
                 // Same operations as `PairProblem::index`; maxps returns its second operand for a
                 // NaN first one, like f32::max(NaN, -1) = -1.
-                let fx = _mm_add_ps(
-                    _mm_min_ps(
-                        _mm_max_ps(_mm_add_ps(_mm_mul_ps(kx[j], x), vox[j]), lo),
-                        wmax,
-                    ),
+                let fx = add_m128(
+                    min_m128(max_m128(add_m128(mul_m128(kx[j], x), vox[j]), lo), wmax),
                     one,
                 );
-                let fy = _mm_add_ps(
-                    _mm_min_ps(
-                        _mm_max_ps(_mm_add_ps(_mm_mul_ps(ky[j], y), voy[j]), lo),
-                        hmax,
-                    ),
+                let fy = add_m128(
+                    min_m128(max_m128(add_m128(mul_m128(ky[j], y), voy[j]), lo), hmax),
                     one,
                 );
-                let packed = _mm_or_si128(
-                    _mm_cvttps_epi32(fx),
-                    _mm_slli_epi32(_mm_cvttps_epi32(fy), 16),
+                let packed = bitor_m128i(
+                    truncate_m128_to_m128i(fx),
+                    shl_imm_u32_m128i::<16>(truncate_m128_to_m128i(fy)),
                 );
-                let idx = _mm_madd_epi16(packed, madd);
-                let v0 = pixel(_mm_cvtsi128_si32(idx));
-                let v1 = pixel(_mm_cvtsi128_si32(_mm_shuffle_epi32::<1>(idx)));
-                let v2 = pixel(_mm_cvtsi128_si32(_mm_shuffle_epi32::<2>(idx)));
-                let v3 = pixel(_mm_cvtsi128_si32(_mm_shuffle_epi32::<3>(idx)));
+                let idx: [i32; 4] = mul_i16_horizontal_add_m128i(packed, madd).into();
+                let [v0, v1, v2, v3] = idx.map(|i| m128::from_array(lut[i as usize]));
                 // Transpose: lanes of `lr` are the four red values, and so on.
-                let t0 = _mm_unpacklo_ps(v0, v1);
-                let t1 = _mm_unpacklo_ps(v2, v3);
-                let t2 = _mm_unpackhi_ps(v0, v1);
-                let t3 = _mm_unpackhi_ps(v2, v3);
-                let lr = _mm_movelh_ps(t0, t1);
-                let lg = _mm_movehl_ps(t1, t0);
-                let lb = _mm_movelh_ps(t2, t3);
-                let lm = _mm_movehl_ps(t3, t2);
-                let d0 = _mm_sub_ps(r, lr);
-                let d1 = _mm_sub_ps(g, lg);
-                let d2 = _mm_sub_ps(b, lb);
-                let d = _mm_add_ps(
-                    _mm_add_ps(_mm_mul_ps(d0, d0), _mm_mul_ps(d1, d1)),
-                    _mm_mul_ps(d2, d2),
+                let t0 = unpack_low_m128(v0, v1);
+                let t1 = unpack_low_m128(v2, v3);
+                let t2 = unpack_high_m128(v0, v1);
+                let t3 = unpack_high_m128(v2, v3);
+                let lr = move_low_high_m128(t0, t1);
+                let lg = move_high_low_m128(t1, t0);
+                let lb = move_low_high_m128(t2, t3);
+                let lm = move_high_low_m128(t3, t2);
+                let d0 = sub_m128(r, lr);
+                let d1 = sub_m128(g, lg);
+                let d2 = sub_m128(b, lb);
+                let d = add_m128(
+                    add_m128(mul_m128(d0, d0), mul_m128(d1, d1)),
+                    mul_m128(d2, d2),
                 );
-                let inside = _mm_cmpgt_ps(lm, half);
-                terms[j] = _mm_or_ps(_mm_and_ps(inside, d), _mm_andnot_ps(inside, outside));
+                let inside = cmp_gt_mask_m128(lm, half);
+                terms[j] =
+                    bitor_m128(bitand_m128(inside, d), bitandnot_m128(inside, outside)).to_array();
             }
             // In sample order per transform, as the scalar loop adds them.
-            for j in 0..N {
-                sums[j] += _mm_cvtss_f32(terms[j]);
-            }
-            for j in 0..N {
-                sums[j] += _mm_cvtss_f32(_mm_shuffle_ps::<1>(terms[j], terms[j]));
-            }
-            for j in 0..N {
-                sums[j] += _mm_cvtss_f32(_mm_shuffle_ps::<2>(terms[j], terms[j]));
-            }
-            for j in 0..N {
-                sums[j] += _mm_cvtss_f32(_mm_shuffle_ps::<3>(terms[j], terms[j]));
+            for lane in 0..4 {
+                for j in 0..N {
+                    sums[j] += terms[j][lane];
+                }
             }
         }
         for j in 0..N {
