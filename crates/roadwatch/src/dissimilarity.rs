@@ -392,9 +392,9 @@ mod sse2 {
                     bitor_m128(bitand_m128(inside, d), bitandnot_m128(inside, outside)).to_array();
             }
             // In sample order per transform, as the scalar loop adds them.
-            for lane in 0..4 {
-                for j in 0..N {
-                    sums[j] += terms[j][lane];
+            for (s, t) in sums.iter_mut().zip(&terms) {
+                for &v in t {
+                    *s += v;
                 }
             }
         }
