@@ -439,7 +439,33 @@ struct Carried {
     lines: Vec<LineState>,
 }
 
+/// Moves the vehicles of `from` that satisfy `pred` to the end of `to`, both in their order.
+fn move_where(
+    from: &mut Vec<Carried>,
+    mut pred: impl FnMut(&Carried) -> bool,
+    to: &mut Vec<Carried>,
+) {
+    let mut k = 0;
+    while k < from.len() {
+        if pred(&from[k]) {
+            to.push(from.remove(k));
+        } else {
+            k += 1;
+        }
+    }
+}
+
 impl Carried {
+    /// The vehicle's path goes on from `point` at `meta` (it moved to another track): no half-seen
+    /// meeting with a line is carried over the jump.
+    fn restart_at(&mut self, point: (f32, f32), meta: FrameMeta) {
+        self.prev = point;
+        self.prev_meta = meta;
+        for ls in &mut self.lines {
+            ls.meeting = None;
+        }
+    }
+
     /// Whether some line has not counted this vehicle yet.
     fn open(&self) -> bool {
         self.lines.iter().any(|l| l.status != Status::Counted)
@@ -694,11 +720,7 @@ impl Counter {
             for mut v in state.carried {
                 if let Some(own) = self.tracks.get_mut(&v.from) {
                     if own.carried.is_empty() && v.open() {
-                        v.prev = own.last;
-                        v.prev_meta = own.last_meta;
-                        for ls in &mut v.lines {
-                            ls.meeting = None;
-                        }
+                        v.restart_at(own.last, own.last_meta);
                         own.carried.push(v);
                     }
                 }
@@ -714,24 +736,17 @@ impl Counter {
             if id == track_id {
                 continue;
             }
-            let mut k = 0;
-            while k < state.carried.len() {
-                if state.carried[k].from == track_id && state.carried[k].open() {
-                    back.push(state.carried.remove(k));
-                } else {
-                    k += 1;
-                }
-            }
+            move_where(
+                &mut state.carried,
+                |v| v.from == track_id && v.open(),
+                &mut back,
+            );
         }
         if let Some(own) = self.tracks.get_mut(&track_id) {
             // Map order is arbitrary: restore a deterministic one.
             back.sort_by_key(|v| (v.origin_frame, v.vehicle));
             for mut v in back {
-                v.prev = own.last;
-                v.prev_meta = own.last_meta;
-                for ls in &mut v.lines {
-                    ls.meeting = None;
-                }
+                v.restart_at(own.last, own.last_meta);
                 own.carried.push(v);
             }
         }
@@ -746,16 +761,15 @@ impl Counter {
         let mut carried: Vec<Carried> = Vec::new();
         for id in obs.merged_from.as_slice() {
             if let Some(parent) = self.tracks.get_mut(id) {
-                let mut k = 0;
-                while k < parent.carried.len() {
-                    if parent.carried[k].travelled(meta.index) {
-                        let mut v = parent.carried.remove(k);
-                        v.from = *id;
-                        v.jumped = true;
-                        carried.push(v);
-                    } else {
-                        k += 1;
-                    }
+                let first = carried.len();
+                move_where(
+                    &mut parent.carried,
+                    |v| v.travelled(meta.index),
+                    &mut carried,
+                );
+                for v in &mut carried[first..] {
+                    v.from = *id;
+                    v.jumped = true;
                 }
             }
         }
@@ -776,11 +790,7 @@ impl Counter {
                         .unwrap_or(parent.carried.len() - 1);
                     let mut v = parent.carried.remove(k);
                     v.from = *id;
-                    v.prev = obs.point;
-                    v.prev_meta = meta;
-                    for ls in &mut v.lines {
-                        ls.meeting = None;
-                    }
+                    v.restart_at(obs.point, meta);
                     carried.push(v);
                     own = false;
                     break;
