@@ -16,6 +16,17 @@ fn run(args: &[&str]) -> Output {
     roadwatch().args(args).output().expect("roadwatch runs")
 }
 
+/// `roadwatch run -q INPUT --out OUT`.
+fn run_quiet(input: impl AsRef<Path>, out: impl AsRef<Path>) -> Output {
+    roadwatch()
+        .args(["run", "-q"])
+        .arg(input.as_ref())
+        .arg("--out")
+        .arg(out.as_ref())
+        .output()
+        .expect("roadwatch runs")
+}
+
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
@@ -39,13 +50,7 @@ fn demo_runs_and_counts_every_vehicle() {
 #[test]
 fn missing_input_names_the_file_and_exits_3() {
     let dir = tempfile::tempdir().unwrap();
-    let o = run(&[
-        "run",
-        "-q",
-        "/nonexistent/clip.mp4",
-        "--out",
-        dir.path().to_str().unwrap(),
-    ]);
+    let o = run_quiet("/nonexistent/clip.mp4", dir.path());
     assert_eq!(o.status.code(), Some(3));
     assert!(
         stderr(&o).contains("/nonexistent/clip.mp4"),
@@ -59,13 +64,7 @@ fn empty_folder_has_no_frames_and_exits_3() {
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("frames");
     std::fs::create_dir(&input).unwrap();
-    let o = run(&[
-        "run",
-        "-q",
-        input.to_str().unwrap(),
-        "--out",
-        dir.path().join("o").to_str().unwrap(),
-    ]);
+    let o = run_quiet(&input, dir.path().join("o"));
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     assert!(stderr(&o).contains("frames"), "{}", stderr(&o));
 }
@@ -196,13 +195,7 @@ fn truncated_mp4_keeps_the_decoded_frames_and_exits_3() {
     let clip = dir.path().join("cut.mp4");
     std::fs::write(&clip, &full[..full.len() * 6 / 10]).unwrap();
     let out = dir.path().join("o");
-    let o = run(&[
-        "run",
-        "-q",
-        clip.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = run_quiet(&clip, &out);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     assert!(stderr(&o).contains("cut.mp4"), "{}", stderr(&o));
     let (store, run) = open_last_run(&out.join("roadwatch.db"));
@@ -219,13 +212,7 @@ fn corrupt_frame_in_the_middle_is_skipped_counted_and_exits_5() {
     copy_frames(&input, 1, 6);
     std::fs::write(input.join("in000004.jpg"), b"not a jpeg at all").unwrap();
     let out = dir.path().join("o");
-    let o = run(&[
-        "run",
-        "-q",
-        input.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = run_quiet(&input, &out);
     assert_eq!(o.status.code(), Some(5), "{}", stderr(&o));
     assert!(stderr(&o).contains("in000004.jpg"), "{}", stderr(&o));
     let (store, run) = open_last_run(&out.join("roadwatch.db"));
@@ -246,13 +233,7 @@ fn frame_size_change_mid_stream_stops_with_a_message_and_keeps_what_was_stored()
         .save(input.join("in000005.png"))
         .unwrap();
     let out = dir.path().join("o");
-    let o = run(&[
-        "run",
-        "-q",
-        input.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = run_quiet(&input, &out);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     let e = stderr(&o);
     assert!(

@@ -723,6 +723,21 @@ mod tests {
         out
     }
 
+    /// Strict majority of ones in the window (the majority vote's definition).
+    fn naive_majority(v: Vec<u16>) -> u16 {
+        (v.iter().filter(|&&x| x == 1).count() > v.len() / 2) as u16
+    }
+
+    /// A 0/1 mask as a difference image, to compare with [`naive`].
+    fn as_diff(m: &Mask) -> DiffImage {
+        DiffImage::from_raw(
+            m.width(),
+            m.height(),
+            m.as_raw().iter().map(|&v| v as u16).collect(),
+        )
+        .unwrap()
+    }
+
     fn naive_mean(v: Vec<u16>) -> u16 {
         let n = v.len() as u32;
         let s: u32 = v.iter().map(|&x| x as u32).sum();
@@ -936,16 +951,12 @@ mod tests {
         /// the 32-bit path above it.
         #[test]
         fn majority_fast_path_matches_naive(m in arb_wide_mask(), r in 0u32..=8) {
-            let img = DiffImage::from_raw(m.width(), m.height(),
-                m.as_raw().iter().map(|&v| v as u16).collect()).unwrap();
+            let img = as_diff(&m);
             let mut d = Mask::new(m.width(), m.height());
             let cfg = CleaningConfig { method: CleaningMethod::Majority, radius_px: r };
             clean(&m, &mut d, &cfg, &mut FilterScratch::new()).unwrap();
-            let nm = naive(&img, r, |v| {
-                let n = v.len();
-                (v.iter().filter(|&&x| x == 1).count() > n / 2) as u16
-            });
-            prop_assert_eq!(d.as_raw().iter().map(|&v| v as u16).collect::<Vec<_>>(), nm.into_raw());
+            let nm = naive(&img, r, naive_majority);
+            prop_assert_eq!(as_diff(&d), nm);
         }
 
         #[test]
@@ -967,22 +978,18 @@ mod tests {
 
         #[test]
         fn morphology_matches_naive(m in arb_mask(), r in 0u32..4) {
-            let img = DiffImage::from_raw(m.width(), m.height(),
-                m.as_raw().iter().map(|&v| v as u16).collect()).unwrap();
+            let img = as_diff(&m);
             let mut d = Mask::new(m.width(), m.height());
             dilate(&m, &mut d, r).unwrap();
             let nd = naive(&img, r, |v| *v.iter().max().unwrap());
-            prop_assert_eq!(d.as_raw().iter().map(|&v| v as u16).collect::<Vec<_>>(), nd.into_raw());
+            prop_assert_eq!(as_diff(&d), nd);
             erode(&m, &mut d, r).unwrap();
             let ne = naive(&img, r, |v| *v.iter().min().unwrap());
-            prop_assert_eq!(d.as_raw().iter().map(|&v| v as u16).collect::<Vec<_>>(), ne.into_raw());
+            prop_assert_eq!(as_diff(&d), ne);
             let cfg = CleaningConfig { method: CleaningMethod::Majority, radius_px: r };
             clean(&m, &mut d, &cfg, &mut FilterScratch::new()).unwrap();
-            let nm = naive(&img, r, |v| {
-                let n = v.len();
-                (v.iter().filter(|&&x| x == 1).count() > n / 2) as u16
-            });
-            prop_assert_eq!(d.as_raw().iter().map(|&v| v as u16).collect::<Vec<_>>(), nm.into_raw());
+            let nm = naive(&img, r, naive_majority);
+            prop_assert_eq!(as_diff(&d), nm);
         }
     }
 }
