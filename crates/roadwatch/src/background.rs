@@ -11,8 +11,14 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Default update rate `a1` off objects, per frame, 0..=1 (paper, step 6: a fast rate away from
-/// objects lets the model follow lighting; 0.05 forgets a frame's weight by half in ~14 frames).
-pub const DEFAULT_RATE_OFF_OBJECTS: f32 = 0.05;
+/// objects lets the model follow lighting; roadwatch's value 0.15 halves a frame's weight in ~4
+/// frames. Measured with the other defaults on CDnet highway (`roadwatch eval cdnet`): F 0.9455 at
+/// 0.05, 0.9496 at 0.1, 0.9514 at 0.15, 0.9514 at 0.2, 0.941 at 0.3: a slow model lags the
+/// drifting daylight and the swaying trees, and the far end of the road, covered by vehicles most
+/// of the time, keeps stale values; too fast a model takes in the edges of vehicles the mask
+/// misses. The synthetic scenes of the tests keep exact counts and no identity switches from 0.05
+/// to 0.15; at 0.2 one identity switch appears).
+pub const DEFAULT_RATE_OFF_OBJECTS: f32 = 0.15;
 /// Default update rate `a2` on objects, per frame, 0..=1 (paper, step 6: much smaller than `a1`
 /// so passing vehicles are not absorbed; a stopped vehicle fades into the background over ~17 s at
 /// 30 fps. Measured on CDnet highway: 0.001 and 0.004 both lose ~0.01 of F, 0.01 loses 0.09).

@@ -23,11 +23,11 @@
 //!
 //! Measured on CDnet highway (1231 scored frames): the NCC of the labelled hard-shadow pixels and
 //! of the vehicle pixels have the same distribution (about 57% at or below 0.1 for both), and the
-//! labelled shadows stay foreground (99.99% of them, with or without this stage). What this stage
+//! labelled shadows stay foreground (99.98% of them, with or without this stage). What this stage
 //! removes are the moving tree shadows and shadow fringes the hysteresis grew into (false
-//! positives on static pixels 393 k -> 270 k). Removing pixels from the mask that the background
-//! update uses is not free: the running average then absorbs them at the fast rate, so any
-//! shadow pixel wrongly removed from a vehicle leaves a ghost ([`ShadowScope::All`]: F 0.895).
+//! positives -24%, see [`DEFAULT_SHADOW_ENABLED`]). Removing pixels from the mask that the
+//! background update uses is not free: the running average then absorbs them at the fast rate, so
+//! any shadow pixel wrongly removed from a vehicle leaves a ghost ([`ShadowScope::All`]: F 0.632).
 
 use crate::background::Background;
 use crate::config::{ConfigError, check_range};
@@ -52,24 +52,29 @@ pub const MAX_WINDOW_RADIUS_PX: u32 = 7;
 const CHUNK_PX: usize = 32;
 
 /// Default: suppression on (roadwatch choice, measured on CDnet highway with the other defaults:
-/// F 0.9314 -> 0.9417, false positives -17% (763 k -> 631 k pixels), true positives -0.07%; the
+/// F 0.9387 -> 0.9514, false positive rate 0.0078 -> 0.0059 (-24%), recall 0.9936 -> 0.9921; the
 /// synthetic scenes, whose roads have texture but no shadows, keep their exact counts and zero
-/// identity switches on the separated seeds 1-10).
+/// identity switches on the separated seeds 1-10. It costs about a quarter of the detection
+/// time on highway: `roadwatch eval cdnet --threads 1` detects at ~5,300 fps without it, ~3,800
+/// with it).
 pub const DEFAULT_SHADOW_ENABLED: bool = true;
 /// Default scope of the test (roadwatch choice: the hysteresis growth, see the module doc.
-/// Measured on CDnet highway: [`ShadowScope::All`] lowers F to 0.895, as vehicle pixels removed
+/// Measured on CDnet highway: [`ShadowScope::All`] lowers F to 0.632, as vehicle pixels removed
 /// from the mask are then absorbed by the background at the fast rate and leave ghosts).
 pub const DEFAULT_SHADOW_SCOPE: ShadowScope = ShadowScope::Growth;
-/// Default half-size of the correlation window, pixels (roadwatch choice: 5x5, 25 samples, small
-/// enough for the shadow ratio to be constant over the window, large enough for the NCC of
-/// unrelated textures to stay mostly below 0.6 (its spread is about `1/sqrt(25) = 0.2`)).
-pub const DEFAULT_WINDOW_RADIUS_PX: u32 = 2;
+/// Default half-size of the correlation window, pixels (roadwatch choice: 7x7, 49 samples, small
+/// enough for the shadow ratio to be about constant over the window, large enough for the NCC of
+/// unrelated textures to stay mostly below 0.43 (its spread is about `1/sqrt(49) = 0.14`).
+/// Measured on CDnet highway with the other defaults: F 0.9477 with 5x5 at its own bound 0.6,
+/// 0.9514 with 7x7 at 0.43).
+pub const DEFAULT_WINDOW_RADIUS_PX: u32 = 3;
 /// Default lowest NCC of an illumination change, -1..=1 (roadwatch choice: a shadowed copy of the
 /// background correlates at 0.8-1.0 up to noise; three standard deviations of the NCC of
-/// unrelated 25-sample textures lie at 0.6. Measured on CDnet highway: F 0.9469 at 0.3, 0.9417 at
-/// 0.6, 0.9328 at 0.9; lower values trade vehicle pixels over textured ground for fewer
-/// false positives, so the default stays at the statistical bound rather than the best F).
-pub const DEFAULT_MIN_CORRELATION: f32 = 0.6;
+/// unrelated 49-sample textures lie at `3/sqrt(49) = 0.43`. Measured on CDnet highway with the
+/// other defaults: F 0.9519 at 0.4, 0.9514 at 0.43; with a 5x5 window, 0.9523 at 0.3 (but
+/// identity switches on a synthetic scene), 0.9500 at 0.4, 0.9489 at 0.5. The default stays at
+/// the statistical bound rather than the best F).
+pub const DEFAULT_MIN_CORRELATION: f32 = 0.43;
 /// Default lowest standard deviation of the background's luminance in the window, grey levels
 /// (roadwatch choice: about three times the sensor and JPEG noise of a settled background
 /// (~1-1.5 grey levels), so that a correlation is a correlation of structure, not of noise).
@@ -239,8 +244,13 @@ pub fn suppress_shadows(
     let (f, b, s) = (frame.as_raw(), bg.as_raw(), smoothed.as_raw());
     let m = mask.as_raw_mut();
     for (c, (chunk, sc)) in m.chunks_mut(CHUNK_PX).zip(s.chunks(CHUNK_PX)).enumerate() {
-        // Skip background a chunk at a time (the OR vectorises).
-        if chunk.iter().fold(0u8, |a, &v| a | v) == 0 {
+        // Skip chunks without a pixel to test (background, or only strong differences) a chunk
+        // at a time (the fold vectorises).
+        let any = chunk
+            .iter()
+            .zip(sc)
+            .fold(false, |a, (&m, &s)| a | (m != 0 && (s as u32) < limit));
+        if !any {
             continue;
         }
         for (j, (mv, &sv)) in chunk.iter_mut().zip(sc).enumerate() {

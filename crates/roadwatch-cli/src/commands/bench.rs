@@ -1,5 +1,6 @@
 //! `roadwatch bench`: frames per second of the detection stages and of the whole pipeline at three
-//! sizes (frames already in memory), with 1 and 2 threads, and with 2 threads overlapping the
+//! sizes of synthetic frames and on the first 300 CDnet highway frames (frames already in memory),
+//! with 1 and 2 threads, and with 2 threads overlapping the
 //! detection of a frame with the association of the previous one ("overlap", as `roadwatch run`
 //! does); end to end with decoding for the MP4 files in ../shared/data/video ("e2e", at the default
 //! processing scale `s=auto(factor)`, and the 1080p file also at `s=1`; with "overlap" decoding runs
@@ -236,6 +237,17 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
             frames.push(roadwatch_io::cdnet::read_rgb_image(
                 &highway.join(format!("in{i:06}.jpg")),
             )?);
+        }
+        for threads in [1, 2] {
+            let fps = in_pool(threads, || detection_fps(&frames, args.frames * 4))??;
+            outln!(
+                "{:<34} {:>8} {:>10.0} {:>10.3} {:>12}",
+                "detection highway",
+                threads,
+                fps,
+                1000.0 / fps,
+                "-"
+            );
         }
         for (threads, overlap) in [(1, false), (2, false), (2, true)] {
             let (fps, evals, _) =
