@@ -345,8 +345,8 @@ fn eval_counts_scores_a_run_folder_against_truth() {
 
 #[test]
 fn eval_cdnet_scores_written_masks_like_a_fresh_run() {
-    // Masks written by `run --masks` on highway score the same F-measure as `eval cdnet` running
-    // the detector itself (same frames, same defaults).
+    // Masks written by `run --masks` on highway score the same F-measure and shadow score as `eval
+    // cdnet` running the detector itself (same frames, same defaults).
     let dir = tempfile::tempdir().unwrap();
     let seq = data().join("cdnet/highway");
     let out = dir.path().join("o");
@@ -359,11 +359,10 @@ fn eval_cdnet_scores_written_masks_like_a_fresh_run() {
         "--masks",
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let f = |args: &[&str]| -> f64 {
+    let f = |args: &[&str]| -> serde_json::Value {
         let o = run(args);
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-        v["overall"]["f_measure"].as_f64().unwrap()
+        serde_json::from_slice(&o.stdout).unwrap()
     };
     let masks = out.join("masks");
     let scored = f(&[
@@ -375,11 +374,18 @@ fn eval_cdnet_scores_written_masks_like_a_fresh_run() {
         masks.to_str().unwrap(),
     ]);
     let fresh = f(&["eval", "cdnet", "--json", seq.to_str().unwrap()]);
-    assert!(scored >= 0.90, "F {scored}");
-    assert!(
-        (scored - fresh).abs() < 1e-9,
-        "masks {scored} vs fresh {fresh}"
+    let (fs, ff) = (
+        scored["overall"]["f_measure"].as_f64().unwrap(),
+        fresh["overall"]["f_measure"].as_f64().unwrap(),
     );
+    // The accuracy target on highway, held by the defaults.
+    assert!(fs >= 0.95, "F {fs}");
+    assert!((fs - ff).abs() < 1e-9, "masks {fs} vs fresh {ff}");
+    // The shadow score is the same from both, and no object is mostly hard shadow.
+    assert_eq!(scored["overall_shadow"], fresh["overall_shadow"]);
+    let sh = &fresh["overall_shadow"];
+    assert!(sh["objects"].as_u64().unwrap() > 1000, "{sh}");
+    assert_eq!(sh["shadow_objects"].as_u64(), Some(0), "{sh}");
 }
 
 #[test]

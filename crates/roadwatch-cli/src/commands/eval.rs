@@ -6,9 +6,11 @@ use crate::exit::{Exit, WithExit};
 use anyhow::{Context, Result, bail};
 use roadwatch::Crossing;
 use roadwatch::detect::Detector;
-use roadwatch::eval::cdnet::{Confusion, Metrics};
+use roadwatch::eval::cdnet::{Confusion, Metrics, ShadowScore};
 use roadwatch::eval::counts::CountTruth;
 use roadwatch::eval::mot::{evaluate, parse_mot};
+use roadwatch::segment::{Connectivity, RunComponents, label_components};
+use roadwatch::{LabelMap, Mask};
 use roadwatch_io::cdnet::CdnetSequence;
 use roadwatch_io::sink::sqlite::SqliteStore;
 use std::path::Path;
@@ -36,11 +38,25 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
     }
     let config = config_file::load(args.config.as_deref())?;
     let mut total = Confusion::default();
+    let mut total_shadow = ShadowScore::default();
     let mut rows = Vec::new();
+    let mut comps = RunComponents::new();
+    let mut per_object = Vec::new();
+    let mut labels = LabelMap::new(1, 1);
     for seq_dir in &args.sequences {
         let seq = CdnetSequence::open(seq_dir).exit(Exit::Input)?;
         let name = seq.name().to_string();
         let mut conf = Confusion::default();
+        let mut shadow = ShadowScore::default();
+        // The mask's 8-connected components, for the shadow score.
+        let mut score_shadow = |mask: &Mask, gt: &[u8], roi: &[u8]| -> Result<()> {
+            if labels.size() != mask.size() {
+                labels = LabelMap::new(mask.width(), mask.height());
+            }
+            let n = label_components(mask, &mut labels, Connectivity::Eight, &mut comps)?;
+            shadow.add_frame(labels.as_raw(), n, gt, roi, &mut per_object)?;
+            Ok(())
+        };
         let mut detecting = std::time::Duration::ZERO;
         let mut frames = 0u64;
         if let Some(masks) = &args.masks {
@@ -57,6 +73,7 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
                         )
                     })
                     .exit(Exit::Input)?;
+                score_shadow(&mask, gt.as_raw(), seq.roi().as_raw()).exit(Exit::Input)?;
                 frames += 1;
             }
         } else {
@@ -77,30 +94,34 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
                             )
                         })
                         .exit(Exit::Input)?;
+                    score_shadow(det.mask, gt.as_raw(), seq.roi().as_raw()).exit(Exit::Input)?;
                 }
                 frames += 1;
             }
         }
         let secs = detecting.as_secs_f64();
         total.merge(&conf);
+        total_shadow.merge(&shadow);
         let fps = if secs > 0.0 {
             Some(frames as f64 / secs)
         } else {
             None
         };
-        rows.push((name, conf.metrics(), fps));
+        rows.push((name, conf.metrics(), fps, shadow));
     }
     let overall = total.metrics();
     if args.json {
         let seqs: Vec<_> = rows
             .iter()
-            .map(|(n, m, fps)| serde_json::json!({"sequence": n, "metrics": m, "detection_fps": fps}))
+            .map(|(n, m, fps, sh)| {
+                serde_json::json!({"sequence": n, "metrics": m, "detection_fps": fps,
+                    "shadow": shadow_json(sh)})
+            })
             .collect();
         outln!(
             "{}",
-            serde_json::to_string_pretty(
-                &serde_json::json!({"sequences": seqs, "overall": overall})
-            )?
+            serde_json::to_string_pretty(&serde_json::json!({"sequences": seqs,
+                "overall": overall, "overall_shadow": shadow_json(&total_shadow)}))?
         );
     } else {
         outln!(
@@ -130,14 +151,38 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
             );
             Ok(())
         };
-        for (n, m, fps) in &rows {
+        for (n, m, fps, _) in &rows {
             line(n, m, *fps)?;
         }
         if rows.len() > 1 {
             line("overall", &overall, None)?;
         }
+        outln!();
+        outln!("hard shadows (label 50; scored as static above):");
+        for (n, _, _, sh) in &rows {
+            outln!(
+                "{:<14} {:.2}% of shadow pixels marked foreground ({} of {}); {} of {} objects mostly shadow",
+                n,
+                100.0 * sh.detected_fraction(),
+                sh.shadow_detected_px,
+                sh.shadow_px,
+                sh.shadow_objects,
+                sh.objects
+            );
+        }
     }
     Ok(Exit::Success)
+}
+
+/// The shadow score as JSON, with its fraction.
+fn shadow_json(s: &ShadowScore) -> serde_json::Value {
+    serde_json::json!({
+        "shadow_px": s.shadow_px,
+        "shadow_detected_px": s.shadow_detected_px,
+        "shadow_detected_fraction": s.detected_fraction(),
+        "objects": s.objects,
+        "shadow_objects": s.shadow_objects,
+    })
 }
 
 fn mot(args: &EvalMotArgs) -> Result<Exit> {

@@ -147,6 +147,83 @@ impl Metrics {
     }
 }
 
+/// How the hard shadows (label [`GT_SHADOW`]) fare, beyond the CDnet metrics (which count them as
+/// static like any other background): the share of scored shadow pixels marked foreground, and the
+/// detected objects (connected components of the mask) made mostly of shadow, i.e. shadows taken
+/// for vehicles of their own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct ShadowScore {
+    /// Scored pixels labelled shadow.
+    pub shadow_px: u64,
+    /// Of those, the ones marked foreground.
+    pub shadow_detected_px: u64,
+    /// Components with at least one scored pixel.
+    pub objects: u64,
+    /// Components more than half of whose scored pixels are labelled shadow.
+    pub shadow_objects: u64,
+}
+
+impl ShadowScore {
+    /// Adds one frame: `labels` the detection's components (0 background, `1..=count`), `gt` the
+    /// CDnet labels, `roi` the spatial region of interest (nonzero = scored); all three row-major
+    /// with the same length. `per_object` is scratch (two counters per component).
+    pub fn add_frame(
+        &mut self,
+        labels: &[u32],
+        count: u32,
+        gt: &[u8],
+        roi: &[u8],
+        per_object: &mut Vec<[u64; 2]>,
+    ) -> Result<(), LengthMismatch> {
+        if labels.len() != gt.len() || labels.len() != roi.len() {
+            return Err(LengthMismatch {
+                mask: labels.len(),
+                gt: gt.len(),
+                roi: roi.len(),
+            });
+        }
+        per_object.clear();
+        per_object.resize(count as usize + 1, [0; 2]);
+        for ((&l, &g), &r) in labels.iter().zip(gt).zip(roi) {
+            let scored = r != 0 && matches!(g, GT_MOTION | GT_STATIC | GT_SHADOW);
+            if !scored {
+                continue;
+            }
+            let shadow = g == GT_SHADOW;
+            self.shadow_px += u64::from(shadow);
+            if l != 0 {
+                self.shadow_detected_px += u64::from(shadow);
+                // Labels above `count` are counted as one more component (not expected).
+                let o = &mut per_object[(l as usize).min(count as usize)];
+                o[0] += 1;
+                o[1] += u64::from(shadow);
+            }
+        }
+        for &[scored, shadow] in per_object.iter().skip(1) {
+            self.objects += u64::from(scored > 0);
+            self.shadow_objects += u64::from(2 * shadow > scored);
+        }
+        Ok(())
+    }
+
+    /// Adds another score's counts to this one.
+    pub fn merge(&mut self, other: &ShadowScore) {
+        self.shadow_px += other.shadow_px;
+        self.shadow_detected_px += other.shadow_detected_px;
+        self.objects += other.objects;
+        self.shadow_objects += other.shadow_objects;
+    }
+
+    /// `shadow_detected_px / shadow_px` (0 without shadow pixels).
+    pub fn detected_fraction(&self) -> f64 {
+        if self.shadow_px == 0 {
+            0.0
+        } else {
+            self.shadow_detected_px as f64 / self.shadow_px as f64
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -181,6 +258,45 @@ mod tests {
         assert!(close(m.precision, 0.5));
         // F = 2 * 0.5 * 2/3 / (0.5 + 2/3) = (2/3) / (7/6) = 4/7.
         assert!(close(m.f_measure, 4.0 / 7.0));
+    }
+
+    #[test]
+    fn shadow_score_by_hand() {
+        // One row of 10 pixels, three components:
+        //   label 1 on pixels 0-3: gt 255, 255, 50, 170 -> 3 scored, 1 shadow: not a shadow object;
+        //   label 2 on pixels 4-6: gt 50, 50, 0       -> 3 scored, 2 shadow: a shadow object;
+        //   label 3 on pixel 7:    gt 50, outside the ROI -> no scored pixel: not an object.
+        // Pixel 8 is shadow and background (not detected); pixel 9 is unscored (85).
+        let labels = [1, 1, 1, 1, 2, 2, 2, 3, 0, 0];
+        let gt = [255, 255, 50, 170, 50, 50, 0, 50, 50, 85];
+        let roi = [1, 1, 1, 1, 1, 1, 1, 0, 1, 1];
+        let mut s = ShadowScore::default();
+        let mut scratch = Vec::new();
+        s.add_frame(&labels, 3, &gt, &roi, &mut scratch).unwrap();
+        assert_eq!(
+            s,
+            ShadowScore {
+                shadow_px: 4,
+                shadow_detected_px: 3,
+                objects: 2,
+                shadow_objects: 1
+            }
+        );
+        assert!((s.detected_fraction() - 0.75).abs() < 1e-12);
+        // Exactly half shadow is not "more than half".
+        let mut t = ShadowScore::default();
+        t.add_frame(&[1, 1], 1, &[50, 0], &[1, 1], &mut scratch)
+            .unwrap();
+        assert_eq!(t.shadow_objects, 0);
+        assert_eq!(t.objects, 1);
+        s.merge(&t);
+        assert_eq!(s.shadow_px, 5);
+        assert_eq!(s.objects, 3);
+        assert!(
+            t.add_frame(&[1], 1, &[50, 0], &[1, 1], &mut scratch)
+                .is_err()
+        );
+        assert_eq!(ShadowScore::default().detected_fraction(), 0.0);
     }
 
     #[test]
