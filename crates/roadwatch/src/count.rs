@@ -730,17 +730,23 @@ impl Counter {
 
     /// A track whose vehicles moved on to a track born from it is seen again: the merge was a
     /// passing contact, and the vehicles not counted yet come back to it from wherever they are.
+    /// Each remembers the track it came back from, which may in turn take it back when it is
+    /// seen again without a vehicle (a pair of vehicles that merge and part more than once).
     fn reclaim(&mut self, track_id: u64) {
         let mut back: Vec<Carried> = Vec::new();
         for (&id, state) in self.tracks.iter_mut() {
             if id == track_id {
                 continue;
             }
+            let first = back.len();
             move_where(
                 &mut state.carried,
                 |v| v.from == track_id && v.open(),
                 &mut back,
             );
+            for v in &mut back[first..] {
+                v.from = id;
+            }
         }
         if let Some(own) = self.tracks.get_mut(&track_id) {
             // Map order is arbitrary: restore a deterministic one.
@@ -1227,6 +1233,29 @@ mod tests {
         );
         let got = c.update(meta(5), &[obs(1, 50.0, 110.0, true)], &[]);
         assert_eq!(got, vec![crossing(1, 0, "down", 5)]);
+    }
+
+    #[test]
+    fn a_vehicle_follows_a_pair_that_merges_and_parts_twice() {
+        // Track 1 carries vehicle 1; a blob born over it (2) takes it; 1 is seen again and takes
+        // it back; then 1 is missed while 2 goes on alone, seen again without a vehicle: it takes
+        // the vehicle back in turn (it came back to 1 from 2). Track 2 then passes the line.
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        for (f, y) in [(0, 60.0), (1, 70.0), (2, 80.0)] {
+            c.update(meta(f), &[obs(1, 50.0, y, true)], &[]);
+        }
+        c.update(meta(3), &[born(2, 50.0, 84.0, &[1], &[])], &[]);
+        c.update(
+            meta(4),
+            &[obs(1, 50.0, 86.0, true), obs(2, 50.0, 87.0, true)],
+            &[],
+        );
+        let mut got = Vec::new();
+        for (f, y) in [(5, 92.0), (6, 104.0), (7, 110.0)] {
+            got.extend(c.update(meta(f), &[obs(2, 50.0, y, true)], &[]));
+        }
+        got.extend(c.update(meta(8), &[], &[1, 2]));
+        assert_eq!(got, vec![crossing(2, 0, "down", 6)]);
     }
 
     #[test]

@@ -3,6 +3,7 @@
 //! components, then the selective background update with the final mask.
 
 use crate::background::{Background, BackgroundConfig};
+use crate::castshadow::{CastShadowConfig, peel_cast_shadows};
 use crate::config::ConfigError;
 use crate::difference::{MAX_DIFFERENCE, difference};
 use crate::filter::{CleaningConfig, FilterConfig, FilterScratch, clean, smooth_bounded};
@@ -30,6 +31,8 @@ pub struct DetectionConfig {
     pub shadow: ShadowConfig,
     /// Binary cleaning of the mask (step 3).
     pub cleaning: CleaningConfig,
+    /// Peeling of cast shadows from the cleaned mask.
+    pub cast_shadow: CastShadowConfig,
     /// Connected components and minimum area (step 4).
     pub segmentation: SegmentConfig,
 }
@@ -42,6 +45,7 @@ impl DetectionConfig {
         self.threshold.validate()?;
         self.shadow.validate()?;
         self.cleaning.validate()?;
+        self.cast_shadow.validate()?;
         self.segmentation.validate()
     }
 }
@@ -53,8 +57,9 @@ pub struct Detection<'a> {
     pub threshold: f32,
     /// The objects, indexed `0..` in raster order of their first pixel.
     pub objects: Vec<DetectedObject>,
-    /// The final foreground mask: the cleaned mask restricted to the kept objects (components
-    /// smaller than the minimum area are removed). This is the mask the background update used.
+    /// The final foreground mask: the cleaned mask without the peeled cast shadows, restricted to
+    /// the kept objects (components smaller than the minimum area are removed). The background
+    /// update used it together with the peeled shadows.
     pub mask: &'a Mask,
 }
 
@@ -65,6 +70,8 @@ struct State {
     smoothed: DiffImage,
     raw: Mask,
     mask: Mask,
+    /// The cast shadows peeled off the cleaned mask.
+    peeled: Mask,
 }
 
 impl State {
@@ -76,6 +83,7 @@ impl State {
             smoothed: DiffImage::new(w, h),
             raw: Mask::new(w, h),
             mask: Mask::new(w, h),
+            peeled: Mask::new(w, h),
         }
     }
 }
@@ -165,6 +173,7 @@ impl Detector {
             st.smoothed.fill(0);
             st.raw.fill(0);
             st.mask.fill(0);
+            st.peeled.fill(0);
             let t = match cfg.threshold.method {
                 ThresholdMethod::Fixed => cfg.threshold.fixed_value,
                 ThresholdMethod::Otsu => cfg.threshold.floor,
@@ -188,11 +197,27 @@ impl Detector {
             }
             suppress_shadows(frame, &st.bg, &st.smoothed, t, &mut st.raw, &cfg.shadow)?;
             clean(&st.raw, &mut st.mask, &cfg.cleaning, scratch)?;
+            peel_cast_shadows(
+                frame,
+                &st.bg,
+                &mut st.mask,
+                &mut st.peeled,
+                &cfg.cast_shadow,
+            )?;
             let objects = segmenter.segment(&st.mask, frame, &cfg.segmentation)?;
             let objects = merge_close_objects(objects, frame, cfg.segmentation.merge_gap_px)?;
             // The cleaned mask restricted to the kept objects: `labels != 0`.
             segmenter.restrict_mask(&mut st.mask);
-            st.bg.update(frame, &st.mask, &cfg.background)?;
+            if cfg.cast_shadow.enabled() {
+                // The shadows stay at the rate on objects (see `castshadow`): the update's mask
+                // is the objects and the peeled shadows, in `peeled` (the reported mask stays).
+                for (p, &m) in st.peeled.as_raw_mut().iter_mut().zip(st.mask.as_raw()) {
+                    *p |= m;
+                }
+                st.bg.update(frame, &st.peeled, &cfg.background)?;
+            } else {
+                st.bg.update(frame, &st.mask, &cfg.background)?;
+            }
             (t, objects)
         };
         Ok(Detection {
@@ -266,6 +291,55 @@ mod tests {
         // A new size restarts the background: no objects.
         assert!(d.detect(&grey(20, 10, 50)).unwrap().objects.is_empty());
         assert_eq!(d.background().unwrap().size(), (20, 10));
+    }
+
+    #[test]
+    fn a_peeled_cast_shadow_leaves_the_objects_but_stays_in_the_update() {
+        let cfg = DetectionConfig {
+            filter: FilterConfig {
+                kind: crate::filter::SmoothingFilter::None,
+                ..Default::default()
+            },
+            threshold: ThresholdConfig {
+                method: crate::threshold::ThresholdMethod::Fixed,
+                fixed_value: 40.0,
+                hysteresis_low: 0.0,
+                ..Default::default()
+            },
+            cleaning: CleaningConfig {
+                method: crate::filter::CleaningMethod::Majority,
+                radius_px: 0,
+            },
+            cast_shadow: CastShadowConfig {
+                direction: crate::castshadow::CastDirection::Down,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let mut d = Detector::new(cfg).unwrap();
+        let road = grey(30, 30, 120);
+        d.detect(&road).unwrap();
+        let mut f = road.clone();
+        // A white 10x8 vehicle at (10, 5) and its shadow (grey 15, 1/8 of the road) 4 rows deep
+        // below it.
+        for x in 10..20 {
+            for y in 5..13 {
+                f.put_pixel(x, y, [250, 250, 250]);
+            }
+            for y in 13..17 {
+                f.put_pixel(x, y, [15, 15, 15]);
+            }
+        }
+        let det = d.detect(&f).unwrap();
+        assert_eq!(det.objects.len(), 1);
+        let o = &det.objects[0];
+        assert_eq!((o.bbox.y, o.bbox.height, o.area_px), (5, 8, 80));
+        assert_eq!(det.mask.get(15, 14), 0);
+        // Under the shadow the background moved at the rate on objects, off it at the fast rate.
+        let bg = d.background().unwrap().as_raw();
+        let at = |x: usize, y: usize| bg[3 * (y * 30 + x)];
+        assert!((at(15, 14) - (120.0 - 105.0 * DEFAULT_A2)).abs() < 1e-3);
+        assert!((at(15, 25) - 120.0).abs() < 1e-3);
     }
 
     /// Frames of `w x h` with a noisy road and blocks of several colours that move, from an LCG.

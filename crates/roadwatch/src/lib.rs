@@ -7,7 +7,8 @@
 //! Per frame ([`pipeline::Pipeline::process`]):
 //! 1. two object levels (previous, current) — [`track`];
 //! 2. differential image, RGB vector length 0..441 — [`difference`];
-//! 3. pre-processing: filter, threshold, binary cleaning — [`filter`], [`threshold`], [`shadow`];
+//! 3. pre-processing: filter, threshold, binary cleaning — [`filter`], [`threshold`], [`shadow`],
+//!    [`castshadow`];
 //! 4. segmentation and GA-based dissimilarity — [`segment`], [`dissimilarity`], [`ga`];
 //! 5. matching — [`matching`]; tracks and counting lines — [`track`], [`count`];
 //! 6. selective background update — [`background`].
@@ -17,6 +18,7 @@
 #![deny(missing_docs)]
 
 pub mod background;
+pub mod castshadow;
 pub mod config;
 pub mod count;
 pub mod detect;

@@ -22,6 +22,7 @@
 //! under the default) nothing is resampled or mapped.
 
 use crate::background::BackgroundConfig;
+use crate::castshadow::CastShadowConfig;
 use crate::config::{ConfigError, check_range};
 use crate::count::{CountTotal, Counter, CountingConfig, ReferencePoint, TrackObservation};
 use crate::detect::{DetectionConfig, Detector};
@@ -153,6 +154,8 @@ pub struct PipelineConfig {
     pub shadow: ShadowConfig,
     /// Step 3: cleaning of the binary mask.
     pub cleaning: CleaningConfig,
+    /// Step 3 (roadwatch addition): peeling of cast shadows from the cleaned mask.
+    pub cast_shadow: CastShadowConfig,
     /// Step 4: connected components and minimum area.
     pub segmentation: SegmentConfig,
     /// Step 4: the dissimilarity coefficient (eq. 3 under eq. 4).
@@ -188,6 +191,7 @@ impl PipelineConfig {
             threshold: self.threshold.clone(),
             shadow: self.shadow.clone(),
             cleaning: self.cleaning.clone(),
+            cast_shadow: self.cast_shadow.clone(),
             segmentation: self.segmentation.clone(),
         }
     }
