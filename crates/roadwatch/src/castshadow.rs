@@ -48,14 +48,20 @@ pub enum CastDirection {
 pub const DEFAULT_DIRECTION: CastDirection = CastDirection::None;
 /// Default highest brightness ratio `(R+G+B)_frame / (R+G+B)_background` of a shadow pixel, 0..=1
 /// (roadwatch choice: CDnet highway's labelled hard shadows keep 8-35% of the road's light, half of
-/// them below 13%; vehicles' own dark parts, tyres and dark bodies, are mostly above 0.3).
+/// them below 13%, while three quarters of the vehicle pixels keep more than 32%. Measured there
+/// at a depth of 6 px: F 0.9613 at 0.2, 0.9595 at 0.25, 0.9587 at 0.3).
 pub const DEFAULT_MAX_BRIGHTNESS_RATIO: f32 = 0.25;
 /// Default deepest run of shadow removed, pixels (roadwatch choice, measured on CDnet highway with
-/// `direction = "down"` and the other defaults, `roadwatch eval cdnet -c configs/highway.toml`;
-/// see the README for the figures: deeper runs eat into the dark lower half of dark vehicles).
+/// `direction = "down"` and the other defaults, `roadwatch eval cdnet -c configs/highway.toml`:
+/// F 0.9616 at 4 px with 38% of the labelled shadow pixels still marked foreground, 0.9611 at
+/// 5 px with 31%, 0.9595 at 6 px with 25%, 0.9542 at 8 px with 19%: deeper runs eat into the
+/// dark lower part of dark vehicles, recall 0.976 at 4 px, 0.970 at 5, 0.950 at 8. Without the
+/// stage: F 0.9514 with 99.98% of them marked. On the synthetic scenes, which have no cast
+/// shadows, `direction = "down"` keeps exact counts and no identity switches).
 pub const DEFAULT_MAX_DEPTH_PX: u32 = 5;
 /// Default widest rim of non-dark pixels skipped before the shadow, pixels (roadwatch choice: the
-/// 3x3 mean filter and the 7x7 majority vote of the defaults spread a blob by up to 4 pixels).
+/// 3x3 mean filter and the 7x7 majority vote of the defaults spread a blob by up to 4 pixels.
+/// Measured on highway at a depth of 6 px: F 0.9565 with 3, 0.9595 with 4 and with 6).
 pub const DEFAULT_RIM_PX: u32 = 4;
 /// Largest supported depth and rim, pixels.
 pub const MAX_PEEL_PX: u32 = 64;
