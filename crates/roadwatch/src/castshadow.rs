@@ -115,8 +115,112 @@ impl CastShadowConfig {
     }
 }
 
-/// The first pixel of line `i` of a `w x h` image, from `(i, w, h)`.
-type LineStart = fn(usize, usize, usize) -> usize;
+/// Where the walk into a blob is, on one line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    /// Outside the mask (or before the first pixel).
+    Outside,
+    /// In the blob's rim: that many non-dark pixels so far.
+    Rim(u32),
+    /// In the dark run after the rim: that many dark pixels so far.
+    Dark(u32),
+    /// Past the shadow (or no shadow): the rest of the blob is kept.
+    Inside,
+}
+
+/// One line's walk: its phase and the step at which it entered the current blob.
+#[derive(Debug, Clone, Copy)]
+struct Walk {
+    phase: Phase,
+    entry: usize,
+}
+
+/// The per-line state of the peeling, kept between frames.
+#[derive(Debug, Clone, Default)]
+pub struct CastShadowScratch {
+    walks: Vec<Walk>,
+    busy: Vec<bool>,
+}
+
+impl CastShadowScratch {
+    /// An empty scratch.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+/// The walk's rules, pixel by pixel (see the module doc).
+struct Rules {
+    rim: u32,
+    depth: u32,
+}
+
+impl Rules {
+    /// Advances `walk` by the pixel at step `t` (`in_mask`, `dark` lazily); returns the steps
+    /// `entry..t` to peel when a dark run has just ended before `t`.
+    #[inline(always)]
+    fn step(
+        &self,
+        walk: &mut Walk,
+        t: usize,
+        in_mask: bool,
+        dark: impl FnOnce() -> bool,
+    ) -> Option<std::ops::Range<usize>> {
+        let ended = |w: &Walk| matches!(w.phase, Phase::Dark(_)).then_some(w.entry..t);
+        if !in_mask {
+            let out = ended(walk);
+            walk.phase = Phase::Outside;
+            return out;
+        }
+        match walk.phase {
+            Phase::Inside => None,
+            Phase::Outside => {
+                walk.entry = t;
+                walk.phase = if dark() {
+                    Phase::Dark(1)
+                } else if self.rim > 0 {
+                    Phase::Rim(1)
+                } else {
+                    Phase::Inside
+                };
+                // A dark run of depth 1 ends right away (the depth is at least 1).
+                (walk.phase == Phase::Dark(self.depth)).then(|| {
+                    walk.phase = Phase::Inside;
+                    t..t + 1
+                })
+            }
+            Phase::Rim(k) => {
+                walk.phase = if dark() {
+                    Phase::Dark(1)
+                } else if k < self.rim {
+                    Phase::Rim(k + 1)
+                } else {
+                    Phase::Inside
+                };
+                (walk.phase == Phase::Dark(self.depth)).then(|| {
+                    walk.phase = Phase::Inside;
+                    walk.entry..t + 1
+                })
+            }
+            Phase::Dark(k) => {
+                if k < self.depth && dark() {
+                    walk.phase = Phase::Dark(k + 1);
+                    (k + 1 == self.depth).then(|| {
+                        walk.phase = Phase::Inside;
+                        walk.entry..t + 1
+                    })
+                } else {
+                    let out = ended(walk);
+                    walk.phase = Phase::Inside;
+                    out
+                }
+            }
+        }
+    }
+}
+
+/// Mask bytes checked together for foreground.
+const CHUNK_PX: usize = 32;
 
 /// Removes the cast shadows from `mask` (see the module doc) and marks them in `peeled` (1 =
 /// peeled, every other pixel 0); does nothing but clear `peeled` unless a direction is set.
@@ -127,63 +231,104 @@ pub fn peel_cast_shadows(
     mask: &mut Mask,
     peeled: &mut Mask,
     cfg: &CastShadowConfig,
+    scratch: &mut CastShadowScratch,
 ) -> Result<(), FrameError> {
     check_same_size(bg.size(), frame.size())?;
     check_same_size(bg.size(), mask.size())?;
     check_same_size(bg.size(), peeled.size())?;
     peeled.fill(0);
+    if !cfg.enabled() {
+        return Ok(());
+    }
     let (w, h) = (mask.width() as usize, mask.height() as usize);
-    // Each line walked into the blobs: (first pixel, step between pixels, length), as signed
-    // offsets; `w` and `h` are at most 16,384 (frame::MAX_FRAME_SIDE_PX).
-    let (lines, start, step, len): (usize, LineStart, isize, usize) = match cfg.direction {
-        CastDirection::None => return Ok(()),
-        CastDirection::Down => (w, |x, w, h| (h - 1) * w + x, -(w as isize), h),
-        CastDirection::Up => (w, |x, _, _| x, w as isize, h),
-        CastDirection::Right => (h, |y, w, _| y * w + w - 1, -1, w),
-        CastDirection::Left => (h, |y, w, _| y * w, 1, w),
-    };
     let (f, b) = (frame.as_raw(), bg.as_raw());
-    let m = mask.as_raw_mut();
-    let p = peeled.as_raw_mut();
     let ratio = cfg.max_brightness_ratio;
     let dark = |k: usize| {
         let lf = f[3 * k] as f32 + f[3 * k + 1] as f32 + f[3 * k + 2] as f32;
         let lb = b[3 * k] + b[3 * k + 1] + b[3 * k + 2];
         lf < ratio * lb
     };
-    let (rim, depth) = (cfg.rim_px as usize, cfg.max_depth_px as usize);
-    for line in 0..lines {
-        let first = start(line, w, h);
-        let at = |i: usize| (first as isize + i as isize * step) as usize;
-        let mut i = 0;
-        let mut outside = true;
-        while i < len {
-            let k = at(i);
-            if m[k] == 0 {
-                outside = true;
-                i += 1;
-                continue;
-            }
-            if !outside {
-                i += 1;
-                continue;
-            }
-            outside = false;
-            // Entering a blob at `i`: the rim, then the dark run.
-            let mut j = i;
-            while j < len && j - i < rim && m[at(j)] != 0 && !dark(at(j)) {
-                j += 1;
-            }
-            let dark_start = j;
-            while j < len && j - dark_start < depth && m[at(j)] != 0 && dark(at(j)) {
-                j += 1;
-            }
-            if j > dark_start {
-                for q in i..j {
-                    p[at(q)] = 1;
+    let rules = Rules {
+        rim: cfg.rim_px,
+        depth: cfg.max_depth_px,
+    };
+    let m = mask.as_raw_mut();
+    let p = peeled.as_raw_mut();
+    let CastShadowScratch { walks, busy } = scratch;
+    let fresh = Walk {
+        phase: Phase::Outside,
+        entry: 0,
+    };
+    match cfg.direction {
+        CastDirection::None => {}
+        CastDirection::Down | CastDirection::Up => {
+            // Rows in walking order, a walk per column; step `t` is the `t`-th row walked.
+            let row_of = |t: usize| {
+                if cfg.direction == CastDirection::Down {
+                    h - 1 - t
+                } else {
+                    t
+                }
+            };
+            walks.clear();
+            walks.resize(w, fresh);
+            // Chunks of columns whose walks are all outside, when their pixels are all 0 too,
+            // stay so: skipped.
+            busy.clear();
+            busy.resize(w.div_ceil(CHUNK_PX), false);
+            for t in 0..h {
+                let y = row_of(t);
+                let row = &m[y * w..(y + 1) * w];
+                for (c, chunk) in row.chunks(CHUNK_PX).enumerate() {
+                    let any = chunk.iter().fold(0u8, |a, &v| a | v) != 0;
+                    if !any && !busy[c] {
+                        continue;
+                    }
+                    let mut still = false;
+                    for (j, &v) in chunk.iter().enumerate() {
+                        let x = c * CHUNK_PX + j;
+                        let walk = &mut walks[x];
+                        if let Some(r) = rules.step(walk, t, v != 0, || dark(y * w + x)) {
+                            for q in r {
+                                p[row_of(q) * w + x] = 1;
+                            }
+                        }
+                        still |= walk.phase != Phase::Outside;
+                    }
+                    busy[c] = still;
                 }
             }
-            i = j.max(i + 1);
+            for (x, walk) in walks.iter().enumerate() {
+                if let Phase::Dark(_) = walk.phase {
+                    for q in walk.entry..h {
+                        p[row_of(q) * w + x] = 1;
+                    }
+                }
+            }
+        }
+        CastDirection::Left | CastDirection::Right => {
+            let right = cfg.direction == CastDirection::Right;
+            let pos = |t: usize| if right { w - 1 - t } else { t };
+            for y in 0..h {
+                let row = &m[y * w..(y + 1) * w];
+                if row.iter().fold(0u8, |a, &v| a | v) == 0 {
+                    continue;
+                }
+                let mut walk = fresh;
+                for t in 0..w {
+                    let x = pos(t);
+                    if let Some(r) = rules.step(&mut walk, t, row[x] != 0, || dark(y * w + x)) {
+                        for q in r {
+                            p[y * w + pos(q)] = 1;
+                        }
+                    }
+                }
+                if let Phase::Dark(_) = walk.phase {
+                    for q in walk.entry..w {
+                        p[y * w + pos(q)] = 1;
+                    }
+                }
+            }
         }
     }
     for (mv, &pv) in m.iter_mut().zip(p.iter()) {
@@ -236,7 +381,7 @@ mod tests {
             rim_px: 1,
             ..Default::default()
         };
-        peel_cast_shadows(&f, &bg, &mut m, &mut p, &cfg).unwrap();
+        peel_cast_shadows(&f, &bg, &mut m, &mut p, &cfg, &mut CastShadowScratch::new()).unwrap();
         (show(&m), show(&p))
     }
 
@@ -295,6 +440,103 @@ mod tests {
         assert_eq!(kept, [".###...#"]);
     }
 
+    /// The walk of the module doc, line by line along the direction, straight from the
+    /// definition: enter each blob, skip at most `rim` non-dark pixels, then at most `depth` dark
+    /// ones; peel both when there was a dark one.
+    fn reference(f: &RgbFrame, bg: &Background, m: &Mask, cfg: &CastShadowConfig) -> Vec<u8> {
+        let (w, h) = (m.width() as usize, m.height() as usize);
+        let mut out = vec![0u8; w * h];
+        let lines: Vec<Vec<usize>> = match cfg.direction {
+            CastDirection::None => vec![],
+            CastDirection::Down => (0..w)
+                .map(|x| (0..h).rev().map(|y| y * w + x).collect())
+                .collect(),
+            CastDirection::Up => (0..w)
+                .map(|x| (0..h).map(|y| y * w + x).collect())
+                .collect(),
+            CastDirection::Right => (0..h)
+                .map(|y| (0..w).rev().map(|x| y * w + x).collect())
+                .collect(),
+            CastDirection::Left => (0..h)
+                .map(|y| (0..w).map(|x| y * w + x).collect())
+                .collect(),
+        };
+        let dark = |k: usize| {
+            let p = &f.as_raw()[3 * k..3 * k + 3];
+            let q = &bg.as_raw()[3 * k..3 * k + 3];
+            (p[0] as f32 + p[1] as f32 + p[2] as f32)
+                < cfg.max_brightness_ratio * (q[0] + q[1] + q[2])
+        };
+        let inm = |k: usize| m.as_raw()[k] != 0;
+        for line in lines {
+            let mut i = 0;
+            while i < line.len() {
+                if !inm(line[i]) || (i > 0 && inm(line[i - 1])) {
+                    i += 1;
+                    continue;
+                }
+                let mut j = i;
+                while j < line.len()
+                    && j - i < cfg.rim_px as usize
+                    && inm(line[j])
+                    && !dark(line[j])
+                {
+                    j += 1;
+                }
+                let d = j;
+                while j < line.len()
+                    && j - d < cfg.max_depth_px as usize
+                    && inm(line[j])
+                    && dark(line[j])
+                {
+                    j += 1;
+                }
+                if j > d {
+                    for &k in &line[i..j] {
+                        out[k] = 1;
+                    }
+                }
+                i = j.max(i + 1);
+            }
+        }
+        out
+    }
+
+    proptest::proptest! {
+        /// The row-by-row walks give the line-by-line definition, every direction.
+        #[test]
+        fn walks_match_the_definition(
+            w in 1u32..70,
+            h in 1u32..40,
+            dir in 0usize..4,
+            rim in 0u32..4,
+            depth in 1u32..5,
+            seed in proptest::prelude::any::<u64>(),
+        ) {
+            use rand::{Rng, SeedableRng};
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let n = (w * h) as usize;
+            let fr: Vec<u8> = (0..3 * n).map(|_| if rng.random_bool(0.4) { 10 } else { 150 }).collect();
+            let mv: Vec<u8> = (0..n).map(|_| u8::from(rng.random_bool(0.6))).collect();
+            let f = RgbFrame::from_raw(w, h, fr).unwrap();
+            let bg = Background::from_frame(&RgbFrame::from_raw(w, h, vec![120; 3 * n]).unwrap());
+            let m = Mask::from_raw(w, h, mv).unwrap();
+            let cfg = CastShadowConfig {
+                direction: [CastDirection::Down, CastDirection::Up, CastDirection::Left, CastDirection::Right][dir],
+                rim_px: rim,
+                max_depth_px: depth,
+                ..Default::default()
+            };
+            let want = reference(&f, &bg, &m, &cfg);
+            let (mut got, mut peeled) = (m.clone(), Mask::new(w, h));
+            peel_cast_shadows(&f, &bg, &mut got, &mut peeled, &cfg, &mut CastShadowScratch::new()).unwrap();
+            proptest::prop_assert_eq!(peeled.as_raw(), &want[..]);
+            for k in 0..n {
+                proptest::prop_assert_eq!(got.as_raw()[k], m.as_raw()[k] & (want[k] ^ 1));
+            }
+        }
+    }
+
     #[test]
     fn none_only_clears_the_peeled_mask_and_config_is_checked() {
         let rows = ["ss", "vv"];
@@ -304,10 +546,20 @@ mod tests {
         p.fill(1);
         let cfg = CastShadowConfig::default();
         assert!(!cfg.enabled());
-        peel_cast_shadows(&f, &bg, &mut m, &mut p, &cfg).unwrap();
+        peel_cast_shadows(&f, &bg, &mut m, &mut p, &cfg, &mut CastShadowScratch::new()).unwrap();
         assert_eq!(m, before);
         assert!(p.as_raw().iter().all(|&v| v == 0));
-        assert!(peel_cast_shadows(&f, &bg, &mut m, &mut Mask::new(1, 2), &cfg).is_err());
+        assert!(
+            peel_cast_shadows(
+                &f,
+                &bg,
+                &mut m,
+                &mut Mask::new(1, 2),
+                &cfg,
+                &mut CastShadowScratch::new()
+            )
+            .is_err()
+        );
         for bad in [
             CastShadowConfig {
                 max_brightness_ratio: 1.5,

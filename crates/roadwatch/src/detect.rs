@@ -3,7 +3,7 @@
 //! components, then the selective background update with the final mask.
 
 use crate::background::{Background, BackgroundConfig};
-use crate::castshadow::{CastShadowConfig, peel_cast_shadows};
+use crate::castshadow::{CastShadowConfig, CastShadowScratch, peel_cast_shadows};
 use crate::config::ConfigError;
 use crate::difference::{MAX_DIFFERENCE, difference};
 use crate::filter::{CleaningConfig, FilterConfig, FilterScratch, clean, smooth_bounded};
@@ -98,6 +98,7 @@ pub struct Detector {
     state: Option<State>,
     scratch: FilterScratch,
     hysteresis: HysteresisScratch,
+    cast_shadow: CastShadowScratch,
     segmenter: Segmenter,
 }
 
@@ -110,6 +111,7 @@ impl Detector {
             state: None,
             scratch: FilterScratch::new(),
             hysteresis: HysteresisScratch::new(),
+            cast_shadow: CastShadowScratch::new(),
             segmenter: Segmenter::new(),
         })
     }
@@ -162,6 +164,7 @@ impl Detector {
             state,
             scratch,
             hysteresis,
+            cast_shadow,
             segmenter,
         } = self;
         let Some(st) = state.as_mut() else {
@@ -203,6 +206,7 @@ impl Detector {
                 &mut st.mask,
                 &mut st.peeled,
                 &cfg.cast_shadow,
+                cast_shadow,
             )?;
             let objects = segmenter.segment(&st.mask, frame, &cfg.segmentation)?;
             let objects = merge_close_objects(objects, frame, cfg.segmentation.merge_gap_px)?;
