@@ -531,8 +531,8 @@ mod tests {
             let (mut got, mut peeled) = (m.clone(), Mask::new(w, h));
             peel_cast_shadows(&f, &bg, &mut got, &mut peeled, &cfg, &mut CastShadowScratch::new()).unwrap();
             proptest::prop_assert_eq!(peeled.as_raw(), &want[..]);
-            for k in 0..n {
-                proptest::prop_assert_eq!(got.as_raw()[k], m.as_raw()[k] & (want[k] ^ 1));
+            for ((&g, &mv), &wv) in got.as_raw().iter().zip(m.as_raw()).zip(&want) {
+                proptest::prop_assert_eq!(g, mv & (wv ^ 1));
             }
         }
     }
