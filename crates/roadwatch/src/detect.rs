@@ -1,6 +1,7 @@
 //! The detection stages of one frame together (paper, steps 2, 3, 4-segmentation and 6): difference
-//! against the background, smoothing, threshold, shadow suppression, binary cleaning, connected
-//! components, then the selective background update with the final mask.
+//! against the background, smoothing, threshold, shadow suppression, binary cleaning, cast-shadow
+//! peeling, connected components, then the selective background update with the final mask (and
+//! the peeled shadows, kept at the rate on objects).
 
 use crate::background::{Background, BackgroundConfig};
 use crate::castshadow::{CastShadowConfig, CastShadowScratch, peel_cast_shadows};
@@ -142,8 +143,8 @@ impl Detector {
         self.state.as_ref().map(|s| &s.raw)
     }
 
-    /// The final foreground mask of the last frame (the one the background update used), `None`
-    /// before the first frame.
+    /// The final foreground mask of the last frame (the one the background update used, with the
+    /// peeled cast shadows besides), `None` before the first frame.
     pub fn mask(&self) -> Option<&Mask> {
         self.state.as_ref().map(|s| &s.mask)
     }
