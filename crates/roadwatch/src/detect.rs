@@ -11,7 +11,7 @@ use crate::filter::{CleaningConfig, FilterConfig, FilterScratch, clean, smooth_b
 use crate::frame::{DiffImage, FrameError, Mask, RgbFrame};
 use crate::object::DetectedObject;
 use crate::segment::{SegmentConfig, Segmenter, merge_close_objects};
-use crate::shadow::{ShadowConfig, suppress_shadows};
+use crate::shadow::{ShadowConfig, ShadowScratch, suppress_shadows_with};
 use crate::threshold::{
     HysteresisScratch, ThresholdConfig, ThresholdMethod, apply_hysteresis, apply_threshold,
     choose_threshold,
@@ -100,6 +100,7 @@ pub struct Detector {
     scratch: FilterScratch,
     hysteresis: HysteresisScratch,
     cast_shadow: CastShadowScratch,
+    shadow: ShadowScratch,
     segmenter: Segmenter,
 }
 
@@ -113,6 +114,7 @@ impl Detector {
             scratch: FilterScratch::new(),
             hysteresis: HysteresisScratch::new(),
             cast_shadow: CastShadowScratch::new(),
+            shadow: ShadowScratch::new(),
             segmenter: Segmenter::new(),
         })
     }
@@ -166,6 +168,7 @@ impl Detector {
             scratch,
             hysteresis,
             cast_shadow,
+            shadow,
             segmenter,
         } = self;
         let Some(st) = state.as_mut() else {
@@ -199,7 +202,15 @@ impl Detector {
             } else {
                 apply_threshold(&st.smoothed, t, &mut st.raw)?;
             }
-            suppress_shadows(frame, &st.bg, &st.smoothed, t, &mut st.raw, &cfg.shadow)?;
+            suppress_shadows_with(
+                frame,
+                &st.bg,
+                &st.smoothed,
+                t,
+                &mut st.raw,
+                &cfg.shadow,
+                shadow,
+            )?;
             clean(&st.raw, &mut st.mask, &cfg.cleaning, scratch)?;
             peel_cast_shadows(
                 frame,

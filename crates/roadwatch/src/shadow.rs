@@ -194,6 +194,14 @@ pub fn texture_match(
         }
     }
     let n = ((x1 - x0) * (y1 - y0)) as f32;
+    finish([sf, sb, sff, sbb, sfb], n)
+}
+
+/// The [`TextureMatch`] of the window sums `[sum F, sum B, sum F^2, sum B^2, sum FB]` (of the
+/// channel sums) over `n` samples.
+#[inline]
+fn finish(sums: [f32; 5], n: f32) -> TextureMatch {
+    let [sf, sb, sff, sbb, sfb] = sums;
     let (mf, mb) = (sf / n, sb / n);
     let vf = (sff / n - mf * mf).max(0.0);
     let vb = (sbb / n - mb * mb).max(0.0);
@@ -219,6 +227,10 @@ pub fn is_illumination_change(m: &TextureMatch, cfg: &ShadowConfig) -> bool {
 /// does nothing unless `cfg.enabled`. With [`ShadowScope::Growth`] only pixels whose `smoothed`
 /// difference is below `threshold` are tested. `frame`, `bg`, `smoothed` and `mask` must have
 /// the same size.
+///
+/// Each tested pixel gets its own [`texture_match`]: the plain reference of
+/// [`suppress_shadows_with`], which gives the same mask faster (and is what the
+/// [`Detector`](crate::detect::Detector) uses).
 pub fn suppress_shadows(
     frame: &RgbFrame,
     bg: &Background,
@@ -235,12 +247,7 @@ pub fn suppress_shadows(
     }
     let (w, h) = (mask.width() as usize, mask.height() as usize);
     let r = cfg.window_radius_px as usize;
-    // Pixels with `smoothed < limit` are tested (`>=` the threshold is a core pixel).
-    let limit: u32 = match cfg.scope {
-        ShadowScope::All => u32::MAX,
-        ShadowScope::Growth if threshold.is_nan() => 0,
-        ShadowScope::Growth => threshold.ceil().clamp(0.0, 65_536.0) as u32,
-    };
+    let limit = test_limit(threshold, cfg.scope);
     let (f, b, s) = (frame.as_raw(), bg.as_raw(), smoothed.as_raw());
     let m = mask.as_raw_mut();
     for (c, (chunk, sc)) in m.chunks_mut(CHUNK_PX).zip(s.chunks(CHUNK_PX)).enumerate() {
@@ -262,6 +269,242 @@ pub fn suppress_shadows(
             if is_illumination_change(&t, cfg) {
                 *mv = 0;
             }
+        }
+    }
+    Ok(())
+}
+
+/// Pixels with `smoothed < limit` are tested (`>=` the threshold is a core pixel).
+fn test_limit(threshold: f32, scope: ShadowScope) -> u32 {
+    match scope {
+        ShadowScope::All => u32::MAX,
+        ShadowScope::Growth if threshold.is_nan() => 0,
+        ShadowScope::Growth => threshold.ceil().clamp(0.0, 65_536.0) as u32,
+    }
+}
+
+/// Pixels of the consecutive block whose windows are summed together (one SIMD lane each).
+const LANES: usize = 8;
+/// Pixels per tile of the luminance planes (the unit they are filled in).
+const TILE_PX: usize = 16;
+/// Zero columns left of the image in the planes (at least [`MAX_WINDOW_RADIUS_PX`]).
+const PAD_LEFT: usize = 8;
+/// Zero columns right of the image: the last block's lanes may start at the last column and reach
+/// `LANES - 1 + MAX_WINDOW_RADIUS_PX` beyond it.
+const PAD_RIGHT: usize = 16;
+/// Zero rows above and below the image.
+const PAD_ROWS: usize = MAX_WINDOW_RADIUS_PX as usize;
+
+/// Buffers of [`suppress_shadows_with`], sized once per resolution: per-pixel luminance planes
+/// (`F`, `B`, `F^2`, `B^2`, `FB` of the channel sums) with a zero border, filled a tile at a time
+/// where a tested pixel's window needs them, and the frame stamp of each tile.
+#[derive(Debug, Clone, Default)]
+pub struct ShadowScratch {
+    /// Image size the planes are made for.
+    size: (usize, usize),
+    /// Row length of the planes, `width + PAD_LEFT + PAD_RIGHT`.
+    stride: usize,
+    /// The five planes, `[F, B, F^2, B^2, FB]`.
+    planes: [Vec<f32>; 5],
+    /// Per `(row, tile)`: the call whose frame the tile holds.
+    stamps: Vec<u32>,
+    /// The current call's stamp (never 0, the stamp of a tile never filled).
+    stamp: u32,
+}
+
+impl ShadowScratch {
+    /// Empty buffers (sized on first use).
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Sizes the buffers for `width x height` (zeroing them if the size changed) and starts a new
+    /// frame: every tile is stale.
+    fn start(&mut self, width: usize, height: usize) {
+        if self.size != (width, height) || self.stamps.is_empty() {
+            self.size = (width, height);
+            self.stride = width + PAD_LEFT + PAD_RIGHT;
+            let len = self.stride * (height + 2 * PAD_ROWS);
+            for p in &mut self.planes {
+                p.clear();
+                p.resize(len, 0.0);
+            }
+            self.stamps.clear();
+            self.stamps.resize(height * width.div_ceil(TILE_PX), 0);
+            self.stamp = 0;
+        }
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.stamps.fill(0);
+            self.stamp = 1;
+        }
+    }
+
+    /// Plane index of image pixel `(x, y)`.
+    #[inline]
+    fn at(&self, x: usize, y: usize) -> usize {
+        (y + PAD_ROWS) * self.stride + x + PAD_LEFT
+    }
+
+    /// Fills the tiles of rows `y0..y1` covering columns `x0..=x1` that do not hold this frame yet,
+    /// a run of consecutive stale tiles at a time.
+    fn ensure(&mut self, f: &[u8], b: &[f32], (x0, x1): (usize, usize), (y0, y1): (usize, usize)) {
+        let w = self.size.0;
+        let tiles = w.div_ceil(TILE_PX);
+        let (t0, t1) = (x0 / TILE_PX, x1 / TILE_PX + 1);
+        for y in y0..y1 {
+            let Some(st) = self.stamps.get_mut(y * tiles + t0..y * tiles + t1) else {
+                continue;
+            };
+            let mut t = 0;
+            while t < st.len() {
+                if st[t] == self.stamp {
+                    t += 1;
+                    continue;
+                }
+                let run = t;
+                while t < st.len() && st[t] != self.stamp {
+                    st[t] = self.stamp;
+                    t += 1;
+                }
+                let xa = (t0 + run) * TILE_PX;
+                let xe = ((t0 + t) * TILE_PX).min(w);
+                let (a, e) = (y * w + xa, y * w + xe);
+                let o = (y + PAD_ROWS) * self.stride + xa + PAD_LEFT;
+                let n = xe - xa;
+                let [pf, pb, pff, pbb, pfb] = &mut self.planes;
+                if let (Some(fr), Some(br), Some(pf), Some(pb), Some(pff), Some(pbb), Some(pfb)) = (
+                    f.get(3 * a..3 * e),
+                    b.get(3 * a..3 * e),
+                    pf.get_mut(o..o + n),
+                    pb.get_mut(o..o + n),
+                    pff.get_mut(o..o + n),
+                    pbb.get_mut(o..o + n),
+                    pfb.get_mut(o..o + n),
+                ) {
+                    fill_span(fr, br, [pf, pb, pff, pbb, pfb]);
+                }
+            }
+        }
+    }
+}
+
+/// The luminance planes of a run of pixels: `out[.][i]` from the pixel `f[3i..3i+3]`,
+/// `b[3i..3i+3]`, with the arithmetic of [`texture_match`] (so that the window sums are the same
+/// to the bit). Loops of run-time length, which the loop vectoriser handles (stride-3 loads
+/// included); fixed short tiles get fully unrolled to scalar code instead.
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
+fn fill_span(f: &[u8], b: &[f32], out: [&mut [f32]; 5]) {
+    let [pf, pb, pff, pbb, pfb] = out;
+    for (o, c) in pf.iter_mut().zip(f.chunks_exact(3)) {
+        *o = c[0] as f32 + c[1] as f32 + c[2] as f32;
+    }
+    for (o, c) in pb.iter_mut().zip(b.chunks_exact(3)) {
+        *o = c[0] + c[1] + c[2];
+    }
+    for (((ff, bb), fb), (&lf, &lb)) in pff
+        .iter_mut()
+        .zip(pbb.iter_mut())
+        .zip(pfb.iter_mut())
+        .zip(pf.iter().zip(pb.iter()))
+    {
+        *ff = lf * lf;
+        *bb = lb * lb;
+        *fb = lf * lb;
+    }
+}
+
+/// The window sums of the `LANES` consecutive pixels whose windows start at plane index `base`
+/// (the top-left corner of the first pixel's window), each lane summed in the order of
+/// [`texture_match`]: row by row, left to right (the zero border adds exact zeros).
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
+fn block_sums(planes: &[Vec<f32>; 5], stride: usize, base: usize, side: usize) -> [[f32; LANES]; 5] {
+    let mut acc = [[0f32; LANES]; 5];
+    for dy in 0..side {
+        let row = base + dy * stride;
+        for dx in 0..side {
+            let o = row + dx;
+            for (a, p) in acc.iter_mut().zip(planes) {
+                let Some(v) = p.get(o..).and_then(|s| s.first_chunk::<LANES>()) else {
+                    continue;
+                };
+                for (a, &v) in a.iter_mut().zip(v) {
+                    *a += v;
+                }
+            }
+        }
+    }
+    acc
+}
+
+/// [`suppress_shadows`] with reusable buffers: the same mask, faster. The luminance of the
+/// windows' pixels is computed once per frame into planes, and the windows of `LANES` consecutive
+/// pixels are summed together, one SIMD lane per pixel, in the same order as [`texture_match`]
+/// (so every sum, hence every decision, is the same to the bit).
+pub fn suppress_shadows_with(
+    frame: &RgbFrame,
+    bg: &Background,
+    smoothed: &DiffImage,
+    threshold: f32,
+    mask: &mut Mask,
+    cfg: &ShadowConfig,
+    scratch: &mut ShadowScratch,
+) -> Result<(), FrameError> {
+    check_same_size(bg.size(), frame.size())?;
+    check_same_size(bg.size(), mask.size())?;
+    check_same_size(bg.size(), smoothed.size())?;
+    if !cfg.enabled {
+        return Ok(());
+    }
+    let (w, h) = (mask.width() as usize, mask.height() as usize);
+    let r = cfg.window_radius_px as usize;
+    let side = 2 * r + 1;
+    let limit = test_limit(threshold, cfg.scope);
+    let (f, b, s) = (frame.as_raw(), bg.as_raw(), smoothed.as_raw());
+    scratch.start(w, h);
+    let m = mask.as_raw_mut();
+    for (y, (mrow, srow)) in m.chunks_exact_mut(w).zip(s.chunks_exact(w)).enumerate() {
+        let tested = |mrow: &[u8], x: usize| mrow[x] != 0 && (srow[x] as u32) < limit;
+        let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
+        let mut x = 0;
+        while x < w {
+            let end = (x + CHUNK_PX).min(w);
+            // Skip runs without a pixel to test (background, or only strong differences) a chunk
+            // at a time (the fold vectorises).
+            let any = mrow[x..end]
+                .iter()
+                .zip(&srow[x..end])
+                .fold(false, |a, (&m, &s)| a | (m != 0 && (s as u32) < limit));
+            let Some(p) = any.then(|| (x..end).find(|&i| tested(mrow, i))).flatten() else {
+                x = end;
+                continue;
+            };
+            let last = (p + LANES).min(w);
+            scratch.ensure(f, b, (p.saturating_sub(r), (last - 1 + r).min(w - 1)), (y0, y1));
+            let base = scratch.at(p, y) - r * scratch.stride - r;
+            let sums = block_sums(&scratch.planes, scratch.stride, base, side);
+            let ny = y1 - y0;
+            for q in p..last {
+                if !tested(mrow, q) {
+                    continue;
+                }
+                let l = q - p;
+                let nx = (q + r + 1).min(w) - q.saturating_sub(r);
+                let t = finish(
+                    [sums[0][l], sums[1][l], sums[2][l], sums[3][l], sums[4][l]],
+                    (nx * ny) as f32,
+                );
+                if is_illumination_change(&t, cfg) {
+                    mrow[q] = 0;
+                }
+            }
+            x = last;
         }
     }
     Ok(())
