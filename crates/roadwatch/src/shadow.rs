@@ -286,7 +286,7 @@ fn test_limit(threshold: f32, scope: ShadowScope) -> u32 {
 /// Pixels of the consecutive block whose windows are summed together (one SIMD lane each).
 const LANES: usize = 8;
 /// Pixels per tile of the luminance planes (the unit they are filled in).
-const TILE_PX: usize = 16;
+const TILE_PX: usize = 8;
 /// Zero columns left of the image in the planes (at least [`MAX_WINDOW_RADIUS_PX`]).
 const PAD_LEFT: usize = 8;
 /// Zero columns right of the image: the last block's lanes may start at the last column and reach
@@ -296,7 +296,7 @@ const PAD_RIGHT: usize = 16;
 const PAD_ROWS: usize = MAX_WINDOW_RADIUS_PX as usize;
 
 /// Buffers of [`suppress_shadows_with`], sized once per resolution: per-pixel luminance planes
-/// (`F`, `B`, `F^2`, `B^2`, `FB` of the channel sums) with a zero border, filled a tile at a time
+/// (channel sums of the frame and of the background) with a zero border, filled a tile at a time
 /// where a tested pixel's window needs them, and the frame stamp of each tile.
 #[derive(Debug, Clone, Default)]
 pub struct ShadowScratch {
@@ -304,12 +304,14 @@ pub struct ShadowScratch {
     size: (usize, usize),
     /// Row length of the planes, `width + PAD_LEFT + PAD_RIGHT`.
     stride: usize,
-    /// The five planes, `[F, B, F^2, B^2, FB]`.
-    planes: [Vec<f32>; 5],
+    /// The two planes, `[F, B]`.
+    planes: [Vec<f32>; 2],
     /// Per `(row, tile)`: the call whose frame the tile holds.
     stamps: Vec<u32>,
     /// The current call's stamp (never 0, the stamp of a tile never filled).
     stamp: u32,
+    /// One bit per pixel of the current row: whether it is tested.
+    bits: Vec<u32>,
 }
 
 impl ShadowScratch {
@@ -372,17 +374,14 @@ impl ShadowScratch {
                 let (a, e) = (y * w + xa, y * w + xe);
                 let o = (y + PAD_ROWS) * self.stride + xa + PAD_LEFT;
                 let n = xe - xa;
-                let [pf, pb, pff, pbb, pfb] = &mut self.planes;
-                if let (Some(fr), Some(br), Some(pf), Some(pb), Some(pff), Some(pbb), Some(pfb)) = (
+                let [pf, pb] = &mut self.planes;
+                if let (Some(fr), Some(br), Some(pf), Some(pb)) = (
                     f.get(3 * a..3 * e),
                     b.get(3 * a..3 * e),
                     pf.get_mut(o..o + n),
                     pb.get_mut(o..o + n),
-                    pff.get_mut(o..o + n),
-                    pbb.get_mut(o..o + n),
-                    pfb.get_mut(o..o + n),
                 ) {
-                    fill_span(fr, br, [pf, pb, pff, pbb, pfb]);
+                    fill_span(fr, br, pf, pb);
                 }
             }
         }
@@ -397,23 +396,12 @@ impl ShadowScratch {
     "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
     "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
 ))]
-fn fill_span(f: &[u8], b: &[f32], out: [&mut [f32]; 5]) {
-    let [pf, pb, pff, pbb, pfb] = out;
+fn fill_span(f: &[u8], b: &[f32], pf: &mut [f32], pb: &mut [f32]) {
     for (o, c) in pf.iter_mut().zip(f.chunks_exact(3)) {
         *o = c[0] as f32 + c[1] as f32 + c[2] as f32;
     }
     for (o, c) in pb.iter_mut().zip(b.chunks_exact(3)) {
         *o = c[0] + c[1] + c[2];
-    }
-    for (((ff, bb), fb), (&lf, &lb)) in pff
-        .iter_mut()
-        .zip(pbb.iter_mut())
-        .zip(pfb.iter_mut())
-        .zip(pf.iter().zip(pb.iter()))
-    {
-        *ff = lf * lf;
-        *bb = lb * lb;
-        *fb = lf * lb;
     }
 }
 
@@ -424,23 +412,80 @@ fn fill_span(f: &[u8], b: &[f32], out: [&mut [f32]; 5]) {
     "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
     "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
 ))]
-fn block_sums(planes: &[Vec<f32>; 5], stride: usize, base: usize, side: usize) -> [[f32; LANES]; 5] {
-    let mut acc = [[0f32; LANES]; 5];
+fn block_sums(
+    planes: &[Vec<f32>; 2],
+    stride: usize,
+    base: usize,
+    side: usize,
+) -> [[f32; LANES]; 5] {
+    let [sf, sb, sff, sbb, sfb] = &mut [[0f32; LANES]; 5];
+    let [pf, pb] = planes;
     for dy in 0..side {
         let row = base + dy * stride;
         for dx in 0..side {
             let o = row + dx;
-            for (a, p) in acc.iter_mut().zip(planes) {
-                let Some(v) = p.get(o..).and_then(|s| s.first_chunk::<LANES>()) else {
-                    continue;
-                };
-                for (a, &v) in a.iter_mut().zip(v) {
-                    *a += v;
-                }
+            let (Some(lf), Some(lb)) = (
+                pf.get(o..).and_then(|s| s.first_chunk::<LANES>()),
+                pb.get(o..).and_then(|s| s.first_chunk::<LANES>()),
+            ) else {
+                continue;
+            };
+            for l in 0..LANES {
+                let (f, b) = (lf[l], lb[l]);
+                sf[l] += f;
+                sb[l] += b;
+                sff[l] += f * f;
+                sbb[l] += b * b;
+                sfb[l] += f * b;
             }
         }
     }
-    acc
+    [*sf, *sb, *sff, *sbb, *sfb]
+}
+
+/// [`finish`] and [`is_illumination_change`] lane by lane for window sums of `n` samples (the same
+/// operations, vectorised).
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
+fn lane_changes(sums: &[[f32; LANES]; 5], n: &[f32; LANES], cfg: &ShadowConfig) -> [bool; LANES] {
+    let [sf, sb, sff, sbb, sfb] = sums;
+    let mut out = [false; LANES];
+    for l in 0..LANES {
+        let t = finish([sf[l], sb[l], sff[l], sbb[l], sfb[l]], n[l]);
+        out[l] = is_illumination_change(&t, cfg);
+    }
+    out
+}
+
+/// Sets `bits` (one per pixel, 32 a word) to whether the row's pixels are tested (foreground with
+/// `smoothed < limit`); whether any is.
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
+fn tested_bits(mrow: &[u8], srow: &[u16], limit: u32, bits: &mut [u32]) -> bool {
+    let mut any = 0u32;
+    let (mc, sc) = (mrow.chunks_exact(32), srow.chunks_exact(32));
+    let (mt, st) = (mc.remainder(), sc.remainder());
+    for ((word, m), s) in bits.iter_mut().zip(mc).zip(sc) {
+        let mut v = 0u32;
+        for (i, (&m, &s)) in m.iter().zip(s).enumerate() {
+            v |= ((m != 0 && (s as u32) < limit) as u32) << i;
+        }
+        *word = v;
+        any |= v;
+    }
+    if let Some(word) = bits.get_mut(mrow.len() / 32) {
+        let mut v = 0u32;
+        for (i, (&m, &s)) in mt.iter().zip(st).enumerate() {
+            v |= ((m != 0 && (s as u32) < limit) as u32) << i;
+        }
+        *word = v;
+        any |= v;
+    }
+    any != 0
 }
 
 /// [`suppress_shadows`] with reusable buffers: the same mask, faster. The luminance of the
@@ -469,44 +514,49 @@ pub fn suppress_shadows_with(
     let (f, b, s) = (frame.as_raw(), bg.as_raw(), smoothed.as_raw());
     scratch.start(w, h);
     let m = mask.as_raw_mut();
+    let mut bits = std::mem::take(&mut scratch.bits);
+    bits.clear();
+    bits.resize(w.div_ceil(32), 0);
     for (y, (mrow, srow)) in m.chunks_exact_mut(w).zip(s.chunks_exact(w)).enumerate() {
-        let tested = |mrow: &[u8], x: usize| mrow[x] != 0 && (srow[x] as u32) < limit;
+        if !tested_bits(mrow, srow, limit, &mut bits) {
+            continue;
+        }
+        let tested = |x: usize| bits[x / 32] >> (x % 32) & 1 != 0;
         let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
+        let ny = y1 - y0;
         let mut x = 0;
         while x < w {
-            let end = (x + CHUNK_PX).min(w);
-            // Skip runs without a pixel to test (background, or only strong differences) a chunk
-            // at a time (the fold vectorises).
-            let any = mrow[x..end]
-                .iter()
-                .zip(&srow[x..end])
-                .fold(false, |a, (&m, &s)| a | (m != 0 && (s as u32) < limit));
-            let Some(p) = any.then(|| (x..end).find(|&i| tested(mrow, i))).flatten() else {
-                x = end;
+            // The next pixel to test at or after x.
+            let word = bits[x / 32] & (u32::MAX << (x % 32));
+            if word == 0 {
+                x = (x / 32 + 1) * 32;
                 continue;
-            };
+            }
+            let p = x / 32 * 32 + word.trailing_zeros() as usize;
             let last = (p + LANES).min(w);
-            scratch.ensure(f, b, (p.saturating_sub(r), (last - 1 + r).min(w - 1)), (y0, y1));
+            scratch.ensure(
+                f,
+                b,
+                (p.saturating_sub(r), (last - 1 + r).min(w - 1)),
+                (y0, y1),
+            );
             let base = scratch.at(p, y) - r * scratch.stride - r;
+            let mut n = [1f32; LANES];
+            for (l, n) in n.iter_mut().enumerate().take(last - p) {
+                let q = p + l;
+                *n = (((q + r + 1).min(w) - q.saturating_sub(r)) * ny) as f32;
+            }
             let sums = block_sums(&scratch.planes, scratch.stride, base, side);
-            let ny = y1 - y0;
-            for q in p..last {
-                if !tested(mrow, q) {
-                    continue;
-                }
-                let l = q - p;
-                let nx = (q + r + 1).min(w) - q.saturating_sub(r);
-                let t = finish(
-                    [sums[0][l], sums[1][l], sums[2][l], sums[3][l], sums[4][l]],
-                    (nx * ny) as f32,
-                );
-                if is_illumination_change(&t, cfg) {
+            let change = lane_changes(&sums, &n, cfg);
+            for (q, &c) in (p..last).zip(&change) {
+                if c && tested(q) {
                     mrow[q] = 0;
                 }
             }
             x = last;
         }
     }
+    scratch.bits = bits;
     Ok(())
 }
 
@@ -646,7 +696,8 @@ mod tests {
     }
 
     proptest::proptest! {
-        /// The chunked scan tests exactly the weak foreground pixels, each with its own window.
+        /// The chunked scan tests exactly the weak foreground pixels, each with its own window; the
+        /// fast path ([`suppress_shadows_with`]) gives the same masks.
         #[test]
         fn chunked_scan_matches_the_per_pixel_reference(
             w in 1u32..80,
@@ -666,11 +717,33 @@ mod tests {
             let mask: Vec<u8> = (0..n).map(|_| rng.random_bool(0.7) as u8).collect();
             let sm: Vec<u16> = (0..n).map(|_| rng.random_range(20..60)).collect();
             let frame = RgbFrame::from_raw(w, h, fr).unwrap();
-            let bg = Background::from_frame(&RgbFrame::from_raw(w, h, bgf).unwrap());
+            let bg = Background::from_frame(&RgbFrame::from_raw(w, h, bgf.clone()).unwrap());
             let smoothed = DiffImage::from_raw(w, h, sm.clone()).unwrap();
             let cfg = ShadowConfig { window_radius_px: r, min_texture: 2.0, ..Default::default() };
             let mut got = Mask::from_raw(w, h, mask.clone()).unwrap();
             suppress_shadows(&frame, &bg, &smoothed, 40.0, &mut got, &cfg).unwrap();
+            // The fast path gives the same mask, with a scratch reused across sizes and frames.
+            let mut scratch = ShadowScratch::new();
+            for round in 0..3u32 {
+                let (sw, sh) = if round == 1 { (w + 3, h + 1) } else { (w, h) };
+                let sn = (sw * sh) as usize;
+                let pick = |v: &[u8], k: usize| v[k % v.len()];
+                let ff: Vec<u8> = (0..3 * sn).map(|k| pick(frame.as_raw(), k + round as usize)).collect();
+                let bf: Vec<u8> = (0..3 * sn).map(|k| pick(&bgf, k)).collect();
+                let mm: Vec<u8> = (0..sn).map(|k| mask[k % n]).collect();
+                let ss: Vec<u16> = (0..sn).map(|k| sm[k % n]).collect();
+                let f2 = RgbFrame::from_raw(sw, sh, ff).unwrap();
+                let b2 = Background::from_frame(&RgbFrame::from_raw(sw, sh, bf).unwrap());
+                let s2 = DiffImage::from_raw(sw, sh, ss).unwrap();
+                for scope in [ShadowScope::Growth, ShadowScope::All] {
+                    let c2 = ShadowConfig { scope, ..cfg.clone() };
+                    let mut reference = Mask::from_raw(sw, sh, mm.clone()).unwrap();
+                    suppress_shadows(&f2, &b2, &s2, 40.0, &mut reference, &c2).unwrap();
+                    let mut fast = Mask::from_raw(sw, sh, mm.clone()).unwrap();
+                    suppress_shadows_with(&f2, &b2, &s2, 40.0, &mut fast, &c2, &mut scratch).unwrap();
+                    proptest::prop_assert_eq!(fast.as_raw(), reference.as_raw());
+                }
+            }
             for k in 0..n {
                 let (x, y) = (k % w as usize, k / w as usize);
                 let t = texture_match(frame.as_raw(), bg.as_raw(), w as usize, h as usize, x, y, r as usize);
