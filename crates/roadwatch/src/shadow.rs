@@ -470,6 +470,11 @@ fn tested_bits(mrow: &[u8], srow: &[u16], limit: u32, bits: &mut [u32]) -> bool 
     let (mc, sc) = (mrow.chunks_exact(32), srow.chunks_exact(32));
     let (mt, st) = (mc.remainder(), sc.remainder());
     for ((word, m), s) in bits.iter_mut().zip(mc).zip(sc) {
+        // Background chunks (most) are skipped without reading `smoothed`.
+        if m.iter().fold(0u8, |a, &v| a | v) == 0 {
+            *word = 0;
+            continue;
+        }
         let mut v = 0u32;
         for (i, (&m, &s)) in m.iter().zip(s).enumerate() {
             v |= ((m != 0 && (s as u32) < limit) as u32) << i;
