@@ -297,7 +297,7 @@ const PAD_ROWS: usize = MAX_WINDOW_RADIUS_PX as usize;
 
 /// Buffers of [`suppress_shadows_with`], sized once per resolution: per-pixel luminance planes
 /// (channel sums of the frame and of the background) with a zero border, filled a tile at a time
-/// where a tested pixel's window needs them, and the frame stamp of each tile.
+/// where a tested pixel's window needs them, and per row a bit per tile filled this frame.
 #[derive(Debug, Clone, Default)]
 pub struct ShadowScratch {
     /// Image size the planes are made for.
@@ -306,12 +306,16 @@ pub struct ShadowScratch {
     stride: usize,
     /// The two planes, `[F, B]`.
     planes: [Vec<f32>; 2],
-    /// Per `(row, tile)`: the call whose frame the tile holds.
-    stamps: Vec<u32>,
-    /// The current call's stamp (never 0, the stamp of a tile never filled).
-    stamp: u32,
+    /// 64-bit words of tile bits per row, `ceil(ceil(width / TILE_PX) / 64)`.
+    words: usize,
+    /// Per row, the tiles filled for this frame (`words` words a row).
+    filled: Vec<u64>,
+    /// The tiles the current row's windows need (`words` words).
+    need: Vec<u64>,
     /// One bit per pixel of the current row: whether it is tested.
     bits: Vec<u32>,
+    /// First pixels of the current row's blocks.
+    blocks: Vec<usize>,
 }
 
 impl ShadowScratch {
@@ -321,9 +325,9 @@ impl ShadowScratch {
     }
 
     /// Sizes the buffers for `width x height` (zeroing them if the size changed) and starts a new
-    /// frame: every tile is stale.
+    /// frame: no tile is filled.
     fn start(&mut self, width: usize, height: usize) {
-        if self.size != (width, height) || self.stamps.is_empty() {
+        if self.size != (width, height) || self.planes[0].is_empty() {
             self.size = (width, height);
             self.stride = width + PAD_LEFT + PAD_RIGHT;
             let len = self.stride * (height + 2 * PAD_ROWS);
@@ -331,60 +335,65 @@ impl ShadowScratch {
                 p.clear();
                 p.resize(len, 0.0);
             }
-            self.stamps.clear();
-            self.stamps.resize(height * width.div_ceil(TILE_PX), 0);
-            self.stamp = 0;
+            self.words = width.div_ceil(TILE_PX).div_ceil(64);
+            self.need.clear();
+            self.need.resize(self.words, 0);
+            self.bits.clear();
+            self.bits.resize(width.div_ceil(32), 0);
         }
-        self.stamp = self.stamp.wrapping_add(1);
-        if self.stamp == 0 {
-            self.stamps.fill(0);
-            self.stamp = 1;
-        }
+        self.filled.clear();
+        self.filled.resize(height * self.words, 0);
     }
 
-    /// Plane index of image pixel `(x, y)`.
+    /// Marks the tiles covering columns `x0..=x1` as needed.
     #[inline]
-    fn at(&self, x: usize, y: usize) -> usize {
-        (y + PAD_ROWS) * self.stride + x + PAD_LEFT
+    fn mark(&mut self, x0: usize, x1: usize) {
+        for t in x0 / TILE_PX..=x1 / TILE_PX {
+            if let Some(w) = self.need.get_mut(t / 64) {
+                *w |= 1 << (t % 64);
+            }
+        }
     }
 
-    /// Fills the tiles of rows `y0..y1` covering columns `x0..=x1` that do not hold this frame yet,
-    /// a run of consecutive stale tiles at a time.
-    fn ensure(&mut self, f: &[u8], b: &[f32], (x0, x1): (usize, usize), (y0, y1): (usize, usize)) {
+    /// Fills the needed tiles of rows `y0..y1` that are not filled yet, a run of consecutive tiles
+    /// at a time, and clears the needed set.
+    fn ensure(&mut self, f: &[u8], b: &[f32], (y0, y1): (usize, usize)) {
         let w = self.size.0;
-        let tiles = w.div_ceil(TILE_PX);
-        let (t0, t1) = (x0 / TILE_PX, x1 / TILE_PX + 1);
         for y in y0..y1 {
-            let Some(st) = self.stamps.get_mut(y * tiles + t0..y * tiles + t1) else {
-                continue;
-            };
-            let mut t = 0;
-            while t < st.len() {
-                if st[t] == self.stamp {
-                    t += 1;
+            for k in 0..self.words {
+                let (Some(&need), Some(filled)) =
+                    (self.need.get(k), self.filled.get_mut(y * self.words + k))
+                else {
                     continue;
-                }
-                let run = t;
-                while t < st.len() && st[t] != self.stamp {
-                    st[t] = self.stamp;
-                    t += 1;
-                }
-                let xa = (t0 + run) * TILE_PX;
-                let xe = ((t0 + t) * TILE_PX).min(w);
-                let (a, e) = (y * w + xa, y * w + xe);
-                let o = (y + PAD_ROWS) * self.stride + xa + PAD_LEFT;
-                let n = xe - xa;
-                let [pf, pb] = &mut self.planes;
-                if let (Some(fr), Some(br), Some(pf), Some(pb)) = (
-                    f.get(3 * a..3 * e),
-                    b.get(3 * a..3 * e),
-                    pf.get_mut(o..o + n),
-                    pb.get_mut(o..o + n),
-                ) {
-                    fill_span(fr, br, pf, pb);
+                };
+                let mut missing = need & !*filled;
+                *filled |= missing;
+                while missing != 0 {
+                    // The lowest run of set bits.
+                    let lo = missing.trailing_zeros() as usize;
+                    let len = (!(missing >> lo)).trailing_zeros() as usize;
+                    missing &= !(u64::MAX >> (64 - len) << lo);
+                    let xa = (k * 64 + lo) * TILE_PX;
+                    let xe = ((k * 64 + lo + len) * TILE_PX).min(w);
+                    if xa >= xe {
+                        continue;
+                    }
+                    let (a, e) = (y * w + xa, y * w + xe);
+                    let o = (y + PAD_ROWS) * self.stride + xa + PAD_LEFT;
+                    let n = xe - xa;
+                    let [pf, pb] = &mut self.planes;
+                    if let (Some(fr), Some(br), Some(pf), Some(pb)) = (
+                        f.get(3 * a..3 * e),
+                        b.get(3 * a..3 * e),
+                        pf.get_mut(o..o + n),
+                        pb.get_mut(o..o + n),
+                    ) {
+                        fill_span(fr, br, pf, pb);
+                    }
                 }
             }
         }
+        self.need.fill(0);
     }
 }
 
@@ -441,6 +450,53 @@ fn block_sums(
         }
     }
     [*sf, *sb, *sff, *sbb, *sfb]
+}
+
+/// [`block_sums`] of two blocks at once (independent chains that hide the add latency).
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
+fn block_sums2(
+    planes: &[Vec<f32>; 2],
+    stride: usize,
+    (base_a, base_b): (usize, usize),
+    side: usize,
+) -> [[[f32; LANES]; 5]; 2] {
+    let [sf, sb, sff, sbb, sfb] = &mut [[0f32; LANES]; 5];
+    let [tf, tb, tff, tbb, tfb] = &mut [[0f32; LANES]; 5];
+    let [pf, pb] = planes;
+    for dy in 0..side {
+        let (ra, rb) = (base_a + dy * stride, base_b + dy * stride);
+        for dx in 0..side {
+            let (oa, ob) = (ra + dx, rb + dx);
+            let (Some(lf), Some(lb), Some(mf), Some(mb)) = (
+                pf.get(oa..).and_then(|s| s.first_chunk::<LANES>()),
+                pb.get(oa..).and_then(|s| s.first_chunk::<LANES>()),
+                pf.get(ob..).and_then(|s| s.first_chunk::<LANES>()),
+                pb.get(ob..).and_then(|s| s.first_chunk::<LANES>()),
+            ) else {
+                continue;
+            };
+            for l in 0..LANES {
+                let (f, b) = (lf[l], lb[l]);
+                sf[l] += f;
+                sb[l] += b;
+                sff[l] += f * f;
+                sbb[l] += b * b;
+                sfb[l] += f * b;
+            }
+            for l in 0..LANES {
+                let (f, b) = (mf[l], mb[l]);
+                tf[l] += f;
+                tb[l] += b;
+                tff[l] += f * f;
+                tbb[l] += b * b;
+                tfb[l] += f * b;
+            }
+        }
+    }
+    [[*sf, *sb, *sff, *sbb, *sfb], [*tf, *tb, *tff, *tbb, *tfb]]
 }
 
 /// [`finish`] and [`is_illumination_change`] lane by lane for window sums of `n` samples (the same
@@ -520,8 +576,7 @@ pub fn suppress_shadows_with(
     scratch.start(w, h);
     let m = mask.as_raw_mut();
     let mut bits = std::mem::take(&mut scratch.bits);
-    bits.clear();
-    bits.resize(w.div_ceil(32), 0);
+    let mut blocks = std::mem::take(&mut scratch.blocks);
     for (y, (mrow, srow)) in m.chunks_exact_mut(w).zip(s.chunks_exact(w)).enumerate() {
         if !tested_bits(mrow, srow, limit, &mut bits) {
             continue;
@@ -529,9 +584,10 @@ pub fn suppress_shadows_with(
         let tested = |x: usize| bits[x / 32] >> (x % 32) & 1 != 0;
         let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
         let ny = y1 - y0;
+        // The row's blocks: each starts at the next pixel to test and covers `LANES` pixels.
+        blocks.clear();
         let mut x = 0;
         while x < w {
-            // The next pixel to test at or after x.
             let word = bits[x / 32] & (u32::MAX << (x % 32));
             if word == 0 {
                 x = (x / 32 + 1) * 32;
@@ -539,29 +595,41 @@ pub fn suppress_shadows_with(
             }
             let p = x / 32 * 32 + word.trailing_zeros() as usize;
             let last = (p + LANES).min(w);
-            scratch.ensure(
-                f,
-                b,
-                (p.saturating_sub(r), (last - 1 + r).min(w - 1)),
-                (y0, y1),
-            );
-            let base = scratch.at(p, y) - r * scratch.stride - r;
-            let mut n = [1f32; LANES];
-            for (l, n) in n.iter_mut().enumerate().take(last - p) {
-                let q = p + l;
-                *n = (((q + r + 1).min(w) - q.saturating_sub(r)) * ny) as f32;
-            }
-            let sums = block_sums(&scratch.planes, scratch.stride, base, side);
-            let change = lane_changes(&sums, &n, cfg);
-            for (q, &c) in (p..last).zip(&change) {
-                if c && tested(q) {
-                    mrow[q] = 0;
+            blocks.push(p);
+            scratch.mark(p.saturating_sub(r), (last - 1 + r).min(w - 1));
+            x = last;
+        }
+        scratch.ensure(f, b, (y0, y1));
+        let (planes, stride) = (&scratch.planes, scratch.stride);
+        // Plane index of the top-left corner of the window of `(p, y)`.
+        let base = |p: usize| (y + PAD_ROWS - r) * stride + p + PAD_LEFT - r;
+        for pair in blocks.chunks(2) {
+            let sums = match *pair {
+                [a, b] => block_sums2(planes, stride, (base(a), base(b)), side),
+                [a] => {
+                    let s = block_sums(planes, stride, base(a), side);
+                    [s, s]
+                }
+                _ => continue,
+            };
+            for (&p, sums) in pair.iter().zip(&sums) {
+                let last = (p + LANES).min(w);
+                let mut n = [1f32; LANES];
+                for (l, n) in n.iter_mut().enumerate().take(last - p) {
+                    let q = p + l;
+                    *n = (((q + r + 1).min(w) - q.saturating_sub(r)) * ny) as f32;
+                }
+                let change = lane_changes(sums, &n, cfg);
+                for (q, &c) in (p..last).zip(&change) {
+                    if c && tested(q) {
+                        mrow[q] = 0;
+                    }
                 }
             }
-            x = last;
         }
     }
     scratch.bits = bits;
+    scratch.blocks = blocks;
     Ok(())
 }
 
