@@ -429,16 +429,13 @@ fn block_sums(
 ) -> [[f32; LANES]; 5] {
     let [sf, sb, sff, sbb, sfb] = &mut [[0f32; LANES]; 5];
     let [pf, pb] = planes;
+    let span = side + LANES - 1;
     for dy in 0..side {
-        let row = base + dy * stride;
-        for dx in 0..side {
-            let o = row + dx;
-            let (Some(lf), Some(lb)) = (
-                pf.get(o..).and_then(|s| s.first_chunk::<LANES>()),
-                pb.get(o..).and_then(|s| s.first_chunk::<LANES>()),
-            ) else {
-                continue;
-            };
+        let o = base + dy * stride;
+        let (Some(rf), Some(rb)) = (pf.get(o..o + span), pb.get(o..o + span)) else {
+            continue;
+        };
+        for (lf, lb) in rf.windows(LANES).zip(rb.windows(LANES)) {
             for l in 0..LANES {
                 let (f, b) = (lf[l], lb[l]);
                 sf[l] += f;
@@ -466,18 +463,19 @@ fn block_sums2(
     let [sf, sb, sff, sbb, sfb] = &mut [[0f32; LANES]; 5];
     let [tf, tb, tff, tbb, tfb] = &mut [[0f32; LANES]; 5];
     let [pf, pb] = planes;
+    let span = side + LANES - 1;
     for dy in 0..side {
-        let (ra, rb) = (base_a + dy * stride, base_b + dy * stride);
-        for dx in 0..side {
-            let (oa, ob) = (ra + dx, rb + dx);
-            let (Some(lf), Some(lb), Some(mf), Some(mb)) = (
-                pf.get(oa..).and_then(|s| s.first_chunk::<LANES>()),
-                pb.get(oa..).and_then(|s| s.first_chunk::<LANES>()),
-                pf.get(ob..).and_then(|s| s.first_chunk::<LANES>()),
-                pb.get(ob..).and_then(|s| s.first_chunk::<LANES>()),
-            ) else {
-                continue;
-            };
+        let (oa, ob) = (base_a + dy * stride, base_b + dy * stride);
+        let (Some(af), Some(ab), Some(bf), Some(bb)) = (
+            pf.get(oa..oa + span),
+            pb.get(oa..oa + span),
+            pf.get(ob..ob + span),
+            pb.get(ob..ob + span),
+        ) else {
+            continue;
+        };
+        let a = af.windows(LANES).zip(ab.windows(LANES));
+        for ((lf, lb), (mf, mb)) in a.zip(bf.windows(LANES).zip(bb.windows(LANES))) {
             for l in 0..LANES {
                 let (f, b) = (lf[l], lb[l]);
                 sf[l] += f;
@@ -531,9 +529,16 @@ fn tested_bits(mrow: &[u8], srow: &[u16], limit: u32, bits: &mut [u32]) -> bool 
             *word = 0;
             continue;
         }
+        // Flags a byte each (vectorised), packed 8 at a time by a multiplication that gathers
+        // the low bit of each byte into the top byte.
+        let mut flags = [0u8; 32];
+        for ((f, &m), &s) in flags.iter_mut().zip(m).zip(s) {
+            *f = (m != 0 && (s as u32) < limit) as u8;
+        }
         let mut v = 0u32;
-        for (i, (&m, &s)) in m.iter().zip(s).enumerate() {
-            v |= ((m != 0 && (s as u32) < limit) as u32) << i;
+        for (k, q) in flags.chunks_exact(8).enumerate() {
+            let x = q.first_chunk::<8>().map_or(0, |q| u64::from_le_bytes(*q));
+            v |= ((x.wrapping_mul(0x0102_0408_1020_4080) >> 56) as u32) << (8 * k);
         }
         *word = v;
         any |= v;
