@@ -28,6 +28,13 @@
 //! positives -24%, see [`DEFAULT_SHADOW_ENABLED`]). Removing pixels from the mask that the
 //! background update uses is not free: the running average then absorbs them at the fast rate, so
 //! any shadow pixel wrongly removed from a vehicle leaves a ghost ([`ShadowScope::All`]: F 0.632).
+//!
+//! Speed: [`suppress_shadows`] is the plain reference (one [`texture_match`] per tested pixel);
+//! [`suppress_shadows_with`], which the detector uses, gives the same masks to the bit. It fills
+//! luminance planes (zero-bordered) only for the 8-pixel tiles the windows need, then sums the
+//! windows of 8 consecutive pixels at once, one SIMD lane per pixel, each lane adding its samples
+//! in [`texture_match`]'s order (row by row, left to right; the border adds exact zeros), and
+//! evaluates the statistics and the decision lane by lane with the same operations.
 
 use crate::background::Background;
 use crate::config::{ConfigError, check_range};
@@ -575,6 +582,11 @@ pub fn suppress_shadows_with(
     }
     let (w, h) = (mask.width() as usize, mask.height() as usize);
     let r = cfg.window_radius_px as usize;
+    if w == 0 || h == 0 || r > MAX_WINDOW_RADIUS_PX as usize {
+        // Nothing to do, or a window wider than the planes' border (an unvalidated config): the
+        // per-pixel reference.
+        return suppress_shadows(frame, bg, smoothed, threshold, mask, cfg);
+    }
     let side = 2 * r + 1;
     let limit = test_limit(threshold, cfg.scope);
     let (f, b, s) = (frame.as_raw(), bg.as_raw(), smoothed.as_raw());
