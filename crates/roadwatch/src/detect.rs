@@ -212,14 +212,16 @@ impl Detector {
                 shadow,
             )?;
             clean(&st.raw, &mut st.mask, &cfg.cleaning, scratch)?;
-            peel_cast_shadows(
-                frame,
-                &st.bg,
-                &mut st.mask,
-                &mut st.peeled,
-                &cfg.cast_shadow,
-                cast_shadow,
-            )?;
+            if cfg.cast_shadow.enabled() {
+                peel_cast_shadows(
+                    frame,
+                    &st.bg,
+                    &mut st.mask,
+                    &mut st.peeled,
+                    &cfg.cast_shadow,
+                    cast_shadow,
+                )?;
+            }
             let objects = segmenter.segment(&st.mask, frame, &cfg.segmentation)?;
             let objects = merge_close_objects(objects, frame, cfg.segmentation.merge_gap_px)?;
             // The cleaned mask restricted to the kept objects: `labels != 0`.

@@ -61,9 +61,9 @@ const CHUNK_PX: usize = 32;
 /// Default: suppression on (roadwatch choice, measured on CDnet highway with the other defaults:
 /// F 0.9387 -> 0.9514, false positive rate 0.0078 -> 0.0059 (-24%), recall 0.9936 -> 0.9921; the
 /// synthetic scenes, whose roads have texture but no shadows, keep their exact counts and zero
-/// identity switches on the separated seeds 1-10. It costs about a quarter of the detection
-/// time on highway: `roadwatch eval cdnet --threads 1` detects at ~5,300 fps without it, ~3,800
-/// with it).
+/// identity switches on the separated seeds 1-10. It costs about a fifth of the detection time
+/// on highway: `roadwatch eval cdnet --threads 1` detects at ~5,500-5,700 fps without it and
+/// ~4,450 with it, on an idle 2-core machine).
 pub const DEFAULT_SHADOW_ENABLED: bool = true;
 /// Default scope of the test (roadwatch choice: the hysteresis growth, see the module doc.
 /// Measured on CDnet highway: [`ShadowScope::All`] lowers F to 0.632, as vehicle pixels removed
