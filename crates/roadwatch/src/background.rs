@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 /// Default update rate `a1` off objects, per frame, 0..=1 (paper, step 6: a fast rate away from
 /// objects lets the model follow lighting; roadwatch's value 0.15 halves a frame's weight in ~4
 /// frames. Measured with the other defaults on CDnet highway (`roadwatch eval cdnet`): F 0.9455 at
-/// 0.05, 0.9496 at 0.1, 0.9514 at 0.15, 0.9514 at 0.2, 0.941 at 0.3: a slow model lags the
+/// 0.05, 0.9496 at 0.1, 0.9514 at 0.15, 0.9514 at 0.2, 0.9465 at 0.3: a slow model lags the
 /// drifting daylight and the swaying trees, and the far end of the road, covered by vehicles most
 /// of the time, keeps stale values; too fast a model takes in the edges of vehicles the mask
 /// misses. The synthetic scenes of the tests keep exact counts and no identity switches from 0.05
