@@ -246,9 +246,7 @@ pub fn suppress_shadows(
     mask: &mut Mask,
     cfg: &ShadowConfig,
 ) -> Result<(), FrameError> {
-    check_same_size(bg.size(), frame.size())?;
-    check_same_size(bg.size(), mask.size())?;
-    check_same_size(bg.size(), smoothed.size())?;
+    check_sizes(frame, bg, smoothed, mask)?;
     if !cfg.enabled {
         return Ok(());
     }
@@ -279,6 +277,18 @@ pub fn suppress_shadows(
         }
     }
     Ok(())
+}
+
+/// The frame, smoothed difference and mask have the background's size.
+fn check_sizes(
+    frame: &RgbFrame,
+    bg: &Background,
+    smoothed: &DiffImage,
+    mask: &Mask,
+) -> Result<(), FrameError> {
+    check_same_size(bg.size(), frame.size())?;
+    check_same_size(bg.size(), mask.size())?;
+    check_same_size(bg.size(), smoothed.size())
 }
 
 /// Pixels with `smoothed < limit` are tested (`>=` the threshold is a core pixel).
@@ -421,6 +431,21 @@ fn fill_span(f: &[u8], b: &[f32], pf: &mut [f32], pb: &mut [f32]) {
     }
 }
 
+/// Adds one window row of `LANES` lanes (`lf`, `lb`: a lane's sample each) to the lane sums
+/// `[sf, sb, sff, sbb, sfb]`.
+#[inline(always)]
+fn accumulate(sums: &mut [[f32; LANES]; 5], lf: &[f32], lb: &[f32]) {
+    let [sf, sb, sff, sbb, sfb] = sums;
+    for l in 0..LANES {
+        let (f, b) = (lf[l], lb[l]);
+        sf[l] += f;
+        sb[l] += b;
+        sff[l] += f * f;
+        sbb[l] += b * b;
+        sfb[l] += f * b;
+    }
+}
+
 /// The window sums of the `LANES` consecutive pixels whose windows start at plane index `base`
 /// (the top-left corner of the first pixel's window), each lane summed in the order of
 /// [`texture_match`]: row by row, left to right (the zero border adds exact zeros).
@@ -434,7 +459,7 @@ fn block_sums(
     base: usize,
     side: usize,
 ) -> [[f32; LANES]; 5] {
-    let [sf, sb, sff, sbb, sfb] = &mut [[0f32; LANES]; 5];
+    let mut sums = [[0f32; LANES]; 5];
     let [pf, pb] = planes;
     let span = side + LANES - 1;
     for dy in 0..side {
@@ -443,17 +468,10 @@ fn block_sums(
             continue;
         };
         for (lf, lb) in rf.windows(LANES).zip(rb.windows(LANES)) {
-            for l in 0..LANES {
-                let (f, b) = (lf[l], lb[l]);
-                sf[l] += f;
-                sb[l] += b;
-                sff[l] += f * f;
-                sbb[l] += b * b;
-                sfb[l] += f * b;
-            }
+            accumulate(&mut sums, lf, lb);
         }
     }
-    [*sf, *sb, *sff, *sbb, *sfb]
+    sums
 }
 
 /// [`block_sums`] of two blocks at once (independent chains that hide the add latency).
@@ -467,8 +485,7 @@ fn block_sums2(
     (base_a, base_b): (usize, usize),
     side: usize,
 ) -> [[[f32; LANES]; 5]; 2] {
-    let [sf, sb, sff, sbb, sfb] = &mut [[0f32; LANES]; 5];
-    let [tf, tb, tff, tbb, tfb] = &mut [[0f32; LANES]; 5];
+    let [mut sa, mut sb] = [[[0f32; LANES]; 5]; 2];
     let [pf, pb] = planes;
     let span = side + LANES - 1;
     for dy in 0..side {
@@ -483,25 +500,11 @@ fn block_sums2(
         };
         let a = af.windows(LANES).zip(ab.windows(LANES));
         for ((lf, lb), (mf, mb)) in a.zip(bf.windows(LANES).zip(bb.windows(LANES))) {
-            for l in 0..LANES {
-                let (f, b) = (lf[l], lb[l]);
-                sf[l] += f;
-                sb[l] += b;
-                sff[l] += f * f;
-                sbb[l] += b * b;
-                sfb[l] += f * b;
-            }
-            for l in 0..LANES {
-                let (f, b) = (mf[l], mb[l]);
-                tf[l] += f;
-                tb[l] += b;
-                tff[l] += f * f;
-                tbb[l] += b * b;
-                tfb[l] += f * b;
-            }
+            accumulate(&mut sa, lf, lb);
+            accumulate(&mut sb, mf, mb);
         }
     }
-    [[*sf, *sb, *sff, *sbb, *sfb], [*tf, *tb, *tff, *tbb, *tfb]]
+    [sa, sb]
 }
 
 /// [`finish`] and [`is_illumination_change`] lane by lane for window sums of `n` samples (the same
@@ -574,9 +577,7 @@ pub fn suppress_shadows_with(
     cfg: &ShadowConfig,
     scratch: &mut ShadowScratch,
 ) -> Result<(), FrameError> {
-    check_same_size(bg.size(), frame.size())?;
-    check_same_size(bg.size(), mask.size())?;
-    check_same_size(bg.size(), smoothed.size())?;
+    check_sizes(frame, bg, smoothed, mask)?;
     if !cfg.enabled {
         return Ok(());
     }
