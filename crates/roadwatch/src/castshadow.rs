@@ -222,6 +222,13 @@ impl Rules {
 /// Mask bytes checked together for foreground.
 const CHUNK_PX: usize = 32;
 
+/// Moves pixel `k` from the mask `m` to the peeled mask `p`.
+#[inline(always)]
+fn peel(m: &mut [u8], p: &mut [u8], k: usize) {
+    m[k] = 0;
+    p[k] = 1;
+}
+
 /// Removes the cast shadows from `mask` (see the module doc) and marks them in `peeled` (1 =
 /// peeled, every other pixel 0); does nothing but clear `peeled` unless a direction is set.
 /// `frame`, `bg`, `mask` and `peeled` must have the same size.
@@ -278,30 +285,34 @@ pub fn peel_cast_shadows(
             busy.resize(w.div_ceil(CHUNK_PX), false);
             for t in 0..h {
                 let y = row_of(t);
-                let row = &m[y * w..(y + 1) * w];
-                for (c, chunk) in row.chunks(CHUNK_PX).enumerate() {
-                    let any = chunk.iter().fold(0u8, |a, &v| a | v) != 0;
-                    if !any && !busy[c] {
+                for (c, busy) in busy.iter_mut().enumerate() {
+                    let xs = c * CHUNK_PX..((c + 1) * CHUNK_PX).min(w);
+                    let any = m[y * w + xs.start..y * w + xs.end]
+                        .iter()
+                        .fold(0u8, |a, &v| a | v)
+                        != 0;
+                    if !any && !*busy {
                         continue;
                     }
                     let mut still = false;
-                    for (j, &v) in chunk.iter().enumerate() {
-                        let x = c * CHUNK_PX + j;
+                    for x in xs {
                         let walk = &mut walks[x];
-                        if let Some(r) = rules.step(walk, t, v != 0, || dark(y * w + x)) {
+                        let inside = m[y * w + x] != 0;
+                        if let Some(r) = rules.step(walk, t, inside, || dark(y * w + x)) {
+                            // Rows already walked (or this one): peeling cannot change the walk.
                             for q in r {
-                                p[row_of(q) * w + x] = 1;
+                                peel(m, p, row_of(q) * w + x);
                             }
                         }
                         still |= walk.phase != Phase::Outside;
                     }
-                    busy[c] = still;
+                    *busy = still;
                 }
             }
             for (x, walk) in walks.iter().enumerate() {
                 if let Phase::Dark(_) = walk.phase {
                     for q in walk.entry..h {
-                        p[row_of(q) * w + x] = 1;
+                        peel(m, p, row_of(q) * w + x);
                     }
                 }
             }
@@ -310,29 +321,27 @@ pub fn peel_cast_shadows(
             let right = cfg.direction == CastDirection::Right;
             let pos = |t: usize| if right { w - 1 - t } else { t };
             for y in 0..h {
-                let row = &m[y * w..(y + 1) * w];
-                if row.iter().fold(0u8, |a, &v| a | v) == 0 {
+                if m[y * w..(y + 1) * w].iter().fold(0u8, |a, &v| a | v) == 0 {
                     continue;
                 }
                 let mut walk = fresh;
                 for t in 0..w {
                     let x = pos(t);
-                    if let Some(r) = rules.step(&mut walk, t, row[x] != 0, || dark(y * w + x)) {
+                    let inside = m[y * w + x] != 0;
+                    if let Some(r) = rules.step(&mut walk, t, inside, || dark(y * w + x)) {
+                        // Pixels already walked (or this one).
                         for q in r {
-                            p[y * w + pos(q)] = 1;
+                            peel(m, p, y * w + pos(q));
                         }
                     }
                 }
                 if let Phase::Dark(_) = walk.phase {
                     for q in walk.entry..w {
-                        p[y * w + pos(q)] = 1;
+                        peel(m, p, y * w + pos(q));
                     }
                 }
             }
         }
-    }
-    for (mv, &pv) in m.iter_mut().zip(p.iter()) {
-        *mv &= pv ^ 1;
     }
     Ok(())
 }
