@@ -254,10 +254,10 @@ mod tests {
         RgbFrame::from_raw(w, h, vec![v; (w * h * 3) as usize]).unwrap()
     }
 
-    #[test]
-    fn finds_a_square_on_a_flat_road_and_restarts_on_resize() {
-        // No smoothing, so the thresholded block has exact edges; a 5x5 majority vote.
-        let cfg = DetectionConfig {
+    /// No smoothing, so thresholded blocks have exact edges; a fixed threshold of 40 and a majority
+    /// vote of radius `cleaning_px`.
+    fn exact_edges(cleaning_px: u32) -> DetectionConfig {
+        DetectionConfig {
             filter: FilterConfig {
                 kind: crate::filter::SmoothingFilter::None,
                 ..Default::default()
@@ -269,11 +269,16 @@ mod tests {
             },
             cleaning: CleaningConfig {
                 method: crate::filter::CleaningMethod::Majority,
-                radius_px: 2,
+                radius_px: cleaning_px,
             },
             ..Default::default()
-        };
-        let mut d = Detector::new(cfg).unwrap();
+        }
+    }
+
+    #[test]
+    fn finds_a_square_on_a_flat_road_and_restarts_on_resize() {
+        // A 5x5 majority vote.
+        let mut d = Detector::new(exact_edges(2)).unwrap();
         let road = grey(40, 30, 100);
         let first = d.detect(&road).unwrap();
         assert!(first.objects.is_empty());
@@ -313,27 +318,9 @@ mod tests {
 
     #[test]
     fn a_peeled_cast_shadow_leaves_the_objects_but_stays_in_the_update() {
-        let cfg = DetectionConfig {
-            filter: FilterConfig {
-                kind: crate::filter::SmoothingFilter::None,
-                ..Default::default()
-            },
-            threshold: ThresholdConfig {
-                method: crate::threshold::ThresholdMethod::Fixed,
-                fixed_value: 40.0,
-                hysteresis_low: 0.0,
-                ..Default::default()
-            },
-            cleaning: CleaningConfig {
-                method: crate::filter::CleaningMethod::Majority,
-                radius_px: 0,
-            },
-            cast_shadow: CastShadowConfig {
-                direction: crate::castshadow::CastDirection::Down,
-                ..Default::default()
-            },
-            ..Default::default()
-        };
+        let mut cfg = exact_edges(0);
+        cfg.threshold.hysteresis_low = 0.0;
+        cfg.cast_shadow.direction = crate::castshadow::CastDirection::Down;
         let mut d = Detector::new(cfg).unwrap();
         let road = grey(30, 30, 120);
         d.detect(&road).unwrap();
