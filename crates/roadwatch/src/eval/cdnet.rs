@@ -19,7 +19,8 @@ pub const GT_UNKNOWN: u8 = 170;
 /// Ground-truth label of a moving pixel: positive.
 pub const GT_MOTION: u8 = 255;
 
-/// The buffers given to [`Confusion::add_frame`] do not have the same length.
+/// The buffers given to [`Confusion::add_frame`] or [`ShadowScore::add_frame`] do not have the
+/// same length.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 #[error("buffer lengths differ: mask {mask}, ground truth {gt}, region of interest {roi}")]
 pub struct LengthMismatch {
@@ -29,6 +30,22 @@ pub struct LengthMismatch {
     pub gt: usize,
     /// Length of the region of interest.
     pub roi: usize,
+}
+
+impl LengthMismatch {
+    /// `Ok` when a detection of `mask` pixels, the ground truth and the region of interest have
+    /// the same length.
+    fn check(mask: usize, gt: &[u8], roi: &[u8]) -> Result<(), Self> {
+        if mask == gt.len() && mask == roi.len() {
+            Ok(())
+        } else {
+            Err(Self {
+                mask,
+                gt: gt.len(),
+                roi: roi.len(),
+            })
+        }
+    }
 }
 
 /// Pixel counts of a binary classification against ground truth.
@@ -49,13 +66,7 @@ impl Confusion {
     /// `as_raw()` of 0/1), `gt` the CDnet labels, `roi` the spatial region of interest (nonzero =
     /// scored); all three row-major with the same length.
     pub fn add_frame(&mut self, mask: &[u8], gt: &[u8], roi: &[u8]) -> Result<(), LengthMismatch> {
-        if mask.len() != gt.len() || mask.len() != roi.len() {
-            return Err(LengthMismatch {
-                mask: mask.len(),
-                gt: gt.len(),
-                roi: roi.len(),
-            });
-        }
+        LengthMismatch::check(mask.len(), gt, roi)?;
         let (mut tp, mut fp, mut fn_, mut tn) = (0u64, 0u64, 0u64, 0u64);
         for ((&m, &g), &r) in mask.iter().zip(gt).zip(roi) {
             if r == 0 {
@@ -175,13 +186,7 @@ impl ShadowScore {
         roi: &[u8],
         per_object: &mut Vec<[u64; 2]>,
     ) -> Result<(), LengthMismatch> {
-        if labels.len() != gt.len() || labels.len() != roi.len() {
-            return Err(LengthMismatch {
-                mask: labels.len(),
-                gt: gt.len(),
-                roi: roi.len(),
-            });
-        }
+        LengthMismatch::check(labels.len(), gt, roi)?;
         per_object.clear();
         per_object.resize(count as usize + 1, [0; 2]);
         for ((&l, &g), &r) in labels.iter().zip(gt).zip(roi) {
