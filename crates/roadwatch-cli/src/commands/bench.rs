@@ -181,6 +181,21 @@ fn soak(total: u64) -> Result<Exit> {
     Ok(Exit::Success)
 }
 
+/// One row of the table: workload, threads, fps, ms per frame and GA evaluations per second
+/// (`-` for workloads without the GA).
+fn row(workload: &str, threads: usize, fps: f64, ga_evals: Option<f64>) -> std::io::Result<()> {
+    let evals = ga_evals.map_or_else(|| "-".to_string(), |e| format!("{e:.0}"));
+    outln!(
+        "{:<34} {:>8} {:>10.0} {:>10.3} {:>12}",
+        workload,
+        threads,
+        fps,
+        1000.0 / fps,
+        evals
+    );
+    Ok(())
+}
+
 pub fn command(args: &BenchArgs) -> Result<Exit> {
     if let Some(total) = args.soak {
         return soak(total);
@@ -207,26 +222,17 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
         };
         for threads in [1, 2] {
             let fps = in_pool(threads, || detection_fps(&frames, total))??;
-            outln!(
-                "{:<34} {:>8} {:>10.0} {:>10.3} {:>12}",
-                format!("detection {w}x{h}"),
-                threads,
-                fps,
-                1000.0 / fps,
-                "-"
-            );
+            row(&format!("detection {w}x{h}"), threads, fps, None)?;
         }
         for (threads, overlap) in [(1, false), (2, false), (2, true)] {
             let (fps, evals, factor) = in_pool(threads, || pipeline_fps(&frames, total, overlap))??;
             let label = if overlap { " overlap" } else { "" };
-            outln!(
-                "{:<34} {:>8} {:>10.0} {:>10.3} {:>12.0}",
-                format!("pipeline {w}x{h} s=auto({factor}){label}"),
+            row(
+                &format!("pipeline {w}x{h} s=auto({factor}){label}"),
                 threads,
                 fps,
-                1000.0 / fps,
-                evals
-            );
+                Some(evals),
+            )?;
         }
     }
     let data = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data");
@@ -240,27 +246,18 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
         }
         for threads in [1, 2] {
             let fps = in_pool(threads, || detection_fps(&frames, args.frames * 4))??;
-            outln!(
-                "{:<34} {:>8} {:>10.0} {:>10.3} {:>12}",
-                "detection highway",
-                threads,
-                fps,
-                1000.0 / fps,
-                "-"
-            );
+            row("detection highway", threads, fps, None)?;
         }
         for (threads, overlap) in [(1, false), (2, false), (2, true)] {
             let (fps, evals, _) =
                 in_pool(threads, || pipeline_fps(&frames, args.frames * 4, overlap))??;
             let label = if overlap { " overlap" } else { "" };
-            outln!(
-                "{:<34} {:>8} {:>10.0} {:>10.3} {:>12.0}",
-                format!("pipeline highway{label}"),
+            row(
+                &format!("pipeline highway{label}"),
                 threads,
                 fps,
-                1000.0 / fps,
-                evals
-            );
+                Some(evals),
+            )?;
         }
         drop(frames);
         for (file, scale) in [
@@ -284,14 +281,12 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
             for (threads, overlap) in rows {
                 let (fps, factor) = in_pool(threads, || e2e_fps(&path, scale, overlap))??;
                 let label = if overlap { " overlap" } else { "" };
-                outln!(
-                    "{:<34} {:>8} {:>10.0} {:>10.3} {:>12}",
-                    format!("e2e {file} s={scale_label}({factor}){label}"),
+                row(
+                    &format!("e2e {file} s={scale_label}({factor}){label}"),
                     threads,
                     fps,
-                    1000.0 / fps,
-                    "-"
-                );
+                    None,
+                )?;
             }
         }
         let path = std::path::Path::new(data)
@@ -299,14 +294,7 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
             .join("highway_1080p_high.mp4");
         if path.exists() {
             let fps = decode_fps(&path)?;
-            outln!(
-                "{:<34} {:>8} {:>10.0} {:>10.3} {:>12}",
-                "decode only highway_1080p_high.mp4",
-                1,
-                fps,
-                1000.0 / fps,
-                "-"
-            );
+            row("decode only highway_1080p_high.mp4", 1, fps, None)?;
         }
     } else {
         outln!(
