@@ -1,5 +1,11 @@
 //! ChangeDetection.net 2014 sequence folders: `input/in000001.jpg`, `groundtruth/gt000001.png`,
 //! `ROI.bmp`, `temporalROI.txt` (the first and last scored frame, 1-based).
+//!
+//! The same layout with other numbering and formats is read too: SBI 2015 as published beside
+//! FgSegNet numbers its frames from 0 and stores PNG (`input/in000000.png`, `groundtruth/gt000000.png`,
+//! `temporalROI.txt` = `0 440` for 440 frames). Frame numbers here are the numbers in the file
+//! names; the first input file found fixes the first number and the extension, and the scored range
+//! is the temporal ROI cut to the frames present.
 
 use image::ImageReader;
 use roadwatch::{Mask, Plane, RgbFrame};
@@ -81,8 +87,35 @@ pub struct CdnetSequence {
     dir: PathBuf,
     name: String,
     roi: Plane<u8>,
+    /// Number of the first input file (1 in CDnet, 0 in SBI).
+    first_frame: u32,
+    /// Extension of the input files (`jpg` in CDnet, `png` in SBI).
+    input_ext: &'static str,
     first_scored: u32,
     last_scored: u32,
+}
+
+/// Input extensions tried, in order.
+const INPUT_EXTENSIONS: [&str; 2] = ["jpg", "png"];
+
+/// The first and last frame numbers and the extension of `input/in%06d.EXT`: the first number is
+/// 0 or 1, the frames run on without a gap.
+fn input_frames(input: &Path) -> Result<(u32, u32, &'static str), CdnetError> {
+    let path = |i: u32, ext: &str| input.join(format!("in{i:06}.{ext}"));
+    for ext in INPUT_EXTENSIONS {
+        for first in [0, 1] {
+            if path(first, ext).is_file() {
+                let mut last = first;
+                while path(last + 1, ext).is_file() {
+                    last += 1;
+                }
+                return Ok((first, last, ext));
+            }
+        }
+    }
+    Err(CdnetError::Missing {
+        path: input.join("in000001.jpg"),
+    })
 }
 
 impl CdnetSequence {
@@ -109,6 +142,7 @@ impl CdnetSequence {
                 why: format!("expected two frame numbers, found {text:?}"),
             });
         };
+        let (first_frame, last_frame, input_ext) = input_frames(&dir.join("input"))?;
         let roi = read_gray_image(&dir.join("ROI.bmp"))?;
         let name = dir
             .canonicalize()
@@ -119,8 +153,10 @@ impl CdnetSequence {
             dir: dir.to_path_buf(),
             name,
             roi,
-            first_scored,
-            last_scored,
+            first_frame,
+            input_ext,
+            first_scored: first_scored.max(first_frame),
+            last_scored: last_scored.min(last_frame),
         })
     }
 
@@ -134,27 +170,28 @@ impl CdnetSequence {
         &self.roi
     }
 
-    /// The last frame number to process (the last scored one), 1-based.
-    pub fn last_frame(&self) -> u32 {
-        self.last_scored
+    /// The frame numbers to process: from the first input file to the last scored frame.
+    pub fn frames(&self) -> std::ops::RangeInclusive<u32> {
+        self.first_frame..=self.last_scored
     }
 
-    /// Whether frame `index` (1-based) is inside the temporal ROI.
+    /// Whether frame `index` (its file number) is inside the temporal ROI.
     pub fn is_scored(&self, index: u32) -> bool {
         (self.first_scored..=self.last_scored).contains(&index)
     }
 
-    /// The scored frame numbers, 1-based.
+    /// The scored frame numbers (file numbers).
     pub fn scored_frames(&self) -> std::ops::RangeInclusive<u32> {
         self.first_scored..=self.last_scored
     }
 
-    /// Input frame `index` (1-based).
+    /// Input frame `index` (its file number).
     pub fn input(&self, index: u32) -> Result<RgbFrame, CdnetError> {
-        read_rgb_image(&self.dir.join("input").join(format!("in{index:06}.jpg")))
+        let name = format!("in{index:06}.{}", self.input_ext);
+        read_rgb_image(&self.dir.join("input").join(name))
     }
 
-    /// Ground-truth labels of frame `index` (1-based): 0, 50, 85, 170, 255.
+    /// Ground-truth labels of frame `index` (its file number): 0, 50, 85, 170, 255.
     pub fn ground_truth(&self, index: u32) -> Result<Plane<u8>, CdnetError> {
         read_gray_image(
             &self
@@ -162,5 +199,59 @@ impl CdnetSequence {
                 .join("groundtruth")
                 .join(format!("gt{index:06}.png")),
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A sequence folder with `n` frames numbered from `first`, in `ext`, and the temporal ROI `troi`.
+    fn folder(first: u32, n: u32, ext: &str, troi: &str) -> tempfile::TempDir {
+        let dir = tempfile::tempdir().expect("tempdir");
+        for sub in ["input", "groundtruth"] {
+            std::fs::create_dir(dir.path().join(sub)).expect("mkdir");
+        }
+        let img = image::RgbImage::from_pixel(4, 3, image::Rgb([9, 8, 7]));
+        for i in first..first + n {
+            img.save(dir.path().join(format!("input/in{i:06}.{ext}")))
+                .expect("frame");
+            image::GrayImage::from_pixel(4, 3, image::Luma([255]))
+                .save(dir.path().join(format!("groundtruth/gt{i:06}.png")))
+                .expect("gt");
+        }
+        image::GrayImage::from_pixel(4, 3, image::Luma([255]))
+            .save(dir.path().join("ROI.bmp"))
+            .expect("roi");
+        std::fs::write(dir.path().join("temporalROI.txt"), troi).expect("troi");
+        dir
+    }
+
+    #[test]
+    fn cdnet_layout_is_one_based_jpeg() {
+        let dir = folder(1, 5, "jpg", "3 5");
+        let seq = CdnetSequence::open(dir.path()).expect("opens");
+        assert_eq!(seq.frames(), 1..=5);
+        assert_eq!(seq.scored_frames(), 3..=5);
+        assert!(!seq.is_scored(2));
+        assert_eq!(seq.input(1).expect("frame 1").size(), (4, 3));
+    }
+
+    #[test]
+    fn sbi_layout_is_zero_based_png_and_the_scored_range_is_cut_to_the_files() {
+        // SBI writes `0 440` for frames 0..=439.
+        let dir = folder(0, 4, "png", "0 4");
+        let seq = CdnetSequence::open(dir.path()).expect("opens");
+        assert_eq!(seq.frames(), 0..=3);
+        assert_eq!(seq.scored_frames(), 0..=3);
+        assert_eq!(seq.input(0).expect("frame 0").as_raw()[..3], [9, 8, 7]);
+        assert_eq!(seq.ground_truth(3).expect("gt 3").as_raw()[0], 255);
+    }
+
+    #[test]
+    fn a_folder_without_input_frames_names_the_first_expected_file() {
+        let dir = folder(1, 0, "jpg", "1 2");
+        let err = CdnetSequence::open(dir.path()).expect_err("no frames");
+        assert!(err.to_string().contains("in000001.jpg"), "{err}");
     }
 }

@@ -78,8 +78,7 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
             }
         } else {
             let mut detector = Detector::new(config.detection()).exit(Exit::Usage)?;
-            let last = seq.last_frame();
-            for index in 1..=last {
+            for index in seq.frames() {
                 let frame = seq.input(index).exit(Exit::Input)?;
                 let t0 = std::time::Instant::now();
                 let det = detector.detect(&frame).exit(Exit::Input)?;
