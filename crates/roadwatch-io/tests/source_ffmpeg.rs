@@ -138,3 +138,55 @@ fn dropping_an_unfinished_source_kills_ffmpeg() {
     assert!(src.next_frame().unwrap().is_some());
     drop(src); // must return promptly (the child is killed, not waited for to the end)
 }
+
+/// An AVI with B-frames, whose packets carry no pts (as in `highway_bgslibrary.avi`): frame times
+/// come from the decoder, in order, one frame period apart (issue 9: the sorted packet list once
+/// put frame 561 of such a file 19 s before frame 560).
+#[test]
+fn avi_whose_packets_carry_no_pts_gets_increasing_frame_times() {
+    if !ffmpeg_or_skip() {
+        return;
+    }
+    let programs = FfmpegPrograms::from_env();
+    let dir = tempfile::tempdir().unwrap();
+    let avi = dir.path().join("bframes.avi");
+    let status = Command::new(&programs.ffmpeg)
+        .args(["-nostdin", "-v", "error", "-f", "lavfi", "-i"])
+        .arg("testsrc=size=160x120:rate=30")
+        .args(["-frames:v", "90", "-c:v", "mpeg4", "-bf", "2", "-q:v", "5"])
+        .arg(&avi)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    // The precondition: some packets of the file have no pts.
+    let listing = Command::new(&programs.ffprobe)
+        .args([
+            "-v",
+            "error",
+            "-show_entries",
+            "packet=pts_time",
+            "-of",
+            "csv=p=0",
+        ])
+        .arg(&avi)
+        .output()
+        .unwrap();
+    let listing = String::from_utf8_lossy(&listing.stdout);
+    assert!(
+        listing
+            .lines()
+            .any(|l| l.trim().trim_end_matches(',') == "N/A"),
+        "expected packets without pts: {listing}"
+    );
+    let mut src = FfmpegSource::open(&avi.to_string_lossy()).unwrap();
+    let mut pts = Vec::new();
+    while let Some(frame) = src.next_frame().unwrap() {
+        assert_eq!(frame.meta.index, pts.len() as u64);
+        pts.push(frame.meta.pts_seconds);
+    }
+    assert_eq!(pts.len(), 90);
+    for (i, p) in pts.iter().enumerate() {
+        let want = i as f64 / 30.0;
+        assert!((p - want).abs() < 1e-6, "frame {i}: pts {p}, want {want}");
+    }
+}

@@ -2,16 +2,19 @@
 //! V4L2 cameras (`/dev/video*`).
 //!
 //! `ffprobe` gives the size and rate of the first video stream; `ffmpeg` decodes it to raw `rgb24`
-//! over a pipe (`-vsync passthrough`, so frames are neither duplicated nor dropped). Timestamps: for
-//! files, `ffprobe` lists the packet presentation times once at open (demuxing only, no decoding);
-//! sorted, they are the frames' times in presentation order, shifted so the first frame is at 0. For
-//! live inputs (URLs, devices) and where the listing runs short, pts = index / fps (30 fps when the
-//! stream has no rate). The program names can be overridden with the environment variables
+//! over a pipe (`-vsync passthrough`, so frames are neither duplicated nor dropped). Timestamps come
+//! from the decoder's own output: ffmpeg's `showinfo` filter logs each decoded frame's presentation
+//! time on stderr as the frame goes to the pipe, and the frame's pts is that time less the first
+//! frame's. Where a frame has none, or where it would not come after the previous frame's, it is the
+//! previous frame's plus 1 / fps (30 fps when the stream has no rate), so times always increase.
+//! (Packets of AVI files carry no pts at all: listing the packets' times and sorting them, as
+//! roadwatch once did, put frame 561 of such a file 19 s before frame 560.) The program names can be overridden with the environment variables
 //! [`ENV_FFMPEG`] and [`ENV_FFPROBE`].
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdout, Command, Stdio};
+use std::sync::mpsc::{Receiver, Sender, channel};
 use std::thread::JoinHandle;
 
 use roadwatch::{FrameMeta, RgbFrame};
@@ -123,9 +126,11 @@ pub struct FfmpegSource {
     child: Child,
     stdout: ChildStdout,
     stderr: Option<JoinHandle<String>>,
-    /// Packet presentation times in seconds, sorted, from the first (files only).
-    pts: Vec<f64>,
-    fps: f64,
+    /// Each decoded frame's presentation time in seconds, as ffmpeg logs it (`None`: no pts).
+    frame_times: Receiver<Option<f64>>,
+    /// False once a frame's time did not come within [`LOG_WAIT`]: frame periods from then on.
+    log_usable: bool,
+    clock: FrameClock,
     index: u64,
     done: bool,
 }
@@ -143,7 +148,6 @@ impl FfmpegSource {
     /// program cannot be found, [`DecodeError::Ffmpeg`] when `ffprobe` fails (unknown format, no video
     /// stream...), [`DecodeError::Unsupported`] for a size outside `1..=MAX_FRAME_SIDE_PX`.
     pub fn open_with(input: &str, programs: &FfmpegPrograms) -> Result<Self, DecodeError> {
-        let live = is_stream_input(input) && !input.starts_with("file://");
         if !is_stream_input(input) {
             std::fs::metadata(input).map_err(|e| DecodeError::io(input, e))?;
         }
@@ -196,26 +200,23 @@ impl FfmpegSource {
             .and_then(|n| n.as_str())
             .and_then(|n| n.parse::<u64>().ok())
             .filter(|&n| n > 0);
-        let mut pts = Vec::new();
-        if !live {
-            let list = run_ffprobe(
-                &ffprobe,
-                input,
-                &["-show_entries", "packet=pts_time", "-of", "csv=p=0"],
-            )?;
-            pts = list
-                .lines()
-                .filter_map(|l| l.trim().trim_end_matches(',').parse::<f64>().ok())
-                .collect();
-            pts.sort_by(f64::total_cmp);
-        }
         let mut child = Command::new(&ffmpeg)
-            .args(["-nostdin", "-v", "error", "-i", input])
+            .args([
+                "-nostdin",
+                "-hide_banner",
+                "-nostats",
+                "-loglevel",
+                "level+info",
+                "-i",
+                input,
+            ])
             .args([
                 "-map",
                 "0:v:0",
                 "-vsync",
                 "passthrough",
+                "-vf",
+                "showinfo=checksum=0",
                 "-f",
                 "rawvideo",
                 "-pix_fmt",
@@ -237,7 +238,7 @@ impl FfmpegSource {
                     }
                 }
             })?;
-        let (Some(stdout), Some(mut err)) = (child.stdout.take(), child.stderr.take()) else {
+        let (Some(stdout), Some(err)) = (child.stdout.take(), child.stderr.take()) else {
             let _ = child.kill();
             let _ = child.wait();
             return Err(DecodeError::Ffmpeg {
@@ -246,19 +247,8 @@ impl FfmpegSource {
                 why: "no pipes".into(),
             });
         };
-        let stderr = std::thread::spawn(move || {
-            let mut all = Vec::new();
-            let mut chunk = [0u8; 4096];
-            while let Ok(n) = err.read(&mut chunk) {
-                if n == 0 {
-                    break;
-                }
-                if all.len() < MAX_STDERR_BYTES {
-                    all.extend_from_slice(&chunk[..n.min(MAX_STDERR_BYTES - all.len())]);
-                }
-            }
-            String::from_utf8_lossy(&all).trim().to_owned()
-        });
+        let (times, frame_times) = channel();
+        let stderr = std::thread::spawn(move || read_log(err, &times));
         Ok(Self {
             info: SourceInfo {
                 path: input.into(),
@@ -271,8 +261,9 @@ impl FfmpegSource {
             child,
             stdout,
             stderr: Some(stderr),
-            pts,
-            fps: fps.unwrap_or(DEFAULT_IMAGE_FPS),
+            frame_times,
+            log_usable: true,
+            clock: FrameClock::new(fps.unwrap_or(DEFAULT_IMAGE_FPS)),
             index: 0,
             done: false,
         })
@@ -303,6 +294,134 @@ impl FfmpegSource {
         }
         Ok(())
     }
+}
+
+impl FfmpegSource {
+    /// The pts of the frame just read: its logged time less the first frame's, or the previous
+    /// pts plus one frame period where it has none or would not increase (module documentation).
+    fn next_pts(&mut self) -> f64 {
+        // ffmpeg logs a frame before writing it, so its time is normally waiting already; the
+        // bound only keeps an ffmpeg that logs no frames (another log format) from blocking.
+        let logged = if self.log_usable {
+            match self.frame_times.recv_timeout(LOG_WAIT) {
+                Ok(t) => t,
+                Err(_) => {
+                    self.log_usable = false;
+                    None
+                }
+            }
+        } else {
+            None
+        };
+        self.clock.next(logged)
+    }
+}
+
+/// Turns the logged frame times into increasing pts from 0 (module documentation).
+#[derive(Debug, Clone, Copy)]
+struct FrameClock {
+    /// Seconds per frame, for frames without a usable time.
+    period: f64,
+    /// The first frame's logged time (or 0), and the last pts handed out.
+    first: Option<f64>,
+    last: Option<f64>,
+}
+
+impl FrameClock {
+    fn new(fps: f64) -> Self {
+        Self {
+            period: 1.0 / fps,
+            first: None,
+            last: None,
+        }
+    }
+
+    /// The next frame's pts, given its logged time.
+    fn next(&mut self, logged: Option<f64>) -> f64 {
+        let first = *self.first.get_or_insert(logged.unwrap_or(0.0));
+        let pts = match (logged.map(|t| t - first), self.last) {
+            (Some(t), Some(last)) if t > last => t,
+            (Some(t), None) => t,
+            (_, Some(last)) => last + self.period,
+            (None, None) => 0.0,
+        };
+        self.last = Some(pts);
+        pts
+    }
+}
+
+/// How long a frame's logged time is waited for after its pixels arrived.
+const LOG_WAIT: std::time::Duration = std::time::Duration::from_secs(5);
+
+/// Reads ffmpeg's log: sends the time of each frame that `showinfo` reports (in order), and returns
+/// the error lines (at most [`MAX_STDERR_BYTES`]) for messages.
+fn read_log(err: impl Read, times: &Sender<Option<f64>>) -> String {
+    use std::io::BufRead;
+    let mut errors = String::new();
+    let mut time_base = None;
+    for line in std::io::BufReader::new(err).split(b'\n') {
+        let Ok(line) = line else { break };
+        let line = String::from_utf8_lossy(&line);
+        match showinfo_line(&line) {
+            Some(Showinfo::TimeBase(tb)) => time_base = tb,
+            Some(Showinfo::Frame(pts)) => {
+                let time = pts
+                    .zip(time_base)
+                    .map(|(p, (num, den))| p as f64 * num / den);
+                // The receiver is gone once the source is dropped; the log is still drained.
+                let _ = times.send(time);
+            }
+            None => {
+                if let Some(message) = error_line(&line)
+                    && errors.len() < MAX_STDERR_BYTES
+                {
+                    errors.push_str(message);
+                    errors.push('\n');
+                    errors.truncate(MAX_STDERR_BYTES);
+                }
+            }
+        }
+    }
+    errors.trim().to_owned()
+}
+
+/// What a line of the `showinfo` filter says.
+#[derive(Debug, PartialEq)]
+enum Showinfo {
+    /// `config in time_base: NUM/DEN`: the unit of the frames' pts (`None` if unusable).
+    TimeBase(Option<(f64, f64)>),
+    /// `n: 12 pts: 15 ...`: a frame and its pts in time-base units (`None` for `NOPTS`).
+    Frame(Option<i64>),
+}
+
+/// Parses a `showinfo` line (the integer pts, not the rounded `pts_time`, which keeps only six
+/// digits: 10 s steps after a month); `None` for any other line.
+fn showinfo_line(line: &str) -> Option<Showinfo> {
+    if !line.contains("Parsed_showinfo") {
+        return None;
+    }
+    if let Some(i) = line.find("config in time_base:") {
+        let rest = line[i + "config in time_base:".len()..].trim_start();
+        let rate = rest.split([',', ' ']).next().unwrap_or("");
+        let tb = rate.split_once('/').and_then(|(n, d)| {
+            let (n, d): (f64, f64) = (n.parse().ok()?, d.parse().ok()?);
+            (n > 0.0 && d > 0.0).then_some((n, d))
+        });
+        return Some(Showinfo::TimeBase(tb));
+    }
+    let frame = line.find("] n:").or_else(|| line.find(" n:"))?;
+    let rest = &line[frame..];
+    let pts = rest[rest.find(" pts:")? + " pts:".len()..].trim_start();
+    let value = pts.split_whitespace().next().unwrap_or("");
+    Some(Showinfo::Frame(value.parse::<i64>().ok()))
+}
+
+/// The message of an error line of a `-loglevel level+...` log (`[error] ...`, `[fatal] ...`,
+/// `[panic] ...`, possibly after a `[component @ 0x..]` prefix).
+fn error_line(line: &str) -> Option<&str> {
+    ["[error] ", "[fatal] ", "[panic] "]
+        .iter()
+        .find_map(|tag| line.find(tag).map(|i| line[i + tag.len()..].trim_end()))
 }
 
 impl FrameSource for FfmpegSource {
@@ -345,10 +464,7 @@ impl FrameSource for FfmpegSource {
         }
         let index = self.index;
         self.index += 1;
-        let pts_seconds = match (self.pts.get(index as usize), self.pts.first()) {
-            (Some(p), Some(first)) => p - first,
-            _ => index as f64 / self.fps,
-        };
+        let pts_seconds = self.next_pts();
         Ok(Some(SourceFrame {
             meta: FrameMeta { index, pts_seconds },
             image,
@@ -370,6 +486,73 @@ impl Drop for FfmpegSource {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn showinfo_lines_give_time_bases_and_frame_pts() {
+        let frame = "[Parsed_showinfo_0 @ 0x55] [info] n: 279 pts:    282 pts_time:4.69998 pos:   487554 fmt:yuv420p";
+        assert_eq!(showinfo_line(frame), Some(Showinfo::Frame(Some(282))));
+        let none =
+            "[Parsed_showinfo_0 @ 0x55] [info] n:   3 pts:NOPTS pts_time:NOPTS pos: 1 fmt:yuv420p";
+        assert_eq!(showinfo_line(none), Some(Showinfo::Frame(None)));
+        let config = "[Parsed_showinfo_0 @ 0x55] [info] config in time_base: 3579125/214748359, frame_rate: 214748359/3579125";
+        assert_eq!(
+            showinfo_line(config),
+            Some(Showinfo::TimeBase(Some((3579125.0, 214748359.0))))
+        );
+        let out = "[Parsed_showinfo_0 @ 0x55] [info] config out time_base: 0/0, frame_rate: 0/0";
+        assert_eq!(showinfo_line(out), None);
+        let colour = "[Parsed_showinfo_0 @ 0x55] [info] color_range:unknown color_space:unknown";
+        assert_eq!(showinfo_line(colour), None);
+        assert_eq!(showinfo_line("[info] Stream mapping:"), None);
+    }
+
+    #[test]
+    fn the_log_becomes_frame_times_in_seconds_and_error_messages() {
+        let log = "[Parsed_showinfo_0 @ 0x5] [info] config in time_base: 1/90000, frame_rate: 25/1\n\
+                   [Parsed_showinfo_0 @ 0x5] [info] n:   0 pts:  90000 pts_time:1 pos: 1\n\
+                   [h264 @ 0x6] [error] concealing 12 errors\n\
+                   [Parsed_showinfo_0 @ 0x5] [info] n:   1 pts:NOPTS pts_time:NOPTS pos: 2\n\
+                   [Parsed_showinfo_0 @ 0x5] [info] n:   2 pts:  97200 pts_time:1.08 pos: 3\n";
+        let (tx, rx) = channel();
+        let errors = read_log(log.as_bytes(), &tx);
+        drop(tx);
+        let times: Vec<Option<f64>> = rx.iter().collect();
+        assert_eq!(times, vec![Some(1.0), None, Some(1.08)]);
+        assert_eq!(errors, "concealing 12 errors");
+    }
+
+    #[test]
+    fn only_error_lines_are_kept_for_messages() {
+        assert_eq!(
+            error_line("[mpeg4 @ 0x1] [error] ac-tex damaged at 3 4"),
+            Some("ac-tex damaged at 3 4")
+        );
+        assert_eq!(error_line("[fatal] no such file"), Some("no such file"));
+        assert_eq!(error_line("[warning] -vsync is deprecated"), None);
+        assert_eq!(error_line("[info] Output #0, rawvideo"), None);
+    }
+
+    #[test]
+    fn frame_times_start_at_zero_and_always_increase() {
+        let mut clock = FrameClock::new(10.0);
+        let logged = [
+            Some(5.0),
+            Some(5.1),
+            None,
+            Some(5.3),
+            Some(5.25),
+            Some(5.0),
+            Some(9.0),
+        ];
+        let pts: Vec<f64> = logged.iter().map(|&t| clock.next(t)).collect();
+        let want = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 4.0];
+        for (i, (p, w)) in pts.iter().zip(want).enumerate() {
+            assert!((p - w).abs() < 1e-9, "frame {i}: {p} not {w} ({pts:?})");
+        }
+        let mut none = FrameClock::new(25.0);
+        let pts: Vec<f64> = (0..3).map(|_| none.next(None)).collect();
+        assert_eq!(pts, vec![0.0, 0.04, 0.08]);
+    }
 
     #[test]
     fn rates_parse() {
