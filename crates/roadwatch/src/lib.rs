@@ -18,6 +18,7 @@
 #![deny(missing_docs)]
 
 pub mod background;
+pub mod bootstrap;
 pub mod castshadow;
 pub mod config;
 pub mod count;
@@ -35,6 +36,7 @@ pub mod report;
 pub mod resample;
 pub mod segment;
 pub mod shadow;
+pub mod softshadow;
 pub mod threshold;
 pub mod track;
 

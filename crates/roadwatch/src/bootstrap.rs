@@ -1,0 +1,206 @@
+//! Background bootstrapping (roadwatch's addition to step 6): the first background is the
+//! per-value temporal median of the first frames, not the first frame.
+//!
+//! The paper copies the first frame into the background. A camera started in traffic (a busy road
+//! is never empty, a restart after a reconnect, a queue at a light) then carries the first frame's
+//! vehicles in its background: their pixels differ from every later frame, are foreground, update
+//! at the slow rate on objects and stay as *ghosts* for minutes, each a phantom object and track.
+//! A vehicle covers a given pixel for a small part of any few seconds of moving traffic, so the
+//! median over samples taken across those seconds is the road.
+//!
+//! [`MedianBootstrap`] keeps up to `samples` frames (one every `stride` frames) as bytes, value
+//! after value (`[value][sample]`, so that one value's samples are contiguous). The detector
+//! replaces its background with the median of the samples so far when their count reaches 1, 2,
+//! 4, 8, ... and the last sample ([`MedianBootstrap::reseeds_at`]), and runs the selective update
+//! as usual between those points: the first frames are processed against a median of few samples,
+//! and from the last sample on against the median of all of them. Memory: `samples` bytes per
+//! value while bootstrapping (31 x 230 KB = 7 MB at 320x240), freed at the end.
+
+use crate::frame::{FrameError, RgbFrame, check_same_size};
+
+/// Tracks the samples of the bootstrap and computes their per-value median.
+#[derive(Debug, Clone)]
+pub struct MedianBootstrap {
+    /// Samples kept at most.
+    capacity: usize,
+    /// Samples kept so far.
+    count: usize,
+    /// Frame size the samples have.
+    size: (u32, u32),
+    /// `[value][sample]`: `capacity` bytes per value.
+    samples: Vec<u8>,
+    /// One value's samples, for selection.
+    scratch: Vec<u8>,
+}
+
+impl MedianBootstrap {
+    /// Room for `capacity` samples (at least 1) of frames of `size`.
+    pub fn new(capacity: u32, size: (u32, u32)) -> Self {
+        let capacity = capacity.max(1) as usize;
+        let values = size.0 as usize * size.1 as usize * 3;
+        Self {
+            capacity,
+            count: 0,
+            size,
+            samples: vec![0; values * capacity],
+            scratch: Vec::with_capacity(capacity),
+        }
+    }
+
+    /// Samples kept so far.
+    pub fn count(&self) -> usize {
+        self.count
+    }
+
+    /// Whether every sample has been taken.
+    pub fn is_full(&self) -> bool {
+        self.count == self.capacity
+    }
+
+    /// Whether the background is replaced by the median once `count` samples are kept: at 1, 2,
+    /// 4, 8, ... and at the last sample.
+    pub fn reseeds_at(&self, count: usize) -> bool {
+        count > 0 && (count.is_power_of_two() || count == self.capacity)
+    }
+
+    /// Keeps `frame` as the next sample; does nothing once full.
+    pub fn push(&mut self, frame: &RgbFrame) -> Result<(), FrameError> {
+        check_same_size(self.size, frame.size())?;
+        if self.is_full() {
+            return Ok(());
+        }
+        let k = self.count;
+        for (slot, &v) in self
+            .samples
+            .chunks_exact_mut(self.capacity)
+            .zip(frame.as_raw())
+        {
+            slot[k] = v;
+        }
+        self.count += 1;
+        Ok(())
+    }
+
+    /// Writes the median of the samples so far into `out` (one `f32` per value, the background's
+    /// layout): the middle sample for an odd count, the mean of the two middle ones for an even
+    /// count. `out` must hold one value per sample value; nothing is written before the first
+    /// sample.
+    pub fn median_into(&mut self, out: &mut [f32]) -> Result<(), FrameError> {
+        let n = self.count;
+        if out.len() * self.capacity != self.samples.len() {
+            return Err(FrameError::BadLength {
+                width: self.size.0,
+                height: self.size.1,
+                channels: 3,
+                len: out.len(),
+            });
+        }
+        if n == 0 {
+            return Ok(());
+        }
+        let mid = n / 2;
+        for (o, slot) in out.iter_mut().zip(self.samples.chunks_exact(self.capacity)) {
+            self.scratch.clear();
+            self.scratch.extend_from_slice(&slot[..n]);
+            let (lower, &mut upper, _) = self.scratch.select_nth_unstable(mid);
+            *o = if n % 2 == 1 {
+                f32::from(upper)
+            } else {
+                // The largest value below the middle is the other middle sample.
+                let below = lower.iter().copied().max().unwrap_or(upper);
+                (f32::from(below) + f32::from(upper)) * 0.5
+            };
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn frame(w: u32, h: u32, data: Vec<u8>) -> RgbFrame {
+        RgbFrame::from_raw(w, h, data).unwrap()
+    }
+
+    /// The median by sorting, the definition.
+    fn sorted_median(values: &[u8]) -> f32 {
+        let mut v = values.to_vec();
+        v.sort_unstable();
+        let n = v.len();
+        if n % 2 == 1 {
+            f32::from(v[n / 2])
+        } else {
+            (f32::from(v[n / 2 - 1]) + f32::from(v[n / 2])) * 0.5
+        }
+    }
+
+    #[test]
+    fn a_vehicle_present_in_a_minority_of_the_samples_leaves_the_road() {
+        // A 4x1 road of grey 100; a "vehicle" of 250 covers pixel 1 in 2 of 5 samples and pixel 2
+        // in 1 of them.
+        let mut b = MedianBootstrap::new(5, (4, 1));
+        let road = vec![100u8; 12];
+        let mut with_car = road.clone();
+        with_car[3..9].fill(250);
+        let mut half = road.clone();
+        half[3..6].fill(250);
+        for f in [&with_car, &road, &half, &road, &road] {
+            b.push(&frame(4, 1, f.clone())).unwrap();
+        }
+        assert!(b.is_full());
+        let mut out = vec![0f32; 12];
+        b.median_into(&mut out).unwrap();
+        assert_eq!(out, vec![100.0; 12]);
+    }
+
+    #[test]
+    fn even_counts_average_the_two_middle_samples_and_a_full_bootstrap_ignores_more() {
+        let mut b = MedianBootstrap::new(2, (1, 1));
+        b.push(&frame(1, 1, vec![10, 20, 30])).unwrap();
+        b.push(&frame(1, 1, vec![20, 40, 31])).unwrap();
+        b.push(&frame(1, 1, vec![255, 255, 255])).unwrap();
+        assert_eq!(b.count(), 2);
+        let mut out = vec![0f32; 3];
+        b.median_into(&mut out).unwrap();
+        assert_eq!(out, vec![15.0, 30.0, 30.5]);
+    }
+
+    #[test]
+    fn reseeds_at_powers_of_two_and_the_last_sample() {
+        let b = MedianBootstrap::new(12, (1, 1));
+        let at: Vec<usize> = (0..=12).filter(|&c| b.reseeds_at(c)).collect();
+        assert_eq!(at, vec![1, 2, 4, 8, 12]);
+    }
+
+    #[test]
+    fn wrong_sizes_are_errors() {
+        let mut b = MedianBootstrap::new(3, (2, 2));
+        assert!(b.push(&frame(1, 1, vec![0; 3])).is_err());
+        assert!(b.median_into(&mut [0.0; 3]).is_err());
+    }
+
+    proptest! {
+        #[test]
+        fn median_matches_sorting(
+            capacity in 1u32..9,
+            values in proptest::collection::vec(any::<u8>(), 3 * 5 * 9),
+            taken in 1usize..9,
+        ) {
+            let (w, h) = (5u32, 1u32);
+            let len = (w * h * 3) as usize;
+            let mut b = MedianBootstrap::new(capacity, (w, h));
+            let taken = taken.min(capacity as usize);
+            for k in 0..taken {
+                b.push(&frame(w, h, values[k * len..(k + 1) * len].to_vec())).unwrap();
+            }
+            let mut out = vec![0f32; len];
+            b.median_into(&mut out).unwrap();
+            for (i, &o) in out.iter().enumerate() {
+                let column: Vec<u8> = (0..taken).map(|k| values[k * len + i]).collect();
+                prop_assert_eq!(o, sorted_median(&column));
+            }
+        }
+    }
+}

@@ -1,0 +1,332 @@
+//! Soft-shadow removal (roadwatch's addition to step 3): foreground pixels that are the background
+//! seen through a shadow leave the mask, however long the shadow.
+//!
+//! A shadow on the road darkens it without changing its colour or its texture: where the frame
+//! `F` is the background `B` in shade, `F ≈ k B` with one factor `k < 1` over a neighbourhood. A
+//! pixel of the mask is a shadow pixel when
+//! - its brightness ratio `r = (F_r + F_g + F_b + 1) / (B_r + B_g + B_b + 1)` is within
+//!   `min_brightness_ratio..max_brightness_ratio` (darker, but not black);
+//! - its chromaticity is the background's: `sum_c |F_c / (ΣF + 1) - B_c / (ΣB + 1)|` is at most
+//!   `max_chroma_distance` (normalised rgb, so brightness cancels);
+//! - the ratio is flat around it: the standard deviation of `r` over its 3x3 neighbourhood (the
+//!   neighbours inside the frame) is at most `max_ratio_deviation`. This is what keeps grey and
+//!   dark vehicles, whose colour is the road's: a vehicle's edges, windows and lights make the
+//!   ratio vary from pixel to pixel; a shadow's interior does not.
+//!
+//! This complements the cast-shadow peeling of [`crate::castshadow`], which removes the hard,
+//! black rim under a vehicle from a known side (its ratio is below this model's range), and the
+//! illumination test of [`crate::shadow`], which drops pixels grown by the hysteresis where the
+//! texture of the frame and the background correlate. Long soft shadows of a low sun (SBI
+//! HighwayI: two to three vehicle widths to the side) are left to this model. Holes it leaves in a
+//! vehicle are filled by the segmentation (`holes = "fill"`).
+//!
+//! The removed pixels are returned in a second mask so that the background update keeps them at
+//! the slow rate on objects: a shadow passing over the road must not darken the background.
+
+use crate::background::Background;
+use crate::config::{ConfigError, check_range};
+use crate::frame::{FrameError, Mask, RgbFrame, check_same_size};
+use serde::{Deserialize, Serialize};
+
+/// Default for [`SoftShadowConfig::enabled`].
+pub const DEFAULT_ENABLED: bool = true;
+/// Default lower bound of the brightness ratio (roadwatch choice: below a quarter of the road's
+/// brightness a pixel is a hard cast shadow or a dark vehicle, left to the other stages).
+pub const DEFAULT_MIN_BRIGHTNESS_RATIO: f32 = 0.25;
+/// Default upper bound of the brightness ratio (roadwatch choice: a shadow darkens by at least 5%).
+pub const DEFAULT_MAX_BRIGHTNESS_RATIO: f32 = 0.95;
+/// Default bound of the chromaticity distance (sum of the three normalised-rgb differences).
+pub const DEFAULT_MAX_CHROMA_DISTANCE: f32 = 0.1;
+/// Default bound of the 3x3 standard deviation of the brightness ratio.
+pub const DEFAULT_MAX_RATIO_DEVIATION: f32 = 0.04;
+
+/// Parameters of the soft-shadow model (module documentation).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SoftShadowConfig {
+    /// Whether the stage runs.
+    pub enabled: bool,
+    /// Lowest brightness ratio of a shadow pixel, frame over background.
+    pub min_brightness_ratio: f32,
+    /// Highest brightness ratio of a shadow pixel.
+    pub max_brightness_ratio: f32,
+    /// Largest chromaticity distance of a shadow pixel from the background.
+    pub max_chroma_distance: f32,
+    /// Largest standard deviation of the ratio over the 3x3 neighbourhood.
+    pub max_ratio_deviation: f32,
+}
+
+impl Default for SoftShadowConfig {
+    fn default() -> Self {
+        Self {
+            enabled: DEFAULT_ENABLED,
+            min_brightness_ratio: DEFAULT_MIN_BRIGHTNESS_RATIO,
+            max_brightness_ratio: DEFAULT_MAX_BRIGHTNESS_RATIO,
+            max_chroma_distance: DEFAULT_MAX_CHROMA_DISTANCE,
+            max_ratio_deviation: DEFAULT_MAX_RATIO_DEVIATION,
+        }
+    }
+}
+
+impl SoftShadowConfig {
+    /// Checks the ranges (ratios in 0..=1 with min < max, distances non-negative).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_range(
+            "soft_shadow.min_brightness_ratio",
+            self.min_brightness_ratio,
+            0.0,
+            1.0,
+        )?;
+        check_range(
+            "soft_shadow.max_brightness_ratio",
+            self.max_brightness_ratio,
+            self.min_brightness_ratio,
+            1.0,
+        )?;
+        check_range(
+            "soft_shadow.max_chroma_distance",
+            self.max_chroma_distance,
+            0.0,
+            2.0,
+        )?;
+        check_range(
+            "soft_shadow.max_ratio_deviation",
+            self.max_ratio_deviation,
+            0.0,
+            1.0,
+        )
+    }
+}
+
+/// Brightness of one pixel plus one (so that black has no zero division).
+#[inline]
+fn brightness(p: &[u8]) -> f32 {
+    f32::from(p[0]) + f32::from(p[1]) + f32::from(p[2]) + 1.0
+}
+
+/// Brightness of one background pixel plus one.
+#[inline]
+fn brightness_bg(p: &[f32]) -> f32 {
+    p[0] + p[1] + p[2] + 1.0
+}
+
+/// Whether pixel `i` (of the raster) passes the ratio and chromaticity tests; its ratio.
+#[inline]
+fn ratio_and_colour(f: &[u8], b: &[f32], cfg: &SoftShadowConfig) -> (f32, bool) {
+    let (lf, lb) = (brightness(f), brightness_bg(b));
+    let r = lf / lb;
+    if r < cfg.min_brightness_ratio || r > cfg.max_brightness_ratio {
+        return (r, false);
+    }
+    let chroma: f32 = (0..3)
+        .map(|c| (f32::from(f[c]) / lf - b[c] / lb).abs())
+        .sum();
+    (r, chroma <= cfg.max_chroma_distance)
+}
+
+/// Removes the soft-shadow pixels from `mask` and marks them in `removed` (cleared first), both
+/// of the frame's size.
+pub fn remove_soft_shadows(
+    frame: &RgbFrame,
+    bg: &Background,
+    mask: &mut Mask,
+    removed: &mut Mask,
+    cfg: &SoftShadowConfig,
+) -> Result<(), FrameError> {
+    check_same_size(frame.size(), bg.size())?;
+    check_same_size(frame.size(), mask.size())?;
+    check_same_size(frame.size(), removed.size())?;
+    removed.fill(0);
+    if !cfg.enabled {
+        return Ok(());
+    }
+    let (w, h) = (frame.width() as usize, frame.height() as usize);
+    let f = frame.as_raw();
+    let b = bg.as_raw();
+    let ratio = |x: usize, y: usize| {
+        let i = 3 * (y * w + x);
+        brightness(&f[i..i + 3]) / brightness_bg(&b[i..i + 3])
+    };
+    let max_var = cfg.max_ratio_deviation * cfg.max_ratio_deviation;
+    let m = mask.as_raw_mut();
+    let out = removed.as_raw_mut();
+    for y in 0..h {
+        let (y0, y1) = (y.saturating_sub(1), (y + 1).min(h - 1));
+        for x in 0..w {
+            let i = y * w + x;
+            if m[i] == 0 {
+                continue;
+            }
+            let (_, colour) = ratio_and_colour(&f[3 * i..3 * i + 3], &b[3 * i..3 * i + 3], cfg);
+            if !colour {
+                continue;
+            }
+            let (x0, x1) = (x.saturating_sub(1), (x + 1).min(w - 1));
+            let (mut sum, mut sum2, mut n) = (0f32, 0f32, 0f32);
+            for yy in y0..=y1 {
+                for xx in x0..=x1 {
+                    let r = ratio(xx, yy);
+                    sum += r;
+                    sum2 += r * r;
+                    n += 1.0;
+                }
+            }
+            let mean = sum / n;
+            let var = (sum2 / n - mean * mean).max(0.0);
+            if var <= max_var {
+                m[i] = 0;
+                out[i] = 1;
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A frame of `w x h` grey `v` with the rectangle `[x0, x1) x [y0, y1)` painted by `paint`.
+    fn scene(w: u32, h: u32, v: u8, paint: impl Fn(u32, u32) -> Option<[u8; 3]>) -> RgbFrame {
+        let mut f = RgbFrame::from_raw(w, h, vec![v; (w * h * 3) as usize]).unwrap();
+        for y in 0..h {
+            for x in 0..w {
+                if let Some(p) = paint(x, y) {
+                    f.put_pixel(x, y, p);
+                }
+            }
+        }
+        f
+    }
+
+    fn full_mask(w: u32, h: u32) -> Mask {
+        Mask::from_raw(w, h, vec![1; (w * h) as usize]).unwrap()
+    }
+
+    #[test]
+    fn a_long_flat_shadow_leaves_the_mask_and_is_marked() {
+        // Road of (120, 118, 115); a shadow at 60% brightness over x in 5..25 of a 30x10 frame.
+        let road = scene(30, 10, 0, |_, _| Some([120, 118, 115]));
+        let shaded = scene(30, 10, 0, |x, _| {
+            Some(if (5..25).contains(&x) {
+                [72, 71, 69]
+            } else {
+                [120, 118, 115]
+            })
+        });
+        let bg = Background::from_frame(&road);
+        let mut mask = full_mask(30, 10);
+        let mut removed = Mask::new(30, 10);
+        remove_soft_shadows(
+            &shaded,
+            &bg,
+            &mut mask,
+            &mut removed,
+            &SoftShadowConfig::default(),
+        )
+        .unwrap();
+        for y in 0..10 {
+            for x in 6..24 {
+                assert_eq!(mask.get(x, y), 0, "shadow pixel ({x}, {y}) kept");
+                assert_eq!(removed.get(x, y), 1);
+            }
+            // Unshaded pixels fail the ratio test and stay.
+            assert_eq!(mask.get(0, y), 1);
+            assert_eq!(mask.get(29, y), 1);
+        }
+    }
+
+    #[test]
+    fn a_grey_vehicle_with_texture_stays() {
+        // A grey "vehicle" as dark as a shadow on average, with the road's colour, but striped
+        // (windows, panels): the ratio varies from pixel to pixel.
+        let road = scene(30, 10, 0, |_, _| Some([120, 118, 115]));
+        let car = scene(30, 10, 0, |x, y| {
+            Some(if (5..25).contains(&x) {
+                if (x + y) % 2 == 0 {
+                    [90, 88, 86]
+                } else {
+                    [60, 59, 57]
+                }
+            } else {
+                [120, 118, 115]
+            })
+        });
+        let bg = Background::from_frame(&road);
+        let mut mask = full_mask(30, 10);
+        let mut removed = Mask::new(30, 10);
+        remove_soft_shadows(
+            &car,
+            &bg,
+            &mut mask,
+            &mut removed,
+            &SoftShadowConfig::default(),
+        )
+        .unwrap();
+        for y in 0..10 {
+            for x in 5..25 {
+                assert_eq!(mask.get(x, y), 1, "vehicle pixel ({x}, {y}) removed");
+            }
+        }
+        assert!(removed.as_raw().iter().all(|&v| v == 0));
+    }
+
+    #[test]
+    fn a_coloured_vehicle_stays_and_a_black_one_too() {
+        let road = scene(20, 6, 0, |_, _| Some([120, 118, 115]));
+        let bg = Background::from_frame(&road);
+        for colour in [[110, 40, 30], [10, 10, 10]] {
+            let car = scene(20, 6, 0, |_, _| Some(colour));
+            let mut mask = full_mask(20, 6);
+            let mut removed = Mask::new(20, 6);
+            remove_soft_shadows(
+                &car,
+                &bg,
+                &mut mask,
+                &mut removed,
+                &SoftShadowConfig::default(),
+            )
+            .unwrap();
+            assert!(mask.as_raw().iter().all(|&v| v == 1), "{colour:?} removed");
+        }
+    }
+
+    #[test]
+    fn pixels_outside_the_mask_are_never_marked_and_disabled_does_nothing() {
+        let road = scene(10, 4, 0, |_, _| Some([120, 118, 115]));
+        let shaded = scene(10, 4, 0, |_, _| Some([72, 71, 69]));
+        let bg = Background::from_frame(&road);
+        let mut mask = Mask::new(10, 4);
+        mask.set(3, 2, 1);
+        let mut removed = Mask::new(10, 4);
+        remove_soft_shadows(
+            &shaded,
+            &bg,
+            &mut mask,
+            &mut removed,
+            &SoftShadowConfig::default(),
+        )
+        .unwrap();
+        assert_eq!(removed.as_raw().iter().filter(|&&v| v == 1).count(), 1);
+        assert_eq!(removed.get(3, 2), 1);
+        let mut mask = full_mask(10, 4);
+        let off = SoftShadowConfig {
+            enabled: false,
+            ..SoftShadowConfig::default()
+        };
+        remove_soft_shadows(&shaded, &bg, &mut mask, &mut removed, &off).unwrap();
+        assert!(mask.as_raw().iter().all(|&v| v == 1));
+        assert!(removed.as_raw().iter().all(|&v| v == 0));
+    }
+
+    #[test]
+    fn ranges_are_checked_naming_the_key() {
+        let bad = SoftShadowConfig {
+            max_brightness_ratio: 0.1,
+            ..SoftShadowConfig::default()
+        };
+        let e = bad.validate().unwrap_err().to_string();
+        assert!(e.contains("soft_shadow.max_brightness_ratio"), "{e}");
+        assert!(SoftShadowConfig::default().validate().is_ok());
+    }
+}
