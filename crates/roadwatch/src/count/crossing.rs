@@ -1,0 +1,372 @@
+//! Line crossing: counting-line geometry, the reference point of an object, sides beyond the
+//! hysteresis band, and the meetings of a path with a line that make a passage (the "did this
+//! point cross this line" logic of the [`Counter`](super::Counter)).
+
+use crate::config::ConfigError;
+use crate::frame::FrameMeta;
+use crate::object::DetectedObject;
+use serde::{Deserialize, Serialize};
+
+/// A counting line from `start` to `end` in frame pixels.
+///
+/// Sides: a point `p` is on the *left* when `cross(end - start, p - start) < 0` and on the *right*
+/// when it is `> 0` (image coordinates, `y` down; for a line drawn left to right, "right" is below
+/// it). A crossing from left to right has direction `directions[0]`, right to left `directions[1]`.
+/// `lanes` are the lane boundaries as fractions `0 < f < 1` of the way from `start` to `end`, in
+/// increasing order: `n` boundaries make `n + 1` lanes, numbered 0.. from `start`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CountingLine {
+    /// Name, unique among the lines.
+    pub name: String,
+    /// First point `[x, y]`.
+    pub start: [f32; 2],
+    /// Second point `[x, y]`.
+    pub end: [f32; 2],
+    /// Lane boundaries as fractions of the way from `start` to `end`.
+    #[serde(default)]
+    pub lanes: Vec<f32>,
+    /// Direction names: `[left-to-right, right-to-left]`.
+    #[serde(default = "default_directions")]
+    pub directions: [String; 2],
+}
+
+/// Default direction names, right for a line drawn left to right across the image.
+pub fn default_directions() -> [String; 2] {
+    ["down".to_string(), "up".to_string()]
+}
+
+/// Smallest accepted counting-line length, pixels: shorter lines have no usable direction.
+pub const MIN_LINE_LENGTH_PX: f32 = 1.0;
+
+impl CountingLine {
+    /// Signed distance of `p` from the line through `start` and `end`, pixels: negative on the
+    /// left, positive on the right (see the type's docs).
+    pub fn signed_distance(&self, p: (f32, f32)) -> f32 {
+        let (ux, uy) = (self.end[0] - self.start[0], self.end[1] - self.start[1]);
+        let (vx, vy) = (p.0 - self.start[0], p.1 - self.start[1]);
+        (ux * vy - uy * vx) / (ux * ux + uy * uy).sqrt()
+    }
+
+    /// Fraction of the way from `start` to `end` of the projection of `p` on the line
+    /// (0 at `start`, 1 at `end`, outside `0..=1` beside the segment).
+    pub fn fraction(&self, p: (f32, f32)) -> f32 {
+        let (ux, uy) = (self.end[0] - self.start[0], self.end[1] - self.start[1]);
+        let (vx, vy) = (p.0 - self.start[0], p.1 - self.start[1]);
+        (ux * vx + uy * vy) / (ux * ux + uy * uy)
+    }
+
+    /// Number of lanes: `lanes.len() + 1`.
+    pub fn lane_count(&self) -> u32 {
+        self.lanes.len() as u32 + 1
+    }
+
+    /// Lane (0-based from `start`) at `fraction` of the way along the line; a point exactly on a
+    /// boundary belongs to the lane after it.
+    pub fn lane_at(&self, fraction: f32) -> u32 {
+        self.lanes.partition_point(|&b| b <= fraction) as u32
+    }
+
+    pub(super) fn length(&self) -> f32 {
+        let (ux, uy) = (self.end[0] - self.start[0], self.end[1] - self.start[1]);
+        (ux * ux + uy * uy).sqrt()
+    }
+
+    /// Checks this line alone; `field` is its dotted path, e.g. `counting.lines[0]`.
+    pub(super) fn validate(&self, field: &str) -> Result<(), ConfigError> {
+        if self.name.trim().is_empty() {
+            return Err(ConfigError::invalid(
+                format!("{field}.name"),
+                "a counting line needs a non-empty name",
+            ));
+        }
+        let name = &self.name;
+        if !self.start.iter().chain(&self.end).all(|v| v.is_finite()) {
+            return Err(ConfigError::invalid(
+                field,
+                format!("line `{name}` has a non-finite coordinate"),
+            ));
+        }
+        let len = self.length();
+        if len < MIN_LINE_LENGTH_PX {
+            return Err(ConfigError::invalid(
+                field,
+                format!(
+                    "line `{name}` is {len} px long; it needs at least {MIN_LINE_LENGTH_PX} px between start and end"
+                ),
+            ));
+        }
+        let mut prev = 0.0f32;
+        for (i, &b) in self.lanes.iter().enumerate() {
+            if !(b > prev && b < 1.0) {
+                return Err(ConfigError::invalid(
+                    format!("{field}.lanes[{i}]"),
+                    format!(
+                        "line `{name}`: lane boundary {b} must lie in (0, 1) and above the previous one ({prev})"
+                    ),
+                ));
+            }
+            prev = b;
+        }
+        let [a, b] = &self.directions;
+        if a.trim().is_empty() || b.trim().is_empty() || a == b {
+            return Err(ConfigError::invalid(
+                format!("{field}.directions"),
+                format!(
+                    "line `{name}`: direction names must be non-empty and distinct, got [{a:?}, {b:?}]"
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Which point of an object is tested against the counting lines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReferencePoint {
+    /// The centroid of the object's pixels.
+    Centroid,
+    /// The centre of the bottom row of the bounding box: `(x + (width - 1) / 2, y + height - 1)`
+    /// in the same pixel-centre coordinates as the centroid. The default (roadwatch choice): it is
+    /// where the vehicle meets the road, so a line drawn on the road is crossed where the vehicle
+    /// actually is, and lanes are not shifted by the vehicle's height under perspective.
+    #[default]
+    BottomCentre,
+}
+
+impl ReferencePoint {
+    /// This point of `object`, frame pixels.
+    pub fn point(&self, object: &DetectedObject) -> (f32, f32) {
+        match self {
+            ReferencePoint::Centroid => object.centroid,
+            ReferencePoint::BottomCentre => {
+                let b = &object.bbox;
+                (
+                    b.x as f32 + (b.width.max(1) - 1) as f32 * 0.5,
+                    (b.y + b.height.max(1) - 1) as f32,
+                )
+            }
+        }
+    }
+}
+
+/// Default distance a reference point must reach on each side of a line for a passage, pixels.
+///
+/// roadwatch choice: blob centroids and box edges jitter by 1-2 px from frame to frame at 320x240,
+/// so 3 px keeps a vehicle standing on the line from being counted while costing nothing for a
+/// moving one.
+pub const DEFAULT_HYSTERESIS_PX: f32 = 3.0;
+
+/// Side of a line beyond the hysteresis band.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Side {
+    Left,
+    Right,
+}
+
+/// Where a track's path met a line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Passage {
+    /// Fraction along `start -> end` of the meeting point.
+    pub(super) fraction: f32,
+    /// First frame with the point on the line or beyond it.
+    pub(super) frame: u64,
+    /// Presentation time of `frame`, seconds.
+    pub(super) pts: f64,
+    /// Side the path was heading to.
+    pub(super) towards: Side,
+}
+
+/// Whether a vehicle has been counted at a line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Status {
+    /// Not counted yet.
+    Open,
+    /// Passed while unconfirmed: counted when the track gets confirmed.
+    Pending(Passage),
+    /// Counted; the line is done for this track.
+    Counted,
+}
+
+/// A vehicle's path against one line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct LineState {
+    /// Last side the point was on beyond the hysteresis band (`None` until it first leaves it).
+    pub(super) settled: Option<Side>,
+    /// Latest meeting with the line since the point was last beyond the band.
+    pub(super) meeting: Option<Passage>,
+    /// Counted yet, or pending confirmation.
+    pub(super) status: Status,
+}
+
+/// The state of a path that has not met the line yet.
+pub(super) const FRESH: LineState = LineState {
+    settled: None,
+    meeting: None,
+    status: Status::Open,
+};
+
+/// Where the path step `q -> p` (`d` = signed distance of `p`) reaches or leaves the line, if
+/// it does: the meeting frame is the first with the point on the line or beyond it. `current` is
+/// the meeting recorded so far, kept when the point leaves the line the way it reached it.
+pub(super) fn meeting(
+    line: &CountingLine,
+    current: Option<Passage>,
+    (q, q_meta): ((f32, f32), FrameMeta),
+    (p, p_meta): ((f32, f32), FrameMeta),
+    d: f32,
+) -> Option<Passage> {
+    let dq = line.signed_distance(q);
+    let (at, at_meta) = if dq == 0.0 {
+        if d == 0.0 {
+            return None;
+        }
+        let leaving = if d > 0.0 { Side::Right } else { Side::Left };
+        if let Some(m) = current.filter(|m| m.towards == leaving) {
+            return Some(m);
+        }
+        // Leaving the line: the passage happened when the point reached it.
+        (q, q_meta)
+    } else if (dq < 0.0 && d >= 0.0) || (dq > 0.0 && d <= 0.0) {
+        // Opposite signs (or d == 0): dq - d != 0.
+        let t = dq / (dq - d);
+        ((q.0 + t * (p.0 - q.0), q.1 + t * (p.1 - q.1)), p_meta)
+    } else {
+        return None;
+    };
+    let towards = if d > 0.0 || (d == 0.0 && dq < 0.0) {
+        Side::Right
+    } else {
+        Side::Left
+    };
+    Some(Passage {
+        fraction: line.fraction(at),
+        frame: at_meta.index,
+        pts: at_meta.pts_seconds,
+        towards,
+    })
+}
+
+impl Side {
+    /// Index of the direction of a passage towards this side: 0 (`directions[0]`) for left to
+    /// right, 1 for right to left.
+    pub(super) fn direction_index(self) -> usize {
+        match self {
+            Side::Right => 0,
+            Side::Left => 1,
+        }
+    }
+}
+
+/// Where one observation is against one line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Position {
+    /// Signed distance of the reference point.
+    pub(super) d: f32,
+    /// Side of the reference point beyond the hysteresis band, if it is beyond it.
+    pub(super) side: Option<Side>,
+    /// Signed distance of the centroid: its net motion towards the right side since a vehicle
+    /// was first seen is this minus the signed distance of the vehicle's origin.
+    pub(super) dc: f32,
+}
+
+impl Position {
+    /// Reference point `p` and centroid `c` against `line`, with a hysteresis band of `h` pixels.
+    pub(super) fn of(line: &CountingLine, p: (f32, f32), c: (f32, f32), h: f32) -> Self {
+        let d = line.signed_distance(p);
+        let side = if d > h {
+            Some(Side::Right)
+        } else if d < -h {
+            Some(Side::Left)
+        } else {
+            None
+        };
+        // Net motion of the centroid towards the right side since first seen, pixels.
+        let dc = line.signed_distance(c);
+        Self { d, side, dc }
+    }
+}
+
+/// One step of a vehicle's path against one line: from `prev` to the observed reference point
+/// `now`, at position `at`; `origin` is the centroid where the vehicle was first seen and `h` the
+/// hysteresis.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct PathStep<'a> {
+    /// The line.
+    pub(super) line: &'a CountingLine,
+    /// Previous point of the path and its frame.
+    pub(super) prev: ((f32, f32), FrameMeta),
+    /// This observation's reference point and its frame.
+    pub(super) now: ((f32, f32), FrameMeta),
+    /// Where this observation is against the line.
+    pub(super) at: Position,
+    /// Centroid where the vehicle was first seen.
+    pub(super) origin: (f32, f32),
+    /// Hysteresis, pixels.
+    pub(super) h: f32,
+}
+
+impl LineState {
+    /// Follows the path `step` against its line and returns the passage to count now, if any
+    /// (the line then counts this vehicle no more): records the meeting with the line, settles
+    /// the side once the point is beyond the band, and counts a pending passage once `confirmed`.
+    pub(super) fn step(&mut self, step: &PathStep<'_>, confirmed: bool) -> Option<Passage> {
+        if self.status == Status::Counted {
+            return None;
+        }
+        let PathStep {
+            line, prev, now, ..
+        } = *step;
+        if let Some(m) = meeting(line, self.meeting, prev, now, step.at.d) {
+            self.meeting = Some(m);
+        }
+        if let Some(side) = step.at.side {
+            self.settle(step, side);
+        }
+        self.take_pending(confirmed)
+    }
+
+    /// The point is beyond the band on `side`: a move from the other side is a passage (pending
+    /// until the track is confirmed) when its meeting with the line heads there, lies within the
+    /// segment and the centroid moved that way by at least the hysteresis; a move back undoes a
+    /// pending passage.
+    fn settle(&mut self, step: &PathStep<'_>, side: Side) {
+        if self.settled.is_some_and(|s| s != side) {
+            let moved = step.at.dc - step.line.signed_distance(step.origin);
+            let along = match side {
+                Side::Right => moved,
+                Side::Left => -moved,
+            };
+            let h = step.h;
+            match self.status {
+                Status::Open => {
+                    if let Some(m) = self.meeting.filter(|m| {
+                        m.towards == side
+                            && (0.0..=1.0).contains(&m.fraction)
+                            && along > 0.0
+                            && along >= h
+                    }) {
+                        self.status = Status::Pending(m);
+                    }
+                }
+                // Back where it came from before being confirmed: no net passage.
+                Status::Pending(m) if m.towards != side => self.status = Status::Open,
+                _ => {}
+            }
+        }
+        self.settled = Some(side);
+        self.meeting = None;
+    }
+
+    /// A pending passage, counted now if the track is `confirmed`.
+    fn take_pending(&mut self, confirmed: bool) -> Option<Passage> {
+        match self.status {
+            Status::Pending(m) if confirmed => {
+                self.status = Status::Counted;
+                Some(m)
+            }
+            _ => None,
+        }
+    }
+}
