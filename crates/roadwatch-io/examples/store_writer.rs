@@ -10,7 +10,7 @@ use roadwatch::count::CountingLine;
 use roadwatch::frame::FrameMeta;
 use roadwatch::object::BBox;
 use roadwatch::report::{Crossing, FrameReport, MatchRecord, ObjectRecord, Transform};
-use roadwatch_io::sink::{RunInfo, Sink, SqliteConfig, SqliteStore};
+use roadwatch_io::sink::{FrameView, RunInfo, Sink, SqliteConfig, SqliteWriter};
 use std::io::Write;
 use std::process::ExitCode;
 
@@ -67,7 +67,7 @@ fn report(index: u64) -> FrameReport {
 }
 
 fn run(db: &str, batch_frames: u32, sleep_ms: u64) -> Result<(), Box<dyn std::error::Error>> {
-    let mut store = SqliteStore::create_with_config(
+    let mut store = SqliteWriter::create_with_config(
         db,
         SqliteConfig {
             batch_frames,
@@ -92,7 +92,7 @@ fn run(db: &str, batch_frames: u32, sleep_ms: u64) -> Result<(), Box<dyn std::er
     })?;
     let mut stdout = std::io::stdout();
     for index in 0u64.. {
-        store.frame(&report(index))?;
+        store.frame(&FrameView::of(&report(index)))?;
         let done = index + 1;
         let batch = u64::from(batch_frames);
         if done % batch == 0 {

@@ -1,5 +1,6 @@
 //! The annotated frame: size, panels, and the colours of boxes, trails, lines and mask at known
 //! pixels.
+#![cfg(feature = "render")]
 
 use roadwatch::count::CountingLine;
 use roadwatch::frame::{Mask, RgbFrame};

@@ -1,5 +1,6 @@
 //! The frame writers: a PNG sequence reads back exactly; an MP4 decodes back (mp4 reader +
 //! OpenH264 decoder) to the same number of frames, the same size and close pixels.
+#![cfg(feature = "render")]
 
 use openh264::decoder::Decoder;
 use openh264::formats::YUVSource;

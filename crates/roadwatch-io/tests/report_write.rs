@@ -1,6 +1,7 @@
 //! `write_report` on hand-made data: every file is written, PNGs are valid images of the expected
 //! size, the HTML holds the table numbers and the embedded pictures, paths are drawn in their
 //! direction's colour.
+#![cfg(feature = "report")]
 
 use base64::Engine as _;
 use roadwatch::count::CountingLine;

@@ -1,7 +1,8 @@
 //! A run killed with SIGKILL in the middle of a batch leaves a valid store holding every frame of
 //! its committed batches, marked incomplete.
 
-use roadwatch_io::sink::{RunStatus, SqliteStore};
+use roadwatch_io::sink::{RunStatus, SqliteWriter};
+use roadwatch_io::store::SqliteReader;
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
@@ -78,7 +79,7 @@ fn sigkill_mid_batch_leaves_valid_incomplete_store_with_whole_batches() {
     let half = killed_at_half.expect("writer stopped before the kill");
     assert_eq!(half, committed + BATCH / 2);
 
-    let store = SqliteStore::open_read(&db).unwrap();
+    let store = SqliteReader::open(&db).unwrap();
     assert_eq!(store.integrity_check().unwrap(), ["ok"]);
     let runs = store.runs().unwrap();
     assert_eq!(runs.len(), 1);
@@ -104,7 +105,7 @@ fn sigkill_mid_batch_leaves_valid_incomplete_store_with_whole_batches() {
     drop(store);
 
     // The file takes a new run after the crash, keeping the killed one.
-    let mut store = SqliteStore::create(&db).unwrap();
+    let mut store = SqliteWriter::create(&db).unwrap();
     use roadwatch_io::sink::{RunEnd, RunInfo, Sink};
     store
         .begin(&RunInfo {
@@ -128,6 +129,7 @@ fn sigkill_mid_batch_leaves_valid_incomplete_store_with_whole_batches() {
             error: None,
         })
         .unwrap();
+    let store = SqliteReader::open(&db).unwrap();
     let runs = store.runs().unwrap();
     assert_eq!(runs.len(), 2);
     assert_eq!(runs[0].status, RunStatus::Incomplete);

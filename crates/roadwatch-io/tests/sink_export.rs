@@ -5,7 +5,7 @@ mod sink_fixture;
 use roadwatch::report::Crossing;
 use roadwatch_io::sink::export::{ExportSummary, LineCount, TrackRecord};
 use roadwatch_io::sink::{
-    CsvJsonSink, ExportConfig, MultiSink, RunStatus, Sink, SinkError, SqliteStore,
+    CsvJsonSink, ExportConfig, FrameView, MultiSink, RunStatus, Sink, SinkError, SqliteWriter,
 };
 use sink_fixture::*;
 use std::path::Path;
@@ -155,16 +155,16 @@ fn a_cut_run_keeps_its_flushed_rows() {
     let mut sink = CsvJsonSink::create_with_config(dir.path(), config).unwrap();
     sink.begin(&run_info("cut")).unwrap();
     let reports = reports();
-    sink.frame(&reports[0]).unwrap();
+    sink.frame(&FrameView::of(&reports[0])).unwrap();
     // Not flushed yet: only the header is on disk.
     assert_eq!(lines(&dir.path().join("tracks.csv")).len(), 1);
-    sink.frame(&reports[1]).unwrap();
+    sink.frame(&FrameView::of(&reports[1])).unwrap();
     // Flushed after the second frame, with the sink still open (as if the process died now).
     assert_eq!(lines(&dir.path().join("tracks.csv")).len(), 1 + 4);
     assert_eq!(lines(&dir.path().join("tracks_mot.txt")).len(), 4);
     assert_eq!(lines(&dir.path().join("crossings.csv")).len(), 1 + 3);
     assert!(!dir.path().join("summary.json").exists());
-    sink.frame(&reports[2]).unwrap();
+    sink.frame(&FrameView::of(&reports[2])).unwrap();
     drop(sink);
     // Dropping without finish still flushes the buffers.
     assert_eq!(lines(&dir.path().join("tracks.csv")).len(), 1 + 5);
@@ -176,11 +176,11 @@ fn fan_out_to_store_and_files_agrees() {
     let db = dir.path().join("rw.db");
     let out = dir.path().join("export");
     let mut multi = MultiSink::new();
-    multi.push(Box::new(SqliteStore::create(&db).unwrap()));
+    multi.push(Box::new(SqliteWriter::create(&db).unwrap()));
     multi.push(Box::new(CsvJsonSink::create(&out).unwrap()));
     write_run(&mut multi, "both", RunStatus::Complete).unwrap();
     drop(multi);
-    let store = SqliteStore::open_read(&db).unwrap();
+    let store = roadwatch_io::store::SqliteReader::open(&db).unwrap();
     let run = &store.runs().unwrap()[0];
     let from_db: Vec<String> = store
         .counts_per_interval(run.id, 60.0)
@@ -228,7 +228,7 @@ fn calls_out_of_order_are_usage_errors() {
     let dir = tempfile::tempdir().unwrap();
     let mut sink = CsvJsonSink::create(dir.path()).unwrap();
     assert!(matches!(
-        sink.frame(&reports()[0]),
+        sink.frame(&FrameView::of(&reports()[0])),
         Err(SinkError::Usage { .. })
     ));
     assert!(matches!(
@@ -249,7 +249,7 @@ fn a_track_reported_twice_is_listed_once_with_its_last_report() {
     sink.begin(&run_info("twice")).unwrap();
     let reports = reports();
     for r in &reports {
-        sink.frame(r).unwrap();
+        sink.frame(&FrameView::of(r)).unwrap();
     }
     // Track 1 ended during the run; report it again, changed, among those open at the end.
     let first = reports

@@ -3,12 +3,13 @@
 mod sink_fixture;
 
 use roadwatch::report::FrameReport;
-use roadwatch_io::sink::{RunStatus, Sink, SinkError, SqliteConfig, SqliteStore};
+use roadwatch_io::sink::{FrameView, RunStatus, Sink, SinkError, SqliteConfig, SqliteWriter};
+use roadwatch_io::store::{ReadError, SqliteReader};
 use sink_fixture::*;
 use std::path::Path;
 
 fn per_interval(
-    store: &SqliteStore,
+    store: &SqliteReader,
     run_id: i64,
     seconds: f64,
 ) -> Vec<(f64, String, u32, String, u64)> {
@@ -28,7 +29,7 @@ fn owned<const N: usize>(
         .collect()
 }
 
-fn count_rows(store: &SqliteStore, sql: &str, run_id: i64) -> i64 {
+fn count_rows(store: &SqliteReader, sql: &str, run_id: i64) -> i64 {
     store
         .connection()
         .query_row(sql, [run_id], |r| r.get(0))
@@ -39,11 +40,11 @@ fn count_rows(store: &SqliteStore, sql: &str, run_id: i64) -> i64 {
 fn round_trip_of_a_run() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("rw.db");
-    let mut store = SqliteStore::create(&db).unwrap();
+    let mut store = SqliteWriter::create(&db).unwrap();
     write_run(&mut store, "cam1.mp4", RunStatus::Complete).unwrap();
     drop(store);
 
-    let store = SqliteStore::open_read(&db).unwrap();
+    let store = SqliteReader::open(&db).unwrap();
     assert_eq!(store.integrity_check().unwrap(), ["ok"]);
     let runs = store.runs().unwrap();
     assert_eq!(runs.len(), 1);
@@ -207,7 +208,7 @@ fn round_trip_of_a_run() {
     assert_eq!(totals, expected);
     assert!(matches!(
         store.counts_per_interval(run.id, -5.0),
-        Err(SinkError::Usage { .. })
+        Err(ReadError::Usage { .. })
     ));
 }
 
@@ -216,10 +217,10 @@ fn several_runs_in_one_file() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("many.db");
     // Two runs through one store, then a third through a new store on the same file.
-    let mut store = SqliteStore::create(&db).unwrap();
+    let mut store = SqliteWriter::create(&db).unwrap();
     write_run(&mut store, "a.mp4", RunStatus::Complete).unwrap();
     store.begin(&run_info("b.mp4")).unwrap();
-    store.frame(&reports()[0]).unwrap();
+    store.frame(&FrameView::of(&reports()[0])).unwrap();
     store
         .finish(&{
             let mut end = run_end(RunStatus::Incomplete);
@@ -230,11 +231,11 @@ fn several_runs_in_one_file() {
         })
         .unwrap();
     drop(store);
-    let mut store = SqliteStore::create(&db).unwrap();
+    let mut store = SqliteWriter::create(&db).unwrap();
     write_run(&mut store, "c.mp4", RunStatus::Complete).unwrap();
     drop(store);
 
-    let store = SqliteStore::open_read(&db).unwrap();
+    let store = SqliteReader::open(&db).unwrap();
     let runs = store.runs().unwrap();
     let inputs: Vec<&str> = runs.iter().map(|r| r.input.as_str()).collect();
     assert_eq!(inputs, ["a.mp4", "b.mp4", "c.mp4"]);
@@ -280,9 +281,9 @@ fn batches_commit_every_n_frames_and_readers_see_only_committed_frames() {
         batch_frames: 3,
         ..SqliteConfig::default()
     };
-    let mut store = SqliteStore::create_with_config(&db, config).unwrap();
+    let mut store = SqliteWriter::create_with_config(&db, config).unwrap();
     store.begin(&run_info("live")).unwrap();
-    let reader = SqliteStore::open_read(&db).unwrap();
+    let reader = SqliteReader::open(&db).unwrap();
     let run_id = store.current_run_id().unwrap();
     // The runs row is committed by begin.
     assert_eq!(reader.runs().unwrap().len(), 1);
@@ -298,7 +299,7 @@ fn batches_commit_every_n_frames_and_readers_see_only_committed_frames() {
         if i == 4 {
             store.skipped_frame(i, "bad").unwrap();
         } else {
-            store.frame(&frame(i)).unwrap();
+            store.frame(&FrameView::of(&frame(i))).unwrap();
         }
         let run = reader.run(run_id).unwrap().unwrap();
         seen.push((
@@ -333,7 +334,7 @@ fn batches_commit_every_n_frames_and_readers_see_only_committed_frames() {
 fn wal_mode_and_schema_version_are_set() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("wal.db");
-    let store = SqliteStore::create(&db).unwrap();
+    let store = SqliteWriter::create(&db).unwrap();
     let mode: String = store
         .connection()
         .query_row("PRAGMA journal_mode", [], |r| r.get(0))
@@ -348,7 +349,7 @@ fn wal_mode_and_schema_version_are_set() {
         .connection()
         .query_row("PRAGMA user_version", [], |r| r.get(0))
         .unwrap();
-    assert_eq!(version, roadwatch_io::sink::sqlite::SCHEMA_VERSION);
+    assert_eq!(version, roadwatch_io::store::SCHEMA_VERSION);
     let mut names: Vec<String> = store
         .connection()
         .prepare("SELECT name FROM sqlite_master WHERE type IN ('table', 'view') ORDER BY name")
@@ -375,7 +376,7 @@ fn wal_mode_and_schema_version_are_set() {
     );
 }
 
-fn assert_names(err: &SinkError, path: &Path) {
+fn assert_names(err: &dyn std::fmt::Display, path: &Path) {
     let text = err.to_string();
     assert!(
         text.contains(&path.display().to_string()),
@@ -387,7 +388,7 @@ fn assert_names(err: &SinkError, path: &Path) {
 #[test]
 fn unwritable_paths_give_errors_naming_the_path() {
     let proc_path = Path::new("/proc/roadwatch.db");
-    let err = SqliteStore::create(proc_path).unwrap_err();
+    let err = SqliteWriter::create(proc_path).unwrap_err();
     assert!(matches!(err, SinkError::Sqlite { .. }), "{err:?}");
     assert_names(&err, proc_path);
 
@@ -395,11 +396,11 @@ fn unwritable_paths_give_errors_naming_the_path() {
     let file = dir.path().join("plain.txt");
     std::fs::write(&file, "not a folder").unwrap();
     let under_file = file.join("roadwatch.db");
-    let err = SqliteStore::create(&under_file).unwrap_err();
+    let err = SqliteWriter::create(&under_file).unwrap_err();
     assert_names(&err, &under_file);
 
     let missing = dir.path().join("missing.db");
-    let err = SqliteStore::open_read(&missing).unwrap_err();
+    let err = SqliteReader::open(&missing).unwrap_err();
     assert_names(&err, &missing);
     assert!(!missing.exists(), "open_read must not create the file");
 }
@@ -413,9 +414,9 @@ fn foreign_or_newer_files_are_refused() {
         "this is not a database, just some text that is long enough",
     )
     .unwrap();
-    let err = SqliteStore::create(&text).unwrap_err();
+    let err = SqliteWriter::create(&text).unwrap_err();
     assert_names(&err, &text);
-    let err = SqliteStore::open_read(&text).unwrap_err();
+    let err = SqliteReader::open(&text).unwrap_err();
     assert_names(&err, &text);
 
     // An SQLite file that is not a roadwatch store cannot be read as one.
@@ -424,27 +425,27 @@ fn foreign_or_newer_files_are_refused() {
         .unwrap()
         .execute_batch("CREATE TABLE t (x INTEGER)")
         .unwrap();
-    let err = SqliteStore::open_read(&other).unwrap_err();
-    assert!(matches!(err, SinkError::Schema { .. }), "{err:?}");
+    let err = SqliteReader::open(&other).unwrap_err();
+    assert!(matches!(err, ReadError::Schema { .. }), "{err:?}");
 
     // A store of a future schema version is refused for writing and reading.
     let newer = dir.path().join("newer.db");
-    drop(SqliteStore::create(&newer).unwrap());
+    drop(SqliteWriter::create(&newer).unwrap());
     rusqlite::Connection::open(&newer)
         .unwrap()
         .execute_batch("PRAGMA user_version = 99")
         .unwrap();
-    let err = SqliteStore::create(&newer).unwrap_err();
+    let err = SqliteWriter::create(&newer).unwrap_err();
     assert!(matches!(err, SinkError::Schema { .. }), "{err:?}");
     assert!(err.to_string().contains("99"), "{err}");
-    assert!(SqliteStore::open_read(&newer).is_err());
+    assert!(SqliteReader::open(&newer).is_err());
 }
 
 #[test]
 fn calls_out_of_order_are_usage_errors() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("order.db");
-    let mut store = SqliteStore::create(&db).unwrap();
+    let mut store = SqliteWriter::create(&db).unwrap();
     assert!(matches!(
         store.finish(&run_end(RunStatus::Complete)),
         Err(SinkError::Usage { .. })
@@ -459,16 +460,14 @@ fn calls_out_of_order_are_usage_errors() {
         Err(SinkError::Usage { .. })
     ));
     store.finish(&run_end(RunStatus::Complete)).unwrap();
-    let mut reader = SqliteStore::open_read(&db).unwrap();
-    assert!(matches!(
-        reader.begin(&run_info("z")),
-        Err(SinkError::Usage { .. })
-    ));
+    // A reader cannot begin a run: `SqliteReader` is not a `Sink` (a `compile_fail` doctest on
+    // `SqliteReader` checks it); opening one for reading works.
+    let _reader = SqliteReader::open(&db).unwrap();
     let bad = SqliteConfig {
         batch_frames: 0,
         ..SqliteConfig::default()
     };
-    let err = SqliteStore::create_with_config(dir.path().join("cfg.db"), bad).unwrap_err();
+    let err = SqliteWriter::create_with_config(dir.path().join("cfg.db"), bad).unwrap_err();
     assert!(matches!(err, SinkError::Config { .. }), "{err:?}");
     assert!(err.to_string().contains("batch_frames"), "{err}");
 }
@@ -477,17 +476,18 @@ fn calls_out_of_order_are_usage_errors() {
 fn a_failed_frame_leaves_no_rows_and_the_batch_goes_on() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("dup.db");
-    let mut store = SqliteStore::create(&db).unwrap();
+    let mut store = SqliteWriter::create(&db).unwrap();
     store.begin(&run_info("dup")).unwrap();
     let reports = reports();
-    store.frame(&reports[0]).unwrap();
+    store.frame(&FrameView::of(&reports[0])).unwrap();
     // Frame 250 again, with other objects and a crossing: the frames row conflicts.
     let mut dup = reports[1].clone();
     dup.meta = reports[0].meta;
-    let err = store.frame(&dup).unwrap_err();
+    let err = store.frame(&FrameView::of(&dup)).unwrap_err();
     assert!(matches!(err, SinkError::Sqlite { .. }), "{err:?}");
-    store.frame(&reports[2]).unwrap();
+    store.frame(&FrameView::of(&reports[2])).unwrap();
     store.finish(&run_end(RunStatus::Incomplete)).unwrap();
+    let store = SqliteReader::open(&db).unwrap();
     let run_id = store.runs().unwrap()[0].id;
     assert_eq!(store.frame_count(run_id).unwrap(), 2);
     // Objects and crossings of frames 250 and 1500 only.
@@ -502,14 +502,14 @@ fn a_failed_frame_leaves_no_rows_and_the_batch_goes_on() {
 fn reading_leaves_no_wal_files_and_cannot_write() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("read.db");
-    let mut store = SqliteStore::create(&db).unwrap();
+    let mut store = SqliteWriter::create(&db).unwrap();
     write_run(&mut store, "cam1.mp4", RunStatus::Complete).unwrap();
     drop(store);
     let wal = dir.path().join("read.db-wal");
     let shm = dir.path().join("read.db-shm");
     assert!(!wal.exists() && !shm.exists(), "the writer cleans up");
 
-    let store = SqliteStore::open_read(&db).unwrap();
+    let store = SqliteReader::open(&db).unwrap();
     assert_eq!(store.runs().unwrap().len(), 1);
     let write = store.connection().execute("DELETE FROM runs", []);
     assert!(write.is_err(), "a reader must not write");
@@ -517,7 +517,7 @@ fn reading_leaves_no_wal_files_and_cannot_write() {
     assert!(!wal.exists(), "{} left behind", wal.display());
     assert!(!shm.exists(), "{} left behind", shm.display());
     assert_eq!(
-        SqliteStore::open_read(&db).unwrap().runs().unwrap().len(),
+        SqliteReader::open(&db).unwrap().runs().unwrap().len(),
         1
     );
 }

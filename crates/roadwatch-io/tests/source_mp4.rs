@@ -1,4 +1,5 @@
 //! Native MP4/H.264 decoding against the CDnet highway JPEG frames (needs ../shared/data).
+#![cfg(feature = "h264")]
 
 use std::path::PathBuf;
 

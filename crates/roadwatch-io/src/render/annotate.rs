@@ -171,7 +171,7 @@ impl Annotator {
         let px = (h as f32 / 20.0).round().max(MIN_FONT_PX);
         if self.glyphs.as_ref().is_none_or(|g| g.px() != px) {
             // The embedded font is checked by a unit test; a failure here is a broken build.
-            let font = FontRef::try_from_slice(super::FONT_TTF)
+            let font = FontRef::try_from_slice(crate::FONT_TTF)
                 .expect("embedded DejaVuSans.ttf is a valid font");
             self.glyphs = Some(GlyphCache::new(font, px));
         }

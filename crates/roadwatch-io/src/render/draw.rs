@@ -316,7 +316,7 @@ mod tests {
 
     #[test]
     fn text_is_drawn_and_cached() {
-        let font = FontRef::try_from_slice(super::super::FONT_TTF).expect("embedded font parses");
+        let font = FontRef::try_from_slice(crate::FONT_TTF).expect("embedded font parses");
         let mut cache = GlyphCache::new(font, 12.0);
         let mut buf = vec![0u8; 40 * 16 * 3];
         let mut c = Canvas::new(&mut buf, 40, (0, 0), (40, 16));

@@ -17,9 +17,6 @@ use roadwatch::frame::FrameError;
 use std::path::PathBuf;
 use thiserror::Error;
 
-/// Embedded font: DejaVu Sans (Bitstream Vera licence, see `assets/DejaVuSans-LICENSE.txt`).
-pub(crate) const FONT_TTF: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
-
 /// Something went wrong while annotating or writing frames. Errors about files name the file.
 #[derive(Debug, Error)]
 #[non_exhaustive]

@@ -54,7 +54,7 @@ fn ensure_font() {
         let _ = plotters::style::register_font(
             "sans-serif",
             FontStyle::Normal,
-            crate::render::FONT_TTF,
+            crate::FONT_TTF,
         );
     });
 }

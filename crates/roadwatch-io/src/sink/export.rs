@@ -16,9 +16,9 @@
 //! requires (RFC 4180) when they hold a comma, quote or line break. One run per folder: a new
 //! `begin` truncates the files.
 
-use super::{RunEnd, RunInfo, RunStatus, Sink, SinkError, interval_bucket};
+use super::{FrameView, RunEnd, RunInfo, RunStatus, Sink, SinkError, interval_bucket};
 use roadwatch::config::{ConfigError, check_range};
-use roadwatch::report::{Crossing, FrameReport, TrackSummary};
+use roadwatch::report::{Crossing, TrackSummary};
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 use std::collections::BTreeMap;
@@ -349,7 +349,8 @@ impl Sink for CsvJsonSink {
         self.flush_files()
     }
 
-    fn frame(&mut self, report: &FrameReport) -> Result<(), SinkError> {
+    fn frame(&mut self, frame: &FrameView<'_>) -> Result<(), SinkError> {
+        let report = frame.report;
         let Some(files) = self.files.as_mut() else {
             return Err(self.usage("no run is open: call begin first"));
         };

@@ -1,13 +1,22 @@
 //! Sinks: where the pipeline's per-frame reports go.
 //!
-//! A [`Sink`] receives one [`RunInfo`] at the start of a run, then one [`FrameReport`] per
-//! processed frame (or a [`Sink::skipped_frame`] call for a frame that could not be decoded), and
-//! one [`RunEnd`] at the end. Implementations:
+//! A [`Sink`] receives one [`RunInfo`] at the start of a run, then one [`FrameView`] per
+//! processed frame (its [`FrameReport`](roadwatch::report::FrameReport), plus the images the sink asked for with
+//! [`Sink::needs`]; or a [`Sink::skipped_frame`] call for a frame that could not be decoded), the
+//! final background model ([`Sink::final_background`]), and one [`RunEnd`] at the end. Every
+//! output of `roadwatch run` is a sink:
 //!
-//! - [`SqliteStore`]: the default output, one SQLite file that can hold several runs, written in
-//!   batched transactions so that a killed run leaves a valid database (see [`sqlite`]).
+//! - [`SqliteWriter`]: the default output, one SQLite file that can hold several runs, written in
+//!   batched transactions so that a killed run leaves a valid database (see [`crate::store`];
+//!   read it back with [`SqliteReader`](crate::store::SqliteReader)).
 //! - [`CsvJsonSink`]: CSV, JSON and MOTChallenge files in an output folder (see [`export`]).
+//! - [`MaskPngSink`] and [`BackgroundPngSink`]: the foreground masks and the final background as
+//!   PNG files (see [`images`]).
+//! - `AnnotatedSink` (feature `render`): the annotated video as an MP4 or a PNG sequence.
 //! - [`MultiSink`]: fans every call out to several sinks.
+//!
+//! A new output (a PostgreSQL store, a live HTTP page) implements [`Sink`] the same way: a store
+//! reads [`FrameView::report`], a page showing pixels declares [`FrameNeeds`].
 //!
 //! Time in every sink is the frame index and the stream's presentation time, never the wall
 //! clock; the only wall-clock values stored are the `started_at` / `ended_at` strings the caller
@@ -15,16 +24,25 @@
 
 use roadwatch::config::ConfigError;
 use roadwatch::count::CountingLine;
-use roadwatch::report::{FrameReport, TrackSummary};
+use roadwatch::RgbFrame;
+use roadwatch::report::TrackSummary;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use thiserror::Error;
 
+#[cfg(feature = "render")]
+pub mod annotated;
 pub mod export;
-pub mod sqlite;
+pub mod images;
+mod view;
 
+#[cfg(feature = "render")]
+pub use annotated::AnnotatedSink;
 pub use export::{CsvJsonSink, ExportConfig};
-pub use sqlite::{IntervalCount, RunRow, SqliteConfig, SqliteStore, TotalCount, TrackPoint};
+pub use images::{BackgroundPngSink, MaskPngSink};
+pub use view::{FrameNeeds, FrameView};
+
+pub use crate::store::{SqliteConfig, SqliteWriter};
 
 /// What a sink learns about a run before its first frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -150,28 +168,58 @@ pub enum SinkError {
         #[source]
         source: ConfigError,
     },
+    /// An image file (mask, background) could not be encoded or written.
+    #[error("cannot write {}", path.display())]
+    Image {
+        /// The file.
+        path: PathBuf,
+        /// The encoder's error.
+        #[source]
+        source: image::ImageError,
+    },
+    /// Annotating or writing the annotated video failed.
+    #[cfg(feature = "render")]
+    #[error(transparent)]
+    Render(#[from] crate::render::RenderError),
 }
 
 /// Receives a run's reports. Calls come in the order `begin`, then any mix of `frame` and
-/// `skipped_frame` in stream order, then `finish`. After `finish`, a sink may accept a new `begin`
-/// (the [`SqliteStore`] does: several runs in one file).
+/// `skipped_frame` in stream order, then at most one `final_background`, then `finish`. After
+/// `finish`, a sink may accept a new `begin` (the [`SqliteWriter`] does: several runs in one
+/// file).
 pub trait Sink {
+    /// What the sink needs in each [`FrameView`] besides the report; asked once, before `begin`.
+    /// The default is the report only.
+    fn needs(&self) -> FrameNeeds {
+        FrameNeeds::NONE
+    }
     /// Starts a run.
     fn begin(&mut self, run: &RunInfo) -> Result<(), SinkError>;
     /// Stores one processed frame.
-    fn frame(&mut self, report: &FrameReport) -> Result<(), SinkError>;
+    fn frame(&mut self, frame: &FrameView<'_>) -> Result<(), SinkError>;
     /// Records a frame that could not be processed, with the reason.
     fn skipped_frame(&mut self, index: u64, reason: &str) -> Result<(), SinkError>;
+    /// The background model at the end of the stream (RGB, processed size), before `finish`.
+    /// The default ignores it.
+    fn final_background(&mut self, _background: &RgbFrame) -> Result<(), SinkError> {
+        Ok(())
+    }
     /// Ends the run, flushing everything.
     fn finish(&mut self, end: &RunEnd) -> Result<(), SinkError>;
 }
 
 impl<S: Sink + ?Sized> Sink for Box<S> {
+    fn needs(&self) -> FrameNeeds {
+        (**self).needs()
+    }
     fn begin(&mut self, run: &RunInfo) -> Result<(), SinkError> {
         (**self).begin(run)
     }
-    fn frame(&mut self, report: &FrameReport) -> Result<(), SinkError> {
-        (**self).frame(report)
+    fn frame(&mut self, frame: &FrameView<'_>) -> Result<(), SinkError> {
+        (**self).frame(frame)
+    }
+    fn final_background(&mut self, background: &RgbFrame) -> Result<(), SinkError> {
+        (**self).final_background(background)
     }
     fn skipped_frame(&mut self, index: u64, reason: &str) -> Result<(), SinkError> {
         (**self).skipped_frame(index, reason)
@@ -232,11 +280,20 @@ impl std::fmt::Debug for MultiSink {
 }
 
 impl Sink for MultiSink {
+    /// What any of the sinks needs.
+    fn needs(&self) -> FrameNeeds {
+        self.0
+            .iter()
+            .fold(FrameNeeds::NONE, |n, s| n.union(s.needs()))
+    }
     fn begin(&mut self, run: &RunInfo) -> Result<(), SinkError> {
         self.each(|s| s.begin(run))
     }
-    fn frame(&mut self, report: &FrameReport) -> Result<(), SinkError> {
-        self.each(|s| s.frame(report))
+    fn frame(&mut self, frame: &FrameView<'_>) -> Result<(), SinkError> {
+        self.each(|s| s.frame(frame))
+    }
+    fn final_background(&mut self, background: &RgbFrame) -> Result<(), SinkError> {
+        self.each(|s| s.final_background(background))
     }
     fn skipped_frame(&mut self, index: u64, reason: &str) -> Result<(), SinkError> {
         self.each(|s| s.skipped_frame(index, reason))
@@ -255,6 +312,7 @@ pub(crate) fn interval_bucket(pts: f64, seconds: f64) -> i64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use roadwatch::report::FrameReport;
     use std::cell::RefCell;
     use std::rc::Rc;
 
@@ -271,10 +329,10 @@ mod tests {
                 .push(format!("{} begin {}", self.name, run.input));
             Ok(())
         }
-        fn frame(&mut self, report: &FrameReport) -> Result<(), SinkError> {
+        fn frame(&mut self, frame: &FrameView<'_>) -> Result<(), SinkError> {
             self.log
                 .borrow_mut()
-                .push(format!("{} frame {}", self.name, report.meta.index));
+                .push(format!("{} frame {}", self.name, frame.report.meta.index));
             if self.fail_frames {
                 return Err(SinkError::Usage {
                     path: PathBuf::from(self.name),
@@ -328,7 +386,7 @@ mod tests {
         multi.begin(&info()).unwrap();
         let mut report = FrameReport::default();
         report.meta.index = 7;
-        let err = multi.frame(&report).unwrap_err();
+        let err = multi.frame(&FrameView::of(&report)).unwrap_err();
         assert!(err.to_string().starts_with("a: broken"), "{err}");
         multi.skipped_frame(8, "bad").unwrap();
         multi

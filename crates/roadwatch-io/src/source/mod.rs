@@ -8,7 +8,7 @@
 //! |---|---|
 //! | a directory | [`ImageSequence`] (also the CDnet layout `DIR/input/in000001.jpg`) |
 //! | `*.y4m` | [`Y4mSource`] |
-//! | `*.mp4`, `*.m4v`, `*.mov` with an H.264 (`avc1`) track | [`Mp4Source`] |
+//! | `*.mp4`, `*.m4v`, `*.mov` with an H.264 (`avc1`) track | `Mp4Source` (feature `h264`; without it, an error saying so) |
 //! | anything else, URLs (`rtsp://`, `http://`, ...), `/dev/video*` | [`FfmpegSource`] |
 //!
 //! Errors are [`DecodeError`]s that name the file or URL. A [`DecodeError::CorruptFrame`] is
@@ -17,6 +17,7 @@
 
 mod ffmpeg;
 mod images;
+#[cfg(feature = "h264")]
 mod mp4;
 mod y4m;
 mod yuv;
@@ -30,6 +31,7 @@ use thiserror::Error;
 
 pub use self::ffmpeg::{ENV_FFMPEG, ENV_FFPROBE, FfmpegPrograms, FfmpegSource};
 pub use self::images::{ImageSequence, natural_cmp};
+#[cfg(feature = "h264")]
 pub use self::mp4::Mp4Source;
 pub use self::y4m::Y4mSource;
 
@@ -235,6 +237,11 @@ impl DecodeError {
 /// most traffic cameras run at 30 fps; image files carry no timing).
 pub const DEFAULT_IMAGE_FPS: f64 = 30.0;
 
+/// Why an MP4 input is refused by a build without the `h264` feature.
+#[cfg(not(feature = "h264"))]
+pub const NO_H264_SUPPORT: &str =
+    "this roadwatch was built without H.264 support; rebuild with --features h264";
+
 /// Options for [`open_source_with`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -306,6 +313,7 @@ pub fn open_source_with(
         .unwrap_or_default();
     match ext.as_str() {
         "y4m" => Ok(Box::new(Y4mSource::open(input)?)),
+        #[cfg(feature = "h264")]
         "mp4" | "m4v" | "mov" => match Mp4Source::open(input) {
             Ok(s) => Ok(Box::new(s)),
             // No H.264 track (HEVC, AV1, MPEG-4 part 2...): let ffmpeg try.
@@ -314,6 +322,8 @@ pub fn open_source_with(
             }
             Err(e) => Err(e),
         },
+        #[cfg(not(feature = "h264"))]
+        "mp4" | "m4v" | "mov" => Err(DecodeError::unsupported(input, NO_H264_SUPPORT)),
         _ => Ok(Box::new(FfmpegSource::open(input)?)),
     }
 }

@@ -8,7 +8,7 @@ use roadwatch::object::BBox;
 use roadwatch::report::{
     Crossing, FrameReport, MatchRecord, ObjectRecord, SizeClass, TrackSummary, Transform,
 };
-use roadwatch_io::sink::{RunEnd, RunInfo, RunStatus, Sink, SinkError};
+use roadwatch_io::sink::{FrameView, RunEnd, RunInfo, RunStatus, Sink, SinkError};
 
 pub fn run_info(input: &str) -> RunInfo {
     RunInfo {
@@ -204,11 +204,11 @@ pub fn write_run(sink: &mut dyn Sink, input: &str, status: RunStatus) -> Result<
     sink.begin(&run_info(input))?;
     let reports = reports();
     for r in &reports[..3] {
-        sink.frame(r)?;
+        sink.frame(&FrameView::of(r))?;
     }
     sink.skipped_frame(3000, "corrupt NAL unit, frame dropped")?;
     for r in &reports[3..] {
-        sink.frame(r)?;
+        sink.frame(&FrameView::of(r))?;
     }
     sink.finish(&run_end(status))
 }

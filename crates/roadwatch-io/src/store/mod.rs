@@ -1,0 +1,26 @@
+//! The SQLite store: roadwatch's default output.
+//!
+//! One file holds any number of runs. The store writes in WAL mode (`journal_mode=WAL`,
+//! `synchronous=NORMAL`) and groups frames into transactions of
+//! [`SqliteConfig::batch_frames`] frames, so a run killed at any moment (even by `SIGKILL`)
+//! leaves a valid database holding every frame up to its last committed batch. The `runs` row is
+//! written with status `incomplete` in [`Sink::begin`](crate::sink::Sink::begin) and committed
+//! at once; [`Sink::finish`](crate::sink::Sink::finish) sets the final status. The database can
+//! be read while a run is writing it (WAL readers do not block the writer).
+//!
+//! - [`schema`]: the DDL ([`SCHEMA_SQL`]), its version ([`SCHEMA_VERSION`]) and example queries.
+//! - [`writer`]: [`SqliteWriter`], the [`Sink`](crate::sink::Sink) that appends runs.
+//! - [`reader`]: [`SqliteReader`], opened read-only, with its own error type [`ReadError`].
+
+pub mod reader;
+pub mod schema;
+pub mod writer;
+
+pub use reader::{IntervalCount, ReadError, RunRow, SqliteReader, TotalCount, TrackPoint};
+pub use schema::{SCHEMA_SQL, SCHEMA_VERSION};
+pub use writer::{
+    DEFAULT_BATCH_FRAMES, DEFAULT_BUSY_TIMEOUT_MS, MAX_BATCH_FRAMES, SqliteConfig, SqliteWriter,
+};
+
+#[cfg(test)]
+mod tests;
