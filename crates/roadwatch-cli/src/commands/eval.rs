@@ -12,7 +12,7 @@ use roadwatch::eval::mot::{evaluate, parse_mot};
 use roadwatch::segment::{Connectivity, RunComponents, label_components};
 use roadwatch::{LabelMap, Mask};
 use roadwatch_io::cdnet::CdnetSequence;
-use roadwatch_io::sink::sqlite::SqliteStore;
+use roadwatch_io::store::SqliteReader;
 use std::path::Path;
 
 pub fn command(cmd: EvalCommand) -> Result<Exit> {
@@ -209,7 +209,7 @@ fn load_crossings(run: &Path) -> Result<Vec<Crossing>> {
             .with_context(|| format!("{}", p.display()))
             .exit(Exit::Input);
     }
-    let store = SqliteStore::open_read(run).exit(Exit::Input)?;
+    let store = SqliteReader::open(run).exit(Exit::Input)?;
     let runs = store.runs().exit(Exit::Input)?;
     let Some(last) = runs.last() else {
         bail!("{}: the database holds no run", run.display())

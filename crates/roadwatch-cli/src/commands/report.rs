@@ -2,13 +2,28 @@
 
 use crate::args::ReportArgs;
 use crate::exit::{Exit, WithExit};
-use anyhow::{Context, Result, bail};
+use anyhow::Result;
+#[cfg(feature = "report")]
+use anyhow::{Context, bail};
+#[cfg(feature = "report")]
 use roadwatch_io::report::{ReportData, write_report};
-use roadwatch_io::sink::sqlite::SqliteStore;
+#[cfg(feature = "report")]
+use roadwatch_io::store::SqliteReader;
+#[cfg(feature = "report")]
 use std::collections::BTreeMap;
 
+/// `roadwatch report` in a build without the `report` feature: a usage error saying so.
+#[cfg(not(feature = "report"))]
+pub fn command(_args: &ReportArgs) -> Result<Exit> {
+    Err(anyhow::anyhow!(
+        "this roadwatch was built without report support; rebuild with --features report"
+    ))
+    .exit(Exit::Usage)
+}
+
+#[cfg(feature = "report")]
 pub fn command(args: &ReportArgs) -> Result<Exit> {
-    let store = SqliteStore::open_read(&args.db).exit(Exit::Input)?;
+    let store = SqliteReader::open(&args.db).exit(Exit::Input)?;
     let runs = store.runs().exit(Exit::Input)?;
     let run = match args.run {
         Some(id) => runs

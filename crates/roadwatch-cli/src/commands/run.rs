@@ -1,25 +1,26 @@
-//! `roadwatch run`: source -> pipeline -> sinks, with progress, Ctrl-C handling and a summary.
+//! `roadwatch run`: open the source -> build the pipeline -> build the sinks (from the options) ->
+//! loop over the frames -> finish; with progress, Ctrl-C handling and a summary. Every output
+//! (SQLite store, CSV/JSON exports, annotated video, mask and background PNGs) is a
+//! [`Sink`] driven by one [`MultiSink`].
 
 use crate::args::{RenderKind, RunArgs};
 use crate::config_file;
-use crate::exit::{Exit, WithExit};
+use crate::exit::{Exit, Tagged, WithExit};
 use crate::summary::{RunSummary, print_summary};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use roadwatch::pipeline::{Detected, Pipeline, PipelineConfig, PipelineError};
-use roadwatch::resample::{upscale_nearest, upscale_rgb_nearest};
-use roadwatch::{FrameReport, Mask, RgbFrame};
-use roadwatch_io::render::{Annotator, FrameWriter, Mp4Writer, PngSequenceWriter};
-use roadwatch_io::sink::export::CsvJsonSink;
-use roadwatch_io::sink::sqlite::SqliteStore;
-use roadwatch_io::sink::{MultiSink, RunEnd, RunInfo, RunStatus, Sink};
+use roadwatch_io::sink::{
+    BackgroundPngSink, CsvJsonSink, FrameView, MaskPngSink, MultiSink, RunEnd, RunInfo,
+    RunStatus, Sink, SinkError, SqliteWriter,
+};
 use roadwatch_io::source::{
-    DecodeError, FrameSource, SourceFrame, SourceOptions, open_source_with,
+    DecodeError, FrameSource, SourceFrame, SourceInfo, SourceOptions, open_source_with,
 };
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// Everything `run` needs besides the config.
 #[derive(Debug, Clone)]
@@ -91,21 +92,44 @@ fn create_out_dir(out: &Path) -> Result<()> {
 /// Runs the pipeline over a whole input and stores everything.
 pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> {
     let started = Instant::now();
-    let source: Box<dyn FrameSource> = open_source_with(
-        &opts.input,
-        &SourceOptions {
-            image_fps: opts.fps,
-        },
-    )
-    .map_err(anyhow::Error::new)
-    .exit(Exit::Input)?;
+    let source = open_input(opts)?;
     let info = source.info().clone();
     create_out_dir(&opts.out)?;
     let db_path = opts
         .db
         .clone()
         .unwrap_or_else(|| opts.out.join("roadwatch.db"));
-    let mut pipeline = Pipeline::new(config.clone())
+    let mut pipeline = build_pipeline(&config, &info, opts)?;
+    let mut sinks = build_sinks(opts, &db_path)?;
+    sinks
+        .begin(&run_info(&config, &info, opts)?)
+        .exit(Exit::Output)?;
+    let bar = progress_bar(opts.quiet, info.frame_count);
+    let mut run = RunLoop::new(RunSummary::new(&opts.input, &opts.out, &db_path));
+    let mut frames = Decoder::spawn(source).exit(Exit::Input)?;
+    run.drive(&mut pipeline, &mut sinks, &mut frames, opts, &bar)?;
+    frames.finish();
+    bar.finish_and_clear();
+    run.finish(pipeline, sinks, started, &opts.input)
+}
+
+fn open_input(opts: &RunOptions) -> Result<Box<dyn FrameSource>> {
+    open_source_with(
+        &opts.input,
+        &SourceOptions {
+            image_fps: opts.fps,
+        },
+    )
+    .map_err(anyhow::Error::new)
+    .exit(Exit::Input)
+}
+
+fn build_pipeline(
+    config: &PipelineConfig,
+    info: &SourceInfo,
+    opts: &RunOptions,
+) -> Result<Pipeline> {
+    let pipeline = Pipeline::new(config.clone())
         .with_context(|| "invalid config")
         .exit(Exit::Usage)?;
     pipeline
@@ -119,43 +143,69 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
             )
         })
         .exit(Exit::Usage)?;
+    Ok(pipeline)
+}
 
-    let store = SqliteStore::create(&db_path).exit(Exit::Output)?;
-    let exports = CsvJsonSink::create(&opts.out).exit(Exit::Output)?;
-    let mut sinks = MultiSink(vec![Box::new(store), Box::new(exports)]);
-    let run_info = RunInfo {
+/// Every output of the run, in the order they receive each call: the SQLite store, the
+/// CSV/JSON exports, the mask PNGs, the annotated video, the final background PNG.
+fn build_sinks(opts: &RunOptions, db_path: &Path) -> Result<MultiSink> {
+    // Checked first: a build without rendering refuses `--render` before creating any file.
+    let render = opts.render.map(|kind| render_sink(kind, opts)).transpose()?;
+    let mut sinks = MultiSink::new();
+    sinks.push(Box::new(SqliteWriter::create(db_path).exit(Exit::Output)?));
+    sinks.push(Box::new(CsvJsonSink::create(&opts.out).exit(Exit::Output)?));
+    if opts.masks {
+        let masks = MaskPngSink::create(opts.out.join("masks")).exit(Exit::Output)?;
+        sinks.push(Box::new(masks));
+    }
+    if let Some(render) = render {
+        sinks.push(render);
+    }
+    sinks.push(Box::new(BackgroundPngSink::new(
+        opts.out.join("background.png"),
+    )));
+    Ok(sinks)
+}
+
+/// The annotated video: `OUT/annotated.mp4` (created at the first frame, when the composed size
+/// is known) or `OUT/annotated/frameNNNNNN.png`.
+#[cfg(feature = "render")]
+fn render_sink(kind: RenderKind, opts: &RunOptions) -> Result<Box<dyn Sink>> {
+    use roadwatch_io::sink::AnnotatedSink;
+    Ok(match kind {
+        RenderKind::Png => {
+            Box::new(AnnotatedSink::png(opts.out.join("annotated")).exit(Exit::Output)?)
+        }
+        RenderKind::Mp4 => Box::new(AnnotatedSink::mp4(opts.out.join("annotated.mp4"), opts.fps)),
+    })
+}
+
+#[cfg(not(feature = "render"))]
+fn render_sink(_kind: RenderKind, _opts: &RunOptions) -> Result<Box<dyn Sink>> {
+    Err(anyhow::anyhow!(
+        "this roadwatch was built without rendering support (--render); rebuild with --features render"
+    ))
+    .exit(Exit::Usage)
+}
+
+fn run_info(config: &PipelineConfig, info: &SourceInfo, opts: &RunOptions) -> Result<RunInfo> {
+    Ok(RunInfo {
         input: opts.input.clone(),
-        config_json: serde_json::to_string(&config)?,
+        config_json: serde_json::to_string(config)?,
         version: env!("CARGO_PKG_VERSION").to_string(),
         started_at: now_rfc3339(),
         width: info.width,
         height: info.height,
         fps: info.fps,
         lines: config.counting.lines.clone(),
-    };
-    sinks.begin(&run_info).exit(Exit::Output)?;
+    })
+}
 
-    let mut writer: Option<Box<dyn FrameWriter>> = match opts.render {
-        None => None,
-        Some(RenderKind::Png) => Some(Box::new(
-            PngSequenceWriter::new(opts.out.join("annotated")).exit(Exit::Output)?,
-        )),
-        Some(RenderKind::Mp4) => None, // created at the first frame, when the composed size is known
-    };
-    let mut annotator = opts
-        .render
-        .map(|_| Annotator::new(config.counting.lines.clone(), 30));
-    let masks_dir = opts.out.join("masks");
-    if opts.masks {
-        std::fs::create_dir_all(&masks_dir)
-            .with_context(|| format!("cannot create {}", masks_dir.display()))
-            .exit(Exit::Output)?;
-    }
-
-    let bar = if opts.quiet {
+fn progress_bar(quiet: bool, frame_count: Option<u64>) -> ProgressBar {
+    let bar = if quiet {
         ProgressBar::hidden()
     } else {
-        ProgressBar::new(info.frame_count.unwrap_or(0))
+        ProgressBar::new(frame_count.unwrap_or(0))
     };
     bar.set_style(
         ProgressStyle::with_template(
@@ -163,213 +213,225 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let interrupted = interrupt_flag();
-    let mut summary = RunSummary::new(&opts.input, &opts.out, &db_path);
-    let mut failure: Option<anyhow::Error> = None;
-    let mut processing = std::time::Duration::ZERO;
-    // Rendering and mask files need the detector's images of the frame being reported, so they
-    // process one frame at a time; otherwise detection of frame t + 1 overlaps the association of
-    // frame t (identical reports).
-    let overlap = opts.render.is_none() && !opts.masks;
-    let mut pending: Option<Detected> = None;
-    // Frames handed to the pipeline successfully (with `overlap`, one more than reported).
-    let mut processed = 0u64;
-    let mut frames = Decoder::spawn(source).exit(Exit::Input)?;
+    bar
+}
 
-    loop {
-        if interrupted.load(Ordering::SeqCst) {
-            summary.interrupted = true;
-            break;
+/// Bookkeeping of the frame loop: the summary, the first failure, the processing time.
+struct RunLoop {
+    summary: RunSummary,
+    failure: Option<anyhow::Error>,
+    processing: Duration,
+    /// Frames handed to the pipeline successfully (when overlapped, one more than reported).
+    processed: u64,
+}
+
+impl RunLoop {
+    fn new(summary: RunSummary) -> Self {
+        RunLoop {
+            summary,
+            failure: None,
+            processing: Duration::ZERO,
+            processed: 0,
         }
-        if opts.max_frames.is_some_and(|m| processed >= m) {
-            break;
-        }
-        let frame = match frames.next() {
-            Ok(Some(f)) => f,
-            Ok(None) => break,
-            Err(e) if e.is_recoverable() => {
-                bar.suspend(|| eprintln!("roadwatch: warning: {e}; frame skipped"));
-                summary.skipped += 1;
-                let index = match &e {
-                    DecodeError::CorruptFrame { index, .. } => *index,
-                    _ => processed + summary.skipped,
-                };
-                sinks
-                    .skipped_frame(index, &e.to_string())
-                    .exit(Exit::Output)?;
-                continue;
-            }
-            Err(e) => {
-                failure = Some(anyhow::Error::new(e));
+    }
+
+    /// Reads, processes and delivers frames until the end of the stream, `--max-frames`, Ctrl-C
+    /// or a failure (kept in `self.failure`). Errs only when a skipped frame cannot be stored.
+    fn drive(
+        &mut self,
+        pipeline: &mut Pipeline,
+        sinks: &mut MultiSink,
+        frames: &mut Decoder,
+        opts: &RunOptions,
+        bar: &ProgressBar,
+    ) -> Result<()> {
+        let interrupted = interrupt_flag();
+        // Sinks that need the detector's images of the frame being reported get one frame at a
+        // time; otherwise detection of frame t + 1 overlaps the association of frame t
+        // (identical reports).
+        let needs = sinks.needs();
+        let mut pending: Option<Detected> = None;
+        loop {
+            if interrupted.load(Ordering::SeqCst) {
+                self.summary.interrupted = true;
                 break;
             }
-        };
-        let t0 = Instant::now();
-        let frame_error = |e: PipelineError| {
-            anyhow::Error::new(e).context(format!("{}: frame {}", opts.input, frame.meta.index))
-        };
-        if overlap {
-            let (report, detected) =
-                pipeline.process_overlapped(pending.take(), frame.meta, &frame.image);
-            processing += t0.elapsed();
-            if let Some(report) = report {
-                if let Err(e) = deliver(&report, &mut summary, &mut sinks) {
-                    failure = Some(e);
-                    break;
-                }
+            if opts.max_frames.is_some_and(|m| self.processed >= m) {
+                break;
             }
-            match detected {
-                Ok(d) => pending = Some(d),
+            let frame = match frames.next() {
+                Ok(Some(f)) => f,
+                Ok(None) => break,
+                Err(e) if e.is_recoverable() => {
+                    bar.suspend(|| eprintln!("roadwatch: warning: {e}; frame skipped"));
+                    self.summary.skipped += 1;
+                    let index = match &e {
+                        DecodeError::CorruptFrame { index, .. } => *index,
+                        _ => self.processed + self.summary.skipped,
+                    };
+                    sinks
+                        .skipped_frame(index, &e.to_string())
+                        .exit(Exit::Output)?;
+                    continue;
+                }
                 Err(e) => {
-                    failure = Some(frame_error(e));
+                    self.failure = Some(anyhow::Error::new(e));
                     break;
                 }
-            }
-            processed += 1;
-            bar.inc(1);
-            continue;
-        }
-        let report = match pipeline.process(frame.meta, &frame.image) {
-            Ok(r) => r,
-            Err(e) => {
-                failure = Some(frame_error(e));
+            };
+            let step = if needs.any() {
+                self.step(pipeline, sinks, &frame, opts)
+            } else {
+                self.step_overlapped(pipeline, sinks, &mut pending, &frame, opts)
+            };
+            if let Err(e) = step {
+                self.failure = Some(e);
                 break;
             }
-        };
-        processing += t0.elapsed();
-        processed += 1;
-        if let Err(e) = deliver(&report, &mut summary, &mut sinks) {
-            failure = Some(e);
-            break;
+            bar.inc(1);
         }
-        if opts.masks {
-            if let Some(mask) = pipeline.mask() {
-                let path = masks_dir.join(format!("bin{:06}.png", frame.meta.index + 1));
-                write_mask_png(&path, &upscaled_mask(mask, pipeline.scale(), &frame.image))
-                    .exit(Exit::Output)?;
-            }
-        }
-        if let Some(annotator) = annotator.as_mut() {
-            let Some(mask) = pipeline.mask() else {
-                continue;
-            };
-            let scale = pipeline.scale();
-            let mask = upscaled_mask(mask, scale, &frame.image);
-            let background = match pipeline.background_rgb() {
-                Some(bg) if scale > 1 => {
-                    let mut up = RgbFrame::new(frame.image.width(), frame.image.height());
-                    upscale_rgb_nearest(&bg, scale, &mut up).exit(Exit::Output)?;
-                    up
+        // The last frame detected ahead; not after a storage failure (nothing more is stored then).
+        if let Some(d) = pending.take() {
+            let stored_ok = self.failure.as_ref().is_none_or(|e| !is_output_error(e));
+            if stored_ok {
+                let t0 = Instant::now();
+                let report = pipeline.associate(d);
+                self.processing += t0.elapsed();
+                if let Err(e) = self.deliver(&FrameView::of(&report), sinks) {
+                    self.failure.get_or_insert(e);
                 }
-                Some(bg) => bg,
-                None => frame.image.clone(),
-            };
-            let composed = annotator
-                .annotate(&frame.image, &background, &mask, &report)
-                .exit(Exit::Output)?;
-            if writer.is_none() {
-                let path = opts.out.join("annotated.mp4");
-                let fps = info.fps.unwrap_or(opts.fps);
-                writer = Some(Box::new(
-                    Mp4Writer::create(&path, composed.width(), composed.height(), fps)
-                        .exit(Exit::Output)?,
-                ));
-            }
-            if let Some(w) = writer.as_mut() {
-                w.write(&composed).exit(Exit::Output)?;
             }
         }
-        bar.inc(1);
+        Ok(())
     }
-    // The last frame detected ahead; not after a storage failure (nothing more is stored then).
-    if let Some(d) = pending.take() {
-        let stored_ok = failure
-            .as_ref()
-            .is_none_or(|e| !e.chain().any(|e| e.downcast_ref::<Tagged>().is_some()));
-        if stored_ok {
-            let t0 = Instant::now();
-            let report = pipeline.associate(d);
-            processing += t0.elapsed();
-            if let Err(e) = deliver(&report, &mut summary, &mut sinks) {
-                failure.get_or_insert(e);
-            }
-        }
-    }
-    frames.finish();
-    bar.finish_and_clear();
 
-    if let Some(bg) = pipeline.background_rgb() {
-        let path = opts.out.join("background.png");
-        if let Some(img) = image::RgbImage::from_raw(bg.width(), bg.height(), bg.into_raw()) {
-            if let Err(e) = img.save(&path) {
-                eprintln!("roadwatch: warning: cannot write {}: {e}", path.display());
-            }
+    /// One frame, detected while the previous one is associated; delivers the previous report.
+    fn step_overlapped(
+        &mut self,
+        pipeline: &mut Pipeline,
+        sinks: &mut MultiSink,
+        pending: &mut Option<Detected>,
+        frame: &SourceFrame,
+        opts: &RunOptions,
+    ) -> Result<()> {
+        let t0 = Instant::now();
+        let (report, detected) =
+            pipeline.process_overlapped(pending.take(), frame.meta, &frame.image);
+        self.processing += t0.elapsed();
+        if let Some(report) = report {
+            self.deliver(&FrameView::of(&report), sinks)?;
         }
+        *pending = Some(detected.map_err(|e| frame_error(e, opts, frame))?);
+        self.processed += 1;
+        Ok(())
     }
-    let remaining = pipeline.finish();
-    summary.add_tracks(&remaining);
-    summary.totals = pipeline.totals();
-    summary.stats = pipeline.stats();
-    summary.processing_seconds = processing.as_secs_f64();
-    summary.wall_seconds = started.elapsed().as_secs_f64();
-    if summary.frames == 0 && failure.is_none() {
-        failure = Some(anyhow::anyhow!("{}: no frames could be read", opts.input));
-    }
-    let status = if failure.is_none() && !summary.interrupted {
-        RunStatus::Complete
-    } else {
-        RunStatus::Incomplete
-    };
-    let end = RunEnd {
-        status,
-        ended_at: now_rfc3339(),
-        frames: summary.frames,
-        skipped_frames: summary.skipped,
-        remaining_tracks: remaining,
-        error: failure.as_ref().map(|e| format!("{e:#}")),
-    };
-    if let Some(w) = writer.as_mut() {
-        w.finish().exit(Exit::Output)?;
-    }
-    sinks.finish(&end).exit(Exit::Output)?;
-    if let Some(err) = failure {
-        // The failure is what matters; a closed stdout must not hide it.
-        let _ = print_summary(&summary);
-        let exit = if err.chain().any(|e| e.downcast_ref::<Tagged>().is_some()) {
-            Exit::Output
+
+    /// One frame, processed whole; its report goes out with the images the sinks need.
+    fn step(
+        &mut self,
+        pipeline: &mut Pipeline,
+        sinks: &mut MultiSink,
+        frame: &SourceFrame,
+        opts: &RunOptions,
+    ) -> Result<()> {
+        let t0 = Instant::now();
+        let report = pipeline
+            .process(frame.meta, &frame.image)
+            .map_err(|e| frame_error(e, opts, frame))?;
+        self.processing += t0.elapsed();
+        self.processed += 1;
+        let needs = sinks.needs();
+        let background = if needs.background {
+            pipeline.background_rgb()
         } else {
-            Exit::Input
+            None
         };
-        return Err(err).exit(exit);
+        let view = FrameView {
+            report: &report,
+            image: needs.image.then_some(&frame.image),
+            mask: if needs.mask { pipeline.mask() } else { None },
+            background: background.as_ref(),
+            scale: pipeline.scale(),
+        };
+        self.deliver(&view, sinks)
     }
-    Ok(summary)
+
+    /// Adds one report to the summary and the sinks.
+    fn deliver(&mut self, frame: &FrameView<'_>, sinks: &mut MultiSink) -> Result<()> {
+        self.summary.add_frame(frame.report);
+        sinks
+            .frame(frame)
+            .map_err(|e| anyhow::Error::new(Tagged::output(e)))
+    }
+
+    /// Hands the final background to the sinks, ends the run in every sink and returns the
+    /// summary, or the run's failure.
+    fn finish(
+        mut self,
+        mut pipeline: Pipeline,
+        mut sinks: MultiSink,
+        started: Instant,
+        input: &str,
+    ) -> Result<RunSummary> {
+        if let Some(bg) = pipeline.background_rgb() {
+            if let Err(e) = sinks.final_background(&bg) {
+                eprintln!("roadwatch: warning: {}", with_source(&e));
+            }
+        }
+        let remaining = pipeline.finish();
+        let summary = &mut self.summary;
+        summary.add_tracks(&remaining);
+        summary.totals = pipeline.totals();
+        summary.stats = pipeline.stats();
+        summary.processing_seconds = self.processing.as_secs_f64();
+        summary.wall_seconds = started.elapsed().as_secs_f64();
+        if summary.frames == 0 && self.failure.is_none() {
+            self.failure = Some(anyhow::anyhow!("{input}: no frames could be read"));
+        }
+        let status = if self.failure.is_none() && !summary.interrupted {
+            RunStatus::Complete
+        } else {
+            RunStatus::Incomplete
+        };
+        let end = RunEnd {
+            status,
+            ended_at: now_rfc3339(),
+            frames: summary.frames,
+            skipped_frames: summary.skipped,
+            remaining_tracks: remaining,
+            error: self.failure.as_ref().map(|e| format!("{e:#}")),
+        };
+        sinks.finish(&end).exit(Exit::Output)?;
+        if let Some(err) = self.failure {
+            // The failure is what matters; a closed stdout must not hide it.
+            let _ = print_summary(&self.summary);
+            let exit = if is_output_error(&err) {
+                Exit::Output
+            } else {
+                Exit::Input
+            };
+            return Err(err).exit(exit);
+        }
+        Ok(self.summary)
+    }
 }
 
-use crate::exit::Tagged;
-
-/// Adds one report to the summary and the sinks.
-fn deliver(
-    report: &FrameReport,
-    summary: &mut RunSummary,
-    sinks: &mut MultiSink,
-) -> Result<(), anyhow::Error> {
-    summary.add_frame(report);
-    sinks
-        .frame(report)
-        .map_err(|e| anyhow::Error::new(Tagged::output(e)))
+/// A pipeline error on one frame, naming the input and the frame.
+fn frame_error(e: PipelineError, opts: &RunOptions, frame: &SourceFrame) -> anyhow::Error {
+    anyhow::Error::new(e).context(format!("{}: frame {}", opts.input, frame.meta.index))
 }
 
-/// A processed-size mask at the input frame's size (nearest neighbour), for display and files.
-fn upscaled_mask(mask: &Mask, scale: u32, frame: &RgbFrame) -> Mask {
-    if scale <= 1 {
-        return mask.clone();
+/// Whether the error came from an output (a sink), not from the input.
+fn is_output_error(e: &anyhow::Error) -> bool {
+    e.chain().any(|e| e.downcast_ref::<Tagged>().is_some())
+}
+
+/// The error's message and its direct cause: `cannot write PATH: CAUSE`.
+fn with_source(e: &SinkError) -> String {
+    match std::error::Error::source(e) {
+        Some(source) => format!("{e}: {source}"),
+        None => e.to_string(),
     }
-    let mut up = Mask::new(frame.width(), frame.height());
-    // The input is `scale` times the mask plus a remainder below `scale`, so this cannot fail.
-    if upscale_nearest(mask, scale, &mut up).is_err() {
-        return mask.clone();
-    }
-    up
 }
 
 /// Item the decoding thread sends.
@@ -450,17 +512,4 @@ impl Tagged {
             inner: e.into(),
         }
     }
-}
-
-fn write_mask_png(path: &Path, mask: &roadwatch::Mask) -> Result<()> {
-    let data: Vec<u8> = mask
-        .as_raw()
-        .iter()
-        .map(|&v| if v != 0 { 255 } else { 0 })
-        .collect();
-    let img = image::GrayImage::from_raw(mask.width(), mask.height(), data)
-        .context("mask buffer has the wrong size")?;
-    img.save(path)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
 }
