@@ -146,7 +146,7 @@ fn a_run_killed_with_sigkill_leaves_a_valid_incomplete_database() {
     let started = std::time::Instant::now();
     loop {
         std::thread::sleep(std::time::Duration::from_millis(100));
-        let frames = roadwatch_io::sink::SqliteStore::open_read(&db)
+        let frames = roadwatch_io::store::SqliteReader::open(&db)
             .ok()
             .and_then(|s| s.runs().ok())
             .and_then(|r| r.last().map(|r| r.frames))
@@ -164,7 +164,7 @@ fn a_run_killed_with_sigkill_leaves_a_valid_incomplete_database() {
     }
     child.kill().unwrap(); // SIGKILL on Unix
     child.wait().unwrap();
-    let store = roadwatch_io::sink::SqliteStore::open_read(&db).unwrap();
+    let store = roadwatch_io::store::SqliteReader::open(&db).unwrap();
     assert_eq!(store.integrity_check().unwrap(), vec!["ok".to_string()]);
     let runs = store.runs().unwrap();
     let last = runs.last().unwrap();
@@ -182,13 +182,19 @@ fn copy_frames(dir: &Path, first: u32, count: u32) {
     }
 }
 
-fn open_last_run(db: &Path) -> (roadwatch_io::sink::SqliteStore, roadwatch_io::sink::RunRow) {
-    let store = roadwatch_io::sink::SqliteStore::open_read(db).unwrap();
+fn open_last_run(
+    db: &Path,
+) -> (
+    roadwatch_io::store::SqliteReader,
+    roadwatch_io::store::RunRow,
+) {
+    let store = roadwatch_io::store::SqliteReader::open(db).unwrap();
     let run = store.runs().unwrap().pop().expect("a run is stored");
     (store, run)
 }
 
 #[test]
+#[cfg(feature = "h264")]
 fn truncated_mp4_keeps_the_decoded_frames_and_exits_3() {
     let dir = tempfile::tempdir().unwrap();
     let full = std::fs::read(data().join("video/highway_baseline.mp4")).unwrap();

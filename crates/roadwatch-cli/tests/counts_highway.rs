@@ -106,6 +106,7 @@ fn check_same_as_jpeg(name: &str, other: &Run) {
 }
 
 #[test]
+#[cfg(feature = "h264")]
 fn jpeg_frames_and_both_mp4_profiles_count_the_same() {
     let video = data().join("video");
     let (high, baseline) = std::thread::scope(|s| {

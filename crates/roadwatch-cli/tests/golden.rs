@@ -186,6 +186,7 @@ fn golden_highway_frames() {
 }
 
 #[test]
+#[cfg(feature = "h264")]
 fn golden_highway_1080p_scaled() {
     let Some(data) = shared_data("golden_highway_1080p_scaled") else {
         return;

@@ -516,8 +516,5 @@ fn reading_leaves_no_wal_files_and_cannot_write() {
     drop(store);
     assert!(!wal.exists(), "{} left behind", wal.display());
     assert!(!shm.exists(), "{} left behind", shm.display());
-    assert_eq!(
-        SqliteReader::open(&db).unwrap().runs().unwrap().len(),
-        1
-    );
+    assert_eq!(SqliteReader::open(&db).unwrap().runs().unwrap().len(), 1);
 }

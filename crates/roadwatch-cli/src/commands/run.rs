@@ -11,8 +11,8 @@ use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use roadwatch::pipeline::{Detected, Pipeline, PipelineConfig, PipelineError};
 use roadwatch_io::sink::{
-    BackgroundPngSink, CsvJsonSink, FrameView, MaskPngSink, MultiSink, RunEnd, RunInfo,
-    RunStatus, Sink, SinkError, SqliteWriter,
+    BackgroundPngSink, CsvJsonSink, FrameView, MaskPngSink, MultiSink, RunEnd, RunInfo, RunStatus,
+    Sink, SinkError, SqliteWriter,
 };
 use roadwatch_io::source::{
     DecodeError, FrameSource, SourceFrame, SourceInfo, SourceOptions, open_source_with,
@@ -150,7 +150,10 @@ fn build_pipeline(
 /// CSV/JSON exports, the mask PNGs, the annotated video, the final background PNG.
 fn build_sinks(opts: &RunOptions, db_path: &Path) -> Result<MultiSink> {
     // Checked first: a build without rendering refuses `--render` before creating any file.
-    let render = opts.render.map(|kind| render_sink(kind, opts)).transpose()?;
+    let render = opts
+        .render
+        .map(|kind| render_sink(kind, opts))
+        .transpose()?;
     let mut sinks = MultiSink::new();
     sinks.push(Box::new(SqliteWriter::create(db_path).exit(Exit::Output)?));
     sinks.push(Box::new(CsvJsonSink::create(&opts.out).exit(Exit::Output)?));

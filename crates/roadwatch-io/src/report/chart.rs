@@ -51,11 +51,7 @@ fn ensure_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         // A failure leaves text undrawn; the font is checked by the render tests.
-        let _ = plotters::style::register_font(
-            "sans-serif",
-            FontStyle::Normal,
-            crate::FONT_TTF,
-        );
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, crate::FONT_TTF);
     });
 }
 

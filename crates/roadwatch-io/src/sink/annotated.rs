@@ -2,9 +2,10 @@
 //! [`Annotator`] (input with boxes, track ids, trails and counting lines, beside the current
 //! background and the foreground mask) and written as an MP4 or a PNG sequence.
 
-use super::view::upscaled_background;
 use super::{FrameNeeds, FrameView, RunEnd, RunInfo, Sink, SinkError};
 use crate::render::{Annotator, FrameWriter, Mp4Writer, PngSequenceWriter, RenderError};
+use roadwatch::RgbFrame;
+use roadwatch::resample::upscale_rgb_nearest;
 use std::path::PathBuf;
 
 /// Centroids kept in each track's trail (roadwatch choice: about one second of video).
@@ -141,4 +142,18 @@ impl Sink for AnnotatedSink {
         }
         Ok(())
     }
+}
+
+/// A processed-size background at the input frame's size (nearest neighbour).
+fn upscaled_background(
+    background: &RgbFrame,
+    scale: u32,
+    frame: &RgbFrame,
+) -> Result<RgbFrame, roadwatch::frame::FrameError> {
+    if scale <= 1 {
+        return Ok(background.clone());
+    }
+    let mut up = RgbFrame::new(frame.width(), frame.height());
+    upscale_rgb_nearest(background, scale, &mut up)?;
+    Ok(up)
 }

@@ -22,9 +22,9 @@
 //! clock; the only wall-clock values stored are the `started_at` / `ended_at` strings the caller
 //! hands in.
 
+use roadwatch::RgbFrame;
 use roadwatch::config::ConfigError;
 use roadwatch::count::CountingLine;
-use roadwatch::RgbFrame;
 use roadwatch::report::TrackSummary;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;

@@ -8,7 +8,7 @@
 //! for each frame, which costs time).
 
 use roadwatch::report::FrameReport;
-use roadwatch::resample::{upscale_nearest, upscale_rgb_nearest};
+use roadwatch::resample::upscale_nearest;
 use roadwatch::{Mask, RgbFrame};
 
 /// One processed frame as a sink sees it: the report, and the images that some sink asked for
@@ -105,18 +105,4 @@ pub(crate) fn upscaled_mask(mask: &Mask, scale: u32, frame: &RgbFrame) -> Mask {
         return mask.clone();
     }
     up
-}
-
-/// A processed-size background at the input frame's size (nearest neighbour).
-pub(crate) fn upscaled_background(
-    background: &RgbFrame,
-    scale: u32,
-    frame: &RgbFrame,
-) -> Result<RgbFrame, roadwatch::frame::FrameError> {
-    if scale <= 1 {
-        return Ok(background.clone());
-    }
-    let mut up = RgbFrame::new(frame.width(), frame.height());
-    upscale_rgb_nearest(background, scale, &mut up)?;
-    Ok(up)
 }

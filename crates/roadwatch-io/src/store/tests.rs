@@ -98,7 +98,10 @@ fn documented_example_queries_run() {
          WHERE run_id = 1 ORDER BY object_count DESC LIMIT 10",
     ];
     for q in queries {
-        let mut stmt = store.connection().prepare(q).unwrap_or_else(|e| panic!("{q}: {e}"));
+        let mut stmt = store
+            .connection()
+            .prepare(q)
+            .unwrap_or_else(|e| panic!("{q}: {e}"));
         let _ = stmt.query_map([], |_| Ok(())).unwrap().count();
     }
     let row: (String, i64) = store

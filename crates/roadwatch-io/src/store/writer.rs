@@ -510,7 +510,9 @@ mod tests {
     #[test]
     fn frame_before_begin_is_a_usage_error() {
         let mut store = mem_store();
-        let err = store.frame(&FrameView::of(&FrameReport::default())).unwrap_err();
+        let err = store
+            .frame(&FrameView::of(&FrameReport::default()))
+            .unwrap_err();
         assert!(matches!(err, SinkError::Usage { .. }), "{err}");
         assert!(err.to_string().contains("begin"), "{err}");
     }
