@@ -2,7 +2,7 @@
 //! frames with the ground-truth mask, an MP4 of them that decodes back, and a report.
 //!
 //! Set `ROADWATCH_RENDER_OUT=/some/dir` to keep the outputs for viewing.
-#![cfg(feature = "render")]
+#![cfg(all(feature = "render", feature = "report"))]
 
 use roadwatch::count::CountingLine;
 use roadwatch::frame::{Mask, RgbFrame};

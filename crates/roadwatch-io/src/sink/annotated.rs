@@ -20,7 +20,8 @@ enum Target {
         fallback_fps: f64,
         /// The input's frame rate, from `begin`.
         fps: Option<f64>,
-        writer: Option<Mp4Writer>,
+        /// Boxed: the encoder state is large next to the PNG variant.
+        writer: Option<Box<Mp4Writer>>,
     },
     /// A numbered PNG sequence.
     Png(PngSequenceWriter),
@@ -76,10 +77,10 @@ impl AnnotatedSink {
             } => {
                 if writer.is_none() {
                     let fps = fps.unwrap_or(*fallback_fps);
-                    *writer = Some(Mp4Writer::create(&*path, width, height, fps)?);
+                    *writer = Some(Box::new(Mp4Writer::create(&*path, width, height, fps)?));
                 }
                 match writer {
-                    Some(w) => w,
+                    Some(w) => w.as_mut(),
                     None => unreachable!("created above"),
                 }
             }
