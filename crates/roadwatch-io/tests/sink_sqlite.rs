@@ -402,7 +402,10 @@ fn unwritable_paths_give_errors_naming_the_path() {
     let missing = dir.path().join("missing.db");
     let err = SqliteReader::open(&missing).unwrap_err();
     assert_names(&err, &missing);
-    assert!(!missing.exists(), "open_read must not create the file");
+    assert!(
+        !missing.exists(),
+        "SqliteReader::open must not create the file"
+    );
 }
 
 #[test]
