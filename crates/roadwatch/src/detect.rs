@@ -53,7 +53,7 @@ impl DetectionConfig {
 
 /// What [`Detector::detect`] found in one frame.
 #[derive(Debug)]
-pub struct Detection<'a> {
+pub struct DetectorOutput<'a> {
     /// The threshold applied to the smoothed difference (difference units, `>=` is foreground).
     pub threshold: f32,
     /// The objects, indexed `0..` in raster order of their first pixel.
@@ -157,7 +157,7 @@ impl Detector {
     }
 
     /// Detects the moving objects of `frame`, then updates the background with the final mask.
-    pub fn detect(&mut self, frame: &RgbFrame) -> Result<Detection<'_>, FrameError> {
+    pub fn detect(&mut self, frame: &RgbFrame) -> Result<DetectorOutput<'_>, FrameError> {
         let fresh = !matches!(&self.state, Some(s) if s.bg.size() == frame.size());
         if fresh {
             self.state = Some(State::new(frame));
@@ -238,7 +238,7 @@ impl Detector {
             }
             (t, objects)
         };
-        Ok(Detection {
+        Ok(DetectorOutput {
             threshold,
             objects,
             mask: &st.mask,

@@ -11,6 +11,10 @@
 //! - [`MatchingMethod::Hungarian`] (for comparison): an optimal assignment over the allowed pairs that
 //!   first matches as many pairs as possible and, among those, minimises the total cost (Kuhn-Munkres
 //!   with potentials on the rectangular matrix, disallowed pairs priced above any allowed total).
+//!
+//! After either method, [`Matcher::recover_by_position`] (roadwatch addition) pairs what is left
+//! by position alone, within [`MatchingConfig::recovery_radius_px`]. [`min_cost_assignment`] is
+//! the same Kuhn-Munkres solver on a plain `f64` matrix, for the MOT evaluation.
 
 use crate::config::{ConfigError, check_range};
 use serde::{Deserialize, Serialize};
@@ -193,12 +197,15 @@ pub fn assign(costs: &CostMatrix, cfg: &MatchingConfig) -> Vec<(usize, usize)> {
     out
 }
 
-/// Buffers for [`assign`], kept between frames so that matching allocates nothing in steady state.
+/// Buffers for [`assign`] and [`Matcher::recover_by_position`], kept between frames so that
+/// matching allocates nothing in steady state.
 #[derive(Debug, Clone, Default)]
 pub struct Matcher {
     candidates: Vec<(f32, u32, u32)>,
     row_used: Vec<bool>,
     col_used: Vec<bool>,
+    /// `(distance, candidate index)` of the recovery pass.
+    near: Vec<(f32, usize)>,
     hungarian: Hungarian,
 }
 
@@ -223,6 +230,61 @@ impl Matcher {
             }
         }
         out.sort_unstable();
+    }
+
+    /// The position-only recovery pass (roadwatch addition; see
+    /// [`DEFAULT_RECOVERY_RADIUS_PX`]): after the dissimilarity matching left `pairs` on a
+    /// `rows x cols` problem, each candidate pair `candidates[k]` whose distance `distances[k]`
+    /// (object centroid to the track's predicted centroid, pixels) is at most `radius` is
+    /// appended to `pairs` when its row and column are both still free, the nearest first (ties
+    /// by the lower candidate index). A `radius` of 0 (or less) turns the pass off.
+    ///
+    /// `pairs` keeps the matching's pairs first, in their order; the recovered ones follow, so it
+    /// is no longer sorted by row when anything was recovered.
+    ///
+    /// # Panics
+    /// If `distances` is shorter than `candidates`, or a pair is outside `rows x cols`.
+    pub fn recover_by_position(
+        &mut self,
+        rows: usize,
+        cols: usize,
+        candidates: &[(usize, usize)],
+        distances: &[f32],
+        radius: f32,
+        pairs: &mut Vec<(usize, usize)>,
+    ) {
+        if !(radius > 0.0) {
+            return;
+        }
+        let Self {
+            row_used,
+            col_used,
+            near,
+            ..
+        } = self;
+        row_used.clear();
+        row_used.resize(rows, false);
+        col_used.clear();
+        col_used.resize(cols, false);
+        for &(r, c) in pairs.iter() {
+            row_used[r] = true;
+            col_used[c] = true;
+        }
+        near.clear();
+        near.extend(
+            (0..candidates.len())
+                .filter(|&k| distances[k] <= radius)
+                .map(|k| (distances[k], k)),
+        );
+        near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        for &(_, k) in near.iter() {
+            let (r, c) = candidates[k];
+            if !row_used[r] && !col_used[c] {
+                row_used[r] = true;
+                col_used[c] = true;
+                pairs.push((r, c));
+            }
+        }
     }
 
     fn greedy(&mut self, costs: &CostMatrix, max: f32, out: &mut Vec<(usize, usize)>) {
@@ -256,16 +318,62 @@ impl Matcher {
     }
 }
 
+/// Minimum-cost assignment on a `rows x cols` matrix (row-major `cost`), rectangular allowed:
+/// exactly `min(rows, cols)` pairs are made. Returns for each row its column, if any.
+/// Non-finite costs are treated as larger than every finite one.
+///
+/// Shortest augmenting paths with potentials (Kuhn-Munkres / Jonker-Volgenant form),
+/// `O(min^2 * max)`: the crate's one solver, the one [`MatchingMethod::Hungarian`] uses, here on
+/// plain `f64` costs without a threshold (the MOT evaluation, [`crate::eval::mot`], uses it).
+///
+/// # Panics
+/// When `cost.len() != rows * cols` (a caller bug).
+pub fn min_cost_assignment(cost: &[f64], rows: usize, cols: usize) -> Vec<Option<usize>> {
+    assert_eq!(cost.len(), rows * cols, "cost matrix must be rows x cols");
+    if rows == 0 || cols == 0 {
+        return vec![None; rows];
+    }
+    // Replace non-finite entries by a value above any finite assignment's total.
+    let finite_max = cost
+        .iter()
+        .filter(|c| c.is_finite())
+        .fold(0.0_f64, |m, c| m.max(c.abs()));
+    let big = (finite_max + 1.0) * (rows.min(cols) as f64 + 1.0);
+    let sanitized: Vec<f64>;
+    let cost = if cost.iter().all(|c| c.is_finite()) {
+        cost
+    } else {
+        sanitized = cost
+            .iter()
+            .map(|&c| if c.is_finite() { c } else { big })
+            .collect();
+        &sanitized
+    };
+    if rows <= cols {
+        Hungarian::default().solve_dense(cost, rows, cols, false)
+    } else {
+        // Solve the transpose (columns as rows), then invert the answer.
+        let by_col = Hungarian::default().solve_dense(cost, cols, rows, true);
+        let mut by_row = vec![None; rows];
+        for (c, r) in by_col.into_iter().enumerate() {
+            if let Some(r) = r {
+                by_row[r] = Some(c);
+            }
+        }
+        by_row
+    }
+}
+
 /// Kuhn-Munkres with row/column potentials (the O(n^2 m) shortest-augmenting-path form), on the matrix
 /// transposed if needed so that rows <= columns.
 #[derive(Debug, Clone, Default)]
-pub(crate) struct Hungarian {
+struct Hungarian {
     /// Working costs, `n x m` with `n <= m`, row-major, f64.
-    pub(crate) a: Vec<f64>,
+    a: Vec<f64>,
     u: Vec<f64>,
     v: Vec<f64>,
     /// `p[j]` = 1-based row assigned to column `j` (1-based), 0 = none.
-    pub(crate) p: Vec<usize>,
+    p: Vec<usize>,
     way: Vec<usize>,
     minv: Vec<f64>,
     used: Vec<bool>,
@@ -275,8 +383,8 @@ impl Hungarian {
     /// Kuhn-Munkres on the finite `n x m` matrix in `self.a` (row-major, `n <= m`): afterwards
     /// `self.p[j]` is the 1-based row assigned to 1-based column `j` (0 = none), `min(n, m) = n`
     /// columns assigned at minimum total cost. The one solver of the crate: matching and the
-    /// MOT evaluation both use it.
-    pub(crate) fn run(&mut self, n: usize, m: usize) {
+    /// MOT evaluation ([`min_cost_assignment`]) both use it.
+    fn run(&mut self, n: usize, m: usize) {
         self.u.clear();
         self.u.resize(n + 1, 0.0);
         self.v.clear();
@@ -337,6 +445,37 @@ impl Hungarian {
                 }
             }
         }
+    }
+
+    /// Kuhn-Munkres on the finite `f64` matrix `cost` for `n <= m`: `n` rows, `m` columns; for
+    /// each row its column. With `transposed`, `cost` is the `m x n` matrix whose transpose is
+    /// solved (entry `(i, j)` read at `j * n + i`).
+    fn solve_dense(
+        &mut self,
+        cost: &[f64],
+        n: usize,
+        m: usize,
+        transposed: bool,
+    ) -> Vec<Option<usize>> {
+        self.a.clear();
+        self.a.reserve(n * m);
+        for i in 0..n {
+            for j in 0..m {
+                self.a.push(if transposed {
+                    cost[j * n + i]
+                } else {
+                    cost[i * m + j]
+                });
+            }
+        }
+        self.run(n, m);
+        let mut ans = vec![None; n];
+        for j in 1..=m {
+            if self.p[j] != 0 {
+                ans[self.p[j] - 1] = Some(j - 1);
+            }
+        }
+        ans
     }
 
     fn solve(&mut self, costs: &CostMatrix, max: f32, out: &mut Vec<(usize, usize)>) {
@@ -498,6 +637,44 @@ mod tests {
             matcher.assign_into(&b, &cfg, &mut out);
             assert_eq!(out, vec![(1, 0)]);
         }
+    }
+
+    #[test]
+    fn recovery_pairs_the_nearest_free_candidates_within_the_radius() {
+        let mut matcher = Matcher::new();
+        // 3 rows x 3 columns; (0, 0) was matched by dissimilarity.
+        let candidates = [(0, 0), (0, 1), (1, 0), (1, 1), (1, 2), (2, 1), (2, 2)];
+        let distances = [0.5, 1.0, 2.0, 4.0, 3.0, 3.0, 9.0];
+        let mut pairs = vec![(0, 0)];
+        matcher.recover_by_position(3, 3, &candidates, &distances, 6.0, &mut pairs);
+        // Row 0 and column 0 are taken; nearest first: (1, 2) and (2, 1) at 3.0 (candidate 4
+        // before 5), then (1, 1) finds row 1 taken; (2, 2) is past the radius.
+        assert_eq!(pairs, vec![(0, 0), (1, 2), (2, 1)]);
+        // The radius is inclusive; 0 turns the pass off.
+        let mut pairs = vec![];
+        matcher.recover_by_position(3, 3, &candidates, &distances, 0.5, &mut pairs);
+        assert_eq!(pairs, vec![(0, 0)]);
+        let mut pairs = vec![];
+        matcher.recover_by_position(3, 3, &candidates, &distances, 0.0, &mut pairs);
+        assert!(pairs.is_empty());
+        // Equal distances: the lower candidate index first.
+        let mut pairs = vec![];
+        matcher.recover_by_position(1, 2, &[(0, 1), (0, 0)], &[2.0, 2.0], 6.0, &mut pairs);
+        assert_eq!(pairs, vec![(0, 1)]);
+    }
+
+    #[test]
+    fn min_cost_assignment_on_rectangles_and_unscored_pairs() {
+        let cost = [1.0, 2.0, 3.0, 2.0, 4.0, 6.0];
+        // 2 x 3: row 0 -> 1, row 1 -> 0 (2 + 2 < 1 + 4).
+        assert_eq!(min_cost_assignment(&cost, 2, 3), vec![Some(1), Some(0)]);
+        // 3 x 2 (the transpose): one row is left without a column.
+        let t = [1.0, 2.0, 2.0, 4.0, 3.0, 6.0];
+        assert_eq!(min_cost_assignment(&t, 3, 2), vec![Some(1), Some(0), None]);
+        // Non-finite costs lose to every finite one.
+        let inf = [f64::INFINITY, 5.0, 1.0, f64::NAN];
+        assert_eq!(min_cost_assignment(&inf, 2, 2), vec![Some(1), Some(0)]);
+        assert_eq!(min_cost_assignment(&[], 2, 0), vec![None, None]);
     }
 
     #[test]

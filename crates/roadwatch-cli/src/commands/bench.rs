@@ -45,7 +45,7 @@ fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> Result<T> {
 }
 
 fn detection_fps(frames: &[RgbFrame], total: u32) -> Result<f64> {
-    let mut det = Detector::new(PipelineConfig::default().detection())?;
+    let mut det = Detector::new(PipelineConfig::default().detection)?;
     // Warm-up: background from the first frame, buffers sized.
     det.detect(&frames[0])?;
     let t0 = Instant::now();

@@ -77,7 +77,7 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
                 frames += 1;
             }
         } else {
-            let mut detector = Detector::new(config.detection()).exit(Exit::Usage)?;
+            let mut detector = Detector::new(config.detection.clone()).exit(Exit::Usage)?;
             let last = seq.last_frame();
             for index in 1..=last {
                 let frame = seq.input(index).exit(Exit::Input)?;

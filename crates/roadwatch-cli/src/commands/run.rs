@@ -6,7 +6,7 @@ use crate::exit::{Exit, WithExit};
 use crate::summary::{RunSummary, print_summary};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use roadwatch::pipeline::{Detected, Pipeline, PipelineConfig, PipelineError};
+use roadwatch::pipeline::{DetectedFrame, Pipeline, PipelineConfig, PipelineError};
 use roadwatch::resample::{upscale_nearest, upscale_rgb_nearest};
 use roadwatch::{FrameReport, Mask, RgbFrame};
 use roadwatch_io::render::{Annotator, FrameWriter, Mp4Writer, PngSequenceWriter};
@@ -171,7 +171,7 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
     // process one frame at a time; otherwise detection of frame t + 1 overlaps the association of
     // frame t (identical reports).
     let overlap = opts.render.is_none() && !opts.masks;
-    let mut pending: Option<Detected> = None;
+    let mut pending: Option<DetectedFrame> = None;
     // Frames handed to the pipeline successfully (with `overlap`, one more than reported).
     let mut processed = 0u64;
     let mut frames = Decoder::spawn(source).exit(Exit::Input)?;

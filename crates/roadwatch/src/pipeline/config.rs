@@ -1,0 +1,102 @@
+//! The whole-pipeline config tree ([`PipelineConfig`]) and its config-file form.
+
+use super::InputConfig;
+use crate::background::BackgroundConfig;
+use crate::castshadow::CastShadowConfig;
+use crate::config::ConfigError;
+use crate::count::CountingConfig;
+use crate::detect::DetectionConfig;
+use crate::dissimilarity::DissimilarityConfig;
+use crate::filter::{CleaningConfig, FilterConfig};
+use crate::ga::GaConfig;
+use crate::matching::MatchingConfig;
+use crate::segment::SegmentConfig;
+use crate::shadow::ShadowConfig;
+use crate::threshold::ThresholdConfig;
+use crate::track::TrackerConfig;
+use serde::{Deserialize, Serialize};
+
+/// Every parameter of the pipeline, one section per stage. Each section's defaults are documented
+/// where the section is defined; the TOML config file maps onto this struct section by section.
+///
+/// The detection sections (steps 2, 3, 4-segmentation and 6) are one [`DetectionConfig`], whose
+/// sections are written at the top level of the file (`[background]`, `[filter]`, ...) like the
+/// others: serialized flattened, and read through the private file form `PipelineConfigFile`
+/// (serde's `flatten` cannot deny unknown fields with their names, positions and the list of
+/// expected ones, so reading goes through one flat struct that can, moved into this tree).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(from = "PipelineConfigFile")]
+pub struct PipelineConfig {
+    /// Processing scale of the input frames.
+    pub input: InputConfig,
+    /// Steps 2, 3, 4-segmentation and 6: background, filter, threshold, shadow, cleaning,
+    /// cast_shadow and segmentation sections.
+    #[serde(flatten)]
+    pub detection: DetectionConfig,
+    /// Step 4: the dissimilarity coefficient (eq. 3 under eq. 4).
+    pub dissimilarity: DissimilarityConfig,
+    /// Step 4: the genetic algorithm that finds the transform of eq. 4.
+    pub ga: GaConfig,
+    /// Step 5: pairing of current and previous objects.
+    pub matching: MatchingConfig,
+    /// Tracks across frames (roadwatch addition over the paper's two levels).
+    pub tracking: TrackerConfig,
+    /// Counting lines (in input pixels).
+    pub counting: CountingConfig,
+}
+
+impl PipelineConfig {
+    /// Checks every section.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.input.validate()?;
+        self.detection.validate()?;
+        self.dissimilarity.validate()?;
+        self.ga.validate()?;
+        self.matching.validate()?;
+        self.tracking.validate()?;
+        self.counting.validate()?;
+        Ok(())
+    }
+}
+
+/// What a config file holds: every section at the top level, in [`PipelineConfig`]'s order
+/// (deserialization only; unknown sections and keys are rejected with their name and position).
+#[derive(Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct PipelineConfigFile {
+    input: InputConfig,
+    background: BackgroundConfig,
+    filter: FilterConfig,
+    threshold: ThresholdConfig,
+    shadow: ShadowConfig,
+    cleaning: CleaningConfig,
+    cast_shadow: CastShadowConfig,
+    segmentation: SegmentConfig,
+    dissimilarity: DissimilarityConfig,
+    ga: GaConfig,
+    matching: MatchingConfig,
+    tracking: TrackerConfig,
+    counting: CountingConfig,
+}
+
+impl From<PipelineConfigFile> for PipelineConfig {
+    fn from(f: PipelineConfigFile) -> Self {
+        Self {
+            input: f.input,
+            detection: DetectionConfig {
+                background: f.background,
+                filter: f.filter,
+                threshold: f.threshold,
+                shadow: f.shadow,
+                cleaning: f.cleaning,
+                cast_shadow: f.cast_shadow,
+                segmentation: f.segmentation,
+            },
+            dissimilarity: f.dissimilarity,
+            ga: f.ga,
+            matching: f.matching,
+            tracking: f.tracking,
+            counting: f.counting,
+        }
+    }
+}

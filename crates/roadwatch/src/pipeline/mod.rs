@@ -1,0 +1,219 @@
+//! The six steps of the paper per frame, composed: detection (steps 2, 3, 4 and 6), dissimilarity by
+//! the genetic algorithm against the previous object level (step 4), matching (step 5), tracks and
+//! counting lines.
+//!
+//! [`Pipeline`] owns every buffer and all state; [`Pipeline::process`] takes one frame and returns a
+//! [`FrameReport`]. Nothing here reads files, prints or looks at the clock.
+//!
+//! Internally a frame goes through two stages: **detection** ([`Pipeline::detect`]: optional
+//! reduction to the processing scale, then steps 2, 3, 4-segmentation and the background update of
+//! step 6) and **association** ([`Pipeline::associate`]: GA dissimilarities, matching, tracks and
+//! counting lines). Detection of frame `t + 1` depends only on the background, which detection of
+//! frame `t` updated, not on the association of frame `t`; so [`Pipeline::process_overlapped`] runs
+//! the two stages of consecutive frames on two threads, with outputs identical to [`Pipeline::process`].
+//!
+//! **Processing scale** ([`InputConfig`]): frames much wider than the paper's (about 320-480 pixels)
+//! are box-averaged by an integer factor `f` first ([`crate::resample`]), every stage runs at the
+//! reduced size (so every pixel-valued parameter of detection, GA and tracking is in *processed*
+//! pixels), and every output geometry is mapped back to *input* pixels: boxes and areas are scaled
+//! by `f` and `f * f`, points `p` (centroids, counter reference points) go to `f * p + (f - 1) / 2`
+//! (the centre of the block), displacements, shifts and path lengths are scaled by `f`. Counting
+//! lines and their hysteresis are in input pixels. With `f = 1` (any frame up to 719 pixels wide
+//! under the default) nothing is resampled or mapped.
+
+mod association;
+mod config;
+mod detection;
+mod input;
+mod unscale;
+
+pub use config::PipelineConfig;
+pub use detection::DetectedFrame;
+pub use input::{DEFAULT_AUTO_TARGET_WIDTH_PX, DEFAULT_SCALE, InputConfig, ProcessingScale};
+
+use crate::config::ConfigError;
+use crate::count::{CountTotal, Counter};
+use crate::detect::Detector;
+use crate::frame::{DiffImage, FrameError, FrameMeta, Mask, RgbFrame};
+use crate::report::{FrameReport, TrackSummary};
+use crate::track::Tracker;
+use association::AssociationStage;
+use detection::DetectionStage;
+use serde::Serialize;
+use thiserror::Error;
+use unscale::Unscale;
+
+/// A frame could not be processed.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum PipelineError {
+    /// The frame buffer is unusable.
+    #[error(transparent)]
+    Frame(#[from] FrameError),
+    /// The counting lines do not fit the frame.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+}
+
+/// Running totals of the work done, for summaries and benchmarks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct PipelineStats {
+    /// Frames processed.
+    pub frames: u64,
+    /// Objects detected over all frames.
+    pub objects: u64,
+    /// Object pairs scored by the genetic algorithm.
+    pub pairs_scored: u64,
+    /// Objective evaluations made by the genetic algorithm.
+    pub ga_evaluations: u64,
+    /// Matches made.
+    pub matches: u64,
+}
+
+/// The whole per-frame pipeline with its state.
+pub struct Pipeline {
+    config: PipelineConfig,
+    detection: DetectionStage,
+    association: AssociationStage,
+}
+
+impl Pipeline {
+    /// Validates the config, then builds the stages.
+    pub fn new(config: PipelineConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let detector = Detector::new(config.detection.clone())?;
+        let tracker = Tracker::new(config.tracking.clone())?;
+        let counter = Counter::new(config.counting.clone())?;
+        let detection =
+            DetectionStage::new(config.input.clone(), config.counting.clone(), detector);
+        let association = AssociationStage::new(&config, tracker, counter);
+        Ok(Self {
+            config,
+            detection,
+            association,
+        })
+    }
+
+    /// The config in force.
+    pub fn config(&self) -> &PipelineConfig {
+        &self.config
+    }
+
+    /// The detection stages, for rendering their background, difference and mask (at the
+    /// processed size, see [`scale`](Self::scale)).
+    pub fn detector(&self) -> &Detector {
+        &self.detection.detector
+    }
+
+    /// The processing scale factor of the last frame detected (1 before the first frame).
+    pub fn scale(&self) -> u32 {
+        self.detection.scale
+    }
+
+    /// Counts so far per line, lane and direction.
+    pub fn totals(&self) -> Vec<CountTotal> {
+        self.association.counter.totals()
+    }
+
+    /// Work done so far.
+    pub fn stats(&self) -> PipelineStats {
+        self.association.stats
+    }
+
+    /// Runs the six steps on one frame: [`detect`](Self::detect) then
+    /// [`associate`](Self::associate).
+    pub fn process(
+        &mut self,
+        meta: FrameMeta,
+        frame: &RgbFrame,
+    ) -> Result<FrameReport, PipelineError> {
+        let detected = self.detect(meta, frame)?;
+        Ok(self.associate(detected))
+    }
+
+    /// The detection stage of one frame: checks the counting lines against a new frame size,
+    /// reduces the frame to the processing scale, detects the objects and updates the background.
+    ///
+    /// Every detected frame should then go through [`associate`](Self::associate), in frame order;
+    /// detection may run ahead of association by one frame (that is what
+    /// [`process_overlapped`](Self::process_overlapped) does).
+    ///
+    /// # Errors
+    /// [`PipelineError::Config`] if the counting lines do not fit a new frame size;
+    /// [`PipelineError::Frame`] for an unusable frame buffer or one smaller than the scale factor.
+    pub fn detect(
+        &mut self,
+        meta: FrameMeta,
+        frame: &RgbFrame,
+    ) -> Result<DetectedFrame, PipelineError> {
+        self.detection.detect(meta, frame)
+    }
+
+    /// The association stage of one detected frame: GA dissimilarities, matching, tracks and
+    /// counting lines; the report is in input pixels.
+    pub fn associate(&mut self, detected: DetectedFrame) -> FrameReport {
+        self.association.associate(detected)
+    }
+
+    /// Detects `frame` while associating `pending` (the detection of the previous frame, if any)
+    /// on another rayon task ([`rayon::join`]; on a one-thread pool they run one after the other).
+    ///
+    /// Returns the report of `pending` and the detection of `frame`, to pass as `pending` with
+    /// the next frame (and finally to [`associate`](Self::associate)). The reports are identical
+    /// to those of [`process`](Self::process) on the same frames.
+    pub fn process_overlapped(
+        &mut self,
+        pending: Option<DetectedFrame>,
+        meta: FrameMeta,
+        frame: &RgbFrame,
+    ) -> (Option<FrameReport>, Result<DetectedFrame, PipelineError>) {
+        let Self {
+            detection,
+            association,
+            ..
+        } = self;
+        let (detected, report) = match pending {
+            Some(p) => {
+                let (d, r) = rayon::join(
+                    || detection.detect(meta, frame),
+                    || association.associate(p),
+                );
+                (d, Some(r))
+            }
+            None => (detection.detect(meta, frame), None),
+        };
+        (report, detected)
+    }
+
+    /// Ends every open track at the end of the stream and returns their summaries.
+    pub fn finish(&mut self) -> Vec<TrackSummary> {
+        let association = &mut self.association;
+        let unscale = Unscale(self.detection.scale);
+        let ended: Vec<TrackSummary> = association
+            .tracker
+            .finish()
+            .into_iter()
+            .map(|t| unscale.summary(t))
+            .collect();
+        let ids: Vec<u64> = ended.iter().map(|t| t.id).collect();
+        association.counter.update(FrameMeta::default(), &[], &ids);
+        ended
+    }
+
+    /// The current background as an RGB image (processed size).
+    pub fn background_rgb(&self) -> Option<RgbFrame> {
+        self.detection.detector.background().map(|b| b.to_rgb())
+    }
+
+    /// The final foreground mask of the last frame detected (processed size).
+    pub fn mask(&self) -> Option<&Mask> {
+        self.detection.detector.mask()
+    }
+
+    /// The difference image of the last frame detected (processed size).
+    pub fn difference(&self) -> Option<&DiffImage> {
+        self.detection.detector.difference()
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,198 @@
+//! Tests of the whole pipeline: scale, overlap, config forms.
+
+use super::*;
+use crate::count::CountingLine;
+use crate::resample::upscale_rgb_nearest;
+
+const W: u32 = 320;
+const H: u32 = 240;
+const LINE_Y: f32 = 120.25;
+
+/// A textured road with two textured vehicles driving down two lanes (speeds 4 and 3 px per
+/// frame) across a horizontal line at `LINE_Y`; frame 0 is empty (the initial background).
+fn frame(i: u32) -> RgbFrame {
+    let mut f = RgbFrame::new(W, H);
+    for y in 0..H {
+        for x in 0..W {
+            let n = (x * 7 + y * 13) % 17;
+            f.put_pixel(x, y, [90 + n as u8, 100 + (n as u8 / 2), 95]);
+        }
+    }
+    let vehicles = [
+        (60u32, 4i32, 3u32, [200u8, 40, 40]),
+        (200, 3, 12, [30, 60, 210]),
+    ];
+    for (x0, speed, start, colour) in vehicles {
+        if i < start {
+            continue;
+        }
+        let top = 8 + speed * (i - start) as i32;
+        for dy in 0..16i32 {
+            for dx in 0..26u32 {
+                let y = top + dy;
+                if !(0..H as i32).contains(&y) {
+                    continue;
+                }
+                let t = ((dx * 5 + dy as u32 * 3) % 9) as u8 * 6;
+                let c = [
+                    colour[0].saturating_add(t),
+                    colour[1].saturating_add(t),
+                    colour[2],
+                ];
+                f.put_pixel(x0 + dx, y as u32, c);
+            }
+        }
+    }
+    f
+}
+
+fn config(scale: u32) -> PipelineConfig {
+    let s = scale as f32;
+    let c = (s - 1.0) * 0.5;
+    let mut cfg = PipelineConfig {
+        input: InputConfig {
+            scale: ProcessingScale::Factor(scale),
+        },
+        ..PipelineConfig::default()
+    };
+    cfg.counting.lines = vec![CountingLine {
+        name: "line".into(),
+        start: [0.0 * s + c, LINE_Y * s + c],
+        end: [(W - 1) as f32 * s + c, LINE_Y * s + c],
+        lanes: vec![0.5],
+        directions: crate::count::default_directions(),
+    }];
+    cfg.counting.hysteresis_px *= s;
+    cfg
+}
+
+fn run_sequential(cfg: PipelineConfig, scale: u32, frames: u32) -> (Vec<FrameReport>, Pipeline) {
+    let mut p = Pipeline::new(cfg).unwrap();
+    let mut big = RgbFrame::new(W * scale, H * scale);
+    let reports = (0..frames)
+        .map(|i| {
+            let meta = FrameMeta {
+                index: i as u64,
+                pts_seconds: i as f64 / 30.0,
+            };
+            let f = frame(i);
+            if scale > 1 {
+                upscale_rgb_nearest(&f, scale, &mut big).unwrap();
+                p.process(meta, &big).unwrap()
+            } else {
+                p.process(meta, &f).unwrap()
+            }
+        })
+        .collect();
+    (reports, p)
+}
+
+#[test]
+fn upscaled_scene_at_scale_3_gives_the_same_counts_in_input_pixels() {
+    let (small, mut ps) = run_sequential(config(1), 1, 70);
+    let (big, mut pb) = run_sequential(config(3), 3, 70);
+    assert_eq!(pb.scale(), 3);
+    assert_eq!(ps.scale(), 1);
+    let totals = ps.totals();
+    // Both vehicles cross the line downwards, one in each lane.
+    assert_eq!(totals.iter().map(|t| t.count).sum::<u64>(), 2, "{totals:?}");
+    assert_eq!(pb.totals(), totals);
+    assert_eq!(pb.stats(), ps.stats());
+    for (a, b) in small.iter().zip(&big) {
+        assert_eq!(a.crossings, b.crossings);
+        assert_eq!(a.objects.len(), b.objects.len());
+        for (o, q) in a.objects.iter().zip(&b.objects) {
+            assert_eq!(q.bbox.x, 3 * o.bbox.x);
+            assert_eq!(q.bbox.width, 3 * o.bbox.width);
+            assert_eq!(
+                q.centroid,
+                (3.0 * o.centroid.0 + 1.0, 3.0 * o.centroid.1 + 1.0)
+            );
+            assert_eq!(q.area_px, 9 * o.area_px);
+            assert_eq!(q.track_id, o.track_id);
+        }
+        for (m, n) in a.matches.iter().zip(&b.matches) {
+            assert!((n.displacement.0 - 3.0 * m.displacement.0).abs() < 1e-3);
+            assert!((n.displacement.1 - 3.0 * m.displacement.1).abs() < 1e-3);
+            assert_eq!(n.dissimilarity, m.dissimilarity);
+        }
+    }
+    let (es, eb) = (ps.finish(), pb.finish());
+    assert_eq!(es.len(), eb.len());
+    for (s, b) in es.iter().zip(&eb) {
+        assert_eq!(b.path_length_px, 3.0 * s.path_length_px);
+    }
+}
+
+#[test]
+fn overlapped_processing_equals_sequential() {
+    let (sequential, ps) = run_sequential(config(1), 1, 60);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let (overlapped, po) = pool.install(|| {
+        let mut p = Pipeline::new(config(1)).unwrap();
+        let mut reports = Vec::new();
+        let mut pending = None;
+        for i in 0..60 {
+            let meta = FrameMeta {
+                index: i as u64,
+                pts_seconds: i as f64 / 30.0,
+            };
+            let (report, detected) = p.process_overlapped(pending.take(), meta, &frame(i));
+            reports.extend(report);
+            pending = Some(detected.unwrap());
+        }
+        if let Some(d) = pending {
+            reports.push(p.associate(d));
+        }
+        (reports, p)
+    });
+    assert!(sequential.iter().any(|r| !r.matches.is_empty()));
+    assert_eq!(overlapped, sequential);
+    assert_eq!(po.totals(), ps.totals());
+    assert_eq!(po.stats(), ps.stats());
+}
+
+#[test]
+fn auto_scale_rule_and_config_forms() {
+    let auto = ProcessingScale::Auto;
+    for (w, f) in [
+        (320, 1),
+        (480, 1),
+        (719, 1),
+        (720, 2),
+        (1280, 3),
+        (1920, 4),
+        (3840, 8),
+        (9999, 8),
+    ] {
+        assert_eq!(auto.factor_for(w), f, "width {w}");
+    }
+    let json = serde_json::to_string(&InputConfig::default()).unwrap();
+    assert_eq!(json, r#"{"scale":"auto"}"#);
+    let two: InputConfig = serde_json::from_str(r#"{"scale": 2}"#).unwrap();
+    assert_eq!(two.scale, ProcessingScale::Factor(2));
+    assert!(serde_json::from_str::<InputConfig>(r#"{"scale": "big"}"#).is_err());
+    for bad in [0, 9] {
+        let cfg = InputConfig {
+            scale: ProcessingScale::Factor(bad),
+        };
+        assert!(cfg.validate().is_err());
+    }
+    assert!(InputConfig::default().validate().is_ok());
+}
+
+#[test]
+fn frames_smaller_than_the_factor_are_rejected() {
+    let mut p = Pipeline::new(PipelineConfig {
+        input: InputConfig {
+            scale: ProcessingScale::Factor(8),
+        },
+        ..PipelineConfig::default()
+    })
+    .unwrap();
+    let err = p.process(FrameMeta::default(), &RgbFrame::new(7, 40));
+    assert!(matches!(err, Err(PipelineError::Frame(_))), "{err:?}");
+}
