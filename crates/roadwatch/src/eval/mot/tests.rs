@@ -1,6 +1,7 @@
 //! Tests of the MOT metrics: hand-made sequences, reference values, properties.
 
 use super::*;
+use crate::object::BBox;
 use proptest::prelude::*;
 
 const EPS: f64 = 1e-12;
