@@ -24,7 +24,7 @@ fn detection(c: &mut Criterion) {
     let mut g = c.benchmark_group("detection");
     for (w, h) in SIZES {
         let frames = frames(w, h);
-        let mut det = Detector::new(PipelineConfig::default().detection()).expect("config");
+        let mut det = Detector::new(PipelineConfig::default().detection).expect("config");
         det.detect(&frames[0]).expect("first frame");
         g.throughput(Throughput::Elements(1));
         let mut i = 0;
@@ -46,7 +46,7 @@ fn stages(c: &mut Criterion) {
     use roadwatch::segment::Segmenter;
     use roadwatch::threshold::{HysteresisScratch, apply_hysteresis};
     use roadwatch::{DiffImage, Mask};
-    let cfg = PipelineConfig::default().detection();
+    let cfg = PipelineConfig::default().detection;
     let mut g = c.benchmark_group("stages");
     for (w, h) in [SIZES[0], SIZES[2]] {
         let frames = frames(w, h);

@@ -237,7 +237,7 @@ impl Matcher {
     /// `rows x cols` problem, each candidate pair `candidates[k]` whose distance `distances[k]`
     /// (object centroid to the track's predicted centroid, pixels) is at most `radius` is
     /// appended to `pairs` when its row and column are both still free, the nearest first (ties
-    /// by the lower candidate index). A `radius` of 0 (or less) turns the pass off.
+    /// by the lower candidate index). A `radius` of 0 (or less, or NaN) turns the pass off.
     ///
     /// `pairs` keeps the matching's pairs first, in their order; the recovered ones follow, so it
     /// is no longer sorted by row when anything was recovered.
@@ -253,7 +253,7 @@ impl Matcher {
         radius: f32,
         pairs: &mut Vec<(usize, usize)>,
     ) {
-        if !(radius > 0.0) {
+        if radius.is_nan() || radius <= 0.0 {
             return;
         }
         let Self {
