@@ -8,8 +8,9 @@ use crate::frame::{FrameMeta, RgbFrame, check_size};
 use crate::object::DetectedObject;
 use crate::resample::{downscale_box, downscaled_size};
 
-/// The detection stage's result for one frame, ready for [`Pipeline::associate`](super::Pipeline::associate): objects in
-/// processed pixels, with the scale needed to map them back.
+/// The detection stage's result for one frame, ready for
+/// [`Pipeline::associate`](super::Pipeline::associate): objects in processed pixels, with the
+/// scale needed to map them back.
 #[derive(Debug)]
 pub struct DetectedFrame {
     pub(super) meta: FrameMeta,
@@ -66,7 +67,8 @@ impl DetectionStage {
         }
     }
 
-    /// Checks a new frame size, reduces the frame and runs the detector ([`super::Pipeline::detect`]).
+    /// Checks a new frame size, reduces the frame and runs the detector
+    /// ([`super::Pipeline::detect`]).
     pub(super) fn detect(
         &mut self,
         meta: FrameMeta,

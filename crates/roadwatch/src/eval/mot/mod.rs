@@ -48,8 +48,8 @@
 //! any untracked frame (including frames where the id is absent).
 //!
 //! # Layout
-//! [`format`] reads and writes the MOTChallenge text, `clear` counts CLEAR-MOT, `identity` the
-//! identity metrics and `hota` HOTA; [`evaluate`] runs all three on one sequence.
+//! [`format`](mod@format) reads and writes the MOTChallenge text, `clear` counts CLEAR-MOT,
+//! `identity` the identity metrics and `hota` HOTA; [`evaluate`] runs all three on one sequence.
 
 mod clear;
 pub mod format;
