@@ -196,3 +196,42 @@ fn frames_smaller_than_the_factor_are_rejected() {
     let err = p.process(FrameMeta::default(), &RgbFrame::new(7, 40));
     assert!(matches!(err, Err(PipelineError::Frame(_))), "{err:?}");
 }
+
+#[test]
+fn config_tree_reads_and_writes_the_detection_sections_at_the_top_level() {
+    let cfg = PipelineConfig::default();
+    let json = serde_json::to_value(&cfg).unwrap();
+    let top = json.as_object().unwrap();
+    for key in [
+        "input",
+        "background",
+        "filter",
+        "threshold",
+        "shadow",
+        "cleaning",
+        "cast_shadow",
+        "segmentation",
+        "dissimilarity",
+        "ga",
+        "matching",
+        "tracking",
+        "counting",
+    ] {
+        assert!(top.contains_key(key), "{key} missing from {json}");
+    }
+    assert!(!top.contains_key("detection"), "{json}");
+    assert_eq!(serde_json::from_value::<PipelineConfig>(json).unwrap(), cfg);
+    let median: PipelineConfig = serde_json::from_str(r#"{"filter": {"kind": "median"}}"#).unwrap();
+    assert_eq!(
+        median.detection.filter.kind,
+        crate::filter::SmoothingFilter::Median
+    );
+    for (bad, name) in [
+        (r#"{"bogus": 1}"#, "bogus"),
+        (r#"{"detection": {}}"#, "detection"),
+        (r#"{"filter": {"bogus": 1}}"#, "bogus"),
+    ] {
+        let err = serde_json::from_str::<PipelineConfig>(bad).unwrap_err();
+        assert!(err.to_string().contains(name), "{bad}: {err}");
+    }
+}
