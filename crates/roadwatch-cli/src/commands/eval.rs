@@ -77,7 +77,7 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
                 frames += 1;
             }
         } else {
-            let mut detector = Detector::new(config.detection()).exit(Exit::Usage)?;
+            let mut detector = Detector::new(config.detection.clone()).exit(Exit::Usage)?;
             for index in seq.frames() {
                 let frame = seq.input(index).exit(Exit::Input)?;
                 let t0 = std::time::Instant::now();

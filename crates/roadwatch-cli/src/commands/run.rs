@@ -9,7 +9,7 @@ use crate::exit::{Exit, Tagged, WithExit};
 use crate::summary::{RunSummary, print_summary};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use roadwatch::pipeline::{Detected, Pipeline, PipelineConfig, PipelineError};
+use roadwatch::pipeline::{DetectedFrame, Pipeline, PipelineConfig, PipelineError};
 use roadwatch_io::sink::{
     BackgroundPngSink, CsvJsonSink, FrameView, MaskPngSink, MultiSink, RunEnd, RunInfo, RunStatus,
     Sink, SinkError, SqliteWriter,
@@ -253,7 +253,7 @@ impl RunLoop {
         // time; otherwise detection of frame t + 1 overlaps the association of frame t
         // (identical reports).
         let needs = sinks.needs();
-        let mut pending: Option<Detected> = None;
+        let mut pending: Option<DetectedFrame> = None;
         loop {
             if interrupted.load(Ordering::SeqCst) {
                 self.summary.interrupted = true;
@@ -313,7 +313,7 @@ impl RunLoop {
         &mut self,
         pipeline: &mut Pipeline,
         sinks: &mut MultiSink,
-        pending: &mut Option<Detected>,
+        pending: &mut Option<DetectedFrame>,
         frame: &SourceFrame,
         opts: &RunOptions,
     ) -> Result<()> {
