@@ -42,8 +42,10 @@ fn detection(c: &mut Criterion) {
 /// configuration), at 320x240 and 1920x1080.
 fn stages(c: &mut Criterion) {
     use roadwatch::difference::difference;
-    use roadwatch::filter::{FilterScratch, clean, smooth};
+    use roadwatch::filter::FilterScratch;
+    use roadwatch::morphology::clean;
     use roadwatch::segment::Segmenter;
+    use roadwatch::smooth::smooth;
     use roadwatch::threshold::{HysteresisScratch, apply_hysteresis};
     use roadwatch::{DiffImage, Mask};
     let cfg = PipelineConfig::default().detection();

@@ -5,8 +5,10 @@
 //! `rate * |F - B| < 0.5`).
 
 use crate::config::{ConfigError, check_range};
-use crate::filter::{MAX_RADIUS_PX, dilate};
+use crate::filter::MAX_RADIUS_PX;
 use crate::frame::{FrameError, Mask, RgbFrame, check_same_size};
+use crate::morphology::dilate;
+use crate::par::{PARALLEL_BAND_PX, simd_kernel};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -142,7 +144,7 @@ impl Background {
         let (a1, a2) = (cfg.rate_off_objects, cfg.rate_on_objects);
         let f = frame.as_raw();
         let m = self.grown.as_raw();
-        let band = crate::difference::PARALLEL_BAND_PX;
+        let band = PARALLEL_BAND_PX;
         if m.len() >= 2 * band {
             // Large frames: bands of rows on the rayon pool (same result, any thread count).
             self.data
@@ -167,40 +169,38 @@ fn all_zero(m: &[u8]) -> bool {
     )
 }
 
-/// `b += a * (f - b)` per value, `a = a2` on object pixels (`m != 0`) and `a1` elsewhere.
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
-    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
-))]
-fn blend_band(data: &mut [f32], f: &[u8], m: &[u8], a1: f32, a2: f32) {
-    // Eight pixels (24 values) at a time: a chunk without objects (most of a road) is a plain
-    // vectorised blend at rate a1; others get per-value rates from fixed-size arrays.
-    const P: usize = 16;
-    let body = m.len() / P * P;
-    for ((bc, fc), mc) in data[..3 * body]
-        .chunks_exact_mut(3 * P)
-        .zip(f.chunks_exact(3 * P))
-        .zip(m[..body].chunks_exact(P))
-    {
-        if all_zero(mc) {
-            for (b, &f) in bc.iter_mut().zip(fc) {
-                *b += a1 * (f as f32 - *b);
-            }
-        } else {
-            let mut a = [0f32; 3 * P];
-            for (ac, &m) in a.chunks_exact_mut(3).zip(mc) {
-                ac.fill(if m != 0 { a2 } else { a1 });
-            }
-            for ((b, &f), &a) in bc.iter_mut().zip(fc).zip(&a) {
-                *b += a * (f as f32 - *b);
+simd_kernel! {
+    /// `b += a * (f - b)` per value, `a = a2` on object pixels (`m != 0`) and `a1` elsewhere.
+    fn blend_band(data: &mut [f32], f: &[u8], m: &[u8], a1: f32, a2: f32) {
+        // Eight pixels (24 values) at a time: a chunk without objects (most of a road) is a plain
+        // vectorised blend at rate a1; others get per-value rates from fixed-size arrays.
+        const P: usize = 16;
+        let body = m.len() / P * P;
+        for ((bc, fc), mc) in data[..3 * body]
+            .chunks_exact_mut(3 * P)
+            .zip(f.chunks_exact(3 * P))
+            .zip(m[..body].chunks_exact(P))
+        {
+            if all_zero(mc) {
+                for (b, &f) in bc.iter_mut().zip(fc) {
+                    *b += a1 * (f as f32 - *b);
+                }
+            } else {
+                let mut a = [0f32; 3 * P];
+                for (ac, &m) in a.chunks_exact_mut(3).zip(mc) {
+                    ac.fill(if m != 0 { a2 } else { a1 });
+                }
+                for ((b, &f), &a) in bc.iter_mut().zip(fc).zip(&a) {
+                    *b += a * (f as f32 - *b);
+                }
             }
         }
-    }
-    for (i, &mv) in m.iter().enumerate().skip(body) {
-        let a = if mv != 0 { a2 } else { a1 };
-        for c in 0..3 {
-            let j = 3 * i + c;
-            data[j] += a * (f[j] as f32 - data[j]);
+        for (i, &mv) in m.iter().enumerate().skip(body) {
+            let a = if mv != 0 { a2 } else { a1 };
+            for c in 0..3 {
+                let j = 3 * i + c;
+                data[j] += a * (f[j] as f32 - data[j]);
+            }
         }
     }
 }

@@ -1,17 +1,22 @@
 //! The detection stages of one frame together (paper, steps 2, 3, 4-segmentation and 6): difference
-//! against the background, smoothing, threshold, shadow suppression, binary cleaning, cast-shadow
-//! peeling, connected components, then the selective background update with the final mask (and
-//! the peeled shadows, kept at the rate on objects).
+//! against the background, smoothing, threshold, illumination-change suppression, binary cleaning,
+//! cast-shadow peeling, connected components, then the selective background update with the final
+//! mask (and the peeled shadows, kept at the rate on objects).
 
 use crate::background::{Background, BackgroundConfig};
 use crate::castshadow::{CastShadowConfig, CastShadowScratch, peel_cast_shadows};
 use crate::config::ConfigError;
 use crate::difference::{MAX_DIFFERENCE, difference};
-use crate::filter::{CleaningConfig, FilterConfig, FilterScratch, clean, smooth_bounded};
+use crate::filter::FilterScratch;
 use crate::frame::{DiffImage, FrameError, Mask, RgbFrame};
+use crate::illumination::{
+    IlluminationConfig, IlluminationScratch, suppress_illumination_changes_with,
+};
+use crate::merge::merge_close_objects;
+use crate::morphology::{CleaningConfig, clean};
 use crate::object::DetectedObject;
-use crate::segment::{SegmentConfig, Segmenter, merge_close_objects};
-use crate::shadow::{ShadowConfig, ShadowScratch, suppress_shadows_with};
+use crate::segment::{SegmentConfig, Segmenter};
+use crate::smooth::{FilterConfig, smooth_bounded};
 use crate::threshold::{
     HysteresisScratch, ThresholdConfig, ThresholdMethod, apply_hysteresis, apply_threshold,
     choose_threshold,
@@ -28,8 +33,9 @@ pub struct DetectionConfig {
     pub filter: FilterConfig,
     /// Threshold of the smoothed difference (step 3).
     pub threshold: ThresholdConfig,
-    /// Cast-shadow suppression on the thresholded mask.
-    pub shadow: ShadowConfig,
+    /// Illumination-change suppression on the thresholded mask (moving tree shadows and shadow
+    /// fringes the hysteresis grew; cast shadows are peeled by `cast_shadow`).
+    pub shadow: IlluminationConfig,
     /// Binary cleaning of the mask (step 3).
     pub cleaning: CleaningConfig,
     /// Peeling of cast shadows from the cleaned mask.
@@ -100,7 +106,7 @@ pub struct Detector {
     scratch: FilterScratch,
     hysteresis: HysteresisScratch,
     cast_shadow: CastShadowScratch,
-    shadow: ShadowScratch,
+    shadow: IlluminationScratch,
     segmenter: Segmenter,
 }
 
@@ -114,7 +120,7 @@ impl Detector {
             scratch: FilterScratch::new(),
             hysteresis: HysteresisScratch::new(),
             cast_shadow: CastShadowScratch::new(),
-            shadow: ShadowScratch::new(),
+            shadow: IlluminationScratch::new(),
             segmenter: Segmenter::new(),
         })
     }
@@ -139,8 +145,8 @@ impl Detector {
         self.state.as_ref().map(|s| &s.smoothed)
     }
 
-    /// The last thresholded mask after shadow suppression and before cleaning, `None` before the
-    /// first frame.
+    /// The last thresholded mask after illumination-change suppression and before cleaning, `None`
+    /// before the first frame.
     pub fn raw_mask(&self) -> Option<&Mask> {
         self.state.as_ref().map(|s| &s.raw)
     }
@@ -202,7 +208,7 @@ impl Detector {
             } else {
                 apply_threshold(&st.smoothed, t, &mut st.raw)?;
             }
-            suppress_shadows_with(
+            suppress_illumination_changes_with(
                 frame,
                 &st.bg,
                 &st.smoothed,
@@ -259,7 +265,7 @@ mod tests {
     fn exact_edges(cleaning_px: u32) -> DetectionConfig {
         DetectionConfig {
             filter: FilterConfig {
-                kind: crate::filter::SmoothingFilter::None,
+                kind: crate::smooth::SmoothingFilter::None,
                 ..Default::default()
             },
             threshold: ThresholdConfig {
@@ -268,7 +274,7 @@ mod tests {
                 ..Default::default()
             },
             cleaning: CleaningConfig {
-                method: crate::filter::CleaningMethod::Majority,
+                method: crate::morphology::CleaningMethod::Majority,
                 radius_px: cleaning_px,
             },
             ..Default::default()
@@ -436,10 +442,10 @@ mod tests {
         assert!(serde_json::from_str::<DetectionConfig>(r#"{"bogus": 1}"#).is_err());
         let partial: DetectionConfig =
             serde_json::from_str(r#"{"filter": {"kind": "median"}}"#).unwrap();
-        assert_eq!(partial.filter.kind, crate::filter::SmoothingFilter::Median);
+        assert_eq!(partial.filter.kind, crate::smooth::SmoothingFilter::Median);
         assert_eq!(
             partial.filter.radius_px,
-            crate::filter::DEFAULT_SMOOTHING_RADIUS_PX
+            crate::smooth::DEFAULT_SMOOTHING_RADIUS_PX
         );
         let bad = DetectionConfig {
             segmentation: SegmentConfig {

@@ -3,6 +3,7 @@
 
 use crate::background::Background;
 use crate::frame::{DiffImage, FrameError, RgbFrame, check_same_size};
+use crate::par::{PARALLEL_BAND_PX, simd_kernel};
 use rayon::prelude::*;
 
 /// Largest difference value: `sqrt(3) * 255 = 441.67`, clamped to 441 after rounding.
@@ -31,42 +32,36 @@ pub fn difference(
     Ok(())
 }
 
-/// Pixels per parallel band of the per-pixel stages (a multiple of their 64-pixel blocks): frames of
-/// at least two bands (about 640x200 and up) are split over the rayon pool.
-pub const PARALLEL_BAND_PX: usize = 64 * 1024;
-
-/// The difference of one run of pixels: `out[i] = |f[3i..3i+3] - b[3i..3i+3]|`.
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
-    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
-))]
-fn difference_band(out: &mut [u16], f: &[u8], b: &[f32]) {
-    // Blocks of 64 pixels through fixed-size arrays: the squares are a contiguous loop, the sum
-    // of each pixel's three squares a stride-3 loop, and the rounding a bit trick; all three
-    // vectorise (no per-pixel branches).
-    const P: usize = 64;
-    let body = out.len() / P * P;
-    let mut sq = [0f32; 3 * P];
-    for ((o, fc), bc) in out[..body]
-        .chunks_exact_mut(P)
-        .zip(f.chunks_exact(3 * P))
-        .zip(b.chunks_exact(3 * P))
-    {
-        for ((s, &fv), &bv) in sq.iter_mut().zip(fc).zip(bc) {
-            let d = fv as f32 - bv;
-            *s = d * d;
+simd_kernel! {
+    /// The difference of one run of pixels: `out[i] = |f[3i..3i+3] - b[3i..3i+3]|`.
+    fn difference_band(out: &mut [u16], f: &[u8], b: &[f32]) {
+        // Blocks of 64 pixels through fixed-size arrays: the squares are a contiguous loop, the sum
+        // of each pixel's three squares a stride-3 loop, and the rounding a bit trick; all three
+        // vectorise (no per-pixel branches).
+        const P: usize = 64;
+        let body = out.len() / P * P;
+        let mut sq = [0f32; 3 * P];
+        for ((o, fc), bc) in out[..body]
+            .chunks_exact_mut(P)
+            .zip(f.chunks_exact(3 * P))
+            .zip(b.chunks_exact(3 * P))
+        {
+            for ((s, &fv), &bv) in sq.iter_mut().zip(fc).zip(bc) {
+                let d = fv as f32 - bv;
+                *s = d * d;
+            }
+            for (o, t) in o.iter_mut().zip(sq.chunks_exact(3)) {
+                *o = pixel_length(t[0] + t[1] + t[2]);
+            }
         }
-        for (o, t) in o.iter_mut().zip(sq.chunks_exact(3)) {
-            *o = pixel_length(t[0] + t[1] + t[2]);
+        for i in body..out.len() {
+            let mut s = 0.0;
+            for c in 0..3 {
+                let d = f[3 * i + c] as f32 - b[3 * i + c];
+                s += d * d;
+            }
+            out[i] = pixel_length(s);
         }
-    }
-    for i in body..out.len() {
-        let mut s = 0.0;
-        for c in 0..3 {
-            let d = f[3 * i + c] as f32 - b[3 * i + c];
-            s += d * d;
-        }
-        out[i] = pixel_length(s);
     }
 }
 

@@ -27,15 +27,16 @@ use crate::config::{ConfigError, check_range};
 use crate::count::{CountTotal, Counter, CountingConfig, ReferencePoint, TrackObservation};
 use crate::detect::{DetectionConfig, Detector};
 use crate::dissimilarity::{DissimilarityConfig, PairProblem};
-use crate::filter::{CleaningConfig, FilterConfig};
 use crate::frame::{DiffImage, FrameError, FrameMeta, Mask, RgbFrame, check_size};
 use crate::ga::{GaConfig, GaWorkspace};
+use crate::illumination::IlluminationConfig;
 use crate::matching::{CostMatrix, Matcher, MatchingConfig};
+use crate::morphology::CleaningConfig;
 use crate::object::{BBox, DetectedObject};
 use crate::report::{FrameReport, MatchRecord, ObjectRecord, TrackSummary, Transform};
 use crate::resample::{MAX_FACTOR, downscale_box, downscaled_size};
 use crate::segment::SegmentConfig;
-use crate::shadow::ShadowConfig;
+use crate::smooth::FilterConfig;
 use crate::threshold::ThresholdConfig;
 use crate::track::{Tracker, TrackerConfig, TrackerUpdate};
 use rand::SeedableRng;
@@ -150,8 +151,9 @@ pub struct PipelineConfig {
     pub filter: FilterConfig,
     /// Step 3: threshold of the smoothed difference image.
     pub threshold: ThresholdConfig,
-    /// Step 3 (roadwatch addition): removal of cast shadows from the mask.
-    pub shadow: ShadowConfig,
+    /// Step 3 (roadwatch addition): suppression of illumination changes (moving tree shadows,
+    /// shadow fringes) among the pixels the hysteresis grows, by a texture test.
+    pub shadow: IlluminationConfig,
     /// Step 3: cleaning of the binary mask.
     pub cleaning: CleaningConfig,
     /// Step 3 (roadwatch addition): peeling of cast shadows from the cleaned mask.

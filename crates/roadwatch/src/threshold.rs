@@ -2,9 +2,9 @@
 //!
 //! Convention: a pixel is foreground (1) when its value is **greater than or equal to** the threshold.
 
+use crate::components::{Connectivity, RunComponents};
 use crate::config::{ConfigError, check_range};
 use crate::frame::{DiffImage, FrameError, Mask, check_same_size};
-use crate::segment::{Connectivity, RunComponents};
 use serde::{Deserialize, Serialize};
 
 /// Number of histogram bins: difference values 0..=441.
@@ -294,7 +294,7 @@ pub fn apply_hysteresis(
     check_same_size(img.size(), out.size())?;
     let (lo, hi) = (int_threshold(low.min(high)), int_threshold(high));
     let m = out.as_raw_mut();
-    crate::filter::for_row_bands(m, 1, |_, band| band.fill(0));
+    crate::par::for_row_bands(m, 1, |_, band| band.fill(0));
     // lo <= hi; above every u16 no pixel is strong and nothing is kept.
     let (Ok(lo), Ok(hi)) = (u16::try_from(lo), u16::try_from(hi)) else {
         return Ok(());

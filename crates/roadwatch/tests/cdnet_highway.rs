@@ -238,9 +238,11 @@ fn sweep() {
 #[ignore = "speed measurement, run on demand in release"]
 fn stage_times() {
     use roadwatch::difference::difference;
-    use roadwatch::filter::{FilterScratch, clean, smooth};
+    use roadwatch::filter::FilterScratch;
+    use roadwatch::merge::merge_close_objects;
+    use roadwatch::morphology::clean;
     use roadwatch::segment::Segmenter;
-    use roadwatch::segment::merge_close_objects;
+    use roadwatch::smooth::smooth;
     use roadwatch::threshold::{
         HysteresisScratch, apply_hysteresis, apply_threshold, choose_threshold,
     };

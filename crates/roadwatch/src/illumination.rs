@@ -14,7 +14,7 @@
 //! nothing) and the window's brightness ratio `alpha = mean(F) / mean(B)` is within
 //! `min_brightness_ratio..=max_brightness_ratio`.
 //!
-//! Where it applies ([`ShadowScope`]): by default only to the pixels the hysteresis added (smoothed
+//! Where it applies ([`IlluminationScope`]): by default only to the pixels the hysteresis added (smoothed
 //! difference below the threshold): weak differences are where a moving shadow's fringe and a
 //! dark-grey vehicle's weakly contrasting body are both found, and where colour tests cannot tell
 //! them apart. Deep cast shadows (10-25% of the road's brightness, as on CDnet highway) have
@@ -25,12 +25,12 @@
 //! of the vehicle pixels have the same distribution (about 57% at or below 0.1 for both), and the
 //! labelled shadows stay foreground (99.98% of them, with or without this stage). What this stage
 //! removes are the moving tree shadows and shadow fringes the hysteresis grew into (false
-//! positives -24%, see [`DEFAULT_SHADOW_ENABLED`]). Removing pixels from the mask that the
+//! positives -24%, see [`DEFAULT_ILLUMINATION_ENABLED`]). Removing pixels from the mask that the
 //! background update uses is not free: the running average then absorbs them at the fast rate, so
-//! any shadow pixel wrongly removed from a vehicle leaves a ghost ([`ShadowScope::All`]: F 0.632).
+//! any shadow pixel wrongly removed from a vehicle leaves a ghost ([`IlluminationScope::All`]: F 0.632).
 //!
-//! Speed: [`suppress_shadows`] is the plain reference (one [`texture_match`] per tested pixel);
-//! [`suppress_shadows_with`], which the detector uses, gives the same masks to the bit. It fills
+//! Speed: [`suppress_illumination_changes`] is the plain reference (one [`texture_match`] per tested pixel);
+//! [`suppress_illumination_changes_with`], which the detector uses, gives the same masks to the bit. It fills
 //! luminance planes (zero-bordered) only for the 8-pixel tiles the windows need, then sums the
 //! windows of 8 consecutive pixels at once, one SIMD lane per pixel, each lane adding its samples
 //! in [`texture_match`]'s order (row by row, left to right; the border adds exact zeros), and
@@ -39,12 +39,13 @@
 use crate::background::Background;
 use crate::config::{ConfigError, check_range};
 use crate::frame::{DiffImage, FrameError, Mask, RgbFrame, check_same_size};
+use crate::par::simd_kernel;
 use serde::{Deserialize, Serialize};
 
 /// Which foreground pixels the texture test examines.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum ShadowScope {
+pub enum IlluminationScope {
     /// Only the pixels whose smoothed difference is below the threshold (added by the
     /// hysteresis); cheap, as they are few.
     #[default]
@@ -64,11 +65,11 @@ const CHUNK_PX: usize = 32;
 /// identity switches on the separated seeds 1-10. It costs about a fifth of the detection time
 /// on highway: `roadwatch eval cdnet --threads 1` detects at ~5,500-5,700 fps without it and
 /// ~4,450 with it, on an idle 2-core machine).
-pub const DEFAULT_SHADOW_ENABLED: bool = true;
+pub const DEFAULT_ILLUMINATION_ENABLED: bool = true;
 /// Default scope of the test (roadwatch choice: the hysteresis growth, see the module doc.
-/// Measured on CDnet highway: [`ShadowScope::All`] lowers F to 0.632, as vehicle pixels removed
+/// Measured on CDnet highway: [`IlluminationScope::All`] lowers F to 0.632, as vehicle pixels removed
 /// from the mask are then absorbed by the background at the fast rate and leave ghosts).
-pub const DEFAULT_SHADOW_SCOPE: ShadowScope = ShadowScope::Growth;
+pub const DEFAULT_ILLUMINATION_SCOPE: IlluminationScope = IlluminationScope::Growth;
 /// Default half-size of the correlation window, pixels (roadwatch choice: 7x7, 49 samples, small
 /// enough for the shadow ratio to be about constant over the window, large enough for the NCC of
 /// unrelated textures to stay mostly below 0.43 (its spread is about `1/sqrt(49) = 0.14`).
@@ -98,11 +99,11 @@ pub const DEFAULT_MAX_BRIGHTNESS_RATIO: f32 = 4.0;
 /// Configuration of the illumination-change (shadow) suppression.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
-pub struct ShadowConfig {
+pub struct IlluminationConfig {
     /// Whether illumination changes are removed from the mask.
     pub enabled: bool,
     /// Which foreground pixels are tested.
-    pub scope: ShadowScope,
+    pub scope: IlluminationScope,
     /// Half-size `r` of the `(2r+1) x (2r+1)` correlation window, 1..=[`MAX_WINDOW_RADIUS_PX`]
     /// pixels.
     pub window_radius_px: u32,
@@ -116,11 +117,11 @@ pub struct ShadowConfig {
     pub max_brightness_ratio: f32,
 }
 
-impl Default for ShadowConfig {
+impl Default for IlluminationConfig {
     fn default() -> Self {
         Self {
-            enabled: DEFAULT_SHADOW_ENABLED,
-            scope: DEFAULT_SHADOW_SCOPE,
+            enabled: DEFAULT_ILLUMINATION_ENABLED,
+            scope: DEFAULT_ILLUMINATION_SCOPE,
             window_radius_px: DEFAULT_WINDOW_RADIUS_PX,
             min_correlation: DEFAULT_MIN_CORRELATION,
             min_texture: DEFAULT_MIN_TEXTURE,
@@ -130,7 +131,7 @@ impl Default for ShadowConfig {
     }
 }
 
-impl ShadowConfig {
+impl IlluminationConfig {
     /// Checks the ranges and that the brightness bounds are ordered.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check_range(
@@ -170,7 +171,7 @@ pub struct TextureMatch {
 
 /// The [`TextureMatch`] of the window of half-size `radius` around `(x, y)` (clipped at the image
 /// border). `frame` and `bg` must have the same size and `(x, y)` must be inside; not checked here
-/// (see [`suppress_shadows`]).
+/// (see [`suppress_illumination_changes`]).
 #[inline]
 pub fn texture_match(
     frame: &[u8],
@@ -223,7 +224,7 @@ fn finish(sums: [f32; 5], n: f32) -> TextureMatch {
 
 /// Whether a [`TextureMatch`] is an illumination change under `cfg`.
 #[inline]
-pub fn is_illumination_change(m: &TextureMatch, cfg: &ShadowConfig) -> bool {
+pub fn is_illumination_change(m: &TextureMatch, cfg: &IlluminationConfig) -> bool {
     m.background_sd >= cfg.min_texture
         && m.correlation >= cfg.min_correlation
         && m.brightness_ratio >= cfg.min_brightness_ratio
@@ -231,20 +232,20 @@ pub fn is_illumination_change(m: &TextureMatch, cfg: &ShadowConfig) -> bool {
 }
 
 /// Clears the foreground pixels of `mask` that are illumination changes (see the module doc);
-/// does nothing unless `cfg.enabled`. With [`ShadowScope::Growth`] only pixels whose `smoothed`
+/// does nothing unless `cfg.enabled`. With [`IlluminationScope::Growth`] only pixels whose `smoothed`
 /// difference is below `threshold` are tested. `frame`, `bg`, `smoothed` and `mask` must have
 /// the same size.
 ///
 /// Each tested pixel gets its own [`texture_match`]: the plain reference of
-/// [`suppress_shadows_with`], which gives the same mask faster (and is what the
+/// [`suppress_illumination_changes_with`], which gives the same mask faster (and is what the
 /// [`Detector`](crate::detect::Detector) uses).
-pub fn suppress_shadows(
+pub fn suppress_illumination_changes(
     frame: &RgbFrame,
     bg: &Background,
     smoothed: &DiffImage,
     threshold: f32,
     mask: &mut Mask,
-    cfg: &ShadowConfig,
+    cfg: &IlluminationConfig,
 ) -> Result<(), FrameError> {
     check_sizes(frame, bg, smoothed, mask)?;
     if !cfg.enabled {
@@ -292,11 +293,11 @@ fn check_sizes(
 }
 
 /// Pixels with `smoothed < limit` are tested (`>=` the threshold is a core pixel).
-fn test_limit(threshold: f32, scope: ShadowScope) -> u32 {
+fn test_limit(threshold: f32, scope: IlluminationScope) -> u32 {
     match scope {
-        ShadowScope::All => u32::MAX,
-        ShadowScope::Growth if threshold.is_nan() => 0,
-        ShadowScope::Growth => threshold.ceil().clamp(0.0, 65_536.0) as u32,
+        IlluminationScope::All => u32::MAX,
+        IlluminationScope::Growth if threshold.is_nan() => 0,
+        IlluminationScope::Growth => threshold.ceil().clamp(0.0, 65_536.0) as u32,
     }
 }
 
@@ -312,11 +313,11 @@ const PAD_RIGHT: usize = 16;
 /// Zero rows above and below the image.
 const PAD_ROWS: usize = MAX_WINDOW_RADIUS_PX as usize;
 
-/// Buffers of [`suppress_shadows_with`], sized once per resolution: per-pixel luminance planes
+/// Buffers of [`suppress_illumination_changes_with`], sized once per resolution: per-pixel luminance planes
 /// (channel sums of the frame and of the background) with a zero border, filled a tile at a time
 /// where a tested pixel's window needs them, and per row a bit per tile filled this frame.
 #[derive(Debug, Clone, Default)]
-pub struct ShadowScratch {
+pub struct IlluminationScratch {
     /// Image size the planes are made for.
     size: (usize, usize),
     /// Row length of the planes, `width + PAD_LEFT + PAD_RIGHT`.
@@ -335,7 +336,7 @@ pub struct ShadowScratch {
     blocks: Vec<usize>,
 }
 
-impl ShadowScratch {
+impl IlluminationScratch {
     /// Empty buffers (sized on first use).
     pub fn new() -> Self {
         Self::default()
@@ -414,20 +415,18 @@ impl ShadowScratch {
     }
 }
 
-/// The luminance planes of a run of pixels: `out[.][i]` from the pixel `f[3i..3i+3]`,
-/// `b[3i..3i+3]`, with the arithmetic of [`texture_match`] (so that the window sums are the same
-/// to the bit). Loops of run-time length, which the loop vectoriser handles (stride-3 loads
-/// included); fixed short tiles get fully unrolled to scalar code instead.
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
-    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
-))]
-fn fill_span(f: &[u8], b: &[f32], pf: &mut [f32], pb: &mut [f32]) {
-    for (o, c) in pf.iter_mut().zip(f.chunks_exact(3)) {
-        *o = c[0] as f32 + c[1] as f32 + c[2] as f32;
-    }
-    for (o, c) in pb.iter_mut().zip(b.chunks_exact(3)) {
-        *o = c[0] + c[1] + c[2];
+simd_kernel! {
+    /// The luminance planes of a run of pixels: `out[.][i]` from the pixel `f[3i..3i+3]`,
+    /// `b[3i..3i+3]`, with the arithmetic of [`texture_match`] (so that the window sums are the same
+    /// to the bit). Loops of run-time length, which the loop vectoriser handles (stride-3 loads
+    /// included); fixed short tiles get fully unrolled to scalar code instead.
+    fn fill_span(f: &[u8], b: &[f32], pf: &mut [f32], pb: &mut [f32]) {
+        for (o, c) in pf.iter_mut().zip(f.chunks_exact(3)) {
+            *o = c[0] as f32 + c[1] as f32 + c[2] as f32;
+        }
+        for (o, c) in pb.iter_mut().zip(b.chunks_exact(3)) {
+            *o = c[0] + c[1] + c[2];
+        }
     }
 }
 
@@ -446,136 +445,129 @@ fn accumulate(sums: &mut [[f32; LANES]; 5], lf: &[f32], lb: &[f32]) {
     }
 }
 
-/// The window sums of the `LANES` consecutive pixels whose windows start at plane index `base`
-/// (the top-left corner of the first pixel's window), each lane summed in the order of
-/// [`texture_match`]: row by row, left to right (the zero border adds exact zeros).
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
-    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
-))]
-fn block_sums(
-    planes: &[Vec<f32>; 2],
-    stride: usize,
-    base: usize,
-    side: usize,
-) -> [[f32; LANES]; 5] {
-    let mut sums = [[0f32; LANES]; 5];
-    let [pf, pb] = planes;
-    let span = side + LANES - 1;
-    for dy in 0..side {
-        let o = base + dy * stride;
-        let (Some(rf), Some(rb)) = (pf.get(o..o + span), pb.get(o..o + span)) else {
-            continue;
-        };
-        for (lf, lb) in rf.windows(LANES).zip(rb.windows(LANES)) {
-            accumulate(&mut sums, lf, lb);
+simd_kernel! {
+    /// The five luminance sums `[sum F, sum B, sum F^2, sum B^2, sum FB]` (of [`texture_match`]) of
+    /// the windows of the `LANES` consecutive pixels whose windows start at plane index `base`
+    /// (the top-left corner of the first pixel's window), each lane summed in the order of
+    /// [`texture_match`]: row by row, left to right (the zero border adds exact zeros).
+    fn luminance_window_sums(
+        planes: &[Vec<f32>; 2],
+        stride: usize,
+        base: usize,
+        side: usize,
+    ) -> [[f32; LANES]; 5] {
+        let mut sums = [[0f32; LANES]; 5];
+        let [pf, pb] = planes;
+        let span = side + LANES - 1;
+        for dy in 0..side {
+            let o = base + dy * stride;
+            let (Some(rf), Some(rb)) = (pf.get(o..o + span), pb.get(o..o + span)) else {
+                continue;
+            };
+            for (lf, lb) in rf.windows(LANES).zip(rb.windows(LANES)) {
+                accumulate(&mut sums, lf, lb);
+            }
         }
+        sums
     }
-    sums
 }
 
-/// [`block_sums`] of two blocks at once (independent chains that hide the add latency).
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
-    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
-))]
-fn block_sums2(
-    planes: &[Vec<f32>; 2],
-    stride: usize,
-    (base_a, base_b): (usize, usize),
-    side: usize,
-) -> [[[f32; LANES]; 5]; 2] {
-    let [mut sa, mut sb] = [[[0f32; LANES]; 5]; 2];
-    let [pf, pb] = planes;
-    let span = side + LANES - 1;
-    for dy in 0..side {
-        let (oa, ob) = (base_a + dy * stride, base_b + dy * stride);
-        let (Some(af), Some(ab), Some(bf), Some(bb)) = (
-            pf.get(oa..oa + span),
-            pb.get(oa..oa + span),
-            pf.get(ob..ob + span),
-            pb.get(ob..ob + span),
-        ) else {
-            continue;
-        };
-        let a = af.windows(LANES).zip(ab.windows(LANES));
-        for ((lf, lb), (mf, mb)) in a.zip(bf.windows(LANES).zip(bb.windows(LANES))) {
-            accumulate(&mut sa, lf, lb);
-            accumulate(&mut sb, mf, mb);
+simd_kernel! {
+    /// [`luminance_window_sums`] of two blocks at once (independent chains that hide the add latency).
+    fn luminance_window_sums_pair(
+        planes: &[Vec<f32>; 2],
+        stride: usize,
+        (base_a, base_b): (usize, usize),
+        side: usize,
+    ) -> [[[f32; LANES]; 5]; 2] {
+        let [mut sa, mut sb] = [[[0f32; LANES]; 5]; 2];
+        let [pf, pb] = planes;
+        let span = side + LANES - 1;
+        for dy in 0..side {
+            let (oa, ob) = (base_a + dy * stride, base_b + dy * stride);
+            let (Some(af), Some(ab), Some(bf), Some(bb)) = (
+                pf.get(oa..oa + span),
+                pb.get(oa..oa + span),
+                pf.get(ob..ob + span),
+                pb.get(ob..ob + span),
+            ) else {
+                continue;
+            };
+            let a = af.windows(LANES).zip(ab.windows(LANES));
+            for ((lf, lb), (mf, mb)) in a.zip(bf.windows(LANES).zip(bb.windows(LANES))) {
+                accumulate(&mut sa, lf, lb);
+                accumulate(&mut sb, mf, mb);
+            }
         }
+        [sa, sb]
     }
-    [sa, sb]
 }
 
-/// [`finish`] and [`is_illumination_change`] lane by lane for window sums of `n` samples (the same
-/// operations, vectorised).
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
-    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
-))]
-fn lane_changes(sums: &[[f32; LANES]; 5], n: &[f32; LANES], cfg: &ShadowConfig) -> [bool; LANES] {
-    let [sf, sb, sff, sbb, sfb] = sums;
-    let mut out = [false; LANES];
-    for l in 0..LANES {
-        let t = finish([sf[l], sb[l], sff[l], sbb[l], sfb[l]], n[l]);
-        out[l] = is_illumination_change(&t, cfg);
+simd_kernel! {
+    /// [`finish`] and [`is_illumination_change`] lane by lane for window sums of `n` samples (the same
+    /// operations, vectorised).
+    fn lane_changes(sums: &[[f32; LANES]; 5], n: &[f32; LANES], cfg: &IlluminationConfig) -> [bool; LANES] {
+        let [sf, sb, sff, sbb, sfb] = sums;
+        let mut out = [false; LANES];
+        for l in 0..LANES {
+            let t = finish([sf[l], sb[l], sff[l], sbb[l], sfb[l]], n[l]);
+            out[l] = is_illumination_change(&t, cfg);
+        }
+        out
     }
-    out
 }
 
-/// Sets `bits` (one per pixel, 32 a word) to whether the row's pixels are tested (foreground with
-/// `smoothed < limit`); whether any is.
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
-    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
-))]
-fn tested_bits(mrow: &[u8], srow: &[u16], limit: u32, bits: &mut [u32]) -> bool {
-    let mut any = 0u32;
-    let (mc, sc) = (mrow.chunks_exact(32), srow.chunks_exact(32));
-    let (mt, st) = (mc.remainder(), sc.remainder());
-    for ((word, m), s) in bits.iter_mut().zip(mc).zip(sc) {
-        // Background chunks (most) are skipped without reading `smoothed`.
-        if m.iter().fold(0u8, |a, &v| a | v) == 0 {
-            *word = 0;
-            continue;
+simd_kernel! {
+    /// Sets `bits` (one per pixel, 32 a word) to whether the row's pixels are tested (foreground with
+    /// `smoothed < limit`); whether any is.
+    fn tested_bits(mrow: &[u8], srow: &[u16], limit: u32, bits: &mut [u32]) -> bool {
+        let mut any = 0u32;
+        let (mc, sc) = (mrow.chunks_exact(32), srow.chunks_exact(32));
+        let (mt, st) = (mc.remainder(), sc.remainder());
+        for ((word, m), s) in bits.iter_mut().zip(mc).zip(sc) {
+            // Background chunks (most) are skipped without reading `smoothed`.
+            if m.iter().fold(0u8, |a, &v| a | v) == 0 {
+                *word = 0;
+                continue;
+            }
+            // Flags a byte each (vectorised), packed 8 at a time by a multiplication that gathers
+            // the low bit of each byte into the top byte.
+            let mut flags = [0u8; 32];
+            for ((f, &m), &s) in flags.iter_mut().zip(m).zip(s) {
+                *f = (m != 0 && (s as u32) < limit) as u8;
+            }
+            let mut v = 0u32;
+            for (k, q) in flags.chunks_exact(8).enumerate() {
+                let x = q.first_chunk::<8>().map_or(0, |q| u64::from_le_bytes(*q));
+                v |= ((x.wrapping_mul(0x0102_0408_1020_4080) >> 56) as u32) << (8 * k);
+            }
+            *word = v;
+            any |= v;
         }
-        // Flags a byte each (vectorised), packed 8 at a time by a multiplication that gathers
-        // the low bit of each byte into the top byte.
-        let mut flags = [0u8; 32];
-        for ((f, &m), &s) in flags.iter_mut().zip(m).zip(s) {
-            *f = (m != 0 && (s as u32) < limit) as u8;
+        if let Some(word) = bits.get_mut(mrow.len() / 32) {
+            let mut v = 0u32;
+            for (i, (&m, &s)) in mt.iter().zip(st).enumerate() {
+                v |= ((m != 0 && (s as u32) < limit) as u32) << i;
+            }
+            *word = v;
+            any |= v;
         }
-        let mut v = 0u32;
-        for (k, q) in flags.chunks_exact(8).enumerate() {
-            let x = q.first_chunk::<8>().map_or(0, |q| u64::from_le_bytes(*q));
-            v |= ((x.wrapping_mul(0x0102_0408_1020_4080) >> 56) as u32) << (8 * k);
-        }
-        *word = v;
-        any |= v;
+        any != 0
     }
-    if let Some(word) = bits.get_mut(mrow.len() / 32) {
-        let mut v = 0u32;
-        for (i, (&m, &s)) in mt.iter().zip(st).enumerate() {
-            v |= ((m != 0 && (s as u32) < limit) as u32) << i;
-        }
-        *word = v;
-        any |= v;
-    }
-    any != 0
 }
 
-/// [`suppress_shadows`] with reusable buffers: the same mask, faster. The luminance of the
+/// [`suppress_illumination_changes`] with reusable buffers: the same mask, faster. The luminance of the
 /// windows' pixels is computed once per frame into planes, and the windows of `LANES` consecutive
 /// pixels are summed together, one SIMD lane per pixel, in the same order as [`texture_match`]
 /// (so every sum, hence every decision, is the same to the bit).
-pub fn suppress_shadows_with(
+pub fn suppress_illumination_changes_with(
     frame: &RgbFrame,
     bg: &Background,
     smoothed: &DiffImage,
     threshold: f32,
     mask: &mut Mask,
-    cfg: &ShadowConfig,
-    scratch: &mut ShadowScratch,
+    cfg: &IlluminationConfig,
+    scratch: &mut IlluminationScratch,
 ) -> Result<(), FrameError> {
     check_sizes(frame, bg, smoothed, mask)?;
     if !cfg.enabled {
@@ -586,7 +578,7 @@ pub fn suppress_shadows_with(
     if w == 0 || h == 0 || r > MAX_WINDOW_RADIUS_PX as usize {
         // Nothing to do, or a window wider than the planes' border (an unvalidated config): the
         // per-pixel reference.
-        return suppress_shadows(frame, bg, smoothed, threshold, mask, cfg);
+        return suppress_illumination_changes(frame, bg, smoothed, threshold, mask, cfg);
     }
     let side = 2 * r + 1;
     let limit = test_limit(threshold, cfg.scope);
@@ -623,9 +615,9 @@ pub fn suppress_shadows_with(
         let base = |p: usize| (y + PAD_ROWS - r) * stride + p + PAD_LEFT - r;
         for pair in blocks.chunks(2) {
             let sums = match *pair {
-                [a, b] => block_sums2(planes, stride, (base(a), base(b)), side),
+                [a, b] => luminance_window_sums_pair(planes, stride, (base(a), base(b)), side),
                 [a] => {
-                    let s = block_sums(planes, stride, base(a), side);
+                    let s = luminance_window_sums(planes, stride, base(a), side);
                     [s, s]
                 }
                 _ => continue,
@@ -652,195 +644,4 @@ pub fn suppress_shadows_with(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A 9x9 road with a strong deterministic texture: luminance 120 +- 30 in a checker-like
-    /// pattern of varied amplitude.
-    fn textured_road() -> Vec<u8> {
-        let mut v = Vec::new();
-        for y in 0..9u32 {
-            for x in 0..9u32 {
-                let t = ((x * 7 + y * 13) % 11) as i32 * 6 - 30; // -30..=30
-                let g = (120 + t) as u8;
-                v.extend_from_slice(&[g, g, g.saturating_add(4)]);
-            }
-        }
-        v
-    }
-
-    fn all_scope() -> ShadowConfig {
-        ShadowConfig {
-            scope: ShadowScope::All,
-            ..Default::default()
-        }
-    }
-
-    #[test]
-    fn darkened_texture_is_removed_and_a_flat_dark_block_kept() {
-        let road = textured_road();
-        let bg = Background::from_frame(&RgbFrame::from_raw(9, 9, road.clone()).unwrap());
-        let smoothed = DiffImage::new(9, 9);
-        // The road darkened to 30% of its light: a shadow.
-        let shadow: Vec<u8> = road
-            .iter()
-            .map(|&c| (c as f32 * 0.3).round() as u8)
-            .collect();
-        let shadow = RgbFrame::from_raw(9, 9, shadow).unwrap();
-        let mut m = Mask::from_raw(9, 9, vec![1; 81]).unwrap();
-        suppress_shadows(&shadow, &bg, &smoothed, 40.0, &mut m, &all_scope()).unwrap();
-        assert!(m.as_raw().iter().all(|&v| v == 0), "{:?}", m.as_raw());
-        // The same brightness as a flat block (a dark vehicle): kept.
-        let flat = RgbFrame::from_raw(9, 9, vec![36; 243]).unwrap();
-        let mut m = Mask::from_raw(9, 9, vec![1; 81]).unwrap();
-        suppress_shadows(&flat, &bg, &smoothed, 40.0, &mut m, &all_scope()).unwrap();
-        assert!(m.as_raw().iter().all(|&v| v == 1));
-        // A flat block with its own texture, unrelated to the road's (a vehicle's details): kept.
-        let own: Vec<u8> = (0..81u32)
-            .flat_map(|i| {
-                let g = (40 + ((i * 5) % 7) * 5) as u8;
-                [g, g, g]
-            })
-            .collect();
-        let own = RgbFrame::from_raw(9, 9, own).unwrap();
-        let tm = texture_match(own.as_raw(), bg.as_raw(), 9, 9, 4, 4, 2);
-        assert!(tm.correlation < 0.6, "{tm:?}");
-        // Disabled: nothing changes.
-        let mut m = Mask::from_raw(9, 9, vec![1; 81]).unwrap();
-        let off = ShadowConfig {
-            enabled: false,
-            ..all_scope()
-        };
-        suppress_shadows(&shadow, &bg, &smoothed, 40.0, &mut m, &off).unwrap();
-        assert!(m.as_raw().iter().all(|&v| v == 1));
-    }
-
-    #[test]
-    fn growth_scope_tests_only_weak_pixels_and_flat_roads_are_not_judged() {
-        let road = textured_road();
-        let bg = Background::from_frame(&RgbFrame::from_raw(9, 9, road.clone()).unwrap());
-        let shadow: Vec<u8> = road
-            .iter()
-            .map(|&c| (c as f32 * 0.6).round() as u8)
-            .collect();
-        let shadow = RgbFrame::from_raw(9, 9, shadow).unwrap();
-        // Left column strong (>= threshold 40), the rest weak.
-        let smoothed: Vec<u16> = (0..81).map(|i| if i % 9 == 0 { 50 } else { 30 }).collect();
-        let smoothed = DiffImage::from_raw(9, 9, smoothed).unwrap();
-        let mut m = Mask::from_raw(9, 9, vec![1; 81]).unwrap();
-        suppress_shadows(
-            &shadow,
-            &bg,
-            &smoothed,
-            40.0,
-            &mut m,
-            &ShadowConfig::default(),
-        )
-        .unwrap();
-        for (i, &v) in m.as_raw().iter().enumerate() {
-            assert_eq!(v, (i % 9 == 0) as u8, "pixel {i}");
-        }
-        // Over a flat background the correlation means nothing: nothing is removed.
-        let flat_bg = Background::from_frame(&RgbFrame::from_raw(9, 9, vec![120; 243]).unwrap());
-        let dark = RgbFrame::from_raw(9, 9, vec![72; 243]).unwrap();
-        let mut m = Mask::from_raw(9, 9, vec![1; 81]).unwrap();
-        suppress_shadows(&dark, &flat_bg, &smoothed, 40.0, &mut m, &all_scope()).unwrap();
-        assert!(m.as_raw().iter().all(|&v| v == 1));
-    }
-
-    #[test]
-    fn correlation_by_hand_and_config_checks() {
-        // 3x1 window, background luminance 10, 20, 30; frame 5, 10, 15 (half): ncc 1, ratio 0.5,
-        // sd(B) = sqrt(200/3) = 8.165.
-        let bg = Background::from_frame(
-            &RgbFrame::from_raw(3, 1, vec![10, 10, 10, 20, 20, 20, 30, 30, 30]).unwrap(),
-        );
-        let f = [5u8, 5, 5, 10, 10, 10, 15, 15, 15];
-        let t = texture_match(&f, bg.as_raw(), 3, 1, 1, 0, 1);
-        assert!((t.correlation - 1.0).abs() < 1e-4, "{t:?}");
-        assert!((t.brightness_ratio - 0.5).abs() < 1e-6);
-        assert!((t.background_sd - 8.165).abs() < 1e-3);
-        // Reversed texture: ncc -1.
-        let f = [15u8, 15, 15, 10, 10, 10, 5, 5, 5];
-        let t = texture_match(&f, bg.as_raw(), 3, 1, 1, 0, 1);
-        assert!((t.correlation + 1.0).abs() < 1e-4);
-        assert!(!is_illumination_change(&t, &ShadowConfig::default()));
-        let cfg = ShadowConfig::default();
-        assert!(cfg.validate().is_ok());
-        let bad = |c: ShadowConfig| c.validate().is_err();
-        assert!(bad(ShadowConfig {
-            min_brightness_ratio: 0.9,
-            max_brightness_ratio: 0.5,
-            ..cfg.clone()
-        }));
-        assert!(bad(ShadowConfig {
-            window_radius_px: 0,
-            ..cfg.clone()
-        }));
-        assert!(bad(ShadowConfig {
-            min_correlation: 1.5,
-            ..cfg.clone()
-        }));
-        let mut m = Mask::new(3, 1);
-        let small = DiffImage::new(2, 1);
-        assert!(suppress_shadows(&RgbFrame::new(3, 1), &bg, &small, 40.0, &mut m, &cfg).is_err());
-    }
-
-    proptest::proptest! {
-        /// The chunked scan tests exactly the weak foreground pixels, each with its own window; the
-        /// fast path ([`suppress_shadows_with`]) gives the same masks.
-        #[test]
-        fn chunked_scan_matches_the_per_pixel_reference(
-            w in 1u32..80,
-            h in 1u32..12,
-            r in 1u32..=MAX_WINDOW_RADIUS_PX,
-            seed in proptest::prelude::any::<u64>(),
-        ) {
-            use rand::{Rng, SeedableRng};
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-            let n = (w * h) as usize;
-            let bgf: Vec<u8> = (0..3 * n).map(|_| rng.random_range(60..200)).collect();
-            // Half the pixels a darkened copy of the background, half random.
-            let fr: Vec<u8> = bgf
-                .iter()
-                .map(|&v| if rng.random_bool(0.5) { (v as f32 * 0.5) as u8 } else { rng.random() })
-                .collect();
-            let mask: Vec<u8> = (0..n).map(|_| rng.random_bool(0.7) as u8).collect();
-            let sm: Vec<u16> = (0..n).map(|_| rng.random_range(20..60)).collect();
-            let frame = RgbFrame::from_raw(w, h, fr).unwrap();
-            let bg = Background::from_frame(&RgbFrame::from_raw(w, h, bgf.clone()).unwrap());
-            let smoothed = DiffImage::from_raw(w, h, sm.clone()).unwrap();
-            let cfg = ShadowConfig { window_radius_px: r, min_texture: 2.0, ..Default::default() };
-            let mut got = Mask::from_raw(w, h, mask.clone()).unwrap();
-            suppress_shadows(&frame, &bg, &smoothed, 40.0, &mut got, &cfg).unwrap();
-            // The fast path gives the same mask, with a scratch reused across sizes and frames.
-            let mut scratch = ShadowScratch::new();
-            for round in 0..3u32 {
-                let (sw, sh) = if round == 1 { (w + 3, h + 1) } else { (w, h) };
-                let sn = (sw * sh) as usize;
-                let pick = |v: &[u8], k: usize| v[k % v.len()];
-                let ff: Vec<u8> = (0..3 * sn).map(|k| pick(frame.as_raw(), k + round as usize)).collect();
-                let bf: Vec<u8> = (0..3 * sn).map(|k| pick(&bgf, k)).collect();
-                let mm: Vec<u8> = (0..sn).map(|k| mask[k % n]).collect();
-                let ss: Vec<u16> = (0..sn).map(|k| sm[k % n]).collect();
-                let f2 = RgbFrame::from_raw(sw, sh, ff).unwrap();
-                let b2 = Background::from_frame(&RgbFrame::from_raw(sw, sh, bf).unwrap());
-                let s2 = DiffImage::from_raw(sw, sh, ss).unwrap();
-                for scope in [ShadowScope::Growth, ShadowScope::All] {
-                    let c2 = ShadowConfig { scope, ..cfg.clone() };
-                    let mut reference = Mask::from_raw(sw, sh, mm.clone()).unwrap();
-                    suppress_shadows(&f2, &b2, &s2, 40.0, &mut reference, &c2).unwrap();
-                    let mut fast = Mask::from_raw(sw, sh, mm.clone()).unwrap();
-                    suppress_shadows_with(&f2, &b2, &s2, 40.0, &mut fast, &c2, &mut scratch).unwrap();
-                    proptest::prop_assert_eq!(fast.as_raw(), reference.as_raw());
-                }
-            }
-            for k in 0..n {
-                let (x, y) = (k % w as usize, k / w as usize);
-                let t = texture_match(frame.as_raw(), bg.as_raw(), w as usize, h as usize, x, y, r as usize);
-                let removed = mask[k] == 1 && sm[k] < 40 && is_illumination_change(&t, &cfg);
-                proptest::prop_assert_eq!(got.as_raw()[k], (mask[k] == 1 && !removed) as u8, "pixel {}", k);
-            }
-        }
-    }
-}
+mod tests;
