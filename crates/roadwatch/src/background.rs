@@ -232,6 +232,7 @@ mod tests {
     }
 
     use super::*;
+    use proptest::prelude::*;
 
     #[test]
     fn selective_update_by_hand() {
@@ -321,5 +322,64 @@ mod tests {
             ..Default::default()
         };
         assert!(bad.validate().is_err());
+    }
+
+    /// A frame of `w x h` pixels, any values.
+    fn arb_frame(w: u32, h: u32) -> impl Strategy<Value = RgbFrame> {
+        proptest::collection::vec(any::<u8>(), (w * h * 3) as usize)
+            .prop_map(move |v| RgbFrame::from_raw(w, h, v).unwrap())
+    }
+
+    /// A mask of `w x h` pixels in which each 16-pixel chunk of the kernel is, with probability
+    /// `1 - objects`, empty (the object-free fast path), else a random mix of background and
+    /// object pixels of any nonzero value (the general path).
+    fn arb_mask(w: u32, h: u32) -> impl Strategy<Value = Mask> {
+        let n = (w * h) as usize;
+        let objects = prop_oneof![Just(0.0), Just(1.0), 0.0f64..=1.0];
+        objects.prop_flat_map(move |p| {
+            (
+                proptest::collection::vec(proptest::bool::weighted(p), n.div_ceil(16)),
+                proptest::collection::vec((any::<bool>(), 1u8..=255), n),
+            )
+                .prop_map(move |(chunks, px)| {
+                    let v = px
+                        .iter()
+                        .enumerate()
+                        .map(|(i, &(set, v))| if chunks[i / 16] && set { v } else { 0 })
+                        .collect();
+                    Mask::from_raw(w, h, v).unwrap()
+                })
+        })
+    }
+
+    proptest! {
+        /// Frames of up to 200x20 pixels (many 16-pixel chunks of the vector body, plus a tail),
+        /// with and without objects in a chunk, against the update's equation
+        /// `b + a * (f - b)` in `f32`, exactly (the kernel promises the same operations in the
+        /// same order, hence the same bits). The model is first moved off integer values.
+        #[test]
+        fn vector_body_and_tail_equal_the_equation(
+            (f0, f1, frame, mask) in (1u32..=200, 1u32..=20).prop_flat_map(|(w, h)| {
+                (arb_frame(w, h), arb_frame(w, h), arb_frame(w, h), arb_mask(w, h))
+            }),
+            a1 in 0.0f32..=1.0,
+            a2 in 0.0f32..=1.0,
+        ) {
+            let (w, h) = frame.size();
+            let mut bg = Background::from_frame(&f0);
+            let cfg = BackgroundConfig { rate_off_objects: a1, rate_on_objects: a2, mask_growth_px: 0 };
+            bg.update(&f1, &Mask::new(w, h), &cfg).unwrap();
+            let before = bg.as_raw().to_vec();
+            bg.update(&frame, &mask, &cfg).unwrap();
+            let (f, m) = (frame.as_raw(), mask.as_raw());
+            for (j, (&got, &b)) in bg.as_raw().iter().zip(&before).enumerate() {
+                let a = if m[j / 3] != 0 { a2 } else { a1 };
+                let want = b + a * (f[j] as f32 - b);
+                prop_assert_eq!(
+                    got.to_bits(), want.to_bits(),
+                    "value {} of {}x{}: {} != {}", j, w, h, got, want
+                );
+            }
+        }
     }
 }

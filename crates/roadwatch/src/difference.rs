@@ -98,6 +98,7 @@ mod tests {
     }
 
     use super::*;
+    use proptest::prelude::*;
 
     #[test]
     fn vector_length_by_hand() {
@@ -141,5 +142,53 @@ mod tests {
             );
         }
         assert!(difference(&f, &bg, &mut DiffImage::new(1, 1)).is_err());
+    }
+
+    /// The plain formula of one pixel, in the kernel's `f32` arithmetic (each channel's difference
+    /// squared, the three squares added in channel order, the square root rounded half to even as
+    /// the `2^23` trick does, clamped): [`difference_band`] promises exactly this, to the bit.
+    fn formula(f: &[u8], b: &[f32]) -> u16 {
+        let d = |c: usize| f[c] as f32 - b[c];
+        let s = d(0) * d(0) + d(1) * d(1) + d(2) * d(2);
+        (s.sqrt().round_ties_even() as u32).min(MAX_DIFFERENCE as u32) as u16
+    }
+
+    /// A frame of `w x h` pixels, any values.
+    fn arb_frame(w: u32, h: u32) -> impl Strategy<Value = RgbFrame> {
+        proptest::collection::vec(any::<u8>(), (w * h * 3) as usize)
+            .prop_map(move |v| RgbFrame::from_raw(w, h, v).unwrap())
+    }
+
+    proptest! {
+        /// Frames of up to 200x20 pixels (many 64-pixel blocks of the vector body, plus a tail)
+        /// against [`formula`], exactly; the background is moved off integer values by one update
+        /// at an arbitrary rate, so that the squares and the rounding see fractional differences.
+        #[test]
+        fn vector_body_and_tail_equal_the_formula(
+            (bg0, bg1, frame) in (1u32..=200, 1u32..=20)
+                .prop_flat_map(|(w, h)| (arb_frame(w, h), arb_frame(w, h), arb_frame(w, h))),
+            rate in 0.0f32..=1.0,
+        ) {
+            use crate::background::BackgroundConfig;
+            use crate::frame::Mask;
+            let (w, h) = frame.size();
+            let mut bg = Background::from_frame(&bg0);
+            let cfg = BackgroundConfig {
+                rate_off_objects: rate,
+                mask_growth_px: 0,
+                ..BackgroundConfig::default()
+            };
+            bg.update(&bg1, &Mask::new(w, h), &cfg).unwrap();
+            let mut out = DiffImage::new(w, h);
+            difference(&frame, &bg, &mut out).unwrap();
+            let (f, b) = (frame.as_raw(), bg.as_raw());
+            for (i, &o) in out.as_raw().iter().enumerate() {
+                prop_assert_eq!(
+                    o,
+                    formula(&f[3 * i..3 * i + 3], &b[3 * i..3 * i + 3]),
+                    "pixel {} of {}x{}", i, w, h
+                );
+            }
+        }
     }
 }

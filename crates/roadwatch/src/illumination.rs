@@ -238,7 +238,7 @@ pub fn is_illumination_change(m: &TextureMatch, cfg: &IlluminationConfig) -> boo
 ///
 /// Each tested pixel gets its own [`texture_match`]: the plain reference of
 /// [`suppress_illumination_changes_with`], which gives the same mask faster (and is what the
-/// [`Detector`](crate::detect::Detector) uses).
+/// detector uses).
 pub fn suppress_illumination_changes(
     frame: &RgbFrame,
     bg: &Background,

@@ -1,8 +1,8 @@
 //! Segmentation (paper, step 4): iterative connected-component labelling of the cleaned mask, a
 //! minimum area, and per-object statistics and colour patches.
 //!
-//! Labelling is by runs of foreground pixels ([`crate::components::RunComponents`]); close objects
-//! are merged afterwards by [`crate::merge::merge_close_objects`].
+//! Labelling is by runs of foreground pixels ([`crate::components::RunComponents`]); the merging
+//! of close objects (`merge_gap_px`) is the next stage, in the `merge` module.
 
 use crate::components::{Connectivity, RunComponents};
 use crate::config::{ConfigError, check_range};
