@@ -6,9 +6,9 @@
 //! at the borders. Buffers are caller-provided; a [`FilterScratch`] keeps the intermediate rows so the
 //! steady state allocates nothing.
 
-/// Largest window radius accepted by every filter here, in pixels (roadwatch choice: a 21x21 window
-/// is already far beyond what a 320x240 to 1920x1080 traffic camera needs; it bounds stack buffers
-/// and keeps the integer Gaussian's sums within `u32`/`u64`).
+/// Largest window radius accepted by every window filter (smoothing and cleaning), in pixels
+/// (roadwatch choice: a 21x21 window is already far beyond what a 320x240 to 1920x1080 traffic
+/// camera needs; it bounds stack buffers and keeps the integer Gaussian's sums within `u32`/`u64`).
 pub const MAX_RADIUS_PX: u32 = 10;
 
 /// Reusable intermediate buffers of the filters; grows to the largest frame seen and then stays.

@@ -1,6 +1,6 @@
 //! The shared parallel and SIMD machinery of the per-pixel stages: bands of rows on the rayon pool
-//! ([`for_row_bands`], [`PARALLEL_BAND_PX`]) and the runtime CPU dispatch of the hot kernels
-//! ([`simd_kernel!`], one target list for every kernel of the crate).
+//! (`for_row_bands`, [`PARALLEL_BAND_PX`]) and the runtime CPU dispatch of the hot kernels
+//! (`simd_kernel!`, one target list for every kernel of the crate).
 
 use rayon::prelude::*;
 
