@@ -367,7 +367,11 @@ mod tests {
         ) {
             let (w, h) = frame.size();
             let mut bg = Background::from_frame(&f0);
-            let cfg = BackgroundConfig { rate_off_objects: a1, rate_on_objects: a2, mask_growth_px: 0 };
+            let cfg = BackgroundConfig {
+                rate_off_objects: a1,
+                rate_on_objects: a2,
+                mask_growth_px: 0,
+            };
             bg.update(&f1, &Mask::new(w, h), &cfg).unwrap();
             let before = bg.as_raw().to_vec();
             bg.update(&frame, &mask, &cfg).unwrap();

@@ -2,7 +2,7 @@
 //! from the side of its blob the shadows fall on, a direction the camera's config gives.
 //!
 //! Deep cast shadows (on CDnet highway the band under each vehicle keeps 10-25% of the road's
-//! light) have lost the road's texture under the noise, so the texture test of [`crate::illumination`]
+//! light) have lost the road's texture under the noise, so the [`crate::illumination`] texture test
 //! cannot see them, and pixel by pixel they are as dark as a dark vehicle. What tells them apart is
 //! where they are: the sun puts every vehicle's shadow on the same side of it. Walking into each
 //! blob from that side (in `direction`, along every column or row), the stage skips at most

@@ -1,10 +1,10 @@
-//! The square-window machinery shared by the smoothing of the differential image ([`crate::smooth`])
-//! and the binary cleaning of the mask ([`crate::morphology`]): the radius bound, the replicated
-//! border, the running box sum and the scratch buffers both stages reuse.
+//! The square-window machinery shared by the smoothing of the differential image
+//! ([`crate::smooth`]) and the binary cleaning of the mask ([`crate::morphology`]): the radius
+//! bound, the replicated border, the running box sum and the scratch buffers both stages reuse.
 //!
 //! Every filter works on a square window of side `2 * radius_px + 1` and replicates the edge pixels
-//! at the borders. Buffers are caller-provided; a [`FilterScratch`] keeps the intermediate rows so the
-//! steady state allocates nothing.
+//! at the borders. Buffers are caller-provided; a [`FilterScratch`] keeps the intermediate rows so
+//! the steady state allocates nothing.
 
 /// Largest window radius accepted by every window filter (smoothing and cleaning), in pixels
 /// (roadwatch choice: a 21x21 window is already far beyond what a 320x240 to 1920x1080 traffic
@@ -39,8 +39,8 @@ pub(crate) fn clamp_idx(i: isize, n: usize) -> usize {
     i.clamp(0, n as isize - 1) as usize
 }
 
-/// Runs a box sum of side `2r+1` (replicated borders) over `src` and hands each output row's sums to
-/// `emit(y, sums)`.
+/// Runs a box sum of side `2r+1` (replicated borders) over `src` and hands each output row's sums
+/// to `emit(y, sums)`.
 pub(crate) fn box_sums<T: Copy + Into<u32>>(
     src: &[T],
     w: usize,

@@ -14,27 +14,28 @@
 //! nothing) and the window's brightness ratio `alpha = mean(F) / mean(B)` is within
 //! `min_brightness_ratio..=max_brightness_ratio`.
 //!
-//! Where it applies ([`IlluminationScope`]): by default only to the pixels the hysteresis added (smoothed
-//! difference below the threshold): weak differences are where a moving shadow's fringe and a
-//! dark-grey vehicle's weakly contrasting body are both found, and where colour tests cannot tell
-//! them apart. Deep cast shadows (10-25% of the road's brightness, as on CDnet highway) have
+//! Where it applies ([`IlluminationScope`]): by default only to the pixels the hysteresis added
+//! (smoothed difference below the threshold): weak differences are where a moving shadow's fringe
+//! and a dark-grey vehicle's weakly contrasting body are both found, and where colour tests cannot
+//! tell them apart. Deep cast shadows (10-25% of the road's brightness, as on CDnet highway) have
 //! lost their texture under the noise floor (`alpha * sd(B)` below a grey level); no local test can
 //! separate them from a flat dark vehicle, so the default leaves strong differences alone.
 //!
 //! Measured on CDnet highway (1231 scored frames): the NCC of the labelled hard-shadow pixels and
 //! of the vehicle pixels have the same distribution (about 57% at or below 0.1 for both), and the
 //! labelled shadows stay foreground (99.98% of them, with or without this stage). What this stage
-//! removes are the moving tree shadows and shadow fringes the hysteresis grew into (false
-//! positives -24%, see [`DEFAULT_ILLUMINATION_ENABLED`]). Removing pixels from the mask that the
-//! background update uses is not free: the running average then absorbs them at the fast rate, so
-//! any shadow pixel wrongly removed from a vehicle leaves a ghost ([`IlluminationScope::All`]: F 0.632).
+//! removes are the moving tree shadows and shadow fringes the hysteresis grew into (false positives
+//! -24%, see [`DEFAULT_ILLUMINATION_ENABLED`]). Removing pixels from the mask that the background
+//! update uses is not free: the running average then absorbs them at the fast rate, so any shadow
+//! pixel wrongly removed from a vehicle leaves a ghost ([`IlluminationScope::All`]: F 0.632).
 //!
-//! Speed: [`suppress_illumination_changes`] is the plain reference (one [`texture_match`] per tested pixel);
-//! [`suppress_illumination_changes_with`], which the detector uses, gives the same masks to the bit. It fills
-//! luminance planes (zero-bordered) only for the 8-pixel tiles the windows need, then sums the
-//! windows of 8 consecutive pixels at once, one SIMD lane per pixel, each lane adding its samples
-//! in [`texture_match`]'s order (row by row, left to right; the border adds exact zeros), and
-//! evaluates the statistics and the decision lane by lane with the same operations.
+//! Speed: [`suppress_illumination_changes`] is the plain reference (one [`texture_match`] per
+//! tested pixel); [`suppress_illumination_changes_with`], which the detector uses, gives the same
+//! masks to the bit. It fills luminance planes (zero-bordered) only for the 8-pixel tiles the
+//! windows need, then sums the windows of 8 consecutive pixels at once, one SIMD lane per pixel,
+//! each lane adding its samples in [`texture_match`]'s order (row by row, left to right; the border
+//! adds exact zeros), and evaluates the statistics and the decision lane by lane with the same
+//! operations.
 
 use crate::background::Background;
 use crate::config::{ConfigError, check_range};
@@ -66,9 +67,9 @@ const CHUNK_PX: usize = 32;
 /// on highway: `roadwatch eval cdnet --threads 1` detects at ~5,500-5,700 fps without it and
 /// ~4,450 with it, on an idle 2-core machine).
 pub const DEFAULT_ILLUMINATION_ENABLED: bool = true;
-/// Default scope of the test (roadwatch choice: the hysteresis growth, see the module doc.
-/// Measured on CDnet highway: [`IlluminationScope::All`] lowers F to 0.632, as vehicle pixels removed
-/// from the mask are then absorbed by the background at the fast rate and leave ghosts).
+/// Default scope of the test (roadwatch choice: the hysteresis growth, see the module doc. Measured
+/// on CDnet highway: [`IlluminationScope::All`] lowers F to 0.632, as vehicle pixels removed from
+/// the mask are then absorbed by the background at the fast rate and leave ghosts).
 pub const DEFAULT_ILLUMINATION_SCOPE: IlluminationScope = IlluminationScope::Growth;
 /// Default half-size of the correlation window, pixels (roadwatch choice: 7x7, 49 samples, small
 /// enough for the shadow ratio to be about constant over the window, large enough for the NCC of
@@ -231,10 +232,10 @@ pub fn is_illumination_change(m: &TextureMatch, cfg: &IlluminationConfig) -> boo
         && m.brightness_ratio <= cfg.max_brightness_ratio
 }
 
-/// Clears the foreground pixels of `mask` that are illumination changes (see the module doc);
-/// does nothing unless `cfg.enabled`. With [`IlluminationScope::Growth`] only pixels whose `smoothed`
-/// difference is below `threshold` are tested. `frame`, `bg`, `smoothed` and `mask` must have
-/// the same size.
+/// Clears the foreground pixels of `mask` that are illumination changes (see the module doc); does
+/// nothing unless `cfg.enabled`. With [`IlluminationScope::Growth`] only pixels whose `smoothed`
+/// difference is below `threshold` are tested. `frame`, `bg`, `smoothed` and `mask` must have the
+/// same size.
 ///
 /// Each tested pixel gets its own [`texture_match`]: the plain reference of
 /// [`suppress_illumination_changes_with`], which gives the same mask faster (and is what the
@@ -313,9 +314,10 @@ const PAD_RIGHT: usize = 16;
 /// Zero rows above and below the image.
 const PAD_ROWS: usize = MAX_WINDOW_RADIUS_PX as usize;
 
-/// Buffers of [`suppress_illumination_changes_with`], sized once per resolution: per-pixel luminance planes
-/// (channel sums of the frame and of the background) with a zero border, filled a tile at a time
-/// where a tested pixel's window needs them, and per row a bit per tile filled this frame.
+/// Buffers of [`suppress_illumination_changes_with`], sized once per resolution: per-pixel
+/// luminance planes (channel sums of the frame and of the background) with a zero border, filled a
+/// tile at a time where a tested pixel's window needs them, and per row a bit per tile filled this
+/// frame.
 #[derive(Debug, Clone, Default)]
 pub struct IlluminationScratch {
     /// Image size the planes are made for.
@@ -417,9 +419,9 @@ impl IlluminationScratch {
 
 simd_kernel! {
     /// The luminance planes of a run of pixels: `out[.][i]` from the pixel `f[3i..3i+3]`,
-    /// `b[3i..3i+3]`, with the arithmetic of [`texture_match`] (so that the window sums are the same
-    /// to the bit). Loops of run-time length, which the loop vectoriser handles (stride-3 loads
-    /// included); fixed short tiles get fully unrolled to scalar code instead.
+    /// `b[3i..3i+3]`, with the arithmetic of [`texture_match`] (so that the window sums are the
+    /// same to the bit). Loops of run-time length, which the loop vectoriser handles (stride-3
+    /// loads included); fixed short tiles get fully unrolled to scalar code instead.
     fn fill_span(f: &[u8], b: &[f32], pf: &mut [f32], pb: &mut [f32]) {
         for (o, c) in pf.iter_mut().zip(f.chunks_exact(3)) {
             *o = c[0] as f32 + c[1] as f32 + c[2] as f32;
@@ -473,7 +475,8 @@ simd_kernel! {
 }
 
 simd_kernel! {
-    /// [`luminance_window_sums`] of two blocks at once (independent chains that hide the add latency).
+    /// [`luminance_window_sums`] of two blocks at once (independent chains that hide the add
+    /// latency).
     fn luminance_window_sums_pair(
         planes: &[Vec<f32>; 2],
         stride: usize,
@@ -504,9 +507,13 @@ simd_kernel! {
 }
 
 simd_kernel! {
-    /// [`finish`] and [`is_illumination_change`] lane by lane for window sums of `n` samples (the same
-    /// operations, vectorised).
-    fn lane_changes(sums: &[[f32; LANES]; 5], n: &[f32; LANES], cfg: &IlluminationConfig) -> [bool; LANES] {
+    /// [`finish`] and [`is_illumination_change`] lane by lane for window sums of `n` samples (the
+    /// same operations, vectorised).
+    fn lane_changes(
+        sums: &[[f32; LANES]; 5],
+        n: &[f32; LANES],
+        cfg: &IlluminationConfig,
+    ) -> [bool; LANES] {
         let [sf, sb, sff, sbb, sfb] = sums;
         let mut out = [false; LANES];
         for l in 0..LANES {
@@ -518,8 +525,8 @@ simd_kernel! {
 }
 
 simd_kernel! {
-    /// Sets `bits` (one per pixel, 32 a word) to whether the row's pixels are tested (foreground with
-    /// `smoothed < limit`); whether any is.
+    /// Sets `bits` (one per pixel, 32 a word) to whether the row's pixels are tested (foreground
+    /// with `smoothed < limit`); whether any is.
     fn tested_bits(mrow: &[u8], srow: &[u16], limit: u32, bits: &mut [u32]) -> bool {
         let mut any = 0u32;
         let (mc, sc) = (mrow.chunks_exact(32), srow.chunks_exact(32));
@@ -556,10 +563,10 @@ simd_kernel! {
     }
 }
 
-/// [`suppress_illumination_changes`] with reusable buffers: the same mask, faster. The luminance of the
-/// windows' pixels is computed once per frame into planes, and the windows of `LANES` consecutive
-/// pixels are summed together, one SIMD lane per pixel, in the same order as [`texture_match`]
-/// (so every sum, hence every decision, is the same to the bit).
+/// [`suppress_illumination_changes`] with reusable buffers: the same mask, faster. The luminance of
+/// the windows' pixels is computed once per frame into planes, and the windows of `LANES`
+/// consecutive pixels are summed together, one SIMD lane per pixel, in the same order as
+/// [`texture_match`] (so every sum, hence every decision, is the same to the bit).
 pub fn suppress_illumination_changes_with(
     frame: &RgbFrame,
     bg: &Background,

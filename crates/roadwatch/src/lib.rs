@@ -16,8 +16,8 @@
 //! 6. selective background update — [`background`].
 //!
 //! Frames much wider than the paper's are first box-averaged to the processing scale —
-//! [`resample`], [`pipeline::InputConfig`]; outputs stay in input pixels. The per-pixel stages share
-//! their row bands and SIMD dispatch — [`par`].
+//! [`resample`], [`pipeline::InputConfig`]; outputs stay in input pixels. The per-pixel stages
+//! share their row bands and SIMD dispatch — [`par`].
 #![deny(missing_docs)]
 
 pub mod background;

@@ -44,8 +44,8 @@ pub const DEFAULT_THRESHOLD_FLOOR: f32 = 20.0;
 /// from the road) identity switches fall from 1-7 per scene to 0-1; on CDnet highway, where weak
 /// pixels around vehicles are mostly the edges of their cast shadows, F falls from 0.951 (off)
 /// to 0.931 (26 gives 0.911, 34 gives 0.941 but leaves switches). With the texture test of
-/// [`crate::illumination`] on the growth (the default), which keeps it out of moving tree shadows and
-/// shadow fringes: F 0.942 at 30 (0.934 at 26, 0.946 at 34, 0.951 with the hysteresis off).
+/// [`crate::illumination`] on the growth (the default), which keeps it out of moving tree shadows
+/// and shadow fringes: F 0.942 at 30 (0.934 at 26, 0.946 at 34, 0.951 with the hysteresis off).
 pub const DEFAULT_HYSTERESIS_LOW: f32 = 30.0;
 
 /// Configuration of the thresholding.

@@ -160,7 +160,11 @@ proptest::proptest! {
         let frame = RgbFrame::from_raw(w, h, fr).unwrap();
         let bg = Background::from_frame(&RgbFrame::from_raw(w, h, bgf.clone()).unwrap());
         let smoothed = DiffImage::from_raw(w, h, sm.clone()).unwrap();
-        let cfg = IlluminationConfig { window_radius_px: r, min_texture: 2.0, ..Default::default() };
+        let cfg = IlluminationConfig {
+            window_radius_px: r,
+            min_texture: 2.0,
+            ..Default::default()
+        };
         let mut got = Mask::from_raw(w, h, mask.clone()).unwrap();
         suppress_illumination_changes(&frame, &bg, &smoothed, 40.0, &mut got, &cfg).unwrap();
         // The fast path gives the same mask, with a scratch reused across sizes and frames.
@@ -181,7 +185,16 @@ proptest::proptest! {
                 let mut reference = Mask::from_raw(sw, sh, mm.clone()).unwrap();
                 suppress_illumination_changes(&f2, &b2, &s2, 40.0, &mut reference, &c2).unwrap();
                 let mut fast = Mask::from_raw(sw, sh, mm.clone()).unwrap();
-                suppress_illumination_changes_with(&f2, &b2, &s2, 40.0, &mut fast, &c2, &mut scratch).unwrap();
+                suppress_illumination_changes_with(
+                    &f2,
+                    &b2,
+                    &s2,
+                    40.0,
+                    &mut fast,
+                    &c2,
+                    &mut scratch,
+                )
+                .unwrap();
                 proptest::prop_assert_eq!(fast.as_raw(), reference.as_raw());
             }
         }
