@@ -1,8 +1,8 @@
 //! Run-length connected components (after Rosenfeld and Pfaltz's two passes): rows are scanned
 //! into runs of foreground pixels through 64-pixel bit words, touching runs of adjacent rows are
 //! joined by union-find, and components are numbered in raster order of their first pixel; no
-//! recursion, no per-pixel allocation. Used by the segmentation ([`crate::segment`]) and by the
-//! hysteresis threshold ([`crate::threshold`]).
+//! recursion, no per-pixel allocation. Used by the segmentation (`segment`) and by the
+//! hysteresis threshold (`threshold`).
 
 use crate::frame::{DiffImage, FrameError, LabelMap, Mask, check_same_size};
 use crate::par::simd_kernel;

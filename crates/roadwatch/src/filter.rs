@@ -1,6 +1,6 @@
-//! The square-window machinery shared by the smoothing of the differential image
-//! ([`crate::smooth`]) and the binary cleaning of the mask ([`crate::morphology`]): the radius
-//! bound, the replicated border, the running box sum and the scratch buffers both stages reuse.
+//! The square-window machinery shared by the smoothing of the differential image (`smooth`) and the
+//! binary cleaning of the mask (`morphology`): the radius bound, the replicated border, the running
+//! box sum and the scratch buffers both stages reuse.
 //!
 //! Every filter works on a square window of side `2 * radius_px + 1` and replicates the edge pixels
 //! at the borders. Buffers are caller-provided; a [`FilterScratch`] keeps the intermediate rows so
