@@ -5,8 +5,10 @@
 //! `rate * |F - B| < 0.5`).
 
 use crate::config::{ConfigError, check_range};
-use crate::filter::{MAX_RADIUS_PX, dilate};
+use crate::filter::MAX_RADIUS_PX;
 use crate::frame::{FrameError, Mask, RgbFrame, check_same_size};
+use crate::morphology::dilate;
+use crate::par::{PARALLEL_BAND_PX, simd_kernel};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -142,7 +144,7 @@ impl Background {
         let (a1, a2) = (cfg.rate_off_objects, cfg.rate_on_objects);
         let f = frame.as_raw();
         let m = self.grown.as_raw();
-        let band = crate::difference::PARALLEL_BAND_PX;
+        let band = PARALLEL_BAND_PX;
         if m.len() >= 2 * band {
             // Large frames: bands of rows on the rayon pool (same result, any thread count).
             self.data
@@ -167,40 +169,38 @@ fn all_zero(m: &[u8]) -> bool {
     )
 }
 
-/// `b += a * (f - b)` per value, `a = a2` on object pixels (`m != 0`) and `a1` elsewhere.
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
-    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
-))]
-fn blend_band(data: &mut [f32], f: &[u8], m: &[u8], a1: f32, a2: f32) {
-    // Eight pixels (24 values) at a time: a chunk without objects (most of a road) is a plain
-    // vectorised blend at rate a1; others get per-value rates from fixed-size arrays.
-    const P: usize = 16;
-    let body = m.len() / P * P;
-    for ((bc, fc), mc) in data[..3 * body]
-        .chunks_exact_mut(3 * P)
-        .zip(f.chunks_exact(3 * P))
-        .zip(m[..body].chunks_exact(P))
-    {
-        if all_zero(mc) {
-            for (b, &f) in bc.iter_mut().zip(fc) {
-                *b += a1 * (f as f32 - *b);
-            }
-        } else {
-            let mut a = [0f32; 3 * P];
-            for (ac, &m) in a.chunks_exact_mut(3).zip(mc) {
-                ac.fill(if m != 0 { a2 } else { a1 });
-            }
-            for ((b, &f), &a) in bc.iter_mut().zip(fc).zip(&a) {
-                *b += a * (f as f32 - *b);
+simd_kernel! {
+    /// `b += a * (f - b)` per value, `a = a2` on object pixels (`m != 0`) and `a1` elsewhere.
+    fn blend_band(data: &mut [f32], f: &[u8], m: &[u8], a1: f32, a2: f32) {
+        // Eight pixels (24 values) at a time: a chunk without objects (most of a road) is a plain
+        // vectorised blend at rate a1; others get per-value rates from fixed-size arrays.
+        const P: usize = 16;
+        let body = m.len() / P * P;
+        for ((bc, fc), mc) in data[..3 * body]
+            .chunks_exact_mut(3 * P)
+            .zip(f.chunks_exact(3 * P))
+            .zip(m[..body].chunks_exact(P))
+        {
+            if all_zero(mc) {
+                for (b, &f) in bc.iter_mut().zip(fc) {
+                    *b += a1 * (f as f32 - *b);
+                }
+            } else {
+                let mut a = [0f32; 3 * P];
+                for (ac, &m) in a.chunks_exact_mut(3).zip(mc) {
+                    ac.fill(if m != 0 { a2 } else { a1 });
+                }
+                for ((b, &f), &a) in bc.iter_mut().zip(fc).zip(&a) {
+                    *b += a * (f as f32 - *b);
+                }
             }
         }
-    }
-    for (i, &mv) in m.iter().enumerate().skip(body) {
-        let a = if mv != 0 { a2 } else { a1 };
-        for c in 0..3 {
-            let j = 3 * i + c;
-            data[j] += a * (f[j] as f32 - data[j]);
+        for (i, &mv) in m.iter().enumerate().skip(body) {
+            let a = if mv != 0 { a2 } else { a1 };
+            for c in 0..3 {
+                let j = 3 * i + c;
+                data[j] += a * (f[j] as f32 - data[j]);
+            }
         }
     }
 }
@@ -232,6 +232,7 @@ mod tests {
     }
 
     use super::*;
+    use proptest::prelude::*;
 
     #[test]
     fn selective_update_by_hand() {
@@ -321,5 +322,68 @@ mod tests {
             ..Default::default()
         };
         assert!(bad.validate().is_err());
+    }
+
+    /// A frame of `w x h` pixels, any values.
+    fn arb_frame(w: u32, h: u32) -> impl Strategy<Value = RgbFrame> {
+        proptest::collection::vec(any::<u8>(), (w * h * 3) as usize)
+            .prop_map(move |v| RgbFrame::from_raw(w, h, v).unwrap())
+    }
+
+    /// A mask of `w x h` pixels in which each 16-pixel chunk of the kernel is, with probability
+    /// `1 - objects`, empty (the object-free fast path), else a random mix of background and
+    /// object pixels of any nonzero value (the general path).
+    fn arb_mask(w: u32, h: u32) -> impl Strategy<Value = Mask> {
+        let n = (w * h) as usize;
+        let objects = prop_oneof![Just(0.0), Just(1.0), 0.0f64..=1.0];
+        objects.prop_flat_map(move |p| {
+            (
+                proptest::collection::vec(proptest::bool::weighted(p), n.div_ceil(16)),
+                proptest::collection::vec((any::<bool>(), 1u8..=255), n),
+            )
+                .prop_map(move |(chunks, px)| {
+                    let v = px
+                        .iter()
+                        .enumerate()
+                        .map(|(i, &(set, v))| if chunks[i / 16] && set { v } else { 0 })
+                        .collect();
+                    Mask::from_raw(w, h, v).unwrap()
+                })
+        })
+    }
+
+    proptest! {
+        /// Frames of up to 200x20 pixels (many 16-pixel chunks of the vector body, plus a tail),
+        /// with and without objects in a chunk, against the update's equation
+        /// `b + a * (f - b)` in `f32`, exactly (the kernel promises the same operations in the
+        /// same order, hence the same bits). The model is first moved off integer values.
+        #[test]
+        fn vector_body_and_tail_equal_the_equation(
+            (f0, f1, frame, mask) in (1u32..=200, 1u32..=20).prop_flat_map(|(w, h)| {
+                (arb_frame(w, h), arb_frame(w, h), arb_frame(w, h), arb_mask(w, h))
+            }),
+            a1 in 0.0f32..=1.0,
+            a2 in 0.0f32..=1.0,
+        ) {
+            let (w, h) = frame.size();
+            let mut bg = Background::from_frame(&f0);
+            let cfg = BackgroundConfig {
+                rate_off_objects: a1,
+                rate_on_objects: a2,
+                mask_growth_px: 0,
+            };
+            bg.update(&f1, &Mask::new(w, h), &cfg).unwrap();
+            let before = bg.as_raw().to_vec();
+            bg.update(&frame, &mask, &cfg).unwrap();
+            let (f, m) = (frame.as_raw(), mask.as_raw());
+            for (j, (&got, &b)) in bg.as_raw().iter().zip(&before).enumerate() {
+                let a = if m[j / 3] != 0 { a2 } else { a1 };
+                let want = b + a * (f[j] as f32 - b);
+                prop_assert_eq!(
+                    got.to_bits(), want.to_bits(),
+                    "value {} of {}x{}: {} != {}", j, w, h, got, want
+                );
+            }
+        }
     }
 }

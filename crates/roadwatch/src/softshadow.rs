@@ -15,7 +15,7 @@
 //!
 //! This complements the cast-shadow peeling of [`crate::castshadow`], which removes the hard,
 //! black rim under a vehicle from a known side (its ratio is below this model's range), and the
-//! illumination test of [`crate::shadow`], which drops pixels grown by the hysteresis where the
+//! illumination test of [`crate::illumination`], which drops pixels grown by the hysteresis where the
 //! texture of the frame and the background correlate. Long soft shadows of a low sun (SBI
 //! HighwayI: two to three vehicle widths to the side) are left to this model. Holes it leaves in a
 //! vehicle are filled by the segmentation (`holes = "fill"`).

@@ -2,9 +2,9 @@
 //!
 //! Convention: a pixel is foreground (1) when its value is **greater than or equal to** the threshold.
 
+use crate::components::{Connectivity, RunComponents};
 use crate::config::{ConfigError, check_range};
 use crate::frame::{DiffImage, FrameError, Mask, check_same_size};
-use crate::segment::{Connectivity, RunComponents};
 use serde::{Deserialize, Serialize};
 
 /// Number of histogram bins: difference values 0..=441.
@@ -44,8 +44,8 @@ pub const DEFAULT_THRESHOLD_FLOOR: f32 = 20.0;
 /// from the road) identity switches fall from 1-7 per scene to 0-1; on CDnet highway, where weak
 /// pixels around vehicles are mostly the edges of their cast shadows, F falls from 0.951 (off)
 /// to 0.931 (26 gives 0.911, 34 gives 0.941 but leaves switches). With the texture test of
-/// [`crate::shadow`] on the growth (the default), which keeps it out of moving tree shadows and
-/// shadow fringes: F 0.942 at 30 (0.934 at 26, 0.946 at 34, 0.951 with the hysteresis off).
+/// [`crate::illumination`] on the growth (the default), which keeps it out of moving tree shadows
+/// and shadow fringes: F 0.942 at 30 (0.934 at 26, 0.946 at 34, 0.951 with the hysteresis off).
 pub const DEFAULT_HYSTERESIS_LOW: f32 = 30.0;
 
 /// Configuration of the thresholding.
@@ -294,7 +294,7 @@ pub fn apply_hysteresis(
     check_same_size(img.size(), out.size())?;
     let (lo, hi) = (int_threshold(low.min(high)), int_threshold(high));
     let m = out.as_raw_mut();
-    crate::filter::for_row_bands(m, 1, |_, band| band.fill(0));
+    crate::par::for_row_bands(m, 1, |_, band| band.fill(0));
     // lo <= hi; above every u16 no pixel is strong and nothing is kept.
     let (Ok(lo), Ok(hi)) = (u16::try_from(lo), u16::try_from(hi)) else {
         return Ok(());

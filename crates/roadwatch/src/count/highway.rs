@@ -3,10 +3,11 @@
 //! predicted centroid.
 
 use super::*;
+use crate::components::Connectivity;
 use crate::frame::{Mask, RgbFrame};
 use crate::matching::{CostMatrix, Matcher, MatchingConfig, MatchingMethod};
 use crate::object::DetectedObject;
-use crate::segment::{Connectivity, HoleFilling, SegmentConfig, Segmenter};
+use crate::segment::{HoleFilling, SegmentConfig, Segmenter};
 use crate::track::{Tracker, TrackerConfig};
 use std::collections::{BTreeMap, BTreeSet};
 

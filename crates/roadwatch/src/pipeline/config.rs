@@ -7,11 +7,12 @@ use crate::config::ConfigError;
 use crate::count::CountingConfig;
 use crate::detect::DetectionConfig;
 use crate::dissimilarity::DissimilarityConfig;
-use crate::filter::{CleaningConfig, FilterConfig};
 use crate::ga::GaConfig;
+use crate::illumination::IlluminationConfig;
 use crate::matching::MatchingConfig;
+use crate::morphology::CleaningConfig;
 use crate::segment::SegmentConfig;
-use crate::shadow::ShadowConfig;
+use crate::smooth::FilterConfig;
 use crate::threshold::ThresholdConfig;
 use crate::track::TrackerConfig;
 use serde::{Deserialize, Serialize};
@@ -68,7 +69,7 @@ struct PipelineConfigFile {
     background: BackgroundConfig,
     filter: FilterConfig,
     threshold: ThresholdConfig,
-    shadow: ShadowConfig,
+    shadow: IlluminationConfig,
     cleaning: CleaningConfig,
     cast_shadow: CastShadowConfig,
     segmentation: SegmentConfig,

@@ -224,7 +224,7 @@ fn config_tree_reads_and_writes_the_detection_sections_at_the_top_level() {
     let median: PipelineConfig = serde_json::from_str(r#"{"filter": {"kind": "median"}}"#).unwrap();
     assert_eq!(
         median.detection.filter.kind,
-        crate::filter::SmoothingFilter::Median
+        crate::smooth::SmoothingFilter::Median
     );
     for (bad, name) in [
         (r#"{"bogus": 1}"#, "bogus"),
