@@ -31,6 +31,22 @@ pub const DEFAULT_RATE_ON_OBJECTS: f32 = 0.002;
 /// F 0.951 at 0 px, 0.933 at 1 px, 0.927 at 2 px, 0.920 at 5 px).
 pub const DEFAULT_MASK_GROWTH_PX: u32 = 0;
 
+/// Default number of frames whose per-value temporal median is the first background
+/// ([`crate::bootstrap`]; roadwatch's addition: 1 is the paper's copy of the first frame). Measured
+/// with the other defaults: SBI HighwayI (traffic from the first frame, every frame scored) F 0.517
+/// with the first frame's copy, 0.737 with a median of 31 frames (no shadow model); CDnet highway
+/// 0.9514 -> 0.9510 (its first 470 frames are not scored). 31 frames are about 1 s of a 30 fps camera
+/// (an odd count, so the median is one sample); on SBI a median of 30 frames is within 30 grey levels
+/// of the whole clip's median on 99.5% of the pixels, of 60 frames (every 2nd) on 99.8%.
+pub const DEFAULT_BOOTSTRAP_FRAMES: u32 = 31;
+/// Most frames the bootstrap may keep (memory: one byte per value per frame, 31 x 230 KB = 7 MB at
+/// 320x240, 31 x 389 KB = 12 MB for a 1080p input at the default processing scale 4).
+pub const MAX_BOOTSTRAP_FRAMES: u32 = 63;
+/// Default spacing of the bootstrap's frames (every frame; measured on SBI HighwayI with 31 frames
+/// and the soft-shadow model: F 0.873 every frame, 0.866 every 2nd, 0.859 every 3rd: its frames are
+/// scored from the first one, and a wider spacing leaves the early ones with fewer samples).
+pub const DEFAULT_BOOTSTRAP_STRIDE: u32 = 1;
+
 /// Configuration of the selective running average.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -41,6 +57,11 @@ pub struct BackgroundConfig {
     pub rate_on_objects: f32,
     /// Dilation radius of the object mask before the update, 0..=[`MAX_RADIUS_PX`] pixels.
     pub mask_growth_px: u32,
+    /// Frames whose temporal median is the first background, 1..=[`MAX_BOOTSTRAP_FRAMES`]
+    /// (1 = the paper's copy of the first frame).
+    pub bootstrap_frames: u32,
+    /// Take every `bootstrap_stride`-th frame into the bootstrap, 1..=30.
+    pub bootstrap_stride: u32,
 }
 
 impl Default for BackgroundConfig {
@@ -49,12 +70,14 @@ impl Default for BackgroundConfig {
             rate_off_objects: DEFAULT_RATE_OFF_OBJECTS,
             rate_on_objects: DEFAULT_RATE_ON_OBJECTS,
             mask_growth_px: DEFAULT_MASK_GROWTH_PX,
+            bootstrap_frames: DEFAULT_BOOTSTRAP_FRAMES,
+            bootstrap_stride: DEFAULT_BOOTSTRAP_STRIDE,
         }
     }
 }
 
 impl BackgroundConfig {
-    /// Checks both rates are in 0..=1 and the growth radius is supported.
+    /// Checks both rates are in 0..=1, the growth radius is supported and the bootstrap fits.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check_range(
             "background.rate_off_objects",
@@ -68,7 +91,14 @@ impl BackgroundConfig {
             self.mask_growth_px,
             0,
             MAX_RADIUS_PX,
-        )
+        )?;
+        check_range(
+            "background.bootstrap_frames",
+            self.bootstrap_frames,
+            1,
+            MAX_BOOTSTRAP_FRAMES,
+        )?;
+        check_range("background.bootstrap_stride", self.bootstrap_stride, 1, 30)
     }
 }
 
@@ -111,6 +141,11 @@ impl Background {
     /// The model, `R G B R G B ...` as `f32`.
     pub fn as_raw(&self) -> &[f32] {
         &self.data
+    }
+
+    /// The model, for stages that replace it whole (the bootstrap's median).
+    pub(crate) fn as_raw_mut(&mut self) -> &mut [f32] {
+        &mut self.data
     }
 
     /// The model rounded to 8 bits, for display.
@@ -249,6 +284,7 @@ mod tests {
             rate_off_objects: 0.5,
             rate_on_objects: 0.1,
             mask_growth_px: 0,
+            ..BackgroundConfig::default()
         };
         bg.update(&frame, &mask, &cfg).unwrap();
         // Pixel 0 off objects: 100 + 0.5*(200-100) = 150; 100 + 0.5*(0-100) = 50; 100.
@@ -287,6 +323,7 @@ mod tests {
             rate_off_objects: 0.25,
             rate_on_objects: 0.125,
             mask_growth_px: 0,
+            ..BackgroundConfig::default()
         };
         let f = RgbFrame::from_raw(5, 4, fv.clone()).unwrap();
         bg.update(&f, &Mask::from_raw(5, 4, mv.clone()).unwrap(), &cfg)
@@ -371,6 +408,7 @@ mod tests {
                 rate_off_objects: a1,
                 rate_on_objects: a2,
                 mask_growth_px: 0,
+                ..BackgroundConfig::default()
             };
             bg.update(&f1, &Mask::new(w, h), &cfg).unwrap();
             let before = bg.as_raw().to_vec();

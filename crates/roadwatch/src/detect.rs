@@ -1,9 +1,14 @@
 //! The detection stages of one frame together (paper, steps 2, 3, 4-segmentation and 6): difference
-//! against the background, smoothing, threshold, illumination-change suppression, binary cleaning,
-//! cast-shadow peeling, connected components, then the selective background update with the final
-//! mask (and the peeled shadows, kept at the rate on objects).
+//! against the background, smoothing, threshold, illumination-change suppression, soft-shadow
+//! removal, binary cleaning, cast-shadow peeling, connected components, then the selective
+//! background update with the final mask (and the removed shadows, kept at the rate on objects).
+//!
+//! The background starts as the temporal median of the first frames ([`crate::bootstrap`]): the
+//! first frame is its own background, and the median of the frames seen replaces the model at 2,
+//! 4, 8, ... frames and at the last one of `background.bootstrap_frames`.
 
 use crate::background::{Background, BackgroundConfig};
+use crate::bootstrap::MedianBootstrap;
 use crate::castshadow::{CastShadowConfig, CastShadowScratch, peel_cast_shadows};
 use crate::config::ConfigError;
 use crate::difference::{MAX_DIFFERENCE, difference};
@@ -17,6 +22,7 @@ use crate::morphology::{CleaningConfig, clean};
 use crate::object::DetectedObject;
 use crate::segment::{SegmentConfig, Segmenter};
 use crate::smooth::{FilterConfig, smooth_bounded};
+use crate::softshadow::{SoftShadowConfig, remove_soft_shadows};
 use crate::threshold::{
     HysteresisScratch, ThresholdConfig, ThresholdMethod, apply_hysteresis, apply_threshold,
     choose_threshold,
@@ -36,6 +42,8 @@ pub struct DetectionConfig {
     /// Illumination-change suppression on the thresholded mask (moving tree shadows and shadow
     /// fringes the hysteresis grew; cast shadows are peeled by `cast_shadow`).
     pub shadow: IlluminationConfig,
+    /// Removal of soft shadows (darker road of the background's colour) from the thresholded mask.
+    pub soft_shadow: SoftShadowConfig,
     /// Binary cleaning of the mask (step 3).
     pub cleaning: CleaningConfig,
     /// Peeling of cast shadows from the cleaned mask.
@@ -51,6 +59,7 @@ impl DetectionConfig {
         self.filter.validate()?;
         self.threshold.validate()?;
         self.shadow.validate()?;
+        self.soft_shadow.validate()?;
         self.cleaning.validate()?;
         self.cast_shadow.validate()?;
         self.segmentation.validate()
@@ -64,9 +73,9 @@ pub struct DetectorOutput<'a> {
     pub threshold: f32,
     /// The objects, indexed `0..` in raster order of their first pixel.
     pub objects: Vec<DetectedObject>,
-    /// The final foreground mask: the cleaned mask without the peeled cast shadows, restricted to
-    /// the kept objects (components smaller than the minimum area are removed). The background
-    /// update used it together with the peeled shadows.
+    /// The final foreground mask: the cleaned mask without the removed shadows, restricted to the
+    /// kept objects (components smaller than the minimum area are removed). The background update
+    /// used it together with the removed shadows.
     pub mask: &'a Mask,
 }
 
@@ -79,26 +88,66 @@ struct State {
     mask: Mask,
     /// The cast shadows peeled off the cleaned mask.
     peeled: Mask,
+    /// The soft shadows removed from the thresholded mask.
+    soft: Mask,
+    /// What the background update treats as objects: `mask`, `peeled` and `soft`.
+    slow: Mask,
+    /// The median bootstrap, until it has all its frames.
+    bootstrap: Option<MedianBootstrap>,
+    /// Frames detected since the background started (the first one included).
+    frames: u64,
 }
 
 impl State {
-    fn new(frame: &RgbFrame) -> Self {
+    fn new(frame: &RgbFrame, cfg: &BackgroundConfig) -> Result<Self, FrameError> {
         let (w, h) = frame.size();
-        Self {
+        let bootstrap = if cfg.bootstrap_frames > 1 {
+            let mut b = MedianBootstrap::new(cfg.bootstrap_frames, (w, h));
+            b.push(frame)?;
+            Some(b)
+        } else {
+            None
+        };
+        Ok(Self {
             bg: Background::from_frame(frame),
             diff: DiffImage::new(w, h),
             smoothed: DiffImage::new(w, h),
             raw: Mask::new(w, h),
             mask: Mask::new(w, h),
             peeled: Mask::new(w, h),
+            soft: Mask::new(w, h),
+            slow: Mask::new(w, h),
+            bootstrap,
+            frames: 1,
+        })
+    }
+
+    /// After a frame's update: takes the frame into the bootstrap when its turn comes, and
+    /// replaces the background by the median at the bootstrap's points (module documentation).
+    fn bootstrap(&mut self, frame: &RgbFrame, stride: u32) -> Result<(), FrameError> {
+        let turn = self.frames % u64::from(stride) == 0;
+        self.frames += 1;
+        let Some(b) = self.bootstrap.as_mut() else {
+            return Ok(());
+        };
+        if turn {
+            b.push(frame)?;
+            if b.reseeds_at(b.count()) {
+                b.median_into(self.bg.as_raw_mut())?;
+            }
         }
+        if b.is_full() {
+            self.bootstrap = None;
+        }
+        Ok(())
     }
 }
 
 /// Runs the detection stages frame after frame; owns the background and every buffer.
 ///
-/// The background starts as the first frame (which therefore has no objects) and restarts from the
-/// current frame whenever the frame size changes.
+/// The background starts as the first frame (which therefore has no objects), is replaced by the
+/// median of the first frames while they come in (module documentation), and restarts whenever
+/// the frame size changes or [`Detector::reset`] is called.
 #[derive(Debug, Clone)]
 pub struct Detector {
     cfg: DetectionConfig,
@@ -166,7 +215,7 @@ impl Detector {
     pub fn detect(&mut self, frame: &RgbFrame) -> Result<DetectorOutput<'_>, FrameError> {
         let fresh = !matches!(&self.state, Some(s) if s.bg.size() == frame.size());
         if fresh {
-            self.state = Some(State::new(frame));
+            self.state = Some(State::new(frame, &self.cfg.background)?);
         }
         let Self {
             cfg,
@@ -187,6 +236,7 @@ impl Detector {
             st.raw.fill(0);
             st.mask.fill(0);
             st.peeled.fill(0);
+            st.soft.fill(0);
             let t = match cfg.threshold.method {
                 ThresholdMethod::Fixed => cfg.threshold.fixed_value,
                 ThresholdMethod::Otsu => cfg.threshold.floor,
@@ -217,6 +267,7 @@ impl Detector {
                 &cfg.shadow,
                 shadow,
             )?;
+            remove_soft_shadows(frame, &st.bg, &mut st.raw, &mut st.soft, &cfg.soft_shadow)?;
             clean(&st.raw, &mut st.mask, &cfg.cleaning, scratch)?;
             if cfg.cast_shadow.enabled() {
                 peel_cast_shadows(
@@ -232,16 +283,24 @@ impl Detector {
             let objects = merge_close_objects(objects, frame, cfg.segmentation.merge_gap_px)?;
             // The cleaned mask restricted to the kept objects: `labels != 0`.
             segmenter.restrict_mask(&mut st.mask);
-            if cfg.cast_shadow.enabled() {
-                // The shadows stay at the rate on objects (see `castshadow`): the update's mask
-                // is the objects and the peeled shadows, in `peeled` (the reported mask stays).
-                for (p, &m) in st.peeled.as_raw_mut().iter_mut().zip(st.mask.as_raw()) {
-                    *p |= m;
+            if cfg.cast_shadow.enabled() || cfg.soft_shadow.enabled {
+                // The shadows stay at the rate on objects (see `castshadow`, `softshadow`): the
+                // update's mask is the objects and the removed shadows (the reported mask stays).
+                for (((u, &m), &p), &s) in st
+                    .slow
+                    .as_raw_mut()
+                    .iter_mut()
+                    .zip(st.mask.as_raw())
+                    .zip(st.peeled.as_raw())
+                    .zip(st.soft.as_raw())
+                {
+                    *u = m | p | s;
                 }
-                st.bg.update(frame, &st.peeled, &cfg.background)?;
+                st.bg.update(frame, &st.slow, &cfg.background)?;
             } else {
                 st.bg.update(frame, &st.mask, &cfg.background)?;
             }
+            st.bootstrap(frame, cfg.background.bootstrap_stride)?;
             (t, objects)
         };
         Ok(DetectorOutput {
@@ -261,9 +320,14 @@ mod tests {
     }
 
     /// No smoothing, so thresholded blocks have exact edges; a fixed threshold of 40 and a majority
-    /// vote of radius `cleaning_px`.
+    /// vote of radius `cleaning_px`; the paper's first-frame background (no bootstrap), so that
+    /// one update can be checked against the formula.
     fn exact_edges(cleaning_px: u32) -> DetectionConfig {
         DetectionConfig {
+            background: BackgroundConfig {
+                bootstrap_frames: 1,
+                ..Default::default()
+            },
             filter: FilterConfig {
                 kind: crate::smooth::SmoothingFilter::None,
                 ..Default::default()
@@ -351,6 +415,48 @@ mod tests {
         let at = |x: usize, y: usize| bg[3 * (y * 30 + x)];
         assert!((at(15, 14) - (120.0 - 105.0 * DEFAULT_A2)).abs() < 1e-3);
         assert!((at(15, 25) - 120.0).abs() < 1e-3);
+    }
+
+    /// A vehicle parked in the first frame drives off in the second: with the paper's copy of the
+    /// first frame its place stays a ghost object at the slow rate; with the median bootstrap the
+    /// ghost is gone once the median is taken over more road than vehicle (4 samples) and never returns.
+    #[test]
+    fn the_median_bootstrap_removes_the_ghost_of_a_vehicle_in_the_first_frame() {
+        let road = grey(40, 30, 100);
+        let mut first = road.clone();
+        for y in 9..17 {
+            for x in 12..22 {
+                first.put_pixel(x, y, [255, 0, 0]);
+            }
+        }
+        let ghosts = |bootstrap_frames: u32| -> Vec<usize> {
+            let mut cfg = exact_edges(2);
+            cfg.background.bootstrap_frames = bootstrap_frames;
+            let mut d = Detector::new(cfg).unwrap();
+            assert!(d.detect(&first).unwrap().objects.is_empty());
+            (0..40)
+                .map(|_| d.detect(&road).unwrap().objects.len())
+                .collect()
+        };
+        let paper = ghosts(1);
+        assert!(paper.iter().all(|&n| n == 1), "{paper:?}");
+        let median = ghosts(5);
+        // Frame 2 is detected against the first frame, frames 3 and 4 against the median of two
+        // samples (half vehicle); the median of 4 samples (frame 4 on) is road.
+        assert_eq!(median[..3], [1, 1, 1], "{median:?}");
+        assert!(median[3..].iter().all(|&n| n == 0), "{median:?}");
+    }
+
+    #[test]
+    fn bootstrap_settings_are_checked_naming_the_key() {
+        let mut cfg = DetectionConfig::default();
+        cfg.background.bootstrap_frames = 0;
+        let e = Detector::new(cfg.clone()).unwrap_err().to_string();
+        assert!(e.contains("background.bootstrap_frames"), "{e}");
+        cfg.background.bootstrap_frames = 31;
+        cfg.background.bootstrap_stride = 0;
+        let e = Detector::new(cfg).unwrap_err().to_string();
+        assert!(e.contains("background.bootstrap_stride"), "{e}");
     }
 
     /// Frames of `w x h` with a noisy road and blocks of several colours that move, from an LCG.

@@ -28,16 +28,30 @@ use crate::config::{ConfigError, check_range};
 use crate::frame::{FrameError, Mask, RgbFrame, check_same_size};
 use serde::{Deserialize, Serialize};
 
-/// Default for [`SoftShadowConfig::enabled`].
-pub const DEFAULT_ENABLED: bool = true;
+/// Default for [`SoftShadowConfig::enabled`]: off (roadwatch choice, measured with the median
+/// bootstrap and the other defaults). On, SBI HighwayI's long soft shadows go (F 0.737 -> 0.873)
+/// and CDnet highway keeps F 0.9504 (0.9510 off), but the counts of the real webcam clip
+/// `webcam_tunnelligure.mp4` get worse (9 true; counted 10 off, 12 on): the flat grey side of a
+/// truck is, pixel by pixel, what a shadow on grey asphalt is, so trucks fall apart into pieces that
+/// are counted apart. Counts come first; set `enabled = true` for a camera with long soft shadows
+/// and no large flat grey vehicles.
+pub const DEFAULT_ENABLED: bool = false;
 /// Default lower bound of the brightness ratio (roadwatch choice: below a quarter of the road's
 /// brightness a pixel is a hard cast shadow or a dark vehicle, left to the other stages).
 pub const DEFAULT_MIN_BRIGHTNESS_RATIO: f32 = 0.25;
 /// Default upper bound of the brightness ratio (roadwatch choice: a shadow darkens by at least 5%).
 pub const DEFAULT_MAX_BRIGHTNESS_RATIO: f32 = 0.95;
 /// Default bound of the chromaticity distance (sum of the three normalised-rgb differences).
-pub const DEFAULT_MAX_CHROMA_DISTANCE: f32 = 0.1;
-/// Default bound of the 3x3 standard deviation of the brightness ratio.
+///
+/// Measured with the median bootstrap and the other defaults (`roadwatch eval cdnet`, F on SBI
+/// HighwayI / CDnet highway; without this stage 0.737 / 0.9510), by chroma bound and ratio
+/// deviation: 0.06 and 0.035: 0.860 / 0.9507; **0.06 and 0.04: 0.873 / 0.9504**; 0.06 and 0.045:
+/// 0.881 / 0.9501; 0.08 and 0.04: 0.887 / 0.9501; 0.1 and 0.04: 0.888 / 0.9499. Looser bounds take
+/// more of SBI's long shadows and more of highway's grey vehicles; the default keeps the margin on
+/// both. Both sequences were used to choose it, so both are tuning data.
+pub const DEFAULT_MAX_CHROMA_DISTANCE: f32 = 0.06;
+/// Default bound of the 3x3 standard deviation of the brightness ratio (with
+/// [`DEFAULT_MAX_CHROMA_DISTANCE`]'s measurements; 0.03 took SBI to 0.84).
 pub const DEFAULT_MAX_RATIO_DEVIATION: f32 = 0.04;
 
 /// Parameters of the soft-shadow model (module documentation).
@@ -199,6 +213,14 @@ mod tests {
         f
     }
 
+    /// The default bounds, switched on.
+    fn on() -> SoftShadowConfig {
+        SoftShadowConfig {
+            enabled: true,
+            ..SoftShadowConfig::default()
+        }
+    }
+
     fn full_mask(w: u32, h: u32) -> Mask {
         Mask::from_raw(w, h, vec![1; (w * h) as usize]).unwrap()
     }
@@ -217,14 +239,7 @@ mod tests {
         let bg = Background::from_frame(&road);
         let mut mask = full_mask(30, 10);
         let mut removed = Mask::new(30, 10);
-        remove_soft_shadows(
-            &shaded,
-            &bg,
-            &mut mask,
-            &mut removed,
-            &SoftShadowConfig::default(),
-        )
-        .unwrap();
+        remove_soft_shadows(&shaded, &bg, &mut mask, &mut removed, &on()).unwrap();
         for y in 0..10 {
             for x in 6..24 {
                 assert_eq!(mask.get(x, y), 0, "shadow pixel ({x}, {y}) kept");
@@ -255,14 +270,7 @@ mod tests {
         let bg = Background::from_frame(&road);
         let mut mask = full_mask(30, 10);
         let mut removed = Mask::new(30, 10);
-        remove_soft_shadows(
-            &car,
-            &bg,
-            &mut mask,
-            &mut removed,
-            &SoftShadowConfig::default(),
-        )
-        .unwrap();
+        remove_soft_shadows(&car, &bg, &mut mask, &mut removed, &on()).unwrap();
         for y in 0..10 {
             for x in 5..25 {
                 assert_eq!(mask.get(x, y), 1, "vehicle pixel ({x}, {y}) removed");
@@ -279,14 +287,7 @@ mod tests {
             let car = scene(20, 6, 0, |_, _| Some(colour));
             let mut mask = full_mask(20, 6);
             let mut removed = Mask::new(20, 6);
-            remove_soft_shadows(
-                &car,
-                &bg,
-                &mut mask,
-                &mut removed,
-                &SoftShadowConfig::default(),
-            )
-            .unwrap();
+            remove_soft_shadows(&car, &bg, &mut mask, &mut removed, &on()).unwrap();
             assert!(mask.as_raw().iter().all(|&v| v == 1), "{colour:?} removed");
         }
     }
@@ -299,14 +300,7 @@ mod tests {
         let mut mask = Mask::new(10, 4);
         mask.set(3, 2, 1);
         let mut removed = Mask::new(10, 4);
-        remove_soft_shadows(
-            &shaded,
-            &bg,
-            &mut mask,
-            &mut removed,
-            &SoftShadowConfig::default(),
-        )
-        .unwrap();
+        remove_soft_shadows(&shaded, &bg, &mut mask, &mut removed, &on()).unwrap();
         assert_eq!(removed.as_raw().iter().filter(|&&v| v == 1).count(), 1);
         assert_eq!(removed.get(3, 2), 1);
         let mut mask = full_mask(10, 4);

@@ -13,6 +13,7 @@ use crate::matching::MatchingConfig;
 use crate::morphology::CleaningConfig;
 use crate::segment::SegmentConfig;
 use crate::smooth::FilterConfig;
+use crate::softshadow::SoftShadowConfig;
 use crate::threshold::ThresholdConfig;
 use crate::track::TrackerConfig;
 use serde::{Deserialize, Serialize};
@@ -30,8 +31,8 @@ use serde::{Deserialize, Serialize};
 pub struct PipelineConfig {
     /// Processing scale of the input frames.
     pub input: InputConfig,
-    /// Steps 2, 3, 4-segmentation and 6: background, filter, threshold, shadow, cleaning,
-    /// cast_shadow and segmentation sections.
+    /// Steps 2, 3, 4-segmentation and 6: background, filter, threshold, shadow, soft_shadow,
+    /// cleaning, cast_shadow and segmentation sections.
     #[serde(flatten)]
     pub detection: DetectionConfig,
     /// Step 4: the dissimilarity coefficient (eq. 3 under eq. 4).
@@ -70,6 +71,7 @@ struct PipelineConfigFile {
     filter: FilterConfig,
     threshold: ThresholdConfig,
     shadow: IlluminationConfig,
+    soft_shadow: SoftShadowConfig,
     cleaning: CleaningConfig,
     cast_shadow: CastShadowConfig,
     segmentation: SegmentConfig,
@@ -89,6 +91,7 @@ impl From<PipelineConfigFile> for PipelineConfig {
                 filter: f.filter,
                 threshold: f.threshold,
                 shadow: f.shadow,
+                soft_shadow: f.soft_shadow,
                 cleaning: f.cleaning,
                 cast_shadow: f.cast_shadow,
                 segmentation: f.segmentation,
