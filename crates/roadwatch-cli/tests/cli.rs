@@ -1,15 +1,19 @@
 //! The `roadwatch` command end to end: the demo, hard inputs (each with its message and exit code)
-//! and a run killed with SIGKILL.
+//! and a run killed with SIGKILL. The tests that read the shared data (CDnet highway frames, an
+//! MP4) skip when it is absent and fail under `CI=true` (`roadwatch_testkit::shared_data`).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+
+use roadwatch_testkit::shared_data;
 
 fn roadwatch() -> Command {
     Command::new(env!("CARGO_BIN_EXE_roadwatch"))
 }
 
-fn data() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
+/// The CDnet highway sequence, or `None` (skipped, see `shared_data::require`).
+fn highway(test: &str) -> Option<PathBuf> {
+    shared_data::require(test, "cdnet/highway")
 }
 
 fn run(args: &[&str]) -> Output {
@@ -69,11 +73,11 @@ fn empty_folder_has_no_frames_and_exits_3() {
     assert!(stderr(&o).contains("frames"), "{}", stderr(&o));
 }
 
-fn config_error(text: &str, expect: &str) {
+/// `roadwatch run` of `input` with the config `text`: exit code 2 and `expect` in the message.
+fn config_error(input: &Path, text: &str, expect: &str) {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("bad.toml");
     std::fs::write(&cfg, text).unwrap();
-    let input = data().join("cdnet/highway");
     let o = run(&[
         "run",
         "-q",
@@ -90,18 +94,32 @@ fn config_error(text: &str, expect: &str) {
 
 #[test]
 fn config_with_an_unknown_key_names_it_and_the_file() {
-    config_error("[ga]\npopulaton = 30\n", "populaton");
-    config_error("[ga]\npopulaton = 30\n", "bad.toml");
+    let Some(input) = highway("config_with_an_unknown_key_names_it_and_the_file") else {
+        return;
+    };
+    config_error(&input, "[ga]\npopulaton = 30\n", "populaton");
+    config_error(&input, "[ga]\npopulaton = 30\n", "bad.toml");
 }
 
 #[test]
 fn config_with_an_out_of_range_value_names_the_field() {
-    config_error("[ga]\nmutation_probability = 2.0\n", "mutation_probability");
+    let Some(input) = highway("config_with_an_out_of_range_value_names_the_field") else {
+        return;
+    };
+    config_error(
+        &input,
+        "[ga]\nmutation_probability = 2.0\n",
+        "mutation_probability",
+    );
 }
 
 #[test]
 fn counting_line_outside_the_frame_names_the_line() {
+    let Some(input) = highway("counting_line_outside_the_frame_names_the_line") else {
+        return;
+    };
     config_error(
+        &input,
         "[[counting.lines]]\nname = \"far\"\nstart = [0.0, 100.0]\nend = [900.0, 100.0]\n",
         "far",
     );
@@ -109,11 +127,13 @@ fn counting_line_outside_the_frame_names_the_line() {
 
 #[test]
 fn unwritable_output_folder_exits_4_naming_it() {
+    let Some(input) = highway("unwritable_output_folder_exits_4_naming_it") else {
+        return;
+    };
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("a-file");
     std::fs::write(&file, b"x").unwrap();
     let out = file.join("out");
-    let input = data().join("cdnet/highway");
     let o = run(&[
         "run",
         "-q",
@@ -129,9 +149,12 @@ fn unwritable_output_folder_exits_4_naming_it() {
 
 #[test]
 fn a_run_killed_with_sigkill_leaves_a_valid_incomplete_database() {
+    let Some(input) = highway("a_run_killed_with_sigkill_leaves_a_valid_incomplete_database")
+    else {
+        return;
+    };
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("roadwatch.db");
-    let input = data().join("cdnet/highway");
     let mut child = roadwatch()
         .args([
             "run",
@@ -173,9 +196,9 @@ fn a_run_killed_with_sigkill_leaves_a_valid_incomplete_database() {
     assert!((200..1700).contains(&stored), "{stored} frames stored");
 }
 
-fn copy_frames(dir: &Path, first: u32, count: u32) {
+/// Copies the JPEGs `first..first + count` of the folder `src` to `dir`.
+fn copy_frames(src: &Path, dir: &Path, first: u32, count: u32) {
     std::fs::create_dir_all(dir).unwrap();
-    let src = data().join("cdnet/highway/input");
     for i in first..first + count {
         let name = format!("in{i:06}.jpg");
         std::fs::copy(src.join(&name), dir.join(&name)).unwrap();
@@ -196,8 +219,14 @@ fn open_last_run(
 #[test]
 #[cfg(feature = "h264")]
 fn truncated_mp4_keeps_the_decoded_frames_and_exits_3() {
+    let Some(baseline) = shared_data::require(
+        "truncated_mp4_keeps_the_decoded_frames_and_exits_3",
+        "video/highway_baseline.mp4",
+    ) else {
+        return;
+    };
     let dir = tempfile::tempdir().unwrap();
-    let full = std::fs::read(data().join("video/highway_baseline.mp4")).unwrap();
+    let full = std::fs::read(baseline).unwrap();
     let clip = dir.path().join("cut.mp4");
     std::fs::write(&clip, &full[..full.len() * 6 / 10]).unwrap();
     let out = dir.path().join("o");
@@ -213,9 +242,15 @@ fn truncated_mp4_keeps_the_decoded_frames_and_exits_3() {
 
 #[test]
 fn corrupt_frame_in_the_middle_is_skipped_counted_and_exits_5() {
+    let Some(jpegs) = shared_data::require(
+        "corrupt_frame_in_the_middle_is_skipped_counted_and_exits_5",
+        "cdnet/highway/input",
+    ) else {
+        return;
+    };
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("frames");
-    copy_frames(&input, 1, 6);
+    copy_frames(&jpegs, &input, 1, 6);
     std::fs::write(input.join("in000004.jpg"), b"not a jpeg at all").unwrap();
     let out = dir.path().join("o");
     let o = run_quiet(&input, &out);
@@ -232,9 +267,15 @@ fn corrupt_frame_in_the_middle_is_skipped_counted_and_exits_5() {
 
 #[test]
 fn frame_size_change_mid_stream_stops_with_a_message_and_keeps_what_was_stored() {
+    let Some(jpegs) = shared_data::require(
+        "frame_size_change_mid_stream_stops_with_a_message_and_keeps_what_was_stored",
+        "cdnet/highway/input",
+    ) else {
+        return;
+    };
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("frames");
-    copy_frames(&input, 1, 4);
+    copy_frames(&jpegs, &input, 1, 4);
     image::RgbImage::new(64, 48)
         .save(input.join("in000005.png"))
         .unwrap();
@@ -353,8 +394,10 @@ fn eval_counts_scores_a_run_folder_against_truth() {
 fn eval_cdnet_scores_written_masks_like_a_fresh_run() {
     // Masks written by `run --masks` on highway score the same F-measure and shadow score as `eval
     // cdnet` running the detector itself (same frames, same defaults).
+    let Some(seq) = highway("eval_cdnet_scores_written_masks_like_a_fresh_run") else {
+        return;
+    };
     let dir = tempfile::tempdir().unwrap();
-    let seq = data().join("cdnet/highway");
     let out = dir.path().join("o");
     let o = run(&[
         "run",

@@ -11,10 +11,14 @@
 //! the top of the view until it is past the line. A counter working on blobs cannot tell them
 //! apart, so the counts here may miss those two and nothing else. (A 28th car reaches the line in
 //! the very last frame and has not passed it when the sequence ends.)
+//!
+//! Needs `cdnet/highway` and `video/` of the shared data (`roadwatch_testkit::shared_data`):
+//! skipped when they are absent, failed under `CI=true`.
 
 use roadwatch::count::CountTotal;
 use roadwatch::pipeline::{Pipeline, PipelineConfig};
 use roadwatch_io::source::{ENV_FFMPEG, open_source};
+use roadwatch_testkit::shared_data;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
@@ -26,8 +30,9 @@ const HIDDEN_IN_MERGES: u64 = 2;
 /// Frames in the sequence.
 const FRAMES: u64 = 1700;
 
-fn data() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
+/// The CDnet highway frames, or `None` (skipped, see `shared_data::require`).
+fn highway(test: &str) -> Option<PathBuf> {
+    shared_data::require(test, "cdnet/highway")
 }
 
 fn config() -> PipelineConfig {
@@ -71,10 +76,11 @@ fn run(input: &Path) -> Run {
     }
 }
 
-/// The JPEG run, shared by the tests of this file.
+/// The JPEG run, shared by the tests of this file (each has checked with [`highway`] that the
+/// frames are there).
 fn jpeg() -> &'static Run {
     static RUN: OnceLock<Run> = OnceLock::new();
-    RUN.get_or_init(|| run(&data().join("cdnet/highway")))
+    RUN.get_or_init(|| run(&shared_data::root().join("cdnet/highway")))
 }
 
 fn count(run: &Run, direction: &str) -> u64 {
@@ -108,11 +114,18 @@ fn check_same_as_jpeg(name: &str, other: &Run) {
 #[test]
 #[cfg(feature = "h264")]
 fn jpeg_frames_and_both_mp4_profiles_count_the_same() {
-    let video = data().join("video");
+    let test = "jpeg_frames_and_both_mp4_profiles_count_the_same";
+    let (Some(_), Some(high_mp4), Some(baseline_mp4)) = (
+        highway(test),
+        shared_data::require(test, "video/highway_high.mp4"),
+        shared_data::require(test, "video/highway_baseline.mp4"),
+    ) else {
+        return;
+    };
     let (high, baseline) = std::thread::scope(|s| {
         let jpeg = s.spawn(jpeg);
-        let high = s.spawn(|| run(&video.join("highway_high.mp4")));
-        let baseline = run(&video.join("highway_baseline.mp4"));
+        let high = s.spawn(|| run(&high_mp4));
+        let baseline = run(&baseline_mp4);
         jpeg.join().expect("jpeg run");
         (high.join().expect("high run"), baseline)
     });
@@ -129,9 +142,12 @@ fn mpeg4_avi_made_with_ffmpeg_counts_the_same() {
         );
         return;
     }
+    let Some(highway) = highway("mpeg4_avi_made_with_ffmpeg_counts_the_same") else {
+        return;
+    };
     let dir = tempfile::tempdir().expect("temp dir");
     let avi = dir.path().join("highway.avi");
-    let pattern = data().join("cdnet/highway/input/in%06d.jpg");
+    let pattern = highway.join("input/in%06d.jpg");
     let out = Command::new(&ffmpeg)
         .args(["-nostdin", "-loglevel", "error", "-framerate", "30", "-i"])
         .arg(&pattern)

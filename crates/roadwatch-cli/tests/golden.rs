@@ -5,7 +5,8 @@
 //! object of every frame with its track), `tracks.json` (track summaries), `crossings.csv`,
 //! `counts.csv` and a hash of `background.png` (the final background model) with the files in
 //! `tests/golden/CASE/`. The synthetic cases need nothing but the binary; the CDnet highway cases
-//! read `../shared/data` and skip with a message when it is absent (they fail under `CI=true`).
+//! read `../shared/data` and skip with a message when it is absent (they fail under `CI=true`; see
+//! `roadwatch_testkit::shared_data`).
 //!
 //! A change that is *meant* to alter behaviour regenerates the files and states why in its
 //! commit:
@@ -15,6 +16,7 @@
 //! git diff --stat crates/roadwatch-cli/tests/golden
 //! ```
 
+use roadwatch_testkit::shared_data;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -33,23 +35,6 @@ fn golden_dir(case: &str) -> PathBuf {
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-/// `../shared/data`, or `None` (with a message) when it is absent; under `CI=true` its absence
-/// fails the test.
-fn shared_data(test: &str) -> Option<PathBuf> {
-    let dir = repo().join("../shared/data");
-    if dir.is_dir() {
-        return Some(dir);
-    }
-    if std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!("{test}: {} is missing (CI must have it)", dir.display());
-    }
-    eprintln!(
-        "skipped {test}: {} is absent (see the README for its sources)",
-        dir.display()
-    );
-    None
 }
 
 /// FNV-1a, 64 bits: a stable fingerprint of a binary output.
@@ -174,12 +159,12 @@ fn golden_synthetic_overtaking() {
 
 #[test]
 fn golden_highway_frames() {
-    let Some(data) = shared_data("golden_highway_frames") else {
+    let Some(highway) = shared_data::require("golden_highway_frames", "cdnet/highway") else {
         return;
     };
     check(
         "highway_frames",
-        &data.join("cdnet/highway"),
+        &highway,
         &repo().join("configs/highway.toml"),
         &[],
     );
@@ -188,12 +173,15 @@ fn golden_highway_frames() {
 #[test]
 #[cfg(feature = "h264")]
 fn golden_highway_1080p_scaled() {
-    let Some(data) = shared_data("golden_highway_1080p_scaled") else {
+    let Some(video) = shared_data::require(
+        "golden_highway_1080p_scaled",
+        "video/highway_1080p_high.mp4",
+    ) else {
         return;
     };
     check(
         "highway_1080p_scaled",
-        &data.join("video/highway_1080p_high.mp4"),
+        &video,
         &repo().join("configs/highway.toml"),
         &["--max-frames", "200"],
     );

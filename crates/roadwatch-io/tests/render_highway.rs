@@ -1,5 +1,6 @@
-//! The renderers on the real CDnet highway frames (fails when `shared/data` is missing): annotated
-//! frames with the ground-truth mask, an MP4 of them that decodes back, and a report.
+//! The renderers on the real CDnet highway frames: annotated frames with the ground-truth mask, an
+//! MP4 of them that decodes back, and a report. Needs `cdnet/highway` of the shared data
+//! (`roadwatch_testkit::shared_data`): skipped when it is absent, failed under `CI=true`.
 //!
 //! Set `ROADWATCH_RENDER_OUT=/some/dir` to keep the outputs for viewing.
 #![cfg(all(feature = "render", feature = "report"))]
@@ -12,10 +13,6 @@ use roadwatch_io::render::{Annotator, FrameWriter, Mp4Writer, PngSequenceWriter}
 use roadwatch_io::report::{ReportData, write_report};
 use std::path::{Path, PathBuf};
 
-const DATA: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../../shared/data/cdnet/highway"
-);
 const FIRST: u32 = 600;
 const FRAMES: u32 = 90;
 const LINE_Y: f32 = 150.0;
@@ -78,9 +75,15 @@ fn out_dir(tmp: &Path) -> PathBuf {
 
 #[test]
 fn highway_annotated_video_and_report() {
+    let Some(data) = roadwatch_testkit::shared_data::require(
+        "highway_annotated_video_and_report",
+        "cdnet/highway",
+    ) else {
+        return;
+    };
     let tmp = tempfile::tempdir().expect("temp dir");
     let out = out_dir(tmp.path());
-    let background = load_rgb(&Path::new(DATA).join("input/in000001.jpg"));
+    let background = load_rgb(&data.join("input/in000001.jpg"));
     let line = CountingLine {
         name: "L1".into(),
         start: [20.0, LINE_Y],
@@ -99,8 +102,8 @@ fn highway_annotated_video_and_report() {
     let mut last_y = [f32::NAN; 2];
     for k in 0..FRAMES {
         let n = FIRST + k;
-        let frame = load_rgb(&Path::new(DATA).join(format!("input/in{n:06}.jpg")));
-        let mask = load_mask(&Path::new(DATA).join(format!("groundtruth/gt{n:06}.png")));
+        let frame = load_rgb(&data.join(format!("input/in{n:06}.jpg")));
+        let mask = load_mask(&data.join(format!("groundtruth/gt{n:06}.png")));
         let mut report = FrameReport::default();
         report.meta.index = n as u64 - 1;
         report.meta.pts_seconds = report.meta.index as f64 / 30.0;

@@ -6,13 +6,11 @@ use std::process::Command;
 use roadwatch_io::source::{
     DecodeError, FfmpegPrograms, FfmpegSource, FrameSource, SourceKind, open_source,
 };
+use roadwatch_testkit::shared_data;
 
-const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data");
-
-fn jpeg_dir() -> PathBuf {
-    let p = PathBuf::from(DATA).join("cdnet/highway/input");
-    assert!(p.is_dir(), "test data missing: {}", p.display());
-    p
+/// The CDnet highway JPEG frames, or `None` (skipped, see `shared_data::require`).
+fn jpeg_dir(test: &str) -> Option<PathBuf> {
+    shared_data::require(test, "cdnet/highway/input")
 }
 
 fn mean_abs_diff(a: &[u8], b: &[u8]) -> f64 {
@@ -37,6 +35,9 @@ fn avi_made_by_ffmpeg_decodes_close_to_the_jpegs() {
     if !ffmpeg_or_skip() {
         return;
     }
+    let Some(jpeg_dir) = jpeg_dir("avi_made_by_ffmpeg_decodes_close_to_the_jpegs") else {
+        return;
+    };
     let dir = tempfile::tempdir().unwrap();
     let avi = dir.path().join("highway100.avi");
     let status = Command::new(FfmpegPrograms::from_env().ffmpeg)
@@ -50,7 +51,7 @@ fn avi_made_by_ffmpeg_decodes_close_to_the_jpegs() {
             "1",
             "-i",
         ])
-        .arg(jpeg_dir().join("in%06d.jpg"))
+        .arg(jpeg_dir.join("in%06d.jpg"))
         .args(["-frames:v", "100", "-c:v", "mpeg4", "-q:v", "2"])
         .arg(&avi)
         .status()
@@ -76,7 +77,7 @@ fn avi_made_by_ffmpeg_decodes_close_to_the_jpegs() {
             );
         }
         last_pts = f.meta.pts_seconds;
-        let want = image::open(jpeg_dir().join(format!("in{:06}.jpg", n + 1)))
+        let want = image::open(jpeg_dir.join(format!("in{:06}.jpg", n + 1)))
             .unwrap()
             .into_rgb8();
         let d = mean_abs_diff(f.image.as_raw(), want.as_raw());
@@ -93,7 +94,12 @@ fn mp4_through_ffmpeg_matches_native_frame_count() {
     if !ffmpeg_or_skip() {
         return;
     }
-    let path = PathBuf::from(DATA).join("video/highway_high.mp4");
+    let Some(path) = shared_data::require(
+        "mp4_through_ffmpeg_matches_native_frame_count",
+        "video/highway_high.mp4",
+    ) else {
+        return;
+    };
     assert!(path.is_file(), "test data missing: {}", path.display());
     let mut src = FfmpegSource::open(&path.to_string_lossy()).unwrap();
     assert_eq!(src.info().frame_count, Some(1700));
@@ -133,7 +139,12 @@ fn dropping_an_unfinished_source_kills_ffmpeg() {
     if !ffmpeg_or_skip() {
         return;
     }
-    let path = PathBuf::from(DATA).join("video/highway_baseline.mp4");
+    let Some(path) = shared_data::require(
+        "dropping_an_unfinished_source_kills_ffmpeg",
+        "video/highway_baseline.mp4",
+    ) else {
+        return;
+    };
     let mut src = FfmpegSource::open(&path.to_string_lossy()).unwrap();
     assert!(src.next_frame().unwrap().is_some());
     drop(src); // must return promptly (the child is killed, not waited for to the end)

@@ -7,8 +7,7 @@ use roadwatch_io::source::{
     DecodeError, FrameSource, ImageSequence, SourceKind, SourceOptions, open_source,
     open_source_with,
 };
-
-const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data");
+use roadwatch_testkit::shared_data;
 
 fn solid(w: u32, h: u32, v: u8) -> RgbImage {
     RgbImage::from_pixel(w, h, Rgb([v, 255 - v, v / 2]))
@@ -70,7 +69,10 @@ fn default_fps_is_30() {
 
 #[test]
 fn cdnet_layout_reads_the_input_folder() {
-    let root = Path::new(DATA).join("cdnet/highway");
+    let Some(root) = shared_data::require("cdnet_layout_reads_the_input_folder", "cdnet/highway")
+    else {
+        return;
+    };
     assert!(
         root.join("input").is_dir(),
         "test data missing: {}",

@@ -1,27 +1,33 @@
-//! Native MP4/H.264 decoding against the CDnet highway JPEG frames (needs ../shared/data).
+//! Native MP4/H.264 decoding against the CDnet highway JPEG frames. Needs `video/` and
+//! `cdnet/highway/input` of the shared data (`roadwatch_testkit::shared_data`): skipped when they
+//! are absent, failed under `CI=true`. The decoding speed report that was an ignored test here is
+//! the example `mp4_decode_speed`.
 #![cfg(feature = "h264")]
-
-use std::path::PathBuf;
 
 use roadwatch_io::source::{
     DecodeError, FrameSource, Mp4Source, SourceFrame, SourceKind, open_source,
 };
-
-const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data");
+use roadwatch_testkit::shared_data;
 
 /// Mean absolute difference per channel sample allowed between a decoded frame and its JPEG (grey
 /// levels). Both are lossy encodings of the same source; a wrong frame or colour conversion gives far
 /// more.
 const MAX_MEAN_ABS_DIFF: f64 = 6.0;
 
-fn video(name: &str) -> String {
-    let p = PathBuf::from(DATA).join("video").join(name);
+/// `video/NAME` of the shared data, or `None` (skipped, see `shared_data::require`).
+fn video(test: &str, name: &str) -> Option<String> {
+    let p = shared_data::require(test, &format!("video/{name}"))?;
     assert!(p.is_file(), "test data missing: {}", p.display());
-    p.to_string_lossy().into_owned()
+    Some(p.to_string_lossy().into_owned())
+}
+
+/// Whether the CDnet highway JPEG frames, which [`jpeg`] reads, are there (skipped if not).
+fn jpegs(test: &str) -> bool {
+    shared_data::require(test, "cdnet/highway/input").is_some()
 }
 
 fn jpeg(index: u64) -> Vec<u8> {
-    let p = PathBuf::from(DATA).join(format!("cdnet/highway/input/in{:06}.jpg", index + 1));
+    let p = shared_data::root().join(format!("cdnet/highway/input/in{:06}.jpg", index + 1));
     image::open(&p)
         .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
         .into_rgb8()
@@ -102,7 +108,12 @@ fn check_against_jpegs(frames: &[SourceFrame], name: &str) -> (f64, f64) {
 
 #[test]
 fn baseline_mp4_matches_jpeg_frames() {
-    let path = video("highway_baseline.mp4");
+    let Some(path) = video("baseline_mp4_matches_jpeg_frames", "highway_baseline.mp4") else {
+        return;
+    };
+    if !jpegs("baseline_mp4_matches_jpeg_frames") {
+        return;
+    }
     let mut src = open_source(&path).unwrap();
     let info = src.info().clone();
     assert_eq!(info.kind, SourceKind::Mp4H264);
@@ -118,7 +129,15 @@ fn baseline_mp4_matches_jpeg_frames() {
 
 #[test]
 fn high_profile_mp4_with_b_frames_matches_jpeg_frames() {
-    let path = video("highway_high.mp4");
+    let Some(path) = video(
+        "high_profile_mp4_with_b_frames_matches_jpeg_frames",
+        "highway_high.mp4",
+    ) else {
+        return;
+    };
+    if !jpegs("high_profile_mp4_with_b_frames_matches_jpeg_frames") {
+        return;
+    }
     let mut src = open_source(&path).unwrap();
     assert_eq!(src.info().kind, SourceKind::Mp4H264);
     let frames = decode_all(&mut src);
@@ -130,7 +149,9 @@ fn high_profile_mp4_with_b_frames_matches_jpeg_frames() {
 
 #[test]
 fn full_hd_mp4_decodes_600_frames() {
-    let path = video("highway_1080p_high.mp4");
+    let Some(path) = video("full_hd_mp4_decodes_600_frames", "highway_1080p_high.mp4") else {
+        return;
+    };
     let mut src = open_source(&path).unwrap();
     assert_eq!((src.info().width, src.info().height), (1920, 1080));
     let mut n = 0u64;
@@ -147,8 +168,21 @@ fn full_hd_mp4_decodes_600_frames() {
 
 #[test]
 fn truncated_mp4_gives_its_frames_then_an_error_naming_it() {
-    for name in ["highway_baseline.mp4", "highway_high.mp4"] {
-        let bytes = std::fs::read(video(name)).unwrap();
+    let test = "truncated_mp4_gives_its_frames_then_an_error_naming_it";
+    let (Some(baseline), Some(high)) = (
+        video(test, "highway_baseline.mp4"),
+        video(test, "highway_high.mp4"),
+    ) else {
+        return;
+    };
+    if !jpegs(test) {
+        return;
+    }
+    for (name, path) in [
+        ("highway_baseline.mp4", baseline),
+        ("highway_high.mp4", high),
+    ] {
+        let bytes = std::fs::read(path).unwrap();
         let dir = tempfile::tempdir().unwrap();
         let cut = dir.path().join(format!("cut_{name}"));
         std::fs::write(&cut, &bytes[..bytes.len() * 6 / 10]).unwrap();
@@ -198,7 +232,16 @@ fn sample_offset(bytes: &[u8], sample: u32) -> usize {
 
 #[test]
 fn corrupt_sample_is_recoverable_and_decoding_goes_on() {
-    let bytes = std::fs::read(video("highway_baseline.mp4")).unwrap();
+    let Some(baseline) = video(
+        "corrupt_sample_is_recoverable_and_decoding_goes_on",
+        "highway_baseline.mp4",
+    ) else {
+        return;
+    };
+    if !jpegs("corrupt_sample_is_recoverable_and_decoding_goes_on") {
+        return;
+    }
+    let bytes = std::fs::read(baseline).unwrap();
     let mut broken = bytes.clone();
     // Sample 851 (frame index 850): its first NAL length now overruns the sample.
     let at = sample_offset(&bytes, 851);
@@ -265,44 +308,15 @@ fn corrupt_sample_is_recoverable_and_decoding_goes_on() {
     }
 }
 
-/// This thread's user + system CPU time in seconds (Linux; 0 elsewhere), so that the speed report
-/// means something on a loaded machine.
-fn thread_cpu_seconds() -> f64 {
-    let stat = std::fs::read_to_string("/proc/thread-self/stat").unwrap_or_default();
-    let after = stat.rsplit_once(')').map_or("", |(_, r)| r);
-    let f: Vec<&str> = after.split_whitespace().collect();
-    let tick = |i: usize| f.get(i).and_then(|x| x.parse::<f64>().ok()).unwrap_or(0.0);
-    (tick(11) + tick(12)) / 100.0
-}
-
-#[test]
-#[ignore = "speed report: cargo test --release -p roadwatch-io --test source_mp4 -- --ignored --nocapture"]
-fn mp4_decode_speed() {
-    for name in [
-        "highway_baseline.mp4",
-        "highway_high.mp4",
-        "highway_1080p_high.mp4",
-    ] {
-        let mut src = open_source(&video(name)).unwrap();
-        let t = std::time::Instant::now();
-        let cpu = thread_cpu_seconds();
-        let mut n = 0u64;
-        while src.next_frame().unwrap().is_some() {
-            n += 1;
-        }
-        let s = t.elapsed().as_secs_f64();
-        let c = thread_cpu_seconds() - cpu;
-        println!(
-            "{name}: {n} frames in {s:.2} s wall = {:.0} fps; {c:.2} s CPU = {:.0} fps",
-            n as f64 / s,
-            n as f64 / c
-        );
-    }
-}
-
 #[test]
 fn oversized_header_is_rejected_before_allocating() {
-    let mut bytes = std::fs::read(video("highway_baseline.mp4")).unwrap();
+    let Some(baseline) = video(
+        "oversized_header_is_rejected_before_allocating",
+        "highway_baseline.mp4",
+    ) else {
+        return;
+    };
+    let mut bytes = std::fs::read(baseline).unwrap();
     // The avc1 sample entry: type, then 24 bytes before the 16-bit width and height.
     // (The first "avc1" is a brand in ftyp; the sample entry is inside stsd.)
     let stsd = bytes.windows(4).position(|w| w == b"stsd").unwrap();

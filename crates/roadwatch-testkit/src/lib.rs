@@ -18,12 +18,15 @@
 //! [`Scene::truth_mask`] (foreground per pixel), [`Scene::counting_lines`] and
 //! [`Scene::crossings`] (when each vehicle's box centre passes the counting line).
 //! [`write_scene`] writes all of it in the CDnet layout.
+//!
+//! For the tests on real data, [`shared_data::require`] finds `../shared/data` (or skips).
 #![deny(missing_docs)]
 
 mod config;
 mod geometry;
 mod plan;
 mod render;
+pub mod shared_data;
 mod write;
 
 pub use config::{

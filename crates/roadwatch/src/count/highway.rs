@@ -11,7 +11,6 @@ use crate::segment::{HoleFilling, SegmentConfig, Segmenter};
 use crate::track::{Tracker, TrackerConfig};
 use std::collections::{BTreeMap, BTreeSet};
 
-const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data");
 /// From the first scored frame (`temporalROI.txt`; earlier masks carry no motion labels), about
 /// 20 s of traffic (half the sequence, to keep debug test runs short).
 const FRAMES: std::ops::RangeInclusive<u64> = 470..=1100;
@@ -63,6 +62,12 @@ fn assign_nearest(
 
 #[test]
 fn every_vehicle_crosses_three_lines_once_in_order() {
+    let Some(groundtruth) = roadwatch_testkit::shared_data::require(
+        "every_vehicle_crosses_three_lines_once_in_order",
+        "cdnet/highway/groundtruth",
+    ) else {
+        return;
+    };
     // All traffic on highway comes towards the camera (down the image): horizontal lines at
     // y = 100, 150, 200 across the whole frame must each count the same vehicles, "down"
     // only, in that order in time.
@@ -94,9 +99,9 @@ fn every_vehicle_crosses_three_lines_once_in_order() {
     let colours = RgbFrame::new(320, 240);
     let (mut costs, mut matcher, mut pairs) = (CostMatrix::default(), Matcher::new(), Vec::new());
     for f in FRAMES {
-        let path = format!("{DATA}/cdnet/highway/groundtruth/gt{f:06}.png");
+        let path = groundtruth.join(format!("gt{f:06}.png"));
         let img = image::open(&path)
-            .unwrap_or_else(|e| panic!("{path}: {e}"))
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
             .to_luma8();
         let (w, h) = img.dimensions();
         let fg: Vec<u8> = img.as_raw().iter().map(|&v| u8::from(v == 255)).collect();
