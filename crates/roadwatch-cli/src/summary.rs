@@ -3,7 +3,7 @@
 use crate::exit::Exit;
 use roadwatch::count::CountTotal;
 use roadwatch::pipeline::PipelineStats;
-use roadwatch::report::{FrameReport, TrackSummary};
+use roadwatch::records::{FrameReport, TrackSummary};
 use std::path::{Path, PathBuf};
 
 /// What a run did, for the closing summary.

@@ -9,7 +9,7 @@
 use roadwatch::count::CountingLine;
 use roadwatch::frame::FrameMeta;
 use roadwatch::object::BBox;
-use roadwatch::report::{Crossing, FrameReport, MatchRecord, ObjectRecord, Transform};
+use roadwatch::records::{Crossing, FrameReport, MatchRecord, ObjectRecord, Transform};
 use roadwatch_io::sink::{FrameView, RunInfo, Sink, SqliteConfig, SqliteWriter};
 use std::io::Write;
 use std::process::ExitCode;

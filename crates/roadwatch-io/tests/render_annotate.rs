@@ -5,7 +5,7 @@
 use roadwatch::count::CountingLine;
 use roadwatch::frame::{Mask, RgbFrame};
 use roadwatch::object::BBox;
-use roadwatch::report::{Crossing, FrameReport, ObjectRecord};
+use roadwatch::records::{Crossing, FrameReport, ObjectRecord};
 use roadwatch_io::render::{Annotator, LINE_COLOUR, Layout, MASK_COLOUR, track_colour};
 
 const W: u32 = 64;

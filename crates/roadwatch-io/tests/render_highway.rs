@@ -7,7 +7,7 @@
 use roadwatch::count::CountingLine;
 use roadwatch::frame::{Mask, RgbFrame};
 use roadwatch::object::BBox;
-use roadwatch::report::{Crossing, FrameReport, ObjectRecord};
+use roadwatch::records::{Crossing, FrameReport, ObjectRecord};
 use roadwatch_io::render::{Annotator, FrameWriter, Mp4Writer, PngSequenceWriter};
 use roadwatch_io::report::{ReportData, write_report};
 use std::path::{Path, PathBuf};

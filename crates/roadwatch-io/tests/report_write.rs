@@ -6,7 +6,7 @@
 use base64::Engine as _;
 use roadwatch::count::CountingLine;
 use roadwatch::frame::RgbFrame;
-use roadwatch::report::Crossing;
+use roadwatch::records::Crossing;
 use roadwatch_io::report::{ReportData, UNCOUNTED_COLOUR, series_colour, write_report};
 
 fn crossing(track_id: u64, line: &str, lane: u32, direction: &str, pts: f64) -> Crossing {

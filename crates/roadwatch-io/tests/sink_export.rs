@@ -2,7 +2,7 @@
 
 mod sink_fixture;
 
-use roadwatch::report::Crossing;
+use roadwatch::records::Crossing;
 use roadwatch_io::sink::export::{ExportSummary, LineCount, TrackRecord};
 use roadwatch_io::sink::{
     CsvJsonSink, ExportConfig, FrameView, MultiSink, RunStatus, Sink, SinkError, SqliteWriter,

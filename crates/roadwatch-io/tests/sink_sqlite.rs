@@ -2,7 +2,7 @@
 
 mod sink_fixture;
 
-use roadwatch::report::FrameReport;
+use roadwatch::records::FrameReport;
 use roadwatch_io::sink::{FrameView, RunStatus, Sink, SinkError, SqliteConfig, SqliteWriter};
 use roadwatch_io::store::{ReadError, SqliteReader};
 use sink_fixture::*;

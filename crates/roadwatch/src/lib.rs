@@ -40,7 +40,7 @@ pub mod morphology;
 pub mod object;
 pub mod par;
 pub mod pipeline;
-pub mod report;
+pub mod records;
 pub mod resample;
 pub mod segment;
 pub mod smooth;
@@ -50,4 +50,4 @@ pub mod track;
 
 pub use frame::{DiffImage, FrameError, FrameMeta, LabelMap, Mask, Plane, RgbFrame};
 pub use object::{BBox, DetectedObject};
-pub use report::{Crossing, FrameReport, MatchRecord, ObjectRecord, TrackSummary, Transform};
+pub use records::{Crossing, FrameReport, MatchRecord, ObjectRecord, TrackSummary, Transform};

@@ -7,7 +7,7 @@ use super::draw::{Canvas, GlyphCache};
 use ab_glyph::FontRef;
 use roadwatch::count::CountingLine;
 use roadwatch::frame::{Mask, RgbFrame, check_same_size};
-use roadwatch::report::FrameReport;
+use roadwatch::records::FrameReport;
 use std::collections::{HashMap, VecDeque};
 use std::fmt::Write as _;
 
@@ -393,7 +393,7 @@ fn blit_mask(dst: &mut [u8], stride: u32, origin: (u32, u32), mask: &Mask) {
 mod tests {
     use super::*;
     use roadwatch::object::BBox;
-    use roadwatch::report::{Crossing, ObjectRecord};
+    use roadwatch::records::{Crossing, ObjectRecord};
 
     fn object(track_id: u64, bbox: BBox) -> ObjectRecord {
         ObjectRecord {

@@ -7,7 +7,7 @@ mod html;
 
 use roadwatch::count::CountingLine;
 use roadwatch::frame::RgbFrame;
-use roadwatch::report::Crossing;
+use roadwatch::records::Crossing;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 

@@ -18,7 +18,7 @@
 
 use super::{FrameView, RunEnd, RunInfo, RunStatus, Sink, SinkError, interval_bucket};
 use roadwatch::config::{ConfigError, check_range};
-use roadwatch::report::{Crossing, TrackSummary};
+use roadwatch::records::{Crossing, TrackSummary};
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 use std::collections::BTreeMap;

@@ -1,7 +1,7 @@
 //! Sinks: where the pipeline's per-frame reports go.
 //!
 //! A [`Sink`] receives one [`RunInfo`] at the start of a run, then one [`FrameView`] per
-//! processed frame (its [`FrameReport`](roadwatch::report::FrameReport), plus the images the sink asked for with
+//! processed frame (its [`FrameReport`](roadwatch::records::FrameReport), plus the images the sink asked for with
 //! [`Sink::needs`]; or a [`Sink::skipped_frame`] call for a frame that could not be decoded), the
 //! final background model ([`Sink::final_background`]), and one [`RunEnd`] at the end. Every
 //! output of `roadwatch run` is a sink:
@@ -25,7 +25,7 @@
 use roadwatch::RgbFrame;
 use roadwatch::config::ConfigError;
 use roadwatch::count::CountingLine;
-use roadwatch::report::TrackSummary;
+use roadwatch::records::TrackSummary;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use thiserror::Error;
@@ -312,7 +312,7 @@ pub(crate) fn interval_bucket(pts: f64, seconds: f64) -> i64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use roadwatch::report::FrameReport;
+    use roadwatch::records::FrameReport;
     use std::cell::RefCell;
     use std::rc::Rc;
 

@@ -7,7 +7,7 @@
 //! computes the images only when some sink needs them (the background model is converted to RGB
 //! for each frame, which costs time).
 
-use roadwatch::report::FrameReport;
+use roadwatch::records::FrameReport;
 use roadwatch::resample::upscale_nearest;
 use roadwatch::{Mask, RgbFrame};
 

@@ -5,7 +5,7 @@ use super::schema::SCHEMA_VERSION;
 use super::writer::DEFAULT_BUSY_TIMEOUT_MS;
 use crate::sink::RunStatus;
 use roadwatch::count::CountingLine;
-use roadwatch::report::{Crossing, SizeClass, TrackSummary};
+use roadwatch::records::{Crossing, SizeClass, TrackSummary};
 use rusqlite::{Connection, OpenFlags, params};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};

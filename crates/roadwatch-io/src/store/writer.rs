@@ -7,7 +7,7 @@
 use super::schema::ensure_schema;
 use crate::sink::{FrameView, RunEnd, RunInfo, Sink, SinkError};
 use roadwatch::config::{ConfigError, check_range};
-use roadwatch::report::{FrameReport, TrackSummary};
+use roadwatch::records::{FrameReport, TrackSummary};
 use rusqlite::{Connection, params};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};

@@ -5,7 +5,7 @@
 use roadwatch::count::CountingLine;
 use roadwatch::frame::FrameMeta;
 use roadwatch::object::BBox;
-use roadwatch::report::{
+use roadwatch::records::{
     Crossing, FrameReport, MatchRecord, ObjectRecord, SizeClass, TrackSummary, Transform,
 };
 use roadwatch_io::sink::{FrameView, RunEnd, RunInfo, RunStatus, Sink, SinkError};

@@ -53,7 +53,7 @@ pub use crossing::{
 
 use crate::config::{ConfigError, check_range};
 use crate::frame::FrameMeta;
-use crate::report::Crossing;
+use crate::records::Crossing;
 use carry::{Carried, Tracks};
 use crossing::{Passage, PathStep, Position};
 use serde::{Deserialize, Serialize};

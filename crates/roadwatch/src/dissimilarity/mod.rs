@@ -18,7 +18,7 @@
 
 use crate::config::{ConfigError, check_range};
 use crate::object::DetectedObject;
-use crate::report::Transform;
+use crate::records::Transform;
 use serde::{Deserialize, Serialize};
 
 /// The largest Euclidean distance between two 8-bit RGB colours, `255 * sqrt(3)`; the normaliser of eq. 3.
@@ -317,7 +317,7 @@ impl PairProblem {
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
 mod sse2 {
     use super::PairProblem;
-    use crate::report::Transform;
+    use crate::records::Transform;
     use safe_arch::*;
 
     /// Whether [`sum`] may be used: the lookup coordinates must fit 16-bit lanes.

@@ -23,7 +23,7 @@
 //! count error is that of the summed totals (errors of opposite sign cancel), and
 //! `abs_count_error` sums the rows' `|counted - true|` for the view without cancelling.
 
-use crate::report::Crossing;
+use crate::records::Crossing;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt;

@@ -13,7 +13,7 @@
 //! `d = d_code + shift_offset`.
 
 use crate::config::{ConfigError, check_range};
-use crate::report::Transform;
+use crate::records::Transform;
 use serde::{Deserialize, Serialize};
 
 /// Number of bits in a chromosome (paper: 4 + 4 + 6 + 6).

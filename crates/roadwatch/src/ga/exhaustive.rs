@@ -6,7 +6,7 @@ use super::chromosome::{
     CHROMOSOME_COUNT, Calibration, Chromosome, SCALE_CODE_MAX, SHIFT_CODE_MAX,
 };
 use crate::dissimilarity::PairProblem;
-use crate::report::Transform;
+use crate::records::Transform;
 use rayon::prelude::*;
 
 /// Scores every chromosome under `cal` and returns the best (lowest dissimilarity; ties go to the

@@ -39,7 +39,7 @@ pub use operators::{crossover, mutate, random_cut, roulette};
 
 use crate::config::{ConfigError, check_range};
 use crate::dissimilarity::PairProblem;
-use crate::report::Transform;
+use crate::records::Transform;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};

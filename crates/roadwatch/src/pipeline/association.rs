@@ -11,7 +11,7 @@ use crate::frame::FrameMeta;
 use crate::ga::{GaConfig, GaWorkspace};
 use crate::matching::{CostMatrix, Matcher, MatchingConfig};
 use crate::object::DetectedObject;
-use crate::report::{Crossing, FrameReport, MatchRecord, ObjectRecord, TrackSummary, Transform};
+use crate::records::{Crossing, FrameReport, MatchRecord, ObjectRecord, TrackSummary, Transform};
 use crate::track::{Tracker, TrackerUpdate};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

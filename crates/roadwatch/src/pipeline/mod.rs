@@ -35,7 +35,7 @@ use crate::config::ConfigError;
 use crate::count::{CountTotal, Counter};
 use crate::detect::Detector;
 use crate::frame::{DiffImage, FrameError, FrameMeta, Mask, RgbFrame};
-use crate::report::{FrameReport, TrackSummary};
+use crate::records::{FrameReport, TrackSummary};
 use crate::track::Tracker;
 use association::AssociationStage;
 use detection::DetectionStage;

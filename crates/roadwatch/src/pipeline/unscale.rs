@@ -2,7 +2,7 @@
 //! [`crate::pipeline`]'s module documentation).
 
 use crate::object::BBox;
-use crate::report::TrackSummary;
+use crate::records::TrackSummary;
 
 /// Maps processed-pixel geometry back to input pixels by the processing scale factor
 /// ([`crate::pipeline`]'s module documentation): boxes and areas by `f` and `f * f`, points to

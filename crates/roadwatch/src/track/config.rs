@@ -2,7 +2,7 @@
 //! tracks by their largest observed area.
 
 use crate::config::{ConfigError, check_range};
-use crate::report::SizeClass;
+use crate::records::SizeClass;
 use serde::{Deserialize, Serialize};
 
 /// Default number of consecutive frames a track may go unobserved and still be matched, frames.

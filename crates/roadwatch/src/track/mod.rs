@@ -37,7 +37,7 @@ use crate::config::ConfigError;
 use crate::count::{Parents, ReferencePoint, TrackObservation};
 use crate::frame::FrameMeta;
 use crate::object::{BBox, DetectedObject};
-use crate::report::TrackSummary;
+use crate::records::TrackSummary;
 
 /// What [`Tracker::update`] found; every per-object vector is indexed like the `objects` given.
 #[derive(Debug, Clone, PartialEq, Default)]

@@ -4,7 +4,7 @@
 use super::TrackerConfig;
 use crate::frame::FrameMeta;
 use crate::object::DetectedObject;
-use crate::report::TrackSummary;
+use crate::records::TrackSummary;
 
 /// One alive track: a vehicle followed from frame to frame.
 #[derive(Debug, Clone, PartialEq)]

@@ -3,7 +3,7 @@
 
 use super::*;
 use crate::frame::{Mask, RgbFrame};
-use crate::report::SizeClass;
+use crate::records::SizeClass;
 
 fn obj(index: u32, cx: f32, cy: f32, area_px: u32) -> DetectedObject {
     DetectedObject {

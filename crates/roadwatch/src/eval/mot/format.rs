@@ -2,7 +2,7 @@
 //! [`format_mot`]; see [`crate::eval::mot`]'s module documentation).
 
 use crate::object::BBox;
-use crate::report::ObjectRecord;
+use crate::records::ObjectRecord;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use thiserror::Error;
