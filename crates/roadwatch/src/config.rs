@@ -1,5 +1,5 @@
 //! Configuration errors shared by every stage's `validate`; the whole-pipeline config lives in
-//! [`crate::pipeline::PipelineConfig`].
+//! `PipelineConfig`, in the pipeline module (above this one).
 
 use thiserror::Error;
 

@@ -38,6 +38,7 @@ pub mod matching;
 pub mod merge;
 pub mod morphology;
 pub mod object;
+pub mod observation;
 pub mod par;
 pub mod pipeline;
 pub mod records;

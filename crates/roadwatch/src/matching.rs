@@ -324,7 +324,7 @@ impl Matcher {
 ///
 /// Shortest augmenting paths with potentials (Kuhn-Munkres / Jonker-Volgenant form),
 /// `O(min^2 * max)`: the crate's one solver, the one [`MatchingMethod::Hungarian`] uses, here on
-/// plain `f64` costs without a threshold (the MOT evaluation, [`crate::eval::mot`], uses it).
+/// plain `f64` costs without a threshold (the MOT evaluation, `eval::mot`, uses it).
 ///
 /// # Panics
 /// When `cost.len() != rows * cols` (a caller bug).

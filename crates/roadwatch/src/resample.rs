@@ -3,7 +3,7 @@
 //!
 //! The pipeline's pixel defaults (minimum area, displacement gates, filter sizes) are calibrated for
 //! frames about 320-480 pixels wide, like the paper's; a 1080p frame is processed after averaging
-//! each `f x f` block into one pixel (see [`crate::pipeline::InputConfig`]). Averaging is exact
+//! each `f x f` block into one pixel (see `InputConfig` in the pipeline module). Averaging is exact
 //! integer arithmetic, rounded half up: `(sum + f*f/2) / (f*f)` per channel. The last
 //! `width % f` columns and `height % f` rows (fewer than `f` pixels) are left out.
 //!

@@ -3,9 +3,9 @@
 //! passing contact (reclaim) and gives them back when it ends. See the rules in the
 //! [module docs](super).
 
-use super::TrackObservation;
 use super::crossing::{FRESH, LineState, Status};
 use crate::frame::FrameMeta;
+use crate::observation::TrackObservation;
 use std::collections::HashMap;
 
 /// Least distance between where a vehicle was first seen and where its track was last seen for
@@ -24,49 +24,6 @@ pub const MIN_VEHICLE_TRAVEL_PX: f32 = 5.0;
 /// of the view, move about 0.7 px per frame, while a background blob that grows or flickers where
 /// a vehicle passes drifts by 0.3 px per frame or less.
 pub const MIN_VEHICLE_SPEED_PX: f32 = 0.5;
-
-/// Most parents a [`Parents`] list holds; further ones are dropped (three vehicles merging into
-/// one blob in one frame is already rare).
-pub const MAX_PARENTS: usize = 4;
-
-/// Ids of the tracks a new track was born from, at most [`MAX_PARENTS`], in the order given.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct Parents {
-    ids: [u64; MAX_PARENTS],
-    len: u8,
-}
-
-impl Parents {
-    /// The list of `ids` (the first [`MAX_PARENTS`] of them).
-    pub fn from_slice(ids: &[u64]) -> Self {
-        let mut p = Self::default();
-        for &id in ids {
-            p.push(id);
-        }
-        p
-    }
-
-    /// Appends `id`; returns `false` (and drops it) when the list is full.
-    pub fn push(&mut self, id: u64) -> bool {
-        let n = self.len as usize;
-        if n >= MAX_PARENTS {
-            return false;
-        }
-        self.ids[n] = id;
-        self.len += 1;
-        true
-    }
-
-    /// The ids.
-    pub fn as_slice(&self) -> &[u64] {
-        &self.ids[..self.len as usize]
-    }
-
-    /// Whether there is no parent.
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
-    }
-}
 
 /// One vehicle as carried by one track: its path against every line.
 #[derive(Debug, Clone)]

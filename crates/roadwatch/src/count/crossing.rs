@@ -4,7 +4,6 @@
 
 use crate::config::ConfigError;
 use crate::frame::FrameMeta;
-use crate::object::DetectedObject;
 use serde::{Deserialize, Serialize};
 
 /// A counting line from `start` to `end` in frame pixels.
@@ -118,36 +117,6 @@ impl CountingLine {
             ));
         }
         Ok(())
-    }
-}
-
-/// Which point of an object is tested against the counting lines.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ReferencePoint {
-    /// The centroid of the object's pixels.
-    Centroid,
-    /// The centre of the bottom row of the bounding box: `(x + (width - 1) / 2, y + height - 1)`
-    /// in the same pixel-centre coordinates as the centroid. The default (roadwatch choice): it is
-    /// where the vehicle meets the road, so a line drawn on the road is crossed where the vehicle
-    /// actually is, and lanes are not shifted by the vehicle's height under perspective.
-    #[default]
-    BottomCentre,
-}
-
-impl ReferencePoint {
-    /// This point of `object`, frame pixels.
-    pub fn point(&self, object: &DetectedObject) -> (f32, f32) {
-        match self {
-            ReferencePoint::Centroid => object.centroid,
-            ReferencePoint::BottomCentre => {
-                let b = &object.bbox;
-                (
-                    b.x as f32 + (b.width.max(1) - 1) as f32 * 0.5,
-                    (b.y + b.height.max(1) - 1) as f32,
-                )
-            }
-        }
     }
 }
 

@@ -42,14 +42,12 @@
 mod carry;
 mod crossing;
 #[cfg(test)]
-mod highway;
-#[cfg(test)]
 mod tests;
 
-pub use carry::{MAX_PARENTS, MIN_VEHICLE_SPEED_PX, MIN_VEHICLE_TRAVEL_PX, Parents};
-pub use crossing::{
-    CountingLine, DEFAULT_HYSTERESIS_PX, MIN_LINE_LENGTH_PX, ReferencePoint, default_directions,
-};
+pub use carry::{MIN_VEHICLE_SPEED_PX, MIN_VEHICLE_TRAVEL_PX};
+pub use crossing::{CountingLine, DEFAULT_HYSTERESIS_PX, MIN_LINE_LENGTH_PX, default_directions};
+// Shared with the track module, defined below both; re-exported here for compatibility.
+pub use crate::observation::{MAX_PARENTS, Parents, ReferencePoint, TrackObservation};
 
 use crate::config::{ConfigError, check_range};
 use crate::frame::FrameMeta;
@@ -118,48 +116,6 @@ impl CountingConfig {
             }
         }
         Ok(())
-    }
-}
-
-/// Where one track is in one frame, as the counter sees it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TrackObservation {
-    /// The track.
-    pub track_id: u64,
-    /// Its reference point in this frame, frame pixels.
-    pub point: (f32, f32),
-    /// Its centroid in this frame, frame pixels: the direction of a passage must agree with the
-    /// centroid's net motion since the vehicle was first seen.
-    pub centroid: (f32, f32),
-    /// Whether the track is confirmed (as of this frame).
-    pub confirmed: bool,
-    /// Read on a track's first observation only: the tracks whose vehicles this new track carries
-    /// on (a merge of several vehicles into one blob, or one vehicle re-born under a new id); see
-    /// [`crate::track::TrackerUpdate::merged_from`].
-    pub merged_from: Parents,
-    /// Read on a track's first observation only: the tracks this one may have split off (see
-    /// [`crate::track::TrackerUpdate::split_from`]); it carries their vehicles on only when they
-    /// carry several (a merged blob coming apart).
-    pub split_from: Parents,
-}
-
-impl TrackObservation {
-    /// An observation of `track_id` at `point` (also used as the centroid), with no parents.
-    pub fn new(track_id: u64, point: (f32, f32), confirmed: bool) -> Self {
-        Self {
-            track_id,
-            point,
-            centroid: point,
-            confirmed,
-            merged_from: Parents::default(),
-            split_from: Parents::default(),
-        }
-    }
-
-    /// Whether the point and the centroid are finite (other observations are ignored).
-    fn is_finite(&self) -> bool {
-        let (p, c) = (self.point, self.centroid);
-        p.0.is_finite() && p.1.is_finite() && c.0.is_finite() && c.1.is_finite()
     }
 }
 

@@ -20,6 +20,8 @@
 //! Track ids start at 1, increase by one per new track and are never reused.
 
 mod config;
+#[cfg(test)]
+mod highway;
 mod parents;
 mod state;
 #[cfg(test)]
@@ -34,9 +36,9 @@ pub use parents::MERGE_MARGIN_PX;
 pub use state::Track;
 
 use crate::config::ConfigError;
-use crate::count::{Parents, ReferencePoint, TrackObservation};
 use crate::frame::FrameMeta;
 use crate::object::{BBox, DetectedObject};
+use crate::observation::{Parents, ReferencePoint, TrackObservation};
 use crate::records::TrackSummary;
 
 /// What [`Tracker::update`] found; every per-object vector is indexed like the `objects` given.

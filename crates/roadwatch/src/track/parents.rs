@@ -2,8 +2,8 @@
 //! the merge-back rule that ends a fragment seen inside the object that continued its parent.
 
 use super::Track;
-use crate::count::Parents;
 use crate::object::{BBox, DetectedObject};
+use crate::observation::Parents;
 
 /// Margin around a new object's box within which the predicted centroid of a track not continued
 /// in the same frame makes that track a parent of the new one (see

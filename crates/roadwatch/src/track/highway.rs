@@ -2,13 +2,15 @@
 //! library's segmentation for the objects and its greedy matcher on the distance to the
 //! predicted centroid.
 
-use super::*;
+use super::{Tracker, TrackerConfig};
 use crate::components::Connectivity;
-use crate::frame::{Mask, RgbFrame};
+use crate::count::{
+    Counter, CountingConfig, CountingLine, DEFAULT_HYSTERESIS_PX, default_directions,
+};
+use crate::frame::{FrameMeta, Mask, RgbFrame};
 use crate::matching::{CostMatrix, Matcher, MatchingConfig, MatchingMethod};
 use crate::object::DetectedObject;
 use crate::segment::{HoleFilling, SegmentConfig, Segmenter};
-use crate::track::{Tracker, TrackerConfig};
 use std::collections::{BTreeMap, BTreeSet};
 
 const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data");
