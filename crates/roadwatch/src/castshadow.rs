@@ -137,7 +137,7 @@ struct Walk {
 
 /// The per-line state of the peeling, kept between frames.
 #[derive(Debug, Clone, Default)]
-pub struct CastShadowScratch {
+pub(crate) struct CastShadowScratch {
     walks: Vec<Walk>,
     busy: Vec<bool>,
 }
@@ -232,7 +232,7 @@ fn peel(m: &mut [u8], p: &mut [u8], k: usize) {
 /// Removes the cast shadows from `mask` (see the module doc) and marks them in `peeled` (1 =
 /// peeled, every other pixel 0); does nothing but clear `peeled` unless a direction is set.
 /// `frame`, `bg`, `mask` and `peeled` must have the same size.
-pub fn peel_cast_shadows(
+pub(crate) fn peel_cast_shadows(
     frame: &RgbFrame,
     bg: &Background,
     mask: &mut Mask,

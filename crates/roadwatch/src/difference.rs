@@ -11,6 +11,7 @@ pub const MAX_DIFFERENCE: u16 = 441;
 
 /// Writes `|frame - bg|` (rounded RGB vector length, at most [`MAX_DIFFERENCE`]) into `out`; all three
 /// must have the same size.
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub fn difference(
     frame: &RgbFrame,
     bg: &Background,

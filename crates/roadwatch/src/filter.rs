@@ -13,6 +13,7 @@ pub const MAX_RADIUS_PX: u32 = 10;
 
 /// Reusable intermediate buffers of the filters; grows to the largest frame seen and then stays.
 #[derive(Debug, Clone, Default)]
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub struct FilterScratch {
     pub(crate) col: Vec<u32>,
     pub(crate) row: Vec<u32>,

@@ -29,11 +29,11 @@
 //! update uses is not free: the running average then absorbs them at the fast rate, so any shadow
 //! pixel wrongly removed from a vehicle leaves a ghost ([`IlluminationScope::All`]: F 0.632).
 //!
-//! Speed: [`suppress_illumination_changes`] is the plain reference (one [`texture_match`] per
-//! tested pixel); [`suppress_illumination_changes_with`], which the detector uses, gives the same
+//! Speed: `suppress_illumination_changes` is the plain reference (one `texture_match` per
+//! tested pixel); `suppress_illumination_changes_with`, which the detector uses, gives the same
 //! masks to the bit. It fills luminance planes (zero-bordered) only for the 8-pixel tiles the
 //! windows need, then sums the windows of 8 consecutive pixels at once, one SIMD lane per pixel,
-//! each lane adding its samples in [`texture_match`]'s order (row by row, left to right; the border
+//! each lane adding its samples in `texture_match`'s order (row by row, left to right; the border
 //! adds exact zeros), and evaluates the statistics and the decision lane by lane with the same
 //! operations.
 
@@ -160,7 +160,7 @@ impl IlluminationConfig {
 
 /// Window statistics of frame and background luminance (mean of R, G, B) around one pixel.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TextureMatch {
+pub(crate) struct TextureMatch {
     /// Normalised cross-correlation of frame and background luminance, -1..=1 (0 when either
     /// is flat).
     pub correlation: f32,
@@ -174,7 +174,7 @@ pub struct TextureMatch {
 /// border). `frame` and `bg` must have the same size and `(x, y)` must be inside; not checked here
 /// (see [`suppress_illumination_changes`]).
 #[inline]
-pub fn texture_match(
+pub(crate) fn texture_match(
     frame: &[u8],
     bg: &[f32],
     width: usize,
@@ -225,7 +225,7 @@ fn finish(sums: [f32; 5], n: f32) -> TextureMatch {
 
 /// Whether a [`TextureMatch`] is an illumination change under `cfg`.
 #[inline]
-pub fn is_illumination_change(m: &TextureMatch, cfg: &IlluminationConfig) -> bool {
+pub(crate) fn is_illumination_change(m: &TextureMatch, cfg: &IlluminationConfig) -> bool {
     m.background_sd >= cfg.min_texture
         && m.correlation >= cfg.min_correlation
         && m.brightness_ratio >= cfg.min_brightness_ratio
@@ -240,7 +240,7 @@ pub fn is_illumination_change(m: &TextureMatch, cfg: &IlluminationConfig) -> boo
 /// Each tested pixel gets its own [`texture_match`]: the plain reference of
 /// [`suppress_illumination_changes_with`], which gives the same mask faster (and is what the
 /// detector uses).
-pub fn suppress_illumination_changes(
+pub(crate) fn suppress_illumination_changes(
     frame: &RgbFrame,
     bg: &Background,
     smoothed: &DiffImage,
@@ -319,7 +319,7 @@ const PAD_ROWS: usize = MAX_WINDOW_RADIUS_PX as usize;
 /// tile at a time where a tested pixel's window needs them, and per row a bit per tile filled this
 /// frame.
 #[derive(Debug, Clone, Default)]
-pub struct IlluminationScratch {
+pub(crate) struct IlluminationScratch {
     /// Image size the planes are made for.
     size: (usize, usize),
     /// Row length of the planes, `width + PAD_LEFT + PAD_RIGHT`.
@@ -567,7 +567,7 @@ simd_kernel! {
 /// the windows' pixels is computed once per frame into planes, and the windows of `LANES`
 /// consecutive pixels are summed together, one SIMD lane per pixel, in the same order as
 /// [`texture_match`] (so every sum, hence every decision, is the same to the bit).
-pub fn suppress_illumination_changes_with(
+pub(crate) fn suppress_illumination_changes_with(
     frame: &RgbFrame,
     bg: &Background,
     smoothed: &DiffImage,

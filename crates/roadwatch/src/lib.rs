@@ -17,7 +17,7 @@
 //!
 //! Frames much wider than the paper's are first box-averaged to the processing scale —
 //! [`resample`], [`pipeline::InputConfig`]; outputs stay in input pixels. The per-pixel stages
-//! share their row bands and SIMD dispatch — [`par`].
+//! share their row bands and SIMD dispatch — `par` (internal).
 #![deny(missing_docs)]
 
 pub mod background;
@@ -39,7 +39,7 @@ pub mod merge;
 pub mod morphology;
 pub mod object;
 pub mod observation;
-pub mod par;
+pub(crate) mod par;
 pub mod pipeline;
 pub mod records;
 pub mod resample;

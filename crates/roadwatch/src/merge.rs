@@ -8,6 +8,7 @@ use crate::object::{BBox, DetectedObject};
 /// Merges objects whose boxes, grown by `gap_px`, overlap (transitively), re-indexing the result
 /// `0..` in order of the first member. Masks are united inside the union box, the patch is cropped
 /// from `frame`, and area, centroid and mean colour are the pixel-weighted combinations.
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub fn merge_close_objects(
     objects: Vec<DetectedObject>,
     frame: &RgbFrame,

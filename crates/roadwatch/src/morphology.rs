@@ -120,6 +120,7 @@ simd_kernel! {
 }
 
 /// Cleans the binary mask `src` into `dst` (same size) with the configured method.
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub fn clean(
     src: &Mask,
     dst: &mut Mask,

@@ -1,5 +1,5 @@
 //! Integer-factor resampling of RGB frames: box averaging down to the processing size
-//! ([`downscale_box`]) and pixel replication back up for display ([`upscale_nearest`]).
+//! (`downscale_box`) and pixel replication back up for display ([`upscale_nearest`]).
 //!
 //! The pipeline's pixel defaults (minimum area, displacement gates, filter sizes) are calibrated for
 //! frames about 320-480 pixels wide, like the paper's; a 1080p frame is processed after averaging
@@ -7,7 +7,7 @@
 //! integer arithmetic, rounded half up: `(sum + f*f/2) / (f*f)` per channel. The last
 //! `width % f` columns and `height % f` rows (fewer than `f` pixels) are left out.
 //!
-//! Frames of at least [`PARALLEL_MIN_PIXELS`] input pixels are processed in horizontal bands on the
+//! Frames of at least `PARALLEL_MIN_PIXELS` input pixels are processed in horizontal bands on the
 //! rayon pool; the result does not depend on the number of threads.
 
 use crate::frame::{FrameError, Plane, RgbFrame, check_same_size};
@@ -18,12 +18,12 @@ pub const MAX_FACTOR: u32 = 8;
 
 /// Input size (pixels) from which [`downscale_box`] uses parallel bands (roadwatch choice: below
 /// about 0.5 Mpixel one band takes well under a millisecond and threads cost more than they save).
-pub const PARALLEL_MIN_PIXELS: usize = 500_000;
+pub(crate) const PARALLEL_MIN_PIXELS: usize = 500_000;
 
 /// The size of a `width x height` frame box-averaged by `factor` (at least 1x1 when the frame is
 /// at least `factor` pixels in each direction; 0 otherwise). `factor` is clamped to
 /// 1..=[`MAX_FACTOR`].
-pub fn downscaled_size(width: u32, height: u32, factor: u32) -> (u32, u32) {
+pub(crate) fn downscaled_size(width: u32, height: u32, factor: u32) -> (u32, u32) {
     let f = factor.clamp(1, MAX_FACTOR);
     (width / f, height / f)
 }
@@ -33,7 +33,11 @@ pub fn downscaled_size(width: u32, height: u32, factor: u32) -> (u32, u32) {
 ///
 /// # Errors
 /// [`FrameError::SizeMismatch`] if `dst` has the wrong size.
-pub fn downscale_box(src: &RgbFrame, factor: u32, dst: &mut RgbFrame) -> Result<(), FrameError> {
+pub(crate) fn downscale_box(
+    src: &RgbFrame,
+    factor: u32,
+    dst: &mut RgbFrame,
+) -> Result<(), FrameError> {
     let factor = factor.clamp(1, MAX_FACTOR);
     let (w, h) = downscaled_size(src.width(), src.height(), factor);
     check_same_size((w, h), dst.size())?;

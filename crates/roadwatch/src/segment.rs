@@ -90,6 +90,7 @@ struct Stats {
 /// Per frame: label (by runs, see [`RunComponents`]), optionally fill each component's holes, drop
 /// components below the minimum area, then describe the rest.
 #[derive(Debug, Clone)]
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub struct Segmenter {
     labels: LabelMap,
     comps: RunComponents,

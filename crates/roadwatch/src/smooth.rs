@@ -57,6 +57,7 @@ impl FilterConfig {
 }
 
 /// Smooths the differential image `src` into `dst` (same size) with the configured filter.
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub fn smooth(
     src: &DiffImage,
     dst: &mut DiffImage,

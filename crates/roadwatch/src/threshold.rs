@@ -8,7 +8,7 @@ use crate::frame::{DiffImage, FrameError, Mask, check_same_size};
 use serde::{Deserialize, Serialize};
 
 /// Number of histogram bins: difference values 0..=441.
-pub const HISTOGRAM_BINS: usize = 442;
+pub(crate) const HISTOGRAM_BINS: usize = 442;
 
 /// How the threshold is chosen per frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -84,7 +84,7 @@ impl ThresholdConfig {
 }
 
 /// The histogram of `img` over [`HISTOGRAM_BINS`] bins (values above 441 count as 441).
-pub fn histogram(img: &DiffImage) -> [u32; HISTOGRAM_BINS] {
+pub(crate) fn histogram(img: &DiffImage) -> [u32; HISTOGRAM_BINS] {
     // Four interleaved sub-histograms avoid store-to-load stalls on runs of equal values.
     let mut h = [[0u32; HISTOGRAM_BINS]; 4];
     let data = img.as_raw();
@@ -108,7 +108,7 @@ pub fn histogram(img: &DiffImage) -> [u32; HISTOGRAM_BINS] {
 /// Otsu's threshold of a histogram: the `t` maximising the between-class variance of the classes
 /// `< t` and `>= t`. When a range of `t` ties (empty bins between two modes) the middle of the range is
 /// returned. `None` if the histogram holds fewer than two distinct values.
-pub fn otsu(hist: &[u32]) -> Option<u32> {
+pub(crate) fn otsu(hist: &[u32]) -> Option<u32> {
     let total: f64 = hist.iter().map(|&c| c as f64).sum();
     if total == 0.0 {
         return None;
@@ -144,6 +144,7 @@ pub fn otsu(hist: &[u32]) -> Option<u32> {
 
 /// The threshold for `img`: `fixed_value`, or Otsu's threshold raised to at least `floor` (just
 /// `floor` when the image has a single value).
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub fn choose_threshold(img: &DiffImage, cfg: &ThresholdConfig) -> f32 {
     match cfg.method {
         ThresholdMethod::Fixed => cfg.fixed_value,
@@ -155,6 +156,7 @@ pub fn choose_threshold(img: &DiffImage, cfg: &ThresholdConfig) -> f32 {
 }
 
 /// Sets `out` to 1 where `img >= t`, else 0 (`t <= 0` selects everything, NaN nothing).
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub fn apply_threshold(img: &DiffImage, t: f32, out: &mut Mask) -> Result<(), FrameError> {
     check_same_size(img.size(), out.size())?;
     let ti = int_threshold(t);
@@ -254,6 +256,7 @@ mod tests {
 
 /// Reusable buffers of [`apply_hysteresis`].
 #[derive(Debug, Clone, Default)]
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub struct HysteresisScratch {
     comps: RunComponents,
     strong: Vec<bool>,
@@ -284,6 +287,7 @@ fn int_threshold(t: f32) -> u32 {
 ///
 /// Components are found on runs (see [`RunComponents`]): no label map is needed, and the mask is
 /// painted run by run.
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub fn apply_hysteresis(
     img: &DiffImage,
     high: f32,

@@ -87,6 +87,7 @@ impl DissimilarityConfig {
 /// smaller object are stored as structure of arrays (positions relative to its centroid, colours
 /// divided by [`MAX_RGB_DISTANCE`]) so that four of them are mapped at once with SSE2 on x86-64.
 #[derive(Debug, Clone, PartialEq)]
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub struct PairProblem {
     /// Sample x relative to the smaller object's centroid.
     xs: Vec<f32>,

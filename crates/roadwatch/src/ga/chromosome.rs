@@ -17,17 +17,18 @@ use crate::records::Transform;
 use serde::{Deserialize, Serialize};
 
 /// Number of bits in a chromosome (paper: 4 + 4 + 6 + 6).
-pub const CHROMOSOME_BITS: u32 = 20;
+pub(crate) const CHROMOSOME_BITS: u32 = 20;
 /// Number of distinct chromosomes, `2^20`.
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub const CHROMOSOME_COUNT: u32 = 1 << CHROMOSOME_BITS;
 /// Bits of each shift code (paper).
-pub const SHIFT_BITS: u32 = 4;
+pub(crate) const SHIFT_BITS: u32 = 4;
 /// Bits of each scale code (paper).
-pub const SCALE_BITS: u32 = 6;
+pub(crate) const SCALE_BITS: u32 = 6;
 /// Largest shift code, 15.
-pub const SHIFT_CODE_MAX: u32 = (1 << SHIFT_BITS) - 1;
+pub(crate) const SHIFT_CODE_MAX: u32 = (1 << SHIFT_BITS) - 1;
 /// Largest scale code, 63.
-pub const SCALE_CODE_MAX: u32 = (1 << SCALE_BITS) - 1;
+pub(crate) const SCALE_CODE_MAX: u32 = (1 << SCALE_BITS) - 1;
 
 const DX_SHIFT: u32 = 0;
 const DY_SHIFT: u32 = SHIFT_BITS;
@@ -125,6 +126,7 @@ impl Calibration {
 /// A 20-bit chromosome (paper): shift codes `dx`, `dy` (4 bits each) and scale codes `kx`, `ky`
 /// (6 bits each); see the module documentation for the bit layout. Bits above 20 are always 0.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default)]
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub struct Chromosome(u32);
 
 impl Chromosome {

@@ -12,6 +12,7 @@ use rayon::prelude::*;
 /// Scores every chromosome under `cal` and returns the best (lowest dissimilarity; ties go to the
 /// chromosome with the lowest bits, so the result does not depend on the thread count).
 /// `evaluations` is always `2^20`. Runs on the rayon thread pool.
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub fn exhaustive(problem: &PairProblem, cal: &Calibration) -> Solution {
     let scales: Vec<f32> = (0..=SCALE_CODE_MAX).map(|c| cal.scale(c)).collect();
     let shifts: Vec<f32> = (0..=SHIFT_CODE_MAX).map(|c| cal.shift(c)).collect();

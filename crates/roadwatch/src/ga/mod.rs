@@ -30,12 +30,12 @@ mod exhaustive;
 mod operators;
 
 pub use chromosome::{
-    CHROMOSOME_BITS, CHROMOSOME_COUNT, Calibration, Chromosome, DEFAULT_SCALE_OFFSET,
-    DEFAULT_SCALE_STEP, DEFAULT_SHIFT_OFFSET, SCALE_BITS, SCALE_CODE_MAX, SHIFT_BITS,
-    SHIFT_CODE_MAX,
+    CHROMOSOME_COUNT, Calibration, Chromosome, DEFAULT_SCALE_OFFSET, DEFAULT_SCALE_STEP,
+    DEFAULT_SHIFT_OFFSET,
 };
+pub(crate) use chromosome::{SCALE_CODE_MAX, SHIFT_CODE_MAX};
 pub use exhaustive::exhaustive;
-pub use operators::{crossover, mutate, random_cut, roulette};
+pub(crate) use operators::{crossover, mutate, random_cut, roulette};
 
 use crate::config::{ConfigError, check_range};
 use crate::dissimilarity::PairProblem;
@@ -213,6 +213,7 @@ impl GaConfig {
 
 /// The best transform found for one pair.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub struct Solution {
     /// The best chromosome.
     pub chromosome: Chromosome,
@@ -225,6 +226,7 @@ pub struct Solution {
 }
 
 /// Runs the genetic algorithm on one pair with fresh buffers; see [`GaWorkspace::optimise`] to reuse them.
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub fn optimise(problem: &PairProblem, cfg: &GaConfig, rng: &mut ChaCha8Rng) -> Solution {
     GaWorkspace::new().optimise(problem, cfg, rng)
 }
@@ -232,6 +234,7 @@ pub fn optimise(problem: &PairProblem, cfg: &GaConfig, rng: &mut ChaCha8Rng) -> 
 /// Buffers of the genetic algorithm, kept between calls so that steady-state optimisation allocates
 /// nothing: populations, scores, the roulette wheel and the memo of evaluated chromosomes.
 #[derive(Debug, Clone, Default)]
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub struct GaWorkspace {
     population: Vec<Chromosome>,
     next: Vec<Chromosome>,

@@ -8,7 +8,7 @@ use rand::Rng;
 /// `b`, the second child the other way round. Every bit position keeps the parents' pair of bits.
 /// A `cut` of 0 or 20 and above returns the parents unchanged.
 #[inline]
-pub fn crossover(a: Chromosome, b: Chromosome, cut: u32) -> (Chromosome, Chromosome) {
+pub(crate) fn crossover(a: Chromosome, b: Chromosome, cut: u32) -> (Chromosome, Chromosome) {
     if cut == 0 || cut >= CHROMOSOME_BITS {
         return (a, b);
     }
@@ -22,13 +22,13 @@ pub fn crossover(a: Chromosome, b: Chromosome, cut: u32) -> (Chromosome, Chromos
 
 /// A random crossover point, uniform in 1..=19 (so both parents contribute at least one bit).
 #[inline]
-pub fn random_cut<R: Rng + ?Sized>(rng: &mut R) -> u32 {
+pub(crate) fn random_cut<R: Rng + ?Sized>(rng: &mut R) -> u32 {
     rng.random_range(1..CHROMOSOME_BITS)
 }
 
 /// Bit-flip mutation: each of the 20 bits flips independently with probability `p`.
 #[inline]
-pub fn mutate<R: Rng + ?Sized>(c: Chromosome, p: f64, rng: &mut R) -> Chromosome {
+pub(crate) fn mutate<R: Rng + ?Sized>(c: Chromosome, p: f64, rng: &mut R) -> Chromosome {
     let mut flips = 0u32;
     for bit in 0..CHROMOSOME_BITS {
         if rng.random::<f64>() < p {
@@ -42,7 +42,7 @@ pub fn mutate<R: Rng + ?Sized>(c: Chromosome, p: f64, rng: &mut R) -> Chromosome
 /// first `i + 1` fitnesses, non-decreasing, last entry > 0), picks index `i` with probability
 /// `fitness[i] / total`. Returns 0 for an empty or all-zero wheel.
 #[inline]
-pub fn roulette<R: Rng + ?Sized>(cumulative: &[f64], rng: &mut R) -> usize {
+pub(crate) fn roulette<R: Rng + ?Sized>(cumulative: &[f64], rng: &mut R) -> usize {
     let Some(&total) = cumulative.last() else {
         return 0;
     };
