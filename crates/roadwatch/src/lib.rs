@@ -18,6 +18,77 @@
 //! Frames much wider than the paper's are first box-averaged to the processing scale —
 //! [`resample`], [`pipeline::InputConfig`]; outputs stay in input pixels. The per-pixel stages
 //! share their row bands and SIMD dispatch — `par` (internal).
+//!
+//! ## Quick start
+//!
+//! A [`pipeline::Pipeline`] takes frames one by one and returns a [`FrameReport`] per frame (objects,
+//! matches, counted crossings, ended tracks); [`pipeline::Pipeline::totals`] gives the counts per
+//! line, lane and direction. The config ([`pipeline::PipelineConfig`]) is what `roadwatch.toml`
+//! maps onto; every section is one stage's `XxxConfig`, with its `DEFAULT_*` constants and
+//! `validate`. Here a red car drives down a grey road across a counting line:
+//!
+//! ```
+//! use roadwatch::count::{CountingLine, default_directions};
+//! use roadwatch::pipeline::{Pipeline, PipelineConfig};
+//! use roadwatch::{FrameMeta, RgbFrame};
+//!
+//! /// A 64x64 grey road with a 10x10 red car whose top edge is at `y`.
+//! fn road_with_car(y: u32) -> RgbFrame {
+//!     let mut frame = RgbFrame::new(64, 64);
+//!     for py in 0..64 {
+//!         for px in 0..64 {
+//!             let car = (27..37).contains(&px) && (y..y + 10).contains(&py);
+//!             frame.put_pixel(px, py, if car { [200, 30, 30] } else { [100, 100, 100] });
+//!         }
+//!     }
+//!     frame
+//! }
+//!
+//! let mut config = PipelineConfig::default();
+//! config.counting.lines.push(CountingLine {
+//!     name: "main".into(),
+//!     start: [0.0, 32.0],
+//!     end: [64.0, 32.0],
+//!     lanes: vec![],
+//!     directions: default_directions(), // ["down", "up"]
+//! });
+//! let mut pipeline = Pipeline::new(config)?;
+//! // The first frame (an empty road) becomes the background.
+//! pipeline.process(FrameMeta::default(), &RgbFrame::from_raw(64, 64, vec![100; 64 * 64 * 3])?)?;
+//! for i in 1..12u64 {
+//!     let meta = FrameMeta { index: i, pts_seconds: i as f64 / 25.0 };
+//!     let report = pipeline.process(meta, &road_with_car(4 * i as u32))?;
+//!     assert_eq!(report.objects.len(), 1, "frame {i}: the car");
+//! }
+//! let totals = pipeline.totals();
+//! assert_eq!((totals[0].line.as_str(), totals[0].direction.as_str()), ("main", "down"));
+//! assert_eq!(totals[0].count, 1);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! Detection alone (steps 2, 3, 4-segmentation and 6), without tracks: [`detect::Detector`].
+//!
+//! ```
+//! use roadwatch::detect::{DetectionConfig, Detector};
+//! use roadwatch::RgbFrame;
+//!
+//! let mut detector = Detector::new(DetectionConfig::default())?;
+//! let road = RgbFrame::from_raw(64, 64, vec![100; 64 * 64 * 3])?;
+//! assert!(detector.detect(&road)?.objects.is_empty()); // the first frame is the background
+//! let mut frame = road.clone();
+//! for y in 20..30 {
+//!     for x in 20..30 {
+//!         frame.put_pixel(x, y, [200, 30, 30]);
+//!     }
+//! }
+//! let found = detector.detect(&frame)?;
+//! assert_eq!(found.objects.len(), 1);
+//! assert!(found.objects[0].area_px >= 100); // the car, a little grown by the smoothing
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! Scoring: [`eval::cdnet`] (pixel masks against CDnet ground truth), [`eval::mot`] (tracks against
+//! MOTChallenge boxes), [`eval::counts`] (counted crossings against true ones).
 #![deny(missing_docs)]
 
 pub mod background;

@@ -49,6 +49,22 @@ impl LengthMismatch {
 }
 
 /// Pixel counts of a binary classification against ground truth.
+///
+/// ```
+/// use roadwatch::eval::cdnet::{Confusion, GT_MOTION, GT_SHADOW, GT_STATIC, GT_UNKNOWN};
+///
+/// // One frame of four pixels: mask (0/255), ground-truth labels, region of interest.
+/// let mask = [255, 255, 0, 255];
+/// let gt = [GT_MOTION, GT_SHADOW, GT_STATIC, GT_UNKNOWN];
+/// let roi = [255; 4];
+/// let mut confusion = Confusion::default();
+/// confusion.add_frame(&mask, &gt, &roi)?;
+/// assert_eq!((confusion.tp, confusion.fp, confusion.tn, confusion.fn_), (1, 1, 1, 0));
+/// let metrics = confusion.metrics();
+/// assert_eq!((metrics.recall, metrics.precision), (1.0, 0.5));
+/// assert!((metrics.f_measure - 2.0 / 3.0).abs() < 1e-12);
+/// # Ok::<(), roadwatch::eval::cdnet::LengthMismatch>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct Confusion {
     /// True positives: detected and labelled motion.

@@ -211,6 +211,30 @@ type Key = (String, u32, String);
 /// `c` unpaired, every interval containing `c` is taken by earlier counted crossings in both. By
 /// induction the greedy matching is as large as an optimal one. Ties in frame keep input order,
 /// so the result is deterministic.
+///
+/// ```
+/// use roadwatch::Crossing;
+/// use roadwatch::eval::counts::{DEFAULT_TOLERANCE_FRAMES, TruthCrossing, evaluate_counts};
+///
+/// let truth = |frame| TruthCrossing {
+///     line: "main".into(), frame, lane: 0, direction: "down".into(), track: None,
+/// };
+/// let counted = |track_id, frame| Crossing {
+///     track_id, line: "main".into(), lane: 0, direction: "down".into(), frame,
+///     pts_seconds: frame as f64 / 25.0,
+/// };
+/// // Two true vehicles; one counted 2 frames late, one missed, one counted that is not there.
+/// let report = evaluate_counts(
+///     &[truth(100), truth(300)],
+///     &[counted(1, 102), counted(2, 500)],
+///     DEFAULT_TOLERANCE_FRAMES,
+/// );
+/// let o = &report.overall;
+/// assert_eq!((o.true_count, o.counted, o.matched), (2, 2, 1));
+/// assert_eq!((o.false_positives, o.false_negatives), (1, 1));
+/// assert_eq!(o.count_error_percent, 0.0); // the totals agree, the events do not
+/// assert_eq!(o.f1, 0.5);
+/// ```
 pub fn evaluate_counts(
     truth: &[TruthCrossing],
     predicted: &[Crossing],

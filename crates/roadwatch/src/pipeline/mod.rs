@@ -20,6 +20,33 @@
 //! (the centre of the block), displacements, shifts and path lengths are scaled by `f`. Counting
 //! lines and their hysteresis are in input pixels. With `f = 1` (any frame up to 719 pixels wide
 //! under the default) nothing is resampled or mapped.
+//!
+//! **Config**: [`PipelineConfig`] is what a `roadwatch.toml` file maps onto, one section per stage
+//! (`[threshold]`, `[ga]`, `[cast_shadow]`, `[[counting.lines]]`, ...); every key not given keeps
+//! its default, and unknown keys are errors.
+//!
+//! ```
+//! use roadwatch::castshadow::CastDirection;
+//! use roadwatch::pipeline::PipelineConfig;
+//!
+//! let config: PipelineConfig = toml::from_str(
+//!     r#"
+//!     [cast_shadow]
+//!     direction = "down"
+//!
+//!     [[counting.lines]]
+//!     name = "main"
+//!     start = [0.0, 150.0]
+//!     end = [320.0, 150.0]
+//!     "#,
+//! )?;
+//! config.validate()?;
+//! assert_eq!(config.detection.cast_shadow.direction, CastDirection::Down);
+//! assert_eq!(config.counting.lines[0].directions, ["down", "up"]);
+//! assert_eq!(config.ga, Default::default()); // not given: the defaults
+//! assert!(toml::from_str::<PipelineConfig>("[ga]\npopulaton = 10").is_err()); // a typo
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 mod association;
 mod config;
@@ -70,6 +97,33 @@ pub struct PipelineStats {
 }
 
 /// The whole per-frame pipeline with its state.
+///
+/// ```
+/// use roadwatch::pipeline::{Pipeline, PipelineConfig};
+/// use roadwatch::{FrameMeta, RgbFrame};
+///
+/// let mut pipeline = Pipeline::new(PipelineConfig::default())?;
+/// for i in 0..4u32 {
+///     // A grey 48x48 road with a dark 8x8 vehicle moving right by 3 px per frame (absent from
+///     // the first frame, which becomes the background).
+///     let mut frame = RgbFrame::from_raw(48, 48, vec![120; 48 * 48 * 3])?;
+///     if i > 0 {
+///         for y in 20..28 {
+///             for x in 3 * i..3 * i + 8 {
+///                 frame.put_pixel(x, y, [20, 20, 60]);
+///             }
+///         }
+///     }
+///     let meta = FrameMeta { index: i.into(), pts_seconds: f64::from(i) / 25.0 };
+///     let report = pipeline.process(meta, &frame)?;
+///     assert_eq!(report.objects.len(), usize::from(i > 0));
+/// }
+/// assert_eq!(pipeline.stats().frames, 4);
+/// assert!(pipeline.totals().is_empty()); // no counting line configured
+/// let tracks = pipeline.finish(); // ends the tracks still alive
+/// assert_eq!(tracks.len(), 1);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub struct Pipeline {
     config: PipelineConfig,
     detection: DetectionStage,

@@ -149,6 +149,20 @@ fn by_frame<'a>(boxes: impl Iterator<Item = &'a MotBox>) -> BTreeMap<u64, Vec<Mo
 /// rejects) keeps its first box. `iou_threshold` is usually [`DEFAULT_IOU_THRESHOLD`]; a pair
 /// needs IoU `>= iou_threshold` and a non-empty overlap (so a threshold of 0 still never pairs
 /// disjoint boxes).
+///
+/// ```
+/// use roadwatch::eval::mot::{DEFAULT_IOU_THRESHOLD, evaluate, parse_mot};
+///
+/// // MOTChallenge text: frame, id, x, y, w, h[, conf]. One true vehicle over three frames.
+/// let gt = parse_mot("1,7,10,10,20,20\n2,7,14,10,20,20\n3,7,18,10,20,20")?;
+/// // Predicted: the same vehicle, its id switching from 1 to 2 in the last frame.
+/// let pred = parse_mot("1,1,11,10,20,20\n2,1,15,10,20,20\n3,2,19,10,20,20")?;
+/// let m = evaluate(&gt, &pred, DEFAULT_IOU_THRESHOLD);
+/// assert_eq!((m.matches, m.misses, m.false_positives, m.id_switches), (3, 0, 0, 1));
+/// assert!((m.mota - (1.0 - 1.0 / 3.0)).abs() < 1e-12);
+/// assert!(m.idf1 < 1.0);
+/// # Ok::<(), roadwatch::eval::mot::MotParseError>(())
+/// ```
 pub fn evaluate(gt: &[MotBox], pred: &[MotBox], iou_threshold: f64) -> MotMetrics {
     let ignored_gt_boxes = gt.iter().filter(|b| b.conf == 0.0).count() as u64;
     let seq = Sequence::new(
