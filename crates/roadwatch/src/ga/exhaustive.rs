@@ -6,12 +6,13 @@ use super::chromosome::{
     CHROMOSOME_COUNT, Calibration, Chromosome, SCALE_CODE_MAX, SHIFT_CODE_MAX,
 };
 use crate::dissimilarity::PairProblem;
-use crate::report::Transform;
+use crate::records::Transform;
 use rayon::prelude::*;
 
 /// Scores every chromosome under `cal` and returns the best (lowest dissimilarity; ties go to the
 /// chromosome with the lowest bits, so the result does not depend on the thread count).
 /// `evaluations` is always `2^20`. Runs on the rayon thread pool.
+#[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub fn exhaustive(problem: &PairProblem, cal: &Calibration) -> Solution {
     let scales: Vec<f32> = (0..=SCALE_CODE_MAX).map(|c| cal.scale(c)).collect();
     let shifts: Vec<f32> = (0..=SHIFT_CODE_MAX).map(|c| cal.shift(c)).collect();
