@@ -34,7 +34,7 @@ pub const DEFAULT_MASK_GROWTH_PX: u32 = 0;
 /// Default number of frames whose per-value temporal median is the first background
 /// ([`crate::bootstrap`]; roadwatch's addition: 1 is the paper's copy of the first frame). Measured
 /// with the other defaults: SBI HighwayI (traffic from the first frame, every frame scored) F 0.517
-/// with the first frame's copy, 0.737 with a median of 31 frames (no shadow model); CDnet highway
+/// with the first frame's copy, 0.735 with a median of 31 frames (no shadow model); CDnet highway
 /// 0.9514 -> 0.9510 (its first 470 frames are not scored). 31 frames are about 1 s of a 30 fps camera
 /// (an odd count, so the median is one sample); on SBI a median of 30 frames is within 30 grey levels
 /// of the whole clip's median on 99.5% of the pixels, of 60 frames (every 2nd) on 99.8%.
@@ -44,7 +44,8 @@ pub const DEFAULT_BOOTSTRAP_FRAMES: u32 = 31;
 pub const MAX_BOOTSTRAP_FRAMES: u32 = 63;
 /// Default spacing of the bootstrap's frames (every frame; measured on SBI HighwayI with 31 frames
 /// and the soft-shadow model: F 0.873 every frame, 0.866 every 2nd, 0.859 every 3rd: its frames are
-/// scored from the first one, and a wider spacing leaves the early ones with fewer samples).
+/// scored from the first one, and a wider spacing leaves the early ones with fewer samples;
+/// measured with the bootstrap reseeding at 1, 2, 4, ... samples).
 pub const DEFAULT_BOOTSTRAP_STRIDE: u32 = 1;
 
 /// Configuration of the selective running average.

@@ -10,13 +10,21 @@
 //!
 //! [`MedianBootstrap`] keeps up to `samples` frames (one every `stride` frames) as bytes, value
 //! after value (`[value][sample]`, so that one value's samples are contiguous). The detector
-//! replaces its background with the median of the samples so far when their count reaches 1, 2,
-//! 4, 8, ... and the last sample ([`MedianBootstrap::reseeds_at`]), and runs the selective update
-//! as usual between those points: the first frames are processed against a median of few samples,
-//! and from the last sample on against the median of all of them. Memory: `samples` bytes per
+//! starts from the first frame, as the paper does, replaces its background with the median of the
+//! samples so far when their count reaches 7, 15, 31, ... and the last sample
+//! ([`MedianBootstrap::reseeds_at`]), and runs the selective update as usual between those points:
+//! the first frames are processed against the first frame, later ones against a median of more
+//! and more samples, and from the last sample on against the median of all of them. Memory: `samples` bytes per
 //! value while bootstrapping (31 x 230 KB = 7 MB at 320x240), freed at the end.
 
 use crate::frame::{FrameError, RgbFrame, check_same_size};
+
+/// Fewest samples whose median replaces the background before the bootstrap is complete
+/// (roadwatch choice: a vehicle 10 px long moving 4 px a frame covers a pixel in 2 or 3
+/// consecutive frames, so the median of 3 takes it in and leaves a ghost for some frames, that of
+/// 7 does not. Measured on SBI HighwayI, reseeding at 1, 2, 4, 8, 16 and 31 samples: F 0.737; at 3,
+/// 7, 15, 31: 0.738; at 7, 15, 31: 0.735; at 31 only: 0.713).
+pub const MIN_EARLY_SAMPLES: usize = 7;
 
 /// Tracks the samples of the bootstrap and computes their per-value median.
 #[derive(Debug, Clone)]
@@ -57,10 +65,10 @@ impl MedianBootstrap {
         self.count == self.capacity
     }
 
-    /// Whether the background is replaced by the median once `count` samples are kept: at 1, 2,
-    /// 4, 8, ... and at the last sample.
+    /// Whether the background is replaced by the median once `count` samples are kept: at 7, 15,
+    /// 31, ... (odd counts of at least [`MIN_EARLY_SAMPLES`]) and at the last sample.
     pub fn reseeds_at(&self, count: usize) -> bool {
-        count > 0 && (count.is_power_of_two() || count == self.capacity)
+        count == self.capacity || (count >= MIN_EARLY_SAMPLES && (count + 1).is_power_of_two())
     }
 
     /// Keeps `frame` as the next sample; does nothing once full.
@@ -168,10 +176,13 @@ mod tests {
     }
 
     #[test]
-    fn reseeds_at_powers_of_two_and_the_last_sample() {
-        let b = MedianBootstrap::new(12, (1, 1));
-        let at: Vec<usize> = (0..=12).filter(|&c| b.reseeds_at(c)).collect();
-        assert_eq!(at, vec![1, 2, 4, 8, 12]);
+    fn reseeds_at_odd_counts_from_seven_and_the_last_sample() {
+        let b = MedianBootstrap::new(40, (1, 1));
+        let at: Vec<usize> = (0..=40).filter(|&c| b.reseeds_at(c)).collect();
+        assert_eq!(at, vec![7, 15, 31, 40]);
+        let small = MedianBootstrap::new(5, (1, 1));
+        let at: Vec<usize> = (0..=5).filter(|&c| small.reseeds_at(c)).collect();
+        assert_eq!(at, vec![5]);
     }
 
     #[test]

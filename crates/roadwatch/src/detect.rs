@@ -4,8 +4,8 @@
 //! background update with the final mask (and the removed shadows, kept at the rate on objects).
 //!
 //! The background starts as the temporal median of the first frames ([`crate::bootstrap`]): the
-//! first frame is its own background, and the median of the frames seen replaces the model at 2,
-//! 4, 8, ... frames and at the last one of `background.bootstrap_frames`.
+//! first frame is its own background, and the median of the frames seen replaces the model at 7,
+//! 15, 31, ... frames and at the last one of `background.bootstrap_frames`.
 
 use crate::background::{Background, BackgroundConfig};
 use crate::bootstrap::MedianBootstrap;
@@ -419,7 +419,7 @@ mod tests {
 
     /// A vehicle parked in the first frame drives off in the second: with the paper's copy of the
     /// first frame its place stays a ghost object at the slow rate; with the median bootstrap the
-    /// ghost is gone once the median is taken over more road than vehicle (4 samples) and never returns.
+    /// ghost is gone once the median is taken (5 samples, 4 of them road) and never returns.
     #[test]
     fn the_median_bootstrap_removes_the_ghost_of_a_vehicle_in_the_first_frame() {
         let road = grey(40, 30, 100);
@@ -441,10 +441,10 @@ mod tests {
         let paper = ghosts(1);
         assert!(paper.iter().all(|&n| n == 1), "{paper:?}");
         let median = ghosts(5);
-        // Frame 2 is detected against the first frame, frames 3 and 4 against the median of two
-        // samples (half vehicle); the median of 4 samples (frame 4 on) is road.
-        assert_eq!(median[..3], [1, 1, 1], "{median:?}");
-        assert!(median[3..].iter().all(|&n| n == 0), "{median:?}");
+        // Frames 2 to 5 are detected against the first frame; the median of all 5 samples (the
+        // bootstrap's last, taken with frame 5) is road.
+        assert_eq!(median[..4], [1, 1, 1, 1], "{median:?}");
+        assert!(median[4..].iter().all(|&n| n == 0), "{median:?}");
     }
 
     #[test]

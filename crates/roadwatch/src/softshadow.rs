@@ -29,7 +29,7 @@ use crate::frame::{FrameError, Mask, RgbFrame, check_same_size};
 use serde::{Deserialize, Serialize};
 
 /// Default for [`SoftShadowConfig::enabled`]: off (roadwatch choice, measured with the median
-/// bootstrap and the other defaults). On, SBI HighwayI's long soft shadows go (F 0.737 -> 0.873)
+/// bootstrap and the other defaults). On, SBI HighwayI's long soft shadows go (F 0.735 -> 0.871)
 /// and CDnet highway keeps F 0.9504 (0.9510 off), but the counts of the real webcam clip
 /// `webcam_tunnelligure.mp4` get worse (9 true; counted 10 off, 12 on): the flat grey side of a
 /// truck is, pixel by pixel, what a shadow on grey asphalt is, so trucks fall apart into pieces that
@@ -48,7 +48,9 @@ pub const DEFAULT_MAX_BRIGHTNESS_RATIO: f32 = 0.95;
 /// deviation: 0.06 and 0.035: 0.860 / 0.9507; **0.06 and 0.04: 0.873 / 0.9504**; 0.06 and 0.045:
 /// 0.881 / 0.9501; 0.08 and 0.04: 0.887 / 0.9501; 0.1 and 0.04: 0.888 / 0.9499. Looser bounds take
 /// more of SBI's long shadows and more of highway's grey vehicles; the default keeps the margin on
-/// both. Both sequences were used to choose it, so both are tuning data.
+/// both. Both sequences were used to choose it, so both are tuning data. (Measured with the
+/// bootstrap reseeding at 1, 2, 4, ... samples; with today's 7, 15, 31 the default gives 0.871 /
+/// 0.9504.)
 pub const DEFAULT_MAX_CHROMA_DISTANCE: f32 = 0.06;
 /// Default bound of the 3x3 standard deviation of the brightness ratio (with
 /// [`DEFAULT_MAX_CHROMA_DISTANCE`]'s measurements; 0.03 took SBI to 0.84).
