@@ -37,21 +37,21 @@ pub struct MedianBootstrap {
     size: (u32, u32),
     /// `[value][sample]`: `capacity` bytes per value.
     samples: Vec<u8>,
-    /// One value's samples, for selection.
-    scratch: Vec<u8>,
 }
 
+/// Most samples a bootstrap keeps (the config's limit is lower).
+pub const MAX_SAMPLES: usize = 255;
+
 impl MedianBootstrap {
-    /// Room for `capacity` samples (at least 1) of frames of `size`.
+    /// Room for `capacity` samples (1..=[`MAX_SAMPLES`], clamped) of frames of `size`.
     pub fn new(capacity: u32, size: (u32, u32)) -> Self {
-        let capacity = capacity.max(1) as usize;
+        let capacity = (capacity as usize).clamp(1, MAX_SAMPLES);
         let values = size.0 as usize * size.1 as usize * 3;
         Self {
             capacity,
             count: 0,
             size,
             samples: vec![0; values * capacity],
-            scratch: Vec::with_capacity(capacity),
         }
     }
 
@@ -93,7 +93,7 @@ impl MedianBootstrap {
     /// layout): the middle sample for an odd count, the mean of the two middle ones for an even
     /// count. `out` must hold one value per sample value; nothing is written before the first
     /// sample.
-    pub fn median_into(&mut self, out: &mut [f32]) -> Result<(), FrameError> {
+    pub fn median_into(&self, out: &mut [f32]) -> Result<(), FrameError> {
         let n = self.count;
         if out.len() * self.capacity != self.samples.len() {
             return Err(FrameError::BadLength {
@@ -107,10 +107,12 @@ impl MedianBootstrap {
             return Ok(());
         }
         let mid = n / 2;
+        // One value's samples, on the stack (`capacity` is at most `MAX_SAMPLES`).
+        let mut column = [0u8; MAX_SAMPLES];
         for (o, slot) in out.iter_mut().zip(self.samples.chunks_exact(self.capacity)) {
-            self.scratch.clear();
-            self.scratch.extend_from_slice(&slot[..n]);
-            let (lower, &mut upper, _) = self.scratch.select_nth_unstable(mid);
+            let column = &mut column[..n];
+            column.copy_from_slice(&slot[..n]);
+            let (lower, &mut upper, _) = column.select_nth_unstable(mid);
             *o = if n % 2 == 1 {
                 f32::from(upper)
             } else {

@@ -6,6 +6,11 @@
 //! processing scale `s=auto(factor)`, and the 1080p file also at `s=1`; with "overlap" decoding runs
 //! on its own thread too); decoding alone at 1080p; GA evaluations per second; peak memory. Prints a
 //! table.
+//!
+//! The detection and pipeline rows are the steady state of a running camera: the first frames,
+//! through the background bootstrap (31 frames by default), are a warm-up; the `its bootstrap` rows
+//! give the detection rate over them (the median is computed at 7, 15 and 31 frames: a one-time
+//! cost when a camera starts). The e2e rows include it.
 
 use super::run::Decoder;
 use crate::args::BenchArgs;
@@ -44,16 +49,30 @@ fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> Result<T> {
     Ok(pool.install(f))
 }
 
-fn detection_fps(frames: &[RgbFrame], total: u32) -> Result<f64> {
+/// Frames the background bootstrap takes with the default config (its median is computed at a
+/// few of them: a one-time cost when a camera starts, measured on its own row).
+fn bootstrap_frames() -> usize {
+    let bg = PipelineConfig::default().detection.background;
+    (bg.bootstrap_frames * bg.bootstrap_stride) as usize
+}
+
+/// Detection frames per second in the steady state, and during the background bootstrap.
+fn detection_fps(frames: &[RgbFrame], total: u32) -> Result<(f64, f64)> {
     let mut det = Detector::new(PipelineConfig::default().detection)?;
-    // Warm-up: background from the first frame, buffers sized.
-    det.detect(&frames[0])?;
+    let next = |i: usize| &frames[1 + i % (frames.len() - 1)];
+    // Warm-up: background from the first frame and the bootstrap's median, buffers sized.
     let t0 = Instant::now();
-    for i in 0..total as usize {
-        let f = &frames[1 + i % (frames.len() - 1)];
-        std::hint::black_box(det.detect(f)?.objects.len());
+    det.detect(&frames[0])?;
+    let warm = bootstrap_frames();
+    for i in 0..warm {
+        std::hint::black_box(det.detect(next(i))?.objects.len());
     }
-    Ok(total as f64 / t0.elapsed().as_secs_f64())
+    let bootstrap = (warm + 1) as f64 / t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    for i in warm..warm + total as usize {
+        std::hint::black_box(det.detect(next(i))?.objects.len());
+    }
+    Ok((total as f64 / t0.elapsed().as_secs_f64(), bootstrap))
 }
 
 /// The whole pipeline at the default config (processing scale `auto`) over `total` frames; returns
@@ -61,11 +80,18 @@ fn detection_fps(frames: &[RgbFrame], total: u32) -> Result<f64> {
 fn pipeline_fps(frames: &[RgbFrame], total: u32, overlap: bool) -> Result<(f64, f64, u32)> {
     let mut p = Pipeline::new(PipelineConfig::default())?;
     p.process(FrameMeta::default(), &frames[0])?;
-    let t0 = Instant::now();
-    // Frames are taken in order, forwards then backwards, so motion stays continuous.
+    // Frames are taken in order, forwards then backwards, so motion stays continuous; the first
+    // ones, through the background bootstrap, are a warm-up.
     let n = frames.len();
+    let warm = bootstrap_frames();
     let mut pending = None;
-    for i in 0..total as usize {
+    let mut t0 = Instant::now();
+    let mut evals_before = 0;
+    for i in 0..warm + total as usize {
+        if i == warm {
+            t0 = Instant::now();
+            evals_before = p.stats().ga_evaluations;
+        }
         let k = i % (2 * n - 2);
         let k = if k < n { k } else { 2 * n - 2 - k };
         let meta = FrameMeta {
@@ -86,7 +112,7 @@ fn pipeline_fps(frames: &[RgbFrame], total: u32, overlap: bool) -> Result<(f64, 
     let secs = t0.elapsed().as_secs_f64();
     Ok((
         total as f64 / secs,
-        p.stats().ga_evaluations as f64 / secs,
+        (p.stats().ga_evaluations - evals_before) as f64 / secs,
         p.scale(),
     ))
 }
@@ -221,8 +247,14 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
             args.frames * 4
         };
         for threads in [1, 2] {
-            let fps = in_pool(threads, || detection_fps(&frames, total))??;
+            let (fps, bootstrap) = in_pool(threads, || detection_fps(&frames, total))??;
             row(&format!("detection {w}x{h}"), threads, fps, None)?;
+            row(
+                &format!("  its bootstrap {w}x{h}"),
+                threads,
+                bootstrap,
+                None,
+            )?;
         }
         for (threads, overlap) in [(1, false), (2, false), (2, true)] {
             let (fps, evals, factor) = in_pool(threads, || pipeline_fps(&frames, total, overlap))??;
@@ -245,7 +277,7 @@ pub fn command(args: &BenchArgs) -> Result<Exit> {
             )?);
         }
         for threads in [1, 2] {
-            let fps = in_pool(threads, || detection_fps(&frames, args.frames * 4))??;
+            let (fps, _) = in_pool(threads, || detection_fps(&frames, args.frames * 4))??;
             row("detection highway", threads, fps, None)?;
         }
         for (threads, overlap) in [(1, false), (2, false), (2, true)] {
