@@ -56,8 +56,8 @@ pub struct RunArgs {
     /// Write the final foreground mask of every frame as PNG into OUT/masks (for `eval cdnet --masks`).
     #[arg(long)]
     pub masks: bool,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
+    /// Worker threads, 1..=256 (default: all cores).
+    #[arg(long, value_parser = parse_threads)]
     pub threads: Option<usize>,
     /// No progress bar.
     #[arg(long, short)]
@@ -137,8 +137,8 @@ pub struct EvalCdnetArgs {
     /// Config file for the pipeline.
     #[arg(long, short)]
     pub config: Option<PathBuf>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
+    /// Worker threads, 1..=256 (default: all cores).
+    #[arg(long, value_parser = parse_threads)]
     pub threads: Option<usize>,
     /// Output as JSON.
     #[arg(long)]
@@ -198,4 +198,23 @@ pub struct BenchArgs {
     /// print the resident memory every tenth of the way (memory must stay flat).
     #[arg(long)]
     pub soak: Option<u64>,
+}
+
+/// Most worker threads `--threads` accepts: far more than any machine roadwatch runs on has cores,
+/// few enough that a typo (`--threads 10000`) cannot stall the machine.
+pub const MAX_THREADS: usize = 256;
+
+/// Parses `--threads`: an integer in 1..=[`MAX_THREADS`].
+fn parse_threads(s: &str) -> Result<usize, String> {
+    let n: usize = s
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number of threads"))?;
+    if (1..=MAX_THREADS).contains(&n) {
+        Ok(n)
+    } else {
+        Err(format!(
+            "{n} threads is outside 1..={MAX_THREADS} (this machine has {} cores)",
+            std::thread::available_parallelism().map_or(1, |c| c.get())
+        ))
+    }
 }

@@ -454,3 +454,26 @@ fn a_closed_stdout_ends_quietly() {
         assert_eq!(o.status.code(), Some(0), "{args:?}: {err}");
     }
 }
+
+/// `--threads` is bounded (issue 13): a typo such as 10000 used to start 10,000 threads and stall
+/// the machine; 0 and 10000 are refused before anything runs, exit 2, naming the option.
+#[test]
+fn threads_outside_their_bound_are_refused_naming_the_option() {
+    for n in ["0", "10000", "many"] {
+        for cmd in [
+            &["run", "missing-input"][..],
+            &["eval", "cdnet", "missing-seq"][..],
+        ] {
+            let o = roadwatch()
+                .args(cmd)
+                .args(["--threads", n])
+                .output()
+                .expect("roadwatch runs");
+            let err = stderr(&o);
+            assert_eq!(o.status.code(), Some(2), "{cmd:?} --threads {n}: {err}");
+            assert!(err.contains("--threads"), "{err}");
+        }
+    }
+    let o = run(&["run", "--threads", "10000", "x"]);
+    assert!(stderr(&o).contains("1..=256"), "{}", stderr(&o));
+}

@@ -31,10 +31,7 @@ fn read(path: &Path) -> Result<String> {
 
 fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
     if let Some(n) = args.threads {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n.max(1))
-            .build_global()
-            .ok();
+        crate::commands::start_threads(n)?;
     }
     let config = config_file::load(args.config.as_deref())?;
     let mut total = Confusion::default();

@@ -28,3 +28,13 @@ pub fn dispatch(cli: Cli) -> Result<Exit> {
         }
     }
 }
+
+/// Starts the global pool of `n` worker threads (`--threads`); an error naming the count where the
+/// system cannot create them.
+pub fn start_threads(n: usize) -> anyhow::Result<()> {
+    use anyhow::Context;
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build_global()
+        .with_context(|| format!("cannot start {n} worker threads (--threads)"))
+}

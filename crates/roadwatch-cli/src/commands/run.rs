@@ -38,10 +38,7 @@ pub struct RunOptions {
 /// `roadwatch run` entry point.
 pub fn command(args: &RunArgs) -> Result<Exit> {
     if let Some(n) = args.threads {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n.max(1))
-            .build_global()
-            .ok();
+        crate::commands::start_threads(n)?;
     }
     let config = config_file::load(args.config.as_deref())?;
     let opts = RunOptions {
