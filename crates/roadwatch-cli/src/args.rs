@@ -151,8 +151,8 @@ pub struct EvalMotArgs {
     pub gt: PathBuf,
     /// Predictions, MOTChallenge format (e.g. OUT/tracks_mot.txt).
     pub pred: PathBuf,
-    /// IoU needed for a match.
-    #[arg(long, default_value_t = 0.5)]
+    /// IoU needed for a match, in (0, 1].
+    #[arg(long, default_value_t = 0.5, value_parser = parse_iou)]
     pub iou: f64,
     #[arg(long)]
     pub json: bool,
@@ -181,8 +181,8 @@ pub struct ReportArgs {
     /// Output folder (default: beside the database, report/).
     #[arg(long, short)]
     pub out: Option<PathBuf>,
-    /// Interval of the counts over time, seconds.
-    #[arg(long, default_value_t = 60.0)]
+    /// Interval of the counts over time, seconds (above 0).
+    #[arg(long, default_value_t = 60.0, value_parser = parse_interval)]
     pub interval: f64,
 }
 
@@ -216,5 +216,25 @@ fn parse_threads(s: &str) -> Result<usize, String> {
             "{n} threads is outside 1..={MAX_THREADS} (this machine has {} cores)",
             std::thread::available_parallelism().map_or(1, |c| c.get())
         ))
+    }
+}
+
+/// Parses `--iou`: a number in (0, 1] (NaN and 0 would match everything or nothing silently).
+fn parse_iou(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if v > 0.0 && v <= 1.0 {
+        Ok(v)
+    } else {
+        Err(format!("{s} is outside (0, 1]"))
+    }
+}
+
+/// Parses `--interval`: a finite number of seconds above 0.
+fn parse_interval(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{s} s is not a positive interval"))
     }
 }

@@ -477,3 +477,20 @@ fn threads_outside_their_bound_are_refused_naming_the_option() {
     let o = run(&["run", "--threads", "10000", "x"]);
     assert!(stderr(&o).contains("1..=256"), "{}", stderr(&o));
 }
+
+/// Options whose values would be scored or drawn silently wrong are refused (issue 13, point 8
+/// and 9): `eval mot --iou nan` / `0` / `1.5` and `report --interval 0` / `-5` / `inf` exit 2
+/// naming the option, before any file is read.
+#[test]
+fn nonsensical_iou_and_interval_are_refused_naming_the_option() {
+    for v in ["nan", "0", "1.5", "x"] {
+        let o = run(&["eval", "mot", "gt.txt", "pred.txt", "--iou", v]);
+        assert_eq!(o.status.code(), Some(2), "--iou {v}: {}", stderr(&o));
+        assert!(stderr(&o).contains("--iou"), "{}", stderr(&o));
+    }
+    for v in ["0", "-5", "inf", "nan"] {
+        let o = run(&["report", "missing.db", &format!("--interval={v}")]);
+        assert_eq!(o.status.code(), Some(2), "--interval {v}: {}", stderr(&o));
+        assert!(stderr(&o).contains("--interval"), "{}", stderr(&o));
+    }
+}

@@ -75,11 +75,26 @@ impl Default for ThresholdConfig {
 }
 
 impl ThresholdConfig {
-    /// Checks both values are within 0..=442.
+    /// Checks the values are within 0..=442 and, with a fixed threshold, that the hysteresis low
+    /// threshold is below it (0 switches the hysteresis off; a low threshold at or above the high
+    /// one would silently do nothing).
     pub fn validate(&self) -> Result<(), ConfigError> {
         check_range("threshold.fixed_value", self.fixed_value, 0.0, 442.0)?;
         check_range("threshold.floor", self.floor, 0.0, 442.0)?;
-        check_range("threshold.hysteresis_low", self.hysteresis_low, 0.0, 442.0)
+        check_range("threshold.hysteresis_low", self.hysteresis_low, 0.0, 442.0)?;
+        if self.method == ThresholdMethod::Fixed
+            && self.hysteresis_low > 0.0
+            && self.hysteresis_low >= self.fixed_value
+        {
+            return Err(ConfigError::invalid(
+                "threshold.hysteresis_low",
+                format!(
+                    "{} is not below threshold.fixed_value = {} (set 0 to switch the hysteresis off)",
+                    self.hysteresis_low, self.fixed_value
+                ),
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -323,6 +338,39 @@ pub fn apply_hysteresis(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod config_tests {
+    use super::*;
+
+    #[test]
+    fn a_low_threshold_not_below_the_fixed_one_is_refused_naming_the_key() {
+        let bad = ThresholdConfig {
+            hysteresis_low: 50.0,
+            ..ThresholdConfig::default()
+        };
+        let e = bad.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("threshold.hysteresis_low") && e.contains("fixed_value"),
+            "{e}"
+        );
+        let off = ThresholdConfig {
+            hysteresis_low: 0.0,
+            ..ThresholdConfig::default()
+        };
+        assert!(off.validate().is_ok());
+        let otsu = ThresholdConfig {
+            method: ThresholdMethod::Otsu,
+            hysteresis_low: 50.0,
+            ..ThresholdConfig::default()
+        };
+        assert!(
+            otsu.validate().is_ok(),
+            "Otsu chooses its own threshold per frame"
+        );
+        assert!(ThresholdConfig::default().validate().is_ok());
+    }
 }
 
 #[cfg(test)]
