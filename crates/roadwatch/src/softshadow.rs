@@ -126,18 +126,18 @@ fn brightness_bg(p: &[f32]) -> f32 {
     p[0] + p[1] + p[2] + 1.0
 }
 
-/// Whether pixel `i` (of the raster) passes the ratio and chromaticity tests; its ratio.
+/// Whether one pixel (frame `f`, background `b`) passes the ratio and chromaticity tests.
 #[inline]
-fn ratio_and_colour(f: &[u8], b: &[f32], cfg: &SoftShadowConfig) -> (f32, bool) {
+fn is_shaded_road(f: &[u8], b: &[f32], cfg: &SoftShadowConfig) -> bool {
     let (lf, lb) = (brightness(f), brightness_bg(b));
     let r = lf / lb;
     if r < cfg.min_brightness_ratio || r > cfg.max_brightness_ratio {
-        return (r, false);
+        return false;
     }
     let chroma: f32 = (0..3)
         .map(|c| (f32::from(f[c]) / lf - b[c] / lb).abs())
         .sum();
-    (r, chroma <= cfg.max_chroma_distance)
+    chroma <= cfg.max_chroma_distance
 }
 
 /// Removes the soft-shadow pixels from `mask` and marks them in `removed` (cleared first), both
@@ -173,8 +173,7 @@ pub fn remove_soft_shadows(
             if m[i] == 0 {
                 continue;
             }
-            let (_, colour) = ratio_and_colour(&f[3 * i..3 * i + 3], &b[3 * i..3 * i + 3], cfg);
-            if !colour {
+            if !is_shaded_road(&f[3 * i..3 * i + 3], &b[3 * i..3 * i + 3], cfg) {
                 continue;
             }
             let (x0, x1) = (x.saturating_sub(1), (x + 1).min(w - 1));
