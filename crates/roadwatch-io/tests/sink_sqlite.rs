@@ -479,20 +479,31 @@ fn calls_out_of_order_are_usage_errors() {
 fn a_failed_frame_leaves_no_rows_and_the_batch_goes_on() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("dup.db");
-    let mut store = SqliteWriter::create(&db).unwrap();
+    let config = SqliteConfig {
+        batch_frames: 3,
+        ..SqliteConfig::default()
+    };
+    let mut store = SqliteWriter::create_with_config(&db, config).unwrap();
     store.begin(&run_info("dup")).unwrap();
     let reports = reports();
     store.frame(&FrameView::of(&reports[0])).unwrap();
-    // Frame 250 again, with other objects and a crossing: the frames row conflicts.
+    // Frame 250 again, with other objects and a crossing: the frames row conflicts. The error
+    // comes with the batch, written at its third frame; the batch's other frames are stored.
     let mut dup = reports[1].clone();
     dup.meta = reports[0].meta;
-    let err = store.frame(&FrameView::of(&dup)).unwrap_err();
+    store.frame(&FrameView::of(&dup)).unwrap();
+    let err = store.frame(&FrameView::of(&reports[2])).unwrap_err();
     assert!(matches!(err, SinkError::Sqlite { .. }), "{err:?}");
-    store.frame(&FrameView::of(&reports[2])).unwrap();
+    assert!(err.to_string().contains("UNIQUE"), "{err}");
     store.finish(&run_end(RunStatus::Incomplete)).unwrap();
     let store = SqliteReader::open(&db).unwrap();
     let run_id = store.runs().unwrap()[0].id;
     assert_eq!(store.frame_count(run_id).unwrap(), 2);
+    assert_eq!(
+        store.runs().unwrap()[0].frames,
+        2,
+        "runs.frames counts stored frames"
+    );
     // Objects and crossings of frames 250 and 1500 only.
     assert_eq!(store.track_points(run_id).unwrap().len(), 2 + 1);
     assert_eq!(

@@ -17,7 +17,7 @@ pub mod schema;
 pub mod writer;
 
 pub use reader::{IntervalCount, ReadError, RunRow, SqliteReader, TotalCount, TrackPoint};
-pub use schema::{SCHEMA_SQL, SCHEMA_VERSION};
+pub use schema::{APPLICATION_ID, SCHEMA_SQL, SCHEMA_VERSION};
 pub use writer::{
     DEFAULT_BATCH_FRAMES, DEFAULT_BUSY_TIMEOUT_MS, MAX_BATCH_FRAMES, SqliteConfig, SqliteWriter,
 };

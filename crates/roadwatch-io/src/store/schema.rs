@@ -1,4 +1,18 @@
-//! The store's schema: version [`SCHEMA_VERSION`], kept in `PRAGMA user_version`.
+//! The store's schema: version [`SCHEMA_VERSION`], kept in `PRAGMA user_version`, in a file
+//! marked as roadwatch's by `PRAGMA application_id` = [`APPLICATION_ID`].
+//!
+//! # Which files are written
+//!
+//! The writer checks a file before it writes anything to it ([`super::identify`] decides, from
+//! the header and a read-only look at the schema):
+//!
+//! - a missing or empty file, or an SQLite file with no tables, id 0 and version 0: initialised;
+//! - our [`APPLICATION_ID`] and version [`SCHEMA_VERSION`]: used as is; an older version would
+//!   be migrated (none exists yet); a newer version is refused;
+//! - application id 0, version 1 and exactly our tables and columns (a store written by a
+//!   roadwatch from before the id existed): adopted, i.e. the id is set and the file used;
+//! - anything else (another id, other tables, not SQLite at all): refused, with a message naming
+//!   the file and the reason, and left byte-identical (no `-wal` / `-shm` created).
 //!
 //! The full text is [`SCHEMA_SQL`]. Frame indexes are 0-based; `pts` are presentation times in
 //! seconds; positions and sizes are in pixels of the input frame.
@@ -60,11 +74,17 @@
 
 use super::writer::sql_err;
 use crate::sink::SinkError;
-use rusqlite::Connection;
+use rusqlite::{Connection, OpenFlags};
+use std::io::Read;
 use std::path::Path;
+use std::time::{Duration, Instant};
 
 /// Version of [`SCHEMA_SQL`], stored in `PRAGMA user_version`.
 pub const SCHEMA_VERSION: i32 = 1;
+
+/// `PRAGMA application_id` of a roadwatch store: the ASCII bytes `RDWT` (0x52445754), a fixed
+/// roadwatch choice, stored big-endian at offset 68 of the file header.
+pub const APPLICATION_ID: i32 = 0x5244_5754;
 
 /// The whole schema: tables, indexes and views (see the [module docs](self)).
 pub const SCHEMA_SQL: &str = "
@@ -180,37 +200,265 @@ CREATE VIEW IF NOT EXISTS counts_total AS
     GROUP BY run_id, line, lane, direction;
 ";
 
-/// Creates the schema in an empty file, or checks the version of an existing store, in one
-/// immediate transaction (for writing).
-pub(crate) fn ensure_schema(conn: &Connection, path: &Path) -> Result<(), SinkError> {
-    conn.execute_batch("BEGIN IMMEDIATE")
-        .map_err(sql_err(path))?;
-    let result = (|| {
-        let version: i32 = conn
-            .query_row("PRAGMA user_version", [], |r| r.get(0))
-            .map_err(sql_err(path))?;
-        match version {
-            0 => {
-                conn.execute_batch(SCHEMA_SQL).map_err(sql_err(path))?;
-                conn.execute_batch(&format!("PRAGMA user_version = {SCHEMA_VERSION}"))
-                    .map_err(sql_err(path))?;
-                Ok(())
-            }
-            SCHEMA_VERSION => Ok(()),
-            other => Err(SinkError::Schema {
-                path: path.to_path_buf(),
-                message: format!(
-                    "store has schema version {other}, this program writes version {SCHEMA_VERSION}"
-                ),
-            }),
+/// What a file at a store path is (see the [module docs](self)).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) enum FileKind {
+    /// No file, an empty file, or an SQLite file without tables: to be initialised.
+    Empty,
+    /// Our id and version `0` < version <= [`SCHEMA_VERSION`].
+    Ours(i32),
+    /// Application id 0, version 1 and exactly our tables: written before the id existed.
+    Legacy,
+    /// Not ours: the reason it is refused.
+    Foreign(String),
+}
+
+/// The tables, indexes and views of [`SCHEMA_SQL`] with each table's columns, in a fixed order.
+fn objects(conn: &Connection) -> rusqlite::Result<Vec<(String, String, Vec<String>)>> {
+    let mut stmt = conn.prepare(
+        "SELECT type, name FROM sqlite_master WHERE name NOT LIKE 'sqlite_%' ORDER BY type, name",
+    )?;
+    let names: Vec<(String, String)> = stmt
+        .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?
+        .collect::<Result<_, _>>()?;
+    let mut columns = conn.prepare("SELECT name FROM pragma_table_info(?1) ORDER BY cid")?;
+    names
+        .into_iter()
+        .map(|(kind, name)| {
+            let cols = if kind == "table" {
+                columns
+                    .query_map([&name], |r| r.get(0))?
+                    .collect::<Result<_, _>>()?
+            } else {
+                Vec::new()
+            };
+            Ok((kind, name, cols))
+        })
+        .collect()
+}
+
+/// Classifies the database open on `conn` (read-only queries only).
+pub(crate) fn classify(conn: &Connection) -> rusqlite::Result<FileKind> {
+    let id: i32 = conn.query_row("PRAGMA application_id", [], |r| r.get(0))?;
+    let version: i32 = conn.query_row("PRAGMA user_version", [], |r| r.get(0))?;
+    if id == APPLICATION_ID {
+        return Ok(match version {
+            v if v > SCHEMA_VERSION => FileKind::Foreign(format!(
+                "store has schema version {v}, this program writes version {SCHEMA_VERSION}; \
+                 use a newer roadwatch or another --db"
+            )),
+            v if v >= 1 => FileKind::Ours(v),
+            v => FileKind::Foreign(format!(
+                "roadwatch application_id but schema version {v}: not a valid store"
+            )),
+        });
+    }
+    if id != 0 {
+        return Ok(FileKind::Foreign(format!(
+            "not a roadwatch store (application_id is {:#010x}, roadwatch's is {APPLICATION_ID:#010x}); \
+             refusing to write to it",
+            id as u32
+        )));
+    }
+    let found = objects(conn)?;
+    if found.is_empty() && version == 0 {
+        return Ok(FileKind::Empty);
+    }
+    let reference = Connection::open_in_memory()?;
+    reference.execute_batch(SCHEMA_SQL)?;
+    if version == 1 && found == objects(&reference)? {
+        return Ok(FileKind::Legacy);
+    }
+    let tables: Vec<&str> = found
+        .iter()
+        .filter(|(kind, ..)| kind == "table")
+        .map(|(_, name, _)| name.as_str())
+        .collect();
+    Ok(FileKind::Foreign(format!(
+        "not a roadwatch store (no roadwatch application_id, user_version {version}, tables: {}); \
+         refusing to write to it",
+        if tables.is_empty() {
+            "none".to_string()
+        } else {
+            tables.join(", ")
         }
-    })();
-    match result {
-        Ok(()) => conn.execute_batch("COMMIT").map_err(sql_err(path)),
-        Err(e) => {
-            // The original error matters more than a failed rollback.
-            let _ = conn.execute_batch("ROLLBACK");
-            Err(e)
+    )))
+}
+
+/// Looks at the file at `path` without changing it: its header, then (for an SQLite file) its
+/// schema through a read-only connection that creates no `-wal` / `-shm` file.
+pub(crate) fn identify(path: &Path, busy_timeout: Duration) -> Result<FileKind, SinkError> {
+    let mut header = Vec::with_capacity(100);
+    match std::fs::File::open(path) {
+        Ok(f) => f
+            .take(100)
+            .read_to_end(&mut header)
+            .map_err(|source| SinkError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(FileKind::Empty),
+        Err(source) => {
+            return Err(SinkError::Io {
+                path: path.to_path_buf(),
+                source,
+            });
+        }
+    };
+    if header.is_empty() {
+        return Ok(FileKind::Empty);
+    }
+    if header.len() < 100 || !header.starts_with(b"SQLite format 3\0") {
+        return Ok(FileKind::Foreign(
+            "not an SQLite database (so not a roadwatch store); refusing to write to it".into(),
+        ));
+    }
+    let id = i32::from_be_bytes([header[68], header[69], header[70], header[71]]);
+    if id != 0 && id != APPLICATION_ID {
+        return Ok(FileKind::Foreign(format!(
+            "not a roadwatch store (application_id is {:#010x}, roadwatch's is {APPLICATION_ID:#010x}); \
+             refusing to write to it",
+            id as u32
+        )));
+    }
+    // A WAL file with no `-wal` beside it is read as immutable (the main file is then the whole
+    // database), so that no `-shm` is created; otherwise an ordinary read-only connection.
+    let wal_mode = header[18] == 2;
+    let mut wal = path.as_os_str().to_owned();
+    wal.push("-wal");
+    let immutable = wal_mode && !Path::new(&wal).exists();
+    let conn = if immutable {
+        let uri = format!(
+            "file:{}?immutable=1",
+            path.to_string_lossy()
+                .replace('%', "%25")
+                .replace('?', "%3f")
+                .replace('#', "%23")
+        );
+        Connection::open_with_flags(
+            uri,
+            OpenFlags::SQLITE_OPEN_READ_ONLY
+                | OpenFlags::SQLITE_OPEN_URI
+                | OpenFlags::SQLITE_OPEN_NO_MUTEX,
+        )
+    } else {
+        Connection::open_with_flags(
+            path,
+            OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
+        )
+    }
+    .map_err(sql_err(path))?;
+    conn.busy_timeout(busy_timeout).map_err(sql_err(path))?;
+    retry_busy(busy_timeout, || classify(&conn)).map_err(sql_err(path))
+}
+
+/// Whether SQLite said the database is busy or locked.
+pub(crate) fn is_busy(e: &rusqlite::Error) -> bool {
+    matches!(
+        e.sqlite_error_code(),
+        Some(rusqlite::ErrorCode::DatabaseBusy | rusqlite::ErrorCode::DatabaseLocked)
+    )
+}
+
+/// Runs `op` until it does not fail with `SQLITE_BUSY` / `SQLITE_LOCKED` or `timeout` has
+/// passed: for the cases SQLite's busy handler does not cover (a journal-mode change, a
+/// read-to-write upgrade, two processes creating the schema at once).
+pub(crate) fn retry_busy<T>(
+    timeout: Duration,
+    mut op: impl FnMut() -> rusqlite::Result<T>,
+) -> rusqlite::Result<T> {
+    let deadline = Instant::now() + timeout;
+    let mut pause = Duration::from_millis(2);
+    loop {
+        match op() {
+            Err(e) if is_busy(&e) && Instant::now() < deadline => {
+                std::thread::sleep(pause);
+                pause = (pause * 2).min(Duration::from_millis(50));
+            }
+            other => return other,
         }
     }
+}
+
+/// Ends the open transaction: `COMMIT` if `result` is `Ok`, else `ROLLBACK` (whose own error is
+/// dropped: the first error is the one to report). A failed `COMMIT` is rolled back too.
+pub(crate) fn end_tx<T>(conn: &Connection, result: rusqlite::Result<T>) -> rusqlite::Result<T> {
+    let result = result.and_then(|v| conn.execute_batch("COMMIT").map(|()| v));
+    if result.is_err() && !conn.is_autocommit() {
+        let _ = conn.execute_batch("ROLLBACK");
+    }
+    result
+}
+
+/// Refusal of the file at `path` as `kind` describes, if it is [`FileKind::Foreign`].
+fn refuse(path: &Path, kind: &FileKind) -> Result<(), SinkError> {
+    match kind {
+        FileKind::Foreign(message) => Err(SinkError::Schema {
+            path: path.to_path_buf(),
+            message: message.clone(),
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// Checks the file at `path` (nothing written if it is refused), then opens it for writing:
+/// creates the schema in an empty file, adopts a legacy store, and switches to WAL mode.
+pub(crate) fn open_for_writing(
+    path: &Path,
+    busy_timeout: Duration,
+) -> Result<Connection, SinkError> {
+    refuse(path, &identify(path, busy_timeout)?)?;
+    let conn = Connection::open(path).map_err(sql_err(path))?;
+    conn.busy_timeout(busy_timeout).map_err(sql_err(path))?;
+    ensure_schema(&conn, path, busy_timeout)?;
+    let mode: String = retry_busy(busy_timeout, || {
+        conn.query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0))
+    })
+    .map_err(sql_err(path))?;
+    if !mode.eq_ignore_ascii_case("wal") {
+        return Err(SinkError::Schema {
+            path: path.to_path_buf(),
+            message: format!("cannot switch to WAL mode (journal_mode is {mode})"),
+        });
+    }
+    Ok(conn)
+}
+
+/// Creates the schema in an empty database, adopts a legacy store or checks the version, in one
+/// immediate transaction (the check is repeated there: another process may have created the
+/// schema since [`identify`]).
+pub(crate) fn ensure_schema(
+    conn: &Connection,
+    path: &Path,
+    busy_timeout: Duration,
+) -> Result<(), SinkError> {
+    let kind = retry_busy(busy_timeout, || {
+        conn.execute_batch("BEGIN IMMEDIATE")?;
+        let result = classify(conn).and_then(|kind| {
+            match kind {
+                FileKind::Empty => {
+                    conn.execute_batch(SCHEMA_SQL)?;
+                    conn.execute_batch(&format!(
+                        "PRAGMA application_id = {APPLICATION_ID}; \
+                         PRAGMA user_version = {SCHEMA_VERSION};"
+                    ))?;
+                }
+                FileKind::Legacy => {
+                    conn.execute_batch(&format!("PRAGMA application_id = {APPLICATION_ID}"))?;
+                }
+                // Version 1 is the first with an id: no older version to migrate yet.
+                FileKind::Ours(_) | FileKind::Foreign(_) => {}
+            }
+            Ok(kind)
+        });
+        match result {
+            Ok(FileKind::Foreign(m)) => {
+                let _ = conn.execute_batch("ROLLBACK");
+                Ok(FileKind::Foreign(m))
+            }
+            other => end_tx(conn, other),
+        }
+    })
+    .map_err(sql_err(path))?;
+    refuse(path, &kind)
 }

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 fn mem_store() -> SqliteReader {
     let conn = Connection::open_in_memory().unwrap();
-    ensure_schema(&conn, Path::new(":memory:")).unwrap();
+    ensure_schema(&conn, Path::new(":memory:"), std::time::Duration::ZERO).unwrap();
     SqliteReader::from_connection(conn, PathBuf::from(":memory:"))
 }
 

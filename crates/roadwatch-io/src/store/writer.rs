@@ -1,11 +1,14 @@
 //! The store's writer: [`SqliteWriter`], the [`Sink`] that appends runs to a store file.
 //!
-//! Frames are grouped into transactions of [`SqliteConfig::batch_frames`] frames; the `runs` row
-//! is committed at [`Sink::begin`] with status `incomplete`, and [`Sink::finish`] sets the final
-//! status (see the [store docs](super)).
+//! Frames are kept in memory and written in one short `BEGIN IMMEDIATE` transaction per
+//! [`SqliteConfig::batch_frames`] frames, so that several runs can write one file at once: a
+//! writer holds the write lock for the milliseconds of a batch's inserts, not for the seconds of
+//! its frames' processing, and waits up to [`SqliteConfig::busy_timeout_ms`] for another's. The
+//! `runs` row is committed at [`Sink::begin`] with status `incomplete`, and [`Sink::finish`] sets
+//! the final status (see the [store docs](super)).
 
-use super::schema::ensure_schema;
-use crate::sink::{FrameView, RunEnd, RunInfo, Sink, SinkError};
+use super::schema::{end_tx, open_for_writing, retry_busy};
+use crate::sink::{FrameView, RunEnd, RunInfo, RunStatus, Sink, SinkError};
 use roadwatch::config::{ConfigError, check_range};
 use roadwatch::records::{FrameReport, TrackSummary};
 use rusqlite::{Connection, params};
@@ -24,8 +27,9 @@ pub const DEFAULT_BATCH_FRAMES: u32 = 100;
 pub const MAX_BATCH_FRAMES: u32 = 1_000_000;
 
 /// Default time to wait for a lock held by another connection, in milliseconds (roadwatch
-/// choice: long enough for a reader's short query, short enough to report a stuck lock).
-pub const DEFAULT_BUSY_TIMEOUT_MS: u32 = 5_000;
+/// choice: other writers hold the lock for one batch's inserts, milliseconds each, so 30 s covers
+/// many runs writing one file at once, and still reports a lock that is stuck).
+pub const DEFAULT_BUSY_TIMEOUT_MS: u32 = 30_000;
 
 /// Settings of the [`SqliteWriter`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -58,18 +62,30 @@ impl SqliteConfig {
         check_range("sqlite.busy_timeout_ms", self.busy_timeout_ms, 0, 3_600_000)?;
         Ok(())
     }
+
+    /// [`SqliteConfig::busy_timeout_ms`] as a duration.
+    pub fn busy_timeout(&self) -> Duration {
+        Duration::from_millis(u64::from(self.busy_timeout_ms))
+    }
+}
+
+/// A frame waiting for its batch to be written.
+#[derive(Debug)]
+enum Pending {
+    Frame(FrameReport),
+    Skipped(u64, String),
 }
 
 /// State of the run being written.
 #[derive(Debug)]
 struct OpenRun {
     id: i64,
+    /// Frames stored (committed).
     frames: u64,
+    /// Skipped frames recorded (committed).
     skipped: u64,
-    /// Frames handled since the last commit.
-    pending: u32,
-    /// Whether a batch transaction is open.
-    in_tx: bool,
+    /// Frames of the next batch.
+    pending: Vec<Pending>,
 }
 
 /// The SQLite store's writer: writes runs as a [`Sink`]. Read them back with
@@ -109,22 +125,10 @@ impl SqliteWriter {
             path: path.clone(),
             source,
         })?;
-        let conn = Connection::open(&path).map_err(sql_err(&path))?;
-        conn.busy_timeout(Duration::from_millis(u64::from(config.busy_timeout_ms)))
-            .map_err(sql_err(&path))?;
-        let mode: String = conn
-            .query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0))
-            .map_err(sql_err(&path))?;
-        if !mode.eq_ignore_ascii_case("wal") {
-            return Err(SinkError::Schema {
-                path,
-                message: format!("cannot switch to WAL mode (journal_mode is {mode})"),
-            });
-        }
+        let conn = open_for_writing(&path, config.busy_timeout())?;
         conn.execute_batch("PRAGMA synchronous = NORMAL; PRAGMA foreign_keys = ON;")
             .map_err(sql_err(&path))?;
         conn.set_prepared_statement_cache_capacity(32);
-        ensure_schema(&conn, &path)?;
         Ok(SqliteWriter {
             conn,
             path,
@@ -171,52 +175,87 @@ impl SqliteWriter {
         }
     }
 
-    /// Opens the batch transaction if none is open.
-    fn ensure_tx(&mut self) -> Result<(), SinkError> {
-        let in_tx = self.open_run()?.in_tx;
-        if !in_tx {
-            self.conn
-                .execute_batch("BEGIN")
-                .map_err(sql_err(&self.path))?;
-            self.open_run()?.in_tx = true;
-        }
-        Ok(())
-    }
-
-    /// Counts one handled frame and commits when the batch is full.
-    fn end_item(&mut self) -> Result<(), SinkError> {
-        let batch = self.config.batch_frames;
+    /// Queues one frame and writes the batch when it is full.
+    fn push(&mut self, item: Pending) -> Result<(), SinkError> {
+        let batch = self.config.batch_frames as usize;
         let run = self.open_run()?;
-        run.pending += 1;
-        if run.pending >= batch {
+        run.pending.push(item);
+        if run.pending.len() >= batch {
             self.commit_batch()?;
         }
         Ok(())
     }
 
-    /// Updates the run's frame counters and commits the open batch, if any.
+    /// Writes the queued frames and the run's counters in one immediate transaction. A frame whose
+    /// rows fail (e.g. a frame index given twice) is left out whole and its error returned; the
+    /// others are committed. If the transaction itself fails (disk full), none of its frames are
+    /// stored or counted, and that first error is returned (the transaction is rolled back).
     fn commit_batch(&mut self) -> Result<(), SinkError> {
         let Some(run) = self.run.as_mut() else {
             return Ok(());
         };
-        if !run.in_tx {
+        if run.pending.is_empty() {
             return Ok(());
         }
-        self.conn
-            .prepare_cached("UPDATE runs SET frames = ?2, skipped_frames = ?3 WHERE id = ?1")
-            .and_then(|mut s| s.execute(params![run.id, run.frames, run.skipped]))
-            .map_err(sql_err(&self.path))?;
-        self.conn
-            .execute_batch("COMMIT")
-            .map_err(sql_err(&self.path))?;
-        run.in_tx = false;
-        run.pending = 0;
-        Ok(())
+        let pending = std::mem::take(&mut run.pending);
+        let conn = &self.conn;
+        let mut first_frame_error = None;
+        let result = retry_busy(self.config.busy_timeout(), || {
+            conn.execute_batch("BEGIN IMMEDIATE")
+        })
+        .and_then(|()| {
+            let (mut frames, mut skipped) = (run.frames, run.skipped);
+            let written = pending.iter().try_for_each(|item| {
+                conn.execute_batch("SAVEPOINT frame")?;
+                let one = match item {
+                    Pending::Frame(report) => insert_frame(conn, run.id, report),
+                    Pending::Skipped(index, reason) => conn
+                        .prepare_cached(
+                            "INSERT INTO skipped_frames (run_id, frame_index, reason)
+                             VALUES (?1, ?2, ?3)",
+                        )
+                        .and_then(|mut s| s.execute(params![run.id, index, reason]))
+                        .map(|_| ()),
+                };
+                match one {
+                    Ok(()) => {
+                        match item {
+                            Pending::Frame(_) => frames += 1,
+                            Pending::Skipped(..) => skipped += 1,
+                        }
+                        conn.execute_batch("RELEASE frame")
+                    }
+                    Err(e) if is_row_error(&e) => {
+                        first_frame_error.get_or_insert(e);
+                        conn.execute_batch("ROLLBACK TO frame; RELEASE frame")
+                    }
+                    Err(e) => Err(e),
+                }
+            });
+            let result = written.and_then(|()| {
+                conn.prepare_cached(
+                    "UPDATE runs SET frames = ?2, skipped_frames = ?3 WHERE id = ?1",
+                )?
+                .execute(params![run.id, frames, skipped])
+                .map(|_| (frames, skipped))
+            });
+            end_tx(conn, result)
+        });
+        let (frames, skipped) = result.map_err(sql_err(&self.path))?;
+        run.frames = frames;
+        run.skipped = skipped;
+        first_frame_error.map_or(Ok(()), |e| Err(sql_err(&self.path)(e)))
     }
 }
 
-fn insert_run(conn: &Connection, run: &RunInfo) -> rusqlite::Result<i64> {
-    conn.execute_batch("BEGIN IMMEDIATE")?;
+/// Whether the error is about a frame's own rows (a constraint), not about the database: such a
+/// frame is left out and the rest of its batch written.
+fn is_row_error(e: &rusqlite::Error) -> bool {
+    e.sqlite_error_code() == Some(rusqlite::ErrorCode::ConstraintViolation)
+}
+
+fn insert_run(conn: &Connection, run: &RunInfo, timeout: Duration) -> rusqlite::Result<i64> {
+    retry_busy(timeout, || conn.execute_batch("BEGIN IMMEDIATE"))?;
     let result = (|| {
         conn.prepare_cached(
             "INSERT INTO runs (input, config_json, version, started_at, status, width, height, fps)
@@ -254,16 +293,7 @@ fn insert_run(conn: &Connection, run: &RunInfo) -> rusqlite::Result<i64> {
         }
         Ok(id)
     })();
-    match result {
-        Ok(id) => {
-            conn.execute_batch("COMMIT")?;
-            Ok(id)
-        }
-        Err(e) => {
-            let _ = conn.execute_batch("ROLLBACK");
-            Err(e)
-        }
-    }
+    end_tx(conn, result)
 }
 
 fn insert_frame(conn: &Connection, run_id: i64, report: &FrameReport) -> rusqlite::Result<()> {
@@ -390,87 +420,89 @@ impl Sink for SqliteWriter {
         if let Some(open) = &self.run {
             return Err(self.usage(format!("run {} is still open: call finish first", open.id)));
         }
-        let id = insert_run(&self.conn, run).map_err(sql_err(&self.path))?;
+        let id =
+            insert_run(&self.conn, run, self.config.busy_timeout()).map_err(sql_err(&self.path))?;
         self.run = Some(OpenRun {
             id,
             frames: 0,
             skipped: 0,
-            pending: 0,
-            in_tx: false,
+            pending: Vec::new(),
         });
         Ok(())
     }
 
-    /// Stores the frame's row, objects, matches, crossings and ended tracks. A frame is stored
-    /// whole or not at all: if an insert fails (e.g. a frame index given twice), its rows are
-    /// rolled back, the error returned, and the batch goes on.
+    /// Queues the frame's row, objects, matches, crossings and ended tracks for its batch. A
+    /// frame is stored whole or not at all: if its rows fail (e.g. a frame index given twice),
+    /// they are left out, the error is returned by the call that writes the batch, and the rest of
+    /// the batch is stored.
     fn frame(&mut self, view: &FrameView<'_>) -> Result<(), SinkError> {
-        let report = view.report;
-        self.ensure_tx()?;
-        let id = self.open_run()?.id;
-        let conn = &self.conn;
-        conn.execute_batch("SAVEPOINT frame")
-            .map_err(sql_err(&self.path))?;
-        if let Err(e) = insert_frame(conn, id, report) {
-            // The insert error is the one to report; a failed rollback leaves the savepoint's
-            // rows to the batch.
-            let _ = conn.execute_batch("ROLLBACK TO frame; RELEASE frame");
-            return Err(sql_err(&self.path)(e));
-        }
-        conn.execute_batch("RELEASE frame")
-            .map_err(sql_err(&self.path))?;
-        self.open_run()?.frames += 1;
-        self.end_item()
+        self.push(Pending::Frame(view.report.clone()))
     }
 
     fn skipped_frame(&mut self, index: u64, reason: &str) -> Result<(), SinkError> {
-        self.ensure_tx()?;
-        let id = self.open_run()?.id;
-        self.conn
-            .prepare_cached(
-                "INSERT INTO skipped_frames (run_id, frame_index, reason) VALUES (?1, ?2, ?3)",
-            )
-            .and_then(|mut s| s.execute(params![id, index, reason]))
-            .map_err(sql_err(&self.path))?;
-        self.open_run()?.skipped += 1;
-        self.end_item()
+        self.push(Pending::Skipped(index, reason.to_string()))
     }
 
-    /// Stores the tracks still open, sets the final status, counters, end time and error, and
-    /// commits. The counters stored are the ones in `end`.
+    /// Writes the last batch, the tracks still open and the final status, end time and error.
+    /// The counters stored are the frames actually stored and recorded as skipped (not the ones
+    /// in `end`, which count frames delivered). If the store fails here, the run is still marked
+    /// `incomplete` with that error when the database lets it, and the first error is returned.
     fn finish(&mut self, end: &RunEnd) -> Result<(), SinkError> {
-        self.ensure_tx()?;
-        let id = self.open_run()?.id;
-        let result = insert_tracks(&self.conn, id, &end.remaining_tracks, true).and_then(|()| {
-            self.conn
-                .prepare_cached(
-                    "UPDATE runs SET ended_at = ?2, status = ?3, frames = ?4, skipped_frames = ?5,
-                                     error = ?6
-                     WHERE id = ?1",
-                )?
-                .execute(params![
-                    id,
-                    end.ended_at,
-                    end.status.as_str(),
-                    end.frames,
-                    end.skipped_frames,
-                    end.error
-                ])?;
-            self.conn.execute_batch("COMMIT")
+        self.open_run()?;
+        let batch = self.commit_batch();
+        let Some(run) = self.run.take() else {
+            return Ok(());
+        };
+        let conn = &self.conn;
+        let timeout = self.config.busy_timeout();
+        let update = |status: &str, error: Option<&str>| -> rusqlite::Result<()> {
+            conn.prepare_cached(
+                "UPDATE runs SET ended_at = ?2, status = ?3, frames = ?4, skipped_frames = ?5,
+                                 error = ?6
+                 WHERE id = ?1",
+            )?
+            .execute(params![
+                run.id,
+                end.ended_at,
+                status,
+                run.frames,
+                run.skipped,
+                error
+            ])
+            .map(|_| ())
+        };
+        // A failed batch ends the run as incomplete, with the store's error unless the caller
+        // already gave the run's error.
+        let batch_error = batch.as_ref().err().map(|e| e.to_string());
+        let (status, error) = match &batch_error {
+            Some(e) => (
+                RunStatus::Incomplete,
+                Some(end.error.clone().unwrap_or_else(|| e.clone())),
+            ),
+            None => (end.status, end.error.clone()),
+        };
+        let last = retry_busy(timeout, || conn.execute_batch("BEGIN IMMEDIATE")).and_then(|()| {
+            let result = insert_tracks(conn, run.id, &end.remaining_tracks, true)
+                .and_then(|()| update(status.as_str(), error.as_deref()));
+            end_tx(conn, result)
         });
-        match result {
-            Ok(()) => {
-                self.run = None;
-                Ok(())
-            }
-            Err(e) => Err(sql_err(&self.path)(e)),
+        if let Err(e) = last {
+            // Not even the final rows fit: record at least how the run ended.
+            let e = sql_err(&self.path)(e);
+            let message = error.unwrap_or_else(|| e.to_string());
+            let _ = retry_busy(timeout, || conn.execute_batch("BEGIN IMMEDIATE")).and_then(|()| {
+                end_tx(conn, update(RunStatus::Incomplete.as_str(), Some(&message)))
+            });
+            batch?;
+            return Err(e);
         }
+        batch
     }
 }
 
 impl Drop for SqliteWriter {
-    /// A store dropped in the middle of a run commits its partial batch, so the frames written so
-    /// far are kept; the run stays `incomplete`.
+    /// A store dropped in the middle of a run writes its queued batch, so the frames given so far
+    /// are kept; the run stays `incomplete`.
     fn drop(&mut self) {
         // Errors cannot be reported from drop; the run is `incomplete` either way.
         let _ = self.commit_batch();
@@ -481,10 +513,11 @@ impl Drop for SqliteWriter {
 mod tests {
     use super::*;
     use crate::sink::FrameView;
+    use crate::store::schema::ensure_schema;
 
     fn mem_store() -> SqliteWriter {
         let conn = Connection::open_in_memory().unwrap();
-        ensure_schema(&conn, Path::new(":memory:")).unwrap();
+        ensure_schema(&conn, Path::new(":memory:"), Duration::ZERO).unwrap();
         SqliteWriter {
             conn,
             path: PathBuf::from(":memory:"),
