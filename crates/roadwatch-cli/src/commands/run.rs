@@ -143,8 +143,10 @@ fn build_pipeline(
     Ok(pipeline)
 }
 
-/// Every output of the run, in the order they receive each call: the SQLite store, the
-/// CSV/JSON exports, the mask PNGs, the annotated video, the final background PNG.
+/// Every output of the run, in the order they receive each call: the CSV/JSON exports, the mask
+/// PNGs, the annotated video, the final background PNG, the SQLite store. The exports come first
+/// because they lock the output folder (a second run on it is refused before it writes
+/// anything); the store comes last so that it finishes last, recording any failure of the others.
 fn build_sinks(opts: &RunOptions, db_path: &Path) -> Result<MultiSink> {
     // Checked first: a build without rendering refuses `--render` before creating any file.
     let render = opts
@@ -152,8 +154,8 @@ fn build_sinks(opts: &RunOptions, db_path: &Path) -> Result<MultiSink> {
         .map(|kind| render_sink(kind, opts))
         .transpose()?;
     let mut sinks = MultiSink::new();
-    sinks.push(Box::new(SqliteWriter::create(db_path).exit(Exit::Output)?));
     sinks.push(Box::new(CsvJsonSink::create(&opts.out).exit(Exit::Output)?));
+    let store = SqliteWriter::create(db_path).exit(Exit::Output)?;
     if opts.masks {
         let masks = MaskPngSink::create(opts.out.join("masks")).exit(Exit::Output)?;
         sinks.push(Box::new(masks));
@@ -164,6 +166,7 @@ fn build_sinks(opts: &RunOptions, db_path: &Path) -> Result<MultiSink> {
     sinks.push(Box::new(BackgroundPngSink::new(
         opts.out.join("background.png"),
     )));
+    sinks.push(Box::new(store));
     Ok(sinks)
 }
 
@@ -223,6 +226,11 @@ struct RunLoop {
     processing: Duration,
     /// Frames handed to the pipeline successfully (when overlapped, one more than reported).
     processed: u64,
+    /// Index the next frame should have: one past the last frame read or skipped.
+    next_index: u64,
+    /// Frames recorded as skipped because the source passed over them; one the source reports
+    /// as corrupt later (out of order) is not recorded twice.
+    gap_filled: std::collections::BTreeSet<u64>,
 }
 
 impl RunLoop {
@@ -232,7 +240,36 @@ impl RunLoop {
             failure: None,
             processing: Duration::ZERO,
             processed: 0,
+            next_index: 0,
+            gap_filled: std::collections::BTreeSet::new(),
         }
+    }
+
+    /// Records frame `index` as skipped in the summary and the sinks.
+    fn skip(&mut self, sinks: &mut MultiSink, index: u64, reason: &str) -> Result<()> {
+        self.summary.skipped += 1;
+        self.next_index = self.next_index.max(index + 1);
+        sinks
+            .skipped_frame(index, reason)
+            .map_err(|e| anyhow::Error::new(Tagged::output(e)))
+    }
+
+    /// Records the frames between the last one seen and `index` (the next one read) as skipped.
+    fn skip_gap(&mut self, sinks: &mut MultiSink, index: u64) -> Result<()> {
+        for missing in self.next_index..index {
+            self.skip(
+                sinks,
+                missing,
+                "not decoded: lost in a corrupt part of the stream",
+            )?;
+            self.gap_filled.insert(missing);
+        }
+        // Out-of-order reports come within a few frames (the decoder's reordering window).
+        if self.gap_filled.len() > 4096 {
+            self.gap_filled = self.gap_filled.split_off(&index.saturating_sub(256));
+        }
+        self.next_index = self.next_index.max(index + 1);
+        Ok(())
     }
 
     /// Reads, processes and delivers frames until the end of the stream, `--max-frames`, Ctrl-C
@@ -260,18 +297,29 @@ impl RunLoop {
                 break;
             }
             let frame = match frames.next() {
-                Ok(Some(f)) => f,
+                Ok(Some(f)) => {
+                    // Frames the source passed over without a word (lost in a corrupt stretch)
+                    // are recorded as skipped: every index is either stored or skipped.
+                    if let Err(e) = self.skip_gap(sinks, f.meta.index) {
+                        self.failure = Some(e);
+                        break;
+                    }
+                    f
+                }
                 Ok(None) => break,
                 Err(e) if e.is_recoverable() => {
                     bar.suspend(|| eprintln!("roadwatch: warning: {e}; frame skipped"));
-                    self.summary.skipped += 1;
                     let index = match &e {
                         DecodeError::CorruptFrame { index, .. } => *index,
-                        _ => self.processed + self.summary.skipped,
+                        _ => self.next_index,
                     };
-                    sinks
-                        .skipped_frame(index, &e.to_string())
-                        .exit(Exit::Output)?;
+                    if self.gap_filled.remove(&index) {
+                        continue;
+                    }
+                    if let Err(e) = self.skip(sinks, index, &e.to_string()) {
+                        self.failure = Some(e);
+                        break;
+                    }
                     continue;
                 }
                 Err(e) => {
@@ -401,8 +449,12 @@ impl RunLoop {
             remaining_tracks: remaining,
             error: self.failure.as_ref().map(|e| format!("{e:#}")),
         };
-        sinks.finish(&end).exit(Exit::Output)?;
+        let finished = sinks.finish(&end);
         if let Some(err) = self.failure {
+            // The run's first failure is the one reported; a later one at finish is a warning.
+            if let Err(e) = &finished {
+                eprintln!("roadwatch: warning: {}", with_source(e));
+            }
             // The failure is what matters; a closed stdout must not hide it.
             let _ = print_summary(&self.summary);
             let exit = if is_output_error(&err) {
@@ -412,6 +464,7 @@ impl RunLoop {
             };
             return Err(err).exit(exit);
         }
+        finished.exit(Exit::Output)?;
         Ok(self.summary)
     }
 }

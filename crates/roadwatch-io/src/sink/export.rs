@@ -12,9 +12,16 @@
 //! | `summary.json` | at finish | an [`ExportSummary`] |
 //!
 //! The per-frame files are buffered and flushed every [`ExportConfig::flush_frames`] frames and at
-//! finish, so a run cut short keeps its rows up to the last flush. Text fields are quoted as CSV
-//! requires (RFC 4180) when they hold a comma, quote or line break. One run per folder: a new
-//! `begin` truncates the files.
+//! finish, so a run cut short keeps its rows up to the last flush. The files written at finish
+//! are written whole to a temporary file in the folder (`.NAME.tmp`) and renamed over `NAME`, so
+//! a reader never sees half of one. Text fields are quoted as CSV requires (RFC 4180) when they
+//! hold a comma, quote or line break.
+//!
+//! One run per folder: a new `begin` truncates the files, and a sink holds an exclusive lock on
+//! the folder's [`LOCK_FILE`] (an OS file lock, released when the sink is dropped or the process
+//! ends, even by `SIGKILL`) from [`CsvJsonSink::create`] on. A second sink on the same folder,
+//! in this or another process, is refused at once with [`SinkError::InUse`] naming the run that
+//! holds it (its pid, input and start time, which the lock file holds as text).
 
 use super::{FrameView, RunEnd, RunInfo, RunStatus, Sink, SinkError, interval_bucket};
 use roadwatch::config::{ConfigError, check_range};
@@ -42,6 +49,8 @@ pub const CROSSINGS_JSON: &str = "crossings.json";
 pub const COUNTS_CSV: &str = "counts.csv";
 /// Run summary as JSON.
 pub const SUMMARY_JSON: &str = "summary.json";
+/// The output folder's lock file (see the [module docs](self)).
+pub const LOCK_FILE: &str = ".roadwatch.lock";
 
 /// Default length of a `counts.csv` interval, seconds (roadwatch choice: traffic counts are
 /// customarily reported per minute, matching the store's `counts_per_minute` view).
@@ -152,6 +161,8 @@ struct OpenFiles {
 /// Writes CSV/JSON/MOT files into a folder (see the [module docs](self)).
 pub struct CsvJsonSink {
     dir: PathBuf,
+    /// The folder's lock file, locked for as long as the sink lives.
+    lock: File,
     config: ExportConfig,
     files: Option<OpenFiles>,
     run: Option<RunInfo>,
@@ -205,8 +216,10 @@ impl CsvJsonSink {
             source,
         })?;
         std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
+        let lock = lock_folder(&dir)?;
         Ok(CsvJsonSink {
             dir,
+            lock,
             config,
             files: None,
             run: None,
@@ -265,14 +278,10 @@ impl CsvJsonSink {
 
     fn write_json<T: Serialize + ?Sized>(&self, name: &str, value: &T) -> Result<(), SinkError> {
         let path = self.dir.join(name);
-        let file = File::create(&path).map_err(io_err(&path))?;
-        let mut w = BufWriter::new(file);
-        serde_json::to_writer_pretty(&mut w, value).map_err(|source| SinkError::Json {
-            path: path.clone(),
-            source,
-        })?;
-        writeln!(w).map_err(io_err(&path))?;
-        w.flush().map_err(io_err(&path))
+        write_atomic(&path, |w| {
+            serde_json::to_writer_pretty(&mut *w, value).map_err(std::io::Error::other)?;
+            writeln!(w)
+        })
     }
 
     fn write_counts(&self) -> Result<(), SinkError> {
@@ -284,18 +293,19 @@ impl CsvJsonSink {
                 .entry((bucket, &c.line, c.lane, &c.direction))
                 .or_default() += 1;
         }
-        let mut w = self.open_file(COUNTS_CSV, "interval_start_s,line,lane,direction,count")?;
-        for ((bucket, line, lane, direction), count) in counts {
-            writeln!(
-                w,
-                "{},{},{lane},{},{count}",
-                bucket as f64 * self.config.interval_s,
-                csv_field(line),
-                csv_field(direction)
-            )
-            .map_err(io_err(&path))?;
-        }
-        w.flush().map_err(io_err(&path))
+        write_atomic(&path, |w| {
+            writeln!(w, "interval_start_s,line,lane,direction,count")?;
+            for ((bucket, line, lane, direction), count) in counts {
+                writeln!(
+                    w,
+                    "{},{},{lane},{},{count}",
+                    bucket as f64 * self.config.interval_s,
+                    csv_field(line),
+                    csv_field(direction)
+                )?;
+            }
+            Ok(())
+        })
     }
 
     fn line_counts(&self, run: &RunInfo) -> Vec<LineCount> {
@@ -332,6 +342,13 @@ impl Sink for CsvJsonSink {
         if self.run.is_some() {
             return Err(self.usage("a run is still open: call finish first"));
         }
+        let holder = format!(
+            "pid {}, run of {} started at {}\n",
+            std::process::id(),
+            run.input,
+            run.started_at
+        );
+        describe_holder(&self.lock, &holder).map_err(io_err(&self.dir.join(LOCK_FILE)))?;
         let files = OpenFiles {
             tracks_csv: self.open_file(TRACKS_CSV, "frame,pts,track_id,x,y,w,h,cx,cy,area")?,
             mot: self.open_file(TRACKS_MOT, "")?,
@@ -456,6 +473,72 @@ impl Sink for CsvJsonSink {
         self.run = None;
         Ok(())
     }
+}
+
+/// Takes the exclusive lock on `dir`'s [`LOCK_FILE`], or says which run holds it.
+fn lock_folder(dir: &Path) -> Result<File, SinkError> {
+    let path = dir.join(LOCK_FILE);
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&path)
+        .map_err(io_err(&path))?;
+    match fs4::FileExt::try_lock(&file) {
+        Ok(()) => {
+            describe_holder(&file, &format!("pid {}\n", std::process::id()))
+                .map_err(io_err(&path))?;
+            Ok(file)
+        }
+        Err(fs4::TryLockError::WouldBlock) => {
+            let holder = std::fs::read_to_string(&path).unwrap_or_default();
+            let holder = holder.trim();
+            Err(SinkError::InUse {
+                path: dir.to_path_buf(),
+                holder: if holder.is_empty() {
+                    "unknown".into()
+                } else {
+                    holder.to_string()
+                },
+            })
+        }
+        Err(fs4::TryLockError::Error(source)) => Err(SinkError::Io { path, source }),
+    }
+}
+
+/// Replaces the lock file's text (who holds it).
+fn describe_holder(mut file: &File, text: &str) -> std::io::Result<()> {
+    use std::io::Seek;
+    file.set_len(0)?;
+    file.seek(std::io::SeekFrom::Start(0))?;
+    file.write_all(text.as_bytes())?;
+    file.flush()
+}
+
+/// Writes `path` whole: into `.NAME.tmp` beside it, flushed, then renamed over it. On failure
+/// the temporary file is removed and `path` is left as it was.
+fn write_atomic(
+    path: &Path,
+    body: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+) -> Result<(), SinkError> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    let result = File::create(&tmp)
+        .and_then(|file| {
+            let mut w = BufWriter::new(file);
+            body(&mut w)?;
+            w.into_inner().map_err(|e| e.into_error())?.sync_data()
+        })
+        .map_err(io_err(&tmp))
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(io_err(path)));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
 }
 
 #[cfg(test)]

@@ -159,6 +159,17 @@ pub enum SinkError {
         /// What was wrong with the call.
         message: String,
     },
+    /// The output folder is locked by another run (see [`export`]).
+    #[error(
+        "output folder {} is in use by another roadwatch run ({holder}); wait for it to end or use another --out",
+        path.display()
+    )]
+    InUse {
+        /// The folder.
+        path: PathBuf,
+        /// Who holds the lock, as its lock file says.
+        holder: String,
+    },
     /// The sink's configuration is invalid.
     #[error("{}: {source}", path.display())]
     Config {
@@ -298,9 +309,35 @@ impl Sink for MultiSink {
     fn skipped_frame(&mut self, index: u64, reason: &str) -> Result<(), SinkError> {
         self.each(|s| s.skipped_frame(index, reason))
     }
+    /// Ends the run in every sink, in order. A sink that fails to finish makes the run
+    /// incomplete for the sinks after it: they receive `status: incomplete` and, unless the run
+    /// already had one, that failure as `error` (so a store placed last records it).
     fn finish(&mut self, end: &RunEnd) -> Result<(), SinkError> {
-        self.each(|s| s.finish(end))
+        let mut end = end.clone();
+        let mut first = None;
+        for sink in &mut self.0 {
+            if let Err(e) = sink.finish(&end) {
+                end.status = RunStatus::Incomplete;
+                end.error.get_or_insert_with(|| error_chain(&e));
+                first.get_or_insert(e);
+            }
+        }
+        first.map_or(Ok(()), Err)
     }
+}
+
+/// The error's message followed by those of its sources that it does not already include.
+pub(crate) fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut message = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        let text = s.to_string();
+        if !message.contains(&text) {
+            message = format!("{message}: {text}");
+        }
+        source = s.source();
+    }
+    message
 }
 
 /// Number of the interval of length `seconds` that holds `pts`: `floor(pts / seconds)`; the

@@ -8,7 +8,18 @@
 //! at once; [`Sink::finish`](crate::sink::Sink::finish) sets the final status. The database can
 //! be read while a run is writing it (WAL readers do not block the writer).
 //!
-//! - [`schema`]: the DDL ([`SCHEMA_SQL`]), its version ([`SCHEMA_VERSION`]) and example queries.
+//! Several writers (processes or connections) may append runs to one file at once: each batch is
+//! kept in memory and written in one short `BEGIN IMMEDIATE` transaction, a writer waits up to
+//! [`SqliteConfig::busy_timeout_ms`] ([`DEFAULT_BUSY_TIMEOUT_MS`], 30 s) for another's lock, and
+//! the steps SQLite's busy handler does not cover (switching to WAL, creating the schema while
+//! another process does) are retried for as long.
+//!
+//! A file is checked before anything is written to it: it must be empty or carry
+//! [`APPLICATION_ID`] and a known [`SCHEMA_VERSION`] (see [`schema`] for the rules, including the
+//! adoption of stores written before the id existed). Anything else is refused untouched.
+//!
+//! - [`schema`]: the DDL ([`SCHEMA_SQL`]), its version ([`SCHEMA_VERSION`]), the file's id
+//!   ([`APPLICATION_ID`]), which files are written, and example queries.
 //! - [`writer`]: [`SqliteWriter`], the [`Sink`](crate::sink::Sink) that appends runs.
 //! - [`reader`]: [`SqliteReader`], opened read-only, with its own error type [`ReadError`].
 

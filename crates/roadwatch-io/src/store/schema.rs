@@ -3,8 +3,8 @@
 //!
 //! # Which files are written
 //!
-//! The writer checks a file before it writes anything to it ([`super::identify`] decides, from
-//! the header and a read-only look at the schema):
+//! The writer checks a file before it writes anything to it, from its header and a read-only
+//! look at its schema (the check is repeated inside the transaction that creates the schema):
 //!
 //! - a missing or empty file, or an SQLite file with no tables, id 0 and version 0: initialised;
 //! - our [`APPLICATION_ID`] and version [`SCHEMA_VERSION`]: used as is; an older version would
