@@ -273,3 +273,79 @@ fn a_track_reported_twice_is_listed_once_with_its_last_report() {
     let ids: Vec<u64> = tracks_json.iter().map(|t| t.summary.id).collect();
     assert_eq!(ids, [1, 2, 3, 4, 5, 6, 7]);
 }
+
+#[test]
+fn a_second_sink_on_a_folder_is_refused_naming_the_run_that_holds_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut first = CsvJsonSink::create(dir.path()).unwrap();
+    first.begin(&run_info("cam1.mp4")).unwrap();
+    let err = CsvJsonSink::create(dir.path()).unwrap_err();
+    assert!(matches!(err, SinkError::InUse { .. }), "{err:?}");
+    let message = err.to_string();
+    assert!(
+        message.contains(&dir.path().display().to_string()),
+        "{message}"
+    );
+    assert!(
+        message.contains(&format!("pid {}, run of cam1.mp4", std::process::id())),
+        "{message}"
+    );
+    // The refused sink wrote nothing: the first run's files are whole and its own.
+    first.frame(&FrameView::of(&reports()[0])).unwrap();
+    first.finish(&run_end(RunStatus::Complete)).unwrap();
+    assert_eq!(lines(&dir.path().join("tracks.csv")).len(), 1 + 2);
+    // Dropping the sink releases the folder.
+    drop(first);
+    let mut again = CsvJsonSink::create(dir.path()).unwrap();
+    write_run(&mut again, "cam2.mp4", RunStatus::Complete).unwrap();
+}
+
+#[test]
+fn end_files_are_replaced_whole_or_not_at_all() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut sink = CsvJsonSink::create(dir.path()).unwrap();
+    write_run(&mut sink, "cam1.mp4", RunStatus::Complete).unwrap();
+    let summary = dir.path().join("summary.json");
+    let before = std::fs::read(&summary).unwrap();
+    // The next run cannot write its summary (its temporary file's name is taken by a folder):
+    // the previous summary stays as it was, and no temporary file is left.
+    let tmp = dir.path().join(".summary.json.tmp");
+    std::fs::create_dir(&tmp).unwrap();
+    let err = write_run(&mut sink, "cam2.mp4", RunStatus::Complete).unwrap_err();
+    assert!(err.to_string().contains(".summary.json.tmp"), "{err}");
+    assert_eq!(std::fs::read(&summary).unwrap(), before);
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp") && n != ".summary.json.tmp")
+        .collect();
+    assert_eq!(names, Vec::<String>::new());
+    // The other end files of the second run were replaced whole.
+    let tracks: Vec<TrackRecord> =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("tracks.json")).unwrap())
+            .unwrap();
+    assert_eq!(tracks.len(), 7);
+}
+
+#[test]
+fn a_store_that_finishes_after_a_failed_output_records_the_failure() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let db = dir.path().join("run.db");
+    let mut multi = MultiSink::new();
+    multi.push(Box::new(CsvJsonSink::create(&out).unwrap()));
+    multi.push(Box::new(SqliteWriter::create(&db).unwrap()));
+    std::fs::create_dir(out.join(".counts.csv.tmp")).unwrap();
+    let err = write_run(&mut multi, "cam1.mp4", RunStatus::Complete).unwrap_err();
+    assert!(err.to_string().contains(".counts.csv.tmp"), "{err}");
+    drop(multi);
+    let store = roadwatch_io::store::SqliteReader::open(&db).unwrap();
+    let run = &store.runs().unwrap()[0];
+    assert_eq!(run.status, RunStatus::Incomplete);
+    let recorded = run.error.clone().unwrap_or_default();
+    assert!(recorded.contains(".counts.csv.tmp"), "{recorded:?}");
+    // Everything else was stored.
+    assert_eq!(store.frame_count(run.id).unwrap(), 5);
+    assert_eq!(run.frames, 5);
+    assert_eq!(run.skipped_frames, 1);
+}
