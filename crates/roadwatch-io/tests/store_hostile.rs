@@ -360,3 +360,19 @@ fn a_full_database_reports_the_real_cause_and_counts_what_was_stored() {
     );
     assert_eq!(reader.integrity_check().unwrap(), ["ok"]);
 }
+
+#[test]
+fn the_reader_refuses_another_applications_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let tagged = dir.path().join("tagged.db");
+    let conn = Connection::open(&tagged).unwrap();
+    conn.execute_batch(SCHEMA_SQL).unwrap();
+    conn.execute_batch("PRAGMA application_id = 7; PRAGMA user_version = 1;")
+        .unwrap();
+    drop(conn);
+    let err = SqliteReader::open(&tagged).unwrap_err();
+    assert!(
+        err.to_string().contains("application_id is 0x00000007"),
+        "{err}"
+    );
+}

@@ -1,7 +1,7 @@
 //! The store's reader: [`SqliteReader`], opened read-only, with its own error type
 //! [`ReadError`]. Used by `roadwatch report`, `roadwatch eval counts` and the tests.
 
-use super::schema::SCHEMA_VERSION;
+use super::schema::{APPLICATION_ID, SCHEMA_VERSION};
 use super::writer::DEFAULT_BUSY_TIMEOUT_MS;
 use crate::sink::RunStatus;
 use roadwatch::count::CountingLine;
@@ -159,6 +159,19 @@ impl SqliteReader {
                 path,
                 message: format!(
                     "not a roadwatch store of schema version {SCHEMA_VERSION} (user_version is {version})"
+                ),
+            });
+        }
+        let id: i32 = conn
+            .query_row("PRAGMA application_id", [], |r| r.get(0))
+            .map_err(sql_err(&path))?;
+        // 0: a store written before the id existed (see the schema docs).
+        if id != APPLICATION_ID && id != 0 {
+            return Err(ReadError::Schema {
+                path,
+                message: format!(
+                    "not a roadwatch store (application_id is {:#010x}, roadwatch's is {APPLICATION_ID:#010x})",
+                    id as u32
                 ),
             });
         }
