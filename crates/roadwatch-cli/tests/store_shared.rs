@@ -264,3 +264,30 @@ fn a_disk_that_fills_up_reports_the_real_cause_and_keeps_the_books() {
     assert_eq!(max as u64 + 1, stored + run.skipped_frames);
     assert_eq!(store.integrity_check().unwrap(), ["ok"]);
 }
+
+#[test]
+fn a_mask_that_cannot_be_written_ends_the_run_with_its_error_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    let (input, config) = scene(dir.path(), 60);
+    let out = dir.path().join("out");
+    // The 40th mask's file name is taken by a folder (root ignores permissions, not this).
+    std::fs::create_dir_all(out.join("masks/bin000040.png")).unwrap();
+    let o = run_cmd(&input, &config, &out, None)
+        .arg("--masks")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("bin000040.png"), "{err}");
+    let store = SqliteReader::open(out.join("roadwatch.db")).unwrap();
+    let run = &store.runs().unwrap()[0];
+    assert_eq!(run.status.as_str(), "incomplete");
+    let recorded = run.error.clone().unwrap_or_default();
+    assert!(
+        recorded.contains("bin000040.png"),
+        "runs.error is {recorded:?}"
+    );
+    // Frames 0..=39 reached every output before the run stopped; all are stored and counted.
+    assert_eq!(store.frame_count(run.id).unwrap(), 40);
+    assert_eq!(run.frames, 40);
+}
