@@ -123,31 +123,32 @@ fn a_foreign_db_is_refused_with_exit_4_and_left_byte_identical() {
     }
 }
 
-#[test]
-fn three_runs_into_one_db_at_once_all_complete_with_a_single_runs_rows() {
-    let dir = tempfile::tempdir().unwrap();
-    let (input, config) = scene(dir.path(), 200);
-    let single = dir.path().join("single.db");
-    let o = run_cmd(&input, &config, &dir.path().join("solo"), Some(&single))
-        .output()
-        .unwrap();
+/// Runs `input` alone, then three times at once into one new `--db`: every run must exit 0 and
+/// hold exactly the rows of the single run.
+fn three_writers(dir: &Path, input: &Path, config: Option<&Path>) {
+    let cmd = |out: &str, db: &Path| {
+        let mut c = roadwatch();
+        c.args(["run", "-q"]).arg(input);
+        if let Some(config) = config {
+            c.arg("-c").arg(config);
+        }
+        c.arg("--out").arg(dir.join(out)).arg("--db").arg(db);
+        c
+    };
+    let single = dir.join("single.db");
+    let o = cmd("solo", &single).output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let expected = dump(&single, 1);
 
     // Three processes, one file that none has created yet.
-    let shared = dir.path().join("shared.db");
+    let shared = dir.join("shared.db");
     let children: Vec<Child> = (0..3)
         .map(|i| {
-            run_cmd(
-                &input,
-                &config,
-                &dir.path().join(format!("out{i}")),
-                Some(&shared),
-            )
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap()
+            cmd(&format!("out{i}"), &shared)
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap()
         })
         .collect();
     for child in children {
@@ -161,6 +162,27 @@ fn three_runs_into_one_db_at_once_all_complete_with_a_single_runs_rows() {
         assert_eq!(dump(&shared, run.id), expected, "run {}", run.id);
     }
     assert_eq!(store.integrity_check().unwrap(), ["ok"]);
+}
+
+#[test]
+fn three_runs_into_one_db_at_once_all_complete_with_a_single_runs_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let (input, config) = scene(dir.path(), 200);
+    three_writers(dir.path(), &input, Some(&config));
+}
+
+/// The case: three runs of the 1700-frame MP4 into one file (before the fix, two of three
+/// died with `database is locked` within seconds).
+#[test]
+fn three_runs_of_an_mp4_into_one_db_at_once_all_complete() {
+    let Some(mp4) = roadwatch_testkit::shared_data::require(
+        "three_runs_of_an_mp4_into_one_db_at_once_all_complete",
+        "video/highway_baseline.mp4",
+    ) else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    three_writers(dir.path(), &mp4, None);
 }
 
 #[test]
