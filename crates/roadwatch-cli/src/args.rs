@@ -34,7 +34,8 @@ pub enum Command {
 pub struct RunArgs {
     /// Input: an MP4/Y4M file, a folder of JPEG/PNG frames (or a CDnet sequence folder), or anything
     /// ffmpeg reads (AVI, MKV, rtsp:// URLs, /dev/video0) when ffmpeg is installed.
-    pub input: String,
+    /// (A path need not be UTF-8.)
+    pub input: std::ffi::OsString,
     /// Config file (TOML); see `roadwatch config` for every key.
     #[arg(long, short)]
     pub config: Option<PathBuf>,
@@ -44,8 +45,8 @@ pub struct RunArgs {
     /// SQLite database to write (default OUT/roadwatch.db); several runs can share one file.
     #[arg(long)]
     pub db: Option<PathBuf>,
-    /// Frame rate for image folders (their frames carry no timestamps).
-    #[arg(long, default_value_t = 30.0)]
+    /// Frame rate for image folders (their frames carry no timestamps), above 0 and at most 10000.
+    #[arg(long, default_value_t = 30.0, value_parser = parse_fps)]
     pub fps: f64,
     /// Stop after this many frames.
     #[arg(long)]
@@ -236,5 +237,15 @@ fn parse_interval(s: &str) -> Result<f64, String> {
         Ok(v)
     } else {
         Err(format!("{s} s is not a positive interval"))
+    }
+}
+
+/// Parses `--fps`: a frame rate above 0 and at most 10000 (the range image folders accept).
+fn parse_fps(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if v > 0.0 && v <= 10_000.0 {
+        Ok(v)
+    } else {
+        Err(format!("{s} frames per second is outside (0, 10000]"))
     }
 }

@@ -10,8 +10,7 @@ pub fn load(path: Option<&Path>) -> Result<PipelineConfig> {
     let Some(path) = path else {
         return Ok(PipelineConfig::default());
     };
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read config file {}", path.display()))
+    let text = crate::files::read_text(path, crate::files::MAX_CONFIG_BYTES, "config file")
         .exit(Exit::Usage)?;
     let config = parse(&text)
         .with_context(|| format!("config file {}", path.display()))

@@ -21,6 +21,9 @@ mod args;
 mod commands;
 mod config_file;
 mod exit;
+mod files;
+mod input_path;
+mod run_state;
 mod summary;
 
 use clap::Parser;
@@ -33,7 +36,7 @@ fn main() -> ExitCode {
         Err(err) => {
             let code = exit::code_of(&err);
             if !exit::is_broken_pipe(&err) {
-                eprintln!("roadwatch: error: {err:#}");
+                eprintln!("roadwatch: error: {}", exit::message(&err));
             }
             code.into()
         }

@@ -26,6 +26,23 @@ impl ConfigError {
     }
 }
 
+impl ConfigError {
+    /// The same error with the section prefix `from.` of its field (and of any key its message
+    /// names) replaced by `to.`: a stage's own name for its settings becomes the config file's.
+    pub fn in_section(self, from: &str, to: &str) -> Self {
+        let (from, to) = (format!("{from}."), format!("{to}."));
+        match self {
+            ConfigError::Invalid { field, message } => ConfigError::Invalid {
+                field: match field.strip_prefix(&from) {
+                    Some(rest) => format!("{to}{rest}"),
+                    None => field,
+                },
+                message: message.replace(&from, &to),
+            },
+        }
+    }
+}
+
 /// Fails with [`ConfigError::Invalid`] unless `lo <= value <= hi` (and `value` is not NaN).
 pub fn check_range<T: PartialOrd + std::fmt::Display + Copy>(
     field: &str,

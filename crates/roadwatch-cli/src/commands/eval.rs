@@ -3,7 +3,8 @@
 use crate::args::{EvalCdnetArgs, EvalCommand, EvalCountsArgs, EvalMotArgs};
 use crate::config_file;
 use crate::exit::{Exit, WithExit};
-use anyhow::{Context, Result, bail};
+use crate::run_state::RunState;
+use anyhow::{Context, Result};
 use roadwatch::Crossing;
 use roadwatch::components::{Connectivity, RunComponents, label_components};
 use roadwatch::detect::Detector;
@@ -23,10 +24,9 @@ pub fn command(cmd: EvalCommand) -> Result<Exit> {
     }
 }
 
+/// A truth or prediction file, at most [`MAX_TRUTH_BYTES`](crate::files::MAX_TRUTH_BYTES).
 fn read(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read {}", path.display()))
-        .exit(Exit::Input)
+    crate::files::read_text(path, crate::files::MAX_TRUTH_BYTES, "file").exit(Exit::Input)
 }
 
 fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
@@ -197,30 +197,51 @@ fn mot(args: &EvalMotArgs) -> Result<Exit> {
     Ok(Exit::Success)
 }
 
-/// Crossings of a run: from its database (last run) or its output folder's crossings.json.
-fn load_crossings(run: &Path) -> Result<Vec<Crossing>> {
+/// Crossings of a run, from its database (last run) or its output folder's crossings.json, and
+/// whether the run finished.
+fn load_crossings(run: &Path) -> Result<(Vec<Crossing>, RunState)> {
     if run.is_dir() {
         let p = run.join("crossings.json");
-        return serde_json::from_str(&read(&p)?)
+        let crossings = serde_json::from_str(&read(&p)?)
             .with_context(|| format!("{}", p.display()))
-            .exit(Exit::Input);
+            .exit(Exit::Input)?;
+        return Ok((crossings, RunState::of_folder(run)));
     }
     let store = SqliteReader::open(run).exit(Exit::Input)?;
     let runs = store.runs().exit(Exit::Input)?;
-    let Some(last) = runs.last() else {
-        bail!("{}: the database holds no run", run.display())
-    };
-    store.crossings(last.id).exit(Exit::Input)
+    let last = runs
+        .last()
+        .with_context(|| format!("{}: the database holds no run", run.display()))
+        .exit(Exit::Input)?;
+    let crossings = store.crossings(last.id).exit(Exit::Input)?;
+    Ok((crossings, RunState::of_row(run, last)))
+}
+
+/// Reads a counts truth file: a JSON object with `crossings` (required) and `lines`, nothing else.
+fn read_truth(path: &Path) -> Result<CountTruth> {
+    let text = read(path)?;
+    // serde reads a struct from a JSON array too (by position): `[]` must not be a truth.
+    if !text.trim_start().starts_with('{') {
+        return Err(anyhow::anyhow!(
+            "{}: a counts truth is a JSON object {{\"lines\": ..., \"crossings\": [...]}}",
+            path.display()
+        ))
+        .exit(Exit::Input);
+    }
+    serde_json::from_str(&text)
+        .with_context(|| format!("{}", path.display()))
+        .exit(Exit::Input)
 }
 
 fn counts(args: &EvalCountsArgs) -> Result<Exit> {
-    let truth: CountTruth = serde_json::from_str(&read(&args.truth)?)
-        .with_context(|| format!("{}", args.truth.display()))
-        .exit(Exit::Input)?;
-    let predicted = load_crossings(&args.run)?;
+    let truth = read_truth(&args.truth)?;
+    let (predicted, state) = load_crossings(&args.run)?;
+    state.warn();
     let report = truth.evaluate(&predicted, args.tolerance);
     if args.json {
-        outln!("{}", serde_json::to_string_pretty(&report)?);
+        let mut json = serde_json::to_value(&report)?;
+        json["run_status"] = state.status.into();
+        outln!("{}", serde_json::to_string_pretty(&json)?);
     } else {
         out!("{}", report.to_table());
     }

@@ -2,9 +2,11 @@
 
 use crate::args::ReportArgs;
 use crate::exit::{Exit, WithExit};
-use anyhow::Result;
 #[cfg(feature = "report")]
-use anyhow::{Context, bail};
+use crate::run_state::RunState;
+#[cfg(feature = "report")]
+use anyhow::Context;
+use anyhow::Result;
 #[cfg(feature = "report")]
 use roadwatch_io::report::{ReportData, write_report};
 #[cfg(feature = "report")]
@@ -31,11 +33,13 @@ pub fn command(args: &ReportArgs) -> Result<Exit> {
             .find(|r| r.id == id)
             .with_context(|| format!("{}: no run {id}", args.db.display()))
             .exit(Exit::Input)?,
-        None => match runs.last() {
-            Some(r) => r,
-            None => bail!("{}: the database holds no run", args.db.display()),
-        },
+        None => runs
+            .last()
+            .with_context(|| format!("{}: the database holds no run", args.db.display()))
+            .exit(Exit::Input)?,
     };
+    let state = RunState::of_row(&args.db, run);
+    state.warn();
     let crossings = store.crossings(run.id).exit(Exit::Input)?;
     let mut paths: BTreeMap<u64, Vec<(f32, f32)>> = BTreeMap::new();
     for (track, _frame, cx, cy) in store.track_points(run.id).exit(Exit::Input)? {
@@ -67,6 +71,19 @@ pub fn command(args: &ReportArgs) -> Result<Exit> {
     let out = args.out.clone().unwrap_or_else(|| dir.join("report"));
     let files = write_report(&data, &out).exit(Exit::Output)?;
     outln!("report written to {}", out.display());
-    outln!("{files:#?}");
+    for file in [
+        &files.html,
+        &files.counts_png,
+        &files.counts_svg,
+        &files.trajectories_png,
+    ] {
+        outln!("  {}", file.display());
+    }
+    if state.warning.is_some() {
+        outln!(
+            "run {} is incomplete: the report covers only its stored frames",
+            run.id
+        );
+    }
     Ok(Exit::Success)
 }

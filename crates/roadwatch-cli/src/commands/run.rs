@@ -25,7 +25,11 @@ use std::time::{Duration, Instant};
 /// Everything `run` needs besides the config.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
+    /// The input as the run is called (stored, printed).
     pub input: String,
+    /// What is opened instead of `input`, if not `input` itself (a UTF-8 alias of a path that is
+    /// not UTF-8; see `input_path`).
+    pub open_as: Option<String>,
     pub out: PathBuf,
     pub db: Option<PathBuf>,
     pub fps: f64,
@@ -41,8 +45,10 @@ pub fn command(args: &RunArgs) -> Result<Exit> {
         crate::commands::start_threads(n)?;
     }
     let config = config_file::load(args.config.as_deref())?;
+    let input = crate::input_path::Input::new(&args.input).exit(Exit::Input)?;
     let opts = RunOptions {
-        input: args.input.clone(),
+        input: input.name.clone(),
+        open_as: Some(input.open_as.clone()).filter(|a| *a != input.name),
         out: args.out.clone(),
         db: args.db.clone(),
         fps: args.fps,
@@ -60,6 +66,9 @@ fn now_rfc3339() -> String {
     humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()
 }
 
+/// Set by SIGINT (Ctrl-C), SIGTERM and SIGHUP (ctrlc's `termination` feature): the run stops
+/// after the frame in hand, writes its exports, is marked incomplete and exits 130. Installed
+/// before the input is opened, so a service manager's stop is never the default (fatal) action.
 fn interrupt_flag() -> Arc<AtomicBool> {
     static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
     FLAG.get_or_init(|| {
@@ -89,6 +98,7 @@ fn create_out_dir(out: &Path) -> Result<()> {
 /// Runs the pipeline over a whole input and stores everything.
 pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> {
     let started = Instant::now();
+    interrupt_flag();
     let source = open_input(opts)?;
     let info = source.info().clone();
     create_out_dir(&opts.out)?;
@@ -112,7 +122,7 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
 
 fn open_input(opts: &RunOptions) -> Result<Box<dyn FrameSource>> {
     open_source_with(
-        &opts.input,
+        opts.open_as.as_deref().unwrap_or(&opts.input),
         &SourceOptions {
             image_fps: opts.fps,
         },

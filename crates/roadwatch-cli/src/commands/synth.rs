@@ -76,6 +76,7 @@ pub fn demo(args: &DemoArgs) -> Result<Exit> {
     );
     let opts = RunOptions {
         input: scene_dir.join("input").display().to_string(),
+        open_as: None,
         out: args.out.join("run"),
         db: None,
         fps: scene.config().fps as f64,

@@ -19,21 +19,47 @@ pub struct CountingLine {
     /// Name, unique among the lines.
     pub name: String,
     /// First point `[x, y]`.
+    #[serde(deserialize_with = "point")]
     pub start: [f32; 2],
     /// Second point `[x, y]`.
+    #[serde(deserialize_with = "point")]
     pub end: [f32; 2],
     /// Lane boundaries as fractions of the way from `start` to `end`.
     #[serde(default)]
     pub lanes: Vec<f32>,
     /// Direction names: `[left-to-right, right-to-left]`.
-    #[serde(default = "default_directions")]
+    #[serde(default = "default_directions", deserialize_with = "directions")]
     pub directions: [String; 2],
+}
+
+/// A point `[x, y]`: exactly two numbers (serde's arrays ignore what follows the second).
+fn point<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f32; 2], D::Error> {
+    exactly_two(d, "a point [x, y] of 2 numbers")
+}
+
+/// The direction names: exactly two.
+fn directions<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[String; 2], D::Error> {
+    exactly_two(d, "2 direction names [left-to-right, right-to-left]")
+}
+
+/// A list of exactly two `T`, or an error saying `expected` and how many were given.
+fn exactly_two<'de, D: serde::Deserializer<'de>, T: Deserialize<'de>>(
+    d: D,
+    expected: &str,
+) -> Result<[T; 2], D::Error> {
+    let v: Vec<T> = Vec::deserialize(d)?;
+    let n = v.len();
+    <[T; 2]>::try_from(v)
+        .map_err(|_| serde::de::Error::custom(format!("expected {expected}, found {n} values")))
 }
 
 /// Default direction names, right for a line drawn left to right across the image.
 pub fn default_directions() -> [String; 2] {
     ["down".to_string(), "up".to_string()]
 }
+
+/// Most lanes a counting line may have (roadwatch choice: the widest roads have a dozen).
+pub const MAX_LANES: u32 = 64;
 
 /// Smallest accepted counting-line length, pixels: shorter lines have no usable direction.
 pub const MIN_LINE_LENGTH_PX: f32 = 1.0;
@@ -92,6 +118,16 @@ impl CountingLine {
                 field,
                 format!(
                     "line `{name}` is {len} px long; it needs at least {MIN_LINE_LENGTH_PX} px between start and end"
+                ),
+            ));
+        }
+        if self.lanes.len() >= MAX_LANES as usize {
+            return Err(ConfigError::invalid(
+                format!("{field}.lanes"),
+                format!(
+                    "line `{name}` has {} lane boundaries; at most {} ({MAX_LANES} lanes) are allowed",
+                    self.lanes.len(),
+                    MAX_LANES - 1
                 ),
             ));
         }

@@ -45,7 +45,9 @@ mod crossing;
 mod tests;
 
 pub use carry::{MIN_VEHICLE_SPEED_PX, MIN_VEHICLE_TRAVEL_PX};
-pub use crossing::{CountingLine, DEFAULT_HYSTERESIS_PX, MIN_LINE_LENGTH_PX, default_directions};
+pub use crossing::{
+    CountingLine, DEFAULT_HYSTERESIS_PX, MAX_LANES, MIN_LINE_LENGTH_PX, default_directions,
+};
 // Shared with the track module, defined below both; re-exported here for compatibility.
 pub use crate::observation::{MAX_PARENTS, Parents, ReferencePoint, TrackObservation};
 
@@ -55,6 +57,10 @@ use crate::records::Crossing;
 use carry::{Carried, Tracks};
 use crossing::{Passage, PathStep, Position};
 use serde::{Deserialize, Serialize};
+
+/// Most counting lines a config may have (roadwatch choice: a junction needs a few dozen; every
+/// line is tested against every tracked vehicle in every frame, so the bound also bounds that work).
+pub const MAX_LINES: usize = 256;
 
 /// Counting settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -79,15 +85,25 @@ impl Default for CountingConfig {
 }
 
 impl CountingConfig {
-    /// Checks names (non-empty, unique), geometry (finite, at least [`MIN_LINE_LENGTH_PX`] long),
+    /// Checks the number of lines (at most [`MAX_LINES`]), names (non-empty, unique), geometry (finite, at least [`MIN_LINE_LENGTH_PX`] long),
     /// lane boundaries (strictly increasing in `(0, 1)`), direction names (non-empty, distinct)
     /// and the hysteresis. Field names in errors are prefixed `counting.`.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check_range("counting.hysteresis_px", self.hysteresis_px, 0.0, 10_000.0)?;
+        if self.lines.len() > MAX_LINES {
+            return Err(ConfigError::invalid(
+                "counting.lines",
+                format!(
+                    "{} lines; at most {MAX_LINES} are allowed",
+                    self.lines.len()
+                ),
+            ));
+        }
+        let mut names = std::collections::HashSet::with_capacity(self.lines.len());
         for (i, line) in self.lines.iter().enumerate() {
             let field = format!("counting.lines[{i}]");
             line.validate(&field)?;
-            if self.lines[..i].iter().any(|l| l.name == line.name) {
+            if !names.insert(line.name.as_str()) {
                 return Err(ConfigError::invalid(
                     format!("{field}.name"),
                     format!("line name `{}` is used twice", line.name),

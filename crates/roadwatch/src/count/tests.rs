@@ -701,3 +701,54 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn more_lines_than_the_limit_are_refused() {
+    let lines: Vec<_> = (0..=MAX_LINES)
+        .map(|i| line(&format!("l{i}"), &[]))
+        .collect();
+    let err = config(lines).validate().unwrap_err();
+    assert!(err.to_string().contains("counting.lines"), "{err}");
+    let lines: Vec<_> = (0..MAX_LINES)
+        .map(|i| line(&format!("l{i}"), &[]))
+        .collect();
+    assert_eq!(config(lines).validate(), Ok(()));
+}
+
+#[test]
+fn duplicate_name_found_among_many_lines() {
+    let mut lines: Vec<_> = (0..MAX_LINES)
+        .map(|i| line(&format!("l{i}"), &[]))
+        .collect();
+    lines[200].name = "l7".into();
+    let err = config(lines).validate().unwrap_err();
+    assert!(
+        err.to_string().contains("counting.lines[200].name"),
+        "{err}"
+    );
+}
+
+#[test]
+fn more_lanes_than_the_limit_are_refused() {
+    let n = MAX_LANES as usize;
+    let bounds: Vec<f32> = (1..=n).map(|i| i as f32 / (n + 1) as f32).collect();
+    let err = config(vec![line("L", &bounds)]).validate().unwrap_err();
+    assert!(err.to_string().contains("counting.lines[0].lanes"), "{err}");
+    assert_eq!(config(vec![line("L", &bounds[1..])]).validate(), Ok(()));
+}
+
+#[test]
+fn points_and_directions_need_exactly_two_values() {
+    let parse = |start: &str, dirs: &str| {
+        toml::from_str::<CountingConfig>(&format!(
+            "[[lines]]\nname = \"a\"\nstart = {start}\nend = [100, 10]\ndirections = {dirs}\n"
+        ))
+    };
+    assert!(parse("[0, 10]", r#"["in", "out"]"#).is_ok());
+    let err = parse("[0, 10, 5]", r#"["in", "out"]"#).unwrap_err();
+    assert!(err.to_string().contains("found 3 values"), "{err}");
+    assert!(err.to_string().contains("start"), "{err}");
+    assert!(parse("[0]", r#"["in", "out"]"#).is_err());
+    let err = parse("[0, 10]", r#"["in", "out", "up"]"#).unwrap_err();
+    assert!(err.to_string().contains("2 direction names"), "{err}");
+}

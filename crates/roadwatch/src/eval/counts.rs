@@ -34,10 +34,15 @@ use std::fmt;
 pub const DEFAULT_TOLERANCE_FRAMES: u64 = 5;
 
 /// Ground truth for the counting lines, as the testkit writes it.
+///
+/// Reading is strict, so that a mistyped file is not scored as "no crossings": `crossings` is
+/// required (an empty list is a truth with none), unknown keys are errors (here and in each
+/// crossing).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(deny_unknown_fields)]
 pub struct CountTruth {
-    /// Counting lines by name: `[x1, y1, x2, y2]` in frame pixels.
+    /// Counting lines by name: `[x1, y1, x2, y2]` in frame pixels (optional).
+    #[serde(default)]
     pub lines: BTreeMap<String, [f32; 4]>,
     /// True crossings, in any order.
     pub crossings: Vec<TruthCrossing>,
@@ -45,6 +50,7 @@ pub struct CountTruth {
 
 /// One true crossing of a counting line.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TruthCrossing {
     /// Name of the counting line.
     pub line: String,
@@ -675,6 +681,22 @@ mod tests {
         assert_eq!(t.crossings[1], truth("north", 0, "up", 9));
         let r = t.evaluate(&[counted("north", 1, "down", 8)], 1);
         assert_eq!((r.overall.matched, r.matches[0].true_track), (1, Some(3)));
+    }
+
+    #[test]
+    fn truth_json_is_read_strictly() {
+        let read = serde_json::from_str::<CountTruth>;
+        let err = read(r#"{"lines": {}, "crosings": []}"#).unwrap_err();
+        assert!(err.to_string().contains("crosings"), "{err}");
+        let err = read(r#"{"lines": {}}"#).unwrap_err();
+        assert!(err.to_string().contains("crossings"), "{err}");
+        let err = read(
+            r#"{"crossings": [{"line": "a", "frame": 1, "lane": 0,
+            "direction": "up", "frmae": 2}]}"#,
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("frmae"), "{err}");
+        assert_eq!(read(r#"{"crossings": []}"#).unwrap(), CountTruth::default());
     }
 
     #[test]

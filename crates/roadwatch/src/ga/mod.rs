@@ -84,10 +84,15 @@ pub const DEFAULT_FITNESS_OFFSET: f64 = 0.01;
 pub const DEFAULT_ELITISM: u32 = 1;
 /// Default seed of the GA's random numbers (roadwatch choice: any fixed value; runs are reproducible).
 pub const DEFAULT_SEED: u64 = 0x5EED_0006;
-/// Largest accepted population.
-pub const MAX_POPULATION: u32 = 100_000;
-/// Largest accepted number of generations.
-pub const MAX_GENERATIONS: u32 = 100_000;
+/// Largest accepted population (roadwatch choice: 250 times the default).
+pub const MAX_POPULATION: u32 = 10_000;
+/// Largest accepted number of generations (roadwatch choice: 250 times the default).
+pub const MAX_GENERATIONS: u32 = 10_000;
+/// Largest accepted `population x (generations + 1)`, the chromosomes one search makes: the
+/// number of distinct chromosomes ([`CHROMOSOME_COUNT`], 2^20), beyond which an exhaustive search
+/// is cheaper (roadwatch choice: 655 times the default budget; it bounds one pair's search to
+/// about a second, where `population = generations = 100000` would never end).
+pub const MAX_GA_BUDGET: u64 = CHROMOSOME_COUNT as u64;
 
 /// How the first generation is made.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -121,9 +126,10 @@ pub const MAX_HILL_CLIMB_STEPS: u32 = 32;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GaConfig {
-    /// Chromosomes per generation (2..=100000).
+    /// Chromosomes per generation (2..=10000; with the generations, see [`MAX_GA_BUDGET`]).
     pub population: u32,
-    /// Generations after the initial one (0..=100000); the only stop criterion.
+    /// Generations after the initial one (0..=10000); the only stop criterion besides
+    /// [`stall_generations`](Self::stall_generations).
     pub generations: u32,
     /// Probability that two selected parents are recombined (0..=1).
     pub crossover_probability: f64,
@@ -169,6 +175,18 @@ impl GaConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         check_range("ga.population", self.population, 2, MAX_POPULATION)?;
         check_range("ga.generations", self.generations, 0, MAX_GENERATIONS)?;
+        let budget = u64::from(self.population) * (u64::from(self.generations) + 1);
+        if budget > MAX_GA_BUDGET {
+            return Err(ConfigError::invalid(
+                "ga.population",
+                format!(
+                    "population x (generations + 1) = {} x {} = {budget} chromosomes per search; \
+                     at most {MAX_GA_BUDGET} (the number of distinct chromosomes) are allowed",
+                    self.population,
+                    u64::from(self.generations) + 1
+                ),
+            ));
+        }
         check_range(
             "ga.crossover_probability",
             self.crossover_probability,

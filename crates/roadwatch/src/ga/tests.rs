@@ -282,3 +282,22 @@ fn config_serde() {
     assert_eq!(partial.calibration.scale_step, DEFAULT_SCALE_STEP);
     assert!(serde_json::from_str::<GaConfig>("{\"populaton\": 8}").is_err());
 }
+
+#[test]
+fn budget_beyond_the_search_space_is_refused_naming_the_key() {
+    let with = |population, generations| GaConfig {
+        population,
+        generations,
+        ..GaConfig::default()
+    };
+    for (p, g) in [(100_000, 100_000), (10_000, 10_000), (1024, 1024)] {
+        let err = with(p, g).validate().unwrap_err();
+        assert!(err.to_string().contains("ga.population"), "{err}");
+    }
+    // Exactly the space: 1024 x 1024 chromosomes.
+    assert!(with(1024, 1023).validate().is_ok());
+    assert!(with(MAX_POPULATION, 0).validate().is_ok());
+    assert!(with(2, MAX_GENERATIONS).validate().is_ok());
+    let err = with(2, MAX_GENERATIONS + 1).validate().unwrap_err();
+    assert!(err.to_string().contains("ga.generations"), "{err}");
+}

@@ -48,14 +48,17 @@ pub struct PipelineConfig {
 }
 
 impl PipelineConfig {
-    /// Checks every section.
+    /// Checks every section; errors name the keys as the config file spells them.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.input.validate()?;
         self.detection.validate()?;
         self.dissimilarity.validate()?;
         self.ga.validate()?;
         self.matching.validate()?;
-        self.tracking.validate()?;
+        // The tracker names its keys `tracker.*`; the file's section is `[tracking]`.
+        self.tracking
+            .validate()
+            .map_err(|e| e.in_section("tracker", "tracking"))?;
         self.counting.validate()?;
         Ok(())
     }
@@ -102,5 +105,27 @@ impl From<PipelineConfigFile> for PipelineConfig {
             tracking: f.tracking,
             counting: f.counting,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tracking_errors_name_the_file_section() {
+        let mut cfg = PipelineConfig::default();
+        cfg.tracking.velocity_smoothing = 2.0;
+        let err = cfg.validate().unwrap_err().to_string();
+        assert!(err.contains("`tracking.velocity_smoothing`"), "{err}");
+        cfg.tracking.velocity_smoothing = 0.5;
+        cfg.tracking.size_small_max_area_px = cfg.tracking.size_medium_max_area_px;
+        let err = cfg.validate().unwrap_err().to_string();
+        assert!(
+            err.contains("`tracking.size_small_max_area_px`")
+                && err.contains("below tracking.size_medium_max_area_px")
+                && !err.contains("tracker."),
+            "{err}"
+        );
     }
 }
