@@ -67,6 +67,16 @@ impl RunState {
         }
     }
 
+    /// The state of the run that wrote `file` (a run's `tracks_mot.txt`, its `masks/` folder),
+    /// when a `summary.json` beside it or one level up says; `None` for files of other origins.
+    pub fn of_output(file: &Path) -> Option<Self> {
+        file.ancestors()
+            .skip(1)
+            .take(2)
+            .find(|dir| dir.join("summary.json").is_file())
+            .map(RunState::of_folder)
+    }
+
     fn complete() -> Self {
         RunState {
             status: "complete",

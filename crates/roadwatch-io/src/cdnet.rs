@@ -81,6 +81,29 @@ pub fn read_mask(dir: &Path, index: u32) -> Result<Mask, CdnetError> {
     })
 }
 
+/// Largest `temporalROI.txt` read, bytes (two frame numbers; the cap keeps a wrong file, or
+/// `/dev/zero`, from being read whole).
+const MAX_TEMPORAL_ROI_BYTES: u64 = 4096;
+
+/// A short text file, at most [`MAX_TEMPORAL_ROI_BYTES`].
+fn read_small_text(path: &Path) -> Result<String, CdnetError> {
+    use std::io::Read;
+    let unreadable = |why: String| CdnetError::Unreadable {
+        path: path.to_path_buf(),
+        why,
+    };
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_TEMPORAL_ROI_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(|e| unreadable(e.to_string()))?;
+    if bytes.len() as u64 > MAX_TEMPORAL_ROI_BYTES {
+        return Err(unreadable(format!(
+            "larger than {MAX_TEMPORAL_ROI_BYTES} bytes; it holds two frame numbers"
+        )));
+    }
+    String::from_utf8(bytes).map_err(|e| unreadable(e.to_string()))
+}
+
 /// One CDnet sequence folder.
 #[derive(Debug, Clone)]
 pub struct CdnetSequence {
@@ -128,10 +151,7 @@ impl CdnetSequence {
             }
         }
         let troi_path = dir.join("temporalROI.txt");
-        let text = std::fs::read_to_string(&troi_path).map_err(|e| CdnetError::Unreadable {
-            path: troi_path.clone(),
-            why: e.to_string(),
-        })?;
+        let text = read_small_text(&troi_path)?;
         let nums: Vec<u32> = text
             .split_whitespace()
             .filter_map(|t| t.parse().ok())
@@ -143,7 +163,25 @@ impl CdnetSequence {
             });
         };
         let (first_frame, last_frame, input_ext) = input_frames(&dir.join("input"))?;
-        let roi = read_gray_image(&dir.join("ROI.bmp"))?;
+        let (first_scored, last_scored) =
+            (first_scored.max(first_frame), last_scored.min(last_frame));
+        if first_scored > last_scored {
+            return Err(CdnetError::Unreadable {
+                path: troi_path,
+                why: format!(
+                    "the temporal ROI {} holds no frame of input/ (frames {first_frame}..={last_frame}): nothing would be scored",
+                    text.trim()
+                ),
+            });
+        }
+        let roi_path = dir.join("ROI.bmp");
+        let roi = read_gray_image(&roi_path)?;
+        if roi.as_raw().iter().all(|&v| v == 0) {
+            return Err(CdnetError::Unreadable {
+                path: roi_path,
+                why: "the ROI is all black: no pixel would be scored".to_string(),
+            });
+        }
         let name = dir
             .canonicalize()
             .ok()
@@ -155,8 +193,8 @@ impl CdnetSequence {
             roi,
             first_frame,
             input_ext,
-            first_scored: first_scored.max(first_frame),
-            last_scored: last_scored.min(last_frame),
+            first_scored,
+            last_scored,
         })
     }
 
@@ -246,6 +284,37 @@ mod tests {
         assert_eq!(seq.scored_frames(), 0..=3);
         assert_eq!(seq.input(0).expect("frame 0").as_raw()[..3], [9, 8, 7]);
         assert_eq!(seq.ground_truth(3).expect("gt 3").as_raw()[0], 255);
+    }
+
+    #[test]
+    fn a_temporal_roi_outside_the_frames_is_an_error() {
+        for troi in ["7 9", "4 2", "0 0"] {
+            let dir = folder(1, 5, "jpg", troi);
+            let err = CdnetSequence::open(dir.path()).expect_err(troi);
+            let msg = err.to_string();
+            assert!(
+                msg.contains("temporalROI.txt") && msg.contains("holds no frame"),
+                "{msg}"
+            );
+        }
+    }
+
+    #[test]
+    fn an_all_black_roi_is_an_error() {
+        let dir = folder(1, 3, "jpg", "1 3");
+        image::GrayImage::from_pixel(4, 3, image::Luma([0]))
+            .save(dir.path().join("ROI.bmp"))
+            .expect("roi");
+        let err = CdnetSequence::open(dir.path()).expect_err("black roi");
+        assert!(err.to_string().contains("all black"), "{err}");
+    }
+
+    #[test]
+    fn an_endless_temporal_roi_is_refused() {
+        let dir = folder(1, 3, "jpg", "1 3");
+        std::fs::write(dir.path().join("temporalROI.txt"), " ".repeat(10_000)).expect("troi");
+        let err = CdnetSequence::open(dir.path()).expect_err("big troi");
+        assert!(err.to_string().contains("larger than"), "{err}");
     }
 
     #[test]

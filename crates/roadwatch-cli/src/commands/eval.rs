@@ -34,6 +34,10 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
         crate::commands::start_threads(n)?;
     }
     let config = config_file::load(args.config.as_deref())?;
+    let state = args.masks.as_deref().and_then(RunState::of_output);
+    if let Some(s) = &state {
+        s.warn();
+    }
     let mut total = Confusion::default();
     let mut total_shadow = ShadowScore::default();
     let mut rows = Vec::new();
@@ -117,7 +121,8 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
         outln!(
             "{}",
             serde_json::to_string_pretty(&serde_json::json!({"sequences": seqs,
-                "overall": overall, "overall_shadow": shadow_json(&total_shadow)}))?
+                "overall": overall, "overall_shadow": shadow_json(&total_shadow),
+                "run_status": state.map(|s| s.status)}))?
         );
     } else {
         outln!(
@@ -188,9 +193,17 @@ fn mot(args: &EvalMotArgs) -> Result<Exit> {
     let pred = parse_mot(&read(&args.pred)?)
         .with_context(|| format!("{}", args.pred.display()))
         .exit(Exit::Input)?;
+    let state = RunState::of_output(&args.pred);
+    if let Some(s) = &state {
+        s.warn();
+    }
     let m = evaluate(&gt, &pred, args.iou);
     if args.json {
-        outln!("{}", serde_json::to_string_pretty(&m)?);
+        let mut json = serde_json::to_value(&m)?;
+        if let Some(s) = &state {
+            json["run_status"] = s.status.into();
+        }
+        outln!("{}", serde_json::to_string_pretty(&json)?);
     } else {
         out!("{}", m.to_table());
     }
