@@ -107,6 +107,7 @@ fn collect(err: &anyhow::Error, parts: &mut Vec<String>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use anyhow::Context as _;
 
     #[derive(Debug, thiserror::Error)]
     #[error("store x.db: file is not a database")]

@@ -66,20 +66,23 @@ fn now_rfc3339() -> String {
     humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()
 }
 
+/// The flag of [`interrupt_flag`], once its handler is installed.
+static INTERRUPT: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+
 /// Set by SIGINT (Ctrl-C), SIGTERM and SIGHUP (ctrlc's `termination` feature): the run stops
 /// after the frame in hand, writes its exports, is marked incomplete and exits 130. Installed
 /// before the input is opened, so a service manager's stop is never the default (fatal) action.
 fn interrupt_flag() -> Arc<AtomicBool> {
-    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
-    FLAG.get_or_init(|| {
-        let flag = Arc::new(AtomicBool::new(false));
-        let f = flag.clone();
-        // If a handler cannot be installed (already installed), Ctrl-C just kills the run; the
-        // database still holds every committed batch.
-        let _ = ctrlc::set_handler(move || f.store(true, Ordering::SeqCst));
-        flag
-    })
-    .clone()
+    INTERRUPT
+        .get_or_init(|| {
+            let flag = Arc::new(AtomicBool::new(false));
+            let f = flag.clone();
+            // If a handler cannot be installed (already installed), Ctrl-C just kills the run; the
+            // database still holds every committed batch.
+            let _ = ctrlc::set_handler(move || f.store(true, Ordering::SeqCst));
+            flag
+        })
+        .clone()
 }
 
 fn create_out_dir(out: &Path) -> Result<()> {
@@ -271,7 +274,13 @@ impl RunLoop {
             }
             let frame = match frames.next() {
                 Ok(Some(f)) => f,
-                Ok(None) => break,
+                Ok(None) => {
+                    // A source stalled in a read (a live stream) gives way to a signal.
+                    if interrupted.load(Ordering::SeqCst) {
+                        self.summary.interrupted = true;
+                    }
+                    break;
+                }
                 Err(e) if e.is_recoverable() => {
                     bar.suspend(|| eprintln!("roadwatch: warning: {e}; frame skipped"));
                     self.summary.skipped += 1;
@@ -455,6 +464,9 @@ pub(crate) struct Decoder {
     done: bool,
 }
 
+/// How often a wait for the next frame looks at the interrupt flag.
+const SIGNAL_POLL: Duration = Duration::from_millis(100);
+
 /// Frames decoded ahead of processing (roadwatch choice: enough to absorb the decoder's jitter;
 /// each 1080p frame is 6 MB).
 const DECODE_AHEAD_FRAMES: usize = 3;
@@ -484,12 +496,28 @@ impl Decoder {
         })
     }
 
-    /// The source's next item; `Ok(None)` once the stream (or the thread) ended.
+    /// The source's next item; `Ok(None)` once the stream (or the thread) ended, or when a
+    /// signal came while waiting for it (a stalled live source must not delay a stop).
     pub(crate) fn next(&mut self) -> Decoded {
+        use std::sync::mpsc::RecvTimeoutError;
         if self.done {
             return Ok(None);
         }
-        match self.rx.as_ref().map(|rx| rx.recv()) {
+        // Only where `run` installed the handler (not in `bench`, where Ctrl-C kills).
+        let interrupted = || INTERRUPT.get().is_some_and(|f| f.load(Ordering::SeqCst));
+        let received = self.rx.as_ref().map(|rx| {
+            loop {
+                match rx.recv_timeout(SIGNAL_POLL) {
+                    Err(RecvTimeoutError::Timeout) if interrupted() => {
+                        return Err(RecvTimeoutError::Timeout);
+                    }
+                    Err(RecvTimeoutError::Timeout) => continue,
+                    other => return other,
+                }
+            }
+        });
+        match received {
+            Some(Err(RecvTimeoutError::Timeout)) => Ok(None),
             Some(Ok(item)) => {
                 if matches!(&item, Ok(None)) || matches!(&item, Err(e) if !e.is_recoverable()) {
                     self.done = true;

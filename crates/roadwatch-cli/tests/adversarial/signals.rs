@@ -133,3 +133,63 @@ fn reports_and_evals_of_an_interrupted_run_say_so() {
     let json: serde_json::Value = serde_json::from_str(&m.stdout).unwrap();
     assert_eq!(json["run_status"], "incomplete", "{m:#?}");
 }
+
+/// A live source that stalls (a named pipe nobody writes to any more) must not delay a stop: the
+/// run ends within a second of SIGTERM with every frame it was given stored.
+#[test]
+fn sigterm_ends_a_run_whose_live_source_stalled() {
+    use std::io::Write;
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("live.y4m");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    let out_dir = dir.path().join("out");
+    let child = bin()
+        .arg("run")
+        .arg(&fifo)
+        .arg("-o")
+        .arg(&out_dir)
+        .arg("-q")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Opening blocks until the run opens its end.
+    let mut writer = std::fs::OpenOptions::new().write(true).open(&fifo).unwrap();
+    writer
+        .write_all(b"YUV4MPEG2 W64 H48 F30:1 C420jpeg\n")
+        .unwrap();
+    let frame = vec![128u8; 64 * 48 * 3 / 2];
+    for _ in 0..40 {
+        writer.write_all(b"FRAME\n").unwrap();
+        writer.write_all(&frame).unwrap();
+    }
+    writer.flush().unwrap();
+    let db = out_dir.join("roadwatch.db");
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !run_row_exists(&db) {
+        assert!(Instant::now() < deadline, "no run row after 30 s");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(1500));
+    let status = std::process::Command::new("kill")
+        .args(["-TERM".to_string(), child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let t0 = Instant::now();
+    let out = wait(child, 20);
+    drop(writer);
+    out.expect(130, "(interrupted)");
+    assert!(t0.elapsed() < Duration::from_secs(5), "{:?}", t0.elapsed());
+    assert_eq!(
+        db_state(&db),
+        ("incomplete".to_string(), 40, 40),
+        "{out:#?}"
+    );
+    assert!(out_dir.join("summary.json").is_file());
+}
