@@ -25,7 +25,11 @@ use std::time::{Duration, Instant};
 /// Everything `run` needs besides the config.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
+    /// The input as the run is called (stored, printed).
     pub input: String,
+    /// What is opened instead of `input`, if not `input` itself (a UTF-8 alias of a path that is
+    /// not UTF-8; see `input_path`).
+    pub open_as: Option<String>,
     pub out: PathBuf,
     pub db: Option<PathBuf>,
     pub fps: f64,
@@ -41,8 +45,10 @@ pub fn command(args: &RunArgs) -> Result<Exit> {
         crate::commands::start_threads(n)?;
     }
     let config = config_file::load(args.config.as_deref())?;
+    let input = crate::input_path::Input::new(&args.input).exit(Exit::Input)?;
     let opts = RunOptions {
-        input: args.input.clone(),
+        input: input.name.clone(),
+        open_as: Some(input.open_as.clone()).filter(|a| *a != input.name),
         out: args.out.clone(),
         db: args.db.clone(),
         fps: args.fps,
@@ -60,17 +66,23 @@ fn now_rfc3339() -> String {
     humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()
 }
 
+/// The flag of [`interrupt_flag`], once its handler is installed.
+static INTERRUPT: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+
+/// Set by SIGINT (Ctrl-C), SIGTERM and SIGHUP (ctrlc's `termination` feature): the run stops
+/// after the frame in hand, writes its exports, is marked incomplete and exits 130. Installed
+/// before the input is opened, so a service manager's stop is never the default (fatal) action.
 fn interrupt_flag() -> Arc<AtomicBool> {
-    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
-    FLAG.get_or_init(|| {
-        let flag = Arc::new(AtomicBool::new(false));
-        let f = flag.clone();
-        // If a handler cannot be installed (already installed), Ctrl-C just kills the run; the
-        // database still holds every committed batch.
-        let _ = ctrlc::set_handler(move || f.store(true, Ordering::SeqCst));
-        flag
-    })
-    .clone()
+    INTERRUPT
+        .get_or_init(|| {
+            let flag = Arc::new(AtomicBool::new(false));
+            let f = flag.clone();
+            // If a handler cannot be installed (already installed), Ctrl-C just kills the run; the
+            // database still holds every committed batch.
+            let _ = ctrlc::set_handler(move || f.store(true, Ordering::SeqCst));
+            flag
+        })
+        .clone()
 }
 
 fn create_out_dir(out: &Path) -> Result<()> {
@@ -89,6 +101,7 @@ fn create_out_dir(out: &Path) -> Result<()> {
 /// Runs the pipeline over a whole input and stores everything.
 pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> {
     let started = Instant::now();
+    interrupt_flag();
     let source = open_input(opts)?;
     let info = source.info().clone();
     create_out_dir(&opts.out)?;
@@ -112,7 +125,7 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
 
 fn open_input(opts: &RunOptions) -> Result<Box<dyn FrameSource>> {
     open_source_with(
-        &opts.input,
+        opts.open_as.as_deref().unwrap_or(&opts.input),
         &SourceOptions {
             image_fps: opts.fps,
         },
@@ -306,7 +319,13 @@ impl RunLoop {
                     }
                     f
                 }
-                Ok(None) => break,
+                Ok(None) => {
+                    // A source stalled in a read (a live stream) gives way to a signal.
+                    if interrupted.load(Ordering::SeqCst) {
+                        self.summary.interrupted = true;
+                    }
+                    break;
+                }
                 Err(e) if e.is_recoverable() => {
                     bar.suspend(|| eprintln!("roadwatch: warning: {e}; frame skipped"));
                     let index = match &e {
@@ -498,6 +517,9 @@ pub(crate) struct Decoder {
     done: bool,
 }
 
+/// How often a wait for the next frame looks at the interrupt flag.
+const SIGNAL_POLL: Duration = Duration::from_millis(100);
+
 /// Frames decoded ahead of processing (roadwatch choice: enough to absorb the decoder's jitter;
 /// each 1080p frame is 6 MB).
 const DECODE_AHEAD_FRAMES: usize = 3;
@@ -527,12 +549,28 @@ impl Decoder {
         })
     }
 
-    /// The source's next item; `Ok(None)` once the stream (or the thread) ended.
+    /// The source's next item; `Ok(None)` once the stream (or the thread) ended, or when a
+    /// signal came while waiting for it (a stalled live source must not delay a stop).
     pub(crate) fn next(&mut self) -> Decoded {
+        use std::sync::mpsc::RecvTimeoutError;
         if self.done {
             return Ok(None);
         }
-        match self.rx.as_ref().map(|rx| rx.recv()) {
+        // Only where `run` installed the handler (not in `bench`, where Ctrl-C kills).
+        let interrupted = || INTERRUPT.get().is_some_and(|f| f.load(Ordering::SeqCst));
+        let received = self.rx.as_ref().map(|rx| {
+            loop {
+                match rx.recv_timeout(SIGNAL_POLL) {
+                    Err(RecvTimeoutError::Timeout) if interrupted() => {
+                        return Err(RecvTimeoutError::Timeout);
+                    }
+                    Err(RecvTimeoutError::Timeout) => continue,
+                    other => return other,
+                }
+            }
+        });
+        match received {
+            Some(Err(RecvTimeoutError::Timeout)) => Ok(None),
             Some(Ok(item)) => {
                 if matches!(&item, Ok(None)) || matches!(&item, Err(e) if !e.is_recoverable()) {
                     self.done = true;
