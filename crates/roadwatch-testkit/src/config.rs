@@ -56,6 +56,103 @@ pub enum SceneMode {
     Overtaking,
 }
 
+/// A stress condition of the generalisation suite (issue 9, point 7): each one adds a single
+/// difficulty to the plain scene, so that a failure points at one stage of the pipeline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Condition {
+    /// The plain scene: the road is empty in the first frame.
+    #[default]
+    Plain,
+    /// Vehicles are already on the road in the first frame (the traffic starts
+    /// [`FIRST_FRAME_LEAD_IN`] frames before it).
+    FirstFrame,
+    /// Each lane towards the camera holds a queue of [`QUEUE_VEHICLES`] vehicles that stop just
+    /// before the counting line for [`QUEUE_STOP_SECONDS`] and then leave.
+    Queue,
+    /// Platoons of [`PLATOON_VEHICLES`] vehicles at the same speed with 0 to
+    /// [`PLATOON_MAX_GAP_PX`] px between them (they may touch).
+    Platoon,
+    /// A stronger perspective ([`DISTANCE_SCALE_TOP`]) and the counting line far up the image
+    /// ([`DISTANCE_LINE_FRACTION`]), where vehicles are about 15 px long.
+    Distance,
+    /// Each vehicle casts a hard shadow on its right side, [`SHADOW_WIDTH_FRACTION`] of its width
+    /// wide, darkening the road to [`SHADOW_GAIN`].
+    CastShadow,
+    /// The whole image shifts by up to [`JITTER_PX`] px in x and y, independently per frame.
+    Jitter,
+    /// Tree-like textured regions on both verges oscillate sideways by [`SWAY_AMPLITUDE_PX`].
+    Sway,
+    /// Every frame goes through a JPEG encoder at quality [`JPEG_QUALITY`].
+    Jpeg,
+}
+
+impl Condition {
+    /// Every condition, plain first.
+    pub const ALL: [Condition; 9] = [
+        Condition::Plain,
+        Condition::FirstFrame,
+        Condition::Queue,
+        Condition::Platoon,
+        Condition::Distance,
+        Condition::CastShadow,
+        Condition::Jitter,
+        Condition::Sway,
+        Condition::Jpeg,
+    ];
+
+    /// Whether this is [`Condition::Plain`].
+    pub fn is_plain(&self) -> bool {
+        *self == Condition::Plain
+    }
+
+    /// Whether vehicles of this condition may touch in the image (only platoons do).
+    pub fn vehicles_touch(self) -> bool {
+        self == Condition::Platoon
+    }
+
+    /// Frames the condition needs at the default size and frame rate: the queue needs its stop
+    /// plus the time to arrive and leave.
+    pub fn frames(self) -> u32 {
+        match self {
+            Condition::Queue => DEFAULT_FRAMES + (QUEUE_STOP_SECONDS * DEFAULT_FPS) as u32,
+            _ => DEFAULT_FRAMES,
+        }
+    }
+}
+
+/// Frames of traffic planned before the first frame of [`Condition::FirstFrame`]. Roadwatch
+/// choice: about one crossing of the frame, so the first frame holds vehicles everywhere.
+pub const FIRST_FRAME_LEAD_IN: u32 = 90;
+/// Vehicles in each queue of [`Condition::Queue`]. Roadwatch choice.
+pub const QUEUE_VEHICLES: u32 = 3;
+/// How long each vehicle of a queue stands still. Source: issue 9 (a queue that stops for 10 s).
+pub const QUEUE_STOP_SECONDS: f32 = 10.0;
+/// Vehicles in each platoon of [`Condition::Platoon`]. Roadwatch choice.
+pub const PLATOON_VEHICLES: u32 = 3;
+/// Platoons per scene of [`Condition::Platoon`]. Roadwatch choice.
+pub const PLATOONS: u32 = 3;
+/// Largest gap between two vehicles of a platoon, pixels. Source: issue 9 (0-3 px gaps).
+pub const PLATOON_MAX_GAP_PX: i32 = 3;
+/// Scale of the top row in [`Condition::Distance`] (the plain scenes use
+/// [`crate::SCALE_TOP`]). Roadwatch choice: a car is 8 to 11 px long at the top.
+pub const DISTANCE_SCALE_TOP: f64 = 0.3;
+/// Height of the counting line as a fraction of the frame height in [`Condition::Distance`].
+/// Roadwatch choice: the scale there is about 0.55, a car 14 to 21 px long, 9 to 10 px wide.
+pub const DISTANCE_LINE_FRACTION: f32 = 0.35;
+/// Width of a cast shadow as a fraction of the vehicle's width. Roadwatch choice.
+pub const SHADOW_WIDTH_FRACTION: f64 = 0.6;
+/// Gain of the road under a cast shadow. Roadwatch choice: a clear shadow in sunshine.
+pub const SHADOW_GAIN: f32 = 0.55;
+/// Largest shift of the image in each axis in [`Condition::Jitter`], pixels. Source: issue 9.
+pub const JITTER_PX: i32 = 2;
+/// Amplitude of the sideways oscillation of the swaying texture, pixels. Roadwatch choice.
+pub const SWAY_AMPLITUDE_PX: f32 = 3.0;
+/// Period of the oscillation of the swaying texture, frames. Roadwatch choice: about 1.3 s.
+pub const SWAY_PERIOD_FRAMES: f32 = 40.0;
+/// JPEG quality of [`Condition::Jpeg`]. Source: issue 9 (quality about 30 to 50).
+pub const JPEG_QUALITY: u8 = 40;
+
 /// Everything that defines a synthetic scene; the same config always gives the same scene.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -81,6 +178,10 @@ pub struct SceneConfig {
     pub illumination_drift: f32,
     /// Frame rate, frames per second (vehicle speeds are in pixels per second).
     pub fps: f32,
+    /// The stress condition ([`Condition::Plain`] by default; not written when plain, so that
+    /// the plain scenes' `scene.json` stays as it was).
+    #[serde(skip_serializing_if = "Condition::is_plain")]
+    pub condition: Condition,
 }
 
 impl Default for SceneConfig {
@@ -96,6 +197,7 @@ impl Default for SceneConfig {
             noise_sigma: DEFAULT_NOISE_SIGMA,
             illumination_drift: DEFAULT_ILLUMINATION_DRIFT,
             fps: DEFAULT_FPS,
+            condition: Condition::Plain,
         }
     }
 }
@@ -105,6 +207,16 @@ impl SceneConfig {
     pub fn with_seed(seed: u64) -> Self {
         Self {
             seed,
+            ..Self::default()
+        }
+    }
+
+    /// The default scene of a stress condition with a seed (and the frames it needs).
+    pub fn with_condition(condition: Condition, seed: u64) -> Self {
+        Self {
+            seed,
+            condition,
+            frames: condition.frames(),
             ..Self::default()
         }
     }

@@ -47,10 +47,18 @@ pub(crate) struct Geometry {
     pub b: f64,
     /// Entry/exit margin outside the frame, pixels.
     pub margin: f64,
+    /// Scale of the top row ([`SCALE_TOP`] unless a condition asks for more perspective).
+    pub scale_top: f64,
 }
 
 impl Geometry {
+    #[cfg(test)]
     pub fn new(width: u32, height: u32, lanes: u32) -> Self {
+        Self::with_scale_top(width, height, lanes, SCALE_TOP)
+    }
+
+    /// Like [`Geometry::new`] with the scale of the top row `scale_top` (0 < `scale_top` <= 1).
+    pub fn with_scale_top(width: u32, height: u32, lanes: u32, scale_top: f64) -> Self {
         let k = size_factor(width, height);
         let lanes_f = lanes.max(1) as f64;
         let lane_w = (LANE_WIDTH_PX * k).min(ROAD_FRACTION * width as f64 / lanes_f);
@@ -62,26 +70,27 @@ impl Geometry {
             n_down: lanes.div_ceil(2),
             lane_w,
             cx: width as f64 / 2.0,
-            b: (1.0 - SCALE_TOP) / (height.max(2) - 1) as f64,
+            b: (1.0 - scale_top) / (height.max(2) - 1) as f64,
             margin: ENTRY_MARGIN_PX * k,
+            scale_top,
         }
     }
 
-    /// Perspective scale at row `y` (0.5 at the top row, 1 at the bottom row, linear).
+    /// Perspective scale at row `y` (`scale_top` at the top row, 1 at the bottom row, linear).
     #[inline]
     pub fn scale(&self, y: f64) -> f64 {
-        SCALE_TOP + self.b * y
+        self.scale_top + self.b * y
     }
 
     /// World position along the road (pixels at scale 1, increasing down the image) of row `y`:
     /// `dz = dy / s(y)`, zero at the top row.
     pub fn z_of_y(&self, y: f64) -> f64 {
-        (self.scale(y) / SCALE_TOP).ln() / self.b
+        (self.scale(y) / self.scale_top).ln() / self.b
     }
 
     /// Inverse of [`Geometry::z_of_y`].
     pub fn y_of_z(&self, z: f64) -> f64 {
-        (SCALE_TOP * (self.b * z).exp() - SCALE_TOP) / self.b
+        (self.scale_top * (self.b * z).exp() - self.scale_top) / self.b
     }
 
     /// Column of lateral position `u` (0 = left road edge, `lanes` = right road edge) at row `y`.
@@ -147,6 +156,18 @@ impl Rect {
 
     pub fn contains(&self, x: i32, y: i32) -> bool {
         x >= self.x0 && x < self.x1 && y >= self.y0 && y < self.y1
+    }
+}
+
+/// The cast shadow of a vehicle silhouette `r` ([`crate::Condition::CastShadow`]): the same rows,
+/// [`crate::config::SHADOW_WIDTH_FRACTION`] of its width wide, right of it.
+pub(crate) fn shadow_rect(r: &Rect) -> Rect {
+    let w = ((r.x1 - r.x0) as f64 * crate::config::SHADOW_WIDTH_FRACTION).round() as i32;
+    Rect {
+        x0: r.x1,
+        y0: r.y0,
+        x1: r.x1 + w.max(1),
+        y1: r.y1,
     }
 }
 

@@ -30,6 +30,11 @@ pub mod shared_data;
 mod write;
 
 pub use config::{
+    Condition, DISTANCE_LINE_FRACTION, DISTANCE_SCALE_TOP, FIRST_FRAME_LEAD_IN, JITTER_PX,
+    JPEG_QUALITY, PLATOON_MAX_GAP_PX, PLATOON_VEHICLES, PLATOONS, QUEUE_STOP_SECONDS,
+    QUEUE_VEHICLES, SHADOW_GAIN, SHADOW_WIDTH_FRACTION, SWAY_AMPLITUDE_PX, SWAY_PERIOD_FRAMES,
+};
+pub use config::{
     DEFAULT_FPS, DEFAULT_FRAMES, DEFAULT_HEIGHT_PX, DEFAULT_ILLUMINATION_DRIFT, DEFAULT_LANES,
     DEFAULT_NOISE_SIGMA, DEFAULT_SEED, DEFAULT_VEHICLES, DEFAULT_WIDTH_PX, MAX_FRAMES, MAX_SIDE_PX,
     MAX_VEHICLES, MIN_FRAMES, MIN_HEIGHT_PX, MIN_LANES, MIN_WIDTH_PX, SceneConfig, SceneMode,
@@ -41,9 +46,9 @@ pub use geometry::{
 pub use plan::{Direction, MIN_GAP_PX, VehicleKind};
 pub use write::write_scene;
 
-use geometry::{Geometry, Rect, gap};
+use geometry::{Geometry, Rect, gap, shadow_rect};
 use plan::Vehicle;
-use render::Livery;
+use render::{Livery, Sway};
 use roadwatch::config::ConfigError;
 use roadwatch::count::CountingLine;
 use roadwatch::{BBox, FrameError, FrameMeta, Mask, RgbFrame};
@@ -54,6 +59,16 @@ pub const LINE_NAME: &str = "main";
 /// Height of the counting line as a fraction of the frame height (plus a quarter pixel so that no
 /// box centre, always a multiple of half a pixel, lies exactly on it). Roadwatch choice.
 pub const LINE_HEIGHT_FRACTION: f32 = 0.6;
+/// Seed stream of the camera jitter.
+const JITTER_STREAM: u64 = 0x0717_0000_0000_0005;
+
+/// Height of the counting line of a condition as a fraction of the frame height.
+pub(crate) fn line_fraction(condition: Condition) -> f32 {
+    match condition {
+        Condition::Distance => DISTANCE_LINE_FRACTION,
+        _ => LINE_HEIGHT_FRACTION,
+    }
+}
 
 /// One vehicle's box in one frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -147,13 +162,22 @@ pub struct Scene {
     truth_start: Vec<usize>,
     line: CountingLine,
     crossings: Vec<TruthCrossing>,
+    /// Swaying verges ([`Condition::Sway`]).
+    sway: Option<Sway>,
+    /// Per frame, the camera shift `(dx, dy)` ([`Condition::Jitter`]; empty otherwise).
+    jitter: Vec<(i32, i32)>,
 }
 
 impl Scene {
     /// Validates the config, plans the traffic and renders the static road.
     pub fn new(config: SceneConfig) -> Result<Self, ConfigError> {
         config.validate()?;
-        let g = Geometry::new(config.width, config.height, config.lanes);
+        let scale_top = if config.condition == Condition::Distance {
+            DISTANCE_SCALE_TOP
+        } else {
+            SCALE_TOP
+        };
+        let g = Geometry::with_scale_top(config.width, config.height, config.lanes, scale_top);
         let vehicles = plan::plan(&config, &g);
         let liveries = vehicles.iter().map(Livery::of).collect();
         let mut placed: Vec<Vec<Placed>> = vec![Vec::new(); config.frames as usize];
@@ -176,10 +200,34 @@ impl Scene {
             with_y.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.vehicle.cmp(&b.1.vehicle)));
             list.extend(with_y.into_iter().map(|(_, p)| p));
         }
-        let (truth, truth_start) = truth_boxes(&placed, &g);
-        let line = counting_line(&g);
+        let (mut truth, mut truth_start) = truth_boxes(&placed, &g);
+        let line = counting_line(&g, line_fraction(config.condition));
+        // The line is on the road: a shaking camera moves the vehicles in the image, not their
+        // crossings, so these come from the steady camera's boxes.
         let crossings = truth_crossings(&truth, &line);
+        let jitter = if config.condition == Condition::Jitter {
+            jitter_offsets(config.seed, config.frames)
+        } else {
+            Vec::new()
+        };
+        if !jitter.is_empty() {
+            for (list, &(dx, dy)) in placed.iter_mut().zip(&jitter) {
+                for p in list.iter_mut() {
+                    p.rect = Rect {
+                        x0: p.rect.x0 + dx,
+                        y0: p.rect.y0 + dy,
+                        x1: p.rect.x1 + dx,
+                        y1: p.rect.y1 + dy,
+                    };
+                }
+                list.retain(|p| p.rect.clip(g.width, g.height).is_some());
+            }
+            (truth, truth_start) = truth_boxes(&placed, &g);
+        }
+        let sway = (config.condition == Condition::Sway).then(|| Sway::new(&g, config.seed));
         Ok(Self {
+            sway,
+            jitter,
             background: render::road_background(&g, config.seed),
             noise: render::noise_table(config.noise_sigma),
             config,
@@ -260,12 +308,25 @@ impl Scene {
     }
 
     fn draw(&self, index: u32, buf: &mut [u8]) {
-        buf.copy_from_slice(&self.background);
         let (w, h) = self.size();
-        for p in self.placed.get(index as usize).into_iter().flatten() {
+        match self.jitter.get(index as usize) {
+            Some(&(dx, dy)) => render::copy_shifted(buf, &self.background, w, h, dx, dy),
+            None => buf.copy_from_slice(&self.background),
+        }
+        if let Some(sway) = &self.sway {
+            sway.draw(buf, w, index);
+        }
+        let placed = self.placed.get(index as usize).into_iter().flatten();
+        for p in placed.clone().filter(|p| self.vehicles[p.vehicle].shadow) {
+            render::draw_shadow(buf, w, h, &shadow_rect(&p.rect));
+        }
+        for p in placed {
             render::draw_vehicle(buf, w, h, &p.rect, &self.liveries[p.vehicle]);
         }
         render::expose(buf, self.gain(index), &self.noise, self.config.seed, index);
+        if self.config.condition == Condition::Jpeg {
+            render::jpeg_round_trip(buf, w, h, JPEG_QUALITY);
+        }
     }
 
     /// The true foreground of frame `index`: 1 on vehicle pixels, 0 elsewhere.
@@ -455,8 +516,21 @@ fn truth_boxes(placed: &[Vec<Placed>], g: &Geometry) -> (Vec<GtBox>, Vec<usize>)
     (truth, start)
 }
 
-fn counting_line(g: &Geometry) -> CountingLine {
-    let y = (LINE_HEIGHT_FRACTION as f64 * g.height as f64).round() + 0.25;
+/// Per frame, a camera shift in `-JITTER_PX..=JITTER_PX` in each axis, independent per frame.
+fn jitter_offsets(seed: u64, frames: u32) -> Vec<(i32, i32)> {
+    let span = 2 * JITTER_PX as u64 + 1;
+    (0..frames)
+        .map(|i| {
+            let r = plan::mix(plan::mix(seed ^ JITTER_STREAM) ^ i as u64);
+            let dx = (r % span) as i32 - JITTER_PX;
+            let dy = ((r >> 32) % span) as i32 - JITTER_PX;
+            (dx, dy)
+        })
+        .collect()
+}
+
+fn counting_line(g: &Geometry, fraction: f32) -> CountingLine {
+    let y = (fraction as f64 * g.height as f64).round() + 0.25;
     CountingLine {
         name: LINE_NAME.to_string(),
         start: [g.x_of(0.0, y) as f32, y as f32],

@@ -1,8 +1,11 @@
 //! Traffic planning: vehicle specs (kind, size, colour, speed, lane) and spawn times that keep the
 //! promised gaps, plus the planned overtakes of [`SceneMode::Overtaking`].
 
-use crate::config::{SceneConfig, SceneMode};
-use crate::geometry::{Geometry, Rect, gap, smoothstep};
+use crate::config::{
+    Condition, FIRST_FRAME_LEAD_IN, PLATOON_MAX_GAP_PX, PLATOON_VEHICLES, PLATOONS,
+    QUEUE_STOP_SECONDS, QUEUE_VEHICLES, SceneConfig, SceneMode,
+};
+use crate::geometry::{Geometry, Rect, gap, shadow_rect, smoothstep};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -14,6 +17,13 @@ use serde::{Deserialize, Serialize};
 /// where they are farther apart. Roadwatch choice: wide enough that small dilations and filters do
 /// not merge the blobs.
 pub const MIN_GAP_PX: i32 = 8;
+
+/// Free road between two vehicles of a queue, world pixels at scale 1. Roadwatch choice: at least
+/// 10 px in the image where the queue stands, more than [`MIN_GAP_PX`].
+const QUEUE_GAP_PX: f64 = 20.0;
+/// Distance in pixels between the front of the first vehicle of a queue and the counting line.
+/// Roadwatch choice: the queue stands clear of the line.
+const QUEUE_STOP_BEFORE_LINE_PX: f64 = 10.0;
 
 /// Seed stream of the traffic plan (mixed with the scene seed).
 const PLAN_STREAM: u64 = 0x9a1e_5eed_0000_0001;
@@ -85,6 +95,13 @@ pub(crate) struct LaneChange {
     pub to_u: f64,
 }
 
+/// A stop on the way: at world position `z` the vehicle stands still for `duration` frames.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Hold {
+    pub z: f64,
+    pub duration: f64,
+}
+
 /// One planned vehicle.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Vehicle {
@@ -113,6 +130,10 @@ pub(crate) struct Vehicle {
     pub changes: Vec<LaneChange>,
     /// Index (in the plan) of the vehicle it overtakes.
     pub overtakes: Option<usize>,
+    /// Where it stops and for how long (queues only).
+    pub hold: Option<Hold>,
+    /// Whether it casts a shadow on its right ([`Condition::CastShadow`]).
+    pub shadow: bool,
 }
 
 /// Where a vehicle is in one frame.
@@ -148,11 +169,28 @@ impl Vehicle {
 
     /// Time (relative to `start`) its centre reaches the exit point.
     pub fn t1(&self, g: &Geometry) -> f64 {
-        self.t0 + self.travel_frames(g)
+        self.t0 + self.travel_frames(g) + self.hold.map_or(0.0, |h| h.duration)
+    }
+
+    /// The time it would be at if it never stopped: `t` before its hold, the hold's start during
+    /// it, `t - duration` after it.
+    fn moving_time(&self, g: &Geometry, t: f64) -> f64 {
+        let Some(h) = self.hold else {
+            return t;
+        };
+        let th = self.t0 + (h.z - self.z_enter(g)).abs() / self.speed;
+        if t <= th {
+            t
+        } else if t <= th + h.duration {
+            th
+        } else {
+            t - h.duration
+        }
     }
 
     /// World position at time `t` (relative to `start`).
     pub fn z_at(&self, g: &Geometry, t: f64) -> f64 {
+        let t = self.moving_time(g, t);
         self.z_enter(g) + self.sign() * self.speed * (t - self.t0)
     }
 
@@ -205,7 +243,11 @@ impl Vehicle {
         (first..=last)
             .filter_map(|f| {
                 let p = self.pose(g, f)?;
-                Some((f, p.rect.clip(g.width, g.height)?))
+                let mut r = p.rect;
+                if self.shadow {
+                    r.x1 = shadow_rect(&p.rect).x1;
+                }
+                Some((f, r.clip(g.width, g.height)?))
             })
             .collect()
     }
@@ -309,6 +351,8 @@ fn sample_vehicle(rng: &mut ChaCha8Rng, g: &Geometry, cfg: &SceneConfig, lane: u
         base_u: g.lane_centre(lane) + jitter,
         changes: Vec::new(),
         overtakes: None,
+        hold: None,
+        shadow: cfg.condition == Condition::CastShadow,
     }
 }
 
@@ -387,16 +431,169 @@ fn fits_sequence(v: &Vehicle, g: &Geometry, frames: u32) -> bool {
     v.start as f64 + v.t0 >= 0.0 && v.start as f64 + v.t1(g) <= (frames - 1) as f64
 }
 
+/// A queue in `lane`: up to [`QUEUE_VEHICLES`] vehicles (those that stand inside the image) at one speed, each stopping behind the one in
+/// front ([`QUEUE_GAP_PX`] apart, the first [`QUEUE_STOP_BEFORE_LINE_PX`] before the line) for
+/// [`QUEUE_STOP_SECONDS`]. Each enters a little later than the one in front would need to keep
+/// the gap, so the gaps never shrink below [`QUEUE_GAP_PX`]: it stops after the one in front
+/// stopped and leaves after it left. Starts are relative to the first vehicle's (0).
+fn sample_queue(
+    rng: &mut ChaCha8Rng,
+    g: &Geometry,
+    cfg: &SceneConfig,
+    lane: u32,
+    line_y: f64,
+) -> Vec<Vehicle> {
+    let duration = (QUEUE_STOP_SECONDS * cfg.fps).round() as f64;
+    let mut out: Vec<Vehicle> = Vec::new();
+    for _ in 0..QUEUE_VEHICLES {
+        let mut v = sample_vehicle(rng, g, cfg, lane);
+        v.base_u = g.lane_centre(lane);
+        let (z, start) = match out.last() {
+            None => {
+                let z = match v.dir {
+                    Direction::Down => {
+                        g.z_of_y(line_y - QUEUE_STOP_BEFORE_LINE_PX * g.k) - v.len / 2.0
+                    }
+                    Direction::Up => {
+                        g.z_of_y(line_y + QUEUE_STOP_BEFORE_LINE_PX * g.k) + v.len / 2.0
+                    }
+                };
+                (z, 0)
+            }
+            Some(front) => {
+                v.speed = front.speed;
+                let spacing = (front.len + v.len) / 2.0 + QUEUE_GAP_PX * g.k;
+                let z = front.hold.map_or(0.0, |h| h.z) - v.sign() * spacing;
+                (z, front.start + (spacing / v.speed).ceil() as i64 + 1)
+            }
+        };
+        // The whole queue stands inside the image; a vehicle that would wait outside is left out.
+        let y = g.y_of_z(z);
+        let half = v.len * g.scale(y) / 2.0;
+        if y - half < 0.0 || y + half > g.height as f64 {
+            break;
+        }
+        v.start = start;
+        v.hold = Some(Hold { z, duration });
+        out.push(v);
+    }
+    out
+}
+
+/// A platoon in `lane`: [`PLATOON_VEHICLES`] vehicles at one speed, each following the one in
+/// front with 0 to [`PLATOON_MAX_GAP_PX`] px between their silhouettes in every frame. `None` if
+/// no spacing keeps the gaps in range.
+fn sample_platoon(
+    rng: &mut ChaCha8Rng,
+    g: &Geometry,
+    cfg: &SceneConfig,
+    lane: u32,
+) -> Option<Vec<Vehicle>> {
+    let mut out: Vec<Vehicle> = Vec::new();
+    for _ in 0..PLATOON_VEHICLES {
+        let mut v = sample_vehicle(rng, g, cfg, lane);
+        v.base_u = g.lane_centre(lane);
+        let Some(front) = out.last() else {
+            out.push(v);
+            continue;
+        };
+        v.speed = front.speed;
+        let wanted = uniform(rng, [0.0, PLATOON_MAX_GAP_PX as f64]);
+        let front_rects = front.visible_rects(g);
+        let placed = [wanted, 1.0, 1.5, 2.0, 0.5, 2.5]
+            .into_iter()
+            .find_map(|gap_px| {
+                let mut c = v.clone();
+                let spacing = (front.len + c.len) / 2.0 + gap_px * g.k;
+                c.t0 = front.t0 + spacing / c.speed;
+                let rects = c.visible_rects(g);
+                let gaps: Vec<i32> = rects
+                    .iter()
+                    .filter_map(|(f, r)| {
+                        let (_, o) = front_rects.iter().find(|(fo, _)| fo == f)?;
+                        Some(gap(r, o))
+                    })
+                    .collect();
+                let ok =
+                    !gaps.is_empty() && gaps.iter().all(|&d| (0..=PLATOON_MAX_GAP_PX).contains(&d));
+                ok.then_some(c)
+            })?;
+        out.push(placed);
+    }
+    Some(out)
+}
+
+/// Places a group of vehicles (a queue or a platoon) as a whole, shifted by whole frames to the
+/// first time near `target` at which every member fits the sequence and keeps [`MIN_GAP_PX`] from
+/// everything accepted; members may be closer to each other. Whether it was placed.
+fn place_group(
+    group: Vec<Vehicle>,
+    g: &Geometry,
+    frames: u32,
+    target: i64,
+    occ: &mut Occupancy,
+    accepted: &mut Vec<Vehicle>,
+) -> bool {
+    let rects: Vec<Vec<(i64, Rect)>> = group.iter().map(|v| v.visible_rects(g)).collect();
+    let last = frames as i64 - 1;
+    for shift in candidates(target, 0, last) {
+        let fits = group.iter().zip(&rects).all(|(v, r)| {
+            let mut v = v.clone();
+            v.start += shift;
+            fits_sequence(&v, g, frames) && occ.fits(r, shift)
+        });
+        if fits {
+            for (mut v, r) in group.into_iter().zip(&rects) {
+                occ.add(accepted.len(), r, shift);
+                v.start += shift;
+                accepted.push(v);
+            }
+            return true;
+        }
+    }
+    false
+}
+
 /// Plans the traffic of a scene; vehicles come back sorted by entry time (their ids are the
 /// positions + 1).
 pub(crate) fn plan(cfg: &SceneConfig, g: &Geometry) -> Vec<Vehicle> {
     let mut rng = ChaCha8Rng::seed_from_u64(mix(cfg.seed ^ PLAN_STREAM));
-    let n = cfg.vehicles as usize;
+    let mut n = cfg.vehicles as usize;
+    // Vehicles already on the road in the first frame: plan a longer sequence, drop its start.
+    let lead_in = if cfg.condition == Condition::FirstFrame {
+        FIRST_FRAME_LEAD_IN
+    } else {
+        0
+    };
+    let frames = cfg.frames + lead_in;
     let mut occ = Occupancy {
-        frames: vec![Vec::new(); cfg.frames as usize],
+        frames: vec![Vec::new(); frames as usize],
     };
     let mut accepted: Vec<Vehicle> = Vec::new();
-    let last = cfg.frames as i64 - 1;
+    let last = frames as i64 - 1;
+
+    // Queues and platoons first: they are the most constrained after overtakes.
+    if cfg.condition == Condition::Queue {
+        let line_y = (crate::line_fraction(cfg.condition) as f64 * g.height as f64).round();
+        // The queues wait above the line in the lanes towards the camera (below it, the up lanes
+        // have no room for a queue at the bottom of the image).
+        for lane in 0..g.n_down {
+            let group = sample_queue(&mut rng, g, cfg, lane, line_y);
+            let target = rng.random_range(0..=last / 3);
+            n = n.saturating_sub(group.len());
+            place_group(group, g, frames, target, &mut occ, &mut accepted);
+        }
+    }
+    if cfg.condition == Condition::Platoon {
+        for p in 0..PLATOONS {
+            let lane = rng.random_range(0..g.lanes);
+            let target = ((p as f64 + rng.random::<f64>()) / PLATOONS as f64 * last as f64) as i64;
+            if let Some(group) = sample_platoon(&mut rng, g, cfg, lane) {
+                n = n.saturating_sub(group.len());
+                place_group(group, g, frames, target, &mut occ, &mut accepted);
+            }
+        }
+    }
 
     // Overtaking pairs first: they are the most constrained.
     let mut singles = n;
@@ -426,8 +623,8 @@ pub(crate) fn plan(cfg: &SceneConfig, g: &Geometry) -> Vec<Vehicle> {
             }
             for t_pass in candidates(target, 0, last) {
                 let (slow, fast) = spec.at(g, t_pass);
-                if !fits_sequence(&slow, g, cfg.frames)
-                    || !fits_sequence(&fast, g, cfg.frames)
+                if !fits_sequence(&slow, g, frames)
+                    || !fits_sequence(&fast, g, frames)
                     || !occ.fits(&rs, t_pass)
                     || !occ.fits(&rf, t_pass)
                 {
@@ -489,6 +686,7 @@ pub(crate) fn plan(cfg: &SceneConfig, g: &Geometry) -> Vec<Vehicle> {
         .map(|&old| {
             let mut v = accepted[old].clone();
             v.overtakes = v.overtakes.map(|o| new_index[o]);
+            v.start -= lead_in as i64;
             v
         })
         .collect()
@@ -520,6 +718,8 @@ pub(crate) mod tests_support {
             base_u: 0.5,
             changes: Vec::new(),
             overtakes: None,
+            hold: None,
+            shadow: false,
         }
     }
 }

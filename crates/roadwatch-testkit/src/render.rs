@@ -7,6 +7,18 @@ use rand_chacha::ChaCha8Rng;
 
 /// Seed stream of the road texture.
 const TEXTURE_STREAM: u64 = 0x7e87_0000_0000_0002;
+/// Seed stream of the swaying texture.
+const SWAY_STREAM: u64 = 0x5a4a_0000_0000_0004;
+/// Rows of the swaying regions, as fractions of the frame height. Roadwatch choice: beside the
+/// counting line and most of the road below it.
+const SWAY_ROWS: [f64; 2] = [0.25, 0.95];
+/// Clearance between a swaying region and the road edge, in lanes. Roadwatch choice.
+const SWAY_CLEARANCE_LANES: f64 = 0.05;
+/// Tree-like colour of the swaying texture and the amplitudes of its coarse and fine noise.
+const TREE_RGB: [f32; 3] = [55.0, 85.0, 40.0];
+const TREE_COARSE: f32 = 45.0;
+const TREE_FINE: f32 = 30.0;
+
 /// Seed stream of the per-frame sensor noise.
 const NOISE_STREAM: u64 = 0x0015_e000_0000_0003;
 /// Entries in the table of standard normal samples the noise is drawn from (12-bit indices).
@@ -113,6 +125,131 @@ pub(crate) fn road_background(g: &Geometry, seed: u64) -> Vec<u8> {
         }
     }
     out
+}
+
+/// Tree-like textured regions on both verges that sway sideways ([`crate::Condition::Sway`]).
+#[derive(Debug, Clone)]
+pub(crate) struct Sway {
+    /// Per frame row, the column ranges `x0..x1` of the region (empty if none).
+    rows: Vec<[(u32, u32); 2]>,
+    /// Texture, RGB as `f32`, `tex_w` wide: column `x + pad` is frame column `x` at rest.
+    texture: Vec<f32>,
+    tex_w: usize,
+    pad: usize,
+}
+
+impl Sway {
+    /// The regions of `g`'s verges and their texture for `seed`.
+    pub fn new(g: &Geometry, seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(mix(seed ^ SWAY_STREAM));
+        let pad = crate::config::SWAY_AMPLITUDE_PX.ceil() as usize + 2;
+        let tex_w = g.width as usize + 2 * pad;
+        let coarse = ValueNoise::new(&mut rng, tex_w as u32, g.height, 6.0 * g.k);
+        let fine = ValueNoise::new(&mut rng, tex_w as u32, g.height, 2.0 * g.k);
+        let mut texture = Vec::with_capacity(tex_w * g.height as usize * 3);
+        for y in 0..g.height {
+            for x in 0..tex_w as u32 {
+                let v = TREE_COARSE * coarse.at(x, y) + TREE_FINE * fine.at(x, y);
+                texture.extend([
+                    TREE_RGB[0] + v,
+                    TREE_RGB[1] + 1.2 * v,
+                    TREE_RGB[2] + 0.8 * v,
+                ]);
+            }
+        }
+        let lanes = g.lanes as f64;
+        let edge = SHOULDER_LANES + SWAY_CLEARANCE_LANES;
+        let rows = (0..g.height)
+            .map(|y| {
+                let yf = y as f64 + 0.5;
+                let f = yf / g.height as f64;
+                if f < SWAY_ROWS[0] || f > SWAY_ROWS[1] {
+                    return [(0, 0); 2];
+                }
+                let left = g.x_of(-edge, yf).floor().clamp(0.0, g.width as f64) as u32;
+                let right = g.x_of(lanes + edge, yf).ceil().clamp(0.0, g.width as f64) as u32;
+                [(0, left), (right, g.width)]
+            })
+            .collect();
+        Self {
+            rows,
+            texture,
+            tex_w,
+            pad,
+        }
+    }
+
+    /// Draws the regions of frame `index` into an RGB buffer of the scene's size: the texture
+    /// shifted sideways by `A sin(2 pi index / P + y / 20)` (bilinear in x).
+    pub fn draw(&self, buf: &mut [u8], width: u32, index: u32) {
+        let amp = crate::config::SWAY_AMPLITUDE_PX;
+        let period = crate::config::SWAY_PERIOD_FRAMES;
+        for (y, ranges) in self.rows.iter().enumerate() {
+            let phase = std::f32::consts::TAU * index as f32 / period + y as f32 / 20.0;
+            let shift = amp * phase.sin();
+            let tex_row = &self.texture[y * self.tex_w * 3..(y + 1) * self.tex_w * 3];
+            for &(x0, x1) in ranges {
+                for x in x0..x1 {
+                    let xs = x as f32 + self.pad as f32 + shift;
+                    let i0 = (xs.floor() as usize).min(self.tex_w - 2);
+                    let t = xs - i0 as f32;
+                    let o = (y * width as usize + x as usize) * 3;
+                    for c in 0..3 {
+                        let a = tex_row[i0 * 3 + c];
+                        let b = tex_row[(i0 + 1) * 3 + c];
+                        buf[o + c] = (a + (b - a) * t).round().clamp(0.0, 255.0) as u8;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Copies `src` into `dst` (both RGB, `width` x `height`) shifted by `(dx, dy)`: the content moves
+/// right by `dx` and down by `dy`, the uncovered border repeats the edge.
+pub(crate) fn copy_shifted(dst: &mut [u8], src: &[u8], width: u32, height: u32, dx: i32, dy: i32) {
+    let (w, h) = (width as i32, height as i32);
+    for y in 0..h {
+        let sy = (y - dy).clamp(0, h - 1);
+        for x in 0..w {
+            let sx = (x - dx).clamp(0, w - 1);
+            let d = ((y * w + x) * 3) as usize;
+            let s = ((sy * w + sx) * 3) as usize;
+            dst[d..d + 3].copy_from_slice(&src[s..s + 3]);
+        }
+    }
+}
+
+/// Darkens the road under a cast shadow `rect` (clipped here) to [`crate::config::SHADOW_GAIN`].
+pub(crate) fn draw_shadow(buf: &mut [u8], width: u32, height: u32, rect: &Rect) {
+    let Some(c) = rect.clip(width, height) else {
+        return;
+    };
+    for y in c.y0..c.y1 {
+        let row = &mut buf[(y as usize * width as usize + c.x0 as usize) * 3
+            ..(y as usize * width as usize + c.x1 as usize) * 3];
+        for v in row {
+            *v = (*v as f32 * crate::config::SHADOW_GAIN).round() as u8;
+        }
+    }
+}
+
+/// Passes an RGB buffer through a JPEG encoder and decoder at `quality` (left as it is if the
+/// codec fails, which it does not on valid sizes).
+pub(crate) fn jpeg_round_trip(buf: &mut [u8], width: u32, height: u32, quality: u8) {
+    let mut bytes = Vec::new();
+    let encoder = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, quality);
+    if image::ImageEncoder::write_image(encoder, buf, width, height, image::ExtendedColorType::Rgb8)
+        .is_err()
+    {
+        return;
+    }
+    if let Ok(img) = image::load_from_memory_with_format(&bytes, image::ImageFormat::Jpeg) {
+        let rgb = img.to_rgb8();
+        if rgb.as_raw().len() == buf.len() {
+            buf.copy_from_slice(rgb.as_raw());
+        }
+    }
 }
 
 /// A table of [`NOISE_TABLE_LEN`] standard normal samples scaled by `sigma` (Box-Muller from a

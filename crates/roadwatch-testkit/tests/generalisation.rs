@@ -1,0 +1,188 @@
+//! The generalisation suite (issue 9, point 7): the whole pipeline with its defaults on scenes
+//! that each stress one failure of a camera nobody tuned for ([`Condition`]), 10 seeds each.
+//! Target (issue 9, "done when"): the counts within 2% per line and direction in every
+//! condition (the sum over seeds and lanes of the absolute count errors, so that an over-count
+//! in one scene does not hide an under-count in another), and no identity switch where
+//! vehicles never touch (every condition but platoons).
+//!
+//! Each condition is its own test, so a failure names it. Conditions the pipeline does not meet
+//! yet are `#[ignore]`d with their measured figures; the target is not loosened for them.
+
+use roadwatch::FrameMeta;
+use roadwatch::count::ReferencePoint;
+use roadwatch::eval::counts::{CountReport, CountTruth};
+use roadwatch::eval::mot::{MotBox, evaluate, parse_mot};
+use roadwatch::pipeline::{Pipeline, PipelineConfig};
+use roadwatch_testkit::{Condition, PLATOON_MAX_GAP_PX, Scene, SceneConfig};
+use std::collections::BTreeMap;
+
+/// Seeds per condition (issue 9: 10 seeds each).
+const SEEDS: u64 = 10;
+/// Largest count error per line and direction, percent (issue 9).
+const MAX_COUNT_ERROR_PERCENT: f64 = 2.0;
+/// Frames a counted crossing may be from the true one.
+const TOLERANCE_FRAMES: u64 = 5;
+
+/// One scene's outcome.
+struct Outcome {
+    counts: CountReport,
+    id_switches: u64,
+    mota: f64,
+}
+
+fn run(scene: &Scene) -> Outcome {
+    let mut config = PipelineConfig::default();
+    config.counting.lines = scene.counting_lines();
+    // The scene's true crossings are those of the box centres.
+    config.counting.reference_point = ReferencePoint::Centroid;
+    let mut pipeline = Pipeline::new(config).expect("config");
+    let mut crossings = Vec::new();
+    let mut boxes = Vec::new();
+    let mut frame = scene.render(0);
+    for i in 0..scene.frames() {
+        scene.render_into(i, &mut frame).expect("render");
+        let meta: FrameMeta = scene.frame_meta(i);
+        let report = pipeline.process(meta, &frame).expect("process");
+        crossings.extend(report.crossings);
+        boxes.extend(
+            report
+                .objects
+                .iter()
+                .map(|o| MotBox::from_record(i as u64, o)),
+        );
+    }
+    pipeline.finish();
+    let truth: CountTruth = serde_json::from_str(&scene.crossings_json()).expect("truth json");
+    let gt = parse_mot(&scene.mot_text()).expect("gt");
+    let mot = evaluate(&gt, &boxes, 0.5);
+    Outcome {
+        counts: truth.evaluate(&crossings, TOLERANCE_FRAMES),
+        id_switches: mot.id_switches,
+        mota: mot.mota,
+    }
+}
+
+/// Checks that the scene has what its condition promises.
+fn check_scene(condition: Condition, scene: &Scene) {
+    match condition {
+        Condition::FirstFrame => assert!(
+            !scene.boxes_in(0).is_empty(),
+            "no vehicle in the first frame"
+        ),
+        Condition::Platoon => {
+            let g = scene.min_gap_px().expect("vehicles");
+            assert!(g <= PLATOON_MAX_GAP_PX, "closest gap {g} px");
+        }
+        Condition::Plain | Condition::Queue | Condition::Distance | Condition::CastShadow => {
+            assert!(scene.min_gap_px().is_some_and(|g| g >= 8));
+        }
+        _ => {}
+    }
+}
+
+/// Runs a condition on its seeds, prints its table and returns the failures against the target.
+fn measure(condition: Condition) -> Vec<String> {
+    // (line, direction) -> (true, counted, sum of per-scene-and-lane absolute errors)
+    let mut per: BTreeMap<(String, String), (u64, u64, u64)> = BTreeMap::new();
+    let (mut idsw, mut mota) = (0u64, 0.0f64);
+    let mut lines = String::new();
+    for seed in 1..=SEEDS {
+        let scene = Scene::new(SceneConfig::with_condition(condition, seed)).expect("scene");
+        check_scene(condition, &scene);
+        let o = run(&scene);
+        idsw += o.id_switches;
+        mota += o.mota / SEEDS as f64;
+        let mut wrong = Vec::new();
+        for row in &o.counts.rows {
+            let e = per
+                .entry((row.line.clone(), row.direction.clone()))
+                .or_default();
+            e.0 += row.stats.true_count;
+            e.1 += row.stats.counted;
+            e.2 += row.stats.abs_count_error;
+            if row.stats.abs_count_error != 0 {
+                wrong.push(format!(
+                    "lane {} {} {}/{}",
+                    row.lane, row.direction, row.stats.counted, row.stats.true_count
+                ));
+            }
+        }
+        lines.push_str(&format!(
+            "  seed {seed:2}: IDSW {} MOTA {:.3} {}\n",
+            o.id_switches,
+            o.mota,
+            wrong.join(", ")
+        ));
+    }
+    let mut failures = Vec::new();
+    let name = format!("{condition:?}");
+    let mut table = String::new();
+    for ((line, dir), (t, c, abs)) in &per {
+        let err = *abs as f64 / (*t).max(1) as f64 * 100.0;
+        table.push_str(&format!(
+            "| {name:<10} | {line} | {dir:<4} | {t:4} | {c:4} | {abs:3} | {err:5.1}% |\n"
+        ));
+        if err > MAX_COUNT_ERROR_PERCENT {
+            failures.push(format!(
+                "{name} {line} {dir}: {c} counted of {t}, absolute errors {abs} = {err:.1}%"
+            ));
+        }
+    }
+    println!(
+        "{name}: {SEEDS} seeds, IDSW {idsw}, mean MOTA {mota:.3}\n{lines}| condition | line | dir | true | counted | abs err | error |\n{table}"
+    );
+    if idsw > 0 && !condition.vehicles_touch() {
+        failures.push(format!("{name}: {idsw} identity switches"));
+    }
+    failures
+}
+
+fn assert_target(condition: Condition) {
+    let failures = measure(condition);
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+#[test]
+fn plain() {
+    assert_target(Condition::Plain);
+}
+
+#[test]
+fn vehicles_in_the_first_frame() {
+    assert_target(Condition::FirstFrame);
+}
+
+#[test]
+fn queue_stops_for_ten_seconds() {
+    assert_target(Condition::Queue);
+}
+
+#[test]
+fn platoons_with_small_gaps() {
+    assert_target(Condition::Platoon);
+}
+
+#[test]
+fn small_vehicles_far_away() {
+    assert_target(Condition::Distance);
+}
+
+#[test]
+fn cast_shadows_on_one_side() {
+    assert_target(Condition::CastShadow);
+}
+
+#[test]
+fn camera_jitter() {
+    assert_target(Condition::Jitter);
+}
+
+#[test]
+fn swaying_texture() {
+    assert_target(Condition::Sway);
+}
+
+#[test]
+fn jpeg_compression() {
+    assert_target(Condition::Jpeg);
+}
