@@ -163,7 +163,7 @@ impl Sway {
             .map(|y| {
                 let yf = y as f64 + 0.5;
                 let f = yf / g.height as f64;
-                if f < SWAY_ROWS[0] || f > SWAY_ROWS[1] {
+                if !(SWAY_ROWS[0]..=SWAY_ROWS[1]).contains(&f) {
                     return [(0, 0); 2];
                 }
                 let left = g.x_of(-edge, yf).floor().clamp(0.0, g.width as f64) as u32;

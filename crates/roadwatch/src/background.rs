@@ -48,6 +48,35 @@ pub const MAX_BOOTSTRAP_FRAMES: u32 = 63;
 /// measured with the bootstrap reseeding at 1, 2, 4, ... samples).
 pub const DEFAULT_BOOTSTRAP_STRIDE: u32 = 1;
 
+/// Default radius of the camera-shake registration ([`crate::register`]), pixels: each frame is
+/// aligned to the background by the best whole-pixel shift within `-4..=4` in x and y (0 = off;
+/// a camera shaking by 2 px is up to 4 px from the frame the background started from).
+/// Roadwatch choice, measured on the generalisation suite's jitter scenes (1-2 px shake) and on
+/// every real sequence of the scorecard (see the README).
+pub const DEFAULT_REGISTER_PX: u32 = 4;
+/// Largest registration radius accepted (the search is `(2r + 1)^2` shifts).
+pub const MAX_REGISTER_PX: u32 = 8;
+
+/// Default number of consecutive frames a pixel must be on objects to count as *standing* (a
+/// stopped vehicle or a ghost rather than a passing vehicle). Roadwatch choice: a vehicle 40 px
+/// long passing at 2 px a frame covers a pixel for 20 frames.
+pub const DEFAULT_STANDING_FRAMES: u32 = 45;
+/// Default number of consecutive frames a standing pixel stays foreground, not absorbed, before it
+/// is taken into the background at the rate off objects (issue 9: a queue at a light must stay
+/// foreground and be counted when it leaves; a parked car must become background). Roadwatch
+/// choice: 30 s at 30 fps; the generalisation suite's queues stand for 10 s.
+pub const DEFAULT_HOLD_FRAMES: u32 = 900;
+/// Largest difference (sum over R, G, B) between a standing pixel of the frame and the background
+/// of an adjacent pixel off objects for the pixel to be a ghost's edge (the frame there looks like
+/// the road next to it), which is then copied into the background: a ghost erodes by a pixel a
+/// frame from its edges. Roadwatch choice: the sensor noise of three channels, well below the
+/// contrast of a vehicle.
+pub const GHOST_MATCH: f32 = 24.0;
+/// Radius in pixels around standing pixels in which pixels off objects are not updated either:
+/// the smoothed difference misses a stopped vehicle's outline, which would otherwise be absorbed
+/// at the rate off objects and melt the vehicle from its edges inwards. Roadwatch choice.
+pub const STANDING_MARGIN_PX: usize = 2;
+
 /// Configuration of the selective running average.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -63,6 +92,16 @@ pub struct BackgroundConfig {
     pub bootstrap_frames: u32,
     /// Take every `bootstrap_stride`-th frame into the bootstrap, 1..=30.
     pub bootstrap_stride: u32,
+    /// Radius in pixels of the search for a global shift of each frame against the background
+    /// (camera shake, [`crate::register`]), 0..=[`MAX_REGISTER_PX`]; 0 = off.
+    pub register_px: u32,
+    /// Consecutive frames on objects after which a pixel is *standing* (stopped vehicle or
+    /// ghost): it is then not updated at all (it stays foreground), except a ghost's edge, copied
+    /// from the frame. 0 = off (the paper's update: `rate_on_objects` on every object pixel).
+    pub standing_frames: u32,
+    /// Consecutive frames on objects after which a standing pixel is absorbed at
+    /// `rate_off_objects` (a parked vehicle becomes background); at least `standing_frames`.
+    pub hold_frames: u32,
 }
 
 impl Default for BackgroundConfig {
@@ -73,6 +112,9 @@ impl Default for BackgroundConfig {
             mask_growth_px: DEFAULT_MASK_GROWTH_PX,
             bootstrap_frames: DEFAULT_BOOTSTRAP_FRAMES,
             bootstrap_stride: DEFAULT_BOOTSTRAP_STRIDE,
+            register_px: DEFAULT_REGISTER_PX,
+            standing_frames: DEFAULT_STANDING_FRAMES,
+            hold_frames: DEFAULT_HOLD_FRAMES,
         }
     }
 }
@@ -99,7 +141,28 @@ impl BackgroundConfig {
             1,
             MAX_BOOTSTRAP_FRAMES,
         )?;
-        check_range("background.bootstrap_stride", self.bootstrap_stride, 1, 30)
+        check_range("background.bootstrap_stride", self.bootstrap_stride, 1, 30)?;
+        check_range(
+            "background.register_px",
+            self.register_px,
+            0,
+            MAX_REGISTER_PX,
+        )?;
+        check_range(
+            "background.standing_frames",
+            self.standing_frames,
+            0,
+            65_000,
+        )?;
+        if self.standing_frames > 0 {
+            check_range(
+                "background.hold_frames",
+                self.hold_frames,
+                self.standing_frames,
+                65_000,
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -110,6 +173,12 @@ pub struct Background {
     height: u32,
     data: Vec<f32>,
     grown: Mask,
+    /// Per pixel, the consecutive frames it has been on objects (saturating).
+    age: Vec<u16>,
+    /// Scratch: standing pixels, their rates and their model before this update.
+    standing: Vec<(u32, f32, [f32; 3])>,
+    /// Scratch: 1 on the pixels listed in `standing` (cleared after each update).
+    listed: Vec<u8>,
 }
 
 impl Background {
@@ -121,6 +190,9 @@ impl Background {
             height,
             data: frame.as_raw().iter().map(|&v| v as f32).collect(),
             grown: Mask::new(width, height),
+            age: vec![0; width as usize * height as usize],
+            standing: Vec::new(),
+            listed: vec![0; width as usize * height as usize],
         }
     }
 
@@ -178,6 +250,9 @@ impl Background {
         check_same_size(self.size(), mask.size())?;
         dilate(mask, &mut self.grown, cfg.mask_growth_px)?;
         let (a1, a2) = (cfg.rate_off_objects, cfg.rate_on_objects);
+        if cfg.standing_frames > 0 {
+            self.find_standing(frame, cfg);
+        }
         let f = frame.as_raw();
         let m = self.grown.as_raw();
         let band = PARALLEL_BAND_PX;
@@ -191,7 +266,85 @@ impl Background {
         } else {
             blend_band(&mut self.data, f, m, a1, a2);
         }
+        // Standing pixels: their own rate instead of `a2`, from the model before the blend.
+        for &(i, rate, before) in &self.standing {
+            let i = 3 * i as usize;
+            for (c, b) in before.into_iter().enumerate() {
+                self.data[i + c] = b + rate * (f[i + c] as f32 - b);
+            }
+        }
         Ok(())
+    }
+
+    /// Updates the per-pixel ages with the grown mask and lists the standing pixels with their
+    /// rates: `rate_off_objects` past `hold_frames`, 1 on a ghost's edge (the frame matches the
+    /// background of a 4-neighbour off objects within [`GHOST_MATCH`]), else 0.
+    fn find_standing(&mut self, frame: &RgbFrame, cfg: &BackgroundConfig) {
+        const P: usize = 16;
+        self.standing.clear();
+        let m = self.grown.as_raw();
+        let (w, h) = (self.width as usize, self.height as usize);
+        let (f, b) = (frame.as_raw(), &self.data);
+        let standing = cfg.standing_frames.min(u16::MAX as u32) as u16;
+        let hold = cfg.hold_frames.min(u16::MAX as u32) as u16;
+        for (k, (ac, mc)) in self.age.chunks_mut(P).zip(m.chunks(P)).enumerate() {
+            if all_zero(mc) {
+                ac.fill(0);
+                continue;
+            }
+            for (j, (a, &mv)) in ac.iter_mut().zip(mc).enumerate() {
+                if mv == 0 {
+                    *a = 0;
+                    continue;
+                }
+                *a = a.saturating_add(1);
+                if *a <= standing {
+                    continue;
+                }
+                let i = k * P + j;
+                let rate = if *a > hold {
+                    cfg.rate_off_objects
+                } else {
+                    let (x, y) = (i % w, i / w);
+                    let near = [
+                        (x > 0).then(|| i - 1),
+                        (x + 1 < w).then(|| i + 1),
+                        (y > 0).then(|| i - w),
+                        (y + 1 < h).then(|| i + w),
+                    ];
+                    let ghost = near.into_iter().flatten().any(|q| {
+                        m[q] == 0
+                            && (0..3)
+                                .map(|c| (f[3 * i + c] as f32 - b[3 * q + c]).abs())
+                                .sum::<f32>()
+                                < GHOST_MATCH
+                    });
+                    if ghost { 1.0 } else { 0.0 }
+                };
+                self.standing
+                    .push((i as u32, rate, [b[3 * i], b[3 * i + 1], b[3 * i + 2]]));
+                self.listed[i] = 1;
+            }
+        }
+        // The margin around standing pixels: off objects, not updated.
+        let r = STANDING_MARGIN_PX;
+        for k in 0..self.standing.len() {
+            let i = self.standing[k].0 as usize;
+            let (x, y) = (i % w, i / w);
+            for qy in y.saturating_sub(r)..(y + r + 1).min(h) {
+                for qx in x.saturating_sub(r)..(x + r + 1).min(w) {
+                    let q = qy * w + qx;
+                    if m[q] == 0 && self.listed[q] == 0 {
+                        self.listed[q] = 1;
+                        self.standing
+                            .push((q as u32, 0.0, [b[3 * q], b[3 * q + 1], b[3 * q + 2]]));
+                    }
+                }
+            }
+        }
+        for &(i, _, _) in &self.standing {
+            self.listed[i as usize] = 0;
+        }
     }
 }
 
@@ -334,6 +487,65 @@ mod tests {
             let want = bv[j] as f32 + a * (fv[j] as f32 - bv[j] as f32);
             assert!((bg.as_raw()[j] - want).abs() < 1e-4, "value {j}");
         }
+    }
+
+    /// An 8x8 frame of grey 100 with the 4x4 square at (2, 2) of grey `inside`, and its mask.
+    fn square(inside: u8) -> (RgbFrame, Mask) {
+        let mut f = RgbFrame::from_raw(8, 8, vec![100; 192]).unwrap();
+        let mut m = Mask::new(8, 8);
+        for y in 2..6 {
+            for x in 2..6 {
+                f.put_pixel(x, y, [inside; 3]);
+                m.set(x, y, 1);
+            }
+        }
+        (f, m)
+    }
+
+    #[test]
+    fn a_stopped_object_stays_out_of_the_model_until_the_hold_ends() {
+        let (frame, mask) = square(200);
+        let grey = RgbFrame::from_raw(8, 8, vec![100; 192]).unwrap();
+        let run = |cfg: &BackgroundConfig, frames: u32| {
+            let mut bg = Background::from_frame(&grey);
+            for _ in 0..frames {
+                bg.update(&frame, &mask, cfg).unwrap();
+            }
+            bg.as_raw()[(3 * 8 + 3) * 3]
+        };
+        let cfg = BackgroundConfig {
+            hold_frames: 200,
+            ..BackgroundConfig::default()
+        };
+        // 45 frames at a2 = 0.002: 100 + 100 (1 - 0.998^45) = 108.6, then frozen.
+        let standing = run(&cfg, 45);
+        assert!((standing - 108.6).abs() < 0.1, "{standing}");
+        assert_eq!(run(&cfg, 150), standing);
+        // Past the hold it is absorbed at a1 = 0.15.
+        assert!(run(&cfg, 230) > 190.0);
+        // The paper's update keeps taking it in at a2.
+        let paper = BackgroundConfig {
+            standing_frames: 0,
+            ..cfg
+        };
+        assert!(run(&paper, 150) > 125.0);
+    }
+
+    #[test]
+    fn a_ghost_erodes_from_its_edges() {
+        // The model holds a square the frame no longer shows; the detector marks it.
+        let (with_square, mask) = square(200);
+        let road = RgbFrame::from_raw(8, 8, vec![100; 192]).unwrap();
+        let mut bg = Background::from_frame(&with_square);
+        let cfg = BackgroundConfig::default();
+        for _ in 0..=cfg.standing_frames {
+            bg.update(&road, &mask, &cfg).unwrap();
+        }
+        let at = |x: usize, y: usize| bg.as_raw()[(y * 8 + x) * 3];
+        // Its edge (next to pixels off objects) is copied from the frame; the inside waits.
+        assert_eq!(at(2, 3), 100.0);
+        assert_eq!(at(5, 5), 100.0);
+        assert!(at(3, 3) > 190.0, "{}", at(3, 3));
     }
 
     #[test]

@@ -113,6 +113,7 @@ pub mod observation;
 pub(crate) mod par;
 pub mod pipeline;
 pub mod records;
+pub mod register;
 pub mod resample;
 pub mod segment;
 pub mod smooth;

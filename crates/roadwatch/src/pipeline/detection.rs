@@ -6,6 +6,7 @@ use crate::count::CountingConfig;
 use crate::detect::Detector;
 use crate::frame::{FrameMeta, RgbFrame, check_size};
 use crate::object::DetectedObject;
+use crate::register::Registration;
 use crate::resample::{downscale_box, downscaled_size};
 
 /// The detection stage's result for one frame, ready for
@@ -52,6 +53,8 @@ pub(super) struct DetectionStage {
     pub(super) scale: u32,
     /// The input size the counting lines and the factor were last checked for.
     pub(super) checked_size: Option<(u32, u32)>,
+    /// Camera-shake registration of each frame to the background.
+    pub(super) register: Registration,
 }
 
 impl DetectionStage {
@@ -64,6 +67,7 @@ impl DetectionStage {
             reduced: None,
             scale: 1,
             checked_size: None,
+            register: Registration::default(),
         }
     }
 
@@ -95,6 +99,8 @@ impl DetectionStage {
             }
             None => frame,
         };
+        let r = self.detector.config().background.register_px;
+        let image = self.register.align(image, self.detector.background(), r);
         let d = self.detector.detect(image)?;
         Ok(DetectedFrame {
             meta,

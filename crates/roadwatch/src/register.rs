@@ -1,0 +1,264 @@
+//! Camera-shake registration (roadwatch's addition, issue 9 point 3): each frame is aligned to the
+//! background by a whole-pixel global shift before detection, so that a camera on a mast that
+//! shakes by a pixel or two does not turn every edge of the road into foreground.
+//!
+//! The shift is the one of `-r..=r` in x and y (`r` = `background.register_px`) with the least
+//! sum of absolute grey differences between the frame and the background at a sparse set of
+//! *anchor* pixels: in each [`CELL_PX`] x [`CELL_PX`] cell of the background, the pixel with the
+//! strongest grey gradient (re-chosen every [`ANCHOR_REFRESH_FRAMES`] frames). About 1,200
+//! anchors at 320x240: every shift on a quarter of them, then the best and its neighbours on all,
+//! ~35,000 differences a frame for `r` = 4. A camera shaking by 2 px around its rest position is
+//! up to 4 px from the position of the frame the background started from, hence `r` = 4. The frame is moved only when
+//! the best shift's sum is below [`ACCEPT_RATIO`] of the zero shift's, so a steady camera keeps
+//! its frames as they are.
+//!
+//! The aligned frame (edges repeated) is what the detector, the tracker and the counting lines
+//! see: all are then in the background's coordinates, which are the road's.
+
+use crate::background::Background;
+use crate::frame::RgbFrame;
+
+/// Side of the cells in which one anchor is chosen, pixels. Roadwatch choice: ~1,200 anchors at
+/// 320x240, enough for a clear minimum with vehicles covering a quarter of them.
+pub const CELL_PX: u32 = 8;
+/// Frames between two choices of the anchors. Roadwatch choice: the background changes slowly.
+pub const ANCHOR_REFRESH_FRAMES: u64 = 64;
+/// The best shift is used only if its sum of differences is below this share of the zero
+/// shift's. Roadwatch choice: a shaken frame's zero shift is far worse (measured on the synthetic
+/// jitter scenes: ratio ~0.3-0.6); a steady camera's best is the zero shift or within noise of it.
+pub const ACCEPT_RATIO: f32 = 0.8;
+/// The coarse search uses every `COARSE_STEP`-th anchor. Roadwatch choice: ~300 anchors still
+/// give a clear minimum; the fine search around it uses all.
+pub const COARSE_STEP: usize = 4;
+/// Smallest gradient (sum of the absolute grey differences to the right and below, grey levels of
+/// `R + G + B`) for a pixel to be an anchor. Roadwatch choice: flat road says nothing of a shift.
+pub const MIN_ANCHOR_GRADIENT: f32 = 24.0;
+
+/// The registration state: the anchors and the aligned frame's buffer.
+#[derive(Debug, Clone, Default)]
+pub struct Registration {
+    /// Anchor pixels `(x, y)`, at least `r` from every border.
+    anchors: Vec<(u32, u32)>,
+    /// Frames registered since the anchors were chosen.
+    age: u64,
+    /// Radius the anchors were chosen for, and the frame size.
+    chosen_for: Option<(u32, (u32, u32))>,
+    /// The aligned frame.
+    aligned: Option<RgbFrame>,
+    /// The last shift applied.
+    shift: (i32, i32),
+}
+
+#[inline]
+fn grey_bg(data: &[f32], width: u32, x: u32, y: u32) -> f32 {
+    let i = (y as usize * width as usize + x as usize) * 3;
+    data[i] + data[i + 1] + data[i + 2]
+}
+
+#[inline]
+fn grey_frame(data: &[u8], width: u32, x: u32, y: u32) -> f32 {
+    let i = (y as usize * width as usize + x as usize) * 3;
+    (data[i] as u32 + data[i + 1] as u32 + data[i + 2] as u32) as f32
+}
+
+impl Registration {
+    /// The shift `(dx, dy)` applied to the last frame: its content had moved right by `dx` and
+    /// down by `dy` against the background.
+    pub fn last_shift(&self) -> (i32, i32) {
+        self.shift
+    }
+
+    fn choose_anchors(&mut self, bg: &Background, r: u32) {
+        let (w, h) = bg.size();
+        let data = bg.as_raw();
+        self.anchors.clear();
+        let m = r + 1;
+        if w <= 2 * m + 1 || h <= 2 * m + 1 {
+            return;
+        }
+        let mut y0 = m;
+        while y0 + 1 < h - m {
+            let y1 = (y0 + CELL_PX).min(h - m - 1);
+            let mut x0 = m;
+            while x0 + 1 < w - m {
+                let x1 = (x0 + CELL_PX).min(w - m - 1);
+                let mut best = (MIN_ANCHOR_GRADIENT, None);
+                for y in y0..y1 {
+                    for x in x0..x1 {
+                        let c = grey_bg(data, w, x, y);
+                        let g = (grey_bg(data, w, x + 1, y) - c).abs()
+                            + (grey_bg(data, w, x, y + 1) - c).abs();
+                        if g > best.0 {
+                            best = (g, Some((x, y)));
+                        }
+                    }
+                }
+                if let Some(p) = best.1 {
+                    self.anchors.push(p);
+                }
+                x0 += CELL_PX;
+            }
+            y0 += CELL_PX;
+        }
+    }
+
+    /// Sum of absolute grey differences between `frame` shifted by `(dx, dy)` and `bg` at every
+    /// `step`-th anchor.
+    fn sad(&self, frame: &RgbFrame, bg: &Background, (dx, dy): (i32, i32), step: usize) -> f32 {
+        let w = frame.width();
+        let (f, b) = (frame.as_raw(), bg.as_raw());
+        // The frame's content moved by (dx, dy): frame(x + dx, y + dy) = bg(x, y).
+        self.anchors
+            .iter()
+            .step_by(step)
+            .map(|&(x, y)| {
+                let fx = (x as i32 + dx) as u32;
+                let fy = (y as i32 + dy) as u32;
+                (grey_frame(f, w, fx, fy) - grey_bg(b, w, x, y)).abs()
+            })
+            .sum()
+    }
+
+    /// The shift of `frame` against `bg` within `-r..=r` (see the module documentation): every
+    /// shift on every [`COARSE_STEP`]-th anchor, then the best one and its 8 neighbours on all.
+    fn estimate(&self, frame: &RgbFrame, bg: &Background, r: i32) -> (i32, i32) {
+        let best_of = |shifts: &mut dyn Iterator<Item = (i32, i32)>, step: usize| {
+            shifts.map(|d| (d, self.sad(frame, bg, d, step))).fold(
+                ((0, 0), f32::INFINITY),
+                |a, b| if b.1 < a.1 { b } else { a },
+            )
+        };
+        let square = |c: (i32, i32), r: i32| {
+            (-r..=r).flat_map(move |dy| (-r..=r).map(move |dx| (c.0 + dx, c.1 + dy)))
+        };
+        let (coarse, _) = best_of(&mut square((0, 0), r), COARSE_STEP);
+        let (best, sad) = best_of(
+            &mut square(coarse, 1).filter(|d| d.0.abs() <= r && d.1.abs() <= r),
+            1,
+        );
+        let zero = self.sad(frame, bg, (0, 0), 1);
+        if sad < ACCEPT_RATIO * zero {
+            best
+        } else {
+            (0, 0)
+        }
+    }
+
+    /// `frame` aligned to `bg` by the best shift within `-r..=r` pixels (`r` = 0, no background
+    /// yet or one of another size: `frame` itself).
+    pub fn align<'a>(
+        &'a mut self,
+        frame: &'a RgbFrame,
+        bg: Option<&Background>,
+        r: u32,
+    ) -> &'a RgbFrame {
+        self.shift = (0, 0);
+        let Some(bg) = bg.filter(|b| r > 0 && b.size() == frame.size()) else {
+            return frame;
+        };
+        let key = Some((r, frame.size()));
+        if self.chosen_for != key || self.age >= ANCHOR_REFRESH_FRAMES {
+            self.choose_anchors(bg, r);
+            self.chosen_for = key;
+            self.age = 0;
+        }
+        self.age += 1;
+        let (dx, dy) = self.estimate(frame, bg, r as i32);
+        if (dx, dy) == (0, 0) {
+            return frame;
+        }
+        self.shift = (dx, dy);
+        let (w, h) = frame.size();
+        if self.aligned.as_ref().is_none_or(|a| a.size() != (w, h)) {
+            self.aligned = Some(RgbFrame::new(w, h));
+        }
+        let out = self.aligned.get_or_insert_with(|| RgbFrame::new(w, h));
+        shift_into(frame, out, dx, dy);
+        out
+    }
+}
+
+/// `out(x, y) = frame(x + dx, y + dy)`, coordinates clamped to the frame (edges repeated).
+fn shift_into(frame: &RgbFrame, out: &mut RgbFrame, dx: i32, dy: i32) {
+    let (w, h) = (frame.width() as i32, frame.height() as i32);
+    let src = frame.as_raw();
+    let dst = out.as_raw_mut();
+    let row_len = w as usize * 3;
+    for y in 0..h {
+        let sy = (y + dy).clamp(0, h - 1) as usize;
+        let s = &src[sy * row_len..(sy + 1) * row_len];
+        let d = &mut dst[y as usize * row_len..(y as usize + 1) * row_len];
+        // Middle part: a straight copy; the ends repeat the edge pixel.
+        let x0 = (-dx).clamp(0, w) as usize;
+        let x1 = (w - dx).clamp(0, w) as usize;
+        if x1 > x0 {
+            let sx0 = (x0 as i32 + dx) as usize;
+            d[x0 * 3..x1 * 3].copy_from_slice(&s[sx0 * 3..(sx0 + x1 - x0) * 3]);
+        }
+        for x in (0..x0).chain(x1..w as usize) {
+            let sx = (x as i32 + dx).clamp(0, w - 1) as usize;
+            d[x * 3..x * 3 + 3].copy_from_slice(&s[sx * 3..sx * 3 + 3]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A textured frame: a pseudo-random pattern with strong edges.
+    fn textured(w: u32, h: u32, dx: i32, dy: i32) -> RgbFrame {
+        let mut f = RgbFrame::new(w, h);
+        for y in 0..h {
+            for x in 0..w {
+                let (sx, sy) = (x as i32 - dx, y as i32 - dy);
+                let v = ((sx.wrapping_mul(73) ^ sy.wrapping_mul(151)).wrapping_mul(2_654_435) >> 8)
+                    & 0xff;
+                f.put_pixel(x, y, [v as u8, (v / 2) as u8, 255 - v as u8]);
+            }
+        }
+        f
+    }
+
+    #[test]
+    fn finds_and_undoes_a_shift() {
+        let bg = Background::from_frame(&textured(64, 48, 0, 0));
+        let mut reg = Registration::default();
+        for (dx, dy) in [(2, -1), (-2, 2), (1, 0), (0, 0)] {
+            let shaken = textured(64, 48, dx, dy);
+            let aligned = reg.align(&shaken, Some(&bg), 2).clone();
+            assert_eq!(reg.last_shift(), (dx, dy));
+            // Away from the repeated edges the aligned frame is the background.
+            for y in 3..45 {
+                for x in 3..61 {
+                    assert_eq!(aligned.pixel(x, y), bg.to_rgb().pixel(x, y), "({x}, {y})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn off_or_without_background_is_the_frame() {
+        let f = textured(32, 24, 1, 1);
+        let bg = Background::from_frame(&textured(32, 24, 0, 0));
+        let mut reg = Registration::default();
+        assert!(std::ptr::eq(reg.align(&f, Some(&bg), 0), &f));
+        assert!(std::ptr::eq(reg.align(&f, None, 2), &f));
+        let flat = Background::from_frame(&RgbFrame::new(32, 24));
+        // A flat background has no anchors: no shift.
+        assert!(std::ptr::eq(reg.align(&f, Some(&flat), 2), &f));
+    }
+
+    #[test]
+    fn shift_repeats_the_edges() {
+        let mut f = RgbFrame::new(3, 1);
+        f.put_pixel(0, 0, [1, 1, 1]);
+        f.put_pixel(1, 0, [2, 2, 2]);
+        f.put_pixel(2, 0, [3, 3, 3]);
+        let mut out = RgbFrame::new(3, 1);
+        shift_into(&f, &mut out, 1, 0);
+        assert_eq!(out.as_raw(), &[2, 2, 2, 3, 3, 3, 3, 3, 3]);
+        shift_into(&f, &mut out, -2, 0);
+        assert_eq!(out.as_raw(), &[1, 1, 1, 1, 1, 1, 1, 1, 1]);
+    }
+}
