@@ -20,6 +20,19 @@ pub enum ReferencePoint {
     BottomCentre,
 }
 
+/// The centre of `object`'s bounding box, `(x + (width - 1) / 2, y + (height - 1) / 2)`, in the
+/// same pixel-centre coordinates as the centroid. It meets a line when the middle of the vehicle
+/// image is on it, whichever way the vehicle drives: half way between the frame where the image
+/// first touches the line and the frame where it last does, which is how a passage is timed by
+/// hand (and by a loop detector's on and off times).
+pub fn box_centre(object: &DetectedObject) -> (f32, f32) {
+    let b = &object.bbox;
+    (
+        b.x as f32 + (b.width.max(1) - 1) as f32 * 0.5,
+        b.y as f32 + (b.height.max(1) - 1) as f32 * 0.5,
+    )
+}
+
 impl ReferencePoint {
     /// This point of `object`, frame pixels.
     pub fn point(&self, object: &DetectedObject) -> (f32, f32) {
@@ -89,6 +102,9 @@ pub struct TrackObservation {
     /// Its centroid in this frame, frame pixels: the direction of a passage must agree with the
     /// centroid's net motion since the vehicle was first seen.
     pub centroid: (f32, f32),
+    /// The centre of its bounding box in this frame, frame pixels ([`box_centre`]): a passage is
+    /// timed by when this point meets the line.
+    pub centre: (f32, f32),
     /// Whether the track is confirmed (as of this frame).
     pub confirmed: bool,
     /// Read on a track's first observation only: the tracks whose vehicles this new track carries
@@ -108,15 +124,18 @@ impl TrackObservation {
             track_id,
             point,
             centroid: point,
+            centre: point,
             confirmed,
             merged_from: Parents::default(),
             split_from: Parents::default(),
         }
     }
 
-    /// Whether the point and the centroid are finite (other observations are ignored).
+    /// Whether the point, the centroid and the box centre are finite (other observations are
+    /// ignored).
     pub(crate) fn is_finite(&self) -> bool {
-        let (p, c) = (self.point, self.centroid);
-        p.0.is_finite() && p.1.is_finite() && c.0.is_finite() && c.1.is_finite()
+        [self.point, self.centroid, self.centre]
+            .iter()
+            .all(|p| p.0.is_finite() && p.1.is_finite())
     }
 }

@@ -48,6 +48,8 @@ pub(super) struct Carried {
     pub(super) jumped: bool,
     /// Latest centroid of the vehicle's path.
     centroid: (f32, f32),
+    /// Latest box centre of the vehicle's path (`None` right after it moved on to another track).
+    pub(super) prev_centre: Option<(f32, f32)>,
     /// The path against each line, in line order.
     pub(super) lines: Vec<LineState>,
 }
@@ -74,6 +76,7 @@ impl Carried {
     fn restart_at(&mut self, point: (f32, f32), meta: FrameMeta) {
         self.prev = point;
         self.prev_meta = meta;
+        self.prev_centre = None;
         for ls in &mut self.lines {
             ls.meeting = None;
         }
@@ -115,12 +118,13 @@ impl TrackState {
         self.last_meta = meta;
     }
 
-    /// The paths of the vehicles carried go on from reference point `p` and centroid `c` of frame
-    /// `meta`; a vehicle alone in its track (not `merged`) was last seen on its own there.
+    /// The paths of the vehicles carried go on from reference point `p`, centroid `c` and box
+    /// centre `b` of frame `meta`; a vehicle alone in its track (not `merged`) was last seen on
+    /// its own there.
     pub(super) fn paths_move_to(
         &mut self,
         p: (f32, f32),
-        c: (f32, f32),
+        (c, b): ((f32, f32), (f32, f32)),
         meta: FrameMeta,
         merged: bool,
     ) {
@@ -132,6 +136,7 @@ impl TrackState {
             v.prev = p;
             v.prev_meta = meta;
             v.centroid = c;
+            v.prev_centre = Some(b);
         }
     }
 }
@@ -234,6 +239,7 @@ impl Tracks {
                 alone: obs.point,
                 jumped: false,
                 centroid: obs.centroid,
+                prev_centre: Some(obs.centre),
                 lines: vec![FRESH; n_lines],
             });
         }
@@ -283,20 +289,23 @@ impl Tracks {
         None
     }
 
-    /// Forgets track `id`, which ended. A vehicle still to be counted goes back to the track it
-    /// moved on from, if that track is alive again without a vehicle (the merge was a passing
-    /// contact).
-    pub(super) fn end(&mut self, id: u64) {
+    /// Forgets track `id`, which ended, and returns the vehicles it drops. A vehicle still to be
+    /// counted goes back to the track it moved on from, if that track is alive again without a
+    /// vehicle (the merge was a passing contact).
+    pub(super) fn end(&mut self, id: u64) -> Vec<Carried> {
         let Some(state) = self.map.remove(&id) else {
-            return;
+            return Vec::new();
         };
+        let mut dropped = Vec::new();
         for mut v in state.carried {
-            if let Some(own) = self.map.get_mut(&v.from) {
-                if own.carried.is_empty() && v.open() {
+            match self.map.get_mut(&v.from) {
+                Some(own) if own.carried.is_empty() && v.open() => {
                     v.restart_at(own.last, own.last_meta);
                     own.carried.push(v);
                 }
+                _ => dropped.push(v),
             }
         }
+        dropped
     }
 }

@@ -152,8 +152,13 @@ pub(super) struct Passage {
 pub(super) enum Status {
     /// Not counted yet.
     Open,
-    /// Passed while unconfirmed: counted when the track gets confirmed.
+    /// Passed while unconfirmed: counted when the track gets confirmed and the box centre has met
+    /// the line.
     Pending(Passage),
+    /// Passed by a confirmed track whose box centre has not met the line yet: counted when it
+    /// does, or at the passage's own time if the track ends first (tracking lost the vehicle
+    /// half way over the line).
+    Timing(Passage),
     /// Counted; the line is done for this track.
     Counted,
 }
@@ -165,6 +170,8 @@ pub(super) struct LineState {
     pub(super) settled: Option<Side>,
     /// Latest meeting with the line since the point was last beyond the band.
     pub(super) meeting: Option<Passage>,
+    /// Latest meeting of the vehicle's box centre with the line: it times the passage.
+    pub(super) centre: Option<Passage>,
     /// Counted yet, or pending confirmation.
     pub(super) status: Status,
 }
@@ -173,6 +180,7 @@ pub(super) struct LineState {
 pub(super) const FRESH: LineState = LineState {
     settled: None,
     meeting: None,
+    centre: None,
     status: Status::Open,
 };
 
@@ -274,12 +282,17 @@ pub(super) struct PathStep<'a> {
     pub(super) origin: (f32, f32),
     /// Hysteresis, pixels.
     pub(super) h: f32,
+    /// Previous box centre of the path (`None` right after the vehicle moved on to another track:
+    /// no meeting is drawn across the jump) and this observation's box centre.
+    pub(super) centre: (Option<(f32, f32)>, (f32, f32)),
 }
 
 impl LineState {
     /// Follows the path `step` against its line and returns the passage to count now, if any
-    /// (the line then counts this vehicle no more): records the meeting with the line, settles
-    /// the side once the point is beyond the band, and counts a pending passage once `confirmed`.
+    /// (the line then counts this vehicle no more): records the meetings of the reference point
+    /// and of the box centre with the line, settles the side once the point is beyond the band,
+    /// and counts a pending passage once `confirmed` and once the box centre has met the line the
+    /// same way (the passage then carries the frame and time of that meeting).
     pub(super) fn step(&mut self, step: &PathStep<'_>, confirmed: bool) -> Option<Passage> {
         if self.status == Status::Counted {
             return None;
@@ -289,6 +302,12 @@ impl LineState {
         } = *step;
         if let Some(m) = meeting(line, self.meeting, prev, now, step.at.d) {
             self.meeting = Some(m);
+        }
+        if let (Some(q), c) = step.centre {
+            let dc = line.signed_distance(c);
+            if let Some(m) = meeting(line, self.centre, (q, prev.1), (c, now.1), dc) {
+                self.centre = Some(m);
+            }
         }
         if let Some(side) = step.at.side {
             self.settle(step, side);
@@ -328,10 +347,36 @@ impl LineState {
         self.meeting = None;
     }
 
-    /// A pending passage, counted now if the track is `confirmed`.
+    /// A pending passage, counted now if the track is `confirmed` and the box centre has met the
+    /// line towards the same side: where the reference point met the line (its lane), when the
+    /// box centre did.
     fn take_pending(&mut self, confirmed: bool) -> Option<Passage> {
+        let m = match self.status {
+            Status::Pending(m) if confirmed => m,
+            Status::Timing(m) => m,
+            _ => return None,
+        };
+        match self.centre {
+            Some(c) if c.towards == m.towards => {
+                self.status = Status::Counted;
+                Some(Passage {
+                    frame: c.frame,
+                    pts: c.pts,
+                    ..m
+                })
+            }
+            _ => {
+                self.status = Status::Timing(m);
+                None
+            }
+        }
+    }
+
+    /// The passage waiting for the box centre when the vehicle's track ends, counted at the time
+    /// the reference point met the line.
+    pub(super) fn take_timing(&mut self) -> Option<Passage> {
         match self.status {
-            Status::Pending(m) if confirmed => {
+            Status::Timing(m) => {
                 self.status = Status::Counted;
                 Some(m)
             }

@@ -12,6 +12,15 @@
 //! - a passage is a move from one side to the other **beyond `hysteresis_px`** from the line on
 //!   both sides, so jitter on the line never counts, and its point (where the path meets the
 //!   line) must lie **within the segment**, extended by nothing;
+//! - a passage is **timed by the box centre**: it is counted when the centre of the vehicle's
+//!   bounding box meets the line the same way, with that frame and time, which is half way
+//!   between the frames where the vehicle image first and last touches the line (how passages
+//!   are timed by hand), whichever way it drives; with the bottom of the box as the reference
+//!   point, the front of a vehicle driving down the image and the rear of one driving up would
+//!   otherwise be timed. The lane stays where the reference point met the line. A vehicle whose
+//!   track ends after the reference point passed but before the box centre met the line (the
+//!   tracker lost it half way over) is counted at the reference point's time; one still half way
+//!   over when the stream ends ([`Counter::finish`]) is not counted;
 //! - the side a track is first seen on (beyond the hysteresis band) is where it starts: a track
 //!   born beyond the line, e.g. from a blob that split, has passed nothing;
 //! - the direction of a passage must agree with the **net motion of the centroid** since the
@@ -166,8 +175,9 @@ impl Counter {
     /// Takes the observed tracks of frame `meta` and the ids of the tracks that ended in it;
     /// returns the crossings counted in this frame, in observation order then line order.
     ///
-    /// A crossing reported late (the track was confirmed after its passage) carries the frame and
-    /// time of the passage. Tracks not observed keep their state until they end; the state of
+    /// A crossing reported late (the track was confirmed after its passage, or the box centre met
+    /// the line after the reference point) carries the frame and time of the box centre's meeting
+    /// with the line. Tracks not observed keep their state until they end; the state of
     /// the `ended` tracks is forgotten (after the observations are processed), and an
     /// unconfirmed track's pending passage is dropped with it. Observations with a non-finite
     /// point are ignored.
@@ -195,7 +205,26 @@ impl Counter {
             self.observe(meta, obs, out);
         }
         for &id in ended {
-            self.tracks.end(id);
+            for mut v in self.tracks.end(id) {
+                self.count_waiting(id, &mut v, out);
+            }
+        }
+    }
+
+    /// Ends every track still held at the end of the stream, counting nothing more: a passage
+    /// still waiting for its box centre is of a vehicle that was half way over the line when
+    /// the stream ended.
+    pub fn finish(&mut self) {
+        self.tracks = Tracks::default();
+    }
+
+    /// Counts the passages of vehicle `v`, dropped by track `track_id` as it ended, that were
+    /// waiting for the box centre.
+    fn count_waiting(&mut self, track_id: u64, v: &mut Carried, out: &mut Vec<Crossing>) {
+        for (li, line) in self.cfg.lines.iter().enumerate() {
+            if let Some(m) = v.lines[li].take_timing() {
+                out.push(count_passage(line, &mut self.counts[li], track_id, v, false, m));
+            }
         }
     }
 
@@ -217,6 +246,7 @@ impl Counter {
                     at,
                     origin: v.origin,
                     h,
+                    centre: (v.prev_centre, obs.centre),
                 };
                 if let Some(m) = v.lines[li].step(&step, obs.confirmed) {
                     let counts = &mut self.counts[li];
@@ -224,7 +254,7 @@ impl Counter {
                 }
             }
         }
-        state.paths_move_to(obs.point, obs.centroid, meta, merged);
+        state.paths_move_to(obs.point, (obs.centroid, obs.centre), meta, merged);
     }
 
     /// Every line x lane x direction total, zeros included, in line order, then lane, then

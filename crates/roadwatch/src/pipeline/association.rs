@@ -298,6 +298,7 @@ impl AssociationStage {
         if unscale.0 > 1 {
             for o in observations.iter_mut() {
                 o.point = unscale.point(o.point);
+                o.centre = unscale.point(o.centre);
             }
         }
     }

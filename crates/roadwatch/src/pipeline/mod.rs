@@ -248,8 +248,7 @@ impl Pipeline {
             .into_iter()
             .map(|t| unscale.summary(t))
             .collect();
-        let ids: Vec<u64> = ended.iter().map(|t| t.id).collect();
-        association.counter.update(FrameMeta::default(), &[], &ids);
+        association.counter.finish();
         ended
     }
 

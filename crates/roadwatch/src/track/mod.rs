@@ -365,6 +365,7 @@ impl Tracker {
                     track_id,
                     point: reference.point(&track.last),
                     centroid: track.last.centroid,
+                    centre: crate::observation::box_centre(&track.last),
                     confirmed,
                     merged_from: update.merged_from.get(i).copied().unwrap_or_default(),
                     split_from: update.split_from.get(i).copied().unwrap_or_default(),
