@@ -285,6 +285,10 @@ pub(super) struct PathStep<'a> {
     /// Previous box centre of the path (`None` right after the vehicle moved on to another track:
     /// no meeting is drawn across the jump) and this observation's box centre.
     pub(super) centre: (Option<(f32, f32)>, (f32, f32)),
+    /// Where the vehicle was last seen on its own, as a fraction along the line, when its lane
+    /// comes from there rather than from where the path met the line (inside a merged blob, or
+    /// right after it moved on from another track).
+    pub(super) own: Option<f32>,
 }
 
 impl LineState {
@@ -312,7 +316,7 @@ impl LineState {
         if let Some(side) = step.at.side {
             self.settle(step, side);
         }
-        self.take_pending(confirmed)
+        self.take_pending(confirmed, step.own)
     }
 
     /// The point is beyond the band on `side`: a move from the other side is a passage (pending
@@ -350,9 +354,15 @@ impl LineState {
     /// A pending passage, counted now if the track is `confirmed` and the box centre has met the
     /// line towards the same side: where the reference point met the line (its lane), when the
     /// box centre did.
-    fn take_pending(&mut self, confirmed: bool) -> Option<Passage> {
+    ///
+    /// The lane is settled when the track is confirmed: at `own` if given, else where the path met
+    /// the line.
+    fn take_pending(&mut self, confirmed: bool, own: Option<f32>) -> Option<Passage> {
         let m = match self.status {
-            Status::Pending(m) if confirmed => m,
+            Status::Pending(m) if confirmed => Passage {
+                fraction: own.unwrap_or(m.fraction),
+                ..m
+            },
             Status::Timing(m) => m,
             _ => return None,
         };

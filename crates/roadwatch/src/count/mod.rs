@@ -223,7 +223,7 @@ impl Counter {
     fn count_waiting(&mut self, track_id: u64, v: &mut Carried, out: &mut Vec<Crossing>) {
         for (li, line) in self.cfg.lines.iter().enumerate() {
             if let Some(m) = v.lines[li].take_timing() {
-                out.push(count_passage(line, &mut self.counts[li], track_id, v, false, m));
+                out.push(count_passage(line, &mut self.counts[li], track_id, m));
             }
         }
     }
@@ -239,6 +239,8 @@ impl Counter {
         for (li, line) in self.cfg.lines.iter().enumerate() {
             let at = Position::of(line, obs.point, obs.centroid, h);
             for v in &mut state.carried {
+                let own = line.fraction(v.alone);
+                let own = ((merged || v.jumped) && (0.0..=1.0).contains(&own)).then_some(own);
                 let step = PathStep {
                     line,
                     prev: (v.prev, v.prev_meta),
@@ -247,10 +249,11 @@ impl Counter {
                     origin: v.origin,
                     h,
                     centre: (v.prev_centre, obs.centre),
+                    own,
                 };
                 if let Some(m) = v.lines[li].step(&step, obs.confirmed) {
                     let counts = &mut self.counts[li];
-                    out.push(count_passage(line, counts, obs.track_id, v, merged, m));
+                    out.push(count_passage(line, counts, obs.track_id, m));
                 }
             }
         }
@@ -282,25 +285,16 @@ impl Counter {
     }
 }
 
-/// Counts passage `m` of vehicle `v`, carried by track `track_id`, at `line` in `counts` (the
-/// line's per-lane totals) and returns its crossing. The lane is where the
-/// path met the line, except inside a `merged` blob or when the vehicle has just moved on from
-/// another track: then it is where the vehicle was last seen on its own.
+/// Counts passage `m`, of a vehicle carried by track `track_id`, at `line` in `counts` (the
+/// line's per-lane totals) and returns its crossing. The lane is at the passage's fraction, settled
+/// when its track was confirmed (see [`LineState::step`](crossing::LineState)).
 fn count_passage(
     line: &CountingLine,
     counts: &mut [[u64; 2]],
     track_id: u64,
-    v: &Carried,
-    merged: bool,
     m: Passage,
 ) -> Crossing {
-    let own = line.fraction(v.alone);
-    let fraction = if (merged || v.jumped) && (0.0..=1.0).contains(&own) {
-        own
-    } else {
-        m.fraction
-    };
-    let lane = line.lane_at(fraction);
+    let lane = line.lane_at(m.fraction);
     let dir = m.towards.direction_index();
     counts[lane as usize][dir] += 1;
     Crossing {
