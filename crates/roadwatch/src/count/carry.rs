@@ -48,8 +48,11 @@ pub(super) struct Carried {
     pub(super) jumped: bool,
     /// Latest centroid of the vehicle's path.
     centroid: (f32, f32),
-    /// Latest box centre of the vehicle's path (`None` right after it moved on to another track).
+    /// Latest middle of the vehicle on its path (`None` right after it moved on to another
+    /// track): see [`Carried::middle`].
     pub(super) prev_centre: Option<(f32, f32)>,
+    /// Reference point minus box centre when the vehicle was last seen on its own.
+    offset: (f32, f32),
     /// The path against each line, in line order.
     pub(super) lines: Vec<LineState>,
 }
@@ -71,6 +74,14 @@ fn move_where(
 }
 
 impl Carried {
+    /// Where the middle of the vehicle is when its track's reference point is at `p`: the box
+    /// centre while it is alone in its track, and inside a merged blob the reference point less
+    /// the offset it had when last seen on its own (a merged blob's box centre lies between the
+    /// vehicles, not on either).
+    pub(super) fn middle(&self, p: (f32, f32)) -> (f32, f32) {
+        (p.0 - self.offset.0, p.1 - self.offset.1)
+    }
+
     /// The vehicle's path goes on from `point` at `meta` (it moved to another track): no half-seen
     /// meeting with a line is carried over the jump.
     fn restart_at(&mut self, point: (f32, f32), meta: FrameMeta) {
@@ -131,12 +142,13 @@ impl TrackState {
         for v in &mut self.carried {
             if !merged {
                 v.alone = p;
+                v.offset = (p.0 - b.0, p.1 - b.1);
             }
             v.jumped = false;
             v.prev = p;
             v.prev_meta = meta;
             v.centroid = c;
-            v.prev_centre = Some(b);
+            v.prev_centre = Some(v.middle(p));
         }
     }
 }
@@ -240,6 +252,7 @@ impl Tracks {
                 jumped: false,
                 centroid: obs.centroid,
                 prev_centre: Some(obs.centre),
+                offset: (obs.point.0 - obs.centre.0, obs.point.1 - obs.centre.1),
                 lines: vec![FRESH; n_lines],
             });
         }
