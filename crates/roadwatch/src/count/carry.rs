@@ -93,9 +93,12 @@ impl Carried {
         }
     }
 
-    /// Whether some line has not counted this vehicle yet.
+    /// Whether some line has not seen this vehicle pass yet (a passage waiting for the middle
+    /// of the vehicle to reach the line has been seen).
     fn open(&self) -> bool {
-        self.lines.iter().any(|l| l.status != Status::Counted)
+        self.lines
+            .iter()
+            .any(|l| matches!(l.status, Status::Open | Status::Pending(_)))
     }
 
     /// Whether the path up to frame `now` looks like a vehicle's: it has travelled at least

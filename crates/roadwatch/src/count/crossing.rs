@@ -316,7 +316,8 @@ impl LineState {
         if let Some(side) = step.at.side {
             self.settle(step, side);
         }
-        self.take_pending(confirmed, step.own)
+        let middle = line.signed_distance(step.centre.1);
+        self.take_pending(confirmed, step.own, middle)
     }
 
     /// The point is beyond the band on `side`: a move from the other side is a passage (pending
@@ -356,15 +357,24 @@ impl LineState {
     /// box centre did.
     ///
     /// The lane is settled when the track is confirmed: at `own` if given, else where the path met
-    /// the line.
-    fn take_pending(&mut self, confirmed: bool, own: Option<f32>) -> Option<Passage> {
-        let m = match self.status {
-            Status::Pending(m) if confirmed => Passage {
-                fraction: own.unwrap_or(m.fraction),
-                ..m
-            },
-            Status::Timing(m) => m,
+    /// the line. A middle already beyond the line (signed distance `middle`) with no meeting seen
+    /// (it passed before the track was first seen, or across a jump to another track) is counted
+    /// now, at the time the reference point met the line.
+    fn take_pending(&mut self, confirmed: bool, own: Option<f32>, middle: f32) -> Option<Passage> {
+        let (m, first) = match self.status {
+            Status::Pending(m) if confirmed => (
+                Passage {
+                    fraction: own.unwrap_or(m.fraction),
+                    ..m
+                },
+                true,
+            ),
+            Status::Timing(m) => (m, false),
             _ => return None,
+        };
+        let beyond = match m.towards {
+            Side::Right => middle >= 0.0,
+            Side::Left => middle <= 0.0,
         };
         match self.centre {
             Some(c) if c.towards == m.towards => {
@@ -374,6 +384,10 @@ impl LineState {
                     pts: c.pts,
                     ..m
                 })
+            }
+            _ if first && beyond => {
+                self.status = Status::Counted;
+                Some(m)
             }
             _ => {
                 self.status = Status::Timing(m);

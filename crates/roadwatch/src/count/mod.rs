@@ -248,7 +248,14 @@ impl Counter {
                     at,
                     origin: v.origin,
                     h,
-                    centre: (v.prev_centre, if merged { v.middle(obs.point) } else { obs.centre }),
+                    centre: (
+                        v.prev_centre,
+                        if merged {
+                            v.middle(obs.point)
+                        } else {
+                            obs.centre
+                        },
+                    ),
                     own,
                 };
                 if let Some(m) = v.lines[li].step(&step, obs.confirmed) {

@@ -752,7 +752,10 @@ fn a_vehicle_half_way_over_the_line_when_the_stream_ends_is_not_counted() {
     let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
     for f in 0..5u64 {
         let bottom = 96.0 + 2.0 * f as f32;
-        assert!(c.update(meta(f), &[boxed(1, 50.0, bottom, 12.0)], &[]).is_empty());
+        assert!(
+            c.update(meta(f), &[boxed(1, 50.0, bottom, 12.0)], &[])
+                .is_empty()
+        );
     }
     c.finish();
     assert_eq!(c.tracked(), 0);
