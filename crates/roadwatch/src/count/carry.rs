@@ -48,6 +48,11 @@ pub(super) struct Carried {
     pub(super) jumped: bool,
     /// Latest centroid of the vehicle's path.
     centroid: (f32, f32),
+    /// Latest middle of the vehicle on its path (`None` right after it moved on to another
+    /// track): see [`Carried::middle`].
+    pub(super) prev_centre: Option<(f32, f32)>,
+    /// Reference point minus box centre when the vehicle was last seen on its own.
+    offset: (f32, f32),
     /// The path against each line, in line order.
     pub(super) lines: Vec<LineState>,
 }
@@ -69,19 +74,31 @@ fn move_where(
 }
 
 impl Carried {
+    /// Where the middle of the vehicle is when its track's reference point is at `p`: the box
+    /// centre while it is alone in its track, and inside a merged blob the reference point less
+    /// the offset it had when last seen on its own (a merged blob's box centre lies between the
+    /// vehicles, not on either).
+    pub(super) fn middle(&self, p: (f32, f32)) -> (f32, f32) {
+        (p.0 - self.offset.0, p.1 - self.offset.1)
+    }
+
     /// The vehicle's path goes on from `point` at `meta` (it moved to another track): no half-seen
     /// meeting with a line is carried over the jump.
     fn restart_at(&mut self, point: (f32, f32), meta: FrameMeta) {
         self.prev = point;
         self.prev_meta = meta;
+        self.prev_centre = None;
         for ls in &mut self.lines {
             ls.meeting = None;
         }
     }
 
-    /// Whether some line has not counted this vehicle yet.
+    /// Whether some line has not seen this vehicle pass yet (a passage waiting for the middle
+    /// of the vehicle to reach the line has been seen).
     fn open(&self) -> bool {
-        self.lines.iter().any(|l| l.status != Status::Counted)
+        self.lines
+            .iter()
+            .any(|l| matches!(l.status, Status::Open | Status::Pending(_)))
     }
 
     /// Whether the path up to frame `now` looks like a vehicle's: it has travelled at least
@@ -115,23 +132,26 @@ impl TrackState {
         self.last_meta = meta;
     }
 
-    /// The paths of the vehicles carried go on from reference point `p` and centroid `c` of frame
-    /// `meta`; a vehicle alone in its track (not `merged`) was last seen on its own there.
+    /// The paths of the vehicles carried go on from reference point `p`, centroid `c` and box
+    /// centre `b` of frame `meta`; a vehicle alone in its track (not `merged`) was last seen on
+    /// its own there.
     pub(super) fn paths_move_to(
         &mut self,
         p: (f32, f32),
-        c: (f32, f32),
+        (c, b): ((f32, f32), (f32, f32)),
         meta: FrameMeta,
         merged: bool,
     ) {
         for v in &mut self.carried {
             if !merged {
                 v.alone = p;
+                v.offset = (p.0 - b.0, p.1 - b.1);
             }
             v.jumped = false;
             v.prev = p;
             v.prev_meta = meta;
             v.centroid = c;
+            v.prev_centre = Some(v.middle(p));
         }
     }
 }
@@ -234,6 +254,8 @@ impl Tracks {
                 alone: obs.point,
                 jumped: false,
                 centroid: obs.centroid,
+                prev_centre: Some(obs.centre),
+                offset: (obs.point.0 - obs.centre.0, obs.point.1 - obs.centre.1),
                 lines: vec![FRESH; n_lines],
             });
         }
@@ -283,20 +305,23 @@ impl Tracks {
         None
     }
 
-    /// Forgets track `id`, which ended. A vehicle still to be counted goes back to the track it
-    /// moved on from, if that track is alive again without a vehicle (the merge was a passing
-    /// contact).
-    pub(super) fn end(&mut self, id: u64) {
+    /// Forgets track `id`, which ended, and returns the vehicles it drops. A vehicle still to be
+    /// counted goes back to the track it moved on from, if that track is alive again without a
+    /// vehicle (the merge was a passing contact).
+    pub(super) fn end(&mut self, id: u64) -> Vec<Carried> {
         let Some(state) = self.map.remove(&id) else {
-            return;
+            return Vec::new();
         };
+        let mut dropped = Vec::new();
         for mut v in state.carried {
-            if let Some(own) = self.map.get_mut(&v.from) {
-                if own.carried.is_empty() && v.open() {
+            match self.map.get_mut(&v.from) {
+                Some(own) if own.carried.is_empty() && v.open() => {
                     v.restart_at(own.last, own.last_meta);
                     own.carried.push(v);
                 }
+                _ => dropped.push(v),
             }
         }
+        dropped
     }
 }
