@@ -52,6 +52,8 @@ mod carry;
 mod crossing;
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod timing_tests;
 
 pub use carry::{MIN_VEHICLE_SPEED_PX, MIN_VEHICLE_TRAVEL_PX};
 pub use crossing::{

@@ -7,7 +7,7 @@ use crate::object::{BBox, DetectedObject};
 use proptest::prelude::*;
 
 /// Horizontal line from (0, 100) to (200, 100): above is left, below is right.
-fn line(name: &str, lanes: &[f32]) -> CountingLine {
+pub(super) fn line(name: &str, lanes: &[f32]) -> CountingLine {
     CountingLine {
         name: name.to_string(),
         start: [0.0, 100.0],
@@ -17,7 +17,7 @@ fn line(name: &str, lanes: &[f32]) -> CountingLine {
     }
 }
 
-fn config(lines: Vec<CountingLine>) -> CountingConfig {
+pub(super) fn config(lines: Vec<CountingLine>) -> CountingConfig {
     CountingConfig {
         lines,
         reference_point: ReferencePoint::Centroid,
@@ -25,14 +25,14 @@ fn config(lines: Vec<CountingLine>) -> CountingConfig {
     }
 }
 
-fn meta(index: u64) -> FrameMeta {
+pub(super) fn meta(index: u64) -> FrameMeta {
     FrameMeta {
         index,
         pts_seconds: index as f64 / 25.0,
     }
 }
 
-fn obs(track_id: u64, x: f32, y: f32, confirmed: bool) -> TrackObservation {
+pub(super) fn obs(track_id: u64, x: f32, y: f32, confirmed: bool) -> TrackObservation {
     TrackObservation::new(track_id, (x, y), confirmed)
 }
 
@@ -51,7 +51,7 @@ fn vertical(x: f32, ys: &[f32]) -> Vec<(f32, f32)> {
     ys.iter().map(|&y| (x, y)).collect()
 }
 
-fn crossing(id: u64, lane: u32, direction: &str, frame: u64) -> Crossing {
+pub(super) fn crossing(id: u64, lane: u32, direction: &str, frame: u64) -> Crossing {
     Crossing {
         track_id: id,
         line: "L".to_string(),
@@ -751,63 +751,4 @@ fn points_and_directions_need_exactly_two_values() {
     assert!(parse("[0]", r#"["in", "out"]"#).is_err());
     let err = parse("[0, 10]", r#"["in", "out", "up"]"#).unwrap_err();
     assert!(err.to_string().contains("2 direction names"), "{err}");
-
-/// A confirmed observation of a box whose bottom centre is `(x, bottom)` and whose box centre is
-/// `half` px above it (the reference point is the bottom, as by default).
-fn boxed(id: u64, x: f32, bottom: f32, half: f32) -> TrackObservation {
-    TrackObservation {
-        centre: (x, bottom - half),
-        centroid: (x, bottom - half),
-        ..obs(id, x, bottom, true)
-    }
-}
-
-#[test]
-fn a_passage_is_timed_by_the_box_centre_either_way() {
-    // Down: the bottom (the front) meets the line at frame 2, the box centre at frame 5.
-    let mut c = Counter::new(config(vec![line("L", &[0.5])])).unwrap();
-    let mut got = Vec::new();
-    for f in 0..9u64 {
-        let bottom = 92.0 + 4.0 * f as f32;
-        got.extend(c.update(meta(f), &[boxed(1, 50.0, bottom, 10.0)], &[]));
-    }
-    assert_eq!(got, vec![crossing(1, 0, "down", 5)]);
-    // Up: the box centre meets the line at frame 3, the bottom (the rear) at frame 5; the lane
-    // is where the bottom met the line.
-    let mut got = Vec::new();
-    for f in 0..9u64 {
-        let bottom = 120.0 - 4.0 * f as f32;
-        got.extend(c.update(meta(f), &[boxed(2, 150.0, bottom, 8.0)], &[]));
-    }
-    assert_eq!(got, vec![crossing(2, 1, "up", 3)]);
-}
-
-#[test]
-fn a_track_lost_half_way_over_the_line_is_counted_at_the_reference_time() {
-    // The front passes the line at frame 2 and the track ends with the middle of the vehicle
-    // short of it (the tracker lost the vehicle): counted, at the front's time.
-    let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
-    let mut got = Vec::new();
-    for f in 0..5u64 {
-        let bottom = 96.0 + 2.0 * f as f32;
-        got.extend(c.update(meta(f), &[boxed(1, 50.0, bottom, 12.0)], &[]));
-    }
-    assert!(got.is_empty(), "{got:?}");
-    got.extend(c.update(meta(5), &[], &[1]));
-    assert_eq!(got, vec![crossing(1, 0, "down", 2)]);
-}
-
-#[test]
-fn a_vehicle_half_way_over_the_line_when_the_stream_ends_is_not_counted() {
-    let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
-    for f in 0..5u64 {
-        let bottom = 96.0 + 2.0 * f as f32;
-        assert!(
-            c.update(meta(f), &[boxed(1, 50.0, bottom, 12.0)], &[])
-                .is_empty()
-        );
-    }
-    c.finish();
-    assert_eq!(c.tracked(), 0);
-    assert!(c.totals().iter().all(|t| t.count == 0));
 }
