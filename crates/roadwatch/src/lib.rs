@@ -93,6 +93,7 @@
 
 pub mod background;
 pub mod bootstrap;
+pub mod calibration;
 pub mod castshadow;
 pub mod components;
 pub mod config;
@@ -106,6 +107,7 @@ pub mod frame;
 pub mod ga;
 pub mod illumination;
 pub mod matching;
+pub mod measures;
 pub mod merge;
 pub mod morphology;
 pub mod object;

@@ -2,6 +2,7 @@
 
 use super::InputConfig;
 use crate::background::BackgroundConfig;
+use crate::calibration::{Calibration, CalibrationConfig};
 use crate::castshadow::CastShadowConfig;
 use crate::config::ConfigError;
 use crate::count::CountingConfig;
@@ -10,6 +11,7 @@ use crate::dissimilarity::DissimilarityConfig;
 use crate::ga::GaConfig;
 use crate::illumination::IlluminationConfig;
 use crate::matching::MatchingConfig;
+use crate::measures::MeasuresConfig;
 use crate::morphology::CleaningConfig;
 use crate::segment::SegmentConfig;
 use crate::smooth::FilterConfig;
@@ -45,6 +47,10 @@ pub struct PipelineConfig {
     pub tracking: TrackerConfig,
     /// Counting lines (in input pixels).
     pub counting: CountingConfig,
+    /// Camera calibration, image pixels to ground metres (none by default).
+    pub calibration: CalibrationConfig,
+    /// Traffic measures: intervals, speed bins, length classes, detection zones.
+    pub measures: MeasuresConfig,
 }
 
 impl PipelineConfig {
@@ -57,6 +63,14 @@ impl PipelineConfig {
         self.matching.validate()?;
         self.tracking.validate()?;
         self.counting.validate()?;
+        let names: Vec<&str> = self
+            .counting
+            .lines
+            .iter()
+            .map(|l| l.name.as_str())
+            .collect();
+        Calibration::from_config(&self.calibration, &names)?;
+        self.measures.validate()?;
         Ok(())
     }
 }
@@ -80,6 +94,8 @@ struct PipelineConfigFile {
     matching: MatchingConfig,
     tracking: TrackerConfig,
     counting: CountingConfig,
+    calibration: CalibrationConfig,
+    measures: MeasuresConfig,
 }
 
 impl From<PipelineConfigFile> for PipelineConfig {
@@ -101,6 +117,8 @@ impl From<PipelineConfigFile> for PipelineConfig {
             matching: f.matching,
             tracking: f.tracking,
             counting: f.counting,
+            calibration: f.calibration,
+            measures: f.measures,
         }
     }
 }

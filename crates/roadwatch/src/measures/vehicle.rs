@@ -1,0 +1,332 @@
+//! Per-vehicle measures: ground track, crossing times, spot and mean speeds, length and class.
+
+use super::robust::{ls_slope, median, theil_sen};
+use super::{MeasureContext, MeasuresConfig};
+use crate::calibration::{Calibration, GroundCalibration};
+use crate::count::CountingLine;
+use crate::object::BBox;
+use crate::records::Crossing;
+use serde::{Deserialize, Serialize};
+
+/// Fewest usable positions a mean-speed fit takes.
+const MIN_FIT_POINTS: usize = 4;
+/// Fewest positions a spot-speed fit takes (the nearest ones in time when its window has fewer).
+const MIN_SPOT_POINTS: usize = 4;
+/// Shortest span of a mean-speed fit, seconds.
+const MIN_FIT_SPAN_S: f64 = 0.2;
+
+/// One observation of a track: its box at a presentation time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackPoint {
+    /// Presentation time, seconds.
+    pub pts_seconds: f64,
+    /// The object's box, input pixels.
+    pub bbox: BBox,
+}
+
+impl TrackPoint {
+    /// The reference point: the middle of the box's bottom edge, `(x + (w - 1) / 2, y + h -
+    /// 0.5)` in pixel-centre coordinates (pixel `(c, r)` covers `c ± 0.5`, `r ± 0.5`), so the
+    /// edge of the bottom row rather than its centre: where the vehicle meets the road.
+    pub fn reference(&self) -> [f64; 2] {
+        let b = &self.bbox;
+        [
+            b.x as f64 + (b.width.max(1) - 1) as f64 * 0.5,
+            b.y as f64 + b.height as f64 - 0.5,
+        ]
+    }
+
+    /// The middle of the box's top edge, same coordinates.
+    fn top(&self) -> [f64; 2] {
+        let b = &self.bbox;
+        [
+            b.x as f64 + (b.width.max(1) - 1) as f64 * 0.5,
+            b.y as f64 - 0.5,
+        ]
+    }
+}
+
+/// A position of the reference point on the ground.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GroundPoint {
+    /// Presentation time, seconds.
+    pub pts_seconds: f64,
+    /// Ground `X`, metres.
+    pub x_m: f64,
+    /// Ground `Y`, metres.
+    pub y_m: f64,
+}
+
+/// A vehicle at one counting line.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpotSpeed {
+    /// Line name.
+    pub line: String,
+    /// Lane, 0-based from the line's start.
+    pub lane: u32,
+    /// Direction name.
+    pub direction: String,
+    /// When the reference point passed the line, seconds, interpolated between frames.
+    pub time_s: f64,
+    /// Speed at the line, m/s (a point calibration only).
+    pub speed_mps: Option<f64>,
+    /// When the vehicle entered and left the lane's detection zone at this line, seconds (a point
+    /// calibration and a length only).
+    pub zone_s: Option<(f64, f64)>,
+}
+
+/// Everything measured of one vehicle (one track).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VehicleMeasure {
+    /// Track id.
+    pub track_id: u64,
+    /// First and last presentation time observed, seconds.
+    pub first_pts: f64,
+    /// Last presentation time observed, seconds.
+    pub last_pts: f64,
+    /// The reference point on the ground, frame by frame (a point calibration only; boxes cut by
+    /// the frame's border are left out).
+    pub ground_track: Vec<GroundPoint>,
+    /// Speed from a Theil-Sen fit of distance against time over the whole track, m/s.
+    pub mean_speed_mps: Option<f64>,
+    /// Length on the ground along the direction of motion, metres.
+    pub length_m: Option<f64>,
+    /// Length class ([`MeasuresConfig::length_classes`]).
+    pub class: Option<String>,
+    /// One entry per counted crossing, in time order.
+    pub spots: Vec<SpotSpeed>,
+}
+
+impl VehicleMeasure {
+    /// The speed the intervals use at a crossing: the spot speed, else the mean speed, m/s.
+    pub fn speed_at(&self, spot: &SpotSpeed) -> Option<f64> {
+        spot.speed_mps.or(self.mean_speed_mps)
+    }
+}
+
+/// Whether the box is cut by the frame's border at its bottom or sides (its reference point is
+/// then not where the vehicle meets the road).
+fn bottom_cut(b: &BBox, (w, h): (u32, u32)) -> bool {
+    b.x == 0 || b.x + b.width >= w || b.y + b.height >= h
+}
+
+/// Measures one track from its boxes (in time order) and its counted `crossings`.
+pub fn measure_vehicle(
+    ctx: &MeasureContext,
+    track_id: u64,
+    points: &[TrackPoint],
+    crossings: &[Crossing],
+) -> VehicleMeasure {
+    let mut m = VehicleMeasure {
+        track_id,
+        first_pts: points.first().map_or(0.0, |p| p.pts_seconds),
+        last_pts: points.last().map_or(0.0, |p| p.pts_seconds),
+        ground_track: Vec::new(),
+        mean_speed_mps: None,
+        length_m: None,
+        class: None,
+        spots: Vec::new(),
+    };
+    let ground = ctx.calibration.as_ref().and_then(Calibration::ground);
+    let usable: Vec<&TrackPoint> = points
+        .iter()
+        .filter(|p| !bottom_cut(&p.bbox, ctx.frame_size))
+        .collect();
+    let mut fit = None;
+    if let Some(cal) = ground {
+        m.ground_track = usable
+            .iter()
+            .filter_map(|p| {
+                let g = cal.ground(p.reference())?;
+                Some(GroundPoint {
+                    pts_seconds: p.pts_seconds,
+                    x_m: g[0],
+                    y_m: g[1],
+                })
+            })
+            .collect();
+        fit = motion(&m.ground_track);
+        if let Some(f) = &fit {
+            m.mean_speed_mps = Some(f.speed);
+            m.length_m = length(cal, &usable, f.dir, ctx.frame_size).map(|(l, _)| l);
+            m.class = m
+                .length_m
+                .and_then(|l| ctx.config.class_of(l))
+                .map(str::to_string);
+        }
+    }
+    let extent = match (ground, &fit) {
+        (Some(cal), Some(f)) => length(cal, &usable, f.dir, ctx.frame_size).map(|(_, e)| e),
+        _ => None,
+    };
+    for c in crossings {
+        let Some(line) = ctx.lines.iter().find(|l| l.name == c.line) else {
+            continue;
+        };
+        let time_s = crossing_time(line, points, c.pts_seconds, ground);
+        let speed_mps = match (&fit, ground) {
+            (Some(f), Some(_)) => spot_speed(&m.ground_track, f.dir, time_s, &ctx.config),
+            _ => None,
+        };
+        let zone_s = match (extent, speed_mps.or(m.mean_speed_mps)) {
+            (Some(e), Some(v)) if v > 0.0 => {
+                let z = ctx.config.zone_length_m / 2.0;
+                let (o_min, o_max) = (e.min(0.0), e.max(0.0));
+                Some((time_s + (-z - o_max) / v, time_s + (z - o_min) / v))
+            }
+            _ => None,
+        };
+        m.spots.push(SpotSpeed {
+            line: c.line.clone(),
+            lane: c.lane,
+            direction: c.direction.clone(),
+            time_s,
+            speed_mps,
+            zone_s,
+        });
+    }
+    m.spots.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+    if let Some(Calibration::Lines {
+        from,
+        to,
+        distance_m,
+    }) = &ctx.calibration
+    {
+        let at = |name: &str| m.spots.iter().find(|s| s.line == name).map(|s| s.time_s);
+        if let (Some(a), Some(b)) = (at(from), at(to)) {
+            let dt = (b - a).abs();
+            if dt > 1e-6 {
+                m.mean_speed_mps = Some(distance_m / dt);
+            }
+        }
+    }
+    m
+}
+
+/// The direction of motion on the ground (unit vector) and the speed along it.
+struct Motion {
+    dir: [f64; 2],
+    speed: f64,
+}
+
+/// Theil-Sen fits of `x` and `y` against time give the direction; the distance along it against
+/// time, fitted again by Theil-Sen, gives the speed.
+fn motion(track: &[GroundPoint]) -> Option<Motion> {
+    if track.len() < MIN_FIT_POINTS {
+        return None;
+    }
+    let span = track.last()?.pts_seconds - track.first()?.pts_seconds;
+    if span < MIN_FIT_SPAN_S {
+        return None;
+    }
+    let xs: Vec<(f64, f64)> = track.iter().map(|g| (g.pts_seconds, g.x_m)).collect();
+    let ys: Vec<(f64, f64)> = track.iter().map(|g| (g.pts_seconds, g.y_m)).collect();
+    let (vx, _) = theil_sen(&xs)?;
+    let (vy, _) = theil_sen(&ys)?;
+    let norm = (vx * vx + vy * vy).sqrt();
+    if !(norm > 1e-6) {
+        return None;
+    }
+    let dir = [vx / norm, vy / norm];
+    let s: Vec<(f64, f64)> = track
+        .iter()
+        .map(|g| (g.pts_seconds, g.x_m * dir[0] + g.y_m * dir[1]))
+        .collect();
+    let (speed, _) = theil_sen(&s)?;
+    (speed > 0.0).then_some(Motion { dir, speed })
+}
+
+/// The length along `dir`: the median over the frames where the whole box is in view of the
+/// distance on the ground between its bottom and top edges' middles (the box's outline taken as
+/// lying on the ground), and the signed extent (positive when the body lies ahead of the
+/// reference point in the direction of motion, i.e. the vehicle drives away from the camera).
+fn length(
+    cal: &GroundCalibration,
+    usable: &[&TrackPoint],
+    dir: [f64; 2],
+    (w, h): (u32, u32),
+) -> Option<(f64, f64)> {
+    let extents: Vec<f64> = usable
+        .iter()
+        .filter(|p| p.bbox.y > 0 && p.bbox.x > 0 && p.bbox.x + p.bbox.width < w)
+        .filter(|p| p.bbox.y + p.bbox.height < h)
+        .filter_map(|p| {
+            let a = cal.ground(p.reference())?;
+            let b = cal.ground(p.top())?;
+            Some((b[0] - a[0]) * dir[0] + (b[1] - a[1]) * dir[1])
+        })
+        .collect();
+    let e = median(&extents)?;
+    Some((e.abs(), e))
+}
+
+/// When the reference point passed `line`: the sign change of its signed distance from the line
+/// (on the ground with a point calibration, else in the image) nearest to the counted frame's
+/// time `pts`, interpolated linearly between the two frames; `pts` if there is none.
+fn crossing_time(
+    line: &CountingLine,
+    points: &[TrackPoint],
+    pts: f64,
+    ground: Option<&GroundCalibration>,
+) -> f64 {
+    let img = |p: &[f32; 2]| [p[0] as f64, p[1] as f64];
+    let on_ground =
+        ground.and_then(|c| Some((c, c.ground(img(&line.start))?, c.ground(img(&line.end))?)));
+    let (a, b) = on_ground.map_or((img(&line.start), img(&line.end)), |(_, a, b)| (a, b));
+    let to_plane = |p: [f64; 2]| match on_ground {
+        Some((cal, _, _)) => cal.ground(p),
+        None => Some(p),
+    };
+    let side = |p: [f64; 2]| (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
+    let mut best: Option<(f64, f64)> = None;
+    let mut prev: Option<(f64, f64)> = None;
+    for p in points {
+        let Some(q) = to_plane(p.reference()) else {
+            prev = None;
+            continue;
+        };
+        let s = side(q);
+        if let Some((t0, s0)) = prev
+            && s0 != 0.0
+            && (s0 < 0.0) != (s < 0.0)
+        {
+            let t = t0 + (p.pts_seconds - t0) * s0 / (s0 - s);
+            if best.is_none_or(|(_, d)| (t - pts).abs() < d) {
+                best = Some((t, (t - pts).abs()));
+            }
+        }
+        prev = Some((p.pts_seconds, s));
+    }
+    best.map_or(pts, |(t, _)| t)
+}
+
+/// Least-squares slope of distance along `dir` against time over the positions within the spot
+/// window around `time_s` (the nearest [`MIN_SPOT_POINTS`] when the window holds fewer).
+fn spot_speed(
+    track: &[GroundPoint],
+    dir: [f64; 2],
+    time_s: f64,
+    cfg: &MeasuresConfig,
+) -> Option<f64> {
+    let mut near: Vec<&GroundPoint> = track
+        .iter()
+        .filter(|g| (g.pts_seconds - time_s).abs() <= cfg.spot_window_s)
+        .collect();
+    if near.len() < MIN_SPOT_POINTS {
+        let mut all: Vec<&GroundPoint> = track.iter().collect();
+        all.sort_by(|a, b| {
+            (a.pts_seconds - time_s)
+                .abs()
+                .total_cmp(&(b.pts_seconds - time_s).abs())
+        });
+        near = all.into_iter().take(MIN_SPOT_POINTS).collect();
+    }
+    if near.len() < MIN_SPOT_POINTS {
+        return None;
+    }
+    let s: Vec<(f64, f64)> = near
+        .iter()
+        .map(|g| (g.pts_seconds, g.x_m * dir[0] + g.y_m * dir[1]))
+        .collect();
+    ls_slope(&s).filter(|v| *v > 0.0)
+}
