@@ -24,6 +24,8 @@
 
 mod config;
 mod geometry;
+pub mod measures_eval;
+pub mod pinhole;
 mod plan;
 mod render;
 pub mod shared_data;

@@ -12,12 +12,14 @@
 //! For a vehicle driving towards the camera it is the front, driving away the rear; headways are
 //! measured with it (front to front, or rear to rear).
 
+mod collect;
 mod interval;
 mod robust;
 #[cfg(test)]
 mod tests;
 mod vehicle;
 
+pub use collect::MeasureCollector;
 pub use interval::{IntervalReport, IntervalRow, PeakHour, aggregate};
 pub use robust::{percentile, theil_sen};
 pub use vehicle::{GroundPoint, SpotSpeed, TrackPoint, VehicleMeasure, measure_vehicle};
@@ -185,6 +187,28 @@ pub struct MeasureContext {
     /// Frame `(width, height)`, input pixels: boxes touching its border are cut by it and are
     /// left out of positions and lengths.
     pub frame_size: (u32, u32),
+}
+
+impl MeasureContext {
+    /// The context of a pipeline config: its calibration (checked), counting lines and
+    /// measures settings, for frames of `frame_size`.
+    pub fn from_config(
+        config: &crate::pipeline::PipelineConfig,
+        frame_size: (u32, u32),
+    ) -> Result<Self, ConfigError> {
+        let names: Vec<&str> = config
+            .counting
+            .lines
+            .iter()
+            .map(|l| l.name.as_str())
+            .collect();
+        Ok(Self {
+            calibration: Calibration::from_config(&config.calibration, &names)?,
+            lines: config.counting.lines.clone(),
+            config: config.measures.clone(),
+            frame_size,
+        })
+    }
 }
 
 /// Metres per second to kilometres per hour.

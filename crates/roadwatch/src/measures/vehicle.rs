@@ -236,8 +236,8 @@ fn motion(track: &[GroundPoint]) -> Option<Motion> {
     (speed > 0.0).then_some(Motion { dir, speed })
 }
 
-/// The length along `dir`: the median over the frames where the whole box is in view of the
-/// distance on the ground between its bottom and top edges' middles (the box's outline taken as
+/// The length along `dir`: the median over the frames where the whole box is in view (and at
+/// least half its largest height in pixels) of the distance on the ground between its bottom and top edges' middles (the box's outline taken as
 /// lying on the ground), and the signed extent (positive when the body lies ahead of the
 /// reference point in the direction of motion, i.e. the vehicle drives away from the camera).
 fn length(
@@ -246,10 +246,17 @@ fn length(
     dir: [f64; 2],
     (w, h): (u32, u32),
 ) -> Option<(f64, f64)> {
-    let extents: Vec<f64> = usable
+    let whole: Vec<&&TrackPoint> = usable
         .iter()
         .filter(|p| p.bbox.y > 0 && p.bbox.x > 0 && p.bbox.x + p.bbox.width < w)
         .filter(|p| p.bbox.y + p.bbox.height < h)
+        .collect();
+    // Far away a vehicle is a few rows tall and a row is metres long: only the frames where the
+    // box is at least half as tall as it gets are measured.
+    let tallest = whole.iter().map(|p| p.bbox.height).max()?;
+    let extents: Vec<f64> = whole
+        .iter()
+        .filter(|p| 2 * p.bbox.height >= tallest)
         .filter_map(|p| {
             let a = cal.ground(p.reference())?;
             let b = cal.ground(p.top())?;
