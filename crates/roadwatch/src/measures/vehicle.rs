@@ -8,6 +8,12 @@ use crate::object::BBox;
 use crate::records::Crossing;
 use serde::{Deserialize, Serialize};
 
+/// Coarsest ground resolution of a position a mean-speed fit takes, metres per image row
+/// (roadwatch choice): far away a row spans metres, and a box one pixel too large (the
+/// detector's blobs reach about a pixel beyond the vehicle) moves the reference point by that
+/// much, which compresses a track measured far from the camera. When fewer than
+/// [`MIN_FIT_POINTS`] positions are this fine, all are taken.
+pub const MAX_FIT_M_PER_PX: f64 = 0.4;
 /// Fewest usable positions a mean-speed fit takes.
 const MIN_FIT_POINTS: usize = 4;
 /// Fewest positions a spot-speed fit takes (the nearest ones in time when its window has fewer).
@@ -133,19 +139,32 @@ pub fn measure_vehicle(
         .filter(|p| !bottom_cut(&p.bbox, ctx.frame_size))
         .collect();
     let mut fit = None;
+    let mut fine: Vec<GroundPoint> = Vec::new();
     if let Some(cal) = ground {
-        m.ground_track = usable
+        let mapped: Vec<(&TrackPoint, GroundPoint)> = usable
             .iter()
             .filter_map(|p| {
                 let g = cal.ground(p.reference())?;
-                Some(GroundPoint {
+                let point = GroundPoint {
                     pts_seconds: p.pts_seconds,
                     x_m: g[0],
                     y_m: g[1],
-                })
+                };
+                Some((*p, point))
             })
             .collect();
-        fit = motion(&m.ground_track);
+        m.ground_track = mapped.iter().map(|(_, g)| *g).collect();
+        // The fit takes the positions known to better than MAX_FIT_M_PER_PX.
+        fine = mapped
+            .iter()
+            .filter(|(p, _)| resolution(cal, p.reference()).is_some_and(|r| r <= MAX_FIT_M_PER_PX))
+            .map(|(_, g)| *g)
+            .collect();
+        fit = motion(if fine.len() >= MIN_FIT_POINTS {
+            &fine
+        } else {
+            &m.ground_track
+        });
         if let Some(f) = &fit {
             m.mean_speed_mps = Some(f.speed);
             m.length_m = length(cal, &usable, f.dir, ctx.frame_size).map(|(l, _)| l);
@@ -165,7 +184,8 @@ pub fn measure_vehicle(
         };
         let time_s = crossing_time(line, points, c.pts_seconds, ground);
         let speed_mps = match (&fit, ground) {
-            (Some(f), Some(_)) => spot_speed(&m.ground_track, f.dir, time_s, &ctx.config),
+            (Some(f), Some(_)) => spot_speed(&fine, f.dir, time_s, &ctx.config)
+                .or_else(|| spot_speed(&m.ground_track, f.dir, time_s, &ctx.config)),
             _ => None,
         };
         let zone_s = match (extent, speed_mps.or(m.mean_speed_mps)) {
@@ -203,6 +223,13 @@ pub fn measure_vehicle(
     m
 }
 
+/// Ground distance in metres between image point `p` and the point one row below it.
+fn resolution(cal: &GroundCalibration, p: [f64; 2]) -> Option<f64> {
+    let a = cal.ground(p)?;
+    let b = cal.ground([p[0], p[1] + 1.0])?;
+    Some(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt())
+}
+
 /// The direction of motion on the ground (unit vector) and the speed along it.
 struct Motion {
     dir: [f64; 2],
@@ -237,7 +264,7 @@ fn motion(track: &[GroundPoint]) -> Option<Motion> {
 }
 
 /// The length along `dir`: the median over the frames where the whole box is in view (and at
-/// least half its largest height in pixels) of the distance on the ground between its bottom and top edges' middles (the box's outline taken as
+/// least three quarters of its largest height in pixels) of the distance on the ground between its bottom and top edges' middles (the box's outline taken as
 /// lying on the ground), and the signed extent (positive when the body lies ahead of the
 /// reference point in the direction of motion, i.e. the vehicle drives away from the camera).
 fn length(
@@ -251,12 +278,13 @@ fn length(
         .filter(|p| p.bbox.y > 0 && p.bbox.x > 0 && p.bbox.x + p.bbox.width < w)
         .filter(|p| p.bbox.y + p.bbox.height < h)
         .collect();
-    // Far away a vehicle is a few rows tall and a row is metres long: only the frames where the
-    // box is at least half as tall as it gets are measured.
+    // Far away a vehicle is a few rows tall and a row is metres long (and a box a pixel too
+    // large is metres too long): only the frames where the box is at least three quarters as
+    // tall as it gets are measured.
     let tallest = whole.iter().map(|p| p.bbox.height).max()?;
     let extents: Vec<f64> = whole
         .iter()
-        .filter(|p| 2 * p.bbox.height >= tallest)
+        .filter(|p| 4 * p.bbox.height >= 3 * tallest)
         .filter_map(|p| {
             let a = cal.ground(p.reference())?;
             let b = cal.ground(p.top())?;
