@@ -26,6 +26,8 @@ pub enum Command {
     Report(ReportArgs),
     /// Measures the speed of each stage and of the whole pipeline.
     Bench(BenchArgs),
+    /// Draws a config's calibration (ground grid and points) over a frame of the input.
+    Calibrate(CalibrateArgs),
     /// Prints the default config file (TOML), every key with its default.
     Config,
 }
@@ -113,6 +115,10 @@ pub struct SynthArgs {
     /// Number of lanes (at least 3).
     #[arg(long)]
     pub lanes: Option<u32>,
+    /// A pinhole-camera scene with metric truth (truth.json; for `roadwatch eval measures`)
+    /// instead; `--frames` applies, `--mode`, `--vehicles` and `--lanes` do not.
+    #[arg(long)]
+    pub pinhole: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -124,6 +130,33 @@ pub enum EvalCommand {
     Mot(EvalMotArgs),
     /// Counting-line counts against a truth JSON: totals, error %, event precision/recall.
     Counts(EvalCountsArgs),
+    /// Traffic measures (speeds, length classes, headways, occupancy) against a pinhole scene's
+    /// truth.json.
+    Measures(EvalMeasuresArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct EvalMeasuresArgs {
+    /// Truth JSON (`roadwatch synth --pinhole` writes truth.json).
+    pub truth: PathBuf,
+    /// The run's output folder (measures.json).
+    pub run: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// Config file with a `[calibration]` section holding points.
+    pub config: PathBuf,
+    /// Input (video, folder of frames or an image): its first frame is drawn on.
+    pub input: String,
+    /// PNG to write (default: calibration.png in the current folder).
+    #[arg(long, short, default_value = "calibration.png")]
+    pub out: PathBuf,
+    /// Side of the grid squares, metres (above 0).
+    #[arg(long, default_value_t = 1.0, value_parser = parse_interval)]
+    pub grid: f64,
 }
 
 #[derive(Debug, Args)]

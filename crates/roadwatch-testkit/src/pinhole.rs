@@ -530,3 +530,23 @@ fn occupancy_truth(c: &PinholeConfig, vehicles: &[PinholeVehicle]) -> Vec<Occupa
     }
     out
 }
+
+/// Writes `scene` under `dir`: `input/in000001.png` .. (1-based, as CDnet) and `truth.json`
+/// ([`PinholeTruth`]).
+pub fn write_pinhole(scene: &PinholeScene, dir: &std::path::Path) -> std::io::Result<()> {
+    let input = dir.join("input");
+    std::fs::create_dir_all(&input)?;
+    let c = &scene.truth.config;
+    for i in 0..scene.frames() {
+        image::save_buffer_with_format(
+            input.join(format!("in{:06}.png", i + 1)),
+            scene.render(i).as_raw(),
+            c.width,
+            c.height,
+            image::ExtendedColorType::Rgb8,
+            image::ImageFormat::Png,
+        )
+        .map_err(std::io::Error::other)?;
+    }
+    std::fs::write(dir.join("truth.json"), scene.truth_json())
+}

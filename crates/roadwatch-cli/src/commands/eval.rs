@@ -20,6 +20,7 @@ pub fn command(cmd: EvalCommand) -> Result<Exit> {
         EvalCommand::Cdnet(a) => cdnet(&a),
         EvalCommand::Mot(a) => mot(&a),
         EvalCommand::Counts(a) => counts(&a),
+        EvalCommand::Measures(a) => super::eval_measures::command(&a),
     }
 }
 

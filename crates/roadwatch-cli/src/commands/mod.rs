@@ -1,7 +1,9 @@
 //! One module per subcommand.
 
 mod bench;
+mod calibrate;
 mod eval;
+mod eval_measures;
 mod report;
 pub mod run;
 mod synth;
@@ -19,6 +21,7 @@ pub fn dispatch(cli: Cli) -> Result<Exit> {
         Command::Eval(e) => eval::command(e),
         Command::Report(a) => report::command(&a),
         Command::Bench(a) => bench::command(&a),
+        Command::Calibrate(a) => calibrate::command(&a),
         Command::Config => {
             out!(
                 "{}",

@@ -9,10 +9,11 @@ use crate::exit::{Exit, Tagged, WithExit};
 use crate::summary::{RunSummary, print_summary};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
+use roadwatch::measures::MeasureContext;
 use roadwatch::pipeline::{DetectedFrame, Pipeline, PipelineConfig, PipelineError};
 use roadwatch_io::sink::{
-    BackgroundPngSink, CsvJsonSink, FrameView, MaskPngSink, MultiSink, RunEnd, RunInfo, RunStatus,
-    Sink, SinkError, SqliteWriter,
+    BackgroundPngSink, CsvJsonSink, FrameView, MaskPngSink, MeasuresSink, MultiSink, RunEnd,
+    RunInfo, RunStatus, Sink, SinkError, SqliteWriter,
 };
 use roadwatch_io::source::{
     DecodeError, FrameSource, SourceFrame, SourceInfo, SourceOptions, open_source_with,
@@ -97,7 +98,8 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
         .clone()
         .unwrap_or_else(|| opts.out.join("roadwatch.db"));
     let mut pipeline = build_pipeline(&config, &info, opts)?;
-    let mut sinks = build_sinks(opts, &db_path)?;
+    let measures = measure_context(&config, &info, opts)?;
+    let mut sinks = build_sinks(opts, &db_path, measures)?;
     sinks
         .begin(&run_info(&config, &info, opts)?)
         .exit(Exit::Output)?;
@@ -145,15 +147,17 @@ fn build_pipeline(
 
 /// Every output of the run, in the order they receive each call: the SQLite store, the
 /// CSV/JSON exports, the mask PNGs, the annotated video, the final background PNG.
-fn build_sinks(opts: &RunOptions, db_path: &Path) -> Result<MultiSink> {
+fn build_sinks(opts: &RunOptions, db_path: &Path, measures: MeasureContext) -> Result<MultiSink> {
     // Checked first: a build without rendering refuses `--render` before creating any file.
     let render = opts
         .render
         .map(|kind| render_sink(kind, opts))
         .transpose()?;
     let mut sinks = MultiSink::new();
-    sinks.push(Box::new(SqliteWriter::create(db_path).exit(Exit::Output)?));
+    let store = SqliteWriter::create(db_path).exit(Exit::Output)?;
+    sinks.push(Box::new(store.with_measures(measures.clone())));
     sinks.push(Box::new(CsvJsonSink::create(&opts.out).exit(Exit::Output)?));
+    sinks.push(Box::new(MeasuresSink::new(&opts.out, measures)));
     if opts.masks {
         let masks = MaskPngSink::create(opts.out.join("masks")).exit(Exit::Output)?;
         sinks.push(Box::new(masks));
@@ -186,6 +190,30 @@ fn render_sink(_kind: RenderKind, _opts: &RunOptions) -> Result<Box<dyn Sink>> {
         "this roadwatch was built without rendering support (--render); rebuild with --features render"
     ))
     .exit(Exit::Usage)
+}
+
+/// The traffic measures' context; a point calibration's reprojection error is reported on
+/// stderr (unless quiet).
+fn measure_context(
+    config: &PipelineConfig,
+    info: &SourceInfo,
+    opts: &RunOptions,
+) -> Result<MeasureContext> {
+    let ctx = MeasureContext::from_config(config, (info.width, info.height))
+        .with_context(|| "invalid config")
+        .exit(Exit::Usage)?;
+    if let (Some(g), false) = (
+        ctx.calibration.as_ref().and_then(|c| c.ground()),
+        opts.quiet,
+    ) {
+        eprintln!(
+            "calibration: {} points, reprojection error mean {:.2} px, max {:.2} px",
+            config.calibration.points.len(),
+            g.mean_error_px,
+            g.max_error_px
+        );
+    }
+    Ok(ctx)
 }
 
 fn run_info(config: &PipelineConfig, info: &SourceInfo, opts: &RunOptions) -> Result<RunInfo> {

@@ -41,6 +41,9 @@ fn write_with_config(scene: &Scene, dir: &Path) -> Result<PipelineConfig> {
 }
 
 pub fn synth(args: &SynthArgs) -> Result<Exit> {
+    if args.pinhole {
+        return super::eval_measures::synth_pinhole(args);
+    }
     let mut cfg = scene_config(args.seed, args.mode);
     if let Some(f) = args.frames {
         cfg.frames = f;

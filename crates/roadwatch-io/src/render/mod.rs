@@ -3,6 +3,7 @@
 //! store it (a PNG sequence, or an H.264 MP4 encoded in-process with OpenH264).
 
 mod annotate;
+pub mod calibration;
 mod draw;
 mod mp4;
 mod png;

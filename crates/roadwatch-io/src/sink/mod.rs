@@ -34,12 +34,14 @@ use thiserror::Error;
 pub mod annotated;
 pub mod export;
 pub mod images;
+pub mod measures;
 mod view;
 
 #[cfg(feature = "render")]
 pub use annotated::AnnotatedSink;
 pub use export::{CsvJsonSink, ExportConfig};
 pub use images::{BackgroundPngSink, MaskPngSink};
+pub use measures::MeasuresSink;
 pub use view::{FrameNeeds, FrameView};
 
 pub use crate::store::{SqliteConfig, SqliteWriter};

@@ -12,12 +12,13 @@
 //! - [`writer`]: [`SqliteWriter`], the [`Sink`](crate::sink::Sink) that appends runs.
 //! - [`reader`]: [`SqliteReader`], opened read-only, with its own error type [`ReadError`].
 
+mod measures;
 pub mod reader;
 pub mod schema;
 pub mod writer;
 
 pub use reader::{IntervalCount, ReadError, RunRow, SqliteReader, TotalCount, TrackPoint};
-pub use schema::{SCHEMA_SQL, SCHEMA_VERSION};
+pub use schema::{MEASURES_SQL, SCHEMA_SQL, SCHEMA_VERSION};
 pub use writer::{
     DEFAULT_BATCH_FRAMES, DEFAULT_BUSY_TIMEOUT_MS, MAX_BATCH_FRAMES, SqliteConfig, SqliteWriter,
 };

@@ -180,6 +180,73 @@ CREATE VIEW IF NOT EXISTS counts_total AS
     GROUP BY run_id, line, lane, direction;
 ";
 
+/// The traffic-measure tables (issue 10), created if missing in every store opened for writing
+/// (they only add tables, so the schema version stays): `vehicles` (one row per vehicle that
+/// crossed a line), `spot_speeds` (one row per vehicle and line), `intervals` (one row per line,
+/// lane (`NULL` for all lanes), direction and interval; class and speed-bin counts as JSON
+/// objects), `peak_hours`, and the views `vehicle_crossings` (vehicles joined to their spot
+/// speeds) and `daily_volumes`. Example: the 85th-percentile speed per quarter hour of lane 0,
+/// `SELECT start_s, volume, v85_kmh FROM intervals WHERE run_id = 1 AND lane = 0 ORDER BY start_s`.
+pub const MEASURES_SQL: &str = "
+CREATE TABLE IF NOT EXISTS vehicles (
+    run_id         INTEGER NOT NULL REFERENCES runs (id),
+    track_id       INTEGER NOT NULL,
+    first_pts      REAL    NOT NULL,
+    last_pts       REAL    NOT NULL,
+    class          TEXT,
+    length_m       REAL,
+    mean_speed_kmh REAL,
+    PRIMARY KEY (run_id, track_id)
+);
+CREATE TABLE IF NOT EXISTS spot_speeds (
+    run_id    INTEGER NOT NULL REFERENCES runs (id),
+    track_id  INTEGER NOT NULL,
+    line      TEXT    NOT NULL,
+    lane      INTEGER NOT NULL,
+    direction TEXT    NOT NULL,
+    time_s    REAL    NOT NULL,
+    speed_kmh REAL
+);
+CREATE TABLE IF NOT EXISTS intervals (
+    run_id         INTEGER NOT NULL REFERENCES runs (id),
+    line           TEXT    NOT NULL,
+    lane           INTEGER,
+    direction      TEXT    NOT NULL,
+    start_s        REAL    NOT NULL,
+    interval_s     REAL    NOT NULL,
+    volume         INTEGER NOT NULL,
+    flow_vph       REAL    NOT NULL,
+    flow_vphpl     REAL    NOT NULL,
+    mean_speed_kmh REAL,
+    v85_kmh        REAL,
+    headway_mean_s REAL,
+    headway_min_s  REAL,
+    gap_mean_s     REAL,
+    gap_min_s      REAL,
+    occupancy_pct  REAL,
+    classes        TEXT    NOT NULL,
+    speed_bins     TEXT    NOT NULL
+);
+CREATE TABLE IF NOT EXISTS peak_hours (
+    run_id    INTEGER NOT NULL REFERENCES runs (id),
+    line      TEXT    NOT NULL,
+    direction TEXT    NOT NULL,
+    day       INTEGER NOT NULL,
+    start_s   REAL    NOT NULL,
+    volume    INTEGER NOT NULL,
+    phf       REAL    NOT NULL
+);
+CREATE VIEW IF NOT EXISTS vehicle_crossings AS
+    SELECT v.run_id, v.track_id, s.line, s.lane, s.direction, s.time_s, s.speed_kmh,
+           v.mean_speed_kmh, v.length_m, v.class
+    FROM vehicles v JOIN spot_speeds s ON s.run_id = v.run_id AND s.track_id = v.track_id;
+CREATE VIEW IF NOT EXISTS daily_volumes AS
+    SELECT run_id, line, direction, CAST(start_s / 86400 AS INTEGER) AS day,
+           SUM(volume) AS volume
+    FROM intervals WHERE lane IS NULL
+    GROUP BY run_id, line, direction, day;
+";
+
 /// Creates the schema in an empty file, or checks the version of an existing store, in one
 /// immediate transaction (for writing).
 pub(crate) fn ensure_schema(conn: &Connection, path: &Path) -> Result<(), SinkError> {
@@ -192,11 +259,12 @@ pub(crate) fn ensure_schema(conn: &Connection, path: &Path) -> Result<(), SinkEr
         match version {
             0 => {
                 conn.execute_batch(SCHEMA_SQL).map_err(sql_err(path))?;
+                conn.execute_batch(MEASURES_SQL).map_err(sql_err(path))?;
                 conn.execute_batch(&format!("PRAGMA user_version = {SCHEMA_VERSION}"))
                     .map_err(sql_err(path))?;
                 Ok(())
             }
-            SCHEMA_VERSION => Ok(()),
+            SCHEMA_VERSION => conn.execute_batch(MEASURES_SQL).map_err(sql_err(path)),
             other => Err(SinkError::Schema {
                 path: path.to_path_buf(),
                 message: format!(

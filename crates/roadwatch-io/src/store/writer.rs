@@ -82,6 +82,8 @@ pub struct SqliteWriter {
     path: PathBuf,
     config: SqliteConfig,
     run: Option<OpenRun>,
+    /// Traffic measures of the open run, stored at finish (see [`SqliteWriter::with_measures`]).
+    measures: Option<super::measures::StoreMeasures>,
 }
 
 /// Wraps an SQLite error with the store's path.
@@ -130,7 +132,15 @@ impl SqliteWriter {
             path,
             config,
             run: None,
+            measures: None,
         })
+    }
+
+    /// Also stores the traffic measures of each run (tables `vehicles`, `spot_speeds`,
+    /// `intervals`, `peak_hours`), computed with `ctx` and written at finish.
+    pub fn with_measures(mut self, ctx: roadwatch::measures::MeasureContext) -> Self {
+        self.measures = Some(super::measures::StoreMeasures::new(ctx));
+        self
     }
 
     /// The database file.
@@ -419,6 +429,9 @@ impl Sink for SqliteWriter {
         }
         conn.execute_batch("RELEASE frame")
             .map_err(sql_err(&self.path))?;
+        if let Some(m) = &mut self.measures {
+            m.frame(report);
+        }
         self.open_run()?.frames += 1;
         self.end_item()
     }
@@ -441,7 +454,11 @@ impl Sink for SqliteWriter {
     fn finish(&mut self, end: &RunEnd) -> Result<(), SinkError> {
         self.ensure_tx()?;
         let id = self.open_run()?.id;
+        let measures = self.measures.as_mut().map(|m| m.take());
         let result = insert_tracks(&self.conn, id, &end.remaining_tracks, true).and_then(|()| {
+            if let Some(m) = &measures {
+                super::measures::insert_measures(&self.conn, id, m)?;
+            }
             self.conn
                 .prepare_cached(
                     "UPDATE runs SET ended_at = ?2, status = ?3, frames = ?4, skipped_frames = ?5,

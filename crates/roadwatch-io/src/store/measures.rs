@@ -1,0 +1,147 @@
+//! Storing a run's traffic measures (the tables of [`MEASURES_SQL`](super::schema::MEASURES_SQL)).
+
+use roadwatch::measures::{
+    IntervalReport, MPS_TO_KMH, MeasureCollector, MeasureContext, VehicleMeasure,
+};
+use roadwatch::records::FrameReport;
+use rusqlite::{Connection, params};
+
+/// The measures of the open run, and what the next run is measured with.
+#[derive(Debug)]
+pub(crate) struct StoreMeasures {
+    ctx: MeasureContext,
+    collector: MeasureCollector,
+}
+
+/// A finished run's measures, ready to insert.
+pub(crate) struct Measured {
+    vehicles: Vec<VehicleMeasure>,
+    intervals: IntervalReport,
+    classes: Vec<String>,
+    bins: Vec<String>,
+}
+
+impl StoreMeasures {
+    pub(crate) fn new(ctx: MeasureContext) -> Self {
+        Self {
+            collector: MeasureCollector::new(ctx.clone()),
+            ctx,
+        }
+    }
+
+    pub(crate) fn frame(&mut self, report: &FrameReport) {
+        self.collector.frame(report);
+    }
+
+    /// The run's measures; the collector starts afresh for the next run.
+    pub(crate) fn take(&mut self) -> Measured {
+        let c = std::mem::replace(&mut self.collector, MeasureCollector::new(self.ctx.clone()));
+        let (vehicles, intervals) = c.finish();
+        Measured {
+            vehicles,
+            intervals,
+            classes: self
+                .ctx
+                .config
+                .length_classes
+                .iter()
+                .map(|c| c.name.clone())
+                .chain(["unclassified".to_string()])
+                .collect(),
+            bins: self.ctx.config.speed_bin_names(),
+        }
+    }
+}
+
+fn counts_json(names: &[String], counts: &[u64]) -> String {
+    let map: serde_json::Map<String, serde_json::Value> = names
+        .iter()
+        .zip(counts)
+        .map(|(n, c)| (n.clone(), serde_json::Value::from(*c)))
+        .collect();
+    serde_json::Value::Object(map).to_string()
+}
+
+/// Inserts `m` for run `run_id` (inside the caller's transaction).
+pub(crate) fn insert_measures(
+    conn: &Connection,
+    run_id: i64,
+    m: &Measured,
+) -> rusqlite::Result<()> {
+    let kmh = |v: Option<f64>| v.map(|v| v * MPS_TO_KMH);
+    let mut vehicle = conn.prepare_cached(
+        "INSERT OR REPLACE INTO vehicles (run_id, track_id, first_pts, last_pts, class, length_m,
+                                          mean_speed_kmh) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
+    )?;
+    let mut spot = conn.prepare_cached(
+        "INSERT INTO spot_speeds (run_id, track_id, line, lane, direction, time_s, speed_kmh)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
+    )?;
+    for v in &m.vehicles {
+        vehicle.execute(params![
+            run_id,
+            v.track_id,
+            v.first_pts,
+            v.last_pts,
+            v.class,
+            v.length_m,
+            kmh(v.mean_speed_mps)
+        ])?;
+        for s in &v.spots {
+            spot.execute(params![
+                run_id,
+                v.track_id,
+                s.line,
+                s.lane,
+                s.direction,
+                s.time_s,
+                kmh(s.speed_mps)
+            ])?;
+        }
+    }
+    let mut row = conn.prepare_cached(
+        "INSERT INTO intervals (run_id, line, lane, direction, start_s, interval_s, volume,
+                                flow_vph, flow_vphpl, mean_speed_kmh, v85_kmh, headway_mean_s,
+                                headway_min_s, gap_mean_s, gap_min_s, occupancy_pct, classes,
+                                speed_bins)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18)",
+    )?;
+    for r in &m.intervals.rows {
+        row.execute(params![
+            run_id,
+            r.line,
+            r.lane,
+            r.direction,
+            r.start_s,
+            r.interval_s,
+            r.volume,
+            r.flow_vph,
+            r.flow_vphpl,
+            r.mean_speed_kmh,
+            r.v85_kmh,
+            r.headway_mean_s,
+            r.headway_min_s,
+            r.gap_mean_s,
+            r.gap_min_s,
+            r.occupancy_pct,
+            counts_json(&m.classes, &r.classes),
+            counts_json(&m.bins, &r.speed_bins)
+        ])?;
+    }
+    let mut peak = conn.prepare_cached(
+        "INSERT INTO peak_hours (run_id, line, direction, day, start_s, volume, phf)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
+    )?;
+    for p in &m.intervals.peaks {
+        peak.execute(params![
+            run_id,
+            p.line,
+            p.direction,
+            p.day,
+            p.start_s,
+            p.volume,
+            p.phf
+        ])?;
+    }
+    Ok(())
+}
