@@ -22,8 +22,8 @@ const MAX_GRID_LINES: usize = 400;
 /// Samples along each grid line (lines are straight in the image, but may cross the horizon).
 const SAMPLES: usize = 200;
 
-/// `frame` with the grid of `grid_m` squares over the points' ground extent (plus a quarter of
-/// it on each side) and the points: red where given, green where their ground positions map
+/// `frame` with the grid of `grid_m` squares over the points' ground extent (plus that extent on
+/// each side across, a quarter of it along) and the points: red where given, green where their ground positions map
 /// back to.
 pub fn draw_calibration(
     frame: &RgbFrame,
@@ -44,7 +44,7 @@ pub fn draw_calibration(
         ys.clone().fold(f64::MAX, f64::min),
         ys.fold(f64::MIN, f64::max),
     );
-    let (mx, my) = ((x1 - x0) / 4.0, (y1 - y0) / 4.0);
+    let (mx, my) = (x1 - x0, (y1 - y0) / 4.0);
     let step = grid_m.max(1e-3);
     let first = |lo: f64| (lo / step).floor() as i64;
     let last = |hi: f64| (hi / step).ceil() as i64;

@@ -507,6 +507,7 @@ mod tests {
             path: PathBuf::from(":memory:"),
             config: SqliteConfig::default(),
             run: None,
+            measures: None,
         }
     }
 

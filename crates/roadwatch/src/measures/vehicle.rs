@@ -251,7 +251,7 @@ fn motion(track: &[GroundPoint]) -> Option<Motion> {
     let (vx, _) = theil_sen(&xs)?;
     let (vy, _) = theil_sen(&ys)?;
     let norm = (vx * vx + vy * vy).sqrt();
-    if !(norm > 1e-6) {
+    if norm.is_nan() || norm <= 1e-6 {
         return None;
     }
     let dir = [vx / norm, vy / norm];
