@@ -97,8 +97,9 @@ fn a_counted_vehicle_lands_in_the_measure_tables() {
     let time: f64 = conn
         .query_row("SELECT time_s FROM vehicle_crossings", [], |r| r.get(0))
         .unwrap();
-    // The bottom edge (y + 9.5) passes y = 50 between frames 3 (45.5) and 4 (53.5).
-    assert!((time - (3.0 + 4.5 / 8.0) / 25.0).abs() < 1e-9, "{time}");
+    // The bottom edge (y + h - 0.5 = 19.5 + 8 i) passes y = 50 between frames 3 (43.5) and 4
+    // (51.5), 6.5 / 8 of the way.
+    assert!((time - (3.0 + 6.5 / 8.0) / 25.0).abs() < 1e-9, "{time}");
     let volume: i64 = conn
         .query_row(
             "SELECT volume FROM intervals WHERE lane = 0 AND direction = 'down'",
