@@ -365,13 +365,19 @@ fn wal_mode_and_schema_version_are_set() {
             "counts_per_minute",
             "counts_total",
             "crossings",
+            "daily_volumes",
             "frames",
+            "intervals",
             "lines",
             "matches",
             "objects",
+            "peak_hours",
             "runs",
             "skipped_frames",
-            "tracks"
+            "spot_speeds",
+            "tracks",
+            "vehicle_crossings",
+            "vehicles"
         ]
     );
 }
