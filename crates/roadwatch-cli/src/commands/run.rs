@@ -9,10 +9,11 @@ use crate::exit::{Exit, Tagged, WithExit};
 use crate::summary::{RunSummary, print_summary};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
+use roadwatch::measures::MeasureContext;
 use roadwatch::pipeline::{DetectedFrame, Pipeline, PipelineConfig, PipelineError};
 use roadwatch_io::sink::{
-    BackgroundPngSink, CsvJsonSink, FrameView, MaskPngSink, MultiSink, RunEnd, RunInfo, RunStatus,
-    Sink, SinkError, SqliteWriter,
+    BackgroundPngSink, CsvJsonSink, FrameView, MaskPngSink, MeasuresSink, MultiSink, RunEnd,
+    RunInfo, RunStatus, Sink, SinkError, SqliteWriter,
 };
 use roadwatch_io::source::{
     DecodeError, FrameSource, SourceFrame, SourceInfo, SourceOptions, open_source_with,
@@ -110,7 +111,8 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
         .clone()
         .unwrap_or_else(|| opts.out.join("roadwatch.db"));
     let mut pipeline = build_pipeline(&config, &info, opts)?;
-    let mut sinks = build_sinks(opts, &db_path)?;
+    let measures = measure_context(&config, &info, opts)?;
+    let mut sinks = build_sinks(opts, &db_path, measures)?;
     sinks
         .begin(&run_info(&config, &info, opts)?)
         .exit(Exit::Output)?;
@@ -156,11 +158,12 @@ fn build_pipeline(
     Ok(pipeline)
 }
 
-/// Every output of the run, in the order they receive each call: the CSV/JSON exports, the mask
-/// PNGs, the annotated video, the final background PNG, the SQLite store. The exports come first
-/// because they lock the output folder (a second run on it is refused before it writes
-/// anything); the store comes last so that it finishes last, recording any failure of the others.
-fn build_sinks(opts: &RunOptions, db_path: &Path) -> Result<MultiSink> {
+/// Every output of the run, in the order they receive each call: the CSV/JSON exports, the
+/// traffic measures' exports, the mask PNGs, the annotated video, the final background PNG, the
+/// SQLite store. The exports come first because they lock the output folder (a second run on it
+/// is refused before it writes anything); the store comes last so that it finishes last,
+/// recording any failure of the others.
+fn build_sinks(opts: &RunOptions, db_path: &Path, measures: MeasureContext) -> Result<MultiSink> {
     // Checked first: a build without rendering refuses `--render` before creating any file.
     let render = opts
         .render
@@ -168,7 +171,10 @@ fn build_sinks(opts: &RunOptions, db_path: &Path) -> Result<MultiSink> {
         .transpose()?;
     let mut sinks = MultiSink::new();
     sinks.push(Box::new(CsvJsonSink::create(&opts.out).exit(Exit::Output)?));
-    let store = SqliteWriter::create(db_path).exit(Exit::Output)?;
+    sinks.push(Box::new(MeasuresSink::new(&opts.out, measures.clone())));
+    let store = SqliteWriter::create(db_path)
+        .exit(Exit::Output)?
+        .with_measures(measures);
     if opts.masks {
         let masks = MaskPngSink::create(opts.out.join("masks")).exit(Exit::Output)?;
         sinks.push(Box::new(masks));
@@ -202,6 +208,30 @@ fn render_sink(_kind: RenderKind, _opts: &RunOptions) -> Result<Box<dyn Sink>> {
         "this roadwatch was built without rendering support (--render); rebuild with --features render"
     ))
     .exit(Exit::Usage)
+}
+
+/// The traffic measures' context; a point calibration's reprojection error is reported on
+/// stderr (unless quiet).
+fn measure_context(
+    config: &PipelineConfig,
+    info: &SourceInfo,
+    opts: &RunOptions,
+) -> Result<MeasureContext> {
+    let ctx = MeasureContext::from_config(config, (info.width, info.height))
+        .with_context(|| "invalid config")
+        .exit(Exit::Usage)?;
+    if let (Some(g), false) = (
+        ctx.calibration.as_ref().and_then(|c| c.ground()),
+        opts.quiet,
+    ) {
+        eprintln!(
+            "calibration: {} points, reprojection error mean {:.2} px, max {:.2} px",
+            config.calibration.points.len(),
+            g.mean_error_px,
+            g.max_error_px
+        );
+    }
+    Ok(ctx)
 }
 
 fn run_info(config: &PipelineConfig, info: &SourceInfo, opts: &RunOptions) -> Result<RunInfo> {

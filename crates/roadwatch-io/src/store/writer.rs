@@ -98,6 +98,8 @@ pub struct SqliteWriter {
     path: PathBuf,
     config: SqliteConfig,
     run: Option<OpenRun>,
+    /// Traffic measures of the open run, stored at finish (see [`SqliteWriter::with_measures`]).
+    measures: Option<super::measures::StoreMeasures>,
 }
 
 /// Wraps an SQLite error with the store's path.
@@ -134,7 +136,15 @@ impl SqliteWriter {
             path,
             config,
             run: None,
+            measures: None,
         })
+    }
+
+    /// Also stores the traffic measures of each run (tables `vehicles`, `spot_speeds`,
+    /// `intervals`, `peak_hours`), computed with `ctx` and written at finish.
+    pub fn with_measures(mut self, ctx: roadwatch::measures::MeasureContext) -> Self {
+        self.measures = Some(super::measures::StoreMeasures::new(ctx));
+        self
     }
 
     /// The database file.
@@ -436,6 +446,9 @@ impl Sink for SqliteWriter {
     /// they are left out, the error is returned by the call that writes the batch, and the rest of
     /// the batch is stored.
     fn frame(&mut self, view: &FrameView<'_>) -> Result<(), SinkError> {
+        if let Some(m) = &mut self.measures {
+            m.frame(view.report);
+        }
         self.push(Pending::Frame(view.report.clone()))
     }
 
@@ -453,6 +466,7 @@ impl Sink for SqliteWriter {
         let Some(run) = self.run.take() else {
             return Ok(());
         };
+        let measures = self.measures.as_mut().map(|m| m.take());
         let conn = &self.conn;
         let timeout = self.config.busy_timeout();
         let update = |status: &str, error: Option<&str>| -> rusqlite::Result<()> {
@@ -483,6 +497,10 @@ impl Sink for SqliteWriter {
         };
         let last = retry_busy(timeout, || conn.execute_batch("BEGIN IMMEDIATE")).and_then(|()| {
             let result = insert_tracks(conn, run.id, &end.remaining_tracks, true)
+                .and_then(|()| match &measures {
+                    Some(m) => super::measures::insert_measures(conn, run.id, m),
+                    None => Ok(()),
+                })
                 .and_then(|()| update(status.as_str(), error.as_deref()));
             end_tx(conn, result)
         });
@@ -523,6 +541,7 @@ mod tests {
             path: PathBuf::from(":memory:"),
             config: SqliteConfig::default(),
             run: None,
+            measures: None,
         }
     }
 
