@@ -281,6 +281,9 @@ pub(crate) fn classify(conn: &Connection) -> rusqlite::Result<FileKind> {
             "none".to_string()
         } else {
             tables.join(", ")
+        }
+    )))
+}
 
 /// The traffic-measure tables (issue 10), created if missing in every store opened for writing
 /// (they only add tables, so the schema version stays): `vehicles` (one row per vehicle that
@@ -348,9 +351,6 @@ CREATE VIEW IF NOT EXISTS daily_volumes AS
     FROM intervals WHERE lane IS NULL
     GROUP BY run_id, line, direction, day;
 ";
-        }
-    )))
-}
 
 /// Looks at the file at `path` without changing it: its header, then (for an SQLite file) its
 /// schema through a read-only connection that creates no `-wal` / `-shm` file.
