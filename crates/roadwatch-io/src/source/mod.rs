@@ -7,9 +7,12 @@
 //! | input | source |
 //! |---|---|
 //! | a directory | [`ImageSequence`] (also the CDnet layout `DIR/input/in000001.jpg`) |
-//! | `*.y4m` | [`Y4mSource`] |
-//! | `*.mp4`, `*.m4v`, `*.mov` with an H.264 (`avc1`) track | `Mp4Source` (feature `h264`; without it, an error saying so) |
-//! | anything else, URLs (`rtsp://`, `http://`, ...), `/dev/video*` | [`FfmpegSource`] |
+//! | a file starting with `YUV4MPEG2`, else `*.y4m` | [`Y4mSource`] |
+//! | an ISO media file (`ftyp`, `moov`, `mdat`, ... box first), else `*.mp4`, `*.m4v`, `*.mov`, with an H.264 (`avc1`) track | `Mp4Source` (feature `h264`; without it, an error saying so) |
+//! | anything else (PNG, JPEG, AVI, Matroska, ...), URLs (`rtsp://`, `http://`, ...), `/dev/video*` | [`FfmpegSource`] |
+//!
+//! The first bytes of a file decide its container where they are recognised, the extension
+//! otherwise; when the two disagree, an error says what the file really is.
 //!
 //! Errors are [`DecodeError`]s that name the file or URL. A [`DecodeError::CorruptFrame`] is
 //! recoverable ([`DecodeError::is_recoverable`]): the frame is lost, and the next call continues with
@@ -19,6 +22,10 @@ mod ffmpeg;
 mod images;
 #[cfg(feature = "h264")]
 mod mp4;
+#[cfg(feature = "h264")]
+mod mp4_tables;
+#[cfg(feature = "h264")]
+mod nal;
 mod y4m;
 mod yuv;
 
@@ -33,6 +40,9 @@ pub use self::ffmpeg::{ENV_FFMPEG, ENV_FFPROBE, FfmpegPrograms, FfmpegSource};
 pub use self::images::{ImageSequence, natural_cmp};
 #[cfg(feature = "h264")]
 pub use self::mp4::Mp4Source;
+#[cfg(feature = "h264")]
+#[doc(hidden)]
+pub use self::nal::fuzz_nal;
 pub use self::y4m::Y4mSource;
 
 /// One decoded frame and where it sits in its stream.
@@ -311,21 +321,133 @@ pub fn open_source_with(
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase)
         .unwrap_or_default();
-    match ext.as_str() {
-        "y4m" => Ok(Box::new(Y4mSource::open(input)?)),
-        #[cfg(feature = "h264")]
-        "mp4" | "m4v" | "mov" => match Mp4Source::open(input) {
-            Ok(s) => Ok(Box::new(s)),
-            // No H.264 track (HEVC, AV1, MPEG-4 part 2...): let ffmpeg try.
-            Err(DecodeError::Unsupported { why, .. }) if why == self::mp4::NO_H264_TRACK => {
-                Ok(Box::new(FfmpegSource::open(input)?))
-            }
-            Err(e) => Err(e),
-        },
-        #[cfg(not(feature = "h264"))]
-        "mp4" | "m4v" | "mov" => Err(DecodeError::unsupported(input, NO_H264_SUPPORT)),
-        _ => Ok(Box::new(FfmpegSource::open(input)?)),
+    let named = match ext.as_str() {
+        "y4m" => Some(Container::Y4m),
+        "mp4" | "m4v" | "mov" => Some(Container::Mp4),
+        _ => None,
+    };
+    let sniffed = sniff_file(input)?;
+    // The content decides where it is recognised; the name decides otherwise.
+    let chosen = sniffed.or(named);
+    let opened = match chosen {
+        Some(Container::Y4m) => Y4mSource::open(input).map(|s| Box::new(s) as Box<dyn FrameSource>),
+        Some(Container::Mp4) => open_mp4(input),
+        Some(_) | None => FfmpegSource::open(input).map(|s| Box::new(s) as Box<dyn FrameSource>),
+    };
+    match (sniffed, named) {
+        (Some(is), Some(says)) if is != says => opened.map_err(|e| mismatch(e, is, &ext)),
+        _ => opened,
     }
+}
+
+/// What the first bytes of a file say it is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Container {
+    /// `YUV4MPEG2`.
+    Y4m,
+    /// ISO base media (MP4, MOV, 3GP): a known box type in bytes 4..8.
+    Mp4,
+    /// A PNG image.
+    Png,
+    /// A JPEG image.
+    Jpeg,
+    /// RIFF AVI.
+    Avi,
+    /// Matroska or WebM (EBML).
+    Matroska,
+}
+
+impl Container {
+    fn describe(self) -> &'static str {
+        match self {
+            Container::Y4m => "a YUV4MPEG2 (Y4M) video",
+            Container::Mp4 => "an MP4/MOV video",
+            Container::Png => "a PNG image",
+            Container::Jpeg => "a JPEG image",
+            Container::Avi => "an AVI video",
+            Container::Matroska => "a Matroska/WebM video",
+        }
+    }
+}
+
+/// Recognises a container from the first bytes of a file; `None` when none matches.
+fn sniff(head: &[u8]) -> Option<Container> {
+    const BOXES: [&[u8; 4]; 11] = [
+        b"ftyp", b"moov", b"mdat", b"free", b"skip", b"wide", b"pnot", b"uuid", b"styp", b"sidx",
+        b"moof",
+    ];
+    if head.starts_with(b"YUV4MPEG2") {
+        Some(Container::Y4m)
+    } else if head
+        .get(4..8)
+        .is_some_and(|k| BOXES.iter().any(|b| &b[..] == k))
+    {
+        Some(Container::Mp4)
+    } else if head.starts_with(b"\x89PNG\r\n\x1a\n") {
+        Some(Container::Png)
+    } else if head.starts_with(&[0xff, 0xd8, 0xff]) {
+        Some(Container::Jpeg)
+    } else if head.starts_with(b"RIFF") && head.get(8..12) == Some(b"AVI ") {
+        Some(Container::Avi)
+    } else if head.starts_with(&[0x1a, 0x45, 0xdf, 0xa3]) {
+        Some(Container::Matroska)
+    } else {
+        None
+    }
+}
+
+/// [`sniff`] on the first 16 bytes of the file at `input`.
+fn sniff_file(input: &str) -> Result<Option<Container>, DecodeError> {
+    use std::io::Read;
+    let mut head = Vec::with_capacity(16);
+    std::fs::File::open(input)
+        .and_then(|f| f.take(16).read_to_end(&mut head))
+        .map_err(|e| DecodeError::io(input, e))?;
+    Ok(sniff(&head))
+}
+
+/// Says what a misnamed file really is in the error of the source its content chose.
+fn mismatch(e: DecodeError, is: Container, ext: &str) -> DecodeError {
+    let note = format!("the file is {} although it is named .{ext}", is.describe());
+    match e {
+        DecodeError::Unsupported { path, why } => DecodeError::Unsupported {
+            path,
+            why: format!("{note}; {why}"),
+        },
+        DecodeError::Truncated { path, why } => DecodeError::Truncated {
+            path,
+            why: format!("{note}; {why}"),
+        },
+        DecodeError::FfmpegMissing {
+            path,
+            program,
+            hint,
+        } => DecodeError::FfmpegMissing {
+            path,
+            program,
+            hint: format!("{note}; {hint}"),
+        },
+        other => other,
+    }
+}
+
+/// The native MP4 source, or ffmpeg for a file without an H.264 track.
+#[cfg(feature = "h264")]
+fn open_mp4(input: &str) -> Result<Box<dyn FrameSource>, DecodeError> {
+    match Mp4Source::open(input) {
+        Ok(s) => Ok(Box::new(s)),
+        // No H.264 track (HEVC, AV1, MPEG-4 part 2...): let ffmpeg try.
+        Err(DecodeError::Unsupported { why, .. }) if why == self::mp4::NO_H264_TRACK => {
+            Ok(Box::new(FfmpegSource::open(input)?))
+        }
+        Err(e) => Err(e),
+    }
+}
+
+/// Without the `h264` feature, MP4 inputs are refused.
+#[cfg(not(feature = "h264"))]
+fn open_mp4(input: &str) -> Result<Box<dyn FrameSource>, DecodeError> {
+    Err(DecodeError::unsupported(input, NO_H264_SUPPORT))
 }
 
 #[cfg(test)]
@@ -364,6 +486,23 @@ mod tests {
         assert!(c.to_string().contains('a') && c.to_string().contains('3'));
         assert!(!DecodeError::truncated("a", "x").is_recoverable());
         assert!(!DecodeError::NoFrames { path: "a".into() }.is_recoverable());
+    }
+
+    #[test]
+    fn containers_are_sniffed_from_their_first_bytes() {
+        assert_eq!(sniff(b"YUV4MPEG2 W2 H2\n"), Some(Container::Y4m));
+        assert_eq!(sniff(b"\0\0\0\x20ftypisom"), Some(Container::Mp4));
+        assert_eq!(sniff(b"\0\0\0\x10moov\0\0\0\0"), Some(Container::Mp4));
+        assert_eq!(sniff(b"\x89PNG\r\n\x1a\n...."), Some(Container::Png));
+        assert_eq!(sniff(&[0xff, 0xd8, 0xff, 0xe0]), Some(Container::Jpeg));
+        assert_eq!(sniff(b"RIFF\0\0\0\0AVI LIST"), Some(Container::Avi));
+        assert_eq!(
+            sniff(&[0x1a, 0x45, 0xdf, 0xa3, 0x9f]),
+            Some(Container::Matroska)
+        );
+        assert_eq!(sniff(b"RIFF\0\0\0\0WAVEfmt "), None);
+        assert_eq!(sniff(b"hello"), None);
+        assert_eq!(sniff(b""), None);
     }
 
     #[test]

@@ -1,7 +1,12 @@
-//! MP4/MOV files with an H.264 (`avc1`) track, decoded natively: the `mp4` crate parses the header
-//! (`moov`), roadwatch builds the sample table and reads each sample, converts its length-prefixed
-//! NAL units to Annex-B (SPS/PPS from the `avcC` box in front of the first sample) and decodes it with
-//! openh264 (bundled, no system library, no external program).
+//! MP4/MOV files with an H.264 (`avc1`) track, decoded natively: Mozilla's `mp4parse` parses the
+//! header (`moov`, see [`super::mp4_tables`]), roadwatch builds the sample table and reads each
+//! sample, converts its length-prefixed NAL units to Annex-B ([`super::nal`]; SPS/PPS from the
+//! `avcC` box in front of the first sample the decoder accepts) and decodes it with openh264
+//! (bundled, no system library, no external program).
+//!
+//! Damage is survived where a decoder can survive it: a sample with a bad NAL length keeps its
+//! valid units, a sample the decoder refuses is reported as a corrupt frame and decoding goes on
+//! with the next sample (the parameter sets are sent again in front of it).
 //!
 //! Frames come out of the decoder in presentation order (openh264 reorders B-frames and is flushed at
 //! the end, so no frame is lost). Each frame gets the smallest presentation time (decode time + `ctts`
@@ -13,12 +18,13 @@ use std::collections::{BTreeSet, VecDeque};
 use std::fs::File;
 use std::io::{Cursor, Read, Seek, SeekFrom};
 
-use ::mp4::Mp4Reader;
 use openh264::OpenH264API;
 use openh264::decoder::{DecodedYUV, Decoder, DecoderConfig, Flush};
 use openh264::formats::YUVSource;
 use roadwatch::{FrameMeta, RgbFrame};
 
+use super::mp4_tables::{self, HeaderError, Sample};
+use super::nal;
 use super::{DecodeError, FrameSource, SourceFrame, SourceInfo, SourceKind};
 
 /// Largest `moov` box read into memory, in bytes (roadwatch choice: a one-hour 60 fps track needs a few
@@ -29,33 +35,26 @@ const MAX_MOOV_BYTES: u64 = 256 << 20;
 /// very low compression stays below this; a larger size is a corrupt table).
 const MAX_SAMPLE_BYTES: u32 = 64 << 20;
 
-const START_CODE: [u8; 4] = [0, 0, 0, 1];
-
 /// The `why` of the [`DecodeError::Unsupported`] for a file without an H.264 track, which
 /// `open_source` hands to ffmpeg instead.
 pub(crate) const NO_H264_TRACK: &str = "no H.264 (avc1) video track";
 
-/// One sample in decoding order.
-#[derive(Debug, Clone, Copy)]
-struct Sample {
-    offset: u64,
-    size: u32,
-    /// Presentation time in track ticks (decode time + composition offset).
-    pts: i64,
-    /// Rank in presentation order: the frame's index.
-    rank: u64,
-}
+/// What the samples are read from: the file, or bytes in memory ([`Mp4Source::from_bytes`]).
+trait SampleReader: Read + Seek + Send {}
+impl<T: Read + Seek + Send> SampleReader for T {}
 
 /// An H.264 track of an MP4/MOV file.
 pub struct Mp4Source {
     info: SourceInfo,
-    file: File,
+    file: Box<dyn SampleReader>,
     file_len: u64,
     samples: Vec<Sample>,
     timescale: f64,
     first_pts: i64,
     length_size: usize,
     parameter_sets: Vec<u8>,
+    /// Whether the decoder has accepted a sample since the parameter sets were last sent.
+    parameter_sets_sent: bool,
     decoder: Decoder,
     next_sample: usize,
     /// `(pts, rank)` of samples fed to the decoder whose picture has not come out yet.
@@ -85,7 +84,11 @@ struct TopBox {
 }
 
 /// Lists the top-level boxes up to the end of the file (or the first box that runs past it).
-fn top_level_boxes(file: &mut File, file_len: u64, path: &str) -> Result<Vec<TopBox>, DecodeError> {
+fn top_level_boxes(
+    file: &mut dyn SampleReader,
+    file_len: u64,
+    path: &str,
+) -> Result<Vec<TopBox>, DecodeError> {
     let mut boxes = Vec::new();
     let mut pos = 0u64;
     while pos + 8 <= file_len {
@@ -132,147 +135,18 @@ fn top_level_boxes(file: &mut File, file_len: u64, path: &str) -> Result<Vec<Top
     Ok(boxes)
 }
 
-fn read_range(file: &mut File, start: u64, len: u64, path: &str) -> Result<Vec<u8>, DecodeError> {
+fn read_range(
+    file: &mut dyn SampleReader,
+    start: u64,
+    len: u64,
+    path: &str,
+) -> Result<Vec<u8>, DecodeError> {
     file.seek(SeekFrom::Start(start))
         .map_err(|e| DecodeError::io(path, e))?;
     let mut buf = vec![0u8; len as usize];
     file.read_exact(&mut buf)
         .map_err(|e| DecodeError::io(path, e))?;
     Ok(buf)
-}
-
-/// The sample tables of a track (`stsz`, `stco`/`co64`, `stsc`, `stts`, `ctts`), copied out of the
-/// `mp4` crate's boxes.
-#[derive(Debug, Default, Clone)]
-struct SampleTables {
-    /// `stsz`: a common size for every sample (0 when sizes are listed).
-    uniform_size: u32,
-    sample_count: u32,
-    sizes: Vec<u32>,
-    chunk_offsets: Vec<u64>,
-    /// `stsc`: `(first_chunk (1-based), samples_per_chunk)`.
-    chunks: Vec<(u32, u32)>,
-    /// `stts`: `(sample_count, sample_delta)`.
-    deltas: Vec<(u32, u32)>,
-    /// `ctts`: `(sample_count, composition offset)`.
-    offsets: Vec<(u32, i32)>,
-}
-
-/// Builds the sample table (decoding order) from the track's tables.
-fn sample_table(t: &SampleTables, path: &str) -> Result<Vec<Sample>, DecodeError> {
-    let bad =
-        |why: &str| DecodeError::unsupported(path, format!("inconsistent sample tables: {why}"));
-    let count = t.sample_count as usize;
-    let size_of = |i: usize| -> Option<u32> {
-        if t.uniform_size > 0 {
-            Some(t.uniform_size)
-        } else {
-            t.sizes.get(i).copied()
-        }
-    };
-    let mut samples = Vec::with_capacity(count.min(t.sizes.len().max(1)).min(1 << 24));
-    'chunks: for (k, &(first, per_chunk)) in t.chunks.iter().enumerate() {
-        let first = first as usize;
-        let last = t
-            .chunks
-            .get(k + 1)
-            .map_or(t.chunk_offsets.len(), |n| (n.0 as usize).saturating_sub(1));
-        if first == 0 {
-            return Err(bad("stsc chunk index 0"));
-        }
-        for chunk in first..=last {
-            let Some(&base) = t.chunk_offsets.get(chunk - 1) else {
-                break;
-            };
-            let mut offset = base;
-            for _ in 0..per_chunk {
-                if samples.len() == count {
-                    break 'chunks;
-                }
-                let size = size_of(samples.len()).ok_or_else(|| bad("stsz too short"))?;
-                samples.push(Sample {
-                    offset,
-                    size,
-                    pts: 0,
-                    rank: 0,
-                });
-                offset = offset.saturating_add(u64::from(size));
-            }
-        }
-    }
-    if samples.len() != count {
-        return Err(bad(&format!(
-            "stsz lists {count} samples, stsc/stco place {}",
-            samples.len()
-        )));
-    }
-    // Decode times from stts, composition offsets from ctts.
-    let mut dts: i64 = 0;
-    let mut i = 0;
-    'stts: for &(n, delta) in &t.deltas {
-        for _ in 0..n {
-            if i == count {
-                break 'stts;
-            }
-            samples[i].pts = dts;
-            dts += i64::from(delta);
-            i += 1;
-        }
-    }
-    if i != count {
-        return Err(bad(&format!("stts covers {i} of {count} samples")));
-    }
-    let mut i = 0;
-    'ctts: for &(n, off) in &t.offsets {
-        for _ in 0..n {
-            if i == count {
-                break 'ctts;
-            }
-            samples[i].pts += i64::from(off);
-            i += 1;
-        }
-    }
-    let mut order: Vec<usize> = (0..count).collect();
-    order.sort_by_key(|&i| (samples[i].pts, i));
-    for (rank, &i) in order.iter().enumerate() {
-        samples[i].rank = rank as u64;
-    }
-    Ok(samples)
-}
-
-/// Converts a sample's length-prefixed NAL units (`length_size` bytes, big-endian) to Annex-B in
-/// `out`, after `prefix` (the SPS/PPS in Annex-B for the first sample).
-fn length_prefixed_to_annexb(
-    buf: &[u8],
-    length_size: usize,
-    prefix: &[u8],
-    out: &mut Vec<u8>,
-) -> Result<(), String> {
-    out.clear();
-    out.extend_from_slice(prefix);
-    let mut pos = 0;
-    while pos < buf.len() {
-        let Some(len_bytes) = buf.get(pos..pos + length_size) else {
-            return Err(format!(
-                "NAL length prefix cut at byte {pos} of {}",
-                buf.len()
-            ));
-        };
-        let len = len_bytes
-            .iter()
-            .fold(0usize, |acc, &b| (acc << 8) | usize::from(b));
-        pos += length_size;
-        let Some(nal) = buf.get(pos..pos + len) else {
-            return Err(format!(
-                "NAL unit of {len} bytes at byte {pos} overruns the {}-byte sample",
-                buf.len()
-            ));
-        };
-        out.extend_from_slice(&START_CODE);
-        out.extend_from_slice(nal);
-        pos += len;
-    }
-    Ok(())
 }
 
 impl Mp4Source {
@@ -284,9 +158,27 @@ impl Mp4Source {
     /// [`DecodeError::Unsupported`] if it is not an MP4, has no H.264 track, is fragmented, or its
     /// size is outside `1..=MAX_FRAME_SIDE_PX`.
     pub fn open(path: &str) -> Result<Self, DecodeError> {
-        let mut file = File::open(path).map_err(|e| DecodeError::io(path, e))?;
+        let file = File::open(path).map_err(|e| DecodeError::io(path, e))?;
         let file_len = file.metadata().map_err(|e| DecodeError::io(path, e))?.len();
-        let boxes = top_level_boxes(&mut file, file_len, path)?;
+        Self::from_reader(path, Box::new(file), file_len)
+    }
+
+    /// Reads an MP4 file held in memory; `name` stands for its path in messages. The same checks
+    /// and errors as [`Mp4Source::open`] (the fuzz targets' entry point).
+    ///
+    /// # Errors
+    /// As [`Mp4Source::open`].
+    pub fn from_bytes(name: &str, data: Vec<u8>) -> Result<Self, DecodeError> {
+        let len = data.len() as u64;
+        Self::from_reader(name, Box::new(Cursor::new(data)), len)
+    }
+
+    fn from_reader(
+        path: &str,
+        mut file: Box<dyn SampleReader>,
+        file_len: u64,
+    ) -> Result<Self, DecodeError> {
+        let boxes = top_level_boxes(&mut *file, file_len, path)?;
         let moov = boxes.iter().find(|b| &b.kind == b"moov");
         let Some(moov) = moov else {
             let cut = boxes.last().is_some_and(|b| b.start + b.size > file_len);
@@ -323,84 +215,22 @@ impl Mp4Source {
                 "fragmented MP4 (moof) is not read natively",
             ));
         }
-        let mut header = match boxes
-            .iter()
-            .find(|b| &b.kind == b"ftyp" && b.size <= 4096 && b.start + b.size <= file_len)
-        {
-            Some(f) => read_range(&mut file, f.start, f.size, path)?,
-            // QuickTime files may lack ftyp; the mp4 crate wants one.
-            None => [&16u32.to_be_bytes()[..], b"ftypqt  ", &[0, 0, 0, 0]].concat(),
-        };
-        header.extend(read_range(&mut file, moov.start, moov.size, path)?);
-        let header_len = header.len() as u64;
-        let reader = Mp4Reader::read_header(Cursor::new(header), header_len)
-            .map_err(|e| DecodeError::unsupported(path, format!("bad MP4 header: {e}")))?;
-        let trak = reader
-            .moov
-            .traks
-            .iter()
-            .find(|t| t.mdia.minf.stbl.stsd.avc1.is_some())
-            .ok_or_else(|| DecodeError::unsupported(path, NO_H264_TRACK))?;
-        let stbl = &trak.mdia.minf.stbl;
-        let Some(avc1) = stbl.stsd.avc1.as_ref() else {
-            return Err(DecodeError::unsupported(path, NO_H264_TRACK));
-        };
-        let (width, height) = (u32::from(avc1.width), u32::from(avc1.height));
+        let header = read_range(&mut *file, moov.start, moov.size, path)?;
+        mp4_tables::check_declared_counts(&header, 0)
+            .map_err(|why| DecodeError::unsupported(path, format!("bad MP4 header: {why}")))?;
+        let track = mp4_tables::parse_header(&header).map_err(|e| match e {
+            HeaderError::NoH264 => DecodeError::unsupported(path, NO_H264_TRACK),
+            HeaderError::Bad(why) => {
+                DecodeError::unsupported(path, format!("bad MP4 header: {why}"))
+            }
+        })?;
+        let (width, height) = (track.width, track.height);
         roadwatch::frame::check_size(width, height)
             .map_err(|e| DecodeError::unsupported(path, format!("H.264 track: {e}")))?;
-        let timescale = trak.mdia.mdhd.timescale;
-        if timescale == 0 {
-            return Err(DecodeError::unsupported(path, "track timescale is 0"));
-        }
-        let avcc = &avc1.avcc;
-        let length_size = usize::from(avcc.length_size_minus_one & 3) + 1;
-        let mut parameter_sets = Vec::new();
-        for nal in avcc
-            .sequence_parameter_sets
-            .iter()
-            .chain(&avcc.picture_parameter_sets)
-        {
-            parameter_sets.extend_from_slice(&START_CODE);
-            parameter_sets.extend_from_slice(&nal.bytes);
-        }
-        let tables = SampleTables {
-            uniform_size: stbl.stsz.sample_size,
-            sample_count: stbl.stsz.sample_count,
-            sizes: stbl.stsz.sample_sizes.clone(),
-            chunk_offsets: match (&stbl.stco, &stbl.co64) {
-                (Some(stco), _) => stco.entries.iter().map(|&o| u64::from(o)).collect(),
-                (None, Some(co64)) => co64.entries.clone(),
-                (None, None) => {
-                    return Err(DecodeError::unsupported(
-                        path,
-                        "no chunk offsets (stco/co64)",
-                    ));
-                }
-            },
-            chunks: stbl
-                .stsc
-                .entries
-                .iter()
-                .map(|e| (e.first_chunk, e.samples_per_chunk))
-                .collect(),
-            deltas: stbl
-                .stts
-                .entries
-                .iter()
-                .map(|e| (e.sample_count, e.sample_delta))
-                .collect(),
-            offsets: stbl
-                .ctts
-                .as_ref()
-                .map(|c| {
-                    c.entries
-                        .iter()
-                        .map(|e| (e.sample_count, e.sample_offset))
-                        .collect()
-                })
-                .unwrap_or_default(),
-        };
-        let samples = sample_table(&tables, path)?;
+        let timescale = track.timescale;
+        let tables = &track.tables;
+        let samples = mp4_tables::sample_table(tables, file_len)
+            .map_err(|why| DecodeError::unsupported(path, why))?;
         if samples.is_empty() {
             return Err(DecodeError::NoFrames {
                 path: path.to_owned(),
@@ -412,11 +242,14 @@ impl Mp4Source {
             .iter()
             .max_by_key(|e| e.0)
             .filter(|e| e.1 > 0)
-            .map(|e| f64::from(timescale) / f64::from(e.1));
+            .map(|e| timescale as f64 / f64::from(e.1));
         let config = DecoderConfig::new().flush_after_decode(Flush::NoFlush);
         let decoder =
             Decoder::with_api_config(OpenH264API::from_source(), config).map_err(|e| {
-                DecodeError::unsupported(path, format!("cannot start the H.264 decoder: {e}"))
+                DecodeError::unsupported(
+                    path,
+                    format!("cannot start the H.264 decoder: {}", decoder_error(&e)),
+                )
             })?;
         Ok(Self {
             info: SourceInfo {
@@ -429,11 +262,12 @@ impl Mp4Source {
             },
             file,
             file_len,
-            timescale: f64::from(timescale),
+            timescale: timescale as f64,
             first_pts,
             samples,
-            length_size,
-            parameter_sets,
+            length_size: track.avc.length_size,
+            parameter_sets: track.avc.parameter_sets,
+            parameter_sets_sent: false,
             decoder,
             next_sample: 0,
             in_flight: BTreeSet::new(),
@@ -495,7 +329,7 @@ impl Mp4Source {
             .map_err(|e| DecodeError::CorruptFrame {
                 path: self.info.path.clone(),
                 index: self.in_flight.first().map_or(0, |&(_, r)| r),
-                why: format!("flushing the decoder: {e}"),
+                why: format!("flushing the decoder: {}", decoder_error(&e)),
             })?;
         for yuv in &frames {
             let f = Self::emit(
@@ -513,7 +347,6 @@ impl Mp4Source {
     /// Feeds the next sample; may queue a frame.
     fn feed(&mut self) -> Result<(), DecodeError> {
         let s = self.samples[self.next_sample];
-        let first = self.next_sample == 0;
         self.next_sample += 1;
         let end = s.offset.saturating_add(u64::from(s.size));
         if end > self.file_len || s.size > MAX_SAMPLE_BYTES {
@@ -548,14 +381,28 @@ impl Mp4Source {
             self.stop_with(err);
             return Ok(());
         }
-        let prefix: &[u8] = if first { &self.parameter_sets } else { &[] };
-        if let Err(why) =
-            length_prefixed_to_annexb(&self.sample_buf, self.length_size, prefix, &mut self.annexb)
-        {
+        let prefix: &[u8] = if self.parameter_sets_sent {
+            &[]
+        } else {
+            &self.parameter_sets
+        };
+        let converted = nal::length_prefixed_to_annexb(
+            &self.sample_buf,
+            self.length_size,
+            prefix,
+            &mut self.annexb,
+        );
+        if converted.units == 0 {
+            let why = converted
+                .damage
+                .unwrap_or_else(|| "the sample holds no NAL unit".into());
             return Err(self.corrupt(s.rank, why));
         }
         self.in_flight.insert((s.pts, s.rank));
-        match self.decoder.decode(&self.annexb) {
+        let decoded = self.decoder.decode(&self.annexb);
+        // Parameter sets go in front of every sample until the decoder accepts one.
+        self.parameter_sets_sent = decoded.is_ok();
+        match decoded {
             Ok(Some(yuv)) => {
                 let f = Self::emit(
                     &self.info,
@@ -570,7 +417,11 @@ impl Mp4Source {
             Ok(None) => Ok(()),
             Err(e) => {
                 self.in_flight.remove(&(s.pts, s.rank));
-                Err(self.corrupt(s.rank, format!("H.264 decoder: {e}")))
+                let mut why = format!("the H.264 decoder refused it ({})", decoder_error(&e));
+                if let Some(damage) = converted.damage {
+                    why.push_str(&format!("; {damage}"));
+                }
+                Err(self.corrupt(s.rank, why))
             }
         }
     }
@@ -584,6 +435,33 @@ impl Mp4Source {
         }
         self.next_sample = self.samples.len();
         self.done = true;
+    }
+}
+
+/// A readable account of an openh264 error: its decoding-state bits in words (the crate's own
+/// `Display` appends "Backtraces enabled" and Rust debug text).
+fn decoder_error(e: &openh264::Error) -> String {
+    let code = e.native_code();
+    let names = [
+        (0x02, "reference picture lost"),
+        (0x04, "bitstream error"),
+        (0x08, "dependent layer lost"),
+        (0x10, "no parameter sets"),
+        (0x20, "data error concealed"),
+        (0x40, "reference list empty"),
+        (0x80, "invalid argument"),
+        (0x100, "initialisation expected"),
+        (0x200, "out of memory"),
+    ];
+    let words: Vec<&str> = names
+        .iter()
+        .filter(|(bit, _)| code & bit != 0)
+        .map(|(_, w)| *w)
+        .collect();
+    if words.is_empty() {
+        format!("openh264 status {code}")
+    } else {
+        format!("{}, openh264 status {code}", words.join(", "))
     }
 }
 
@@ -617,71 +495,5 @@ impl FrameSource for Mp4Source {
                 }
             }
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn sample_table_places_samples_in_chunks_and_ranks_by_pts() {
-        // 5 samples in chunks of 2, 2, 1; sizes 10..14; I P B B P pattern with ctts offsets.
-        let t = SampleTables {
-            uniform_size: 0,
-            sample_count: 5,
-            sizes: vec![10, 11, 12, 13, 14],
-            chunk_offsets: vec![100, 200, 300],
-            chunks: vec![(1, 2), (3, 1)],
-            deltas: vec![(5, 10)],
-            offsets: vec![(1, 10), (1, 40), (2, 0), (1, 10)],
-        };
-        let s = sample_table(&t, "x.mp4").unwrap();
-        let offs: Vec<u64> = s.iter().map(|s| s.offset).collect();
-        assert_eq!(offs, [100, 110, 200, 212, 300]);
-        let pts: Vec<i64> = s.iter().map(|s| s.pts).collect();
-        assert_eq!(pts, [10, 50, 20, 30, 50]);
-        let ranks: Vec<u64> = s.iter().map(|s| s.rank).collect();
-        assert_eq!(ranks, [0, 3, 1, 2, 4]);
-    }
-
-    #[test]
-    fn inconsistent_tables_are_unsupported() {
-        let t = SampleTables {
-            sample_count: 3,
-            uniform_size: 5,
-            chunk_offsets: vec![0],
-            chunks: vec![(1, 2)],
-            deltas: vec![(3, 1)],
-            ..Default::default()
-        };
-        assert!(matches!(
-            sample_table(&t, "x"),
-            Err(DecodeError::Unsupported { .. })
-        ));
-        let t = SampleTables {
-            sample_count: 2,
-            uniform_size: 5,
-            chunk_offsets: vec![0],
-            chunks: vec![(1, 2)],
-            deltas: vec![(1, 1)],
-            ..Default::default()
-        };
-        assert!(matches!(
-            sample_table(&t, "x"),
-            Err(DecodeError::Unsupported { .. })
-        ));
-    }
-
-    #[test]
-    fn annexb_conversion_checks_lengths() {
-        let src_buf = [0, 0, 0, 2, 0x65, 0xaa, 0, 0, 0, 1, 0x41];
-        let mut out = Vec::new();
-        assert!(length_prefixed_to_annexb(&src_buf, 4, &[], &mut out).is_ok());
-        assert_eq!(out, [0, 0, 0, 1, 0x65, 0xaa, 0, 0, 0, 1, 0x41]);
-        assert!(length_prefixed_to_annexb(&[0, 0, 0, 9, 1], 4, &[], &mut out).is_err());
-        assert!(length_prefixed_to_annexb(&[0, 0], 4, &[], &mut out).is_err());
-        assert!(length_prefixed_to_annexb(&[1, 7], 1, &[9], &mut out).is_ok());
-        assert_eq!(out, [9, 0, 0, 0, 1, 7]);
     }
 }

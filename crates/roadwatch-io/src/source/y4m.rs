@@ -4,7 +4,7 @@
 //! same default as image folders).
 
 use std::fs::File;
-use std::io::{BufRead, BufReader, Read};
+use std::io::{BufRead, BufReader, Cursor, Read};
 
 use roadwatch::{FrameMeta, RgbFrame};
 
@@ -14,11 +14,14 @@ use super::{DEFAULT_IMAGE_FPS, DecodeError, FrameSource, SourceFrame, SourceInfo
 /// Longest stream or frame header line accepted, in bytes.
 const MAX_HEADER_BYTES: usize = 4096;
 
+/// What the stream is read from: the file, or bytes in memory ([`Y4mSource::from_bytes`]).
+trait Y4mReader: BufRead + Send {}
+impl<T: BufRead + Send> Y4mReader for T {}
+
 /// A YUV4MPEG2 file.
-#[derive(Debug)]
 pub struct Y4mSource {
     info: SourceInfo,
-    reader: BufReader<File>,
+    reader: Box<dyn Y4mReader>,
     layout: ChromaLayout,
     range: YuvRange,
     fps: f64,
@@ -61,6 +64,15 @@ fn parse_ratio(s: &str) -> Option<f64> {
     (n > 0.0 && d > 0.0).then_some(n / d)
 }
 
+impl std::fmt::Debug for Y4mSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Y4mSource")
+            .field("info", &self.info)
+            .field("index", &self.index)
+            .finish_non_exhaustive()
+    }
+}
+
 impl Y4mSource {
     /// Opens the YUV4MPEG2 file at `path` and reads its stream header.
     ///
@@ -71,7 +83,24 @@ impl Y4mSource {
     pub fn open(path: &str) -> Result<Self, DecodeError> {
         let file = File::open(path).map_err(|e| DecodeError::io(path, e))?;
         let file_len = file.metadata().map_err(|e| DecodeError::io(path, e))?.len();
-        let mut reader = BufReader::new(file);
+        Self::from_reader(path, Box::new(BufReader::new(file)), file_len)
+    }
+
+    /// Reads a YUV4MPEG2 stream held in memory; `name` stands for its path in messages. The same
+    /// checks and errors as [`Y4mSource::open`] (the fuzz targets' entry point).
+    ///
+    /// # Errors
+    /// As [`Y4mSource::open`].
+    pub fn from_bytes(name: &str, data: Vec<u8>) -> Result<Self, DecodeError> {
+        let len = data.len() as u64;
+        Self::from_reader(name, Box::new(Cursor::new(data)), len)
+    }
+
+    fn from_reader(
+        path: &str,
+        mut reader: Box<dyn Y4mReader>,
+        file_len: u64,
+    ) -> Result<Self, DecodeError> {
         let mut line = Vec::new();
         read_line(&mut reader, &mut line, path)?.ok_or_else(|| DecodeError::NoFrames {
             path: path.to_owned(),
@@ -86,7 +115,9 @@ impl Y4mSource {
         let mut layout = ChromaLayout::Yuv420;
         let mut range = YuvRange::Limited;
         for w in words.filter(|w| !w.is_empty()) {
-            let (tag, val) = w.split_at(1);
+            // The tag is the word's first character (not byte: the text may hold U+FFFD).
+            let tag_len = w.chars().next().map_or(0, char::len_utf8);
+            let (tag, val) = w.split_at(tag_len);
             match tag {
                 "W" => width = val.parse::<u32>().ok(),
                 "H" => height = val.parse::<u32>().ok(),
@@ -155,23 +186,23 @@ impl Y4mSource {
                 format!("frame {}: expected a FRAME header", self.index),
             ));
         }
-        self.buf.resize(self.frame_bytes, 0);
-        let mut got = 0;
-        while got < self.frame_bytes {
-            match self.reader.read(&mut self.buf[got..]) {
-                Ok(0) => {
-                    return Err(DecodeError::truncated(
-                        path,
-                        format!(
-                            "frame {} has {got} of {} bytes",
-                            self.index, self.frame_bytes
-                        ),
-                    ));
-                }
-                Ok(n) => got += n,
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                Err(e) => return Err(DecodeError::io(path, e)),
-            }
+        // Read through `take` so that the buffer grows with the bytes actually there: a header that
+        // declares a huge frame in a short file reserves no more than the file holds.
+        self.buf.clear();
+        let got = self
+            .reader
+            .by_ref()
+            .take(self.frame_bytes as u64)
+            .read_to_end(&mut self.buf)
+            .map_err(|e| DecodeError::io(path, e))?;
+        if got < self.frame_bytes {
+            return Err(DecodeError::truncated(
+                path,
+                format!(
+                    "frame {} has {got} of {} bytes",
+                    self.index, self.frame_bytes
+                ),
+            ));
         }
         let (w, h) = (self.info.width, self.info.height);
         let luma = w as usize * h as usize;
