@@ -418,6 +418,11 @@ fn mismatch(e: DecodeError, is: Container, ext: &str) -> DecodeError {
             path,
             why: format!("{note}; {why}"),
         },
+        DecodeError::Ffmpeg { path, program, why } => DecodeError::Ffmpeg {
+            path,
+            program,
+            why: format!("{note}; {why}"),
+        },
         DecodeError::FfmpegMissing {
             path,
             program,
