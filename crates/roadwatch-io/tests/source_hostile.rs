@@ -167,3 +167,18 @@ fn a_y4m_declaring_a_huge_frame_in_a_short_file_is_truncated() {
         "{err}"
     );
 }
+
+#[cfg(feature = "h264")]
+#[test]
+fn a_64_bit_box_size_reaching_the_end_of_the_address_space_is_an_error() {
+    // Found by the mp4 fuzz target (crash-8a4d80b1...): a large-size box of 2^64 - 1 bytes took
+    // the box scan's position to u64::MAX, and `pos + 8` overflowed.
+    let mut bytes = b"\x00\x00\x00\x0143333".to_vec();
+    bytes.truncate(8);
+    bytes.extend_from_slice(&[0xff; 68]);
+    let err = within(10, move || {
+        roadwatch_io::source::Mp4Source::from_bytes("big.mp4", bytes).map(|_| ())
+    })
+    .unwrap_err();
+    assert!(err.to_string().starts_with("big.mp4: "), "{err}");
+}

@@ -91,7 +91,8 @@ fn top_level_boxes(
 ) -> Result<Vec<TopBox>, DecodeError> {
     let mut boxes = Vec::new();
     let mut pos = 0u64;
-    while pos + 8 <= file_len {
+    // `checked_add`: a 64-bit box size can take `pos` to u64::MAX (found by the mp4 fuzz target).
+    while pos.checked_add(8).is_some_and(|end| end <= file_len) {
         file.seek(SeekFrom::Start(pos))
             .map_err(|e| DecodeError::io(path, e))?;
         let mut h = [0u8; 16];
@@ -181,7 +182,9 @@ impl Mp4Source {
         let boxes = top_level_boxes(&mut *file, file_len, path)?;
         let moov = boxes.iter().find(|b| &b.kind == b"moov");
         let Some(moov) = moov else {
-            let cut = boxes.last().is_some_and(|b| b.start + b.size > file_len);
+            let cut = boxes
+                .last()
+                .is_some_and(|b| b.start.saturating_add(b.size) > file_len);
             return Err(if cut {
                 DecodeError::truncated(
                     path,
@@ -194,12 +197,12 @@ impl Mp4Source {
                 DecodeError::unsupported(path, "no moov box")
             });
         };
-        if moov.start + moov.size > file_len {
+        if moov.start.saturating_add(moov.size) > file_len {
             return Err(DecodeError::truncated(
                 path,
                 format!(
                     "moov box needs {} bytes, file has {file_len}",
-                    moov.start + moov.size
+                    moov.start.saturating_add(moov.size)
                 ),
             ));
         }
