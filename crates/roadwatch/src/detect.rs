@@ -22,7 +22,9 @@ use crate::morphology::{CleaningConfig, clean};
 use crate::object::DetectedObject;
 use crate::segment::{SegmentConfig, Segmenter};
 use crate::smooth::{FilterConfig, smooth_bounded};
-use crate::softshadow::{SoftShadowConfig, remove_soft_shadows};
+use crate::softshadow::{
+    SoftShadowConfig, SoftShadowScratch, keep_split_blobs, remove_soft_shadows,
+};
 use crate::threshold::{
     HysteresisScratch, ThresholdConfig, ThresholdMethod, apply_hysteresis, apply_threshold,
     choose_threshold,
@@ -156,6 +158,7 @@ pub struct Detector {
     hysteresis: HysteresisScratch,
     cast_shadow: CastShadowScratch,
     shadow: IlluminationScratch,
+    soft: SoftShadowScratch,
     segmenter: Segmenter,
 }
 
@@ -170,6 +173,7 @@ impl Detector {
             hysteresis: HysteresisScratch::new(),
             cast_shadow: CastShadowScratch::new(),
             shadow: IlluminationScratch::new(),
+            soft: SoftShadowScratch::new(),
             segmenter: Segmenter::new(),
         })
     }
@@ -224,6 +228,7 @@ impl Detector {
             hysteresis,
             cast_shadow,
             shadow,
+            soft,
             segmenter,
         } = self;
         let Some(st) = state.as_mut() else {
@@ -268,6 +273,14 @@ impl Detector {
                 shadow,
             )?;
             remove_soft_shadows(frame, &st.bg, &mut st.raw, &mut st.soft, &cfg.soft_shadow)?;
+            if cfg.soft_shadow.enabled {
+                keep_split_blobs(
+                    &mut st.raw,
+                    &mut st.soft,
+                    cfg.soft_shadow.min_split_part_px,
+                    soft,
+                )?;
+            }
             clean(&st.raw, &mut st.mask, &cfg.cleaning, scratch)?;
             if cfg.cast_shadow.enabled() {
                 peel_cast_shadows(

@@ -20,12 +20,21 @@
 //! HighwayI: two to three vehicle widths to the side) are left to this model. Holes it leaves in a
 //! vehicle are filled by the segmentation (`holes = "fill"`).
 //!
+//! Pixel by pixel, the flat grey side of a truck on grey asphalt is what a shadow is. What gives it
+//! away is what its removal does to the blob: the truck's cab and rear are left as separate
+//! objects, counted apart. So a split guard ([`keep_split_blobs`]) follows the pixel test: a blob
+//! (a connected component of the thresholded mask, shadow pixels included) that the removal breaks
+//! into two or more parts of at least `min_split_part_px` pixels keeps all its pixels. A shadow cast
+//! beside a vehicle leaves one part and goes; two vehicles joined only by a shadow stay one blob,
+//! as they were without this stage.
+//!
 //! The removed pixels are returned in a second mask so that the background update keeps them at
 //! the slow rate on objects: a shadow passing over the road must not darken the background.
 
 use crate::background::Background;
+use crate::components::{Connectivity, RunComponents, label_components};
 use crate::config::{ConfigError, check_range};
-use crate::frame::{FrameError, Mask, RgbFrame, check_same_size};
+use crate::frame::{FrameError, LabelMap, Mask, RgbFrame, check_same_size};
 use serde::{Deserialize, Serialize};
 
 /// Default for [`SoftShadowConfig::enabled`]: off (roadwatch choice, measured with the median
@@ -56,6 +65,14 @@ pub const DEFAULT_MAX_CHROMA_DISTANCE: f32 = 0.06;
 /// [`DEFAULT_MAX_CHROMA_DISTANCE`]'s measurements; 0.03 took SBI to 0.84).
 pub const DEFAULT_MAX_RATIO_DEVIATION: f32 = 0.04;
 
+/// Default of [`SoftShadowConfig::min_split_part_px`], processing pixels (roadwatch choice,
+/// measured with soft shadows on and the other defaults; SBI HighwayI F / `webcam_tunnelligure.mp4`
+/// count of 9 / its event F1: guard off 0.871 / 12 / 0.762; 40 px: 0.843 / 10 / 0.737; 70 px:
+/// 0.852 / 10 / 0.737; **100 px: 0.857 / 10 / 0.842**; 140 px: 0.862 / 10 / 0.842; 200 px and
+/// 400 px: 0.865 and 0.869 / 12 / 0.762. CDnet highway F 0.9504 throughout. Smaller parts keep
+/// more of the shadows that join two vehicles; larger ones let trucks fall apart again).
+pub const DEFAULT_MIN_SPLIT_PART_PX: u32 = 100;
+
 /// Parameters of the soft-shadow model (module documentation).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -70,6 +87,10 @@ pub struct SoftShadowConfig {
     pub max_chroma_distance: f32,
     /// Largest standard deviation of the ratio over the 3x3 neighbourhood.
     pub max_ratio_deviation: f32,
+    /// Split guard: when removing the shadow pixels of a blob (a connected component of the
+    /// thresholded mask) leaves two or more parts of at least this many pixels, the blob keeps
+    /// them (module documentation); 0 switches the guard off.
+    pub min_split_part_px: u32,
 }
 
 impl Default for SoftShadowConfig {
@@ -80,6 +101,7 @@ impl Default for SoftShadowConfig {
             max_brightness_ratio: DEFAULT_MAX_BRIGHTNESS_RATIO,
             max_chroma_distance: DEFAULT_MAX_CHROMA_DISTANCE,
             max_ratio_deviation: DEFAULT_MAX_RATIO_DEVIATION,
+            min_split_part_px: DEFAULT_MIN_SPLIT_PART_PX,
         }
     }
 }
@@ -138,6 +160,90 @@ fn is_shaded_road(f: &[u8], b: &[f32], cfg: &SoftShadowConfig) -> bool {
         .map(|c| (f32::from(f[c]) / lf - b[c] / lb).abs())
         .sum();
     chroma <= cfg.max_chroma_distance
+}
+
+/// Buffers of the split guard, reused between frames.
+#[derive(Debug, Clone)]
+pub(crate) struct SoftShadowScratch {
+    union: Option<(Mask, LabelMap)>,
+    before: RunComponents,
+    after: RunComponents,
+    area: Vec<u32>,
+    parts: Vec<u32>,
+}
+
+impl SoftShadowScratch {
+    /// Empty buffers.
+    pub fn new() -> Self {
+        Self {
+            union: None,
+            before: RunComponents::new(),
+            after: RunComponents::new(),
+            area: Vec::new(),
+            parts: Vec::new(),
+        }
+    }
+}
+
+/// Puts back the removed pixels of every blob (component of `mask | removed`) that the removal
+/// split into two or more parts of at least `min_part_px` pixels.
+pub(crate) fn keep_split_blobs(
+    mask: &mut Mask,
+    removed: &mut Mask,
+    min_part_px: u32,
+    s: &mut SoftShadowScratch,
+) -> Result<(), FrameError> {
+    if min_part_px == 0 || removed.as_raw().iter().all(|&v| v == 0) {
+        return Ok(());
+    }
+    let (w, h) = mask.size();
+    if !matches!(&s.union, Some((u, _)) if u.size() == (w, h)) {
+        s.union = Some((Mask::new(w, h), LabelMap::new(w, h)));
+    }
+    let Some((union, labels)) = s.union.as_mut() else {
+        unreachable!("just set")
+    };
+    for ((u, &m), &r) in union
+        .as_raw_mut()
+        .iter_mut()
+        .zip(mask.as_raw())
+        .zip(removed.as_raw())
+    {
+        *u = m | r;
+    }
+    let n0 = label_components(union, labels, Connectivity::Eight, &mut s.before)?;
+    let n1 = s.after.label_mask(mask, Connectivity::Eight);
+    s.area.clear();
+    s.area.resize(n1 as usize + 1, 0);
+    for (r, &l) in s.after.runs().iter().zip(s.after.labels()) {
+        s.area[l as usize] += r.len();
+    }
+    s.parts.clear();
+    s.parts.resize(n0 as usize + 1, 0);
+    let lab = labels.as_raw();
+    for (r, &l) in s.after.runs().iter().zip(s.after.labels()) {
+        let a = &mut s.area[l as usize];
+        if *a >= min_part_px {
+            // Counted once, at the component's first run.
+            *a = 0;
+            s.parts[lab[r.y as usize * w as usize + r.start as usize] as usize] += 1;
+        }
+    }
+    if s.parts.iter().all(|&p| p < 2) {
+        return Ok(());
+    }
+    for ((m, r), &l) in mask
+        .as_raw_mut()
+        .iter_mut()
+        .zip(removed.as_raw_mut())
+        .zip(lab)
+    {
+        if *r != 0 && s.parts[l as usize] >= 2 {
+            *m = 1;
+            *r = 0;
+        }
+    }
+    Ok(())
 }
 
 /// Removes the soft-shadow pixels from `mask` and marks them in `removed` (cleared first), both
@@ -312,6 +418,61 @@ mod tests {
         remove_soft_shadows(&shaded, &bg, &mut mask, &mut removed, &off).unwrap();
         assert!(mask.as_raw().iter().all(|&v| v == 1));
         assert!(removed.as_raw().iter().all(|&v| v == 0));
+    }
+
+    /// Runs the pixel test and the split guard with parts of at least `min_part` pixels.
+    fn guarded(frame: &RgbFrame, bg: &Background, min_part: u32) -> (Mask, Mask) {
+        let (w, h) = frame.size();
+        let mut mask = full_mask(w, h);
+        let mut removed = Mask::new(w, h);
+        remove_soft_shadows(frame, bg, &mut mask, &mut removed, &on()).unwrap();
+        let mut s = SoftShadowScratch::new();
+        keep_split_blobs(&mut mask, &mut removed, min_part, &mut s).unwrap();
+        (mask, removed)
+    }
+
+    /// A 40x10 road, white blocks (vehicles) at `x in vehicles`, flat 60% shadow elsewhere on
+    /// `x in shade`.
+    fn vehicles_and_shade(
+        vehicles: &[std::ops::Range<u32>],
+        shade: std::ops::Range<u32>,
+    ) -> RgbFrame {
+        scene(40, 10, 0, |x, _| {
+            Some(if vehicles.iter().any(|v| v.contains(&x)) {
+                [250, 250, 250]
+            } else if shade.contains(&x) {
+                [72, 71, 69]
+            } else {
+                [120, 118, 115]
+            })
+        })
+    }
+
+    #[test]
+    fn the_split_guard_keeps_a_blob_that_removal_would_break() {
+        let road = scene(40, 10, 0, |_, _| Some([120, 118, 115]));
+        let bg = Background::from_frame(&road);
+        // Two 10x10 "cab" and "rear" blocks joined by a flat grey 20-pixel body: removing the
+        // body would leave two parts of 100 pixels.
+        let truck = vehicles_and_shade(&[0..10, 30..40], 10..30);
+        let (mask, removed) = guarded(&truck, &bg, 50);
+        assert!(
+            mask.as_raw().iter().all(|&v| v == 1),
+            "the truck fell apart"
+        );
+        assert!(removed.as_raw().iter().all(|&v| v == 0));
+        // Parts (110 pixels: the body's edge columns fail the flat-ratio test) smaller than the
+        // guard's size: the removal stands.
+        let (mask, removed) = guarded(&truck, &bg, 200);
+        assert_eq!(mask.get(20, 5), 0);
+        assert_eq!(removed.get(20, 5), 1);
+        // One vehicle with its shadow beside it: one part is left, the shadow goes.
+        let (mask, removed) = guarded(&vehicles_and_shade(&[0..10], 10..40), &bg, 50);
+        assert_eq!(mask.get(5, 5), 1);
+        assert_eq!((mask.get(20, 5), removed.get(20, 5)), (0, 1));
+        // The guard switched off (0): the truck's body goes.
+        let (mask, _) = guarded(&truck, &bg, 0);
+        assert_eq!(mask.get(20, 5), 0);
     }
 
     #[test]
