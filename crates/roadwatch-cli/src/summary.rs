@@ -23,6 +23,8 @@ pub struct RunSummary {
     pub processing_seconds: f64,
     pub wall_seconds: f64,
     pub interrupted: bool,
+    /// What the detection found from the scene (the cast-shadow side with `direction = "auto"`).
+    pub detected: Vec<String>,
 }
 
 impl RunSummary {
@@ -87,6 +89,9 @@ pub fn print_summary(s: &RunSummary) -> std::io::Result<()> {
     outln!(
         "speed            {fps:.0} fps pipeline, {wall_fps:.0} fps end to end (decoding and storage included)"
     );
+    for d in &s.detected {
+        outln!("detected         {d}");
+    }
     outln!("database         {}", s.db.display());
     outln!("outputs          {}", s.out.display());
     if !s.totals.is_empty() {

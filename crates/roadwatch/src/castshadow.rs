@@ -19,6 +19,17 @@
 //! Off by default (`direction = "none"`): the direction depends on the camera and the sun, so it
 //! belongs to a camera's config (`configs/highway.toml` sets `"down"`). Measured on CDnet highway
 //! with `direction = "down"` and the other defaults: see [`DEFAULT_MAX_DEPTH_PX`].
+//!
+//! `direction = "auto"` finds the side from the scene ([`SideVotes`]): over the first
+//! [`AUTO_FRAMES`] frames with blobs it walks into every blob from each of the four sides, as the
+//! peeling would, and counts the entries that meet a dark pixel within the rim; the side whose
+//! share stands out is peeled from then on, none if no side does. Measured (the other defaults;
+//! share of dark entries down / up / left / right): CDnet highway 0.56 / 0.17 / 0.24 / 0.22, so
+//! `down`, F 0.9607 as with `"down"` set by hand; SBI HighwayI (long soft shadows, not dark
+//! enough for this stage) 0.13 / 0.04 / 0.07 / 0.15, none; `webcam_foreste.mp4` and
+//! `webcam_tunnelligure.mp4` below 0.004 on every side, none. It is not the default: with `down`
+//! the hand-counted line y170 of `highway_bgslibrary.avi` (the highway scene) counts 25 of 27
+//! instead of 26 (event F1 0.923 instead of 0.943), as with `"down"` set by hand.
 
 use crate::background::Background;
 use crate::config::{ConfigError, check_range};
@@ -41,6 +52,142 @@ pub enum CastDirection {
     Left,
     /// Shadows to the right of the vehicles.
     Right,
+    /// Found from the scene: the side of the blobs whose edge is dark most consistently over the
+    /// first [`AUTO_FRAMES`] frames with blobs ([`SideVotes`]), or no peeling when no side stands
+    /// out.
+    Auto,
+}
+
+impl CastDirection {
+    /// The name used in config files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Down => "down",
+            Self::Up => "up",
+            Self::Left => "left",
+            Self::Right => "right",
+            Self::Auto => "auto",
+        }
+    }
+}
+
+/// Frames with blobs voted on before `direction = "auto"` decides.
+pub const AUTO_FRAMES: u32 = 150;
+/// Fewest blob entries on the chosen side over the vote for a decision.
+pub const AUTO_MIN_ENTRIES: u64 = 2000;
+/// Smallest share of the entries of the chosen side that meet a dark pixel (roadwatch choice,
+/// see [`SideVotes::decide`]).
+pub const AUTO_MIN_DARK_SHARE: f64 = 0.15;
+/// How many times the next side's share the chosen side's share must be.
+pub const AUTO_MIN_LEAD: f64 = 2.0;
+
+/// The vote of `direction = "auto"`: for each side (down, up, left, right), how many times a walk
+/// into a blob from that side (every column or row, as the peeling walks) entered a blob, and how
+/// many of those entries met a dark pixel within the rim (`rim_px + 1` pixels), which is where
+/// the peeling would start.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SideVotes {
+    /// Entries per side: down, up, left, right.
+    pub entries: [u64; 4],
+    /// Entries that met a dark pixel, per side.
+    pub dark: [u64; 4],
+    /// Frames with at least one entry.
+    pub frames: u32,
+}
+
+/// The four sides in the order of [`SideVotes`].
+const SIDES: [CastDirection; 4] = [
+    CastDirection::Down,
+    CastDirection::Up,
+    CastDirection::Left,
+    CastDirection::Right,
+];
+
+impl SideVotes {
+    /// Adds one frame's entries (`mask` the cleaned mask, before any peeling).
+    pub(crate) fn add(
+        &mut self,
+        frame: &RgbFrame,
+        bg: &Background,
+        mask: &Mask,
+        cfg: &CastShadowConfig,
+    ) -> Result<(), FrameError> {
+        check_same_size(bg.size(), frame.size())?;
+        check_same_size(bg.size(), mask.size())?;
+        let (w, h) = (mask.width() as usize, mask.height() as usize);
+        let (f, b, m) = (frame.as_raw(), bg.as_raw(), mask.as_raw());
+        let ratio = cfg.max_brightness_ratio;
+        let dark = |k: usize| {
+            let lf = f[3 * k] as f32 + f[3 * k + 1] as f32 + f[3 * k + 2] as f32;
+            let lb = b[3 * k] + b[3 * k + 1] + b[3 * k + 2];
+            lf < ratio * lb
+        };
+        let reach = cfg.rim_px as usize + 1;
+        let before = self.entries.iter().sum::<u64>();
+        // One line in walking order: `n` pixels, the `t`-th at `at(t)`.
+        let mut line = |side: usize, n: usize, at: &dyn Fn(usize) -> usize| {
+            let mut t = 0;
+            while t < n {
+                if m[at(t)] == 0 || (t > 0 && m[at(t - 1)] != 0) {
+                    t += 1;
+                    continue;
+                }
+                self.entries[side] += 1;
+                let mut j = t;
+                while j < n && j - t < reach && m[at(j)] != 0 {
+                    if dark(at(j)) {
+                        self.dark[side] += 1;
+                        break;
+                    }
+                    j += 1;
+                }
+                t += 1;
+            }
+        };
+        for x in 0..w {
+            line(0, h, &|t| (h - 1 - t) * w + x);
+            line(1, h, &|t| t * w + x);
+        }
+        for y in 0..h {
+            if m[y * w..(y + 1) * w].iter().all(|&v| v == 0) {
+                continue;
+            }
+            line(2, w, &|t| y * w + t);
+            line(3, w, &|t| y * w + w - 1 - t);
+        }
+        if self.entries.iter().sum::<u64>() > before {
+            self.frames += 1;
+        }
+        Ok(())
+    }
+
+    /// The share of the entries of each side that met a dark pixel.
+    pub fn shares(&self) -> [f64; 4] {
+        std::array::from_fn(|i| self.dark[i] as f64 / self.entries[i].max(1) as f64)
+    }
+
+    /// The decision once [`AUTO_FRAMES`] frames with blobs have voted (`None` before): the side
+    /// with the largest dark share if it has [`AUTO_MIN_ENTRIES`] entries, a share of at least
+    /// [`AUTO_MIN_DARK_SHARE`] and [`AUTO_MIN_LEAD`] times every other side's; else
+    /// [`CastDirection::None`].
+    pub fn decide(&self) -> Option<CastDirection> {
+        if self.frames < AUTO_FRAMES {
+            return None;
+        }
+        let s = self.shares();
+        let best = (0..4).max_by(|&a, &b| s[a].total_cmp(&s[b])).unwrap_or(0);
+        let lead = (0..4)
+            .filter(|&i| i != best)
+            .all(|i| s[best] >= AUTO_MIN_LEAD * s[i]);
+        Some(
+            if self.entries[best] >= AUTO_MIN_ENTRIES && s[best] >= AUTO_MIN_DARK_SHARE && lead {
+                SIDES[best]
+            } else {
+                CastDirection::None
+            },
+        )
+    }
 }
 
 /// Default direction: none (roadwatch choice: it is a property of the camera and the time of day,
@@ -267,7 +414,7 @@ pub(crate) fn peel_cast_shadows(
         entry: 0,
     };
     match cfg.direction {
-        CastDirection::None => {}
+        CastDirection::None | CastDirection::Auto => {}
         CastDirection::Down | CastDirection::Up => {
             // Rows in walking order, a walk per column; step `t` is the `t`-th row walked.
             let row_of = |t: usize| {
@@ -456,7 +603,7 @@ mod tests {
         let (w, h) = (m.width() as usize, m.height() as usize);
         let mut out = vec![0u8; w * h];
         let lines: Vec<Vec<usize>> = match cfg.direction {
-            CastDirection::None => vec![],
+            CastDirection::None | CastDirection::Auto => vec![],
             CastDirection::Down => (0..w)
                 .map(|x| (0..h).rev().map(|y| y * w + x).collect())
                 .collect(),
@@ -544,6 +691,63 @@ mod tests {
                 proptest::prop_assert_eq!(g, mv & (wv ^ 1));
             }
         }
+    }
+
+    /// A 60x40 road (grey 120) with four white 8x6 vehicles in the mask, each with a 3-pixel band
+    /// of `band` grey below it (in the mask too) and a rim row of road below the band.
+    fn vehicles_with_bands(band: u8) -> (RgbFrame, Background, Mask) {
+        let (w, h) = (60u32, 40u32);
+        let mut f = RgbFrame::from_raw(w, h, vec![120; (3 * w * h) as usize]).unwrap();
+        let mut m = Mask::new(w, h);
+        for (x0, y0) in [(4u32, 4u32), (30, 4), (10, 22), (40, 24)] {
+            for x in x0..x0 + 8 {
+                for y in y0..y0 + 10 {
+                    let v = match y - y0 {
+                        0..6 => 250,
+                        6..9 => band,
+                        _ => 120,
+                    };
+                    f.put_pixel(x, y, [v, v, v]);
+                    m.set(x, y, 1);
+                }
+            }
+        }
+        let bg = Background::from_frame(
+            &RgbFrame::from_raw(w, h, vec![120; (3 * w * h) as usize]).unwrap(),
+        );
+        (f, bg, m)
+    }
+
+    #[test]
+    fn auto_finds_the_dark_side_after_its_frames_and_none_without_one() {
+        let cfg = CastShadowConfig::default();
+        let vote = |band: u8, frames: u32| {
+            let (f, bg, m) = vehicles_with_bands(band);
+            let mut v = SideVotes::default();
+            // Enough entries: 4 vehicles x 8 columns per frame, 32 per side.
+            for _ in 0..frames.max(AUTO_MIN_ENTRIES.div_ceil(32) as u32) {
+                v.add(&f, &bg, &m, &cfg).unwrap();
+            }
+            v
+        };
+        let dark = vote(15, AUTO_FRAMES);
+        assert_eq!(dark.decide(), Some(CastDirection::Down), "{dark:?}");
+        // Every bottom entry meets the band after one rim row, no top entry does; the rows of the
+        // band (3 of each vehicle's 10) start dark from the left and from the right.
+        assert_eq!(dark.shares(), [1.0, 0.0, 0.3, 0.3]);
+        // A band as bright as the road's shade (half the light) is not dark: no side.
+        assert_eq!(vote(60, AUTO_FRAMES).decide(), Some(CastDirection::None));
+        // Too few frames: no decision yet.
+        let (f, bg, m) = vehicles_with_bands(15);
+        let mut v = SideVotes::default();
+        for _ in 0..AUTO_FRAMES - 1 {
+            v.add(&f, &bg, &m, &cfg).unwrap();
+        }
+        assert_eq!(v.decide(), None);
+        // An empty mask is no frame of the vote.
+        v.add(&f, &bg, &Mask::new(60, 40), &cfg).unwrap();
+        assert_eq!(v.frames, AUTO_FRAMES - 1);
+        assert_eq!(CastDirection::Auto.name(), "auto");
     }
 
     #[test]

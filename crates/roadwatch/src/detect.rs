@@ -9,7 +9,9 @@
 
 use crate::background::{Background, BackgroundConfig};
 use crate::bootstrap::MedianBootstrap;
-use crate::castshadow::{CastShadowConfig, CastShadowScratch, peel_cast_shadows};
+use crate::castshadow::{
+    CastDirection, CastShadowConfig, CastShadowScratch, SideVotes, peel_cast_shadows,
+};
 use crate::config::ConfigError;
 use crate::difference::{MAX_DIFFERENCE, difference};
 use crate::filter::FilterScratch;
@@ -157,6 +159,13 @@ pub struct Detector {
     scratch: FilterScratch,
     hysteresis: HysteresisScratch,
     cast_shadow: CastShadowScratch,
+    /// The side the cast shadows are peeled from: the config's, or with `"auto"` the vote's
+    /// decision (none until it is taken).
+    cast_direction: CastDirection,
+    /// The vote of `direction = "auto"`.
+    side_votes: Option<SideVotes>,
+    /// Whether that vote is still open.
+    voting: bool,
     shadow: IlluminationScratch,
     soft: SoftShadowScratch,
     segmenter: Segmenter,
@@ -166,7 +175,15 @@ impl Detector {
     /// A detector with a validated configuration.
     pub fn new(cfg: DetectionConfig) -> Result<Self, ConfigError> {
         cfg.validate()?;
+        let auto = cfg.cast_shadow.direction == CastDirection::Auto;
         Ok(Self {
+            cast_direction: if auto {
+                CastDirection::None
+            } else {
+                cfg.cast_shadow.direction
+            },
+            side_votes: auto.then(SideVotes::default),
+            voting: auto,
             cfg,
             state: None,
             scratch: FilterScratch::new(),
@@ -181,6 +198,43 @@ impl Detector {
     /// The configuration.
     pub fn config(&self) -> &DetectionConfig {
         &self.cfg
+    }
+
+    /// The side cast shadows are peeled from now: the configured one, or with `direction =
+    /// "auto"` the one the scene showed (`None` while the vote runs and when no side stood out).
+    pub fn cast_direction(&self) -> CastDirection {
+        self.cast_direction
+    }
+
+    /// With `direction = "auto"`, the vote (final once it has decided; `None` without auto).
+    pub fn side_votes(&self) -> Option<&SideVotes> {
+        self.side_votes.as_ref()
+    }
+
+    /// With `direction = "auto"`, one line saying what the scene showed: the side chosen (with
+    /// the dark shares of the four sides) or that the vote is still open; `None` otherwise.
+    pub fn cast_shadow_summary(&self) -> Option<String> {
+        if self.cfg.cast_shadow.direction != CastDirection::Auto {
+            return None;
+        }
+        let v = self.side_votes.as_ref()?;
+        let s = v.shares();
+        Some(if self.voting {
+            format!(
+                "cast shadows: not decided ({} of {} frames with blobs seen), none peeled",
+                v.frames,
+                crate::castshadow::AUTO_FRAMES
+            )
+        } else {
+            format!(
+                "cast shadows {} (share of dark blob edges: down {:.2}, up {:.2}, left {:.2}, right {:.2})",
+                self.cast_direction.name(),
+                s[0],
+                s[1],
+                s[2],
+                s[3]
+            )
+        })
     }
 
     /// The background model (after the last update), `None` before the first frame.
@@ -227,6 +281,9 @@ impl Detector {
             scratch,
             hysteresis,
             cast_shadow,
+            cast_direction,
+            side_votes,
+            voting,
             shadow,
             soft,
             segmenter,
@@ -282,13 +339,24 @@ impl Detector {
                 )?;
             }
             clean(&st.raw, &mut st.mask, &cfg.cleaning, scratch)?;
-            if cfg.cast_shadow.enabled() {
+            if let Some(votes) = side_votes.as_mut().filter(|_| *voting) {
+                votes.add(frame, &st.bg, &st.mask, &cfg.cast_shadow)?;
+                if let Some(d) = votes.decide() {
+                    *cast_direction = d;
+                    *voting = false;
+                }
+            }
+            if *cast_direction != CastDirection::None {
+                let peel_cfg = CastShadowConfig {
+                    direction: *cast_direction,
+                    ..cfg.cast_shadow.clone()
+                };
                 peel_cast_shadows(
                     frame,
                     &st.bg,
                     &mut st.mask,
                     &mut st.peeled,
-                    &cfg.cast_shadow,
+                    &peel_cfg,
                     cast_shadow,
                 )?;
             }

@@ -383,6 +383,11 @@ impl RunLoop {
         summary.add_tracks(&remaining);
         summary.totals = pipeline.totals();
         summary.stats = pipeline.stats();
+        summary.detected = pipeline
+            .detector()
+            .cast_shadow_summary()
+            .into_iter()
+            .collect();
         summary.processing_seconds = self.processing.as_secs_f64();
         summary.wall_seconds = started.elapsed().as_secs_f64();
         if summary.frames == 0 && self.failure.is_none() {
