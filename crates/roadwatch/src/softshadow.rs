@@ -38,12 +38,15 @@ use crate::frame::{FrameError, LabelMap, Mask, RgbFrame, check_same_size};
 use serde::{Deserialize, Serialize};
 
 /// Default for [`SoftShadowConfig::enabled`]: off (roadwatch choice, measured with the median
-/// bootstrap and the other defaults). On, SBI HighwayI's long soft shadows go (F 0.735 -> 0.871)
-/// and CDnet highway keeps F 0.9504 (0.9510 off), but the counts of the real webcam clip
-/// `webcam_tunnelligure.mp4` get worse (9 true; counted 10 off, 12 on): the flat grey side of a
-/// truck is, pixel by pixel, what a shadow on grey asphalt is, so trucks fall apart into pieces that
-/// are counted apart. Counts come first; set `enabled = true` for a camera with long soft shadows
-/// and no large flat grey vehicles.
+/// bootstrap and the other defaults). On, SBI HighwayI's long soft shadows go (F 0.735 -> 0.871
+/// without the split guard, 0.857 with it) and CDnet highway keeps F 0.9504 (0.9510 off), but the
+/// counts of the real webcam clip `webcam_tunnelligure.mp4` get worse (9 true; counted 10 off, 12
+/// on without the guard): the flat grey side of a truck is, pixel by pixel, what a shadow on grey
+/// asphalt is, so trucks fall apart into pieces that are counted apart. The split guard brings the
+/// count back to 10, but its event F1 stays below (0.842 against 0.947 off: a dark car in lane 2
+/// is lost, a merged pair counted twice), and on the synthetic separated scenes seed 3 counts 23
+/// of 24 with 2 identity switches (0 off). Counts come first; set `enabled = true` for a camera
+/// with long soft shadows.
 pub const DEFAULT_ENABLED: bool = false;
 /// Default lower bound of the brightness ratio (roadwatch choice: below a quarter of the road's
 /// brightness a pixel is a hard cast shadow or a dark vehicle, left to the other stages).
@@ -431,14 +434,11 @@ mod tests {
         (mask, removed)
     }
 
-    /// A 40x10 road, white blocks (vehicles) at `x in vehicles`, flat 60% shadow elsewhere on
+    /// A 40x10 road, white blocks (vehicles) where `vehicle(x)`, flat 60% shadow elsewhere on
     /// `x in shade`.
-    fn vehicles_and_shade(
-        vehicles: &[std::ops::Range<u32>],
-        shade: std::ops::Range<u32>,
-    ) -> RgbFrame {
+    fn vehicles_and_shade(vehicle: impl Fn(u32) -> bool, shade: std::ops::Range<u32>) -> RgbFrame {
         scene(40, 10, 0, |x, _| {
-            Some(if vehicles.iter().any(|v| v.contains(&x)) {
+            Some(if vehicle(x) {
                 [250, 250, 250]
             } else if shade.contains(&x) {
                 [72, 71, 69]
@@ -454,7 +454,7 @@ mod tests {
         let bg = Background::from_frame(&road);
         // Two 10x10 "cab" and "rear" blocks joined by a flat grey 20-pixel body: removing the
         // body would leave two parts of 100 pixels.
-        let truck = vehicles_and_shade(&[0..10, 30..40], 10..30);
+        let truck = vehicles_and_shade(|x| !(10..30).contains(&x), 10..30);
         let (mask, removed) = guarded(&truck, &bg, 50);
         assert!(
             mask.as_raw().iter().all(|&v| v == 1),
@@ -467,7 +467,7 @@ mod tests {
         assert_eq!(mask.get(20, 5), 0);
         assert_eq!(removed.get(20, 5), 1);
         // One vehicle with its shadow beside it: one part is left, the shadow goes.
-        let (mask, removed) = guarded(&vehicles_and_shade(&[0..10], 10..40), &bg, 50);
+        let (mask, removed) = guarded(&vehicles_and_shade(|x| x < 10, 10..40), &bg, 50);
         assert_eq!(mask.get(5, 5), 1);
         assert_eq!((mask.get(20, 5), removed.get(20, 5)), (0, 1));
         // The guard switched off (0): the truck's body goes.
