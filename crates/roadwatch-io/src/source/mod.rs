@@ -326,7 +326,13 @@ pub fn open_source_with(
         "mp4" | "m4v" | "mov" => Some(Container::Mp4),
         _ => None,
     };
-    let sniffed = sniff_file(input)?;
+    // Only a regular file can be read twice: a named pipe or a device is opened by its name
+    // alone (sniffing would eat the first bytes of the stream).
+    let sniffed = if meta.is_file() {
+        sniff_file(input)?
+    } else {
+        None
+    };
     // The content decides where it is recognised; the name decides otherwise.
     let chosen = sniffed.or(named);
     let opened = match chosen {
