@@ -501,7 +501,7 @@ impl RunLoop {
             frames: summary.frames,
             skipped_frames: summary.skipped,
             remaining_tracks: remaining,
-            error: self.failure.as_ref().map(|e| format!("{e:#}")),
+            error: self.failure.as_ref().map(crate::exit::message),
         };
         let finished = sinks.finish(&end);
         if let Some(err) = self.failure {
