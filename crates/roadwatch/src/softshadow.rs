@@ -22,7 +22,7 @@
 //!
 //! Pixel by pixel, the flat grey side of a truck on grey asphalt is what a shadow is. What gives it
 //! away is what its removal does to the blob: the truck's cab and rear are left as separate
-//! objects, counted apart. So a split guard ([`keep_split_blobs`]) follows the pixel test: a blob
+//! objects, counted apart. So a split guard (`keep_split_blobs`) follows the pixel test: a blob
 //! (a connected component of the thresholded mask, shadow pixels included) that the removal breaks
 //! into two or more parts of at least `min_split_part_px` pixels keeps all its pixels. A shadow cast
 //! beside a vehicle leaves one part and goes; two vehicles joined only by a shadow stay one blob,
