@@ -4,7 +4,7 @@
 //! `cargo test --release -p roadwatch-testkit --test measures_synthetic -- --nocapture` prints
 //! the figures.
 
-use roadwatch::measures::{MeasureCollector, MeasureContext};
+use roadwatch::measures::MeasureCollector;
 use roadwatch::pipeline::{Pipeline, PipelineConfig};
 use roadwatch_testkit::measures_eval::{MeasureScore, score};
 use roadwatch_testkit::pinhole::{PinholeConfig, PinholeScene};
@@ -20,7 +20,8 @@ fn run(seed: u64) -> MeasureScore {
     config.calibration.points = truth.calibration.clone();
     config.measures.interval_s = truth.config.interval_s;
     config.measures.zone_length_m = truth.config.zone_length_m;
-    let ctx = MeasureContext::from_config(&config, (truth.config.width, truth.config.height))
+    let ctx = config
+        .measure_context((truth.config.width, truth.config.height))
         .expect("calibration");
     let mut collector = MeasureCollector::new(ctx);
     let mut pipeline = Pipeline::new(config).expect("config");

@@ -217,7 +217,8 @@ fn measure_context(
     info: &SourceInfo,
     opts: &RunOptions,
 ) -> Result<MeasureContext> {
-    let ctx = MeasureContext::from_config(config, (info.width, info.height))
+    let ctx = config
+        .measure_context((info.width, info.height))
         .with_context(|| "invalid config")
         .exit(Exit::Usage)?;
     if let (Some(g), false) = (

@@ -24,7 +24,7 @@ pub use interval::{IntervalReport, IntervalRow, PeakHour, aggregate};
 pub use robust::{percentile, theil_sen};
 pub use vehicle::{GroundPoint, SpotSpeed, TrackPoint, VehicleMeasure, measure_vehicle};
 
-use crate::calibration::Calibration;
+use crate::calibration::{Calibration, CalibrationConfig};
 use crate::config::{ConfigError, check_range};
 use crate::count::CountingLine;
 use serde::{Deserialize, Serialize};
@@ -190,22 +190,20 @@ pub struct MeasureContext {
 }
 
 impl MeasureContext {
-    /// The context of a pipeline config: its calibration (checked), counting lines and
-    /// measures settings, for frames of `frame_size`.
-    pub fn from_config(
-        config: &crate::pipeline::PipelineConfig,
+    /// The context of a camera's `calibration` (checked against the names of its counting
+    /// `lines`), its `lines` and `measures` settings, for frames of `frame_size` (the pipeline's
+    /// `PipelineConfig::measure_context` builds it from a whole config).
+    pub fn new(
+        calibration: &CalibrationConfig,
+        lines: &[CountingLine],
+        measures: &MeasuresConfig,
         frame_size: (u32, u32),
     ) -> Result<Self, ConfigError> {
-        let names: Vec<&str> = config
-            .counting
-            .lines
-            .iter()
-            .map(|l| l.name.as_str())
-            .collect();
+        let names: Vec<&str> = lines.iter().map(|l| l.name.as_str()).collect();
         Ok(Self {
-            calibration: Calibration::from_config(&config.calibration, &names)?,
-            lines: config.counting.lines.clone(),
-            config: config.measures.clone(),
+            calibration: Calibration::from_config(calibration, &names)?,
+            lines: lines.to_vec(),
+            config: measures.clone(),
             frame_size,
         })
     }

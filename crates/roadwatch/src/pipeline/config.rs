@@ -11,7 +11,7 @@ use crate::dissimilarity::DissimilarityConfig;
 use crate::ga::GaConfig;
 use crate::illumination::IlluminationConfig;
 use crate::matching::MatchingConfig;
-use crate::measures::MeasuresConfig;
+use crate::measures::{MeasureContext, MeasuresConfig};
 use crate::morphology::CleaningConfig;
 use crate::segment::SegmentConfig;
 use crate::smooth::FilterConfig;
@@ -75,6 +75,17 @@ impl PipelineConfig {
         Calibration::from_config(&self.calibration, &names)?;
         self.measures.validate()?;
         Ok(())
+    }
+
+    /// The traffic measures' context of this camera for frames of `frame_size` (input pixels):
+    /// its calibration (checked), counting lines and measures settings.
+    pub fn measure_context(&self, frame_size: (u32, u32)) -> Result<MeasureContext, ConfigError> {
+        MeasureContext::new(
+            &self.calibration,
+            &self.counting.lines,
+            &self.measures,
+            frame_size,
+        )
     }
 }
 
