@@ -61,33 +61,7 @@ fn side(path: &Path, suffix: &str) -> PathBuf {
 /// Every row of a run in every table, without the run id and times, in a fixed order.
 fn dump(db: &Path, run_id: i64) -> Vec<String> {
     let store = SqliteReader::open(db).unwrap();
-    let conn = store.connection();
-    let mut out = Vec::new();
-    for (table, order) in [
-        ("lines", "name"),
-        ("frames", "frame_index"),
-        ("skipped_frames", "frame_index"),
-        ("objects", "frame_index, object_index"),
-        ("matches", "frame_index, object_index"),
-        ("tracks", "id"),
-        ("crossings", "frame_index, track_id, line"),
-    ] {
-        let mut stmt = conn
-            .prepare(&format!(
-                "SELECT * FROM {table} WHERE run_id = ?1 ORDER BY {order}"
-            ))
-            .unwrap();
-        let n = stmt.column_count();
-        let rows = stmt
-            .query_map([run_id], |r| {
-                let cells: Vec<String> = (1..n)
-                    .map(|i| format!("{:?}", r.get_ref(i).unwrap()))
-                    .collect();
-                Ok(format!("{table}: {}", cells.join(",")))
-            })
-            .unwrap();
-        out.extend(rows.map(Result::unwrap));
-    }
+    let mut out = store.run_rows(run_id).unwrap();
     let run = store.run(run_id).unwrap().unwrap();
     out.push(format!(
         "runs: {:?},{},{},{:?}",

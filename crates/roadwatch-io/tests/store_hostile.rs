@@ -213,33 +213,8 @@ fn long_run(sink: &mut dyn Sink, input: &str, n: u64) -> Result<(), SinkError> {
 
 /// Every row of a run in every table, without the run id, in a fixed order.
 fn dump(path: &Path, run_id: i64) -> Vec<String> {
+    let mut out = SqliteReader::open(path).unwrap().run_rows(run_id).unwrap();
     let conn = Connection::open(path).unwrap();
-    let mut out = Vec::new();
-    for (table, order) in [
-        ("lines", "name"),
-        ("frames", "frame_index"),
-        ("skipped_frames", "frame_index"),
-        ("objects", "frame_index, object_index"),
-        ("matches", "frame_index, object_index"),
-        ("tracks", "id"),
-        ("crossings", "frame_index, track_id, line"),
-    ] {
-        let mut stmt = conn
-            .prepare(&format!(
-                "SELECT * FROM {table} WHERE run_id = ?1 ORDER BY {order}"
-            ))
-            .unwrap();
-        let n = stmt.column_count();
-        let rows = stmt
-            .query_map([run_id], |r| {
-                let cells: Vec<String> = (1..n)
-                    .map(|i| format!("{:?}", r.get_ref(i).unwrap()))
-                    .collect();
-                Ok(format!("{table}: {}", cells.join(",")))
-            })
-            .unwrap();
-        out.extend(rows.map(Result::unwrap));
-    }
     let (status, frames, skipped): (String, i64, i64) = conn
         .query_row(
             "SELECT status, frames, skipped_frames FROM runs WHERE id = ?1",

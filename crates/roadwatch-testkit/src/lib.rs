@@ -28,6 +28,7 @@ pub mod measures_eval;
 pub mod pinhole;
 mod plan;
 mod render;
+mod run;
 pub mod shared_data;
 mod write;
 
@@ -46,6 +47,7 @@ pub use geometry::{
     size_factor,
 };
 pub use plan::{Direction, MIN_GAP_PX, VehicleKind};
+pub use run::{SceneRun, run_scene};
 pub use write::write_scene;
 
 use geometry::{Geometry, Rect, gap, shadow_rect};

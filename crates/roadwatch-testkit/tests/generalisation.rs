@@ -8,12 +8,10 @@
 //! Each condition is its own test, so a failure names it. Conditions the pipeline does not meet
 //! yet are `#[ignore]`d with their measured figures; the target is not loosened for them.
 
-use roadwatch::FrameMeta;
-use roadwatch::count::ReferencePoint;
 use roadwatch::eval::counts::{CountReport, CountTruth};
-use roadwatch::eval::mot::{MotBox, evaluate, parse_mot};
-use roadwatch::pipeline::{Pipeline, PipelineConfig};
-use roadwatch_testkit::{Condition, PLATOON_MAX_GAP_PX, Scene, SceneConfig};
+use roadwatch::eval::mot::{evaluate, parse_mot};
+use roadwatch::pipeline::PipelineConfig;
+use roadwatch_testkit::{Condition, PLATOON_MAX_GAP_PX, Scene, SceneConfig, SceneRun, run_scene};
 use std::collections::BTreeMap;
 
 /// Seeds per condition (issue 9: 10 seeds each).
@@ -31,27 +29,7 @@ struct Outcome {
 }
 
 fn run(scene: &Scene) -> Outcome {
-    let mut config = PipelineConfig::default();
-    config.counting.lines = scene.counting_lines();
-    // The scene's true crossings are those of the box centres.
-    config.counting.reference_point = ReferencePoint::Centroid;
-    let mut pipeline = Pipeline::new(config).expect("config");
-    let mut crossings = Vec::new();
-    let mut boxes = Vec::new();
-    let mut frame = scene.render(0);
-    for i in 0..scene.frames() {
-        scene.render_into(i, &mut frame).expect("render");
-        let meta: FrameMeta = scene.frame_meta(i);
-        let report = pipeline.process(meta, &frame).expect("process");
-        crossings.extend(report.crossings);
-        boxes.extend(
-            report
-                .objects
-                .iter()
-                .map(|o| MotBox::from_record(i as u64, o)),
-        );
-    }
-    pipeline.finish();
+    let SceneRun { crossings, boxes } = run_scene(scene, PipelineConfig::default());
     let truth: CountTruth = serde_json::from_str(&scene.crossings_json()).expect("truth json");
     let gt = parse_mot(&scene.mot_text()).expect("gt");
     let mot = evaluate(&gt, &boxes, 0.5);

@@ -1,12 +1,10 @@
 //! The whole pipeline on seeded synthetic scenes whose truth is exact: counts per line, lane and
 //! direction, and identity switches (CLEAR-MOT) against the scenes' ground truth.
 
-use roadwatch::FrameMeta;
-use roadwatch::count::ReferencePoint;
 use roadwatch::eval::counts::{CountReport, CountTruth};
-use roadwatch::eval::mot::{MotBox, MotMetrics, evaluate, parse_mot};
-use roadwatch::pipeline::{Pipeline, PipelineConfig};
-use roadwatch_testkit::{Scene, SceneConfig, SceneMode};
+use roadwatch::eval::mot::{MotMetrics, evaluate, parse_mot};
+use roadwatch::pipeline::PipelineConfig;
+use roadwatch_testkit::{Scene, SceneConfig, SceneMode, SceneRun, run_scene};
 
 struct Outcome {
     counts: CountReport,
@@ -15,37 +13,14 @@ struct Outcome {
     true_crossings: usize,
 }
 
-fn run_scene(seed: u64, mode: SceneMode) -> Outcome {
+fn run_seeded(seed: u64, mode: SceneMode) -> Outcome {
     let scene = Scene::new(SceneConfig {
         seed,
         mode,
         ..SceneConfig::default()
     })
     .expect("scene");
-    let mut config = PipelineConfig::default();
-    config.counting.lines = scene.counting_lines();
-    // The scene's true crossings are those of the box centres.
-    config.counting.reference_point = ReferencePoint::Centroid;
-    let mut pipeline = Pipeline::new(config).expect("config");
-    let fps = scene.config().fps as f64;
-    let mut crossings = Vec::new();
-    let mut boxes = Vec::new();
-    for i in 0..scene.config().frames {
-        let frame = scene.render(i);
-        let meta = FrameMeta {
-            index: i as u64,
-            pts_seconds: i as f64 / fps,
-        };
-        let report = pipeline.process(meta, &frame).expect("process");
-        crossings.extend(report.crossings);
-        boxes.extend(
-            report
-                .objects
-                .iter()
-                .map(|o| MotBox::from_record(i as u64, o)),
-        );
-    }
-    pipeline.finish();
+    let SceneRun { crossings, boxes } = run_scene(&scene, PipelineConfig::default());
     let truth: CountTruth = serde_json::from_str(&scene.crossings_json()).expect("truth json");
     let gt = parse_mot(&scene.mot_text()).expect("gt");
     let lanes = scene.counting_lines()[0].lanes.len() + 1;
@@ -61,7 +36,7 @@ fn run_scene(seed: u64, mode: SceneMode) -> Outcome {
 fn separated_scenes_count_exactly_with_no_identity_switch() {
     let mut failures = Vec::new();
     for seed in 1..=10 {
-        let o = run_scene(seed, SceneMode::Separated);
+        let o = run_seeded(seed, SceneMode::Separated);
         println!(
             "seed {seed}: {} true crossings, {} lanes, IDSW {}, MOTA {:.3}, IDF1 {:.3}",
             o.true_crossings, o.lanes, o.mot.id_switches, o.mot.mota, o.mot.idf1
@@ -93,7 +68,7 @@ fn separated_scenes_count_exactly_with_no_identity_switch() {
 fn overtaking_scenes_count_within_five_percent() {
     let (mut truth, mut counted, mut abs_err) = (0u64, 0u64, 0u64);
     for seed in 101..=110 {
-        let o = run_scene(seed, SceneMode::Overtaking);
+        let o = run_seeded(seed, SceneMode::Overtaking);
         for row in &o.counts.rows {
             truth += row.stats.true_count;
             counted += row.stats.counted;

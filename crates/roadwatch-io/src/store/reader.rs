@@ -195,6 +195,44 @@ impl SqliteReader {
         &self.conn
     }
 
+    /// Every row a run has in the per-frame tables (`lines`, `frames`, `skipped_frames`,
+    /// `objects`, `matches`, `tracks`, `crossings`), one line of text each (`table: v1,v2,...`,
+    /// without the run id), in table order then by frame: two runs of the same input and config
+    /// give the same lines, whichever database they were written to and however their writes
+    /// interleaved with other runs'.
+    pub fn run_rows(&self, run_id: i64) -> Result<Vec<String>, ReadError> {
+        let mut out = Vec::new();
+        for (table, order) in [
+            ("lines", "name"),
+            ("frames", "frame_index"),
+            ("skipped_frames", "frame_index"),
+            ("objects", "frame_index, object_index"),
+            ("matches", "frame_index, object_index"),
+            ("tracks", "id"),
+            ("crossings", "frame_index, track_id, line"),
+        ] {
+            let mut stmt = self
+                .conn
+                .prepare(&format!(
+                    "SELECT * FROM {table} WHERE run_id = ?1 ORDER BY {order}"
+                ))
+                .map_err(sql_err(&self.path))?;
+            let n = stmt.column_count();
+            let rows = stmt
+                .query_map([run_id], |r| {
+                    let cells = (1..n)
+                        .map(|i| r.get_ref(i).map(|v| format!("{v:?}")))
+                        .collect::<rusqlite::Result<Vec<String>>>()?;
+                    Ok(format!("{table}: {}", cells.join(",")))
+                })
+                .map_err(sql_err(&self.path))?;
+            for row in rows {
+                out.push(row.map_err(sql_err(&self.path))?);
+            }
+        }
+        Ok(out)
+    }
+
     fn usage(&self, message: impl Into<String>) -> ReadError {
         ReadError::Usage {
             path: self.path.clone(),

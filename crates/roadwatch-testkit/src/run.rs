@@ -1,0 +1,45 @@
+//! A scene through the whole pipeline: what the tests that score a scene's counts and tracks
+//! against its truth share.
+
+use crate::Scene;
+use roadwatch::count::ReferencePoint;
+use roadwatch::eval::mot::MotBox;
+use roadwatch::pipeline::{Pipeline, PipelineConfig};
+use roadwatch::records::Crossing;
+
+/// What one run of the pipeline over a scene produced.
+#[derive(Debug, Clone, Default)]
+pub struct SceneRun {
+    /// Every crossing counted, in frame order.
+    pub crossings: Vec<Crossing>,
+    /// Every detected object as a MOTChallenge box (frame, track id, box).
+    pub boxes: Vec<MotBox>,
+}
+
+/// Runs `config` with the scene's counting lines over every frame of `scene` and collects the
+/// crossings and boxes. The reference point is the centroid: the scene's true crossings are those
+/// of the box centres.
+pub fn run_scene(scene: &Scene, mut config: PipelineConfig) -> SceneRun {
+    config.counting.lines = scene.counting_lines();
+    config.counting.reference_point = ReferencePoint::Centroid;
+    let mut pipeline = Pipeline::new(config).expect("a valid pipeline config");
+    let mut out = SceneRun::default();
+    let mut frame = scene.render(0);
+    for i in 0..scene.frames() {
+        scene
+            .render_into(i, &mut frame)
+            .expect("a frame of the scene's size");
+        let report = pipeline
+            .process(scene.frame_meta(i), &frame)
+            .expect("a frame of the scene's size");
+        out.crossings.extend(report.crossings);
+        out.boxes.extend(
+            report
+                .objects
+                .iter()
+                .map(|o| MotBox::from_record(u64::from(i), o)),
+        );
+    }
+    pipeline.finish();
+    out
+}
