@@ -37,14 +37,9 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// FNV-1a, 64 bits: a stable fingerprint of a binary output.
+/// FNV-1a, 64 bits, as hex: a stable fingerprint of a binary output.
 fn fnv1a(bytes: &[u8]) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    format!("{h:016x}\n")
+    format!("{:016x}\n", roadwatch_testkit::fnv1a(bytes))
 }
 
 fn read(path: &Path) -> Vec<u8> {

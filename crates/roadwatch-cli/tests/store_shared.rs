@@ -44,12 +44,7 @@ fn run_cmd(input: &Path, config: &Path, out: &Path, db: Option<&Path>) -> Comman
 
 /// FNV-1a of a file's bytes.
 fn hash(path: &Path) -> u64 {
-    std::fs::read(path)
-        .unwrap()
-        .iter()
-        .fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-            (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
-        })
+    roadwatch_testkit::fnv1a(&std::fs::read(path).unwrap())
 }
 
 fn side(path: &Path, suffix: &str) -> PathBuf {

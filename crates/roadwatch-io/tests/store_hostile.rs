@@ -12,12 +12,7 @@ use std::path::{Path, PathBuf};
 
 /// FNV-1a of a file's bytes.
 fn hash(path: &Path) -> u64 {
-    std::fs::read(path)
-        .unwrap()
-        .iter()
-        .fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-            (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
-        })
+    roadwatch_testkit::fnv1a(&std::fs::read(path).unwrap())
 }
 
 /// The files SQLite may leave beside a database.

@@ -23,6 +23,7 @@
 #![deny(missing_docs)]
 
 mod config;
+mod fingerprint;
 mod geometry;
 pub mod measures_eval;
 pub mod pinhole;
@@ -42,6 +43,7 @@ pub use config::{
     DEFAULT_NOISE_SIGMA, DEFAULT_SEED, DEFAULT_VEHICLES, DEFAULT_WIDTH_PX, MAX_FRAMES, MAX_SIDE_PX,
     MAX_VEHICLES, MIN_FRAMES, MIN_HEIGHT_PX, MIN_LANES, MIN_WIDTH_PX, SceneConfig, SceneMode,
 };
+pub use fingerprint::fnv1a;
 pub use geometry::{
     ENTRY_MARGIN_PX, LANE_WIDTH_PX, MIN_LANE_WIDTH_PX, ROAD_FRACTION, SCALE_TOP, max_lanes,
     size_factor,

@@ -21,6 +21,7 @@ use rand_chacha::ChaCha8Rng;
 use roadwatch::calibration::CalibrationPoint;
 use roadwatch::count::{CountingLine, default_directions};
 use roadwatch::measures::MeasuresConfig;
+use roadwatch::pipeline::PipelineConfig;
 use roadwatch::{FrameMeta, RgbFrame};
 use serde::{Deserialize, Serialize};
 
@@ -168,6 +169,19 @@ pub struct PinholeTruth {
     pub vehicles: Vec<PinholeVehicle>,
     /// Occupancy per lane and interval.
     pub occupancy: Vec<OccupancyTruth>,
+}
+
+impl PinholeTruth {
+    /// The pipeline config the scene implies: the defaults with its counting line, its
+    /// calibration points and its measure interval and detection-zone length.
+    pub fn pipeline_config(&self) -> PipelineConfig {
+        let mut config = PipelineConfig::default();
+        config.counting.lines = vec![self.line.clone()];
+        config.calibration.points = self.calibration.clone();
+        config.measures.interval_s = self.config.interval_s;
+        config.measures.zone_length_m = self.config.zone_length_m;
+        config
+    }
 }
 
 /// A pinhole scene: renders any frame and knows its truth.

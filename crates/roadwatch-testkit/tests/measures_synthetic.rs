@@ -5,7 +5,7 @@
 //! the figures.
 
 use roadwatch::measures::MeasureCollector;
-use roadwatch::pipeline::{Pipeline, PipelineConfig};
+use roadwatch::pipeline::Pipeline;
 use roadwatch_testkit::measures_eval::{MeasureScore, score};
 use roadwatch_testkit::pinhole::{PinholeConfig, PinholeScene};
 
@@ -15,11 +15,7 @@ fn run(seed: u64) -> MeasureScore {
         ..PinholeConfig::default()
     });
     let truth = scene.truth();
-    let mut config = PipelineConfig::default();
-    config.counting.lines = vec![truth.line.clone()];
-    config.calibration.points = truth.calibration.clone();
-    config.measures.interval_s = truth.config.interval_s;
-    config.measures.zone_length_m = truth.config.zone_length_m;
+    let config = truth.pipeline_config();
     let ctx = config
         .measure_context((truth.config.width, truth.config.height))
         .expect("calibration");

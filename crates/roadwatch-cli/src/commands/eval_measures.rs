@@ -5,7 +5,6 @@ use crate::args::{EvalMeasuresArgs, SynthArgs};
 use crate::config_file;
 use crate::exit::{Exit, WithExit};
 use anyhow::{Context, Result};
-use roadwatch::pipeline::PipelineConfig;
 use roadwatch_io::sink::measures::{MEASURES_JSON, MeasuresFile};
 use roadwatch_testkit::measures_eval::score;
 use roadwatch_testkit::pinhole::{PinholeConfig, PinholeScene, PinholeTruth, write_pinhole};
@@ -85,11 +84,7 @@ pub fn synth_pinhole(args: &SynthArgs) -> Result<Exit> {
         .with_context(|| format!("cannot write the scene to {}", args.out.display()))
         .exit(Exit::Output)?;
     let truth = scene.truth();
-    let mut config = PipelineConfig::default();
-    config.counting.lines = vec![truth.line.clone()];
-    config.calibration.points = truth.calibration.clone();
-    config.measures.interval_s = truth.config.interval_s;
-    config.measures.zone_length_m = truth.config.zone_length_m;
+    let config = truth.pipeline_config();
     let path = args.out.join("roadwatch.toml");
     std::fs::write(&path, config_file::to_toml(&config)?)
         .with_context(|| format!("cannot write {}", path.display()))
