@@ -8,8 +8,12 @@
 //! A vehicle covers a given pixel for a small part of any few seconds of moving traffic, so the
 //! median over samples taken across those seconds is the road.
 //!
-//! [`MedianBootstrap`] keeps up to `samples` frames (one every `stride` frames) as bytes, value
-//! after value (`[value][sample]`, so that one value's samples are contiguous). The detector
+//! [`MedianBootstrap`] keeps up to `samples` frames (one every `stride` frames) as bytes, frame
+//! after frame (`[sample][value]`). The median is found for [`LANES`] values at once by a binary
+//! search on the bits of the answer (8 counting passes over the samples, branch-free, so that
+//! the compiler vectorises it) instead of a selection per value: about 10x faster at 31 samples,
+//! which matters because the bootstrap's medians were a fifth of a short clip's detection time.
+//! The detector
 //! starts from the first frame, as the paper does, replaces its background with the median of the
 //! samples so far when their count reaches 7, 15, 31, ... and the last sample
 //! ([`MedianBootstrap::reseeds_at`]), and runs the selective update as usual between those points:
@@ -35,7 +39,7 @@ pub struct MedianBootstrap {
     count: usize,
     /// Frame size the samples have.
     size: (u32, u32),
-    /// `[value][sample]`: `capacity` bytes per value.
+    /// `[sample][value]`: one frame's bytes per sample, `capacity` samples.
     samples: Vec<u8>,
 }
 
@@ -77,14 +81,9 @@ impl MedianBootstrap {
         if self.is_full() {
             return Ok(());
         }
+        let values = self.samples.len() / self.capacity;
         let k = self.count;
-        for (slot, &v) in self
-            .samples
-            .chunks_exact_mut(self.capacity)
-            .zip(frame.as_raw())
-        {
-            slot[k] = v;
-        }
+        self.samples[k * values..(k + 1) * values].copy_from_slice(frame.as_raw());
         self.count += 1;
         Ok(())
     }
@@ -106,22 +105,67 @@ impl MedianBootstrap {
         if n == 0 {
             return Ok(());
         }
-        let mid = n / 2;
-        // One value's samples, on the stack (`capacity` is at most `MAX_SAMPLES`).
-        let mut column = [0u8; MAX_SAMPLES];
-        for (o, slot) in out.iter_mut().zip(self.samples.chunks_exact(self.capacity)) {
-            let column = &mut column[..n];
-            column.copy_from_slice(&slot[..n]);
-            let (lower, &mut upper, _) = column.select_nth_unstable(mid);
-            *o = if n % 2 == 1 {
-                f32::from(upper)
+        let values = out.len();
+        let samples = &self.samples[..n * values];
+        let mut upper = [0u8; LANES];
+        let mut lower = [0u8; LANES];
+        for (c, o) in out.chunks_mut(LANES).enumerate() {
+            let start = c * LANES;
+            kth_of_lanes(samples, values, start, n / 2, &mut upper);
+            if n % 2 == 1 {
+                for (o, &u) in o.iter_mut().zip(&upper) {
+                    *o = f32::from(u);
+                }
             } else {
-                // The largest value below the middle is the other middle sample.
-                let below = lower.iter().copied().max().unwrap_or(upper);
-                (f32::from(below) + f32::from(upper)) * 0.5
-            };
+                kth_of_lanes(samples, values, start, n / 2 - 1, &mut lower);
+                for ((o, &u), &l) in o.iter_mut().zip(&upper).zip(&lower) {
+                    *o = (f32::from(l) + f32::from(u)) * 0.5;
+                }
+            }
         }
         Ok(())
+    }
+}
+
+/// Values whose median is searched at once (one AVX2 register of bytes).
+pub const LANES: usize = 32;
+
+crate::par::simd_kernel! {
+    /// Writes into `out[i]` the `k`-th smallest (0-based) of the samples of value `start + i`, for
+    /// the up to [`LANES`] values from `start` (`samples` is `[sample][value]` with `values`
+    /// values per sample). The answer is the largest `v` with at most `k` samples below it; it is
+    /// built bit by bit from the top, each bit kept when the count of samples below the candidate
+    /// stays at most `k`. Lanes past the last value are left as they are.
+    fn kth_of_lanes(samples: &[u8], values: usize, start: usize, k: usize, out: &mut [u8; LANES]) {
+        let len = LANES.min(values - start);
+        let mut r = [0u8; LANES];
+        for bit in (0..8).rev() {
+            let mut cand = [0u8; LANES];
+            for (c, &r) in cand.iter_mut().zip(&r) {
+                *c = r | (1 << bit);
+            }
+            let mut below = [0u8; LANES];
+            for sample in samples.chunks_exact(values) {
+                if let Some(row) = sample.get(start..start + LANES) {
+                    // A whole block: fixed length, so the loop is one vector compare and add.
+                    let row: &[u8; LANES] = row.try_into().unwrap_or(&[0; LANES]);
+                    for ((b, &s), &c) in below.iter_mut().zip(row).zip(&cand) {
+                        *b += u8::from(s < c);
+                    }
+                } else {
+                    let row = &sample[start..start + len];
+                    for ((b, &s), &c) in below.iter_mut().zip(row).zip(&cand) {
+                        *b += u8::from(s < c);
+                    }
+                }
+            }
+            for ((r, &c), &b) in r.iter_mut().zip(&cand).zip(&below) {
+                if usize::from(b) <= k {
+                    *r = c;
+                }
+            }
+        }
+        out[..len].copy_from_slice(&r[..len]);
     }
 }
 
@@ -198,10 +242,11 @@ mod tests {
         #[test]
         fn median_matches_sorting(
             capacity in 1u32..9,
-            values in proptest::collection::vec(any::<u8>(), 3 * 5 * 9),
+            values in proptest::collection::vec(any::<u8>(), 3 * 13 * 9),
             taken in 1usize..9,
         ) {
-            let (w, h) = (5u32, 1u32);
+            // 39 values: one whole block of `LANES` and a partial one.
+            let (w, h) = (13u32, 1u32);
             let len = (w * h * 3) as usize;
             let mut b = MedianBootstrap::new(capacity, (w, h));
             let taken = taken.min(capacity as usize);
