@@ -12,6 +12,7 @@ pub mod cdnet;
 pub mod render;
 #[cfg(feature = "report")]
 pub mod report;
+pub mod queue;
 pub mod sink;
 pub mod source;
 pub mod store;

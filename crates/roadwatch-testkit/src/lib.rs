@@ -27,6 +27,7 @@ mod fingerprint;
 mod geometry;
 pub mod measures_eval;
 pub mod pinhole;
+pub mod pg_server;
 mod plan;
 mod render;
 mod run;

@@ -126,6 +126,16 @@ pub enum SinkError {
         #[source]
         source: rusqlite::Error,
     },
+    /// PostgreSQL failed on the store at `url` (shown without its password).
+    #[cfg(feature = "postgres")]
+    #[error("PostgreSQL store {url}: {source}")]
+    Postgres {
+        /// The database URL, password hidden.
+        url: String,
+        /// What the client or server said.
+        #[source]
+        source: postgres::Error,
+    },
     /// Reading or writing a file failed.
     #[error("{}: {source}", path.display())]
     Io {

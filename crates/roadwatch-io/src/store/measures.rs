@@ -15,10 +15,10 @@ pub(crate) struct StoreMeasures {
 
 /// A finished run's measures, ready to insert.
 pub(crate) struct Measured {
-    vehicles: Vec<VehicleMeasure>,
-    intervals: IntervalReport,
-    classes: Vec<String>,
-    bins: Vec<String>,
+    pub(crate) vehicles: Vec<VehicleMeasure>,
+    pub(crate) intervals: IntervalReport,
+    pub(crate) classes: Vec<String>,
+    pub(crate) bins: Vec<String>,
 }
 
 impl StoreMeasures {
@@ -53,7 +53,7 @@ impl StoreMeasures {
     }
 }
 
-fn counts_json(names: &[String], counts: &[u64]) -> String {
+pub(crate) fn counts_json(names: &[String], counts: &[u64]) -> String {
     let map: serde_json::Map<String, serde_json::Value> = names
         .iter()
         .zip(counts)

@@ -24,6 +24,8 @@
 //! - [`reader`]: [`SqliteReader`], opened read-only, with its own error type [`ReadError`].
 
 mod measures;
+#[cfg(feature = "postgres")]
+pub mod postgres;
 pub mod reader;
 pub mod schema;
 pub mod writer;

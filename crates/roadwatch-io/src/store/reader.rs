@@ -102,6 +102,17 @@ pub struct TotalCount {
     pub count: u64,
 }
 
+/// The tables and row orders of [`SqliteReader::run_rows`] (shared with the PostgreSQL store's).
+pub(crate) const RUN_ROW_TABLES: [(&str, &str); 7] = [
+    ("lines", "name"),
+    ("frames", "frame_index"),
+    ("skipped_frames", "frame_index"),
+    ("objects", "frame_index, object_index"),
+    ("matches", "frame_index, object_index"),
+    ("tracks", "id"),
+    ("crossings", "frame_index, track_id, line"),
+];
+
 /// One observation of a track: `(track_id, frame_index, cx, cy)`, centroid in pixels.
 pub type TrackPoint = (u64, u64, f32, f32);
 
@@ -202,15 +213,7 @@ impl SqliteReader {
     /// interleaved with other runs'.
     pub fn run_rows(&self, run_id: i64) -> Result<Vec<String>, ReadError> {
         let mut out = Vec::new();
-        for (table, order) in [
-            ("lines", "name"),
-            ("frames", "frame_index"),
-            ("skipped_frames", "frame_index"),
-            ("objects", "frame_index, object_index"),
-            ("matches", "frame_index, object_index"),
-            ("tracks", "id"),
-            ("crossings", "frame_index, track_id, line"),
-        ] {
+        for (table, order) in RUN_ROW_TABLES {
             let mut stmt = self
                 .conn
                 .prepare(&format!(
