@@ -30,6 +30,72 @@ pub enum Command {
     Calibrate(CalibrateArgs),
     /// Prints the default config file (TOML), every key with its default.
     Config,
+    /// One worker process: runs a camera of a cameras file, or recorded files from the job queue
+    /// (placed by systemd, Kubernetes, ...: see deploy/).
+    Worker(WorkerArgs),
+    /// The job queue of recorded files in a PostgreSQL store.
+    #[command(subcommand)]
+    Queue(QueueCommand),
+}
+
+#[derive(Debug, Args)]
+pub struct WorkerArgs {
+    /// Cameras file (TOML, `[[cameras]]` with id, input, config, lines); with --camera.
+    #[arg(long, conflicts_with = "queue")]
+    pub cameras: Option<PathBuf>,
+    /// The camera of --cameras to run.
+    #[arg(long, requires = "cameras")]
+    pub camera: Option<String>,
+    /// Take recorded files from the job queue in --db (PostgreSQL) until stopped.
+    #[arg(long)]
+    pub queue: bool,
+    /// Store: an SQLite file or postgres://... (the queue needs PostgreSQL; a camera's default
+    /// is the cameras file's `db`, else OUT/ID/roadwatch.db).
+    #[arg(long)]
+    pub db: Option<PathBuf>,
+    /// Output folder: OUT/ID for a camera, OUT/job-ID-ATTEMPT for a job.
+    #[arg(long, short, default_value = "roadwatch-out")]
+    pub out: PathBuf,
+    /// Lease of a claimed job, seconds (renewed every third of it while working).
+    #[arg(long, default_value_t = 60.0, value_parser = parse_interval)]
+    pub lease: f64,
+    /// Wait between looks at an empty queue, seconds.
+    #[arg(long, default_value_t = 5.0, value_parser = parse_interval)]
+    pub poll: f64,
+    /// Exit once no job is queued or running (instead of waiting for more).
+    #[arg(long)]
+    pub until_done: bool,
+    /// This worker's name in the queue (default HOST:PID).
+    #[arg(long)]
+    pub worker_id: Option<String>,
+    /// Frame rate for image folders, above 0 and at most 10000.
+    #[arg(long, default_value_t = 30.0, value_parser = parse_fps)]
+    pub fps: f64,
+    /// Worker threads, 1..=256 (default: all cores).
+    #[arg(long, value_parser = parse_threads)]
+    pub threads: Option<usize>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum QueueCommand {
+    /// Enqueues recorded files, one job each.
+    Add {
+        /// The PostgreSQL store (postgres://...).
+        #[arg(long)]
+        db: PathBuf,
+        /// Config file for these jobs (checked now; workers read it from this path).
+        #[arg(long, short)]
+        config: Option<PathBuf>,
+        /// The files.
+        #[arg(required = true)]
+        files: Vec<String>,
+    },
+    /// Lists the jobs and their status.
+    Status {
+        /// The PostgreSQL store (postgres://...).
+        #[arg(long)]
+        db: PathBuf,
+    },
 }
 
 #[derive(Debug, Args)]

@@ -4,9 +4,12 @@ mod bench;
 mod calibrate;
 mod eval;
 mod eval_measures;
+mod queue;
 mod report;
 pub mod run;
+pub mod store;
 mod synth;
+mod worker;
 
 use crate::args::{Cli, Command};
 use crate::exit::Exit;
@@ -22,6 +25,8 @@ pub fn dispatch(cli: Cli) -> Result<Exit> {
         Command::Report(a) => report::command(&a),
         Command::Bench(a) => bench::command(&a),
         Command::Calibrate(a) => calibrate::command(&a),
+        Command::Worker(a) => worker::command(&a),
+        Command::Queue(q) => queue::command(&q),
         Command::Config => {
             out!(
                 "{}",

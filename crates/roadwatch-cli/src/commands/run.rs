@@ -13,7 +13,7 @@ use roadwatch::measures::MeasureContext;
 use roadwatch::pipeline::{DetectedFrame, Pipeline, PipelineConfig, PipelineError};
 use roadwatch_io::sink::{
     BackgroundPngSink, CsvJsonSink, FrameView, MaskPngSink, MeasuresSink, MultiSink, RunEnd,
-    RunInfo, RunStatus, Sink, SinkError, SqliteWriter,
+    RunInfo, RunStatus, Sink, SinkError,
 };
 use roadwatch_io::source::{
     DecodeError, FrameSource, SourceFrame, SourceInfo, SourceOptions, open_source_with,
@@ -38,6 +38,8 @@ pub struct RunOptions {
     pub render: Option<RenderKind>,
     pub masks: bool,
     pub quiet: bool,
+    /// The job of the queue this run is for (`roadwatch worker --queue`), if any.
+    pub job: Option<roadwatch_io::queue::JobFence>,
 }
 
 /// `roadwatch run` entry point.
@@ -57,6 +59,7 @@ pub fn command(args: &RunArgs) -> Result<Exit> {
         render: args.render,
         masks: args.masks,
         quiet: args.quiet,
+        job: None,
     };
     let summary = execute(config, &opts)?;
     print_summary(&summary)?;
@@ -117,7 +120,8 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
         .begin(&run_info(&config, &info, opts)?)
         .exit(Exit::Output)?;
     let bar = progress_bar(opts.quiet, info.frame_count);
-    let mut run = RunLoop::new(RunSummary::new(&opts.input, &opts.out, &db_path));
+    let shown_db = super::store::shown(&db_path);
+    let mut run = RunLoop::new(RunSummary::new(&opts.input, &opts.out, &shown_db));
     let mut frames = Decoder::spawn(source).exit(Exit::Input)?;
     run.drive(&mut pipeline, &mut sinks, &mut frames, opts, &bar)?;
     frames.finish();
@@ -172,9 +176,7 @@ fn build_sinks(opts: &RunOptions, db_path: &Path, measures: MeasureContext) -> R
     let mut sinks = MultiSink::new();
     sinks.push(Box::new(CsvJsonSink::create(&opts.out).exit(Exit::Output)?));
     sinks.push(Box::new(MeasuresSink::new(&opts.out, measures.clone())));
-    let store = SqliteWriter::create(db_path)
-        .exit(Exit::Output)?
-        .with_measures(measures);
+    let store = super::store::open_store(db_path, measures, opts.job.as_ref())?;
     if opts.masks {
         let masks = MaskPngSink::create(opts.out.join("masks")).exit(Exit::Output)?;
         sinks.push(Box::new(masks));
@@ -185,7 +187,7 @@ fn build_sinks(opts: &RunOptions, db_path: &Path, measures: MeasureContext) -> R
     sinks.push(Box::new(BackgroundPngSink::new(
         opts.out.join("background.png"),
     )));
-    sinks.push(Box::new(store));
+    sinks.push(store);
     Ok(sinks)
 }
 

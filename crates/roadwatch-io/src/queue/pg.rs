@@ -140,6 +140,18 @@ impl Queue {
         })
     }
 
+    /// Jobs not finished: queued, or running (held, or with an expired lease).
+    pub fn pending(&mut self) -> Result<i64, SinkError> {
+        self.conn.transact(|tx| {
+            Ok(tx
+                .query_one(
+                    "SELECT COUNT(*) FROM jobs WHERE status IN ('queued', 'running')",
+                    &[],
+                )?
+                .get(0))
+        })
+    }
+
     /// Every job, by id.
     pub fn jobs(&mut self) -> Result<Vec<JobRow>, SinkError> {
         self.conn.transact(|tx| {
