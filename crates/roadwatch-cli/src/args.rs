@@ -49,8 +49,9 @@ pub struct WorkerArgs {
     /// Take recorded files from the job queue in --db (PostgreSQL) until stopped.
     #[arg(long)]
     pub queue: bool,
-    /// Store: an SQLite file or postgres://... (the queue needs PostgreSQL; a camera's default
-    /// is the cameras file's `db`, else OUT/ID/roadwatch.db).
+    /// Store: an SQLite file or postgres://... (the queue needs PostgreSQL). Default: the
+    /// ROADWATCH_DB environment variable, else (a camera) the cameras file's `db`, else
+    /// OUT/ID/roadwatch.db.
     #[arg(long)]
     pub db: Option<PathBuf>,
     /// Output folder: OUT/ID for a camera, OUT/job-ID-ATTEMPT for a job.

@@ -61,6 +61,38 @@ fn video(dir: &Path, seed: u32, frames: u32) -> (String, PathBuf) {
     )
 }
 
+/// The measure tables and their row order, compared between the stores.
+const MEASURE_TABLES: [(&str, &str); 4] = [
+    ("vehicles", "track_id"),
+    ("spot_speeds", "track_id, line, time_s"),
+    ("intervals", "line, lane NULLS FIRST, direction, start_s"),
+    ("peak_hours", "line, direction, day"),
+];
+
+/// The measure rows of run `id` of an SQLite store, as `PgReader::rows` writes them.
+fn sqlite_measure_rows(reader: &SqliteReader, id: i64) -> Vec<String> {
+    let mut out = Vec::new();
+    for (table, order) in MEASURE_TABLES {
+        let mut stmt = reader
+            .connection()
+            .prepare(&format!(
+                "SELECT * FROM {table} WHERE run_id = ?1 ORDER BY {order}"
+            ))
+            .unwrap();
+        let n = stmt.column_count();
+        let rows = stmt
+            .query_map([id], |r| {
+                let cells = (1..n)
+                    .map(|i| r.get_ref(i).map(|v| format!("{v:?}")))
+                    .collect::<rusqlite::Result<Vec<String>>>()?;
+                Ok(format!("{table}: {}", cells.join(",")))
+            })
+            .unwrap();
+        out.extend(rows.map(Result::unwrap));
+    }
+    out
+}
+
 /// The rows of the only run of a single-worker SQLite run of `input`.
 fn single_run_rows(dir: &Path, i: usize, input: &str, config: &Path) -> Vec<String> {
     let db = dir.join(format!("single{i}.db"));
@@ -75,7 +107,9 @@ fn single_run_rows(dir: &Path, i: usize, input: &str, config: &Path) -> Vec<Stri
     let runs = reader.runs().unwrap();
     assert_eq!(runs.len(), 1);
     assert_eq!(runs[0].status, RunStatus::Complete);
-    reader.run_rows(runs[0].id).unwrap()
+    let mut rows = reader.run_rows(runs[0].id).unwrap();
+    rows.extend(sqlite_measure_rows(&reader, runs[0].id));
+    rows
 }
 
 #[test]
@@ -185,7 +219,11 @@ fn four_workers_one_killed_every_video_has_one_complete_run_equal_to_sqlite() {
         } else {
             assert!(partial.is_empty(), "{abs}: {partial:?}");
         }
-        let rows = admin.run_rows(complete[0].id).unwrap();
+        let mut rows = admin.run_rows(complete[0].id).unwrap();
+        for (table, order) in MEASURE_TABLES {
+            rows.extend(admin.rows(table, order, complete[0].id).unwrap());
+        }
+        assert!(rows.iter().any(|r| r.starts_with("intervals:")), "{abs}");
         assert!(rows.iter().any(|r| r.starts_with("crossings:")), "{abs}");
         assert_eq!(rows, single_run_rows(dir.path(), i, input, config), "{abs}");
     }

@@ -8,11 +8,11 @@
 //! output gives an error that names the feature.
 
 pub mod cdnet;
+pub mod queue;
 #[cfg(feature = "render")]
 pub mod render;
 #[cfg(feature = "report")]
 pub mod report;
-pub mod queue;
 pub mod sink;
 pub mod source;
 pub mod store;

@@ -76,14 +76,20 @@ pub fn require(test: &str) -> Option<PgServer> {
 impl PgServer {
     fn start(bin: PathBuf) -> Result<Self, String> {
         static N: AtomicU32 = AtomicU32::new(0);
-        let dir = std::env::temp_dir().join(format!(
+        let as_postgres = is_root();
+        // As root the cluster belongs to `postgres`, who may not reach a private TMPDIR.
+        let tmp = if as_postgres {
+            PathBuf::from("/tmp")
+        } else {
+            std::env::temp_dir()
+        };
+        let dir = tmp.join(format!(
             "roadwatch-pg-{}-{}",
             std::process::id(),
             N.fetch_add(1, Ordering::SeqCst)
         ));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        let as_postgres = is_root();
         let server = PgServer {
             bin,
             dir,

@@ -116,10 +116,7 @@ fn camera(args: &WorkerArgs, file: &Path) -> Result<Exit> {
             .with_context(|| format!("cameras file {}: camera {id}", file.display()))
             .exit(Exit::Usage)?;
     }
-    let db = args
-        .db
-        .clone()
-        .or_else(|| cameras.db.clone().map(PathBuf::from));
+    let db = db_arg(args).or_else(|| cameras.db.clone().map(PathBuf::from));
     let opts = options(args, cam.input.clone(), args.out.join(&cam.id), db, None);
     let summary = execute(config, &opts)?;
     print_summary(&summary)?;
@@ -147,7 +144,21 @@ fn options(
     }
 }
 
+/// Environment variable giving the store when `--db` is absent (so that a URL with a password
+/// can come from a Kubernetes Secret or a systemd `EnvironmentFile`, not the command line).
+pub const DB_ENV: &str = "ROADWATCH_DB";
+
+/// `--db`, else [`DB_ENV`] when set and not empty.
+fn db_arg(args: &WorkerArgs) -> Option<PathBuf> {
+    args.db.clone().or_else(|| {
+        std::env::var_os(DB_ENV)
+            .filter(|v| !v.is_empty())
+            .map(PathBuf::from)
+    })
+}
+
 /// This worker's name in the queue: `--worker-id`, else `HOST:PID`.
+#[cfg_attr(not(feature = "postgres"), allow(dead_code))]
 fn worker_id(args: &WorkerArgs) -> String {
     if let Some(id) = &args.worker_id {
         return id.clone();
@@ -175,9 +186,10 @@ fn queue(_args: &WorkerArgs) -> Result<Exit> {
 fn queue(args: &WorkerArgs) -> Result<Exit> {
     use roadwatch_io::queue::{LeaseKeeper, Queue};
     use std::time::Duration;
-    let Some(db) = args.db.as_deref().filter(|d| super::store::is_postgres(d)) else {
+    let db = db_arg(args);
+    let Some(db) = db.as_deref().filter(|d| super::store::is_postgres(d)) else {
         return Err(anyhow::anyhow!(
-            "worker --queue needs --db postgres://... (the queue lives in the PostgreSQL store)"
+            "worker --queue needs --db postgres://... or ROADWATCH_DB (the queue lives in the PostgreSQL store)"
         ))
         .exit(Exit::Usage);
     };

@@ -251,10 +251,25 @@ impl PgReader {
     /// as SQLite's value: `BIGINT` and `BOOLEAN` as `Integer`, `DOUBLE PRECISION` as `Real`,
     /// `TEXT` as `Text`), so that the two stores' rows of one run compare equal.
     pub fn run_rows(&mut self, run_id: i64) -> Result<Vec<String>, SinkError> {
+        let mut out = Vec::new();
+        for (table, order) in crate::store::reader::RUN_ROW_TABLES {
+            out.extend(self.rows(table, order, run_id)?);
+        }
+        Ok(out)
+    }
+
+    /// The rows of run `run_id` in `table` (any table with a `run_id` first column, e.g. the
+    /// measure tables), ordered by `order`, as [`PgReader::run_rows`] writes them.
+    pub fn rows(
+        &mut self,
+        table: &str,
+        order: &str,
+        run_id: i64,
+    ) -> Result<Vec<String>, SinkError> {
         use postgres::types::Type;
         use rusqlite::types::ValueRef;
         let mut out = Vec::new();
-        for (table, order) in crate::store::reader::RUN_ROW_TABLES {
+        {
             let rows = self
                 .client
                 .query(
