@@ -194,7 +194,7 @@ impl PgWriter {
 
     /// Writes the queued frames and the run's counters in one transaction, retried on a new
     /// connection if the connection drops; the frames stay queued until it commits.
-    fn commit_batch(&mut self) -> Result<(), SinkError> {
+    pub(super) fn commit_batch(&mut self) -> Result<(), SinkError> {
         let Some(run) = self.run.as_mut() else {
             return Ok(());
         };
@@ -221,6 +221,17 @@ impl PgWriter {
         run.skipped = skipped;
         run.pending.clear();
         Ok(())
+    }
+}
+
+#[cfg(test)]
+impl PgWriter {
+    /// Queues `reports` again as if their batch had not been acknowledged: the counters go back
+    /// by as many frames (what a retry after a lost `COMMIT` reply sends).
+    pub(super) fn resend_for_test(&mut self, reports: Vec<FrameReport>) {
+        let run = self.run.as_mut().expect("an open run");
+        run.frames -= reports.len() as u64;
+        run.pending = reports.into_iter().map(Pending::Frame).collect();
     }
 }
 
