@@ -8,6 +8,7 @@
 //! output gives an error that names the feature.
 
 pub mod cdnet;
+pub mod queue;
 #[cfg(feature = "render")]
 pub mod render;
 #[cfg(feature = "report")]

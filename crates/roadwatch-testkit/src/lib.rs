@@ -26,6 +26,7 @@ mod config;
 mod fingerprint;
 mod geometry;
 pub mod measures_eval;
+pub mod pg_server;
 pub mod pinhole;
 mod plan;
 mod render;
