@@ -4,7 +4,8 @@
 
 //!
 //! Cargo features (all on by default): `h264` (native MP4/H.264 decoding), `render` (the
-//! annotated video) and `report` (charts and the HTML report). Without one, the matching input or
+//! annotated video), `report` (charts and the HTML report) and `http` (the live page and API,
+//! [`serve`]). Without one, the matching input or
 //! output gives an error that names the feature.
 
 pub mod cdnet;
@@ -12,6 +13,8 @@ pub mod cdnet;
 pub mod render;
 #[cfg(feature = "report")]
 pub mod report;
+#[cfg(feature = "http")]
+pub mod serve;
 pub mod sink;
 pub mod source;
 pub mod store;

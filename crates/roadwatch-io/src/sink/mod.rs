@@ -34,6 +34,7 @@ use thiserror::Error;
 pub mod annotated;
 pub mod export;
 pub mod images;
+pub mod live;
 pub mod measures;
 mod view;
 
@@ -41,6 +42,7 @@ mod view;
 pub use annotated::AnnotatedSink;
 pub use export::{CsvJsonSink, ExportConfig};
 pub use images::{BackgroundPngSink, MaskPngSink};
+pub use live::{LiveSink, LiveState};
 pub use measures::MeasuresSink;
 pub use view::{FrameNeeds, FrameView};
 
