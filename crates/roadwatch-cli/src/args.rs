@@ -30,6 +30,8 @@ pub enum Command {
     Calibrate(CalibrateArgs),
     /// Prints the default config file (TOML), every key with its default.
     Config,
+    /// Serves the runs of a store: the page, the JSON API and Prometheus metrics.
+    Serve(ServeArgs),
 }
 
 #[derive(Debug, Args)]
@@ -65,6 +67,38 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+    #[command(flatten)]
+    pub live: HttpArgs,
+}
+
+/// `run --http`: the live page and API while the run goes.
+#[derive(Debug, Args)]
+pub struct HttpArgs {
+    /// Serve the live page, JSON API and metrics on ADDR (e.g. 127.0.0.1:8080; port 0: any free
+    /// port) while the run goes. An address other than loopback needs --token.
+    #[arg(long, value_name = "ADDR")]
+    pub http: Option<String>,
+    /// Token every HTTP request must carry (`Authorization: Bearer TOKEN` or `?token=TOKEN`);
+    /// default $ROADWATCH_TOKEN.
+    #[arg(long)]
+    pub token: Option<String>,
+    /// Most annotated frames per second sent to the live view, above 0 and at most 60.
+    #[arg(long, default_value_t = 5.0, value_parser = parse_live_fps)]
+    pub http_fps: f64,
+}
+
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    /// The store (SQLite database) to serve, read-only.
+    #[arg(long)]
+    pub db: PathBuf,
+    /// Address to listen on; an address other than loopback needs --token.
+    #[arg(long, value_name = "ADDR", default_value = "127.0.0.1:8080")]
+    pub http: String,
+    /// Token every request must carry (`Authorization: Bearer TOKEN` or `?token=TOKEN`);
+    /// default $ROADWATCH_TOKEN.
+    #[arg(long)]
+    pub token: Option<String>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -280,5 +314,15 @@ fn parse_fps(s: &str) -> Result<f64, String> {
         Ok(v)
     } else {
         Err(format!("{s} frames per second is outside (0, 10000]"))
+    }
+}
+
+/// Parses `--http-fps`: a rate above 0 and at most 60 frames per second.
+fn parse_live_fps(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number"))?;
+    if v > 0.0 && v <= 60.0 {
+        Ok(v)
+    } else {
+        Err(format!("{s} frames per second is outside (0, 60]"))
     }
 }

@@ -6,6 +6,7 @@ mod eval;
 mod eval_measures;
 mod report;
 pub mod run;
+mod serve;
 mod synth;
 
 use crate::args::{Cli, Command};
@@ -22,6 +23,7 @@ pub fn dispatch(cli: Cli) -> Result<Exit> {
         Command::Report(a) => report::command(&a),
         Command::Bench(a) => bench::command(&a),
         Command::Calibrate(a) => calibrate::command(&a),
+        Command::Serve(a) => serve::command(&a),
         Command::Config => {
             out!(
                 "{}",

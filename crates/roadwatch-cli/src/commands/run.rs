@@ -38,6 +38,8 @@ pub struct RunOptions {
     pub render: Option<RenderKind>,
     pub masks: bool,
     pub quiet: bool,
+    /// `--http`: the live state the server shows, fed by a live sink.
+    pub live: Option<Arc<roadwatch_io::sink::LiveState>>,
 }
 
 /// `roadwatch run` entry point.
@@ -47,6 +49,8 @@ pub fn command(args: &RunArgs) -> Result<Exit> {
     }
     let config = config_file::load(args.config.as_deref())?;
     let input = crate::input_path::Input::new(&args.input).exit(Exit::Input)?;
+    // Started before the input is opened (a live source may block until it delivers).
+    let server = super::serve::start_for_run(&args.live)?;
     let opts = RunOptions {
         input: input.name.clone(),
         open_as: Some(input.open_as.clone()).filter(|a| *a != input.name),
@@ -57,6 +61,7 @@ pub fn command(args: &RunArgs) -> Result<Exit> {
         render: args.render,
         masks: args.masks,
         quiet: args.quiet,
+        live: server.as_ref().map(|s| s.live.clone()),
     };
     let summary = execute(config, &opts)?;
     print_summary(&summary)?;
@@ -181,6 +186,9 @@ fn build_sinks(opts: &RunOptions, db_path: &Path, measures: MeasureContext) -> R
     }
     if let Some(render) = render {
         sinks.push(render);
+    }
+    if let Some(live) = &opts.live {
+        sinks.push(Box::new(roadwatch_io::sink::LiveSink::new(live.clone())));
     }
     sinks.push(Box::new(BackgroundPngSink::new(
         opts.out.join("background.png"),

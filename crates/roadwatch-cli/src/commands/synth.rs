@@ -87,6 +87,7 @@ pub fn demo(args: &DemoArgs) -> Result<Exit> {
         render: None,
         masks: false,
         quiet: args.quiet,
+        live: None,
     };
     let summary = execute(config, &opts)?;
     print_summary(&summary)?;

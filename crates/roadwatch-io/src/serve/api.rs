@@ -189,7 +189,9 @@ enum Source {
 
 fn source(s: &AppState, run: Option<i64>) -> Result<Source, ApiError> {
     match (&s.live, &s.store, run) {
-        (_, Some(store), Some(_)) | (None, Some(store), None) => Ok(Source::Store(store.clone(), run)),
+        (_, Some(store), Some(_)) | (None, Some(store), None) => {
+            Ok(Source::Store(store.clone(), run))
+        }
         (Some(live), _, None) => Ok(Source::Live(live.clone())),
         (Some(_), None, Some(_)) => Err(ApiError::bad(
             "run= reads a store: this server shows only the live run (serve a store with roadwatch serve --db FILE)",
@@ -441,7 +443,12 @@ mod tests {
             .as_array()
             .unwrap()
             .iter()
-            .map(|t| (t["interval_start_s"].as_f64().unwrap(), t["count"].as_u64().unwrap()))
+            .map(|t| {
+                (
+                    t["interval_start_s"].as_f64().unwrap(),
+                    t["count"].as_u64().unwrap(),
+                )
+            })
             .collect();
         assert_eq!(starts, vec![(0.0, 1), (1.0, 1), (1.0, 1)]);
         let all = aggregate(
@@ -480,7 +487,10 @@ mod tests {
         assert!(msg("frm=1").contains("unknown parameter \"frm\""));
         assert!(msg("line=A&line=B").contains("twice"));
         let ok = CountsQuery::of(&query("token=x&line=A", &accepted).unwrap()).unwrap();
-        assert_eq!((ok.interval, ok.line.as_deref()), (DEFAULT_INTERVAL_S, Some("A")));
+        assert_eq!(
+            (ok.interval, ok.line.as_deref()),
+            (DEFAULT_INTERVAL_S, Some("A"))
+        );
         assert!(query("run=x", &accepted).unwrap().run().is_err());
     }
 }

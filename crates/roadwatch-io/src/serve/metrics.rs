@@ -39,7 +39,11 @@ pub(super) async fn metrics(State(s): State<Arc<AppState>>) -> Result<Response, 
             })
             .unwrap_or_default(),
     };
-    Ok(([(header::CONTENT_TYPE, CONTENT_TYPE)], exposition(&health, &totals)).into_response())
+    Ok((
+        [(header::CONTENT_TYPE, CONTENT_TYPE)],
+        exposition(&health, &totals),
+    )
+        .into_response())
 }
 
 /// The exposition text of a health JSON and the totals per line, lane and direction.
@@ -107,7 +111,9 @@ mod tests {
     fn every_metric_has_its_type_and_labels_are_escaped() {
         let h = json!({"frames": 12, "fps": 24.5, "lag_seconds": 0.25, "reconnects": 3});
         let text = exposition(&h, &[("say \"hi\"\\".into(), 1, "north".into(), 7)]);
-        assert!(text.contains("# TYPE roadwatch_frames_total counter\nroadwatch_frames_total 12\n"));
+        assert!(
+            text.contains("# TYPE roadwatch_frames_total counter\nroadwatch_frames_total 12\n")
+        );
         assert!(text.contains("roadwatch_fps 24.5\n"));
         assert!(text.contains("roadwatch_lag_seconds 0.25\n"));
         assert!(text.contains("roadwatch_reconnects_total 3\n"));

@@ -28,10 +28,22 @@ mod tests {
 
     #[test]
     fn the_page_loads_nothing_from_elsewhere() {
-        for bad in ["src=\"http", "href=\"http", "<link", "<script src", "@import", "url(http"] {
+        for bad in [
+            "src=\"http",
+            "href=\"http",
+            "<link",
+            "<script src",
+            "@import",
+            "url(http",
+        ] {
             assert!(!PAGE_HTML.contains(bad), "the page names {bad}");
         }
-        for id in ["id=\"total-count\"", "id=\"counts\"", "id=\"chart\"", "id=\"stream\""] {
+        for id in [
+            "id=\"total-count\"",
+            "id=\"counts\"",
+            "id=\"chart\"",
+            "id=\"stream\"",
+        ] {
             assert!(PAGE_HTML.contains(id), "the page lacks {id}");
         }
     }

@@ -481,8 +481,13 @@ impl LiveFrames {
             Some(bg) => upscaled(bg, frame.scale, image),
             None => image.clone(),
         };
-        self.annotator
-            .annotate_into(image, &background, &mask, frame.report, &mut self.composed)?;
+        self.annotator.annotate_into(
+            image,
+            &background,
+            &mask,
+            frame.report,
+            &mut self.composed,
+        )?;
         let now = Instant::now();
         let due = self
             .last_encoded
@@ -607,7 +612,10 @@ mod tests {
         s.publish(&r);
         let v = s.vehicles();
         assert_eq!(v.len(), 1);
-        assert_eq!((v[0].track_id, v[0].size_class.as_deref()), (7, Some("medium")));
+        assert_eq!(
+            (v[0].track_id, v[0].size_class.as_deref()),
+            (7, Some("medium"))
+        );
     }
 
     #[test]
