@@ -94,8 +94,7 @@ fn y4m_frames(scene: &Path) -> (String, Vec<Vec<u8>>) {
             for (i, p) in img.pixels().enumerate() {
                 let [r, g, b] = p.0.map(f64::from);
                 out[i] = (16.0 + (65.481 * r + 128.553 * g + 24.966 * b) / 255.0).round() as u8;
-                out[n + i] =
-                    (128.0 + (-37.797 * r - 74.203 * g + 112.0 * b) / 255.0).round() as u8;
+                out[n + i] = (128.0 + (-37.797 * r - 74.203 * g + 112.0 * b) / 255.0).round() as u8;
                 out[2 * n + i] =
                     (128.0 + (112.0 * r - 93.786 * g - 18.214 * b) / 255.0).round() as u8;
             }
@@ -138,7 +137,13 @@ fn the_counts_on_the_live_page_change_while_a_stream_plays() {
     assert!(made.status.success(), "{made:?}");
     let (header, frames) = y4m_frames(&scene);
     let fifo = dir.path().join("live.y4m");
-    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    assert!(
+        Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success()
+    );
 
     let mut child = bin()
         .arg("run")
@@ -182,7 +187,11 @@ fn the_counts_on_the_live_page_change_while_a_stream_plays() {
             }
             let due = t0 + Duration::from_secs_f64(i as f64 / 30.0);
             std::thread::sleep(due.saturating_duration_since(Instant::now()));
-            if pipe.write_all(b"FRAME\n").and_then(|()| pipe.write_all(f)).is_err() {
+            if pipe
+                .write_all(b"FRAME\n")
+                .and_then(|()| pipe.write_all(f))
+                .is_err()
+            {
                 break;
             }
         }
