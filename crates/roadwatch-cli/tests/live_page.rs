@@ -1,6 +1,6 @@
 //! The live page in a real browser: headless Chromium loads `roadwatch run --http` while a
-//! stream plays (a synthetic scene written frame by frame, at 30 frames per second, into a named
-//! pipe as Y4M), and the counts on the page change. Also takes a screenshot of the page (kept at
+//! stream plays (a synthetic scene of 40 s written frame by frame, at 30 frames per second, into
+//! a named pipe as Y4M), and the counts on the page change. Also takes a screenshot of the page (kept at
 //! `$ROADWATCH_LIVE_SCREENSHOT` when set). Skips with a message when Chromium is missing; fails
 //! then under `CI=true`.
 #![cfg(unix)]
@@ -76,35 +76,33 @@ fn api_total(base: &str) -> u64 {
         .sum()
 }
 
-/// A synthetic scene as a Y4M stream (4:4:4, BT.601 limited range): header and frames.
-fn y4m_frames(scene: &Path) -> (String, Vec<Vec<u8>>) {
+/// The frames of a synthetic scene, in order.
+fn scene_frames(scene: &Path) -> Vec<PathBuf> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(scene.join("input"))
         .unwrap()
         .map(|e| e.unwrap().path())
         .collect();
     files.sort();
-    let mut size = (0, 0);
-    let frames = files
-        .iter()
-        .map(|f| {
-            let img = image::open(f).unwrap().to_rgb8();
-            size = img.dimensions();
-            let n = (size.0 * size.1) as usize;
-            let mut out = vec![0u8; 3 * n];
-            for (i, p) in img.pixels().enumerate() {
-                let [r, g, b] = p.0.map(f64::from);
-                out[i] = (16.0 + (65.481 * r + 128.553 * g + 24.966 * b) / 255.0).round() as u8;
-                out[n + i] = (128.0 + (-37.797 * r - 74.203 * g + 112.0 * b) / 255.0).round() as u8;
-                out[2 * n + i] =
-                    (128.0 + (112.0 * r - 93.786 * g - 18.214 * b) / 255.0).round() as u8;
-            }
-            out
-        })
-        .collect();
-    (
-        format!("YUV4MPEG2 W{} H{} F30:1 Ip A1:1 C444\n", size.0, size.1),
-        frames,
-    )
+    files
+}
+
+/// The Y4M header for frames of `(width, height)` at 30 frames per second, 4:4:4.
+fn y4m_header((width, height): (u32, u32)) -> String {
+    format!("YUV4MPEG2 W{width} H{height} F30:1 Ip A1:1 C444\n")
+}
+
+/// One PNG frame as Y4M 4:4:4 planes (BT.601, limited range), and its size.
+fn y4m_frame(png: &Path) -> (Vec<u8>, (u32, u32)) {
+    let img = image::open(png).unwrap().to_rgb8();
+    let n = (img.width() * img.height()) as usize;
+    let mut out = vec![0u8; 3 * n];
+    for (i, p) in img.pixels().enumerate() {
+        let [r, g, b] = p.0.map(f64::from);
+        out[i] = (16.0 + (65.481 * r + 128.553 * g + 24.966 * b) / 255.0).round() as u8;
+        out[n + i] = (128.0 + (-37.797 * r - 74.203 * g + 112.0 * b) / 255.0).round() as u8;
+        out[2 * n + i] = (128.0 + (112.0 * r - 93.786 * g - 18.214 * b) / 255.0).round() as u8;
+    }
+    (out, img.dimensions())
 }
 
 /// Kills the run if the test fails half-way.
@@ -130,12 +128,12 @@ fn the_counts_on_the_live_page_change_while_a_stream_plays() {
     let dir = tempfile::tempdir().unwrap();
     let scene = dir.path().join("scene");
     let made = bin()
-        .args(["synth", "--frames", "540"])
+        .args(["synth", "--frames", "1200"])
         .arg(&scene)
         .output()
         .unwrap();
     assert!(made.status.success(), "{made:?}");
-    let (header, frames) = y4m_frames(&scene);
+    let frames = scene_frames(&scene);
     let fifo = dir.path().join("live.y4m");
     assert!(
         Command::new("mkfifo")
@@ -179,25 +177,27 @@ fn the_counts_on_the_live_page_change_while_a_stream_plays() {
     let stopping = stop.clone();
     let writer = std::thread::spawn(move || {
         let mut pipe = std::fs::OpenOptions::new().write(true).open(&fifo).unwrap();
-        pipe.write_all(header.as_bytes()).unwrap();
         let t0 = Instant::now();
-        for (i, f) in frames.iter().enumerate() {
+        for (i, png) in frames.iter().enumerate() {
             if stopping.load(Ordering::SeqCst) {
                 break;
             }
+            let (planes, size) = y4m_frame(png);
+            if i == 0 {
+                pipe.write_all(y4m_header(size).as_bytes()).unwrap();
+            }
             let due = t0 + Duration::from_secs_f64(i as f64 / 30.0);
             std::thread::sleep(due.saturating_duration_since(Instant::now()));
-            if pipe
+            let sent = pipe
                 .write_all(b"FRAME\n")
-                .and_then(|()| pipe.write_all(f))
-                .is_err()
-            {
+                .and_then(|()| pipe.write_all(&planes));
+            if sent.is_err() {
                 break;
             }
         }
     });
 
-    let deadline = Instant::now() + Duration::from_secs(60);
+    let deadline = Instant::now() + Duration::from_secs(90);
     while api(&base, "/api/v1/health")["frames"].as_u64().unwrap_or(0) < 30 {
         assert!(Instant::now() < deadline, "the run did not start");
         std::thread::sleep(Duration::from_millis(100));
@@ -212,7 +212,7 @@ fn the_counts_on_the_live_page_change_while_a_stream_plays() {
     while api_total(&base) <= first_total {
         assert!(
             Instant::now() < deadline,
-            "no new vehicle counted in 60 s (page showed {first_total})"
+            "no new vehicle counted in 90 s (page showed {first_total})"
         );
         std::thread::sleep(Duration::from_millis(200));
     }
