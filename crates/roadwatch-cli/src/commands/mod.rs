@@ -8,6 +8,7 @@ mod queue;
 mod report;
 pub mod run;
 pub mod store;
+mod serve;
 mod synth;
 mod worker;
 
@@ -27,6 +28,7 @@ pub fn dispatch(cli: Cli) -> Result<Exit> {
         Command::Calibrate(a) => calibrate::command(&a),
         Command::Worker(a) => worker::command(&a),
         Command::Queue(q) => queue::command(&q),
+        Command::Serve(a) => serve::command(&a),
         Command::Config => {
             out!(
                 "{}",

@@ -88,6 +88,7 @@ pub fn demo(args: &DemoArgs) -> Result<Exit> {
         masks: false,
         quiet: args.quiet,
         job: None,
+        live: None,
     };
     let summary = execute(config, &opts)?;
     print_summary(&summary)?;

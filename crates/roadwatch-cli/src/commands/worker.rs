@@ -141,6 +141,7 @@ fn options(
         masks: false,
         quiet: true,
         job,
+        live: None,
     }
 }
 
