@@ -17,6 +17,15 @@ macro_rules! out {
     }};
 }
 
+/// `eprintln!` that never panics: a closed stderr (`roadwatch run ... 2>&1 | head -0`) loses the
+/// message, not the run (`eprintln!` panics when the write fails).
+macro_rules! errln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($t)*);
+    }};
+}
+
 mod args;
 mod commands;
 mod config_file;
@@ -36,7 +45,7 @@ fn main() -> ExitCode {
         Err(err) => {
             let code = exit::code_of(&err);
             if !exit::is_broken_pipe(&err) {
-                eprintln!("roadwatch: error: {}", exit::message(&err));
+                errln!("roadwatch: error: {}", exit::message(&err));
             }
             code.into()
         }

@@ -87,7 +87,7 @@ impl RunState {
     /// Prints the warning, if any, on stderr.
     pub fn warn(&self) {
         if let Some(w) = &self.warning {
-            eprintln!("roadwatch: warning: {w}");
+            errln!("roadwatch: warning: {w}");
         }
     }
 }

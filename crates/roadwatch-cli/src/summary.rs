@@ -14,6 +14,8 @@ pub struct RunSummary {
     pub db: PathBuf,
     pub frames: u64,
     pub skipped: u64,
+    /// Frames the decoder repaired by error concealment (processed, some pixels estimated).
+    pub concealed: u64,
     pub objects: u64,
     pub tracks: u64,
     pub confirmed_tracks: u64,
@@ -73,8 +75,13 @@ pub fn print_summary(s: &RunSummary) -> std::io::Result<()> {
         0.0
     };
     outln!("input            {}", s.input);
+    let concealed = if s.concealed > 0 {
+        format!(" ({} concealed)", s.concealed)
+    } else {
+        String::new()
+    };
     outln!(
-        "frames           {} processed, {} skipped{}",
+        "frames           {} processed{concealed}, {} skipped{}",
         s.frames,
         s.skipped,
         if s.interrupted { " (interrupted)" } else { "" }

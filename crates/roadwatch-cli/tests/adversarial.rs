@@ -16,3 +16,6 @@ mod paths;
 
 #[path = "adversarial/signals.rs"]
 mod signals;
+
+#[path = "adversarial/pipes.rs"]
+mod pipes;

@@ -285,7 +285,8 @@ fn corrupt_sample_is_recoverable_and_decoding_goes_on() {
     );
     assert!(frames.last().unwrap().meta.index == 1699);
     // The frames before the damage are intact, and so are those after the decoder recovers (at
-    // the next IDR frame; openh264 rejects the P frames whose reference is lost).
+    // the next IDR frame; until then openh264 conceals: the P frames whose reference is lost are
+    // decoded from the frame before it, and counted as concealed).
     let last_error = errors
         .iter()
         .map(|e| match e {
@@ -300,7 +301,7 @@ fn corrupt_sample_is_recoverable_and_decoding_goes_on() {
     );
     for f in frames
         .iter()
-        .filter(|f| f.meta.index < 850 || f.meta.index > last_error)
+        .filter(|f| f.meta.index < 850 || f.meta.index > last_error + src.concealed_frames())
         .step_by(25)
     {
         let d = mean_abs_diff(f.image.as_raw(), &jpeg(f.meta.index));

@@ -42,11 +42,12 @@ fn ffmpeg_frames(path: &Path) -> Option<usize> {
     )
 }
 
-/// Frames roadwatch decodes from `path`, and the corrupt frames it reported (each once).
-fn roadwatch_frames(path: &Path) -> (usize, usize) {
+/// Frames roadwatch decodes from `path`, the corrupt frames it reported (each once) and the
+/// frames it concealed.
+fn roadwatch_frames(path: &Path) -> (usize, usize, u64) {
     let path = path.to_string_lossy().into_owned();
     let Ok(mut src) = open_source(&path) else {
-        return (0, 0);
+        return (0, 0, 0);
     };
     let (mut frames, mut corrupt) = (0, 0);
     loop {
@@ -64,7 +65,7 @@ fn roadwatch_frames(path: &Path) -> (usize, usize) {
             }
         }
     }
-    (frames, corrupt)
+    (frames, corrupt, src.concealed_frames())
 }
 
 /// A small deterministic generator (xorshift64*), so that each seed damages the same bytes.
@@ -119,8 +120,11 @@ fn compare(cases: &[(String, Vec<u8>)]) {
         let Some(reference) = ffmpeg_frames(&path) else {
             return;
         };
-        let (got, corrupt) = roadwatch_frames(&path);
-        println!("{name}: ffmpeg {reference} frames, roadwatch {got} ({corrupt} reported corrupt)");
+        let (got, corrupt, concealed) = roadwatch_frames(&path);
+        println!(
+            "{name}: ffmpeg {reference} frames, roadwatch {got} ({corrupt} reported corrupt, \
+             {concealed} concealed)"
+        );
         if (got as f64) < MIN_SHARE * reference as f64 {
             failures.push(format!("{name}: {got} of ffmpeg's {reference}"));
         }
@@ -137,11 +141,10 @@ fn bad_nal_length_and_truncation_keep_95_percent_of_the_frames_ffmpeg_decodes() 
     }
 }
 
-/// Fails today: after a decode error openh264, with error concealment off, drops every frame up
-/// to the next IDR (it sets `bReferenceLostAtT0Flag`, welsDecoderExt.cpp), and the openh264 crate
-/// 0.9 offers no safe way to turn concealment on (only its `unsafe` raw API).
+/// With error concealment off, openh264 drops every frame after a decode error up to the next IDR
+/// (it sets `bReferenceLostAtT0Flag`, welsDecoderExt.cpp): 444 to 909 of ffmpeg's 1700 were kept
+/// before `source/h264_decoder.rs` turned concealment on.
 #[test]
-#[ignore = "needs openh264 error concealment, which the openh264 crate 0.9 exposes only through unsafe code"]
 fn flipped_bytes_keep_95_percent_of_the_frames_ffmpeg_decodes() {
     let test = "flipped_bytes_keep_95_percent_of_the_frames_ffmpeg_decodes";
     if let Some(cases) = cases(test, true) {

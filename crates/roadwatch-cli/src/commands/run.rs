@@ -59,7 +59,11 @@ pub fn command(args: &RunArgs) -> Result<Exit> {
         quiet: args.quiet,
     };
     let summary = execute(config, &opts)?;
-    print_summary(&summary)?;
+    // A closed stdout loses the summary, not the run's exit code (its results are stored).
+    match print_summary(&summary) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => return Err(e.into()),
+        _ => {}
+    }
     Ok(summary.exit())
 }
 
@@ -122,6 +126,15 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
     run.drive(&mut pipeline, &mut sinks, &mut frames, opts, &bar)?;
     frames.finish();
     bar.finish_and_clear();
+    run.summary.concealed = frames.concealed();
+    if run.summary.concealed > 0 {
+        errln!(
+            "roadwatch: warning: {}: {} frames were repaired by the decoder's error concealment \
+             (damaged data in the stream); they are processed, with some pixels estimated",
+            opts.input,
+            run.summary.concealed
+        );
+    }
     run.finish(pipeline, sinks, started, &opts.input)
 }
 
@@ -225,7 +238,7 @@ fn measure_context(
         ctx.calibration.as_ref().and_then(|c| c.ground()),
         opts.quiet,
     ) {
-        eprintln!(
+        errln!(
             "calibration: {} points, reprojection error mean {:.2} px, max {:.2} px",
             config.calibration.points.len(),
             g.mean_error_px,
@@ -358,7 +371,7 @@ impl RunLoop {
                     break;
                 }
                 Err(e) if e.is_recoverable() => {
-                    bar.suspend(|| eprintln!("roadwatch: warning: {e}; frame skipped"));
+                    bar.suspend(|| errln!("roadwatch: warning: {e}; frame skipped"));
                     let index = match &e {
                         DecodeError::CorruptFrame { index, .. } => *index,
                         _ => self.next_index,
@@ -473,7 +486,7 @@ impl RunLoop {
     ) -> Result<RunSummary> {
         if let Some(bg) = pipeline.background_rgb() {
             if let Err(e) = sinks.final_background(&bg) {
-                eprintln!("roadwatch: warning: {}", with_source(&e));
+                errln!("roadwatch: warning: {}", with_source(&e));
             }
         }
         let remaining = pipeline.finish();
@@ -508,7 +521,7 @@ impl RunLoop {
         if let Some(err) = self.failure {
             // The run's first failure is the one reported; a later one at finish is a warning.
             if let Err(e) = &finished {
-                eprintln!("roadwatch: warning: {}", with_source(e));
+                errln!("roadwatch: warning: {}", with_source(e));
             }
             // The failure is what matters; a closed stdout must not hide it.
             let _ = print_summary(&self.summary);
@@ -549,6 +562,8 @@ type Decoded = Result<Option<SourceFrame>, DecodeError>;
 /// with its errors unchanged.
 pub(crate) struct Decoder {
     rx: Option<std::sync::mpsc::Receiver<Decoded>>,
+    /// The source's count of concealed frames, as of its last frame.
+    concealed: Arc<std::sync::atomic::AtomicU64>,
     handle: Option<std::thread::JoinHandle<()>>,
     done: bool,
 }
@@ -563,11 +578,14 @@ const DECODE_AHEAD_FRAMES: usize = 3;
 impl Decoder {
     pub(crate) fn spawn(mut source: Box<dyn FrameSource>) -> Result<Self> {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Decoded>(DECODE_AHEAD_FRAMES);
+        let concealed = Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let count = concealed.clone();
         let handle = std::thread::Builder::new()
             .name("roadwatch-decode".into())
             .spawn(move || {
                 loop {
                     let item = source.next_frame();
+                    count.store(source.concealed_frames(), Ordering::SeqCst);
                     let last = match &item {
                         Ok(None) => true,
                         Ok(Some(_)) => false,
@@ -580,6 +598,7 @@ impl Decoder {
             });
         Ok(Self {
             rx: Some(rx),
+            concealed,
             handle: Some(handle.context("cannot start the decoding thread")?),
             done: false,
         })
@@ -618,6 +637,11 @@ impl Decoder {
                 Ok(None)
             }
         }
+    }
+
+    /// Frames the source repaired by error concealment, among those decoded so far.
+    pub(crate) fn concealed(&self) -> u64 {
+        self.concealed.load(Ordering::SeqCst)
     }
 
     /// Stops reading: the thread ends at its next send. Waits for it only if the stream was read

@@ -19,6 +19,10 @@
 //! the next frame. After any other error the source is finished and further calls return `Ok(None)`.
 
 mod ffmpeg;
+#[cfg(feature = "h264")]
+mod h264_decoder;
+#[cfg(feature = "h264")]
+mod i420_rgb;
 mod images;
 #[cfg(feature = "h264")]
 mod mp4;
@@ -96,6 +100,13 @@ pub trait FrameSource: Send {
     /// After an error for which [`DecodeError::is_recoverable`] is true, the next call continues with
     /// the next frame; after any other error the source is finished and returns `Ok(None)`.
     fn next_frame(&mut self) -> Result<Option<SourceFrame>, DecodeError>;
+
+    /// Frames given so far that the decoder repaired by error concealment (damaged data replaced
+    /// from neighbouring pictures): decoded, but not exactly the recorded pictures. 0 for sources
+    /// that do not conceal.
+    fn concealed_frames(&self) -> u64 {
+        0
+    }
 }
 
 impl<S: FrameSource + ?Sized> FrameSource for Box<S> {
@@ -105,6 +116,10 @@ impl<S: FrameSource + ?Sized> FrameSource for Box<S> {
 
     fn next_frame(&mut self) -> Result<Option<SourceFrame>, DecodeError> {
         (**self).next_frame()
+    }
+
+    fn concealed_frames(&self) -> u64 {
+        (**self).concealed_frames()
     }
 }
 

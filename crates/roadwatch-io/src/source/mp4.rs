@@ -5,8 +5,10 @@
 //! (bundled, no system library, no external program).
 //!
 //! Damage is survived where a decoder can survive it: a sample with a bad NAL length keeps its
-//! valid units, a sample the decoder refuses is reported as a corrupt frame and decoding goes on
-//! with the next sample (the parameter sets are sent again in front of it).
+//! valid units; openh264 runs with error concealment ([`super::h264_decoder`]), so a damaged sample
+//! still gives a picture (counted by [`FrameSource::concealed_frames`]) and the pictures after it are
+//! kept; a sample the decoder refuses is reported as a corrupt frame and decoding goes on with the
+//! next sample (the parameter sets are sent again in front of it).
 //!
 //! Frames come out of the decoder in presentation order (openh264 reorders B-frames and is flushed at
 //! the end, so no frame is lost). Each frame gets the smallest presentation time (decode time + `ctts`
@@ -18,11 +20,10 @@ use std::collections::{BTreeSet, VecDeque};
 use std::fs::File;
 use std::io::{Cursor, Read, Seek, SeekFrom};
 
-use openh264::OpenH264API;
-use openh264::decoder::{DecodedYUV, Decoder, DecoderConfig, Flush};
-use openh264::formats::YUVSource;
 use roadwatch::{FrameMeta, RgbFrame};
 
+use super::h264_decoder::{Concealment, Decoded, H264Decoder};
+use super::i420_rgb::Planes;
 use super::mp4_tables::{self, HeaderError, Sample};
 use super::nal;
 use super::{DecodeError, FrameSource, SourceFrame, SourceInfo, SourceKind};
@@ -55,7 +56,9 @@ pub struct Mp4Source {
     parameter_sets: Vec<u8>,
     /// Whether the decoder has accepted a sample since the parameter sets were last sent.
     parameter_sets_sent: bool,
-    decoder: Decoder,
+    decoder: H264Decoder,
+    /// Pictures the decoder reported concealing.
+    concealed: u64,
     next_sample: usize,
     /// `(pts, rank)` of samples fed to the decoder whose picture has not come out yet.
     in_flight: BTreeSet<(i64, u64)>,
@@ -246,14 +249,9 @@ impl Mp4Source {
             .max_by_key(|e| e.0)
             .filter(|e| e.1 > 0)
             .map(|e| timescale as f64 / f64::from(e.1));
-        let config = DecoderConfig::new().flush_after_decode(Flush::NoFlush);
-        let decoder =
-            Decoder::with_api_config(OpenH264API::from_source(), config).map_err(|e| {
-                DecodeError::unsupported(
-                    path,
-                    format!("cannot start the H.264 decoder: {}", decoder_error(&e)),
-                )
-            })?;
+        let decoder = H264Decoder::new(Concealment::SliceCopy).map_err(|why| {
+            DecodeError::unsupported(path, format!("cannot start the H.264 decoder: {why}"))
+        })?;
         Ok(Self {
             info: SourceInfo {
                 path: path.to_owned(),
@@ -272,6 +270,7 @@ impl Mp4Source {
             parameter_sets: track.avc.parameter_sets,
             parameter_sets_sent: false,
             decoder,
+            concealed: 0,
             next_sample: 0,
             in_flight: BTreeSet::new(),
             ready: VecDeque::new(),
@@ -296,7 +295,7 @@ impl Mp4Source {
         in_flight: &mut BTreeSet<(i64, u64)>,
         first_pts: i64,
         timescale: f64,
-        yuv: &DecodedYUV<'_>,
+        yuv: &Planes<'_>,
     ) -> Result<SourceFrame, DecodeError> {
         let (pts, index) = in_flight.pop_first().unwrap_or((first_pts, 0));
         let (w, h) = yuv.dimensions();
@@ -310,10 +309,9 @@ impl Mp4Source {
             });
         }
         let mut image = RgbFrame::new(info.width, info.height);
-        // openh264's own BT.601 limited-range conversion (SIMD for widths divisible by 8): about 4x
-        // faster than the scalar `yuv_to_rgb`. It asserts two invariants that hold here: openh264
-        // decodes to I420 only, and the target holds exactly `width * height * 3` bytes (the size
-        // was checked against the stream's above).
+        // openh264's own BT.601 limited-range conversion, bit for bit (SIMD for widths divisible
+        // by 8): about 4x faster than the scalar `yuv_to_rgb`. The target holds exactly
+        // `width * height * 3` bytes (the size was checked against the stream's above).
         yuv.write_rgb8(image.as_raw_mut());
         Ok(SourceFrame {
             meta: FrameMeta {
@@ -326,23 +324,39 @@ impl Mp4Source {
 
     /// Drains the decoder's delayed pictures into `ready`.
     fn flush(&mut self) -> Result<(), DecodeError> {
-        let frames = self
-            .decoder
-            .flush_remaining()
-            .map_err(|e| DecodeError::CorruptFrame {
+        // openh264 holds at most a few pictures for reordering; the bound keeps a decoder that
+        // keeps answering from looping.
+        for _ in 0..=self.samples.len() {
+            let mut frames = Vec::new();
+            let (info, in_flight) = (&self.info, &mut self.in_flight);
+            let (first_pts, timescale) = (self.first_pts, self.timescale);
+            let got = self.decoder.flush(&mut |p| {
+                frames.push(Self::emit(info, in_flight, first_pts, timescale, p));
+            });
+            let got = got.map_err(|e| DecodeError::CorruptFrame {
                 path: self.info.path.clone(),
                 index: self.in_flight.first().map_or(0, |&(_, r)| r),
-                why: format!("flushing the decoder: {}", decoder_error(&e)),
+                why: format!("flushing the decoder: {e}"),
             })?;
-        for yuv in &frames {
-            let f = Self::emit(
-                &self.info,
-                &mut self.in_flight,
-                self.first_pts,
-                self.timescale,
-                yuv,
-            )?;
-            self.ready.push_back(f);
+            self.queue(got, frames)?;
+            if got.pictures == 0 {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// Queues the frames of a decoder call and counts its concealment.
+    fn queue(
+        &mut self,
+        got: Decoded,
+        frames: Vec<Result<SourceFrame, DecodeError>>,
+    ) -> Result<(), DecodeError> {
+        if got.concealed {
+            self.concealed += 1;
+        }
+        for f in frames {
+            self.ready.push_back(f?);
         }
         Ok(())
     }
@@ -402,25 +416,19 @@ impl Mp4Source {
             return Err(self.corrupt(s.rank, why));
         }
         self.in_flight.insert((s.pts, s.rank));
-        let decoded = self.decoder.decode(&self.annexb);
+        let mut frames = Vec::new();
+        let (info, in_flight) = (&self.info, &mut self.in_flight);
+        let (first_pts, timescale) = (self.first_pts, self.timescale);
+        let decoded = self.decoder.decode(&self.annexb, &mut |p| {
+            frames.push(Self::emit(info, in_flight, first_pts, timescale, p));
+        });
         // Parameter sets go in front of every sample until the decoder accepts one.
         self.parameter_sets_sent = decoded.is_ok();
         match decoded {
-            Ok(Some(yuv)) => {
-                let f = Self::emit(
-                    &self.info,
-                    &mut self.in_flight,
-                    self.first_pts,
-                    self.timescale,
-                    &yuv,
-                )?;
-                self.ready.push_back(f);
-                Ok(())
-            }
-            Ok(None) => Ok(()),
+            Ok(got) => self.queue(got, frames),
             Err(e) => {
                 self.in_flight.remove(&(s.pts, s.rank));
-                let mut why = format!("the H.264 decoder refused it ({})", decoder_error(&e));
+                let mut why = format!("the H.264 decoder refused it ({e})");
                 if let Some(damage) = converted.damage {
                     why.push_str(&format!("; {damage}"));
                 }
@@ -441,36 +449,13 @@ impl Mp4Source {
     }
 }
 
-/// A readable account of an openh264 error: its decoding-state bits in words (the crate's own
-/// `Display` appends "Backtraces enabled" and Rust debug text).
-fn decoder_error(e: &openh264::Error) -> String {
-    let code = e.native_code();
-    let names = [
-        (0x02, "reference picture lost"),
-        (0x04, "bitstream error"),
-        (0x08, "dependent layer lost"),
-        (0x10, "no parameter sets"),
-        (0x20, "data error concealed"),
-        (0x40, "reference list empty"),
-        (0x80, "invalid argument"),
-        (0x100, "initialisation expected"),
-        (0x200, "out of memory"),
-    ];
-    let words: Vec<&str> = names
-        .iter()
-        .filter(|(bit, _)| code & bit != 0)
-        .map(|(_, w)| *w)
-        .collect();
-    if words.is_empty() {
-        format!("openh264 status {code}")
-    } else {
-        format!("{}, openh264 status {code}", words.join(", "))
-    }
-}
-
 impl FrameSource for Mp4Source {
     fn info(&self) -> &SourceInfo {
         &self.info
+    }
+
+    fn concealed_frames(&self) -> u64 {
+        self.concealed
     }
 
     fn next_frame(&mut self) -> Result<Option<SourceFrame>, DecodeError> {
