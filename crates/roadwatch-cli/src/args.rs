@@ -120,6 +120,10 @@ pub struct SynthArgs {
     /// instead; `--frames` applies, `--mode`, `--vehicles` and `--lanes` do not.
     #[arg(long)]
     pub pinhole: bool,
+    /// A junction scene through the pinhole camera (four arms, turning vehicles, one zone per
+    /// arm; truth.json with the OD matrix and dwell times) instead; `--frames` applies.
+    #[arg(long, conflicts_with = "pinhole")]
+    pub junction: bool,
 }
 
 #[derive(Debug, Subcommand)]

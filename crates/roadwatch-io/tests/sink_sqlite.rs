@@ -371,13 +371,16 @@ fn wal_mode_and_schema_version_are_set() {
             "lines",
             "matches",
             "objects",
+            "od_movements",
             "peak_hours",
             "runs",
             "skipped_frames",
             "spot_speeds",
             "tracks",
             "vehicle_crossings",
-            "vehicles"
+            "vehicles",
+            "zone_intervals",
+            "zone_visits"
         ]
     );
 }

@@ -25,6 +25,7 @@
 mod config;
 mod fingerprint;
 mod geometry;
+pub mod junction;
 pub mod measures_eval;
 pub mod pinhole;
 mod plan;
@@ -32,6 +33,7 @@ mod render;
 mod run;
 pub mod shared_data;
 mod write;
+pub mod zones_eval;
 
 pub use config::{
     Condition, DISTANCE_LINE_FRACTION, DISTANCE_SCALE_TOP, FIRST_FRAME_LEAD_IN, JITTER_PX,

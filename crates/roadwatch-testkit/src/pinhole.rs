@@ -194,7 +194,7 @@ pub struct PinholeScene {
 }
 
 /// The camera's ground-to-image mapping (pixel-centre coordinates), `None` behind the camera.
-fn project(c: &PinholeConfig, x: f64, y: f64) -> Option<[f64; 2]> {
+pub(crate) fn project(c: &PinholeConfig, x: f64, y: f64) -> Option<[f64; 2]> {
     let (s, co) = c.tilt_deg.to_radians().sin_cos();
     let h = c.camera_height_m;
     let forward = y * co + h * s;
@@ -211,7 +211,7 @@ fn project(c: &PinholeConfig, x: f64, y: f64) -> Option<[f64; 2]> {
 }
 
 /// The ground point an image point sees; `None` at or above the horizon.
-fn unproject(c: &PinholeConfig, u: f64, v: f64) -> Option<(f64, f64)> {
+pub(crate) fn unproject(c: &PinholeConfig, u: f64, v: f64) -> Option<(f64, f64)> {
     let (s, co) = c.tilt_deg.to_radians().sin_cos();
     let h = c.camera_height_m;
     let cx = (c.width as f64 - 1.0) / 2.0;
@@ -227,7 +227,7 @@ fn unproject(c: &PinholeConfig, u: f64, v: f64) -> Option<(f64, f64)> {
     Some((k * a, k * dir_y))
 }
 
-fn class_of(length_m: f64) -> String {
+pub(crate) fn class_of(length_m: f64) -> String {
     MeasuresConfig::default()
         .class_of(length_m)
         .unwrap_or("unclassified")
@@ -378,7 +378,7 @@ impl PinholeScene {
 }
 
 /// Body colours, well away from the asphalt grey.
-const COLOURS: [[u8; 3]; 8] = [
+pub(crate) const COLOURS: [[u8; 3]; 8] = [
     [225, 225, 222],
     [25, 25, 30],
     [180, 30, 30],

@@ -122,6 +122,7 @@ pub mod smooth;
 pub mod softshadow;
 pub mod threshold;
 pub mod track;
+pub mod zones;
 
 pub use frame::{DiffImage, FrameError, FrameMeta, LabelMap, Mask, Plane, RgbFrame};
 pub use object::{BBox, DetectedObject};

@@ -11,6 +11,7 @@ use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use roadwatch::measures::MeasureContext;
 use roadwatch::pipeline::{DetectedFrame, Pipeline, PipelineConfig, PipelineError};
+use roadwatch::zones::ZoneContext;
 use roadwatch_io::sink::{
     BackgroundPngSink, CsvJsonSink, FrameView, MaskPngSink, MeasuresSink, MultiSink, RunEnd,
     RunInfo, RunStatus, Sink, SinkError, SqliteWriter,
@@ -112,7 +113,16 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
         .unwrap_or_else(|| opts.out.join("roadwatch.db"));
     let mut pipeline = build_pipeline(&config, &info, opts)?;
     let measures = measure_context(&config, &info, opts)?;
-    let mut sinks = build_sinks(opts, &db_path, measures)?;
+    let zones = config
+        .zone_context((info.width, info.height))
+        .with_context(|| {
+            format!(
+                "zones do not fit the {}x{} frames of {}",
+                info.width, info.height, opts.input
+            )
+        })
+        .exit(Exit::Usage)?;
+    let mut sinks = build_sinks(opts, &db_path, measures, zones)?;
     sinks
         .begin(&run_info(&config, &info, opts)?)
         .exit(Exit::Output)?;
@@ -163,7 +173,12 @@ fn build_pipeline(
 /// SQLite store. The exports come first because they lock the output folder (a second run on it
 /// is refused before it writes anything); the store comes last so that it finishes last,
 /// recording any failure of the others.
-fn build_sinks(opts: &RunOptions, db_path: &Path, measures: MeasureContext) -> Result<MultiSink> {
+fn build_sinks(
+    opts: &RunOptions,
+    db_path: &Path,
+    measures: MeasureContext,
+    zones: Option<ZoneContext>,
+) -> Result<MultiSink> {
     // Checked first: a build without rendering refuses `--render` before creating any file.
     let render = opts
         .render
@@ -171,10 +186,13 @@ fn build_sinks(opts: &RunOptions, db_path: &Path, measures: MeasureContext) -> R
         .transpose()?;
     let mut sinks = MultiSink::new();
     sinks.push(Box::new(CsvJsonSink::create(&opts.out).exit(Exit::Output)?));
-    sinks.push(Box::new(MeasuresSink::new(&opts.out, measures.clone())));
+    sinks.push(Box::new(
+        MeasuresSink::new(&opts.out, measures.clone()).with_zones(zones.clone()),
+    ));
     let store = SqliteWriter::create(db_path)
         .exit(Exit::Output)?
-        .with_measures(measures);
+        .with_measures(measures)
+        .with_zones(zones);
     if opts.masks {
         let masks = MaskPngSink::create(opts.out.join("masks")).exit(Exit::Output)?;
         sinks.push(Box::new(masks));

@@ -41,6 +41,9 @@ fn write_with_config(scene: &Scene, dir: &Path) -> Result<PipelineConfig> {
 }
 
 pub fn synth(args: &SynthArgs) -> Result<Exit> {
+    if args.junction {
+        return super::eval_measures::synth_junction(args);
+    }
     if args.pinhole {
         return super::eval_measures::synth_pinhole(args);
     }

@@ -6,7 +6,9 @@
 //! | `vehicles.csv` | one row per vehicle and line crossed: `track_id,line,lane,direction,time_s,spot_speed_kmh,mean_speed_kmh,length_m,class` |
 //! | `intervals.csv` | one row per station (line), lane (`all` for the line's lanes together), direction and interval: `station,lane,direction,start_s,end_s,volume,flow_vph,flow_vphpl,mean_speed_kmh,v85_kmh,headway_mean_s,headway_min_s,gap_mean_s,gap_min_s,occupancy_pct`, then `class_NAME` per length class (`class_unclassified` last) and `speed_BIN` per speed bin (km/h) |
 //! | `peak_hours.csv` | per stream day and line direction: `station,direction,day,start_s,volume,phf` |
-//! | `measures.json` | `{"calibration": {...} or null, "vehicles": [...], "intervals": {...}}` (the [`MeasuresFile`]) |
+//! | `measures.json` | `{"calibration": {...} or null, "vehicles": [...], "intervals": {...}}` (the [`MeasuresFile`]), plus `"zones": {...}` (a [`ZoneReport`]) when zones are configured |
+//! | `od.csv` | with zones only: the OD matrix, one row per non-empty cell ([`super::zones::od_csv`]) |
+//! | `zone_visits.csv` | with zones only: one row per stay of a vehicle in a zone ([`super::zones::zone_visits_csv`]) |
 //!
 //! Empty cells are values that were not measured (no calibration, no vehicle before, ...). All
 //! files are written at finish.
@@ -16,6 +18,7 @@ use roadwatch::calibration::Calibration;
 use roadwatch::measures::{
     IntervalReport, MPS_TO_KMH, MeasureCollector, MeasureContext, VehicleMeasure,
 };
+use roadwatch::zones::{ZoneCollector, ZoneContext, ZoneReport};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -71,6 +74,9 @@ pub struct MeasuresFile {
     pub vehicles: Vec<VehicleMeasure>,
     /// The intervals and peak hours.
     pub intervals: IntervalReport,
+    /// The zones' visits, trips, OD matrix and intervals (runs with zones only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zones: Option<ZoneReport>,
 }
 
 /// Writes the measures files in a folder at the end of the run.
@@ -79,6 +85,8 @@ pub struct MeasuresSink {
     dir: PathBuf,
     ctx: MeasureContext,
     collector: Option<MeasureCollector>,
+    zones: Option<ZoneContext>,
+    zone_collector: Option<ZoneCollector>,
 }
 
 impl MeasuresSink {
@@ -88,7 +96,15 @@ impl MeasuresSink {
             dir: dir.as_ref().to_path_buf(),
             ctx,
             collector: None,
+            zones: None,
+            zone_collector: None,
         }
+    }
+
+    /// Also measures the zones of `ctx` (when given) and writes `od.csv` and `zone_visits.csv`.
+    pub fn with_zones(mut self, ctx: Option<ZoneContext>) -> Self {
+        self.zones = ctx;
+        self
     }
 
     fn write(&self, name: &str, text: &str) -> Result<(), SinkError> {
@@ -101,7 +117,7 @@ fn opt(v: Option<f64>, decimals: usize) -> String {
     v.map_or(String::new(), |v| format!("{v:.decimals$}"))
 }
 
-fn csv_text(s: &str) -> String {
+pub(super) fn csv_text(s: &str) -> String {
     if s.contains([',', '"', '\n', '\r']) {
         format!("\"{}\"", s.replace('"', "\"\""))
     } else {
@@ -196,6 +212,7 @@ pub fn peak_hours_csv(report: &IntervalReport) -> String {
 impl Sink for MeasuresSink {
     fn begin(&mut self, _run: &RunInfo) -> Result<(), SinkError> {
         self.collector = Some(MeasureCollector::new(self.ctx.clone()));
+        self.zone_collector = self.zones.clone().map(ZoneCollector::new);
         Ok(())
     }
 
@@ -203,6 +220,9 @@ impl Sink for MeasuresSink {
         match &mut self.collector {
             Some(c) => {
                 c.frame(view.report);
+                if let Some(z) = &mut self.zone_collector {
+                    z.frame(view.report);
+                }
                 Ok(())
             }
             None => Err(SinkError::Usage {
@@ -232,10 +252,19 @@ impl Sink for MeasuresSink {
             &intervals_csv(&intervals, &classes, &cfg.speed_bin_names()),
         )?;
         self.write(PEAK_HOURS_CSV, &peak_hours_csv(&intervals))?;
+        let zones = self.zone_collector.take().map(ZoneCollector::finish);
+        if let Some(z) = &zones {
+            self.write(super::zones::OD_CSV, &super::zones::od_csv(z))?;
+            self.write(
+                super::zones::ZONE_VISITS_CSV,
+                &super::zones::zone_visits_csv(z),
+            )?;
+        }
         let file = MeasuresFile {
             calibration: self.ctx.calibration.as_ref().map(CalibrationFit::of),
             vehicles,
             intervals,
+            zones,
         };
         let path = self.dir.join(MEASURES_JSON);
         let json = serde_json::to_string(&file).map_err(|source| SinkError::Json {

@@ -36,6 +36,7 @@ pub mod export;
 pub mod images;
 pub mod measures;
 mod view;
+pub mod zones;
 
 #[cfg(feature = "render")]
 pub use annotated::AnnotatedSink;

@@ -4,6 +4,7 @@ use roadwatch::measures::{
     IntervalReport, MPS_TO_KMH, MeasureCollector, MeasureContext, VehicleMeasure,
 };
 use roadwatch::records::FrameReport;
+use roadwatch::zones::{ZoneCollector, ZoneContext, ZoneReport};
 use rusqlite::{Connection, params};
 
 /// The measures of the open run, and what the next run is measured with.
@@ -11,6 +12,8 @@ use rusqlite::{Connection, params};
 pub(crate) struct StoreMeasures {
     ctx: MeasureContext,
     collector: MeasureCollector,
+    /// The zones' context and the open run's zone collector, when zones are configured.
+    zones: Option<(ZoneContext, ZoneCollector)>,
 }
 
 /// A finished run's measures, ready to insert.
@@ -19,6 +22,7 @@ pub(crate) struct Measured {
     intervals: IntervalReport,
     classes: Vec<String>,
     bins: Vec<String>,
+    zones: Option<ZoneReport>,
 }
 
 impl StoreMeasures {
@@ -26,18 +30,32 @@ impl StoreMeasures {
         Self {
             collector: MeasureCollector::new(ctx.clone()),
             ctx,
+            zones: None,
         }
+    }
+
+    /// Also measures the zones of `ctx`.
+    pub(crate) fn set_zones(&mut self, ctx: ZoneContext) {
+        self.zones = Some((ctx.clone(), ZoneCollector::new(ctx)));
     }
 
     pub(crate) fn frame(&mut self, report: &FrameReport) {
         self.collector.frame(report);
+        if let Some((_, z)) = &mut self.zones {
+            z.frame(report);
+        }
     }
 
     /// The run's measures; the collector starts afresh for the next run.
     pub(crate) fn take(&mut self) -> Measured {
         let c = std::mem::replace(&mut self.collector, MeasureCollector::new(self.ctx.clone()));
         let (vehicles, intervals) = c.finish();
+        let zones = self
+            .zones
+            .as_mut()
+            .map(|(ctx, z)| std::mem::replace(z, ZoneCollector::new(ctx.clone())).finish());
         Measured {
+            zones,
             vehicles,
             intervals,
             classes: self
@@ -142,6 +160,9 @@ pub(crate) fn insert_measures(
             p.volume,
             p.phf
         ])?;
+    }
+    if let Some(z) = &m.zones {
+        super::zones::insert_zones(conn, run_id, z)?;
     }
     Ok(())
 }

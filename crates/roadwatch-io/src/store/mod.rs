@@ -27,6 +27,7 @@ mod measures;
 pub mod reader;
 pub mod schema;
 pub mod writer;
+mod zones;
 
 pub use reader::{IntervalCount, ReadError, RunRow, SqliteReader, TotalCount, TrackPoint};
 pub use schema::{APPLICATION_ID, MEASURES_SQL, SCHEMA_SQL, SCHEMA_VERSION};

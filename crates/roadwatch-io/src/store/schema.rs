@@ -290,7 +290,10 @@ pub(crate) fn classify(conn: &Connection) -> rusqlite::Result<FileKind> {
 /// crossed a line), `spot_speeds` (one row per vehicle and line), `intervals` (one row per line,
 /// lane (`NULL` for all lanes), direction and interval; class and speed-bin counts as JSON
 /// objects), `peak_hours`, and the views `vehicle_crossings` (vehicles joined to their spot
-/// speeds) and `daily_volumes`. Example: the 85th-percentile speed per quarter hour of lane 0,
+/// speeds) and `daily_volumes`; for zones (`[[zones]]`, filled only when zones are configured)
+/// `zone_visits` (one row per stay of a vehicle in a zone), `od_movements` (the non-empty cells
+/// of the origin-destination matrix per interval and class) and `zone_intervals` (occupancy and
+/// queue per zone and interval). Example: the 85th-percentile speed per quarter hour of lane 0,
 /// `SELECT start_s, volume, v85_kmh FROM intervals WHERE run_id = 1 AND lane = 0 ORDER BY start_s`.
 pub const MEASURES_SQL: &str = "
 CREATE TABLE IF NOT EXISTS vehicles (
@@ -350,6 +353,35 @@ CREATE VIEW IF NOT EXISTS daily_volumes AS
            SUM(volume) AS volume
     FROM intervals WHERE lane IS NULL
     GROUP BY run_id, line, direction, day;
+CREATE TABLE IF NOT EXISTS zone_visits (
+    run_id      INTEGER NOT NULL REFERENCES runs (id),
+    track_id    INTEGER NOT NULL,
+    zone        TEXT    NOT NULL,
+    enter_frame INTEGER NOT NULL,
+    leave_frame INTEGER NOT NULL,
+    enter_s     REAL    NOT NULL,
+    leave_s     REAL    NOT NULL,
+    dwell_s     REAL    NOT NULL
+);
+CREATE TABLE IF NOT EXISTS od_movements (
+    run_id      INTEGER NOT NULL REFERENCES runs (id),
+    start_s     REAL    NOT NULL,
+    end_s       REAL    NOT NULL,
+    origin      TEXT    NOT NULL,
+    destination TEXT    NOT NULL,
+    class       TEXT    NOT NULL,
+    count       INTEGER NOT NULL
+);
+CREATE TABLE IF NOT EXISTS zone_intervals (
+    run_id        INTEGER NOT NULL REFERENCES runs (id),
+    zone          TEXT    NOT NULL,
+    start_s       REAL    NOT NULL,
+    end_s         REAL    NOT NULL,
+    occupancy_pct REAL    NOT NULL,
+    queue_max     INTEGER NOT NULL,
+    queue_mean    REAL    NOT NULL,
+    queue_max_m   REAL
+);
 ";
 
 /// Looks at the file at `path` without changing it: its header, then (for an SQLite file) its

@@ -147,6 +147,15 @@ impl SqliteWriter {
         self
     }
 
+    /// Also stores the zones of each run (tables `zone_visits`, `od_movements`,
+    /// `zone_intervals`) when `ctx` is given; call after [`SqliteWriter::with_measures`].
+    pub fn with_zones(mut self, ctx: Option<roadwatch::zones::ZoneContext>) -> Self {
+        if let (Some(m), Some(z)) = (&mut self.measures, ctx) {
+            m.set_zones(z);
+        }
+        self
+    }
+
     /// The database file.
     pub fn path(&self) -> &Path {
         &self.path

@@ -18,6 +18,7 @@ use crate::smooth::FilterConfig;
 use crate::softshadow::SoftShadowConfig;
 use crate::threshold::ThresholdConfig;
 use crate::track::TrackerConfig;
+use crate::zones::{ZoneConfig, ZoneContext, validate_zones};
 use serde::{Deserialize, Serialize};
 
 /// Every parameter of the pipeline, one section per stage. Each section's defaults are documented
@@ -51,6 +52,10 @@ pub struct PipelineConfig {
     pub calibration: CalibrationConfig,
     /// Traffic measures: intervals, speed bins, length classes, detection zones.
     pub measures: MeasuresConfig,
+    /// Zones (`[[zones]]`, input pixels) for visits, occupancy, queues and turning movements
+    /// (none by default).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub zones: Vec<ZoneConfig>,
 }
 
 impl PipelineConfig {
@@ -74,6 +79,7 @@ impl PipelineConfig {
             .collect();
         Calibration::from_config(&self.calibration, &names)?;
         self.measures.validate()?;
+        validate_zones(&self.zones)?;
         Ok(())
     }
 
@@ -86,6 +92,15 @@ impl PipelineConfig {
             &self.measures,
             frame_size,
         )
+    }
+
+    /// The zones' context for frames of `frame_size` (zones checked against it), `None` when no
+    /// zone is configured.
+    pub fn zone_context(&self, frame_size: (u32, u32)) -> Result<Option<ZoneContext>, ConfigError> {
+        if self.zones.is_empty() {
+            return Ok(None);
+        }
+        ZoneContext::new(&self.zones, self.measure_context(frame_size)?).map(Some)
     }
 }
 
@@ -110,6 +125,7 @@ struct PipelineConfigFile {
     counting: CountingConfig,
     calibration: CalibrationConfig,
     measures: MeasuresConfig,
+    zones: Vec<ZoneConfig>,
 }
 
 impl From<PipelineConfigFile> for PipelineConfig {
@@ -133,6 +149,7 @@ impl From<PipelineConfigFile> for PipelineConfig {
             counting: f.counting,
             calibration: f.calibration,
             measures: f.measures,
+            zones: f.zones,
         }
     }
 }
