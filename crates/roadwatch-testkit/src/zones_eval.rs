@@ -25,6 +25,8 @@ pub struct ZoneScore {
     pub od_abs_error: u64,
     /// The same over cells without the class (interval, origin, destination).
     pub od_abs_error_any_class: u64,
+    /// The cells whose counts differ: `start_s origin>destination class: true N, measured M`.
+    pub od_mismatches: Vec<String>,
     /// True visits.
     pub truth_visits: usize,
     /// True visits matched to a measured one (same zone, entry within
@@ -68,21 +70,40 @@ fn cells(od: &[OdMovement], with_class: bool) -> BTreeMap<Cell, u64> {
     out
 }
 
-fn abs_error(truth: &BTreeMap<Cell, u64>, run: &BTreeMap<Cell, u64>) -> (usize, usize, u64) {
+struct CellErrors {
+    cells: usize,
+    exact: usize,
+    abs_error: u64,
+    mismatches: Vec<String>,
+}
+
+fn abs_error(truth: &BTreeMap<Cell, u64>, run: &BTreeMap<Cell, u64>) -> CellErrors {
     let keys: std::collections::BTreeSet<&Cell> = truth.keys().chain(run.keys()).collect();
-    let mut exact = 0;
-    let mut err = 0;
+    let mut out = CellErrors {
+        cells: keys.len(),
+        exact: 0,
+        abs_error: 0,
+        mismatches: Vec::new(),
+    };
     for k in &keys {
         let (t, m) = (
             truth.get(*k).copied().unwrap_or(0),
             run.get(*k).copied().unwrap_or(0),
         );
         if t == m {
-            exact += 1;
+            out.exact += 1;
+        } else {
+            out.mismatches.push(format!(
+                "{} s {}>{} {}: true {t}, measured {m}",
+                k.0 as f64 / 1000.0,
+                k.1,
+                k.2,
+                k.3
+            ));
         }
-        err += t.abs_diff(m);
+        out.abs_error += t.abs_diff(m);
     }
-    (keys.len(), exact, err)
+    out
 }
 
 /// Scores `zones` (a run's zone report) against `truth`.
@@ -98,15 +119,16 @@ pub fn score_zones(truth: &JunctionTruth, zones: &ZoneReport) -> Result<ZoneScor
             m.end_s - m.start_s
         ));
     }
-    let (n, exact, err) = abs_error(&cells(&truth.od, true), &cells(&zones.movements, true));
-    let (_, _, err_any) = abs_error(&cells(&truth.od, false), &cells(&zones.movements, false));
+    let by_class = abs_error(&cells(&truth.od, true), &cells(&zones.movements, true));
+    let any_class = abs_error(&cells(&truth.od, false), &cells(&zones.movements, false));
     let mut out = ZoneScore {
         truth_movements: truth.od.iter().map(|m| m.count).sum(),
         measured_movements: zones.movements.iter().map(|m| m.count).sum(),
-        od_cells: n,
-        od_cells_exact: exact,
-        od_abs_error: err,
-        od_abs_error_any_class: err_any,
+        od_cells: by_class.cells,
+        od_cells_exact: by_class.exact,
+        od_abs_error: by_class.abs_error,
+        od_abs_error_any_class: any_class.abs_error,
+        od_mismatches: by_class.mismatches,
         truth_visits: truth.visits.len(),
         measured_visits: zones.visits.len(),
         ..ZoneScore::default()
