@@ -93,12 +93,19 @@ impl ZoneCollector {
                 pts_seconds: t,
                 point: r,
             });
-            let top = [r[0], o.bbox.y as f64 - 0.5];
+            // The box's outline on the ground: its bottom corners and its top centre.
+            let b = &o.bbox;
+            let outline = [
+                [b.x as f64 - 0.5, r[1]],
+                [(b.x + b.width) as f64 - 0.5, r[1]],
+                [r[0], b.y as f64 - 0.5],
+            ];
             for z in self.ctx.zones_at(r) {
                 per_zone[z].0 += 1;
                 if let Some(cal) = ground {
-                    per_zone[z].1.extend(cal.ground(r));
-                    per_zone[z].1.extend(cal.ground(top));
+                    per_zone[z]
+                        .1
+                        .extend(outline.iter().filter_map(|p| cal.ground(*p)));
                 }
             }
         }

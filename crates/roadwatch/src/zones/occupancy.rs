@@ -21,9 +21,10 @@ pub struct ZoneInterval {
     pub queue_max: u32,
     /// Mean number of vehicles in the zone over the frames of the interval.
     pub queue_mean: f64,
-    /// Longest queue in one frame, metres: the largest ground distance between two ends (box
-    /// bottom and top centres, the box taken as lying on the road as the measures take it) of
-    /// the vehicles in the zone; one vehicle alone gives its length. Point calibrations only.
+    /// Longest queue in one frame, metres: the largest ground distance between two points of
+    /// the outlines (box bottom corners and top centre, the box taken as lying on the road as
+    /// the measures take it) of the vehicles in the zone; one vehicle alone gives about its
+    /// length. Point calibrations only.
     pub queue_max_m: Option<f64>,
 }
 

@@ -328,3 +328,46 @@ fn the_collector_uses_the_measures_reference_point_and_fills_every_interval() {
     assert_eq!(e1.queue_max, 1);
     assert!((e1.queue_mean - 3.0 / 5.0).abs() < 1e-9);
 }
+
+#[test]
+fn a_calibrated_queue_is_the_ground_extent_of_the_outlines_in_the_zone() {
+    use crate::calibration::CalibrationPoint;
+    // 10 px per metre, no perspective.
+    let points = [[0.0, 0.0], [100.0, 0.0], [100.0, 50.0], [0.0, 50.0]]
+        .iter()
+        .map(|&p: &[f64; 2]| CalibrationPoint {
+            image: p,
+            ground: [p[0] / 10.0, p[1] / 10.0],
+        })
+        .collect();
+    let cal = CalibrationConfig {
+        points,
+        ..CalibrationConfig::default()
+    };
+    let mctx = MeasureContext::new(&cal, &[], &MeasuresConfig::default(), (100, 50)).unwrap();
+    let cfg = [zone(
+        "all",
+        vec![[5.0, 5.0], [95.0, 5.0], [95.0, 45.0], [5.0, 45.0]],
+    )];
+    let mut c = ZoneCollector::new(ZoneContext::new(&cfg, mctx).unwrap());
+    let b = |x: u32| BBox {
+        x,
+        y: 20,
+        width: 9,
+        height: 5,
+    };
+    // One box: its bottom corners are 9 px (0.9 m) apart, more than either to the top centre.
+    c.frame(&report(0, &[(1, b(20))], &[]));
+    // Two boxes 30 px apart: from the first's bottom-left corner (19.5) to the second's
+    // bottom-right (58.5), 3.9 m.
+    c.frame(&report(1, &[(1, b(20)), (2, b(50))], &[1, 2]));
+    let r = c.finish();
+    let row = &r.intervals[0];
+    assert_eq!(row.queue_max, 2);
+    assert!((row.queue_mean - 1.5).abs() < 1e-9);
+    let m = row.queue_max_m.unwrap();
+    assert!((m - 3.9).abs() < 1e-6, "{m}");
+    // No movement: one zone only.
+    assert!(r.trips.is_empty() && r.movements.is_empty());
+    assert_eq!(r.visits.len(), 2);
+}
