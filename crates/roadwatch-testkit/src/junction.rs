@@ -130,8 +130,10 @@ impl JunctionTruth {
     /// The pipeline config the scene implies: the defaults with its zones, calibration points
     /// and interval.
     pub fn pipeline_config(&self) -> PipelineConfig {
-        let mut config = PipelineConfig::default();
-        config.zones = self.zones.clone();
+        let mut config = PipelineConfig {
+            zones: self.zones.clone(),
+            ..PipelineConfig::default()
+        };
         config.calibration.points = self.calibration.clone();
         config.measures.interval_s = self.config.interval_s;
         config
