@@ -4,6 +4,7 @@
 use crate::exit::{Exit, WithExit};
 use anyhow::Result;
 use roadwatch::measures::MeasureContext;
+use roadwatch::zones::ZoneContext;
 use roadwatch_io::queue::JobFence;
 use roadwatch_io::sink::{Sink, SqliteWriter};
 use std::path::{Path, PathBuf};
@@ -25,14 +26,20 @@ pub fn shown(db: &Path) -> PathBuf {
     db.to_path_buf()
 }
 
-/// The store sink for `db`, storing the run's measures too; `job` ties the run to a claimed job
-/// of the queue (PostgreSQL only).
+/// The store sink for `db`, storing the run's measures (and its zones' visits and movements,
+/// SQLite only so far) too; `job` ties the run to a claimed job of the queue (PostgreSQL only).
 pub fn open_store(
     db: &Path,
     measures: MeasureContext,
+    zones: Option<ZoneContext>,
     job: Option<&JobFence>,
 ) -> Result<Box<dyn Sink>> {
     if is_postgres(db) {
+        if zones.is_some() {
+            errln!(
+                "roadwatch: warning: zones are not stored in PostgreSQL yet; their visits and movements are in od.csv and zone_visits.csv of the output folder"
+            );
+        }
         return open_postgres(db, measures, job);
     }
     if job.is_some() {
@@ -44,7 +51,8 @@ pub fn open_store(
     Ok(Box::new(
         SqliteWriter::create(db)
             .exit(Exit::Output)?
-            .with_measures(measures),
+            .with_measures(measures)
+            .with_zones(zones),
     ))
 }
 

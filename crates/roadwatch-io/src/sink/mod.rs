@@ -37,6 +37,7 @@ pub mod images;
 pub mod live;
 pub mod measures;
 mod view;
+pub mod zones;
 
 #[cfg(feature = "render")]
 pub use annotated::AnnotatedSink;

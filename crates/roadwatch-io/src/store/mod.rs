@@ -29,6 +29,7 @@ pub mod postgres;
 pub mod reader;
 pub mod schema;
 pub mod writer;
+mod zones;
 
 pub use reader::{IntervalCount, ReadError, RunRow, SqliteReader, TotalCount, TrackPoint};
 pub use schema::{APPLICATION_ID, MEASURES_SQL, SCHEMA_SQL, SCHEMA_VERSION};
