@@ -25,7 +25,8 @@ use crate::object::DetectedObject;
 use crate::segment::{SegmentConfig, Segmenter};
 use crate::smooth::{FilterConfig, smooth_bounded};
 use crate::softshadow::{
-    SoftShadowConfig, SoftShadowScratch, keep_split_blobs, remove_soft_shadows,
+    SoftShadowConfig, SoftShadowMode, SoftShadowScratch, SoftShadowVote, keep_split_blobs,
+    remove_soft_shadows,
 };
 use crate::threshold::{
     HysteresisScratch, ThresholdConfig, ThresholdMethod, apply_hysteresis, apply_threshold,
@@ -168,6 +169,13 @@ pub struct Detector {
     voting: bool,
     shadow: IlluminationScratch,
     soft: SoftShadowScratch,
+    /// Whether the soft-shadow stage runs now: `enabled = true`, or with `"auto"` while the
+    /// scene is measured and after a decision for it.
+    soft_on: bool,
+    /// The measurement of `enabled = "auto"` (`None` otherwise).
+    soft_vote: Option<SoftShadowVote>,
+    /// Whether that measurement is still open.
+    soft_voting: bool,
     segmenter: Segmenter,
 }
 
@@ -176,7 +184,11 @@ impl Detector {
     pub fn new(cfg: DetectionConfig) -> Result<Self, ConfigError> {
         cfg.validate()?;
         let auto = cfg.cast_shadow.direction == CastDirection::Auto;
+        let soft_auto = cfg.soft_shadow.enabled == SoftShadowMode::Auto;
         Ok(Self {
+            soft_on: cfg.soft_shadow.enabled != SoftShadowMode::Off,
+            soft_vote: soft_auto.then(SoftShadowVote::default),
+            soft_voting: soft_auto,
             cast_direction: if auto {
                 CastDirection::None
             } else {
@@ -237,6 +249,39 @@ impl Detector {
         })
     }
 
+    /// Whether the soft-shadow stage runs now (with `enabled = "auto"`: while the scene is
+    /// measured, then as decided).
+    pub fn soft_shadows_on(&self) -> bool {
+        self.soft_on
+    }
+
+    /// With `enabled = "auto"`, the measurement (final once decided; `None` otherwise).
+    pub fn soft_shadow_vote(&self) -> Option<&SoftShadowVote> {
+        self.soft_vote.as_ref()
+    }
+
+    /// With soft shadows `enabled = "auto"`, one line saying what the scene showed: on or off,
+    /// with the share of the foreground the test took, or that the measurement is still open;
+    /// `None` otherwise.
+    pub fn soft_shadow_summary(&self) -> Option<String> {
+        let v = self.soft_vote.as_ref()?;
+        let figures = format!(
+            "share of foreground that is soft shadow {:.3}, of blobs mostly shadow {:.3}, over {} frames; on from {:.3}",
+            v.share(),
+            v.blob_share(),
+            v.frames,
+            self.cfg.soft_shadow.auto_min_share
+        );
+        Some(if self.soft_voting {
+            format!("soft shadows: not decided ({figures}), removed meanwhile")
+        } else {
+            format!(
+                "soft shadows {} ({figures})",
+                if self.soft_on { "on" } else { "off" }
+            )
+        })
+    }
+
     /// The background model (after the last update), `None` before the first frame.
     pub fn background(&self) -> Option<&Background> {
         self.state.as_ref().map(|s| &s.bg)
@@ -286,6 +331,9 @@ impl Detector {
             voting,
             shadow,
             soft,
+            soft_on,
+            soft_vote,
+            soft_voting,
             segmenter,
         } = self;
         let Some(st) = state.as_mut() else {
@@ -329,14 +377,27 @@ impl Detector {
                 &cfg.shadow,
                 shadow,
             )?;
-            remove_soft_shadows(frame, &st.bg, &mut st.raw, &mut st.soft, &cfg.soft_shadow)?;
-            if cfg.soft_shadow.enabled {
+            let soft_active = *soft_on;
+            if soft_active {
+                remove_soft_shadows(frame, &st.bg, &mut st.raw, &mut st.soft, &cfg.soft_shadow)?;
                 keep_split_blobs(
                     &mut st.raw,
                     &mut st.soft,
                     cfg.soft_shadow.min_split_part_px,
                     soft,
                 )?;
+                if let Some(vote) = soft_vote.as_mut().filter(|_| *soft_voting) {
+                    if st.frames >= crate::softshadow::AUTO_FIRST_FRAME {
+                        vote.add(&st.raw, &st.soft, soft)?;
+                    }
+                    if let Some(on) = vote.decide(cfg.soft_shadow.auto_min_share) {
+                        *soft_on = on;
+                        *soft_voting = false;
+                    }
+                }
+            } else {
+                // Nothing removed (a decision against the stage leaves no stale pixels).
+                st.soft.fill(0);
             }
             clean(&st.raw, &mut st.mask, &cfg.cleaning, scratch)?;
             if let Some(votes) = side_votes.as_mut().filter(|_| *voting) {
@@ -364,7 +425,7 @@ impl Detector {
             let objects = merge_close_objects(objects, frame, cfg.segmentation.merge_gap_px)?;
             // The cleaned mask restricted to the kept objects: `labels != 0`.
             segmenter.restrict_mask(&mut st.mask);
-            if cfg.cast_shadow.enabled() || cfg.soft_shadow.enabled {
+            if cfg.cast_shadow.enabled() || soft_active {
                 // The shadows stay at the rate on objects (see `castshadow`, `softshadow`): the
                 // update's mask is the objects and the removed shadows (the reported mask stays).
                 for (((u, &m), &p), &s) in st

@@ -47,7 +47,7 @@ use serde::{Deserialize, Serialize};
 /// is lost, a merged pair counted twice), and on the synthetic separated scenes seed 3 counts 23
 /// of 24 with 2 identity switches (0 off). Counts come first; set `enabled = true` for a camera
 /// with long soft shadows.
-pub const DEFAULT_ENABLED: bool = false;
+pub const DEFAULT_ENABLED: SoftShadowMode = SoftShadowMode::Auto;
 /// Default lower bound of the brightness ratio (roadwatch choice: below a quarter of the road's
 /// brightness a pixel is a hard cast shadow or a dark vehicle, left to the other stages).
 pub const DEFAULT_MIN_BRIGHTNESS_RATIO: f32 = 0.25;
@@ -76,12 +76,73 @@ pub const DEFAULT_MAX_RATIO_DEVIATION: f32 = 0.04;
 /// more of the shadows that join two vehicles; larger ones let trucks fall apart again).
 pub const DEFAULT_MIN_SPLIT_PART_PX: u32 = 100;
 
+/// Whether the soft-shadow stage runs: `false` (never), `true` (always) or `"auto"` (when the
+/// first seconds of the scene show long soft shadows, [`SoftShadowVote`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SoftShadowMode {
+    /// Never (`enabled = false`).
+    Off,
+    /// Always (`enabled = true`).
+    On,
+    /// Decided from the scene (`enabled = "auto"`).
+    #[default]
+    Auto,
+}
+
+impl SoftShadowMode {
+    /// The value as written in config files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Off => "false",
+            Self::On => "true",
+            Self::Auto => "\"auto\"",
+        }
+    }
+}
+
+impl Serialize for SoftShadowMode {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Self::Off => s.serialize_bool(false),
+            Self::On => s.serialize_bool(true),
+            Self::Auto => s.serialize_str("auto"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for SoftShadowMode {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = SoftShadowMode;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("true, false or \"auto\"")
+            }
+            fn visit_bool<E: serde::de::Error>(self, v: bool) -> Result<Self::Value, E> {
+                Ok(if v {
+                    SoftShadowMode::On
+                } else {
+                    SoftShadowMode::Off
+                })
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Self::Value, E> {
+                if v == "auto" {
+                    Ok(SoftShadowMode::Auto)
+                } else {
+                    Err(E::invalid_value(serde::de::Unexpected::Str(v), &self))
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
 /// Parameters of the soft-shadow model (module documentation).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SoftShadowConfig {
-    /// Whether the stage runs.
-    pub enabled: bool,
+    /// Whether the stage runs: `true`, `false` or `"auto"` ([`SoftShadowMode`]).
+    pub enabled: SoftShadowMode,
     /// Lowest brightness ratio of a shadow pixel, frame over background.
     pub min_brightness_ratio: f32,
     /// Highest brightness ratio of a shadow pixel.
@@ -94,6 +155,9 @@ pub struct SoftShadowConfig {
     /// thresholded mask) leaves two or more parts of at least this many pixels, the blob keeps
     /// them (module documentation); 0 switches the guard off.
     pub min_split_part_px: u32,
+    /// With `enabled = "auto"`: the stage stays on when the soft-shadow test takes at least this
+    /// share of the foreground pixels of the first frames ([`SoftShadowVote`]), 0..=1.
+    pub auto_min_share: f32,
 }
 
 impl Default for SoftShadowConfig {
@@ -105,6 +169,7 @@ impl Default for SoftShadowConfig {
             max_chroma_distance: DEFAULT_MAX_CHROMA_DISTANCE,
             max_ratio_deviation: DEFAULT_MAX_RATIO_DEVIATION,
             min_split_part_px: DEFAULT_MIN_SPLIT_PART_PX,
+            auto_min_share: DEFAULT_AUTO_MIN_SHARE,
         }
     }
 }
@@ -135,7 +200,8 @@ impl SoftShadowConfig {
             self.max_ratio_deviation,
             0.0,
             1.0,
-        )
+        )?;
+        check_range("soft_shadow.auto_min_share", self.auto_min_share, 0.0, 1.0)
     }
 }
 
@@ -249,6 +315,112 @@ pub(crate) fn keep_split_blobs(
     Ok(())
 }
 
+/// Frames with foreground that `enabled = "auto"` measures before it decides (roadwatch choice:
+/// 2 s at 30 fps; the stage runs while it measures).
+pub const AUTO_FRAMES: u32 = 60;
+/// First frame (0-based, of the detector) the vote counts: before the bootstrap's first median
+/// (7 samples) the background is the first frame and its vehicles' ghosts are foreground.
+pub const AUTO_FIRST_FRAME: u64 = 8;
+/// Smallest blob (component of the thresholded mask, shadow pixels included) the vote counts,
+/// processing pixels.
+pub const AUTO_MIN_BLOB_PX: u32 = 100;
+/// Share of a blob the removal must take for the blob to count as mostly shadow.
+pub const AUTO_SHADOWED_BLOB_SHARE: f64 = 1.0 / 3.0;
+/// Default of [`SoftShadowConfig::auto_min_share`].
+pub const DEFAULT_AUTO_MIN_SHARE: f32 = 0.15;
+
+/// The measurement of `enabled = "auto"`: over the first [`AUTO_FRAMES`] frames with foreground
+/// (from [`AUTO_FIRST_FRAME`] on), how much of the thresholded foreground the soft-shadow test
+/// (with its split guard) takes, by pixels and by blobs.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SoftShadowVote {
+    /// Frames with foreground counted.
+    pub frames: u32,
+    /// Foreground pixels (kept and removed).
+    pub foreground_px: u64,
+    /// Removed pixels.
+    pub removed_px: u64,
+    /// Blobs of at least [`AUTO_MIN_BLOB_PX`] pixels.
+    pub blobs: u64,
+    /// Those of them the removal took at least [`AUTO_SHADOWED_BLOB_SHARE`] of.
+    pub shadowed_blobs: u64,
+}
+
+impl SoftShadowVote {
+    /// Adds one frame: `kept` the mask after the removal, `removed` the removed pixels.
+    pub(crate) fn add(
+        &mut self,
+        kept: &Mask,
+        removed: &Mask,
+        s: &mut SoftShadowScratch,
+    ) -> Result<(), FrameError> {
+        check_same_size(kept.size(), removed.size())?;
+        let (w, h) = kept.size();
+        if !matches!(&s.union, Some((u, _)) if u.size() == (w, h)) {
+            s.union = Some((Mask::new(w, h), LabelMap::new(w, h)));
+        }
+        let Some((union, _)) = s.union.as_mut() else {
+            unreachable!("just set")
+        };
+        let (mut fg, mut rm) = (0u64, 0u64);
+        for ((u, &k), &r) in union
+            .as_raw_mut()
+            .iter_mut()
+            .zip(kept.as_raw())
+            .zip(removed.as_raw())
+        {
+            *u = k | r;
+            fg += u64::from(*u != 0);
+            rm += u64::from(r != 0);
+        }
+        if fg == 0 {
+            return Ok(());
+        }
+        self.frames += 1;
+        self.foreground_px += fg;
+        self.removed_px += rm;
+        let n = s.before.label_mask(union, Connectivity::Eight) as usize;
+        s.area.clear();
+        s.area.resize(n + 1, 0);
+        s.parts.clear();
+        s.parts.resize(n + 1, 0);
+        let r = removed.as_raw();
+        for (run, &l) in s.before.runs().iter().zip(s.before.labels()) {
+            let i = run.y as usize * w as usize;
+            s.area[l as usize] += run.len();
+            s.parts[l as usize] += r[i + run.start as usize..i + run.end as usize]
+                .iter()
+                .map(|&v| u32::from(v != 0))
+                .sum::<u32>();
+        }
+        for (&a, &p) in s.area.iter().zip(&s.parts).skip(1) {
+            if a >= AUTO_MIN_BLOB_PX {
+                self.blobs += 1;
+                if f64::from(p) >= AUTO_SHADOWED_BLOB_SHARE * f64::from(a) {
+                    self.shadowed_blobs += 1;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The share of the foreground pixels the test took.
+    pub fn share(&self) -> f64 {
+        self.removed_px as f64 / self.foreground_px.max(1) as f64
+    }
+
+    /// The share of the blobs that were mostly shadow.
+    pub fn blob_share(&self) -> f64 {
+        self.shadowed_blobs as f64 / self.blobs.max(1) as f64
+    }
+
+    /// The decision once [`AUTO_FRAMES`] frames have been counted (`None` before): on when the
+    /// share of the foreground pixels the test took is at least `min_share`.
+    pub fn decide(&self, min_share: f32) -> Option<bool> {
+        (self.frames >= AUTO_FRAMES).then(|| self.share() >= f64::from(min_share))
+    }
+}
+
 /// Removes the soft-shadow pixels from `mask` and marks them in `removed` (cleared first), both
 /// of the frame's size.
 pub fn remove_soft_shadows(
@@ -262,7 +434,7 @@ pub fn remove_soft_shadows(
     check_same_size(frame.size(), mask.size())?;
     check_same_size(frame.size(), removed.size())?;
     removed.fill(0);
-    if !cfg.enabled {
+    if cfg.enabled == SoftShadowMode::Off {
         return Ok(());
     }
     let (w, h) = (frame.width() as usize, frame.height() as usize);
@@ -326,7 +498,7 @@ mod tests {
     /// The default bounds, switched on.
     fn on() -> SoftShadowConfig {
         SoftShadowConfig {
-            enabled: true,
+            enabled: SoftShadowMode::On,
             ..SoftShadowConfig::default()
         }
     }
@@ -415,7 +587,7 @@ mod tests {
         assert_eq!(removed.get(3, 2), 1);
         let mut mask = full_mask(10, 4);
         let off = SoftShadowConfig {
-            enabled: false,
+            enabled: SoftShadowMode::Off,
             ..SoftShadowConfig::default()
         };
         remove_soft_shadows(&shaded, &bg, &mut mask, &mut removed, &off).unwrap();

@@ -485,6 +485,7 @@ impl RunLoop {
             .detector()
             .cast_shadow_summary()
             .into_iter()
+            .chain(pipeline.detector().soft_shadow_summary())
             .collect();
         summary.processing_seconds = self.processing.as_secs_f64();
         summary.wall_seconds = started.elapsed().as_secs_f64();
