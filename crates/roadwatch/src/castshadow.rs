@@ -27,9 +27,12 @@
 //! share of dark entries down / up / left / right): CDnet highway 0.56 / 0.17 / 0.24 / 0.22, so
 //! `down`, F 0.9607 as with `"down"` set by hand; SBI HighwayI (long soft shadows, not dark
 //! enough for this stage) 0.13 / 0.04 / 0.07 / 0.15, none; `webcam_foreste.mp4` and
-//! `webcam_tunnelligure.mp4` below 0.004 on every side, none. It is not the default: with `down`
-//! the hand-counted line y170 of `highway_bgslibrary.avi` (the highway scene) counts 25 of 27
-//! instead of 26 (event F1 0.923 instead of 0.943), as with `"down"` set by hand.
+//! `webcam_tunnelligure.mp4` below 0.004 on every side, none. It is not the default: the side
+//! found is right on every scene, but peeling it costs counts on `highway_bgslibrary.avi` (the
+//! highway scene; measured this session, `auto` finds `down` there with shares 0.58 / 0.17 / 0.24
+//! / 0.22): line y170 counts 24 of 27 instead of 26 (event F1 0.902 instead of 0.943), line y110
+//! 24 of 28 as without (event F1 0.808 instead of 0.846). With the default `"none"` the vote
+//! still runs, only to say in the run's summary which side the scene shows.
 
 use crate::background::Background;
 use crate::config::{ConfigError, check_range};

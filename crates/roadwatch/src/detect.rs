@@ -163,16 +163,18 @@ pub struct Detector {
     /// The side the cast shadows are peeled from: the config's, or with `"auto"` the vote's
     /// decision (none until it is taken).
     cast_direction: CastDirection,
-    /// The vote of `direction = "auto"`.
+    /// The vote of `direction = "auto"`, also taken with `"none"` to report the side the scene
+    /// shows (without peeling).
     side_votes: Option<SideVotes>,
     /// Whether that vote is still open.
     voting: bool,
     shadow: IlluminationScratch,
     soft: SoftShadowScratch,
     /// Whether the soft-shadow stage runs now: `enabled = true`, or with `"auto"` while the
-    /// scene is measured and after a decision for it.
+    /// scene is measured (`auto_while_measuring`) and after a decision for it.
     soft_on: bool,
-    /// The measurement of `enabled = "auto"` (`None` otherwise).
+    /// The measurement of `enabled = "auto"`, also taken with `false` to report what the scene
+    /// shows (`None` with `true`)
     soft_vote: Option<SoftShadowVote>,
     /// Whether that measurement is still open.
     soft_voting: bool,
@@ -184,18 +186,23 @@ impl Detector {
     pub fn new(cfg: DetectionConfig) -> Result<Self, ConfigError> {
         cfg.validate()?;
         let auto = cfg.cast_shadow.direction == CastDirection::Auto;
-        let soft_auto = cfg.soft_shadow.enabled == SoftShadowMode::Auto;
+        let soft_measured = cfg.soft_shadow.enabled != SoftShadowMode::On;
         Ok(Self {
-            soft_on: cfg.soft_shadow.enabled != SoftShadowMode::Off,
-            soft_vote: soft_auto.then(SoftShadowVote::default),
-            soft_voting: soft_auto,
+            soft_on: match cfg.soft_shadow.enabled {
+                SoftShadowMode::On => true,
+                SoftShadowMode::Off => false,
+                SoftShadowMode::Auto => cfg.soft_shadow.auto_while_measuring,
+            },
+            soft_vote: soft_measured.then(SoftShadowVote::default),
+            soft_voting: soft_measured,
             cast_direction: if auto {
                 CastDirection::None
             } else {
                 cfg.cast_shadow.direction
             },
-            side_votes: auto.then(SideVotes::default),
-            voting: auto,
+            side_votes: (auto || cfg.cast_shadow.direction == CastDirection::None)
+                .then(SideVotes::default),
+            voting: auto || cfg.cast_shadow.direction == CastDirection::None,
             cfg,
             state: None,
             scratch: FilterScratch::new(),
@@ -218,18 +225,18 @@ impl Detector {
         self.cast_direction
     }
 
-    /// With `direction = "auto"`, the vote (final once it has decided; `None` without auto).
+    /// With `direction = "auto"` or `"none"`, the vote (final once it has decided; `None` with a
+    /// side set by hand).
     pub fn side_votes(&self) -> Option<&SideVotes> {
         self.side_votes.as_ref()
     }
 
-    /// With `direction = "auto"`, one line saying what the scene showed: the side chosen (with
-    /// the dark shares of the four sides) or that the vote is still open; `None` otherwise.
+    /// With `direction = "auto"` or `"none"`, one line saying what the scene showed: the side
+    /// found (with the dark shares of the four sides) and whether it is peeled, or that the vote
+    /// is still open; `None` with a side set by hand.
     pub fn cast_shadow_summary(&self) -> Option<String> {
-        if self.cfg.cast_shadow.direction != CastDirection::Auto {
-            return None;
-        }
         let v = self.side_votes.as_ref()?;
+        let auto = self.cfg.cast_shadow.direction == CastDirection::Auto;
         let s = v.shares();
         Some(if self.voting {
             format!(
@@ -238,13 +245,19 @@ impl Detector {
                 crate::castshadow::AUTO_FRAMES
             )
         } else {
+            let found = v.decide().unwrap_or(CastDirection::None);
             format!(
-                "cast shadows {} (share of dark blob edges: down {:.2}, up {:.2}, left {:.2}, right {:.2})",
-                self.cast_direction.name(),
+                "cast shadows {} (share of dark blob edges: down {:.2}, up {:.2}, left {:.2}, right {:.2}){}",
+                found.name(),
                 s[0],
                 s[1],
                 s[2],
-                s[3]
+                s[3],
+                if auto || found == CastDirection::None {
+                    ""
+                } else {
+                    ", not peeled ([cast_shadow] direction = \"none\"; \"auto\" peels them)"
+                }
             )
         })
     }
@@ -255,30 +268,44 @@ impl Detector {
         self.soft_on
     }
 
-    /// With `enabled = "auto"`, the measurement (final once decided; `None` otherwise).
+    /// With `enabled = "auto"` or `false`, the measurement (final once decided; `None` with
+    /// `true`).
     pub fn soft_shadow_vote(&self) -> Option<&SoftShadowVote> {
         self.soft_vote.as_ref()
     }
 
-    /// With soft shadows `enabled = "auto"`, one line saying what the scene showed: on or off,
-    /// with the share of the foreground the test took, or that the measurement is still open;
-    /// `None` otherwise.
+    /// With soft shadows `enabled = "auto"` or `false`, one line saying what the first frames of
+    /// the scene showed ([`SoftShadowVote`]) and whether the stage runs; `None` with `true`.
     pub fn soft_shadow_summary(&self) -> Option<String> {
         let v = self.soft_vote.as_ref()?;
+        let ss = &self.cfg.soft_shadow;
         let figures = format!(
-            "share of foreground that is soft shadow {:.3}, of blobs mostly shadow {:.3}, over {} frames; on from {:.3}",
+            "share of the foreground that is soft shadow {:.3} over {} frames, on from {:.3}; beside the vehicles in {} blobs, side consistency {:.2}, length {:.2} of the vehicle",
             v.share(),
-            v.blob_share(),
             v.frames,
-            self.cfg.soft_shadow.auto_min_share
+            ss.auto_min_share,
+            v.offset_blobs,
+            v.side_consistency(),
+            v.mean_offset_ratio(),
         );
+        let auto = ss.enabled == SoftShadowMode::Auto;
         Some(if self.soft_voting {
-            format!("soft shadows: not decided ({figures}), removed meanwhile")
-        } else {
+            format!(
+                "soft shadows: not decided ({figures}), {} meanwhile",
+                if self.soft_on { "removed" } else { "kept" }
+            )
+        } else if auto {
             format!(
                 "soft shadows {} ({figures})",
                 if self.soft_on { "on" } else { "off" }
             )
+        } else {
+            let hint = if v.decide(ss.auto_min_share) == Some(true) {
+                "; enabled = \"auto\" would turn them on"
+            } else {
+                ""
+            };
+            format!("soft shadows off ([soft_shadow] enabled = false; {figures}{hint})")
         })
     }
 
@@ -378,8 +405,13 @@ impl Detector {
                 shadow,
             )?;
             let soft_active = *soft_on;
-            if soft_active {
-                remove_soft_shadows(frame, &st.bg, &mut st.raw, &mut st.soft, &cfg.soft_shadow)?;
+            if soft_active || *soft_voting {
+                // Measured with `enabled = false` too: the test itself runs.
+                let test = SoftShadowConfig {
+                    enabled: SoftShadowMode::On,
+                    ..cfg.soft_shadow.clone()
+                };
+                remove_soft_shadows(frame, &st.bg, &mut st.raw, &mut st.soft, &test)?;
                 keep_split_blobs(
                     &mut st.raw,
                     &mut st.soft,
@@ -390,9 +422,17 @@ impl Detector {
                     if st.frames >= crate::softshadow::AUTO_FIRST_FRAME {
                         vote.add(&st.raw, &st.soft, soft)?;
                     }
-                    if let Some(on) = vote.decide(cfg.soft_shadow.auto_min_share) {
-                        *soft_on = on;
+                    let ss = &cfg.soft_shadow;
+                    if let Some(on) = vote.decide(ss.auto_min_share) {
+                        *soft_on = on && ss.enabled == SoftShadowMode::Auto;
                         *soft_voting = false;
+                    }
+                }
+                if !soft_active {
+                    // Measured only: the removed pixels go back into the mask.
+                    for (m, r) in st.raw.as_raw_mut().iter_mut().zip(st.soft.as_raw_mut()) {
+                        *m |= *r;
+                        *r = 0;
                     }
                 }
             } else {
@@ -403,7 +443,9 @@ impl Detector {
             if let Some(votes) = side_votes.as_mut().filter(|_| *voting) {
                 votes.add(frame, &st.bg, &st.mask, &cfg.cast_shadow)?;
                 if let Some(d) = votes.decide() {
-                    *cast_direction = d;
+                    if cfg.cast_shadow.direction == CastDirection::Auto {
+                        *cast_direction = d;
+                    }
                     *voting = false;
                 }
             }

@@ -30,6 +30,12 @@
 //!
 //! The removed pixels are returned in a second mask so that the background update keeps them at
 //! the slow rate on objects: a shadow passing over the road must not darken the background.
+//!
+//! Whether a scene has long soft shadows is measured in its first seconds ([`SoftShadowVote`]:
+//! the share of the thresholded foreground the test takes, and how the removed parts lie beside
+//! the kept ones). `enabled = "auto"` runs the stage when that share is at least
+//! `auto_min_share`; with the default `false` the measurement is only reported in the run's
+//! summary (see [`DEFAULT_ENABLED`] for the figures).
 
 use crate::background::Background;
 use crate::components::{Connectivity, RunComponents, label_components};
@@ -37,17 +43,26 @@ use crate::config::{ConfigError, check_range};
 use crate::frame::{FrameError, LabelMap, Mask, RgbFrame, check_same_size};
 use serde::{Deserialize, Serialize};
 
-/// Default for [`SoftShadowConfig::enabled`]: off (roadwatch choice, measured with the median
-/// bootstrap and the other defaults). On, SBI HighwayI's long soft shadows go (F 0.735 -> 0.871
-/// without the split guard, 0.857 with it) and CDnet highway keeps F 0.9504 (0.9510 off), but the
-/// counts of the real webcam clip `webcam_tunnelligure.mp4` get worse (9 true; counted 10 off, 12
-/// on without the guard): the flat grey side of a truck is, pixel by pixel, what a shadow on grey
-/// asphalt is, so trucks fall apart into pieces that are counted apart. The split guard brings the
-/// count back to 10, but its event F1 stays below (0.842 against 0.947 off: a dark car in lane 2
-/// is lost, a merged pair counted twice), and on the synthetic separated scenes seed 3 counts 23
-/// of 24 with 2 identity switches (0 off). Counts come first; set `enabled = true` for a camera
-/// with long soft shadows.
-pub const DEFAULT_ENABLED: SoftShadowMode = SoftShadowMode::Auto;
+/// Default for [`SoftShadowConfig::enabled`]: off, with the scene measured and reported
+/// (roadwatch choice, measured with the median bootstrap and the other defaults). On, SBI
+/// HighwayI's long soft shadows go (F 0.735 -> 0.8565 with the split guard) and CDnet highway keeps
+/// F 0.958, but the flat grey side of a truck is, pixel by pixel, what a shadow on grey asphalt is
+/// (`webcam_tunnelligure.mp4`: event F1 0.842 against 0.947 off, measured last session).
+///
+/// `"auto"` ([`SoftShadowVote`]) tells the scenes apart by the share of the foreground the test
+/// takes in the first frames: SBI HighwayI 0.212 (on: F 0.8565, the same as `true`), CDnet
+/// highway 0.001, `highway_bgslibrary.avi` 0.002, `webcam_foreste.mp4` 0.064,
+/// `webcam_tunnelligure.mp4` 0.075 (off: all their figures unchanged); the synthetic suites (2 or
+/// 3 seeds each, 10 for cast shadows): plain 0.017-0.050, JPEG 0.007-0.052, sway 0.033-0.037,
+/// first frame 0.018-0.071, queue 0.042-0.068, distance 0.040-0.050, all off; but the synthetic
+/// cast-shadow scenes (a flat shadow at 0.55 of the road beside each vehicle) 0.236-0.311, on,
+/// and there the stage costs 19 identity switches over 10 seeds (0 off; counts 1.7% / 0.8% off
+/// the truth instead of exact). Running the stage while it measures (needed on SBI: 0.8342
+/// without) also costs 5 identity switches on one JPEG scene. So `"auto"` is not the default
+/// yet: the vote is right, the stage is what a flat synthetic shadow beside a flat synthetic
+/// vehicle breaks. With `false` the first frames are still measured and the run's summary says
+/// when `"auto"` would turn the stage on.
+pub const DEFAULT_ENABLED: SoftShadowMode = SoftShadowMode::Off;
 /// Default lower bound of the brightness ratio (roadwatch choice: below a quarter of the road's
 /// brightness a pixel is a hard cast shadow or a dark vehicle, left to the other stages).
 pub const DEFAULT_MIN_BRIGHTNESS_RATIO: f32 = 0.25;
@@ -158,6 +173,8 @@ pub struct SoftShadowConfig {
     /// With `enabled = "auto"`: the stage stays on when the soft-shadow test takes at least this
     /// share of the foreground pixels of the first frames ([`SoftShadowVote`]), 0..=1.
     pub auto_min_share: f32,
+    /// With `enabled = "auto"`: whether the stage runs while the first frames are measured.
+    pub auto_while_measuring: bool,
 }
 
 impl Default for SoftShadowConfig {
@@ -170,6 +187,7 @@ impl Default for SoftShadowConfig {
             max_ratio_deviation: DEFAULT_MAX_RATIO_DEVIATION,
             min_split_part_px: DEFAULT_MIN_SPLIT_PART_PX,
             auto_min_share: DEFAULT_AUTO_MIN_SHARE,
+            auto_while_measuring: DEFAULT_AUTO_WHILE_MEASURING,
         }
     }
 }
@@ -239,6 +257,8 @@ pub(crate) struct SoftShadowScratch {
     after: RunComponents,
     area: Vec<u32>,
     parts: Vec<u32>,
+    /// Per blob of the vote: sums of x and y and the count of its kept, then its removed pixels.
+    sums: Vec<[f64; 6]>,
 }
 
 impl SoftShadowScratch {
@@ -250,6 +270,7 @@ impl SoftShadowScratch {
             after: RunComponents::new(),
             area: Vec::new(),
             parts: Vec::new(),
+            sums: Vec::new(),
         }
     }
 }
@@ -315,8 +336,8 @@ pub(crate) fn keep_split_blobs(
     Ok(())
 }
 
-/// Frames with foreground that `enabled = "auto"` measures before it decides (roadwatch choice:
-/// 2 s at 30 fps; the stage runs while it measures).
+/// Frames with foreground that `enabled = "auto"` (or `false`, to report it) measures before it
+/// decides (roadwatch choice: 2 s at 30 fps).
 pub const AUTO_FRAMES: u32 = 60;
 /// First frame (0-based, of the detector) the vote counts: before the bootstrap's first median
 /// (7 samples) the background is the first frame and its vehicles' ghosts are foreground.
@@ -326,8 +347,12 @@ pub const AUTO_FIRST_FRAME: u64 = 8;
 pub const AUTO_MIN_BLOB_PX: u32 = 100;
 /// Share of a blob the removal must take for the blob to count as mostly shadow.
 pub const AUTO_SHADOWED_BLOB_SHARE: f64 = 1.0 / 3.0;
-/// Default of [`SoftShadowConfig::auto_min_share`].
+/// Default of [`SoftShadowConfig::auto_min_share`] (roadwatch choice: between the real scenes
+/// without long shadows, at most 0.075, and SBI HighwayI's 0.212; figures at [`DEFAULT_ENABLED`]).
 pub const DEFAULT_AUTO_MIN_SHARE: f32 = 0.15;
+/// Default of [`SoftShadowConfig::auto_while_measuring`] (SBI HighwayI with `"auto"`: F 0.8565
+/// running it, 0.8342 not; one synthetic JPEG scene: 5 identity switches running it, 0 not).
+pub const DEFAULT_AUTO_WHILE_MEASURING: bool = true;
 
 /// The measurement of `enabled = "auto"`: over the first [`AUTO_FRAMES`] frames with foreground
 /// (from [`AUTO_FIRST_FRAME`] on), how much of the thresholded foreground the soft-shadow test
@@ -344,7 +369,20 @@ pub struct SoftShadowVote {
     pub blobs: u64,
     /// Those of them the removal took at least [`AUTO_SHADOWED_BLOB_SHARE`] of.
     pub shadowed_blobs: u64,
+    /// Shadowed blobs whose removed part lies to one side of the kept part: the centre of the
+    /// removed pixels at least [`AUTO_MIN_OFFSET`] times the square root of the blob's area from
+    /// the centre of the kept ones.
+    pub offset_blobs: u64,
+    /// The sum over those blobs of the unit vectors from the kept centre to the removed centre
+    /// (x right, y down).
+    pub offset_sum: [f64; 2],
+    /// The sum over those blobs of the removed pixels over the kept ones.
+    pub offset_ratio_sum: f64,
 }
+
+/// Smallest distance between the centres of a blob's removed and kept pixels, relative to the
+/// square root of its area, for the removed part to lie to one side ([`SoftShadowVote`]).
+pub const AUTO_MIN_OFFSET: f64 = 0.25;
 
 impl SoftShadowVote {
     /// Adds one frame: `kept` the mask after the removal, `removed` the removed pixels.
@@ -384,21 +422,43 @@ impl SoftShadowVote {
         s.area.resize(n + 1, 0);
         s.parts.clear();
         s.parts.resize(n + 1, 0);
+        s.sums.clear();
+        s.sums.resize(n + 1, [0.0; 6]);
         let r = removed.as_raw();
         for (run, &l) in s.before.runs().iter().zip(s.before.labels()) {
             let i = run.y as usize * w as usize;
-            s.area[l as usize] += run.len();
-            s.parts[l as usize] += r[i + run.start as usize..i + run.end as usize]
-                .iter()
-                .map(|&v| u32::from(v != 0))
-                .sum::<u32>();
+            let l = l as usize;
+            s.area[l] += run.len();
+            let y = f64::from(run.y);
+            for x in run.start..run.end {
+                let k = if r[i + x as usize] != 0 { 3 } else { 0 };
+                let t = &mut s.sums[l];
+                t[k] += f64::from(x);
+                t[k + 1] += y;
+                t[k + 2] += 1.0;
+            }
+            s.parts[l] = s.sums[l][5] as u32;
         }
-        for (&a, &p) in s.area.iter().zip(&s.parts).skip(1) {
-            if a >= AUTO_MIN_BLOB_PX {
-                self.blobs += 1;
-                if f64::from(p) >= AUTO_SHADOWED_BLOB_SHARE * f64::from(a) {
-                    self.shadowed_blobs += 1;
-                }
+        for ((&a, &p), t) in s.area.iter().zip(&s.parts).zip(&s.sums).skip(1) {
+            if a < AUTO_MIN_BLOB_PX {
+                continue;
+            }
+            self.blobs += 1;
+            if f64::from(p) < AUTO_SHADOWED_BLOB_SHARE * f64::from(a) {
+                continue;
+            }
+            self.shadowed_blobs += 1;
+            if t[2] == 0.0 {
+                continue;
+            }
+            let dx = t[3] / t[5] - t[0] / t[2];
+            let dy = t[4] / t[5] - t[1] / t[2];
+            let len = dx.hypot(dy);
+            if len >= AUTO_MIN_OFFSET * f64::from(a).sqrt() {
+                self.offset_blobs += 1;
+                self.offset_sum[0] += dx / len;
+                self.offset_sum[1] += dy / len;
+                self.offset_ratio_sum += t[5] / t[2];
             }
         }
         Ok(())
@@ -407,6 +467,19 @@ impl SoftShadowVote {
     /// The share of the foreground pixels the test took.
     pub fn share(&self) -> f64 {
         self.removed_px as f64 / self.foreground_px.max(1) as f64
+    }
+
+    /// How consistently the removed parts lie on one side of the kept ones: the length of the
+    /// mean unit vector over [`SoftShadowVote::offset_blobs`], 0..=1 (1: every shadow on the same
+    /// side, as a low sun casts them; near 0: no preferred side).
+    pub fn side_consistency(&self) -> f64 {
+        self.offset_sum[0].hypot(self.offset_sum[1]) / self.offset_blobs.max(1) as f64
+    }
+
+    /// The mean over [`SoftShadowVote::offset_blobs`] of the removed pixels over the kept ones:
+    /// how long the shadows are beside the vehicles (a low sun: several times the vehicle).
+    pub fn mean_offset_ratio(&self) -> f64 {
+        self.offset_ratio_sum / self.offset_blobs.max(1) as f64
     }
 
     /// The share of the blobs that were mostly shadow.
@@ -479,182 +552,4 @@ pub fn remove_soft_shadows(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A frame of `w x h` grey `v` with the rectangle `[x0, x1) x [y0, y1)` painted by `paint`.
-    fn scene(w: u32, h: u32, v: u8, paint: impl Fn(u32, u32) -> Option<[u8; 3]>) -> RgbFrame {
-        let mut f = RgbFrame::from_raw(w, h, vec![v; (w * h * 3) as usize]).unwrap();
-        for y in 0..h {
-            for x in 0..w {
-                if let Some(p) = paint(x, y) {
-                    f.put_pixel(x, y, p);
-                }
-            }
-        }
-        f
-    }
-
-    /// The default bounds, switched on.
-    fn on() -> SoftShadowConfig {
-        SoftShadowConfig {
-            enabled: SoftShadowMode::On,
-            ..SoftShadowConfig::default()
-        }
-    }
-
-    fn full_mask(w: u32, h: u32) -> Mask {
-        Mask::from_raw(w, h, vec![1; (w * h) as usize]).unwrap()
-    }
-
-    #[test]
-    fn a_long_flat_shadow_leaves_the_mask_and_is_marked() {
-        // Road of (120, 118, 115); a shadow at 60% brightness over x in 5..25 of a 30x10 frame.
-        let road = scene(30, 10, 0, |_, _| Some([120, 118, 115]));
-        let shaded = scene(30, 10, 0, |x, _| {
-            Some(if (5..25).contains(&x) {
-                [72, 71, 69]
-            } else {
-                [120, 118, 115]
-            })
-        });
-        let bg = Background::from_frame(&road);
-        let mut mask = full_mask(30, 10);
-        let mut removed = Mask::new(30, 10);
-        remove_soft_shadows(&shaded, &bg, &mut mask, &mut removed, &on()).unwrap();
-        for y in 0..10 {
-            for x in 6..24 {
-                assert_eq!(mask.get(x, y), 0, "shadow pixel ({x}, {y}) kept");
-                assert_eq!(removed.get(x, y), 1);
-            }
-            // Unshaded pixels fail the ratio test and stay.
-            assert_eq!(mask.get(0, y), 1);
-            assert_eq!(mask.get(29, y), 1);
-        }
-    }
-
-    #[test]
-    fn a_grey_vehicle_with_texture_stays() {
-        // A grey "vehicle" as dark as a shadow on average, with the road's colour, but striped
-        // (windows, panels): the ratio varies from pixel to pixel.
-        let road = scene(30, 10, 0, |_, _| Some([120, 118, 115]));
-        let car = scene(30, 10, 0, |x, y| {
-            Some(if (5..25).contains(&x) {
-                if (x + y) % 2 == 0 {
-                    [90, 88, 86]
-                } else {
-                    [60, 59, 57]
-                }
-            } else {
-                [120, 118, 115]
-            })
-        });
-        let bg = Background::from_frame(&road);
-        let mut mask = full_mask(30, 10);
-        let mut removed = Mask::new(30, 10);
-        remove_soft_shadows(&car, &bg, &mut mask, &mut removed, &on()).unwrap();
-        for y in 0..10 {
-            for x in 5..25 {
-                assert_eq!(mask.get(x, y), 1, "vehicle pixel ({x}, {y}) removed");
-            }
-        }
-        assert!(removed.as_raw().iter().all(|&v| v == 0));
-    }
-
-    #[test]
-    fn a_coloured_vehicle_stays_and_a_black_one_too() {
-        let road = scene(20, 6, 0, |_, _| Some([120, 118, 115]));
-        let bg = Background::from_frame(&road);
-        for colour in [[110, 40, 30], [10, 10, 10]] {
-            let car = scene(20, 6, 0, |_, _| Some(colour));
-            let mut mask = full_mask(20, 6);
-            let mut removed = Mask::new(20, 6);
-            remove_soft_shadows(&car, &bg, &mut mask, &mut removed, &on()).unwrap();
-            assert!(mask.as_raw().iter().all(|&v| v == 1), "{colour:?} removed");
-        }
-    }
-
-    #[test]
-    fn pixels_outside_the_mask_are_never_marked_and_disabled_does_nothing() {
-        let road = scene(10, 4, 0, |_, _| Some([120, 118, 115]));
-        let shaded = scene(10, 4, 0, |_, _| Some([72, 71, 69]));
-        let bg = Background::from_frame(&road);
-        let mut mask = Mask::new(10, 4);
-        mask.set(3, 2, 1);
-        let mut removed = Mask::new(10, 4);
-        remove_soft_shadows(&shaded, &bg, &mut mask, &mut removed, &on()).unwrap();
-        assert_eq!(removed.as_raw().iter().filter(|&&v| v == 1).count(), 1);
-        assert_eq!(removed.get(3, 2), 1);
-        let mut mask = full_mask(10, 4);
-        let off = SoftShadowConfig {
-            enabled: SoftShadowMode::Off,
-            ..SoftShadowConfig::default()
-        };
-        remove_soft_shadows(&shaded, &bg, &mut mask, &mut removed, &off).unwrap();
-        assert!(mask.as_raw().iter().all(|&v| v == 1));
-        assert!(removed.as_raw().iter().all(|&v| v == 0));
-    }
-
-    /// Runs the pixel test and the split guard with parts of at least `min_part` pixels.
-    fn guarded(frame: &RgbFrame, bg: &Background, min_part: u32) -> (Mask, Mask) {
-        let (w, h) = frame.size();
-        let mut mask = full_mask(w, h);
-        let mut removed = Mask::new(w, h);
-        remove_soft_shadows(frame, bg, &mut mask, &mut removed, &on()).unwrap();
-        let mut s = SoftShadowScratch::new();
-        keep_split_blobs(&mut mask, &mut removed, min_part, &mut s).unwrap();
-        (mask, removed)
-    }
-
-    /// A 40x10 road, white blocks (vehicles) where `vehicle(x)`, flat 60% shadow elsewhere on
-    /// `x in shade`.
-    fn vehicles_and_shade(vehicle: impl Fn(u32) -> bool, shade: std::ops::Range<u32>) -> RgbFrame {
-        scene(40, 10, 0, |x, _| {
-            Some(if vehicle(x) {
-                [250, 250, 250]
-            } else if shade.contains(&x) {
-                [72, 71, 69]
-            } else {
-                [120, 118, 115]
-            })
-        })
-    }
-
-    #[test]
-    fn the_split_guard_keeps_a_blob_that_removal_would_break() {
-        let road = scene(40, 10, 0, |_, _| Some([120, 118, 115]));
-        let bg = Background::from_frame(&road);
-        // Two 10x10 "cab" and "rear" blocks joined by a flat grey 20-pixel body: removing the
-        // body would leave two parts of 100 pixels.
-        let truck = vehicles_and_shade(|x| !(10..30).contains(&x), 10..30);
-        let (mask, removed) = guarded(&truck, &bg, 50);
-        assert!(
-            mask.as_raw().iter().all(|&v| v == 1),
-            "the truck fell apart"
-        );
-        assert!(removed.as_raw().iter().all(|&v| v == 0));
-        // Parts (110 pixels: the body's edge columns fail the flat-ratio test) smaller than the
-        // guard's size: the removal stands.
-        let (mask, removed) = guarded(&truck, &bg, 200);
-        assert_eq!(mask.get(20, 5), 0);
-        assert_eq!(removed.get(20, 5), 1);
-        // One vehicle with its shadow beside it: one part is left, the shadow goes.
-        let (mask, removed) = guarded(&vehicles_and_shade(|x| x < 10, 10..40), &bg, 50);
-        assert_eq!(mask.get(5, 5), 1);
-        assert_eq!((mask.get(20, 5), removed.get(20, 5)), (0, 1));
-        // The guard switched off (0): the truck's body goes.
-        let (mask, _) = guarded(&truck, &bg, 0);
-        assert_eq!(mask.get(20, 5), 0);
-    }
-
-    #[test]
-    fn ranges_are_checked_naming_the_key() {
-        let bad = SoftShadowConfig {
-            max_brightness_ratio: 0.1,
-            ..SoftShadowConfig::default()
-        };
-        let e = bad.validate().unwrap_err().to_string();
-        assert!(e.contains("soft_shadow.max_brightness_ratio"), "{e}");
-        assert!(SoftShadowConfig::default().validate().is_ok());
-    }
-}
+mod tests;
