@@ -275,9 +275,10 @@ fn low_sun(frames: u32) -> Vec<RgbFrame> {
 }
 
 /// The detector with exact edges (no smoothing, a fixed threshold of 40, no hysteresis or
-/// cleaning, the first frame as background) and soft shadows `mode`, over [`low_sun`]: the mask
-/// pixels of the last frame, the summary and whether the stage runs at the end.
-fn detect_low_sun(mode: SoftShadowMode) -> (usize, String, bool) {
+/// cleaning, holes kept, the first frame as background) and soft shadows `mode`, over
+/// [`low_sun`]: the mask pixels of the last frame, its value in the middle of the shadow, the
+/// summary and whether the stage runs at the end.
+fn detect_low_sun(mode: SoftShadowMode) -> (usize, u8, String, bool) {
     use crate::detect::{DetectionConfig, Detector};
     let mut cfg = DetectionConfig::default();
     cfg.background.bootstrap_frames = 1;
@@ -286,30 +287,34 @@ fn detect_low_sun(mode: SoftShadowMode) -> (usize, String, bool) {
     cfg.threshold.fixed_value = 40.0;
     cfg.threshold.hysteresis_low = 0.0;
     cfg.cleaning.radius_px = 0;
+    cfg.segmentation.holes = crate::segment::HoleFilling::Keep;
     cfg.soft_shadow.enabled = mode;
     let mut d = Detector::new(cfg).unwrap();
-    let mut px = 0;
+    let (mut px, mut middle) = (0, 0);
     for f in low_sun(90) {
-        px = d
-            .detect(&f)
-            .unwrap()
-            .mask
-            .as_raw()
-            .iter()
-            .filter(|&&v| v != 0)
-            .count();
+        let m = d.detect(&f).unwrap().mask;
+        px = m.as_raw().iter().filter(|&&v| v != 0).count();
+        // Frame 89: the vehicle at x 44..54, its shadow at 54..74.
+        middle = m.get(64, 15);
     }
-    (px, d.soft_shadow_summary().unwrap(), d.soft_shadows_on())
+    (
+        px,
+        middle,
+        d.soft_shadow_summary().unwrap(),
+        d.soft_shadows_on(),
+    )
 }
 
 #[test]
 fn off_measures_the_shadows_without_removing_them_and_auto_removes_them() {
-    let (px, summary, on) = detect_low_sun(SoftShadowMode::Off);
+    let (px, middle, summary, on) = detect_low_sun(SoftShadowMode::Off);
     assert!(!on);
-    assert_eq!(px, 300, "vehicle and shadow stay foreground: {summary}");
+    assert_eq!((px, middle), (300, 1), "vehicle and shadow stay: {summary}");
     assert!(summary.contains("would turn them on"), "{summary}");
-    let (px, summary, on) = detect_low_sun(SoftShadowMode::Auto);
+    let (px, middle, summary, on) = detect_low_sun(SoftShadowMode::Auto);
     assert!(on, "{summary}");
     assert!(summary.starts_with("soft shadows on"), "{summary}");
-    assert!((100..150).contains(&px), "{px} pixels: {summary}");
+    // The shadow's inside (18 x 8) goes; its one-pixel rim, not flat, stays.
+    assert_eq!(middle, 0, "{summary}");
+    assert!(px < 200, "{px} pixels: {summary}");
 }
