@@ -16,8 +16,10 @@ use roadwatch_io::sink::{
     RunInfo, RunStatus, Sink, SinkError, SqliteWriter,
 };
 use roadwatch_io::source::{
-    DecodeError, FrameSource, SourceFrame, SourceInfo, SourceOptions, open_source_with,
+    DecodeError, FfmpegPrograms, FrameSource, LiveConfig, LiveEvent, LiveMonitor, LiveSource,
+    SourceFrame, SourceInfo, SourceOptions, is_stream_input, open_source_with,
 };
+use roadwatch_io::store::Retention;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -38,6 +40,10 @@ pub struct RunOptions {
     pub render: Option<RenderKind>,
     pub masks: bool,
     pub quiet: bool,
+    /// `[live]`: how a stream input reconnects.
+    pub live: LiveConfig,
+    /// `[store]`: how long per-frame rows are kept (before the defaults by input kind).
+    pub retention: Retention,
 }
 
 /// `roadwatch run` entry point.
@@ -46,6 +52,7 @@ pub fn command(args: &RunArgs) -> Result<Exit> {
         crate::commands::start_threads(n)?;
     }
     let config = config_file::load(args.config.as_deref())?;
+    let sections = config_file::load_run_sections(args.config.as_deref())?;
     let input = crate::input_path::Input::new(&args.input).exit(Exit::Input)?;
     let opts = RunOptions {
         input: input.name.clone(),
@@ -57,6 +64,8 @@ pub fn command(args: &RunArgs) -> Result<Exit> {
         render: args.render,
         masks: args.masks,
         quiet: args.quiet,
+        live: sections.live,
+        retention: sections.store,
     };
     let summary = execute(config, &opts)?;
     print_summary(&summary)?;
@@ -103,7 +112,7 @@ fn create_out_dir(out: &Path) -> Result<()> {
 pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> {
     let started = Instant::now();
     interrupt_flag();
-    let source = open_input(opts)?;
+    let (source, live) = open_input(opts)?;
     let info = source.info().clone();
     create_out_dir(&opts.out)?;
     let db_path = opts
@@ -112,12 +121,13 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
         .unwrap_or_else(|| opts.out.join("roadwatch.db"));
     let mut pipeline = build_pipeline(&config, &info, opts)?;
     let measures = measure_context(&config, &info, opts)?;
-    let mut sinks = build_sinks(opts, &db_path, measures)?;
+    let mut sinks = build_sinks(opts, &db_path, measures, live.is_some())?;
     sinks
         .begin(&run_info(&config, &info, opts)?)
         .exit(Exit::Output)?;
     let bar = progress_bar(opts.quiet, info.frame_count);
     let mut run = RunLoop::new(RunSummary::new(&opts.input, &opts.out, &db_path));
+    run.live = live;
     let mut frames = Decoder::spawn(source).exit(Exit::Input)?;
     run.drive(&mut pipeline, &mut sinks, &mut frames, opts, &bar)?;
     frames.finish();
@@ -125,15 +135,54 @@ pub fn execute(config: PipelineConfig, opts: &RunOptions) -> Result<RunSummary> 
     run.finish(pipeline, sinks, started, &opts.input)
 }
 
-fn open_input(opts: &RunOptions) -> Result<Box<dyn FrameSource>> {
-    open_source_with(
-        opts.open_as.as_deref().unwrap_or(&opts.input),
+/// The input's source; a stream input (URL, device) is a [`LiveSource`] that reconnects, with
+/// the monitor of its gaps.
+fn open_input(opts: &RunOptions) -> Result<(Box<dyn FrameSource>, Option<LiveMonitor>)> {
+    let name = opts.open_as.as_deref().unwrap_or(&opts.input);
+    if is_stream_input(name) {
+        let quiet = opts.quiet;
+        let input = opts.input.clone();
+        let source = LiveSource::open(name, &FfmpegPrograms::from_env(), &opts.live)
+            .map_err(anyhow::Error::new)
+            .exit(Exit::Input)?
+            .with_notify(Box::new(move |e| {
+                if !quiet {
+                    eprintln!("roadwatch: warning: {input}: {}", live_message(e));
+                }
+            }));
+        let monitor = source.monitor();
+        return Ok((Box::new(source), Some(monitor)));
+    }
+    let source = open_source_with(
+        name,
         &SourceOptions {
             image_fps: opts.fps,
         },
     )
     .map_err(anyhow::Error::new)
-    .exit(Exit::Input)
+    .exit(Exit::Input)?;
+    Ok((source, None))
+}
+
+/// A live stream's event as a warning line.
+fn live_message(e: &LiveEvent<'_>) -> String {
+    match e {
+        LiveEvent::Lost { frame, reason } => {
+            format!("stream lost after frame {frame}: {reason}; reconnecting")
+        }
+        LiveEvent::AttemptFailed {
+            attempt,
+            why,
+            retry_in,
+        } => format!(
+            "reconnection attempt {attempt} failed: {why}; next in {:.1} s",
+            retry_in.as_secs_f64()
+        ),
+        LiveEvent::Resumed(g) => format!(
+            "stream back at frame {} after {:.1} s ({} attempts)",
+            g.start_frame, g.duration_s, g.attempts
+        ),
+    }
 }
 
 fn build_pipeline(
@@ -163,7 +212,12 @@ fn build_pipeline(
 /// SQLite store. The exports come first because they lock the output folder (a second run on it
 /// is refused before it writes anything); the store comes last so that it finishes last,
 /// recording any failure of the others.
-fn build_sinks(opts: &RunOptions, db_path: &Path, measures: MeasureContext) -> Result<MultiSink> {
+fn build_sinks(
+    opts: &RunOptions,
+    db_path: &Path,
+    measures: MeasureContext,
+    live: bool,
+) -> Result<MultiSink> {
     // Checked first: a build without rendering refuses `--render` before creating any file.
     let render = opts
         .render
@@ -174,7 +228,8 @@ fn build_sinks(opts: &RunOptions, db_path: &Path, measures: MeasureContext) -> R
     sinks.push(Box::new(MeasuresSink::new(&opts.out, measures.clone())));
     let store = SqliteWriter::create(db_path)
         .exit(Exit::Output)?
-        .with_measures(measures);
+        .with_measures(measures)
+        .with_retention(opts.retention.resolved(live));
     if opts.masks {
         let masks = MaskPngSink::create(opts.out.join("masks")).exit(Exit::Output)?;
         sinks.push(Box::new(masks));
@@ -275,6 +330,8 @@ struct RunLoop {
     /// Frames recorded as skipped because the source passed over them; one the source reports
     /// as corrupt later (out of order) is not recorded twice.
     gap_filled: std::collections::BTreeSet<u64>,
+    /// A live input's gaps, recorded as they close.
+    live: Option<LiveMonitor>,
 }
 
 impl RunLoop {
@@ -286,7 +343,23 @@ impl RunLoop {
             processed: 0,
             next_index: 0,
             gap_filled: std::collections::BTreeSet::new(),
+            live: None,
         }
+    }
+
+    /// Hands the live input's closed gaps (and with `open`, the one in progress) to the sinks.
+    fn record_gaps(&mut self, sinks: &mut MultiSink, open: bool) -> Result<()> {
+        let Some(monitor) = &self.live else {
+            return Ok(());
+        };
+        let mut gaps = monitor.take_closed();
+        gaps.extend(monitor.open_gap().filter(|_| open));
+        for gap in &gaps {
+            sinks
+                .gap(gap)
+                .map_err(|e| anyhow::Error::new(Tagged::output(e)))?;
+        }
+        Ok(())
     }
 
     /// Records frame `index` as skipped in the summary and the sinks.
@@ -344,7 +417,10 @@ impl RunLoop {
                 Ok(Some(f)) => {
                     // Frames the source passed over without a word (lost in a corrupt stretch)
                     // are recorded as skipped: every index is either stored or skipped.
-                    if let Err(e) = self.skip_gap(sinks, f.meta.index) {
+                    if let Err(e) = self
+                        .skip_gap(sinks, f.meta.index)
+                        .and_then(|()| self.record_gaps(sinks, false))
+                    {
                         self.failure = Some(e);
                         break;
                     }
@@ -475,6 +551,9 @@ impl RunLoop {
             if let Err(e) = sinks.final_background(&bg) {
                 eprintln!("roadwatch: warning: {}", with_source(&e));
             }
+        }
+        if let Err(e) = self.record_gaps(&mut sinks, true) {
+            eprintln!("roadwatch: warning: {e:#}");
         }
         let remaining = pipeline.finish();
         let summary = &mut self.summary;

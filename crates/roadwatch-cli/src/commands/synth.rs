@@ -87,6 +87,8 @@ pub fn demo(args: &DemoArgs) -> Result<Exit> {
         render: None,
         masks: false,
         quiet: args.quiet,
+        live: Default::default(),
+        retention: Default::default(),
     };
     let summary = execute(config, &opts)?;
     print_summary(&summary)?;

@@ -139,6 +139,22 @@ pub struct ExportSummary {
     /// Crossings per line, lane and direction: every lane and direction of every configured line
     /// (zero included), then any other seen in the crossings, ordered by line, lane, direction.
     pub counts: Vec<LineCount>,
+    /// A live input's gaps (only for stream inputs, see [`crate::source::LiveSource`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub live: Option<LiveSummary>,
+}
+
+/// The gaps of a live run, as in `summary.json`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LiveSummary {
+    /// Gaps recorded (an open one at the end included).
+    pub gaps: u64,
+    /// Successful reconnections (the gaps that closed).
+    pub reconnects: u64,
+    /// Connection attempts made during the gaps, failed ones included.
+    pub attempts: u64,
+    /// Total length of the gaps, seconds.
+    pub gap_seconds: f64,
 }
 
 /// One entry of `tracks.json`.
@@ -170,6 +186,7 @@ pub struct CsvJsonSink {
     crossings: Vec<Crossing>,
     objects: u64,
     pending: u32,
+    live: Option<LiveSummary>,
 }
 
 impl std::fmt::Debug for CsvJsonSink {
@@ -227,6 +244,7 @@ impl CsvJsonSink {
             crossings: Vec::new(),
             objects: 0,
             pending: 0,
+            live: None,
         })
     }
 
@@ -361,6 +379,7 @@ impl Sink for CsvJsonSink {
         self.tracks.clear();
         self.crossings.clear();
         self.objects = 0;
+        self.live = crate::source::is_stream_input(&run.input).then(LiveSummary::default);
         // Headers reach the disk at once: a run cut before its first flush still leaves valid,
         // empty CSV files.
         self.flush_files()
@@ -428,6 +447,15 @@ impl Sink for CsvJsonSink {
         self.end_item()
     }
 
+    fn gap(&mut self, gap: &crate::source::StreamGap) -> Result<(), SinkError> {
+        let live = self.live.get_or_insert_with(LiveSummary::default);
+        live.gaps += 1;
+        live.reconnects += u64::from(gap.end_utc.is_some());
+        live.attempts += u64::from(gap.attempts);
+        live.gap_seconds += gap.duration_s;
+        Ok(())
+    }
+
     /// Flushes the per-frame files and writes `tracks.json`, `crossings.json`, `counts.csv` and
     /// `summary.json`.
     fn finish(&mut self, end: &RunEnd) -> Result<(), SinkError> {
@@ -468,6 +496,7 @@ impl Sink for CsvJsonSink {
             crossings: self.crossings.len() as u64,
             interval_s: self.config.interval_s,
             counts: self.line_counts(&run),
+            live: self.live.take(),
         };
         self.write_json(SUMMARY_JSON, &summary)?;
         self.run = None;

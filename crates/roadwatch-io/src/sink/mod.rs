@@ -39,7 +39,7 @@ mod view;
 
 #[cfg(feature = "render")]
 pub use annotated::AnnotatedSink;
-pub use export::{CsvJsonSink, ExportConfig};
+pub use export::{CsvJsonSink, ExportConfig, LiveSummary};
 pub use images::{BackgroundPngSink, MaskPngSink};
 pub use measures::MeasuresSink;
 pub use view::{FrameNeeds, FrameView};
@@ -217,6 +217,12 @@ pub trait Sink {
     fn final_background(&mut self, _background: &RgbFrame) -> Result<(), SinkError> {
         Ok(())
     }
+    /// Records a gap of a live stream ([`StreamGap`](crate::source::StreamGap)): called when
+    /// the gap closes, in stream order with the frames, and before `finish` for a gap still open
+    /// when the run stops. The default ignores it.
+    fn gap(&mut self, _gap: &crate::source::StreamGap) -> Result<(), SinkError> {
+        Ok(())
+    }
     /// Ends the run, flushing everything.
     fn finish(&mut self, end: &RunEnd) -> Result<(), SinkError>;
 }
@@ -236,6 +242,9 @@ impl<S: Sink + ?Sized> Sink for Box<S> {
     }
     fn skipped_frame(&mut self, index: u64, reason: &str) -> Result<(), SinkError> {
         (**self).skipped_frame(index, reason)
+    }
+    fn gap(&mut self, gap: &crate::source::StreamGap) -> Result<(), SinkError> {
+        (**self).gap(gap)
     }
     fn finish(&mut self, end: &RunEnd) -> Result<(), SinkError> {
         (**self).finish(end)
@@ -310,6 +319,9 @@ impl Sink for MultiSink {
     }
     fn skipped_frame(&mut self, index: u64, reason: &str) -> Result<(), SinkError> {
         self.each(|s| s.skipped_frame(index, reason))
+    }
+    fn gap(&mut self, gap: &crate::source::StreamGap) -> Result<(), SinkError> {
+        self.each(|s| s.gap(gap))
     }
     /// Ends the run in every sink, in order. A sink that fails to finish makes the run
     /// incomplete for the sinks after it: they receive `status: incomplete` and, unless the run

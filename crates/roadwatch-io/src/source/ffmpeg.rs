@@ -15,6 +15,7 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdout, Command, Stdio};
 use std::sync::mpsc::{Receiver, Sender, channel};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
 use roadwatch::{FrameMeta, RgbFrame};
@@ -123,7 +124,8 @@ fn parse_rate(s: &str) -> Option<f64> {
 #[derive(Debug)]
 pub struct FfmpegSource {
     info: SourceInfo,
-    child: Child,
+    /// Shared with [`FfmpegKiller`], which ends a stalled stream from another thread.
+    child: Arc<Mutex<Child>>,
     stdout: ChildStdout,
     stderr: Option<JoinHandle<String>>,
     /// Each decoded frame's presentation time in seconds, as ffmpeg logs it (`None`: no pts).
@@ -200,6 +202,89 @@ impl FfmpegSource {
             .and_then(|n| n.as_str())
             .and_then(|n| n.parse::<u64>().ok())
             .filter(|&n| n > 0);
+        let info = SourceInfo {
+            path: input.into(),
+            kind: SourceKind::Ffmpeg,
+            width,
+            height,
+            fps,
+            frame_count,
+        };
+        Self::spawn(&ffmpeg, info, &[], None)
+    }
+
+    /// Opens a stream (URL, device) without `ffprobe`, which would take the connection of a
+    /// server that serves one client: the size and rate come from ffmpeg's own description of
+    /// its output, waited for up to `wait`. Output is flushed frame by frame (`-flush_packets 1`).
+    /// Used by [`LiveSource`](super::LiveSource) for every (re)connection.
+    ///
+    /// # Errors
+    /// As [`FfmpegSource::open_with`]; [`DecodeError::Ffmpeg`] with ffmpeg's error lines when it
+    /// ends (or `wait` passes) before describing its output.
+    pub fn open_stream(
+        input: &str,
+        programs: &FfmpegPrograms,
+        wait: std::time::Duration,
+    ) -> Result<Self, DecodeError> {
+        let ffmpeg = find_program(&programs.ffmpeg).ok_or_else(|| DecodeError::FfmpegMissing {
+            path: input.into(),
+            program: programs.ffmpeg.clone(),
+            hint: INSTALL_HINT.into(),
+        })?;
+        let info = SourceInfo {
+            path: input.into(),
+            kind: SourceKind::Ffmpeg,
+            width: 0,
+            height: 0,
+            fps: None,
+            frame_count: None,
+        };
+        let (header_tx, header) = channel();
+        let mut source = Self::spawn(&ffmpeg, info, &["-flush_packets", "1"], Some(header_tx))?;
+        match header.recv_timeout(wait) {
+            Ok((width, height, fps)) => {
+                roadwatch::frame::check_size(width, height)
+                    .map_err(|e| DecodeError::unsupported(input, e.to_string()))?;
+                source.info.width = width;
+                source.info.height = height;
+                source.info.fps = fps;
+                source.clock = FrameClock::new(fps.unwrap_or(DEFAULT_IMAGE_FPS));
+                Ok(source)
+            }
+            Err(e) => {
+                let timed_out = matches!(e, std::sync::mpsc::RecvTimeoutError::Timeout);
+                source.killer().kill();
+                source.done = true;
+                let err = source.finish().err();
+                let why = match err {
+                    _ if timed_out => format!("no video after {:.1} s", wait.as_secs_f64()),
+                    Some(DecodeError::Ffmpeg { why, .. }) => why,
+                    _ => "ended before any video".into(),
+                };
+                Err(DecodeError::Ffmpeg {
+                    path: input.into(),
+                    program: "ffmpeg".into(),
+                    why,
+                })
+            }
+        }
+    }
+
+    /// Starts ffmpeg on `info.path`, decoding to rgb24 on stdout (`extra`: more output options;
+    /// `header`: where the log reader sends the output's size and rate).
+    fn spawn(
+        ffmpeg: &Path,
+        info: SourceInfo,
+        extra: &[&str],
+        header: Option<Sender<OutputHeader>>,
+    ) -> Result<Self, DecodeError> {
+        let input = info.path.clone();
+        let input = input.as_str();
+        let missing = |program: &str| DecodeError::FfmpegMissing {
+            path: input.into(),
+            program: program.into(),
+            hint: INSTALL_HINT.into(),
+        };
         let mut child = Command::new(&ffmpeg)
             .args([
                 "-nostdin",
@@ -221,15 +306,16 @@ impl FfmpegSource {
                 "rawvideo",
                 "-pix_fmt",
                 "rgb24",
-                "-",
             ])
+            .args(extra)
+            .arg("-")
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
             .map_err(|e| {
                 if e.kind() == std::io::ErrorKind::NotFound {
-                    missing(&programs.ffmpeg)
+                    missing(&ffmpeg.display().to_string())
                 } else {
                     DecodeError::Ffmpeg {
                         path: input.into(),
@@ -248,17 +334,11 @@ impl FfmpegSource {
             });
         };
         let (times, frame_times) = channel();
-        let stderr = std::thread::spawn(move || read_log(err, &times));
+        let stderr = std::thread::spawn(move || read_log(err, &times, header.as_ref()));
+        let fps = info.fps;
         Ok(Self {
-            info: SourceInfo {
-                path: input.into(),
-                kind: SourceKind::Ffmpeg,
-                width,
-                height,
-                fps,
-                frame_count,
-            },
-            child,
+            info,
+            child: Arc::new(Mutex::new(child)),
             stdout,
             stderr: Some(stderr),
             frame_times,
@@ -269,10 +349,17 @@ impl FfmpegSource {
         })
     }
 
+    /// A handle that kills this ffmpeg from another thread (a stalled stream's read then ends).
+    pub fn killer(&self) -> FfmpegKiller {
+        FfmpegKiller(self.child.clone())
+    }
+
     /// Waits for ffmpeg at the end of its output; an error if it failed.
     fn finish(&mut self) -> Result<(), DecodeError> {
         let status = self
             .child
+            .lock()
+            .map_err(|_| DecodeError::unsupported(&self.info.path, "ffmpeg handle poisoned"))?
             .wait()
             .map_err(|e| DecodeError::io(&self.info.path, e))?;
         let err = self
@@ -350,18 +437,46 @@ impl FrameClock {
     }
 }
 
+/// The size and rate of ffmpeg's output stream, as its log describes it.
+type OutputHeader = (u32, u32, Option<f64>);
+
+/// Kills an [`FfmpegSource`]'s ffmpeg from another thread ([`FfmpegSource::killer`]).
+#[derive(Debug, Clone)]
+pub struct FfmpegKiller(Arc<Mutex<Child>>);
+
+impl FfmpegKiller {
+    /// Kills the process (nothing if it is already gone, or being waited for at its end).
+    pub fn kill(&self) {
+        if let Ok(mut child) = self.0.try_lock() {
+            let _ = child.kill();
+        }
+    }
+}
+
 /// How long a frame's logged time is waited for after its pixels arrived.
 const LOG_WAIT: std::time::Duration = std::time::Duration::from_secs(5);
 
 /// Reads ffmpeg's log: sends the time of each frame that `showinfo` reports (in order), and returns
 /// the error lines (at most [`MAX_STDERR_BYTES`]) for messages.
-fn read_log(err: impl Read, times: &Sender<Option<f64>>) -> String {
+fn read_log(
+    err: impl Read,
+    times: &Sender<Option<f64>>,
+    header: Option<&Sender<OutputHeader>>,
+) -> String {
     use std::io::BufRead;
     let mut errors = String::new();
     let mut time_base = None;
+    let mut in_output = false;
     for line in std::io::BufReader::new(err).split(b'\n') {
         let Ok(line) = line else { break };
         let line = String::from_utf8_lossy(&line);
+        if let Some(header) = header {
+            in_output |= line.contains("Output #0");
+            if let Some(h) = in_output.then(|| output_stream_line(&line)).flatten() {
+                let _ = header.send(h);
+                in_output = false;
+            }
+        }
         match showinfo_line(&line) {
             Some(Showinfo::TimeBase(tb)) => time_base = tb,
             Some(Showinfo::Frame(pts)) => {
@@ -383,6 +498,24 @@ fn read_log(err: impl Read, times: &Sender<Option<f64>>) -> String {
         }
     }
     errors.trim().to_owned()
+}
+
+/// The size and rate of `Stream #0:0: Video: rawvideo (...), rgb24(...), 320x240 [...], ..., 30 fps`,
+/// the output stream's line of ffmpeg's log; `None` for any other line.
+fn output_stream_line(line: &str) -> Option<OutputHeader> {
+    let rest = &line[line.find("Stream #0:0")?..];
+    rest.find("Video:")?;
+    let tokens: Vec<&str> = rest.split([' ', ',']).filter(|t| !t.is_empty()).collect();
+    let (width, height) = tokens.iter().find_map(|t| {
+        let (w, h) = t.split_once('x')?;
+        let (w, h): (u32, u32) = (w.parse().ok()?, h.parse().ok()?);
+        (w > 0 && h > 0).then_some((w, h))
+    })?;
+    let fps = tokens
+        .windows(2)
+        .find(|w| w[1] == "fps")
+        .and_then(|w| parse_rate(w[0]));
+    Some((width, height, fps))
 }
 
 /// What a line of the `showinfo` filter says.
@@ -475,8 +608,10 @@ impl FrameSource for FfmpegSource {
 impl Drop for FfmpegSource {
     fn drop(&mut self) {
         // Ends a live stream or an unfinished file; errors mean the child is already gone.
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        if let Ok(mut child) = self.child.lock() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
         if let Some(h) = self.stderr.take() {
             let _ = h.join();
         }
@@ -514,11 +649,26 @@ mod tests {
                    [Parsed_showinfo_0 @ 0x5] [info] n:   1 pts:NOPTS pts_time:NOPTS pos: 2\n\
                    [Parsed_showinfo_0 @ 0x5] [info] n:   2 pts:  97200 pts_time:1.08 pos: 3\n";
         let (tx, rx) = channel();
-        let errors = read_log(log.as_bytes(), &tx);
+        let errors = read_log(log.as_bytes(), &tx, None);
         drop(tx);
         let times: Vec<Option<f64>> = rx.iter().collect();
         assert_eq!(times, vec![Some(1.0), None, Some(1.08)]);
         assert_eq!(errors, "concealing 12 errors");
+    }
+
+    #[test]
+    fn the_output_stream_line_gives_size_and_rate() {
+        let line = "[info]   Stream #0:0: Video: rawvideo (RGB[24] / 0x18424752), rgb24(pc, gbr/unknown/unknown, progressive), 320x240 [SAR 1:1 DAR 4:3], q=2-31, 55296 kb/s, 30 fps, 30 tbn";
+        assert_eq!(output_stream_line(line), Some((320, 240, Some(30.0))));
+        let no_rate = "[info]   Stream #0:0: Video: rawvideo (RGB[24] / 0x18424752), rgb24, 640x480, q=2-31";
+        assert_eq!(output_stream_line(no_rate), Some((640, 480, None)));
+        assert_eq!(output_stream_line("[info]   Stream #0:0 -> #0:0 (mjpeg -> rawvideo)"), None);
+        let (tx, _rx) = channel();
+        let (htx, hrx) = channel();
+        let log = format!("[info]   Stream #0:0: Video: mjpeg, 99x99\n[info] Output #0, rawvideo, to 'pipe:':\n{line}\n");
+        read_log(log.as_bytes(), &tx, Some(&htx));
+        drop(htx);
+        assert_eq!(hrx.iter().collect::<Vec<_>>(), vec![(320, 240, Some(30.0))]);
     }
 
     #[test]

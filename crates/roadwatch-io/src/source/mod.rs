@@ -20,6 +20,7 @@
 
 mod ffmpeg;
 mod images;
+mod live;
 #[cfg(feature = "h264")]
 mod mp4;
 #[cfg(feature = "h264")]
@@ -36,8 +37,11 @@ use roadwatch::{FrameMeta, RgbFrame};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-pub use self::ffmpeg::{ENV_FFMPEG, ENV_FFPROBE, FfmpegPrograms, FfmpegSource};
+pub use self::ffmpeg::{ENV_FFMPEG, ENV_FFPROBE, FfmpegKiller, FfmpegPrograms, FfmpegSource};
 pub use self::images::{ImageSequence, natural_cmp};
+pub use self::live::{
+    LiveConfig, LiveEvent, LiveMonitor, LiveNotify, LiveSource, StreamGap,
+};
 #[cfg(feature = "h264")]
 pub use self::mp4::Mp4Source;
 #[cfg(feature = "h264")]
@@ -282,7 +286,7 @@ pub fn open_source(input: &str) -> Result<Box<dyn FrameSource>, DecodeError> {
 }
 
 /// True for inputs that are not local files: URLs (`scheme://...`) and capture devices (`/dev/...`).
-pub(crate) fn is_stream_input(input: &str) -> bool {
+pub fn is_stream_input(input: &str) -> bool {
     let is_url = input.split_once("://").is_some_and(|(scheme, _)| {
         !scheme.is_empty()
             && scheme

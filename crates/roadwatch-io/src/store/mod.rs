@@ -29,9 +29,10 @@ pub mod schema;
 pub mod writer;
 
 pub use reader::{IntervalCount, ReadError, RunRow, SqliteReader, TotalCount, TrackPoint};
-pub use schema::{APPLICATION_ID, MEASURES_SQL, SCHEMA_SQL, SCHEMA_VERSION};
+pub use schema::{APPLICATION_ID, LIVE_SQL, MEASURES_SQL, SCHEMA_SQL, SCHEMA_VERSION};
 pub use writer::{
-    DEFAULT_BATCH_FRAMES, DEFAULT_BUSY_TIMEOUT_MS, MAX_BATCH_FRAMES, SqliteConfig, SqliteWriter,
+    DEFAULT_BATCH_FRAMES, DEFAULT_BUSY_TIMEOUT_MS, DEFAULT_LIVE_RETENTION_S, MAX_BATCH_FRAMES,
+    Retention, SqliteConfig, SqliteWriter,
 };
 
 #[cfg(test)]

@@ -352,6 +352,26 @@ CREATE VIEW IF NOT EXISTS daily_volumes AS
     GROUP BY run_id, line, direction, day;
 ";
 
+/// The live-stream table, created if missing in every store opened for writing (it only adds a
+/// table, so the schema version stays): `gaps`, one row per gap of a live run, `start_utc` and
+/// `end_utc` (RFC 3339 UTC; `end_utc` `NULL` for a gap still open when the run stopped),
+/// `start_frame` (index of the first frame after the gap), `frames_missing` (when known),
+/// `reason`, `attempts` (connection attempts), `duration_s`. Example: the gaps of run 1,
+/// `SELECT start_utc, end_utc, duration_s, reason FROM gaps WHERE run_id = 1 ORDER BY start_frame`.
+pub const LIVE_SQL: &str = "
+CREATE TABLE IF NOT EXISTS gaps (
+    run_id         INTEGER NOT NULL REFERENCES runs (id),
+    start_utc      TEXT    NOT NULL,
+    end_utc        TEXT,
+    start_frame    INTEGER NOT NULL,
+    frames_missing INTEGER,
+    reason         TEXT    NOT NULL,
+    attempts       INTEGER NOT NULL,
+    duration_s     REAL    NOT NULL,
+    PRIMARY KEY (run_id, start_frame)
+) WITHOUT ROWID;
+";
+
 /// Looks at the file at `path` without changing it: its header, then (for an SQLite file) its
 /// schema through a read-only connection that creates no `-wal` / `-shm` file.
 pub(crate) fn identify(path: &Path, busy_timeout: Duration) -> Result<FileKind, SinkError> {
@@ -506,6 +526,7 @@ pub(crate) fn ensure_schema(
                 FileKind::Empty => {
                     conn.execute_batch(SCHEMA_SQL)?;
                     conn.execute_batch(MEASURES_SQL)?;
+                    conn.execute_batch(LIVE_SQL)?;
                     conn.execute_batch(&format!(
                         "PRAGMA application_id = {APPLICATION_ID}; \
                          PRAGMA user_version = {SCHEMA_VERSION};"
@@ -513,11 +534,15 @@ pub(crate) fn ensure_schema(
                 }
                 FileKind::Legacy => {
                     conn.execute_batch(MEASURES_SQL)?;
+                    conn.execute_batch(LIVE_SQL)?;
                     conn.execute_batch(&format!("PRAGMA application_id = {APPLICATION_ID}"))?;
                 }
                 // Version 1 is the first with an id: no older version to migrate yet; the
                 // measure tables only add tables (created if missing).
-                FileKind::Ours(_) => conn.execute_batch(MEASURES_SQL)?,
+                FileKind::Ours(_) => {
+                    conn.execute_batch(MEASURES_SQL)?;
+                    conn.execute_batch(LIVE_SQL)?;
+                }
                 FileKind::Foreign(_) => {}
             }
             Ok(kind)

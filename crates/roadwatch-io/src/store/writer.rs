@@ -9,6 +9,7 @@
 
 use super::schema::{end_tx, open_for_writing, retry_busy};
 use crate::sink::{FrameView, RunEnd, RunInfo, RunStatus, Sink, SinkError};
+use crate::source::StreamGap;
 use roadwatch::config::{ConfigError, check_range};
 use roadwatch::records::{FrameReport, TrackSummary};
 use rusqlite::{Connection, params};
@@ -69,6 +70,58 @@ impl SqliteConfig {
     }
 }
 
+/// Default retention of a live input's per-frame rows, seconds (roadwatch choice: a day of
+/// objects and matches to look into, while a month-long run's file stays the size of a day).
+pub const DEFAULT_LIVE_RETENTION_S: f64 = 86_400.0;
+
+/// The `[store]` section of a config file: how long the per-frame rows (`frames`, `objects`,
+/// `matches`) are kept. Older ones are deleted in the writer's batches; `tracks`, `crossings`,
+/// `skipped_frames`, `gaps` and the traffic measures are always kept. Unset (both `None`): every
+/// row is kept for a file, [`DEFAULT_LIVE_RETENTION_S`] for a live input
+/// ([`Retention::resolved`]). When both are set, a row older than either limit goes.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Retention {
+    /// Keep the rows of the last this many frames, `>= 1`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub retention_frames: Option<u64>,
+    /// Keep the rows of frames whose pts is within this many seconds of the newest; `0` keeps
+    /// everything (also for a live input).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub retention_s: Option<f64>,
+}
+
+impl Retention {
+    /// Checks the ranges; errors name the keys as `store.*`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if let Some(f) = self.retention_frames {
+            check_range("store.retention_frames", f, 1, u64::MAX)?;
+        }
+        if let Some(s) = self.retention_s {
+            check_range("store.retention_s", s, 0.0, 1e12)?;
+        }
+        Ok(())
+    }
+
+    /// The limits in force for a file (`live = false`) or a live input: the defaults filled in,
+    /// `retention_s = 0` removed.
+    pub fn resolved(&self, live: bool) -> Retention {
+        let mut r = self.clone();
+        if live && r.retention_frames.is_none() && r.retention_s.is_none() {
+            r.retention_s = Some(DEFAULT_LIVE_RETENTION_S);
+        }
+        if r.retention_s == Some(0.0) {
+            r.retention_s = None;
+        }
+        r
+    }
+
+    /// Whether any row is ever deleted.
+    pub fn prunes(&self) -> bool {
+        self.retention_frames.is_some() || self.retention_s.is_some_and(|s| s > 0.0)
+    }
+}
+
 /// A frame waiting for its batch to be written.
 #[derive(Debug)]
 enum Pending {
@@ -100,6 +153,8 @@ pub struct SqliteWriter {
     run: Option<OpenRun>,
     /// Traffic measures of the open run, stored at finish (see [`SqliteWriter::with_measures`]).
     measures: Option<super::measures::StoreMeasures>,
+    /// How long per-frame rows are kept (see [`SqliteWriter::with_retention`]).
+    retention: Retention,
 }
 
 /// Wraps an SQLite error with the store's path.
@@ -137,7 +192,15 @@ impl SqliteWriter {
             config,
             run: None,
             measures: None,
+            retention: Retention::default(),
         })
+    }
+
+    /// Deletes per-frame rows older than `retention` in each batch (see [`Retention`]; give it
+    /// [`Retention::resolved`]).
+    pub fn with_retention(mut self, retention: Retention) -> Self {
+        self.retention = retention;
+        self
     }
 
     /// Also stores the traffic measures of each run (tables `vehicles`, `spot_speeds`,
@@ -242,7 +305,10 @@ impl SqliteWriter {
                     Err(e) => Err(e),
                 }
             });
-            let result = written.and_then(|()| {
+            let retention = &self.retention;
+            let result = written
+                .and_then(|()| prune(conn, run.id, retention, &pending))
+                .and_then(|()| {
                 conn.prepare_cached(
                     "UPDATE runs SET frames = ?2, skipped_frames = ?3 WHERE id = ?1",
                 )?
@@ -256,6 +322,64 @@ impl SqliteWriter {
         run.skipped = skipped;
         first_frame_error.map_or(Ok(()), |e| Err(sql_err(&self.path)(e)))
     }
+}
+
+/// Deletes the per-frame rows older than the retention, given the batch just inserted.
+fn prune(
+    conn: &Connection,
+    run_id: i64,
+    retention: &Retention,
+    batch: &[Pending],
+) -> rusqlite::Result<()> {
+    let Some(newest) = batch.iter().rev().find_map(|p| match p {
+        Pending::Frame(r) => Some(r.meta),
+        Pending::Skipped(..) => None,
+    }) else {
+        return Ok(());
+    };
+    let by_frames = retention
+        .retention_frames
+        .map(|n| (newest.index + 1).saturating_sub(n));
+    let by_time = match retention.retention_s.filter(|s| *s > 0.0) {
+        Some(s) => conn
+            .prepare_cached(
+                "SELECT MIN(frame_index) FROM frames WHERE run_id = ?1 AND pts >= ?2",
+            )?
+            .query_row(params![run_id, newest.pts_seconds - s], |r| {
+                r.get::<_, Option<u64>>(0)
+            })?,
+        None => None,
+    };
+    let Some(cutoff) = by_frames.max(by_time).filter(|&c| c > 0) else {
+        return Ok(());
+    };
+    for table in ["objects", "matches", "frames"] {
+        conn.prepare_cached(&format!(
+            "DELETE FROM {table} WHERE run_id = ?1 AND frame_index < ?2"
+        ))?
+        .execute(params![run_id, cutoff])?;
+    }
+    Ok(())
+}
+
+fn insert_gap(conn: &Connection, run_id: i64, gap: &StreamGap) -> rusqlite::Result<()> {
+    // OR REPLACE: the gap open at the end of a run may be given again once closed.
+    conn.prepare_cached(
+        "INSERT OR REPLACE INTO gaps (run_id, start_utc, end_utc, start_frame, frames_missing,
+                                      reason, attempts, duration_s)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+    )?
+    .execute(params![
+        run_id,
+        gap.start_utc,
+        gap.end_utc,
+        gap.start_frame,
+        gap.frames_missing,
+        gap.reason,
+        gap.attempts,
+        gap.duration_s
+    ])
+    .map(|_| ())
 }
 
 /// Whether the error is about a frame's own rows (a constraint), not about the database: such a
@@ -456,6 +580,18 @@ impl Sink for SqliteWriter {
         self.push(Pending::Skipped(index, reason.to_string()))
     }
 
+    /// Writes the gap's row at once, in its own transaction (a gap is rare, and its row is then
+    /// visible while the run goes on).
+    fn gap(&mut self, gap: &StreamGap) -> Result<(), SinkError> {
+        let id = self.open_run()?.id;
+        let conn = &self.conn;
+        retry_busy(self.config.busy_timeout(), || {
+            conn.execute_batch("BEGIN IMMEDIATE")
+        })
+        .and_then(|()| end_tx(conn, insert_gap(conn, id, gap)))
+        .map_err(sql_err(&self.path))
+    }
+
     /// Writes the last batch, the tracks still open and the final status, end time and error.
     /// The counters stored are the frames actually stored and recorded as skipped (not the ones
     /// in `end`, which count frames delivered). If the store fails here, the run is still marked
@@ -542,6 +678,7 @@ mod tests {
             config: SqliteConfig::default(),
             run: None,
             measures: None,
+            retention: Retention::default(),
         }
     }
 
