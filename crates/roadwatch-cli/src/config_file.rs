@@ -55,7 +55,14 @@ fn header_name(line: &str) -> Option<&str> {
         && inner
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.' | ' ' | '"'));
-    ok.then(|| inner.split('.').next().unwrap_or(inner).trim().trim_matches('"'))
+    ok.then(|| {
+        inner
+            .split('.')
+            .next()
+            .unwrap_or(inner)
+            .trim()
+            .trim_matches('"')
+    })
 }
 
 /// Reads the `[live]` and `[store]` sections of a config file; `None` gives the defaults.
@@ -129,13 +136,25 @@ mod tests {
         assert_eq!(run.live.stall_timeout_s, 2.5);
         assert_eq!(run.live.max_gap_s, Some(60.0));
         assert_eq!(run.store.retention_frames, Some(500));
-        assert_eq!(parse_run_sections("[ga]\npopulation = 3\n").unwrap(), RunSections::default());
+        assert_eq!(
+            parse_run_sections("[ga]\npopulation = 3\n").unwrap(),
+            RunSections::default()
+        );
         // Errors keep the key's name and its line in the file.
-        let err = format!("{:#}", parse_run_sections("[ga]\n\n[live]\nstall = 3\n").unwrap_err());
+        let err = format!(
+            "{:#}",
+            parse_run_sections("[ga]\n\n[live]\nstall = 3\n").unwrap_err()
+        );
         assert!(err.contains("stall") && err.contains("line 4"), "{err}");
-        let err = format!("{:#}", parse_run_sections("[store]\nretention_s = -1\n").unwrap_err());
+        let err = format!(
+            "{:#}",
+            parse_run_sections("[store]\nretention_s = -1\n").unwrap_err()
+        );
         assert!(err.contains("store.retention_s"), "{err}");
-        let err = format!("{:#}", parse("[live]\nx = 1\n[ga]\npopulaton = 3\n").unwrap_err());
+        let err = format!(
+            "{:#}",
+            parse("[live]\nx = 1\n[ga]\npopulaton = 3\n").unwrap_err()
+        );
         assert!(err.contains("populaton") && err.contains("line 4"), "{err}");
     }
 

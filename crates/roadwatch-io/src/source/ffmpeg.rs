@@ -660,12 +660,18 @@ mod tests {
     fn the_output_stream_line_gives_size_and_rate() {
         let line = "[info]   Stream #0:0: Video: rawvideo (RGB[24] / 0x18424752), rgb24(pc, gbr/unknown/unknown, progressive), 320x240 [SAR 1:1 DAR 4:3], q=2-31, 55296 kb/s, 30 fps, 30 tbn";
         assert_eq!(output_stream_line(line), Some((320, 240, Some(30.0))));
-        let no_rate = "[info]   Stream #0:0: Video: rawvideo (RGB[24] / 0x18424752), rgb24, 640x480, q=2-31";
+        let no_rate =
+            "[info]   Stream #0:0: Video: rawvideo (RGB[24] / 0x18424752), rgb24, 640x480, q=2-31";
         assert_eq!(output_stream_line(no_rate), Some((640, 480, None)));
-        assert_eq!(output_stream_line("[info]   Stream #0:0 -> #0:0 (mjpeg -> rawvideo)"), None);
+        assert_eq!(
+            output_stream_line("[info]   Stream #0:0 -> #0:0 (mjpeg -> rawvideo)"),
+            None
+        );
         let (tx, _rx) = channel();
         let (htx, hrx) = channel();
-        let log = format!("[info]   Stream #0:0: Video: mjpeg, 99x99\n[info] Output #0, rawvideo, to 'pipe:':\n{line}\n");
+        let log = format!(
+            "[info]   Stream #0:0: Video: mjpeg, 99x99\n[info] Output #0, rawvideo, to 'pipe:':\n{line}\n"
+        );
         read_log(log.as_bytes(), &tx, Some(&htx));
         drop(htx);
         assert_eq!(hrx.iter().collect::<Vec<_>>(), vec![(320, 240, Some(30.0))]);

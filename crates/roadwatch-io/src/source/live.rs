@@ -15,12 +15,16 @@
 //! pipeline, its tracks and its counters are not reset (a track not seen again within the
 //! tracker's coast limit ends as usual).
 //!
-//! **Time rule.** A live frame's pts is the time since the source opened: within one connection
-//! it is the connection's start plus the stream's own timestamps (as for a file: the first
-//! connection starts at 0, so a run without gaps has the stream's times); a connection after a gap
-//! starts at the wall-clock time elapsed since the source opened (monotonic clock), and never
-//! before the previous frame plus one frame period, so pts always increase and a gap in the data
-//! is a gap in time.
+//! **Time rule.** A live frame's pts is the time since the source opened, and always increases.
+//! With the stream's own timestamps ([`LiveTimestamps::Stream`]: RTSP, RTMP, devices), a
+//! connection's frames are the connection's start plus the stream's times; the first connection
+//! starts at 0 (a run without gaps has the stream's times, as a file), and a connection after a
+//! gap starts at the wall-clock time elapsed since the source opened (monotonic clock), never
+//! before the previous frame plus one frame period. Timed by arrival
+//! ([`LiveTimestamps::Arrival`], the default for `http(s)://`: MJPEG streams carry no times, and
+//! ffmpeg would count them at 25 fps whatever the camera's rate), a frame's pts is when it was
+//! read from ffmpeg, at least 1 ms after the previous one. Either way a gap in the data is a gap
+//! in time, and interval counts stay on the wall clock over a month.
 //!
 //! Each gap becomes a [`StreamGap`] (wall-clock start and end, the index of the first frame after
 //! it, the reason, the attempts), collected by the [`LiveMonitor`] the run reads
@@ -65,6 +69,36 @@ pub struct LiveConfig {
     /// unset: never.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_gap_s: Option<f64>,
+    /// Where frame times come from within a connection (see [`LiveTimestamps`]).
+    pub timestamps: LiveTimestamps,
+}
+
+/// Where a live frame's time comes from within one connection.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LiveTimestamps {
+    /// `arrival` for `http://` and `https://` inputs (MJPEG cameras, whose streams carry no
+    /// times), `stream` for the others (RTSP, RTMP, UDP, devices: the camera's own clock).
+    #[default]
+    Auto,
+    /// The stream's own timestamps.
+    Stream,
+    /// When each frame was read from ffmpeg (monotonic clock, on the connection's reader thread).
+    Arrival,
+}
+
+impl LiveTimestamps {
+    /// Whether frames of `input` are timed by their arrival.
+    pub fn arrival(self, input: &str) -> bool {
+        match self {
+            LiveTimestamps::Auto => {
+                let scheme = input.split_once("://").map(|(s, _)| s.to_ascii_lowercase());
+                matches!(scheme.as_deref(), Some("http" | "https"))
+            }
+            LiveTimestamps::Stream => false,
+            LiveTimestamps::Arrival => true,
+        }
+    }
 }
 
 impl Default for LiveConfig {
@@ -75,6 +109,7 @@ impl Default for LiveConfig {
             backoff_max_s: DEFAULT_BACKOFF_MAX_S,
             jitter: false,
             max_gap_s: None,
+            timestamps: LiveTimestamps::Auto,
         }
     }
 }
@@ -83,7 +118,12 @@ impl LiveConfig {
     /// Checks every field's range; errors name the keys as `live.*`.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check_range("live.stall_timeout_s", self.stall_timeout_s, 0.1, 3600.0)?;
-        check_range("live.backoff_initial_s", self.backoff_initial_s, 0.01, 3600.0)?;
+        check_range(
+            "live.backoff_initial_s",
+            self.backoff_initial_s,
+            0.01,
+            3600.0,
+        )?;
         check_range(
             "live.backoff_max_s",
             self.backoff_max_s,
@@ -188,7 +228,7 @@ impl LiveMonitor {
     }
 }
 
-type Item = Result<Option<SourceFrame>, DecodeError>;
+type Item = (Result<Option<SourceFrame>, DecodeError>, Instant);
 
 /// One connection: ffmpeg read on its own thread so that a stalled read can be given up.
 struct Connection {
@@ -210,7 +250,7 @@ impl Connection {
                 loop {
                     let item = source.next_frame();
                     let last = !matches!(item, Ok(Some(_)));
-                    if tx.send(item).is_err() || last {
+                    if tx.send((item, Instant::now())).is_err() || last {
                         break;
                     }
                 }
@@ -245,6 +285,8 @@ pub struct LiveSource {
     notify: Option<LiveNotify>,
     /// Seed of the jitter's generator (only used with `jitter = true`).
     rng: u64,
+    /// Frames are timed by their arrival ([`LiveTimestamps::arrival`]).
+    arrival: bool,
     done: bool,
 }
 
@@ -291,6 +333,7 @@ impl LiveSource {
             monitor: LiveMonitor::default(),
             notify: None,
             rng,
+            arrival: config.timestamps.arrival(input),
             done: false,
         })
     }
@@ -367,7 +410,9 @@ impl LiveSource {
                 &self.programs,
                 self.config.stall(),
             ) {
-                Ok(s) if (s.info().width, s.info().height) != (self.info.width, self.info.height) => {
+                Ok(s)
+                    if (s.info().width, s.info().height) != (self.info.width, self.info.height) =>
+                {
                     return Err(DecodeError::SizeChanged {
                         path: self.info.path.clone(),
                         index: self.index,
@@ -402,9 +447,21 @@ impl LiveSource {
         }
     }
 
-    /// Renumbers and retimes a frame of the current connection (module docs: time rule).
-    fn stamp(&mut self, mut frame: SourceFrame) -> SourceFrame {
-        let elapsed = self.opened.elapsed().as_secs_f64();
+    /// Renumbers and retimes a frame of the current connection, read from ffmpeg at `arrived`
+    /// (module docs: time rule).
+    fn stamp(&mut self, mut frame: SourceFrame, arrived: Instant) -> SourceFrame {
+        let elapsed = arrived.saturating_duration_since(self.opened).as_secs_f64();
+        if self.arrival {
+            // The arrival time itself; never earlier than the previous frame's (+1 ms).
+            let pts = self.last_pts.map_or(elapsed, |l| elapsed.max(l + 1e-3));
+            frame.meta = FrameMeta {
+                index: self.index,
+                pts_seconds: pts,
+            };
+            self.index += 1;
+            self.last_pts = Some(pts);
+            return frame;
+        }
         let last = self.last_pts;
         let period = self.period;
         let conn = self.conn.as_mut();
@@ -467,13 +524,13 @@ impl FrameSource for LiveSource {
                 continue;
             };
             let reason = match conn.rx.recv_timeout(self.config.stall()) {
-                Ok(Ok(Some(frame))) => {
-                    let frame = self.stamp(frame);
+                Ok((Ok(Some(frame)), arrived)) => {
+                    let frame = self.stamp(frame, arrived);
                     self.resume();
                     return Ok(Some(frame));
                 }
-                Ok(Ok(None)) => "the stream ended".to_string(),
-                Ok(Err(e)) => e.to_string(),
+                Ok((Ok(None), _)) => "the stream ended".to_string(),
+                Ok((Err(e), _)) => e.to_string(),
                 Err(RecvTimeoutError::Timeout) => format!(
                     "no frame for {} s (live.stall_timeout_s)",
                     self.config.stall_timeout_s
@@ -503,6 +560,15 @@ mod tests {
     }
 
     #[test]
+    fn http_streams_are_timed_by_arrival_by_default() {
+        let auto = LiveTimestamps::Auto;
+        assert!(auto.arrival("http://cam/video.mjpg") && auto.arrival("HTTPS://cam/x"));
+        assert!(!auto.arrival("rtsp://cam/1") && !auto.arrival("/dev/video0"));
+        assert!(LiveTimestamps::Arrival.arrival("rtsp://cam/1"));
+        assert!(!LiveTimestamps::Stream.arrival("http://cam/x"));
+    }
+
+    #[test]
     fn config_ranges_are_checked_with_their_keys() {
         assert!(LiveConfig::default().validate().is_ok());
         let bad = LiveConfig {
@@ -515,7 +581,12 @@ mod tests {
             stall_timeout_s: 0.0,
             ..LiveConfig::default()
         };
-        assert!(bad.validate().unwrap_err().to_string().contains("stall_timeout_s"));
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("stall_timeout_s")
+        );
     }
 
     #[test]

@@ -309,12 +309,12 @@ impl SqliteWriter {
             let result = written
                 .and_then(|()| prune(conn, run.id, retention, &pending))
                 .and_then(|()| {
-                conn.prepare_cached(
-                    "UPDATE runs SET frames = ?2, skipped_frames = ?3 WHERE id = ?1",
-                )?
-                .execute(params![run.id, frames, skipped])
-                .map(|_| (frames, skipped))
-            });
+                    conn.prepare_cached(
+                        "UPDATE runs SET frames = ?2, skipped_frames = ?3 WHERE id = ?1",
+                    )?
+                    .execute(params![run.id, frames, skipped])
+                    .map(|_| (frames, skipped))
+                });
             end_tx(conn, result)
         });
         let (frames, skipped) = result.map_err(sql_err(&self.path))?;
@@ -342,9 +342,7 @@ fn prune(
         .map(|n| (newest.index + 1).saturating_sub(n));
     let by_time = match retention.retention_s.filter(|s| *s > 0.0) {
         Some(s) => conn
-            .prepare_cached(
-                "SELECT MIN(frame_index) FROM frames WHERE run_id = ?1 AND pts >= ?2",
-            )?
+            .prepare_cached("SELECT MIN(frame_index) FROM frames WHERE run_id = ?1 AND pts >= ?2")?
             .query_row(params![run_id, newest.pts_seconds - s], |r| {
                 r.get::<_, Option<u64>>(0)
             })?,

@@ -1,0 +1,197 @@
+//! Retention of the SQLite store ([`Retention`]): on a long synthetic run, the per-frame rows
+//! (`frames`, `objects`, `matches`) stay bounded while `tracks`, `crossings` and `gaps` keep every
+//! row; without retention every row is kept.
+
+use roadwatch::BBox;
+use roadwatch::FrameMeta;
+use roadwatch::records::{
+    Crossing, FrameReport, MatchRecord, ObjectRecord, SizeClass, TrackSummary, Transform,
+};
+use roadwatch_io::sink::{FrameView, RunEnd, RunInfo, RunStatus, Sink, SqliteWriter};
+use roadwatch_io::source::StreamGap;
+use roadwatch_io::store::Retention;
+use rusqlite::Connection;
+
+/// Frames of the synthetic run (at 25 fps: 1 h 20 min).
+const FRAMES: u64 = 120_000;
+/// A vehicle every this many frames: it crosses, its track ends.
+const VEHICLE_EVERY: u64 = 50;
+
+/// Frame `i`: two objects, one match, a crossing and an ended track every [`VEHICLE_EVERY`].
+fn report(i: u64) -> FrameReport {
+    let track = i / VEHICLE_EVERY + 1;
+    let object = |index: u32| ObjectRecord {
+        index,
+        track_id: track,
+        bbox: BBox {
+            x: 10 * index,
+            y: (i % VEHICLE_EVERY) as u32,
+            width: 8,
+            height: 8,
+        },
+        centroid: (10.0 * index as f32 + 4.0, (i % VEHICLE_EVERY) as f32 + 4.0),
+        area_px: 64,
+        mean_rgb: [1.0; 3],
+    };
+    let mut r = FrameReport {
+        meta: FrameMeta {
+            index: i,
+            pts_seconds: i as f64 / 25.0,
+        },
+        objects: vec![object(0), object(1)],
+        matches: vec![MatchRecord {
+            object_index: 0,
+            previous_frame: i.saturating_sub(1),
+            previous_index: 0,
+            track_id: track,
+            dissimilarity: 0.1,
+            transform: Transform::IDENTITY,
+            displacement: (0.0, 1.0),
+        }],
+        ..FrameReport::default()
+    };
+    if i % VEHICLE_EVERY == VEHICLE_EVERY - 1 {
+        r.crossings.push(Crossing {
+            track_id: track,
+            line: "main".into(),
+            lane: 0,
+            direction: "down".into(),
+            frame: i,
+            pts_seconds: i as f64 / 25.0,
+        });
+        r.ended_tracks.push(TrackSummary {
+            id: track,
+            first_frame: i + 1 - VEHICLE_EVERY,
+            last_frame: i,
+            first_pts: (i + 1 - VEHICLE_EVERY) as f64 / 25.0,
+            last_pts: i as f64 / 25.0,
+            observations: VEHICLE_EVERY as u32,
+            path_length_px: 50.0,
+            mean_area_px: 64.0,
+            size_class: SizeClass::Medium,
+            confirmed: true,
+        });
+    }
+    r
+}
+
+fn count(conn: &Connection, table: &str) -> u64 {
+    conn.query_row(&format!("SELECT COUNT(*) FROM {table}"), [], |r| r.get(0))
+        .unwrap()
+}
+
+/// Runs the synthetic run into a fresh store; returns the largest `frames` / `objects` /
+/// `matches` row counts seen along the way (read from a second connection every 10,000 frames)
+/// and the connection at the end.
+fn long_run(retention: Retention) -> ([u64; 3], Connection, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("r.db");
+    let mut store = SqliteWriter::create(&db).unwrap().with_retention(retention);
+    store
+        .begin(&RunInfo {
+            input: "rtsp://camera/stream".into(),
+            config_json: "{}".into(),
+            version: "t".into(),
+            started_at: "2026-01-01T00:00:00Z".into(),
+            width: 100,
+            height: 100,
+            fps: Some(25.0),
+            lines: vec![],
+        })
+        .unwrap();
+    let watch = Connection::open(&db).unwrap();
+    let mut most = [0u64; 3];
+    for i in 0..FRAMES {
+        store.frame(&FrameView::of(&report(i))).unwrap();
+        if i % 10_000 == 9_999 {
+            for (m, t) in most.iter_mut().zip(["frames", "objects", "matches"]) {
+                *m = (*m).max(count(&watch, t));
+            }
+        }
+        if i == 60_000 {
+            store
+                .gap(&StreamGap {
+                    start_utc: "2026-01-01T00:40:00.000Z".into(),
+                    end_utc: Some("2026-01-01T00:40:03.000Z".into()),
+                    start_frame: i + 1,
+                    frames_missing: None,
+                    reason: "the stream ended".into(),
+                    attempts: 2,
+                    duration_s: 3.0,
+                })
+                .unwrap();
+        }
+    }
+    store
+        .finish(&RunEnd {
+            status: RunStatus::Incomplete,
+            ended_at: "e".into(),
+            frames: FRAMES,
+            skipped_frames: 0,
+            remaining_tracks: vec![],
+            error: None,
+        })
+        .unwrap();
+    drop(store);
+    (most, watch, dir)
+}
+
+#[test]
+fn retention_keeps_per_frame_rows_bounded_and_every_vehicle() {
+    let keep = 5_000;
+    let (most, conn, _dir) = long_run(Retention {
+        retention_frames: Some(keep),
+        retention_s: None,
+    });
+    // A batch (100 frames) may come on top of the window before it is pruned.
+    let bound = keep + 100;
+    assert!(most[0] <= bound, "frames rows reached {}", most[0]);
+    assert!(most[1] <= 2 * bound, "objects rows reached {}", most[1]);
+    assert!(most[2] <= bound, "matches rows reached {}", most[2]);
+    assert_eq!(count(&conn, "frames"), keep);
+    let oldest: u64 = conn
+        .query_row("SELECT MIN(frame_index) FROM objects", [], |r| r.get(0))
+        .unwrap();
+    assert_eq!(oldest, FRAMES - keep);
+    // Every vehicle is kept.
+    assert_eq!(count(&conn, "crossings"), FRAMES / VEHICLE_EVERY);
+    assert_eq!(count(&conn, "tracks"), FRAMES / VEHICLE_EVERY);
+    assert_eq!(count(&conn, "gaps"), 1);
+    let frames: u64 = conn
+        .query_row("SELECT frames FROM runs WHERE id = 1", [], |r| r.get(0))
+        .unwrap();
+    assert_eq!(frames, FRAMES, "the run still counts every frame stored");
+}
+
+#[test]
+fn retention_in_seconds_keeps_the_last_minutes() {
+    let (most, conn, _dir) = long_run(Retention {
+        retention_frames: None,
+        retention_s: Some(600.0),
+    });
+    // 600 s at 25 fps, plus a batch.
+    assert!(most[0] <= 15_000 + 100, "frames rows reached {}", most[0]);
+    let span: f64 = conn
+        .query_row("SELECT MAX(pts) - MIN(pts) FROM frames", [], |r| r.get(0))
+        .unwrap();
+    assert!((span - 600.0).abs() < 0.05, "kept {span} s");
+    assert_eq!(count(&conn, "crossings"), FRAMES / VEHICLE_EVERY);
+}
+
+#[test]
+fn without_retention_every_row_is_kept() {
+    let (_, conn, _dir) = long_run(Retention::default().resolved(false));
+    assert_eq!(count(&conn, "frames"), FRAMES);
+    assert_eq!(count(&conn, "objects"), 2 * FRAMES);
+    // A live input keeps 24 h by default: this 80-minute run keeps everything too.
+    let live = Retention::default().resolved(true);
+    assert_eq!(live.retention_s, Some(86_400.0));
+    assert_eq!(
+        Retention {
+            retention_frames: None,
+            retention_s: Some(0.0)
+        }
+        .resolved(true),
+        Retention::default()
+    );
+}
