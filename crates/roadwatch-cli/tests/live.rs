@@ -23,6 +23,16 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc::{Receiver, channel};
 use std::time::{Duration, Instant};
 
+/// A child process killed when dropped (a failing test leaves no server behind).
+struct Guard(Child);
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 /// Frames served (15 s at 30 fps).
 const FRAMES: u64 = 450;
 
@@ -113,7 +123,7 @@ fn listening(port: u16) -> bool {
 }
 
 /// Serves frames `from..FRAMES` (0-based) of `dir` at 30 fps; returns once it listens.
-fn serve(dir: &Path, from: u64, port: u16) -> Child {
+fn serve(dir: &Path, from: u64, port: u16) -> Guard {
     let child = Command::new("ffmpeg")
         .args(["-nostdin", "-hide_banner", "-loglevel", "error", "-re"])
         .args([
@@ -147,7 +157,7 @@ fn serve(dir: &Path, from: u64, port: u16) -> Child {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
-    child
+    Guard(child)
 }
 
 fn signal(child: &Child, sig: &str) {
@@ -225,18 +235,20 @@ fn a_stream_killed_stalled_and_restarted_counts_as_the_file() {
     let port = free_port();
     let mut server = serve(&dir, 0, port);
     let live_out = tmp.path().join("live");
-    let mut run = bin()
-        .arg("run")
-        .arg(format!("http://127.0.0.1:{port}/"))
-        .arg("-c")
-        .arg(&live_config)
-        .arg("-o")
-        .arg(&live_out)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stderr = run.stderr.take().unwrap();
+    let mut run = Guard(
+        bin()
+            .arg("run")
+            .arg(format!("http://127.0.0.1:{port}/"))
+            .arg("-c")
+            .arg(&live_config)
+            .arg("-o")
+            .arg(&live_out)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let stderr = run.0.stderr.take().unwrap();
     let (tx, lines) = channel();
     std::thread::spawn(move || {
         for line in BufReader::new(stderr).lines().map_while(Result::ok) {
@@ -249,8 +261,8 @@ fn a_stream_killed_stalled_and_restarted_counts_as_the_file() {
 
     // 1. Killed: the connection ends.
     std::thread::sleep(Duration::from_secs(3));
-    server.kill().unwrap();
-    server.wait().unwrap();
+    server.0.kill().unwrap();
+    server.0.wait().unwrap();
     let k1 = wait_for(&lines, "stream lost after frame ", &mut log);
     assert!(k1 > 0 && k1 < FRAMES, "{k1}");
     std::thread::sleep(Duration::from_millis(1500));
@@ -259,11 +271,11 @@ fn a_stream_killed_stalled_and_restarted_counts_as_the_file() {
 
     // 2. Stopped: the stream stalls until live.stall_timeout_s; then the server is gone.
     std::thread::sleep(Duration::from_secs(3));
-    signal(&server, "STOP");
+    signal(&server.0, "STOP");
     let k2 = wait_for(&lines, "stream lost after frame ", &mut log);
     assert!(k2 > k1 && k2 < FRAMES, "{k1} {k2}");
-    server.kill().unwrap();
-    server.wait().unwrap();
+    server.0.kill().unwrap();
+    server.0.wait().unwrap();
     let mut server = serve(&dir, k2, port);
     assert_eq!(wait_for(&lines, "stream back at frame ", &mut log), k2);
 
@@ -272,9 +284,9 @@ fn a_stream_killed_stalled_and_restarted_counts_as_the_file() {
         wait_for(&lines, "stream lost after frame ", &mut log),
         FRAMES
     );
-    server.wait().unwrap();
-    signal(&run, "INT");
-    let status = run.wait().unwrap();
+    server.0.wait().unwrap();
+    signal(&run.0, "INT");
+    let status = run.0.wait().unwrap();
     assert_eq!(status.code(), Some(130), "{}", log.join("\n"));
 
     let (file, live) = (summary(&file_out), summary(&live_out));

@@ -285,7 +285,7 @@ impl FfmpegSource {
             program: program.into(),
             hint: INSTALL_HINT.into(),
         };
-        let mut child = Command::new(&ffmpeg)
+        let mut child = Command::new(ffmpeg)
             .args([
                 "-nostdin",
                 "-hide_banner",
