@@ -367,6 +367,7 @@ fn wal_mode_and_schema_version_are_set() {
             "crossings",
             "daily_volumes",
             "frames",
+            "gaps",
             "intervals",
             "lines",
             "matches",
