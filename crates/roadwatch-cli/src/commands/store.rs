@@ -7,6 +7,7 @@ use roadwatch::measures::MeasureContext;
 use roadwatch::zones::ZoneContext;
 use roadwatch_io::queue::JobFence;
 use roadwatch_io::sink::{Sink, SqliteWriter};
+use roadwatch_io::store::Retention;
 use std::path::{Path, PathBuf};
 
 /// Whether `db` names a PostgreSQL database.
@@ -32,6 +33,7 @@ pub fn open_store(
     db: &Path,
     measures: MeasureContext,
     zones: Option<ZoneContext>,
+    retention: Retention,
     job: Option<&JobFence>,
 ) -> Result<Box<dyn Sink>> {
     if is_postgres(db) {
@@ -52,7 +54,8 @@ pub fn open_store(
         SqliteWriter::create(db)
             .exit(Exit::Output)?
             .with_measures(measures)
-            .with_zones(zones),
+            .with_zones(zones)
+            .with_retention(retention),
     ))
 }
 

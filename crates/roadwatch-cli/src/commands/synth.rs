@@ -92,6 +92,8 @@ pub fn demo(args: &DemoArgs) -> Result<Exit> {
         quiet: args.quiet,
         job: None,
         live: None,
+        reconnect: Default::default(),
+        retention: Default::default(),
     };
     let summary = execute(config, &opts)?;
     print_summary(&summary)?;

@@ -142,6 +142,8 @@ fn options(
         quiet: true,
         job,
         live: None,
+        reconnect: Default::default(),
+        retention: Default::default(),
     }
 }
 
