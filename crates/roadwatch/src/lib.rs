@@ -120,6 +120,7 @@ pub mod resample;
 pub mod segment;
 pub mod smooth;
 pub mod softshadow;
+pub mod split;
 pub mod threshold;
 pub mod track;
 

@@ -11,6 +11,7 @@ use crate::frame::FrameMeta;
 use crate::ga::{GaConfig, GaWorkspace};
 use crate::matching::{CostMatrix, Matcher, MatchingConfig};
 use crate::object::DetectedObject;
+use crate::split::Splitter;
 use crate::records::{Crossing, FrameReport, MatchRecord, ObjectRecord, TrackSummary, Transform};
 use crate::track::{Tracker, TrackerUpdate};
 use rand::SeedableRng;
@@ -90,6 +91,8 @@ pub(super) struct AssociationStage {
     pub(super) tracker: Tracker,
     pub(super) counter: Counter,
     pub(super) stats: PipelineStats,
+    /// Merged vehicles cut apart before the association.
+    splitter: Splitter,
     scratch: AssociationScratch,
 }
 
@@ -109,6 +112,10 @@ impl AssociationStage {
             tracker,
             counter,
             stats: PipelineStats::default(),
+            splitter: Splitter::new(
+                config.tracking.split_merged,
+                config.tracking.split_min_ratio,
+            ),
             scratch: AssociationScratch::default(),
         }
     }
@@ -123,6 +130,9 @@ impl AssociationStage {
             scale,
         } = detected;
         let unscale = Unscale(scale);
+        let objects = self
+            .splitter
+            .split(objects, self.tracker.previous_level(), meta.index);
         self.gate_pairs(meta, &objects);
         self.score_pairs(meta, &objects);
         self.build_costs(meta, &objects);
@@ -284,6 +294,7 @@ impl AssociationStage {
         let Self {
             reference,
             tracker,
+            splitter,
             scratch,
             ..
         } = self;
@@ -294,6 +305,7 @@ impl AssociationStage {
             ..
         } = scratch;
         tracker.update_into(meta, objects, assignment, update);
+        splitter.learn(tracker.previous_level(), &update.level_index);
         tracker.observations(update, *reference, observations);
         if unscale.0 > 1 {
             for o in observations.iter_mut() {

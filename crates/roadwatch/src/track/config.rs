@@ -55,6 +55,17 @@ pub const DEFAULT_VELOCITY_SMOOTHING: f32 = 0.5;
 /// from a merged blob (overtaking) is counted with its true passage frame once it is past them.
 pub const DEFAULT_FRAGMENT_FRAMES: u32 = 10;
 
+/// Default for splitting merged vehicles ([`crate::split`]): on (roadwatch addition, issue 9
+/// point 4; `false` keeps every blob whole, as the paper).
+pub const DEFAULT_SPLIT_MERGED: bool = true;
+
+/// Default least length of a blob, in vehicles expected at its place along the direction of
+/// travel, for it to be cut into vehicles that arrived merged.
+///
+/// roadwatch choice (issue 9): two vehicles nose to tail are about twice one; 1.8 allows for
+/// vehicles shorter than the median, while a long vehicle is kept whole by the valley test.
+pub const DEFAULT_SPLIT_MIN_RATIO: f32 = 1.8;
+
 /// Tracker settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -73,6 +84,12 @@ pub struct TrackerConfig {
     pub velocity_smoothing: f32,
     /// Observations after which a track split off another one stops being a fragment, frames.
     pub fragment_frames: u32,
+    /// Whether blobs holding several vehicles are cut into one object per vehicle
+    /// ([`crate::split`]).
+    pub split_merged: bool,
+    /// Least length of a blob, in vehicles expected at its place, for it to be cut into vehicles
+    /// that arrived merged (at least 1.2).
+    pub split_min_ratio: f32,
 }
 
 impl Default for TrackerConfig {
@@ -85,6 +102,8 @@ impl Default for TrackerConfig {
             size_medium_max_area_px: DEFAULT_SIZE_MEDIUM_MAX_AREA_PX,
             velocity_smoothing: DEFAULT_VELOCITY_SMOOTHING,
             fragment_frames: DEFAULT_FRAGMENT_FRAMES,
+            split_merged: DEFAULT_SPLIT_MERGED,
+            split_min_ratio: DEFAULT_SPLIT_MIN_RATIO,
         }
     }
 }
@@ -114,6 +133,7 @@ impl TrackerConfig {
                 ),
             ));
         }
+        check_range("tracker.split_min_ratio", self.split_min_ratio, 1.2, 100.0)?;
         if !(self.velocity_smoothing > 0.0 && self.velocity_smoothing <= 1.0) {
             return Err(ConfigError::invalid(
                 "tracker.velocity_smoothing",

@@ -1,0 +1,126 @@
+//! Cutting one object into parts along an axis: each part's box, mask, patch, area, centroid and
+//! mean colour, as the segmentation would have made them for that part alone.
+
+use super::Axis;
+use crate::frame::{FrameError, Mask, RgbFrame};
+use crate::object::{BBox, DetectedObject};
+
+/// Foreground pixels of `mask` per row ([`Axis::Rows`]) or per column ([`Axis::Columns`]), into
+/// `out` (cleared first).
+pub(crate) fn profile(mask: &Mask, axis: Axis, out: &mut Vec<u32>) {
+    out.clear();
+    let (w, h) = mask.size();
+    match axis {
+        Axis::Rows => out.extend((0..h).map(|y| mask.row(y).iter().map(|&v| v as u32).sum::<u32>())),
+        Axis::Columns => {
+            out.resize(w as usize, 0);
+            for y in 0..h {
+                for (c, &v) in out.iter_mut().zip(mask.row(y)) {
+                    *c += v as u32;
+                }
+            }
+        }
+    }
+}
+
+/// `object` cut along `axis` at the local offsets `cuts` (strictly increasing, inside the box):
+/// the parts `[0, c1)`, `[c1, c2)`, ... `[ck, extent)`, each trimmed to its own pixels, in that
+/// order, with `index` 0 (the caller numbers them). `None` if a part would have no pixel.
+pub(crate) fn cut_object(
+    object: &DetectedObject,
+    axis: Axis,
+    cuts: &[u32],
+) -> Result<Option<Vec<DetectedObject>>, FrameError> {
+    let (w, h) = object.mask.size();
+    let extent = match axis {
+        Axis::Rows => h,
+        Axis::Columns => w,
+    };
+    let mut parts = Vec::with_capacity(cuts.len() + 1);
+    let mut start = 0u32;
+    for end in cuts.iter().copied().chain(std::iter::once(extent)) {
+        if end <= start || end > extent {
+            return Ok(None);
+        }
+        let (x0, y0, x1, y1) = match axis {
+            Axis::Rows => (0, start, w, end),
+            Axis::Columns => (start, 0, end, h),
+        };
+        match part(object, x0, y0, x1, y1)? {
+            Some(p) => parts.push(p),
+            None => return Ok(None),
+        }
+        start = end;
+    }
+    Ok(Some(parts))
+}
+
+/// The pixels of `object` inside the local window `[x0, x1) x [y0, y1)` as an object of their own.
+fn part(
+    object: &DetectedObject,
+    x0: u32,
+    y0: u32,
+    x1: u32,
+    y1: u32,
+) -> Result<Option<DetectedObject>, FrameError> {
+    let (mut lx, mut ly, mut hx, mut hy) = (u32::MAX, u32::MAX, 0u32, 0u32);
+    let (mut area, mut sx, mut sy) = (0u64, 0u64, 0u64);
+    let mut rgb = [0u64; 3];
+    for y in y0..y1 {
+        for x in x0..x1 {
+            if object.mask.get(x, y) != 0 {
+                lx = lx.min(x);
+                ly = ly.min(y);
+                hx = hx.max(x);
+                hy = hy.max(y);
+                area += 1;
+                sx += x as u64;
+                sy += y as u64;
+                let p = object.patch.pixel(x, y);
+                for (s, v) in rgb.iter_mut().zip(p) {
+                    *s += v as u64;
+                }
+            }
+        }
+    }
+    if area == 0 {
+        return Ok(None);
+    }
+    let (bw, bh) = (hx - lx + 1, hy - ly + 1);
+    let mut mask = vec![0u8; (bw * bh) as usize];
+    let mut patch = vec![0u8; (bw * bh * 3) as usize];
+    let pw = object.patch.width() as usize;
+    for dy in 0..bh {
+        let y = ly + dy;
+        for dx in 0..bw {
+            mask[(dy * bw + dx) as usize] = object.mask.get(lx + dx, y);
+        }
+        let src = 3 * (y as usize * pw + lx as usize);
+        let dst = 3 * (dy * bw) as usize;
+        patch[dst..dst + 3 * bw as usize]
+            .copy_from_slice(&object.patch.as_raw()[src..src + 3 * bw as usize]);
+    }
+    let a = area as f64;
+    let (ox, oy) = (object.bbox.x, object.bbox.y);
+    Ok(Some(DetectedObject {
+        index: 0,
+        bbox: BBox {
+            x: ox + lx,
+            y: oy + ly,
+            width: bw,
+            height: bh,
+        },
+        centroid: (
+            (ox as f64 + sx as f64 / a) as f32,
+            (oy as f64 + sy as f64 / a) as f32,
+        ),
+        area_px: area as u32,
+        mean_rgb: [
+            (rgb[0] as f64 / a) as f32,
+            (rgb[1] as f64 / a) as f32,
+            (rgb[2] as f64 / a) as f32,
+        ],
+        mask: Mask::from_raw(bw, bh, mask)?,
+        patch: RgbFrame::from_raw(bw, bh, patch)?,
+    }))
+}

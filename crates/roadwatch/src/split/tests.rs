@@ -1,0 +1,159 @@
+//! Tests of the splitter on literal blobs: tracks merged into one blob keep a part each, a
+//! platoon that arrives merged is cut at its notches once the size of one vehicle is known there,
+//! and a lorry of the same length stays whole.
+
+use super::*;
+use crate::frame::{FrameMeta, Mask, RgbFrame};
+use crate::segment::{HoleFilling, SegmentConfig, Segmenter};
+use crate::track::{Tracker, TrackerConfig};
+
+/// The one object of a frame `w` x `h` whose foreground is `rects` (x0, y0, x1, y1 exclusive).
+fn blob(w: u32, h: u32, rects: &[(u32, u32, u32, u32)]) -> DetectedObject {
+    let mut m = Mask::new(w, h);
+    for &(x0, y0, x1, y1) in rects {
+        for y in y0..y1 {
+            for x in x0..x1 {
+                m.set(x, y, 1);
+            }
+        }
+    }
+    let f = RgbFrame::from_raw(w, h, vec![100; (w * h * 3) as usize]).unwrap();
+    let cfg = SegmentConfig {
+        min_area_px: 1,
+        holes: HoleFilling::Keep,
+        merge_gap_px: 0,
+        ..SegmentConfig::default()
+    };
+    let mut objs = Segmenter::new().segment(&m, &f, &cfg).unwrap();
+    assert_eq!(objs.len(), 1);
+    objs.pop().unwrap()
+}
+
+/// A car 16 px wide and 20 long at rows `y..y + 20`, with rounded corners as the cleaning
+/// leaves them (the first and last two rows 2 px narrower on each side).
+fn car(x: u32, y: u32) -> Vec<(u32, u32, u32, u32)> {
+    vec![
+        (x + 2, y, x + 14, y + 2),
+        (x, y + 2, x + 16, y + 18),
+        (x + 2, y + 18, x + 14, y + 20),
+    ]
+}
+
+fn meta(i: u64) -> FrameMeta {
+    FrameMeta {
+        index: i,
+        pts_seconds: i as f64 / 30.0,
+    }
+}
+
+/// A splitter that has learned cars 16 x 20 moving down around column 40, rows 40-80.
+fn taught() -> Splitter {
+    let mut s = Splitter::new(true, 1.8);
+    s.extent = (200, 200);
+    for t in 1..=6 {
+        for y in [40.0, 56.0, 72.0] {
+            s.model.observe(t, (48.0, y), 16, 20, (0.0, 2.0));
+        }
+    }
+    s
+}
+
+#[test]
+fn a_platoon_that_arrives_merged_is_cut_at_its_notches() {
+    let mut s = taught();
+    let mut rects = car(40, 30);
+    rects.extend(car(40, 50));
+    rects.extend(car(40, 70));
+    let o = blob(120, 120, &rects);
+    let parts = s.split(vec![o], &[], 5);
+    assert_eq!(parts.len(), 3, "{:?}", parts.iter().map(|p| p.bbox).collect::<Vec<_>>());
+    for (i, p) in parts.iter().enumerate() {
+        assert_eq!(p.index, i as u32);
+        assert_eq!(p.bbox.height, 20);
+        assert_eq!(p.bbox.y, 30 + 20 * i as u32);
+        assert_eq!(p.area_px, 16 * 16 + 2 * 2 * 12);
+    }
+    assert_eq!(s.was_cut(), &[true; 3]);
+    assert_eq!(s.stats(), (1, 3));
+}
+
+#[test]
+fn a_lorry_as_long_as_two_cars_stays_whole() {
+    let mut s = taught();
+    // 40 px long, flat sides: no valley.
+    let o = blob(
+        120,
+        120,
+        &[(42, 40, 54, 42), (40, 42, 56, 78), (42, 78, 54, 80)],
+    );
+    let parts = s.split(vec![o.clone()], &[], 5);
+    assert_eq!(parts, vec![o]);
+    assert_eq!(s.was_cut(), &[false]);
+}
+
+#[test]
+fn nothing_is_cut_where_no_size_is_known_or_when_off() {
+    let mut rects = car(40, 30);
+    rects.extend(car(40, 50));
+    let o = blob(120, 120, &rects);
+    let mut fresh = Splitter::new(true, 1.8);
+    assert_eq!(fresh.split(vec![o.clone()], &[], 5).len(), 1);
+    let mut off = taught();
+    off.enabled = false;
+    assert_eq!(off.split(vec![o], &[], 5).len(), 1);
+}
+
+#[test]
+fn two_tracks_merged_into_one_blob_keep_a_part_each() {
+    // Two cars driving down nose to tail, seen apart for four frames, then as one blob.
+    let cfg = TrackerConfig::default();
+    let mut tracker = Tracker::new(cfg).unwrap();
+    let mut s = Splitter::new(true, 1.8);
+    for f in 0..4u64 {
+        let y = 10 + 2 * f as u32;
+        let a = blob(120, 160, &car(40, y));
+        let b = blob(120, 160, &car(40, y + 20));
+        let objs = s.split(vec![a, b], tracker.previous_level(), f);
+        assert_eq!(objs.len(), 2);
+        let assignment: Vec<Option<usize>> = if f == 0 {
+            vec![None, None]
+        } else {
+            vec![Some(0), Some(1)]
+        };
+        let mut objs = objs;
+        for (i, o) in objs.iter_mut().enumerate() {
+            o.index = i as u32;
+        }
+        tracker.update(meta(f), objs, &assignment);
+    }
+    // Frame 4: one blob, rows 18..58.
+    let mut rects = car(40, 18);
+    rects.extend(car(40, 38));
+    let merged = blob(120, 160, &rects);
+    let parts = s.split(vec![merged], tracker.previous_level(), 4);
+    assert_eq!(parts.len(), 2);
+    assert_eq!(parts[0].bbox.y, 18);
+    assert_eq!(parts[1].bbox.y, 38);
+    assert!(parts.iter().all(|p| p.bbox.height == 20));
+}
+
+#[test]
+fn two_tracks_on_one_vehicle_never_split_it() {
+    // Two confirmed tracks whose boxes (20 long) are predicted 6 px apart: one vehicle seen
+    // twice, not two vehicles.
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    let mut s = Splitter::new(true, 1.8);
+    for f in 0..4u64 {
+        let a = blob(120, 160, &[(40, 10, 56, 30)]);
+        let mut b = blob(120, 160, &[(40, 16, 56, 36)]);
+        b.index = 1;
+        let assignment = if f == 0 {
+            vec![None, None]
+        } else {
+            vec![Some(0), Some(1)]
+        };
+        tracker.update(meta(f), vec![a, b], &assignment);
+    }
+    let whole = blob(120, 160, &[(40, 10, 56, 36)]);
+    assert_eq!(s.split(vec![whole], tracker.previous_level(), 4).len(), 1);
+}
