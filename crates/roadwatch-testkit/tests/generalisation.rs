@@ -204,10 +204,12 @@ fn queue_stops_for_ten_seconds() {
     assert_target(Condition::Queue);
 }
 
-/// Measured: down 94 of 122 (23.0%), up 86 of 118 (27.1%): a platoon is one blob (issue 9,
-/// point 4, not done). Identity switches are not asserted: the vehicles touch.
+/// Measured: down 106 of 122 (13.1%), up 96 of 118 (18.6%) with `tracking.split_merged` (the
+/// `split` module; before it 94 of 122, 23.0%, and 86 of 118, 27.1%): a platoon is one blob, and
+/// joints the size model and the profile cannot find stay uncut. Identity switches are not
+/// asserted: the vehicles touch.
 #[test]
-#[ignore = "23.0% / 27.1% count errors: merged platoons"]
+#[ignore = "13.1% / 18.6% count errors: merged platoons"]
 fn platoons_with_small_gaps() {
     assert_target(Condition::Platoon);
 }

@@ -11,7 +11,9 @@ pub(crate) fn profile(mask: &Mask, axis: Axis, out: &mut Vec<u32>) {
     out.clear();
     let (w, h) = mask.size();
     match axis {
-        Axis::Rows => out.extend((0..h).map(|y| mask.row(y).iter().map(|&v| v as u32).sum::<u32>())),
+        Axis::Rows => {
+            out.extend((0..h).map(|y| mask.row(y).iter().map(|&v| v as u32).sum::<u32>()))
+        }
         Axis::Columns => {
             out.resize(w as usize, 0);
             for y in 0..h {

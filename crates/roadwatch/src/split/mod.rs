@@ -13,9 +13,9 @@
 //! 2. **Vehicles that arrive merged.** The object is at least [`TrackerConfig::split_min_ratio`]
 //!    times as long along the direction of travel as one vehicle at that place
 //!    ([`SizeModel`], learned from tracks seen alone there) and no wider than
-//!    [`MAX_ACROSS_RATIO`] vehicles across it: it is cut into `k = round(length / expected)`
-//!    parts at the valleys of its foreground profile nearest the even positions
-//!    ([`VALLEY_RATIO`]). A lorry, whose profile has no valley, stays whole.
+//!    [`MAX_ACROSS_RATIO`] vehicles across it: it is cut at the joints of its foreground
+//!    profile (a valley, else a step in width) found one vehicle after the other, each between
+//!    half and 1.6 vehicles from the last. A lorry, whose profile has neither, stays whole.
 //!
 //! Objects that are neither stay as the paper made them; the extra work is a few comparisons
 //! per object and a profile only for a suspicious one.
@@ -36,7 +36,7 @@ use crate::object::{BBox, DetectedObject};
 use crate::track::Track;
 use cut::{cut_object, profile};
 use serde::{Deserialize, Serialize};
-use valley::valley_cuts;
+use valley::{joint_cuts, valley_cuts};
 
 /// The axis an object is cut along: [`Axis::Rows`] cuts between rows (vehicles one behind the
 /// other down the image), [`Axis::Columns`] between columns.
@@ -54,14 +54,10 @@ pub const MAX_MISSED_FRAMES: u32 = 2;
 /// Least observations of a track for it to claim a part of a blob, or to teach the size model
 /// (roadwatch choice: past the 3 frames of confirmation, the box has settled).
 pub const MIN_TRACK_OBSERVATIONS: u32 = 3;
-/// Largest count at a cut of a vehicle that arrives merged, relative to the smaller peak on its
-/// two sides (roadwatch choice, measured on the synthetic platoons: the 7x7 majority cleaning
-/// leaves a notch of 2-3 px on each side where two vehicles of 15-25 px width touch, a row at
-/// 0.8 of the width or less; a vehicle's own profile narrows by less between its ends).
-pub const VALLEY_RATIO: f32 = 0.8;
-/// Half width of the search for a cut around its even position, relative to the expected
-/// length of one vehicle (roadwatch choice: vehicles of one place differ by about a third).
-pub const CUT_WINDOW_FRACTION: f32 = 0.3;
+/// Least length left, in vehicles expected there, for one more cut of a blob of vehicles that
+/// arrive merged (roadwatch choice: what remains after the last cut is one vehicle, up to one
+/// and a half).
+pub const MIN_REST_VEHICLES: f32 = 1.5;
 /// Widest a vehicle that arrives merged may be across the direction of travel, relative to one
 /// vehicle there (roadwatch choice: a blob wider than that spans two lanes and is not cut along).
 pub const MAX_ACROSS_RATIO: f32 = 1.6;
@@ -255,13 +251,12 @@ impl Splitter {
         {
             return None;
         }
-        let k = ((length / expected).round() as usize).clamp(2, MAX_PARTS);
-        let targets: Vec<f32> = (1..k)
-            .map(|i| i as f32 * length / k as f32)
-            .collect();
         profile(&o.mask, axis, &mut self.profile);
-        let window = CUT_WINDOW_FRACTION * expected;
-        let cuts = valley_cuts(&self.profile, &targets, window, VALLEY_RATIO)?;
+        let mut cuts = joint_cuts(&self.profile, expected, MIN_REST_VEHICLES);
+        cuts.truncate(MAX_PARTS - 1);
+        if cuts.is_empty() {
+            return None;
+        }
         cut_object(o, axis, &cuts).ok().flatten()
     }
 
@@ -301,8 +296,5 @@ impl Splitter {
 
 /// Whether `(x, y)` lies inside `b`.
 fn contains(b: &BBox, (x, y): (f32, f32)) -> bool {
-    x >= b.x as f32
-        && y >= b.y as f32
-        && x < (b.x + b.width) as f32
-        && y < (b.y + b.height) as f32
+    x >= b.x as f32 && y >= b.y as f32 && x < (b.x + b.width) as f32 && y < (b.y + b.height) as f32
 }

@@ -66,7 +66,12 @@ fn a_platoon_that_arrives_merged_is_cut_at_its_notches() {
     rects.extend(car(40, 70));
     let o = blob(120, 120, &rects);
     let parts = s.split(vec![o], &[], 5);
-    assert_eq!(parts.len(), 3, "{:?}", parts.iter().map(|p| p.bbox).collect::<Vec<_>>());
+    assert_eq!(
+        parts.len(),
+        3,
+        "{:?}",
+        parts.iter().map(|p| p.bbox).collect::<Vec<_>>()
+    );
     for (i, p) in parts.iter().enumerate() {
         assert_eq!(p.index, i as u32);
         assert_eq!(p.bbox.height, 20);
