@@ -7,8 +7,8 @@ mod eval_measures;
 mod queue;
 mod report;
 pub mod run;
-pub mod store;
 mod serve;
+pub mod store;
 mod synth;
 mod worker;
 
