@@ -8,7 +8,7 @@ use crate::run_state::RunState;
 use anyhow::Context;
 use anyhow::Result;
 #[cfg(feature = "report")]
-use roadwatch_io::report::{ReportData, write_report};
+use roadwatch_io::report::{CalibrationKind, MeasuresData, ReportData, write_report};
 #[cfg(feature = "report")]
 use roadwatch_io::store::SqliteReader;
 #[cfg(feature = "report")]
@@ -67,6 +67,7 @@ pub fn command(args: &ReportArgs) -> Result<Exit> {
         track_paths: paths.into_iter().collect(),
         duration_s: run.frames as f64 / fps,
         interval_s: args.interval,
+        measures: measures(&store, run).exit(Exit::Input)?,
     };
     let out = args.out.clone().unwrap_or_else(|| dir.join("report"));
     let files = write_report(&data, &out).exit(Exit::Output)?;
@@ -76,7 +77,10 @@ pub fn command(args: &ReportArgs) -> Result<Exit> {
         &files.counts_png,
         &files.counts_svg,
         &files.trajectories_png,
-    ] {
+    ]
+    .into_iter()
+    .chain(&files.measure_charts)
+    {
         outln!("  {}", file.display());
     }
     if state.warning.is_some() {
@@ -86,4 +90,36 @@ pub fn command(args: &ReportArgs) -> Result<Exit> {
         );
     }
     Ok(Exit::Success)
+}
+
+/// The run's traffic measures from the store; `None` for a store without the measures tables.
+#[cfg(feature = "report")]
+fn measures(
+    store: &SqliteReader,
+    run: &roadwatch_io::store::RunRow,
+) -> Result<Option<MeasuresData>, roadwatch_io::store::ReadError> {
+    let (Some(vehicles), Some(spots), Some(intervals)) = (
+        store.vehicles(run.id)?,
+        store.spot_speeds(run.id)?,
+        store.intervals(run.id)?,
+    ) else {
+        return Ok(None);
+    };
+    let config: serde_json::Value = serde_json::from_str(&run.config_json).unwrap_or_default();
+    let class_names = config["measures"]["length_classes"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|c| c["name"].as_str().map(str::to_string))
+                .collect()
+        })
+        .unwrap_or_default();
+    Ok(Some(MeasuresData {
+        calibration: CalibrationKind::from_config_json(&run.config_json),
+        vehicles,
+        spots,
+        intervals,
+        class_names,
+        od: store.od_movements(run.id)?,
+    }))
 }

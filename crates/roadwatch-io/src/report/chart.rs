@@ -47,7 +47,7 @@ pub(crate) fn css(c: RGBColor) -> String {
     format!("#{:02x}{:02x}{:02x}", c.0, c.1, c.2)
 }
 
-fn ensure_font() {
+pub(crate) fn ensure_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         // A failure leaves text undrawn; the font is checked by the render tests.
@@ -55,14 +55,14 @@ fn ensure_font() {
     });
 }
 
-fn plot_err(path: &Path) -> impl Fn(String) -> ReportError + '_ {
+pub(crate) fn plot_err(path: &Path) -> impl Fn(String) -> ReportError + '_ {
     move |message| ReportError::Plot {
         path: path.to_path_buf(),
         message,
     }
 }
 
-fn s<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> String {
+pub(crate) fn s<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> String {
     e.to_string()
 }
 
@@ -153,7 +153,12 @@ fn draw_counts<DB: DrawingBackend>(
     Ok(())
 }
 
-fn encode_png(path: &Path, rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, ReportError> {
+pub(crate) fn encode_png(
+    path: &Path,
+    rgb: &[u8],
+    width: u32,
+    height: u32,
+) -> Result<Vec<u8>, ReportError> {
     let mut out = Vec::new();
     PngEncoder::new(&mut out)
         .write_image(rgb, width, height, image::ExtendedColorType::Rgb8)

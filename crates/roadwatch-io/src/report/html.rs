@@ -13,7 +13,7 @@ th{background:#f0f0f0;text-align:left}td.n{text-align:right;font-variant-numeric
 tr.total td{font-weight:bold;background:#fafafa}.sw{display:inline-block;width:.9em;height:.9em;\
 margin-right:.4em;vertical-align:-.1em}figure{margin:1em 0}figure svg,figure img{max-width:100%;\
 height:auto;border:1px solid #ddd}.summary td{border:none;padding:.1em .8em .1em 0}\
-footer{margin-top:3em;color:#777;font-size:.85em}";
+footer{margin-top:3em;color:#777;font-size:.85em}p.none{color:#555;font-style:italic}";
 
 /// Escapes text for HTML element content and attribute values.
 pub(crate) fn escape(text: &str) -> String {
@@ -48,6 +48,7 @@ pub(crate) fn page(
     counts_svg: &str,
     trajectories_png: &[u8],
     counts_png: &[u8],
+    measures: &str,
 ) -> String {
     let mut h = String::with_capacity(trajectories_png.len() * 2 + counts_svg.len() + 16_384);
     let title = escape(&data.title);
@@ -163,6 +164,8 @@ pub(crate) fn page(
         }
         h.push_str("</table>\n");
     }
+
+    h.push_str(measures);
 
     // Trajectories.
     let _ = write!(

@@ -1,9 +1,21 @@
 //! The run report: counts over time per line and direction (PNG and SVG charts), all track paths
 //! over the background (PNG), count tables per line, lane and direction, and one self-contained
-//! `report.html` (PNG as base64 data URIs, SVG inline).
+//! `report.html` (PNG as base64 data URIs, SVG inline). With the run's traffic measures
+//! ([`MeasuresData`]): a speed histogram, V85 and mean speed over time, class shares, a headway
+//! distribution, an occupancy heatmap (PNG and SVG each) and the origin-destination matrix; a
+//! chart the run cannot have (no calibration, no zones) is replaced by a sentence saying why.
 
 mod chart;
 mod html;
+mod measures;
+mod measures_charts;
+mod measures_html;
+
+pub use measures::{
+    CalibrationKind, HEADWAY_BIN_STEPS_S, MAX_HEADWAY_BINS, MeasuresData, OccupancyGrid, OdMatrix,
+    SPEED_BIN_KMH, SpeedSeries, UNCLASSIFIED, headway_bin_s, histogram,
+};
+pub use measures_charts::{MEASURE_CHART_HEIGHT_PX, MEASURE_CHART_WIDTH_PX, MeasureChart};
 
 use roadwatch::count::CountingLine;
 use roadwatch::frame::RgbFrame;
@@ -42,6 +54,8 @@ pub struct ReportData {
     pub duration_s: f64,
     /// Length of one counting interval in seconds; see [`DEFAULT_REPORT_INTERVAL_S`].
     pub interval_s: f64,
+    /// The run's traffic measures; `None` for a store without the measures tables.
+    pub measures: Option<MeasuresData>,
 }
 
 impl ReportData {
@@ -57,6 +71,7 @@ impl ReportData {
             track_paths: Vec::new(),
             duration_s: 0.0,
             interval_s: DEFAULT_REPORT_INTERVAL_S,
+            measures: None,
         }
     }
 }
@@ -72,6 +87,8 @@ pub struct ReportFiles {
     pub counts_svg: PathBuf,
     /// Track paths over the background, PNG.
     pub trajectories_png: PathBuf,
+    /// The measure charts drawn, PNG and SVG of each ([`MeasureChart::file_stem`]), in page order.
+    pub measure_charts: Vec<PathBuf>,
 }
 
 /// A report could not be made. File errors name the file.
@@ -271,19 +288,21 @@ fn validate(data: &ReportData) -> Result<(), ReportError> {
     Ok(())
 }
 
-/// Writes `counts_over_time.png`, `counts_over_time.svg`, `trajectories.png` and `report.html`
-/// into `out_dir` (created if needed).
+/// Writes `counts_over_time.png`, `counts_over_time.svg`, `trajectories.png`, the measure
+/// charts the data allows (`speed_histogram`, `speed_over_time`, `class_shares`, `headways`,
+/// `occupancy`, each `.png` and `.svg`) and `report.html` into `out_dir` (created if needed).
 pub fn write_report(data: &ReportData, out_dir: &Path) -> Result<ReportFiles, ReportError> {
     validate(data)?;
     std::fs::create_dir_all(out_dir).map_err(|source| ReportError::Io {
         path: out_dir.to_path_buf(),
         source,
     })?;
-    let files = ReportFiles {
+    let mut files = ReportFiles {
         html: out_dir.join("report.html"),
         counts_png: out_dir.join("counts_over_time.png"),
         counts_svg: out_dir.join("counts_over_time.svg"),
         trajectories_png: out_dir.join("trajectories.png"),
+        measure_charts: Vec::new(),
     };
     let tally = Tally::new(data);
 
@@ -294,7 +313,30 @@ pub fn write_report(data: &ReportData, out_dir: &Path) -> Result<ReportFiles, Re
     let trajectories = chart::trajectories_png(data, &tally, &files.trajectories_png)?;
     write_file(&files.trajectories_png, &trajectories)?;
 
-    let page = html::page(data, &tally, &counts_svg, &trajectories, &counts_png);
+    let mut drawn = Vec::new();
+    if let Some(m) = &data.measures {
+        for chart in MeasureChart::ALL {
+            if measures_charts::unavailable(chart, m).is_some() {
+                continue;
+            }
+            let png = out_dir.join(format!("{}.png", chart.file_stem()));
+            let svg = out_dir.join(format!("{}.svg", chart.file_stem()));
+            let d = measures_charts::draw(chart, m, &png)?;
+            write_file(&png, &d.png)?;
+            write_file(&svg, d.svg.as_bytes())?;
+            files.measure_charts.extend([png, svg]);
+            drawn.push((chart, d));
+        }
+    }
+    let measures = measures_html::section(data.measures.as_ref(), &drawn);
+    let page = html::page(
+        data,
+        &tally,
+        &counts_svg,
+        &trajectories,
+        &counts_png,
+        &measures,
+    );
     write_file(&files.html, page.as_bytes())?;
     Ok(files)
 }

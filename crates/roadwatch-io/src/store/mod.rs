@@ -21,13 +21,17 @@
 //! - [`schema`]: the DDL ([`SCHEMA_SQL`]), its version ([`SCHEMA_VERSION`]), the file's id
 //!   ([`APPLICATION_ID`]), which files are written, and example queries.
 //! - [`writer`]: [`SqliteWriter`], the [`Sink`](crate::sink::Sink) that appends runs.
-//! - [`reader`]: [`SqliteReader`], opened read-only, with its own error type [`ReadError`].
+//! - [`reader`]: [`SqliteReader`], opened read-only, with its own error type [`ReadError`];
+//!   its measures queries (vehicles, spot speeds, intervals, OD movements) are in
+//!   `measures_reader.rs`.
 
 mod measures;
+mod measures_reader;
 pub mod reader;
 pub mod schema;
 pub mod writer;
 
+pub use measures_reader::{OdMovement, SpotSpeedRow, StoredInterval, VehicleRow};
 pub use reader::{IntervalCount, ReadError, RunRow, SqliteReader, TotalCount, TrackPoint};
 pub use schema::{APPLICATION_ID, MEASURES_SQL, SCHEMA_SQL, SCHEMA_VERSION};
 pub use writer::{

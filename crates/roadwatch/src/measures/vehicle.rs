@@ -263,10 +263,42 @@ fn motion(track: &[GroundPoint]) -> Option<Motion> {
     (speed > 0.0).then_some(Motion { dir, speed })
 }
 
-/// The length along `dir`: the median over the frames where the whole box is in view (and at
-/// least three quarters of its largest height in pixels) of the distance on the ground between its bottom and top edges' middles (the box's outline taken as
-/// lying on the ground), and the signed extent (positive when the body lies ahead of the
-/// reference point in the direction of motion, i.e. the vehicle drives away from the camera).
+/// Coarsest ground resolution of a box's top a length fit takes, metres per image row
+/// (roadwatch choice: far away the top's row spans metres of ground and its ground position is
+/// noise; on CDnet highway 1 m keeps each car's 20 to 60 nearest frames).
+pub const MAX_TOP_M_PER_PX: f64 = 1.0;
+/// Fewest frames the height-corrected length fit takes.
+const MIN_LENGTH_POINTS: usize = 6;
+/// Shortest range of distances from the camera, metres, over which the top's growth is fitted;
+/// over less the slope is noise and the box is taken as flat (roadwatch choice).
+const MIN_LENGTH_SPAN_M: f64 = 5.0;
+
+/// The length along `dir` and the signed extent of the body from the reference point (positive
+/// when it lies ahead in the direction of motion, i.e. the vehicle drives away from the camera).
+///
+/// **Model.** The bottom of a box is where the vehicle meets the road; its top is the top of
+/// the vehicle's far end (the roof's rear edge for a vehicle driving towards the camera, the
+/// front's top driving away), at a height `h` that is not known. Mapped through the ground
+/// homography, that top lands where the camera's ray through it meets the road, beyond the
+/// vehicle by a factor `k = H / (H - h)` (camera height `H`) of its distance from the camera's
+/// foot `F`: `top - F = k (far end - F)`. Along `dir`, with `d` the reference point's distance
+/// from `F` and `e` the extent of the box on the ground (top less reference point), each frame
+/// gives `e = (k - 1) d + k l`, where `l` is the signed body extent. A Theil-Sen line of `e`
+/// against `d` over the frames gives `k - 1` (its slope, never below 0: a top below the camera
+/// is never nearer than the vehicle) and `k l` (its intercept): the height is measured from how
+/// fast the box grows as the vehicle nears, not assumed. A flat footprint (a synthetic scene)
+/// has `k = 1`, and the length is the box's ground extent as before.
+///
+/// `F` is taken as the point where the ground trace of the camera's principal plane (the ground
+/// line the homography maps to the image's line at infinity) crosses the track: it lies
+/// `H tan(tilt)` behind the true foot, which moves the length by `(1 - 1/k) H tan(tilt)`, a
+/// tenth of a metre for a camera that looks along the road (CDnet highway: about 7 degrees
+/// below the horizon); more for a steep camera looking down at tall vehicles.
+///
+/// Frames are used where the whole box is in view and its top is known to better than
+/// [`MAX_TOP_M_PER_PX`]; with fewer than [`MIN_LENGTH_POINTS`] such frames, or spread over less
+/// than [`MIN_LENGTH_SPAN_M`] of distance, the box is taken as flat (`k = 1`) over the frames
+/// where it is at least three quarters of its tallest.
 fn length(
     cal: &GroundCalibration,
     usable: &[&TrackPoint],
@@ -278,6 +310,35 @@ fn length(
         .filter(|p| p.bbox.y > 0 && p.bbox.x > 0 && p.bbox.x + p.bbox.width < w)
         .filter(|p| p.bbox.y + p.bbox.height < h)
         .collect();
+    let extent = |p: &TrackPoint| -> Option<([f64; 2], f64)> {
+        let a = cal.ground(p.reference())?;
+        let b = cal.ground(p.top())?;
+        Some((a, (b[0] - a[0]) * dir[0] + (b[1] - a[1]) * dir[1]))
+    };
+    // Distance along dir from the camera's trace to a ground point: the trace is where the
+    // third row of the ground-to-image homography vanishes.
+    let m = cal.to_image.matrix()[2];
+    let den = m[0] * dir[0] + m[1] * dir[1];
+    let from_camera = |a: [f64; 2]| (m[0] * a[0] + m[1] * a[1] + m[2]) / den;
+    let fit: Vec<(f64, f64)> = if den.abs() > 1e-12 {
+        whole
+            .iter()
+            .filter(|p| resolution(cal, p.top()).is_some_and(|r| r <= MAX_TOP_M_PER_PX))
+            .filter_map(|p| extent(p).map(|(a, e)| (from_camera(a), e)))
+            .filter(|(d, e)| d.is_finite() && e.is_finite())
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let span = fit.iter().map(|q| q.0).fold(f64::NEG_INFINITY, f64::max)
+        - fit.iter().map(|q| q.0).fold(f64::INFINITY, f64::min);
+    if fit.len() >= MIN_LENGTH_POINTS && span >= MIN_LENGTH_SPAN_M {
+        let (slope, _) = theil_sen(&fit)?;
+        let k = 1.0 + slope.max(0.0);
+        let l: Vec<f64> = fit.iter().map(|(d, e)| (e - (k - 1.0) * d) / k).collect();
+        let l = median(&l)?;
+        return Some((l.abs(), l));
+    }
     // Far away a vehicle is a few rows tall and a row is metres long (and a box a pixel too
     // large is metres too long): only the frames where the box is at least three quarters as
     // tall as it gets are measured.
@@ -285,11 +346,7 @@ fn length(
     let extents: Vec<f64> = whole
         .iter()
         .filter(|p| 4 * p.bbox.height >= 3 * tallest)
-        .filter_map(|p| {
-            let a = cal.ground(p.reference())?;
-            let b = cal.ground(p.top())?;
-            Some((b[0] - a[0]) * dir[0] + (b[1] - a[1]) * dir[1])
-        })
+        .filter_map(|p| extent(p).map(|(_, e)| e))
         .collect();
     let e = median(&extents)?;
     Some((e.abs(), e))
