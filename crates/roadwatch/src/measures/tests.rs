@@ -206,3 +206,49 @@ fn theil_sen_ignores_outliers() {
     assert!((s - 3.0).abs() < 1e-9 && (i - 1.0).abs() < 1e-9);
     assert_eq!(percentile(&[1.0, 2.0, 3.0, 4.0, 5.0], 85.0), Some(4.4));
 }
+
+/// A vehicle `len` metres long and `height` tall driving away (rear at `y0 + v t`) under
+/// [`camera`] (a level camera 6 m above the ground at `Y = 0`, focal length 400 px): the box's
+/// bottom is its rear at the road, its top the top of its front.
+fn drive_tall(y0: f64, v: f64, len: f64, height: f64, frames: u32) -> Vec<TrackPoint> {
+    (0..frames)
+        .map(|f| {
+            let t = f as f64 / 25.0;
+            let rear = y0 + v * t;
+            let bottom = 40.0 + 2400.0 / rear;
+            let top = 40.0 + 400.0 * (6.0 - height) / (rear + len);
+            let (top, bottom) = ((top + 0.5).ceil() as u32, (bottom - 0.5).floor() as u32);
+            TrackPoint {
+                pts_seconds: t,
+                bbox: BBox {
+                    x: 150,
+                    y: top,
+                    width: 21,
+                    height: bottom + 1 - top,
+                },
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn a_tall_vehicle_is_measured_by_its_footprint_not_its_box() {
+    let c = ctx(true);
+    let mut got = Vec::new();
+    for (len, height) in [(4.5, 1.5), (12.0, 3.5), (17.0, 4.0)] {
+        let pts = drive_tall(14.0, 15.0, len, height, 40);
+        let m = measure_vehicle(&c, 1, &pts, &[]);
+        got.push((len, height, m.length_m.unwrap(), m.mean_speed_mps.unwrap()));
+    }
+    for (len, height, l, v) in got.iter().copied() {
+        // The box's top lies beyond the vehicle on the ground by a third to twice its distance
+        // from the camera (6 / (6 - h)): taken flat, the 4.5 m car would measure over 10 m. This
+        // camera's rows are coarse (a row at the top spans up to 1 m of the vehicle, and boxes
+        // are whole rows), hence the half metre.
+        assert!(
+            (l - len).abs() < 0.1 * len + 0.5,
+            "{len} m long, {height} m tall: {l} m ({got:?})"
+        );
+        assert!((v - 15.0).abs() < 0.3, "{v}");
+    }
+}

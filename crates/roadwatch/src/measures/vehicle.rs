@@ -263,9 +263,10 @@ fn motion(track: &[GroundPoint]) -> Option<Motion> {
     (speed > 0.0).then_some(Motion { dir, speed })
 }
 
-/// Coarsest ground resolution of a box's top a length fit takes, metres per image row
-/// (roadwatch choice: far away the top's row spans metres of ground and its ground position is
-/// noise; on CDnet highway 1 m keeps each car's 20 to 60 nearest frames).
+/// Coarsest resolution of a box's top a length fit takes, metres of the vehicle per image row
+/// (ground metres per row at the top over the top's growth factor `k`; roadwatch choice: far
+/// away a row spans metres and the top's position is noise; on CDnet highway 1 m keeps each
+/// car's 20 to 60 nearest frames).
 pub const MAX_TOP_M_PER_PX: f64 = 1.0;
 /// Fewest frames the height-corrected length fit takes.
 const MIN_LENGTH_POINTS: usize = 6;
@@ -295,10 +296,12 @@ const MIN_LENGTH_SPAN_M: f64 = 5.0;
 /// tenth of a metre for a camera that looks along the road (CDnet highway: about 7 degrees
 /// below the horizon); more for a steep camera looking down at tall vehicles.
 ///
-/// Frames are used where the whole box is in view and its top is known to better than
-/// [`MAX_TOP_M_PER_PX`]; with fewer than [`MIN_LENGTH_POINTS`] such frames, or spread over less
-/// than [`MIN_LENGTH_SPAN_M`] of distance, the box is taken as flat (`k = 1`) over the frames
-/// where it is at least three quarters of its tallest.
+/// Frames are used where the whole box is in view: a first fit over the half whose top is
+/// finest on the ground gives `k`, a second over those whose top row spans at most
+/// [`MAX_TOP_M_PER_PX`] of the vehicle (`k` times that of ground) gives the length. With fewer
+/// than [`MIN_LENGTH_POINTS`] frames, or spread over less than [`MIN_LENGTH_SPAN_M`] of
+/// distance, the box is taken as flat (`k = 1`) over the frames where it is at least three
+/// quarters of its tallest.
 fn length(
     cal: &GroundCalibration,
     usable: &[&TrackPoint],
@@ -320,23 +323,37 @@ fn length(
     let m = cal.to_image.matrix()[2];
     let den = m[0] * dir[0] + m[1] * dir[1];
     let from_camera = |a: [f64; 2]| (m[0] * a[0] + m[1] * a[1] + m[2]) / den;
-    let fit: Vec<(f64, f64)> = if den.abs() > 1e-12 {
+    // (distance from the camera, extent, ground metres per row at the top) per frame.
+    let mut frames: Vec<(f64, f64, f64)> = if den.abs() > 1e-12 {
         whole
             .iter()
-            .filter(|p| resolution(cal, p.top()).is_some_and(|r| r <= MAX_TOP_M_PER_PX))
-            .filter_map(|p| extent(p).map(|(a, e)| (from_camera(a), e)))
-            .filter(|(d, e)| d.is_finite() && e.is_finite())
+            .filter_map(|p| {
+                let (a, e) = extent(p)?;
+                Some((from_camera(a), e, resolution(cal, p.top())?))
+            })
+            .filter(|(d, e, r)| d.is_finite() && e.is_finite() && r.is_finite())
             .collect()
     } else {
         Vec::new()
     };
-    let span = fit.iter().map(|q| q.0).fold(f64::NEG_INFINITY, f64::max)
-        - fit.iter().map(|q| q.0).fold(f64::INFINITY, f64::min);
-    if fit.len() >= MIN_LENGTH_POINTS && span >= MIN_LENGTH_SPAN_M {
-        let (slope, _) = theil_sen(&fit)?;
-        let k = 1.0 + slope.max(0.0);
-        let l: Vec<f64> = fit.iter().map(|(d, e)| (e - (k - 1.0) * d) / k).collect();
-        let l = median(&l)?;
+    frames.sort_by(|a, b| a.2.total_cmp(&b.2));
+    // A row at the top is `r` metres of ground but `r / k` of the vehicle: a first fit over the
+    // finer half of the frames gives `k`, the second takes the frames whose top is known to
+    // better than MAX_TOP_M_PER_PX on the vehicle.
+    let half = frames
+        .len()
+        .div_ceil(2)
+        .max(MIN_LENGTH_POINTS.min(frames.len()));
+    let mut body = None;
+    if let Some((k0, l0)) = height_fit(&frames[..half]) {
+        let fine: Vec<(f64, f64, f64)> = frames
+            .iter()
+            .copied()
+            .filter(|f| f.2 <= MAX_TOP_M_PER_PX * k0)
+            .collect();
+        body = Some(height_fit(&fine).map_or(l0, |(_, l)| l));
+    }
+    if let Some(l) = body {
         return Some((l.abs(), l));
     }
     // Far away a vehicle is a few rows tall and a row is metres long (and a box a pixel too
@@ -350,6 +367,22 @@ fn length(
         .collect();
     let e = median(&extents)?;
     Some((e.abs(), e))
+}
+
+/// The Theil-Sen fit of extent against distance from the camera over `frames` (`(d, e, _)`):
+/// `(k, l)`, the top's growth factor and the signed body extent; `None` with fewer than
+/// [`MIN_LENGTH_POINTS`] frames or a range of distances under [`MIN_LENGTH_SPAN_M`].
+fn height_fit(frames: &[(f64, f64, f64)]) -> Option<(f64, f64)> {
+    let lo = frames.iter().map(|f| f.0).fold(f64::INFINITY, f64::min);
+    let hi = frames.iter().map(|f| f.0).fold(f64::NEG_INFINITY, f64::max);
+    if frames.len() < MIN_LENGTH_POINTS || hi - lo < MIN_LENGTH_SPAN_M {
+        return None;
+    }
+    let pts: Vec<(f64, f64)> = frames.iter().map(|f| (f.0, f.1)).collect();
+    let (slope, _) = theil_sen(&pts)?;
+    let k = 1.0 + slope.max(0.0);
+    let l: Vec<f64> = pts.iter().map(|(d, e)| (e - (k - 1.0) * d) / k).collect();
+    Some((k, median(&l)?))
 }
 
 /// When the reference point passed `line`: the sign change of its signed distance from the line
