@@ -268,6 +268,11 @@ fn motion(track: &[GroundPoint]) -> Option<Motion> {
 /// away a row spans metres and the top's position is noise; on CDnet highway 1 m keeps each
 /// car's 20 to 60 nearest frames).
 pub const MAX_TOP_M_PER_PX: f64 = 1.0;
+/// Smallest growth `k - 1` of the box's top the length is corrected for (roadwatch choice: a
+/// flat footprint fits a slope of about 0.015 from the detector's pixel of noise, which would
+/// shorten it by most of a metre at 40 m; CDnet highway's cars fit 0.2 to 0.75). Below it the
+/// box is taken as flat.
+pub const MIN_GROWTH: f64 = 0.05;
 /// Fewest frames the height-corrected length fit takes.
 const MIN_LENGTH_POINTS: usize = 6;
 /// Shortest range of distances from the camera, metres, over which the top's growth is fitted;
@@ -296,7 +301,8 @@ const MIN_LENGTH_SPAN_M: f64 = 5.0;
 /// tenth of a metre for a camera that looks along the road (CDnet highway: about 7 degrees
 /// below the horizon); more for a steep camera looking down at tall vehicles.
 ///
-/// Frames are used where the whole box is in view: a first fit over the half whose top is
+/// A growth below [`MIN_GROWTH`] is taken as a flat box. Frames are used where the whole box
+/// is in view: a first fit over the half whose top is
 /// finest on the ground gives `k`, a second over those whose top row spans at most
 /// [`MAX_TOP_M_PER_PX`] of the vehicle (`k` times that of ground) gives the length. With fewer
 /// than [`MIN_LENGTH_POINTS`] frames, or spread over less than [`MIN_LENGTH_SPAN_M`] of
@@ -351,9 +357,11 @@ fn length(
             .copied()
             .filter(|f| f.2 <= MAX_TOP_M_PER_PX * k0)
             .collect();
-        body = Some(height_fit(&fine).map_or(l0, |(_, l)| l));
+        body = Some(height_fit(&fine).unwrap_or((k0, l0)));
     }
-    if let Some(l) = body {
+    if let Some((k, l)) = body
+        && k - 1.0 >= MIN_GROWTH
+    {
         return Some((l.abs(), l));
     }
     // Far away a vehicle is a few rows tall and a row is metres long (and a box a pixel too
