@@ -21,16 +21,20 @@
 //! - [`schema`]: the DDL ([`SCHEMA_SQL`]), its version ([`SCHEMA_VERSION`]), the file's id
 //!   ([`APPLICATION_ID`]), which files are written, and example queries.
 //! - [`writer`]: [`SqliteWriter`], the [`Sink`](crate::sink::Sink) that appends runs.
-//! - [`reader`]: [`SqliteReader`], opened read-only, with its own error type [`ReadError`].
+//! - [`reader`]: [`SqliteReader`], opened read-only, with its own error type [`ReadError`];
+//!   its measures queries (vehicles, spot speeds, intervals, OD movements) are in
+//!   `measures_reader.rs`.
 
 mod measures;
 #[cfg(feature = "postgres")]
 pub mod postgres;
+mod measures_reader;
 pub mod reader;
 pub mod schema;
 pub mod writer;
 mod zones;
 
+pub use measures_reader::{OdMovement, SpotSpeedRow, StoredInterval, VehicleRow};
 pub use reader::{IntervalCount, ReadError, RunRow, SqliteReader, TotalCount, TrackPoint};
 pub use schema::{APPLICATION_ID, LIVE_SQL, MEASURES_SQL, SCHEMA_SQL, SCHEMA_VERSION};
 pub use writer::{

@@ -263,10 +263,51 @@ fn motion(track: &[GroundPoint]) -> Option<Motion> {
     (speed > 0.0).then_some(Motion { dir, speed })
 }
 
-/// The length along `dir`: the median over the frames where the whole box is in view (and at
-/// least three quarters of its largest height in pixels) of the distance on the ground between its bottom and top edges' middles (the box's outline taken as
-/// lying on the ground), and the signed extent (positive when the body lies ahead of the
-/// reference point in the direction of motion, i.e. the vehicle drives away from the camera).
+/// Coarsest resolution of a box's top a length fit takes, metres of the vehicle per image row
+/// (ground metres per row at the top over the top's growth factor `k`; roadwatch choice: far
+/// away a row spans metres and the top's position is noise; on CDnet highway 1 m keeps each
+/// car's 20 to 60 nearest frames).
+pub const MAX_TOP_M_PER_PX: f64 = 1.0;
+/// Smallest growth `k - 1` of the box's top the length is corrected for (roadwatch choice: a
+/// flat footprint fits a slope of about 0.015 from the detector's pixel of noise, which would
+/// shorten it by most of a metre at 40 m; CDnet highway's cars fit 0.2 to 0.75). Below it the
+/// box is taken as flat.
+pub const MIN_GROWTH: f64 = 0.05;
+/// Fewest frames the height-corrected length fit takes.
+const MIN_LENGTH_POINTS: usize = 6;
+/// Shortest range of distances from the camera, metres, over which the top's growth is fitted;
+/// over less the slope is noise and the box is taken as flat (roadwatch choice).
+const MIN_LENGTH_SPAN_M: f64 = 5.0;
+
+/// The length along `dir` and the signed extent of the body from the reference point (positive
+/// when it lies ahead in the direction of motion, i.e. the vehicle drives away from the camera).
+///
+/// **Model.** The bottom of a box is where the vehicle meets the road; its top is the top of
+/// the vehicle's far end (the roof's rear edge for a vehicle driving towards the camera, the
+/// front's top driving away), at a height `h` that is not known. Mapped through the ground
+/// homography, that top lands where the camera's ray through it meets the road, beyond the
+/// vehicle by a factor `k = H / (H - h)` (camera height `H`) of its distance from the camera's
+/// foot `F`: `top - F = k (far end - F)`. Along `dir`, with `d` the reference point's distance
+/// from `F` and `e` the extent of the box on the ground (top less reference point), each frame
+/// gives `e = (k - 1) d + k l`, where `l` is the signed body extent. A Theil-Sen line of `e`
+/// against `d` over the frames gives `k - 1` (its slope, never below 0: a top below the camera
+/// is never nearer than the vehicle) and `k l` (its intercept): the height is measured from how
+/// fast the box grows as the vehicle nears, not assumed. A flat footprint (a synthetic scene)
+/// has `k = 1`, and the length is the box's ground extent as before.
+///
+/// `F` is taken as the point where the ground trace of the camera's principal plane (the ground
+/// line the homography maps to the image's line at infinity) crosses the track: it lies
+/// `H tan(tilt)` behind the true foot, which moves the length by `(1 - 1/k) H tan(tilt)`, a
+/// tenth of a metre for a camera that looks along the road (CDnet highway: about 7 degrees
+/// below the horizon); more for a steep camera looking down at tall vehicles.
+///
+/// A growth below [`MIN_GROWTH`] is taken as a flat box. Frames are used where the whole box
+/// is in view: a first fit over the half whose top is
+/// finest on the ground gives `k`, a second over those whose top row spans at most
+/// [`MAX_TOP_M_PER_PX`] of the vehicle (`k` times that of ground) gives the length. With fewer
+/// than [`MIN_LENGTH_POINTS`] frames, or spread over less than [`MIN_LENGTH_SPAN_M`] of
+/// distance, the box is taken as flat (`k = 1`) over the frames where it is at least three
+/// quarters of its tallest.
 fn length(
     cal: &GroundCalibration,
     usable: &[&TrackPoint],
@@ -278,6 +319,51 @@ fn length(
         .filter(|p| p.bbox.y > 0 && p.bbox.x > 0 && p.bbox.x + p.bbox.width < w)
         .filter(|p| p.bbox.y + p.bbox.height < h)
         .collect();
+    let extent = |p: &TrackPoint| -> Option<([f64; 2], f64)> {
+        let a = cal.ground(p.reference())?;
+        let b = cal.ground(p.top())?;
+        Some((a, (b[0] - a[0]) * dir[0] + (b[1] - a[1]) * dir[1]))
+    };
+    // Distance along dir from the camera's trace to a ground point: the trace is where the
+    // third row of the ground-to-image homography vanishes.
+    let m = cal.to_image.matrix()[2];
+    let den = m[0] * dir[0] + m[1] * dir[1];
+    let from_camera = |a: [f64; 2]| (m[0] * a[0] + m[1] * a[1] + m[2]) / den;
+    // (distance from the camera, extent, ground metres per row at the top) per frame.
+    let mut frames: Vec<(f64, f64, f64)> = if den.abs() > 1e-12 {
+        whole
+            .iter()
+            .filter_map(|p| {
+                let (a, e) = extent(p)?;
+                Some((from_camera(a), e, resolution(cal, p.top())?))
+            })
+            .filter(|(d, e, r)| d.is_finite() && e.is_finite() && r.is_finite())
+            .collect()
+    } else {
+        Vec::new()
+    };
+    frames.sort_by(|a, b| a.2.total_cmp(&b.2));
+    // A row at the top is `r` metres of ground but `r / k` of the vehicle: a first fit over the
+    // finer half of the frames gives `k`, the second takes the frames whose top is known to
+    // better than MAX_TOP_M_PER_PX on the vehicle.
+    let half = frames
+        .len()
+        .div_ceil(2)
+        .max(MIN_LENGTH_POINTS.min(frames.len()));
+    let mut body = None;
+    if let Some((k0, l0)) = height_fit(&frames[..half]) {
+        let fine: Vec<(f64, f64, f64)> = frames
+            .iter()
+            .copied()
+            .filter(|f| f.2 <= MAX_TOP_M_PER_PX * k0)
+            .collect();
+        body = Some(height_fit(&fine).unwrap_or((k0, l0)));
+    }
+    if let Some((k, l)) = body
+        && k - 1.0 >= MIN_GROWTH
+    {
+        return Some((l.abs(), l));
+    }
     // Far away a vehicle is a few rows tall and a row is metres long (and a box a pixel too
     // large is metres too long): only the frames where the box is at least three quarters as
     // tall as it gets are measured.
@@ -285,14 +371,26 @@ fn length(
     let extents: Vec<f64> = whole
         .iter()
         .filter(|p| 4 * p.bbox.height >= 3 * tallest)
-        .filter_map(|p| {
-            let a = cal.ground(p.reference())?;
-            let b = cal.ground(p.top())?;
-            Some((b[0] - a[0]) * dir[0] + (b[1] - a[1]) * dir[1])
-        })
+        .filter_map(|p| extent(p).map(|(_, e)| e))
         .collect();
     let e = median(&extents)?;
     Some((e.abs(), e))
+}
+
+/// The Theil-Sen fit of extent against distance from the camera over `frames` (`(d, e, _)`):
+/// `(k, l)`, the top's growth factor and the signed body extent; `None` with fewer than
+/// [`MIN_LENGTH_POINTS`] frames or a range of distances under [`MIN_LENGTH_SPAN_M`].
+fn height_fit(frames: &[(f64, f64, f64)]) -> Option<(f64, f64)> {
+    let lo = frames.iter().map(|f| f.0).fold(f64::INFINITY, f64::min);
+    let hi = frames.iter().map(|f| f.0).fold(f64::NEG_INFINITY, f64::max);
+    if frames.len() < MIN_LENGTH_POINTS || hi - lo < MIN_LENGTH_SPAN_M {
+        return None;
+    }
+    let pts: Vec<(f64, f64)> = frames.iter().map(|f| (f.0, f.1)).collect();
+    let (slope, _) = theil_sen(&pts)?;
+    let k = 1.0 + slope.max(0.0);
+    let l: Vec<f64> = pts.iter().map(|(d, e)| (e - (k - 1.0) * d) / k).collect();
+    Some((k, median(&l)?))
 }
 
 /// When the reference point passed `line`: the sign change of its signed distance from the line
