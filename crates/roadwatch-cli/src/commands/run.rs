@@ -174,12 +174,16 @@ fn open_input(opts: &RunOptions) -> Result<(Box<dyn FrameSource>, Option<LiveMon
     if is_stream_input(name) {
         let quiet = opts.quiet;
         let input = opts.input.clone();
+        let page = opts.live.clone();
         let source = LiveSource::open(name, &FfmpegPrograms::from_env(), &opts.reconnect)
             .map_err(anyhow::Error::new)
             .exit(Exit::Input)?
             .with_notify(Box::new(move |e| {
+                if let (LiveEvent::Resumed(_), Some(page)) = (e, &page) {
+                    page.record_reconnect();
+                }
                 if !quiet {
-                    eprintln!("roadwatch: warning: {input}: {}", live_message(e));
+                    errln!("roadwatch: warning: {input}: {}", live_message(e));
                 }
             }));
         let monitor = source.monitor();
@@ -594,7 +598,7 @@ impl RunLoop {
             }
         }
         if let Err(e) = self.record_gaps(&mut sinks, true) {
-            eprintln!("roadwatch: warning: {e:#}");
+            errln!("roadwatch: warning: {e:#}");
         }
         let remaining = pipeline.finish();
         let summary = &mut self.summary;

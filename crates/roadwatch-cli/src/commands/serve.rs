@@ -75,7 +75,7 @@ mod enabled {
             },
         )?;
         // Printed even with --quiet: it is where the page is (and which port 0 became).
-        eprintln!("roadwatch: live page on http://{}/", server.local_addr());
+        errln!("roadwatch: live page on http://{}/", server.local_addr());
         Ok(Some(LiveServer {
             live,
             _server: server,
@@ -103,7 +103,7 @@ mod enabled {
         let flag = stop.clone();
         ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
             .context("cannot install the signal handler")?;
-        eprintln!(
+        errln!(
             "roadwatch: serving {} on http://{}/ (Ctrl-C stops)",
             args.db.display(),
             server.local_addr()

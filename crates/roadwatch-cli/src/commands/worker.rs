@@ -211,9 +211,11 @@ fn queue(args: &WorkerArgs) -> Result<Exit> {
             continue;
         };
         let fence = job.fence.clone();
-        eprintln!(
+        errln!(
             "roadwatch worker {me}: job {} (attempt {}): {}",
-            fence.job_id, fence.attempt, job.input
+            fence.job_id,
+            fence.attempt,
+            job.input
         );
         let keeper = LeaseKeeper::start(&url, fence.clone(), lease).exit(Exit::Output)?;
         let out = args
@@ -236,9 +238,11 @@ fn queue(args: &WorkerArgs) -> Result<Exit> {
         match result {
             Ok(summary) => {
                 let exit = summary.exit();
-                eprintln!(
+                errln!(
                     "roadwatch worker {me}: job {} ended: {} frames, {} crossings",
-                    fence.job_id, summary.frames, summary.crossings
+                    fence.job_id,
+                    summary.frames,
+                    summary.crossings
                 );
                 if exit == Exit::Interrupted {
                     return Ok(exit);
@@ -249,7 +253,7 @@ fn queue(args: &WorkerArgs) -> Result<Exit> {
             }
             Err(e) => {
                 let message = crate::exit::message(&e);
-                eprintln!(
+                errln!(
                     "roadwatch worker {me}: job {} failed: {message}",
                     fence.job_id
                 );

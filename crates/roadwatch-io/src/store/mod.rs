@@ -26,9 +26,9 @@
 //!   `measures_reader.rs`.
 
 mod measures;
+mod measures_reader;
 #[cfg(feature = "postgres")]
 pub mod postgres;
-mod measures_reader;
 pub mod reader;
 pub mod schema;
 pub mod writer;
