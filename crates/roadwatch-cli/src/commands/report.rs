@@ -120,6 +120,11 @@ fn measures(
         spots,
         intervals,
         class_names,
-        od: store.od_movements(run.id)?,
+        // Every store has the table since zones exist; a run without zones has no matrix.
+        od: if config["zones"].as_array().is_some_and(|z| !z.is_empty()) {
+            store.od_movements(run.id)?
+        } else {
+            None
+        },
     }))
 }

@@ -266,6 +266,11 @@ mod tests {
     #[test]
     fn od_movements_only_where_the_table_exists() {
         let r = store();
+        // A store written before zones existed has no such table.
+        assert!(r.has_table("od_movements").unwrap());
+        r.connection()
+            .execute_batch("DROP TABLE od_movements;")
+            .unwrap();
         assert!(!r.has_table("od_movements").unwrap());
         assert_eq!(r.od_movements(1).unwrap(), None);
         r.connection()
