@@ -48,7 +48,7 @@ pub const BOUNDARY_GUARD_S: f64 = 0.3;
 pub const LEAD_IN_S: f64 = 2.0;
 /// Time step of the truth's zone entries and exits, seconds.
 const TRUTH_STEP_S: f64 = 0.002;
-/// The arms, in the order of [`ARM_DIRECTIONS`].
+/// The arms, in the order of `ARM_DIRECTIONS`.
 pub const ARMS: [&str; 4] = ["north", "east", "south", "west"];
 /// Unit vector from the centre along each arm, ground metres.
 const ARM_DIRECTIONS: [[f64; 2]; 4] = [[0.0, 1.0], [1.0, 0.0], [0.0, -1.0], [-1.0, 0.0]];

@@ -271,7 +271,7 @@ impl Drop for Connection {
     }
 }
 
-/// A stream input that reconnects when it drops (see the [module docs](self)).
+/// A stream input that reconnects when it drops (the rules are in the module documentation of `source/live.rs`).
 pub struct LiveSource {
     info: SourceInfo,
     programs: FfmpegPrograms,
