@@ -66,6 +66,25 @@ pub(crate) fn s<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) 
     e.to_string()
 }
 
+/// The legend of every chart of the report: a framed, mostly opaque box at `position`.
+pub(crate) fn draw_legend<'a, DB, CT>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> Result<(), String>
+where
+    DB: DrawingBackend + 'a,
+    CT: plotters::coord::CoordTranslate,
+{
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(s)
+}
+
 /// Whether the time axis is in minutes, and the seconds per axis unit.
 fn time_unit(data: &ReportData, tally: &Tally) -> (bool, f64) {
     let span = tally.intervals as f64 * data.interval_s;
@@ -140,14 +159,7 @@ fn draw_counts<DB: DrawingBackend>(
             .map_err(s)?;
     }
     if !tally.series.is_empty() {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .draw()
-            .map_err(s)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     }
     root.present().map_err(s)?;
     Ok(())

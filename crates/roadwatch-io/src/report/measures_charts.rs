@@ -2,7 +2,7 @@
 //! function): the speed histogram, V85 and mean speed over time, class shares, the headway
 //! distribution and the occupancy heatmap. What each is drawn from is in `measures.rs`.
 
-use super::chart::{encode_png, ensure_font, fmt_num, plot_err, s, series_colour};
+use super::chart::{draw_legend, encode_png, ensure_font, fmt_num, plot_err, s, series_colour};
 use super::measures::{CalibrationKind, MeasuresData, SPEED_BIN_KMH, headway_bin_s, histogram};
 use super::{MINUTES_AXIS_FROM_S, ReportError};
 use plotters::coord::Shift;
@@ -220,14 +220,7 @@ fn draw_histogram<DB: DrawingBackend>(
             });
     }
     if !markers.is_empty() {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .draw()
-            .map_err(s)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     }
     Ok(())
 }
@@ -382,14 +375,7 @@ fn speed_over_time<DB: DrawingBackend>(
             )
             .map_err(s)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()
-        .map_err(s)?;
+    draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
     Ok(())
 }
 
