@@ -62,6 +62,11 @@ pub struct WorkerArgs {
     /// Lease of a claimed job, seconds (renewed every third of it while working).
     #[arg(long, default_value_t = 60.0, value_parser = parse_interval)]
     pub lease: f64,
+    /// Claims of one job before it is failed, 1..=1000: a job whose lease expired this many
+    /// times (every worker that took it died or hung) is marked failed instead of taken again.
+    #[arg(long, default_value_t = roadwatch_io::queue::DEFAULT_MAX_ATTEMPTS,
+          value_parser = clap::value_parser!(i32).range(1..=1000))]
+    pub max_attempts: i32,
     /// Wait between looks at an empty queue, seconds.
     #[arg(long, default_value_t = 5.0, value_parser = parse_interval)]
     pub poll: f64,

@@ -7,7 +7,7 @@
 //! | `id` | job id, in order of enqueueing |
 //! | `input` | the file to process, as the workers see it |
 //! | `config` | path of the config file (TOML), `NULL` for the defaults |
-//! | `status` | `queued`, `running`, `done` (its run is complete), `failed` (its run failed on the input: `error` says why) |
+//! | `status` | `queued`, `running`, `done` (its run is complete), `failed` (its run failed on the input, or the job's lease expired on every one of `--max-attempts` claims: `error` says why) |
 //! | `lease_until` | while `running`: the worker holds the job until then; after it, another may take it |
 //! | `worker` | who holds or last held the job |
 //! | `attempts` | claims so far; a claim is fenced by `(id, worker, attempts)` |
@@ -29,6 +29,18 @@ pub struct JobFence {
     pub worker: String,
     /// The claim's number (`jobs.attempts` after the claim).
     pub attempt: i32,
+}
+
+/// Claims of one job a worker makes by default before the job is failed (`worker --max-attempts`).
+pub const DEFAULT_MAX_ATTEMPTS: i32 = 3;
+
+/// The error of a job (and of its last run) whose lease expired `attempts` times: every worker
+/// that took it died or hung.
+pub fn gave_up_message(attempts: i32) -> String {
+    format!(
+        "gave up after {attempts} attempts: the lease of every worker that took this job expired \
+         (its input may crash or hang the worker)"
+    )
 }
 
 /// The message of a run whose job was taken over by another worker.

@@ -88,6 +88,9 @@ mod imp {
                         j.worker.as_deref().unwrap_or("-"),
                         j.input
                     );
+                    if let Some(error) = &j.error {
+                        outln!("{:>6}  error: {error}", "");
+                    }
                 }
                 Ok(Exit::Success)
             }

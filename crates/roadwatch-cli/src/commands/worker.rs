@@ -203,7 +203,10 @@ fn queue(args: &WorkerArgs) -> Result<Exit> {
     let mut queue = Queue::open(&url, 120_000).exit(Exit::Output)?;
     let mut worst = Exit::Success;
     loop {
-        let Some(job) = queue.claim(&me, lease).exit(Exit::Output)? else {
+        let Some(job) = queue
+            .claim(&me, lease, args.max_attempts)
+            .exit(Exit::Output)?
+        else {
             if args.until_done && queue.pending().exit(Exit::Output)? == 0 {
                 break;
             }

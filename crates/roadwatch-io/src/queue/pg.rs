@@ -1,6 +1,6 @@
 //! The queue's PostgreSQL side: the table, enqueueing, claiming, the lease, completing.
 
-use super::{JobFence, superseded_message};
+use super::{JobFence, gave_up_message, superseded_message};
 use crate::sink::{RunStatus, SinkError};
 use crate::store::postgres::PgConn;
 use std::sync::Arc;
@@ -50,6 +50,8 @@ pub struct JobRow {
     pub run_id: Option<i64>,
     /// Who holds or last held it.
     pub worker: Option<String>,
+    /// Why it failed (`failed` jobs).
+    pub error: Option<String>,
 }
 
 /// The queue in the store at a URL.
@@ -100,9 +102,33 @@ impl Queue {
 
     /// Claims the oldest job that is queued or whose lease expired, for `lease`, as `worker`;
     /// `None` when there is none. Taking over an expired job marks its previous run superseded.
-    pub fn claim(&mut self, worker: &str, lease: Duration) -> Result<Option<Job>, SinkError> {
+    ///
+    /// A job whose lease expired after `max_attempts` claims is not claimed again: it is marked
+    /// `failed` ([`gave_up_message`]), and its last run's error says so. A worker that dies on
+    /// every attempt (an input that crashes or hangs it) then stops taking the queue down.
+    pub fn claim(
+        &mut self,
+        worker: &str,
+        lease: Duration,
+        max_attempts: i32,
+    ) -> Result<Option<Job>, SinkError> {
         let ms = lease.as_millis() as f64;
         self.conn.transact(|tx| {
+            let message = gave_up_message(max_attempts);
+            for row in tx.query(
+                "UPDATE jobs SET status = 'failed', error = $2, lease_until = NULL
+                 WHERE status = 'running' AND lease_until < now() AND attempts >= $1
+                 RETURNING run_id",
+                &[&max_attempts, &message],
+            )? {
+                let run: Option<i64> = row.get(0);
+                if let Some(run) = run {
+                    tx.execute(
+                        "UPDATE runs SET error = $2 WHERE id = $1 AND status = 'incomplete'",
+                        &[&run, &message],
+                    )?;
+                }
+            }
             let Some(row) = tx.query_opt(
                 "UPDATE jobs SET status = 'running', worker = $1, attempts = attempts + 1,
                         lease_until = now() + $2 * interval '1 millisecond'
@@ -157,7 +183,7 @@ impl Queue {
         self.conn.transact(|tx| {
             Ok(tx
                 .query(
-                    "SELECT id, input, status, attempts, run_id, worker FROM jobs ORDER BY id",
+                    "SELECT id, input, status, attempts, run_id, worker, error FROM jobs ORDER BY id",
                     &[],
                 )?
                 .iter()
@@ -168,6 +194,7 @@ impl Queue {
                     attempts: r.get(3),
                     run_id: r.get(4),
                     worker: r.get(5),
+                    error: r.get(6),
                 })
                 .collect())
         })
