@@ -182,3 +182,31 @@ fn a_64_bit_box_size_reaching_the_end_of_the_address_space_is_an_error() {
     .unwrap_err();
     assert!(err.to_string().starts_with("big.mp4: "), "{err}");
 }
+
+#[cfg(feature = "h264")]
+#[test]
+fn a_box_inside_a_sample_entry_larger_than_the_entry_is_refused_before_allocating() {
+    // Found by the mp4 fuzz target (oom-eab6e3b0..., 2026-12-20, a 1,335-byte file): an `avcC`
+    // box inside the `avc1` sample entry declaring 4,278,190,032 bytes made mp4parse reserve
+    // 4.3 GB before reading it. Child boxes of sample entries are now checked against their entry.
+    for (entry, fields, child) in [
+        (b"avc1", 78, b"avcC"),
+        (b"mp4v", 78, b"esds"),
+        (b"mp4a", 28, b"esds"),
+    ] {
+        let huge = [&0xfeff_ffd0_u32.to_be_bytes()[..], child, &[0u8; 16]].concat();
+        let body = [&vec![0u8; fields][..], &huge].concat();
+        let sample_entry = [&(8 + body.len() as u32).to_be_bytes()[..], entry, &body].concat();
+        let stsd = [&[0u8, 0, 0, 0, 0, 0, 0, 1][..], &sample_entry].concat();
+        let (_dir, path) = file("entry.mp4", &moov_with(b"stsd", &stsd));
+        let msg = open_within(&path).unwrap_err().to_string();
+        let (entry, child) = (
+            std::str::from_utf8(entry).unwrap(),
+            std::str::from_utf8(child).unwrap(),
+        );
+        assert!(
+            msg.contains(&path) && msg.contains(child) && msg.contains("declares 4278190032 bytes"),
+            "{entry}/{child}: {msg}"
+        );
+    }
+}

@@ -108,15 +108,57 @@ pub(crate) fn check_declared_counts(data: &[u8], depth: usize) -> Result<(), Str
             ));
         }
         let body = &data[pos + head..pos + size as usize];
+        let children = |at: usize| match body.get(at..) {
+            Some(rest) => check_declared_counts(rest, depth + 1),
+            None => Ok(()), // mp4parse reports the short box.
+        };
         match kind {
-            b"moov" | b"trak" | b"mdia" | b"minf" | b"stbl" | b"edts" | b"mvex" | b"dinf" => {
-                check_declared_counts(body, depth + 1)?;
+            b"moov" | b"trak" | b"mdia" | b"minf" | b"stbl" | b"edts" | b"mvex" | b"dinf"
+            | b"udta" | b"ilst" | b"sinf" | b"schi" | b"moof" | b"traf" => children(0)?,
+            // ISO `meta` is a full box (version and flags first); QuickTime's is a plain one.
+            b"meta" => children(if be32(body, 0) == Some(0) { 4 } else { 0 })?,
+            b"stsd" => {
+                check_table(kind, body).map_err(|why| format!("the {name} box {why}"))?;
+                children(8)?;
+            }
+            _ if depth > 0 && sample_entry_fields(kind, body).is_some() => {
+                // A sample entry (inside `stsd`): its own fields, then boxes (`avcC`, `pasp`,
+                // `esds`, `sinf`, ...) whose sizes mp4parse reserves before reading them.
+                children(sample_entry_fields(kind, body).unwrap_or(0))?;
             }
             _ => check_table(kind, body).map_err(|why| format!("the {name} box {why}"))?,
         }
         pos += size as usize;
     }
     Ok(())
+}
+
+/// For a sample entry of `kind`: the bytes of its own fields before its child boxes (ISO/IEC
+/// 14496-12: 78 for a visual entry; 28 for an audio entry of version 0, 44 of version 1 and 64
+/// of version 2, as QuickTime writes them); `None` for other boxes.
+fn sample_entry_fields(kind: &[u8], body: &[u8]) -> Option<usize> {
+    const VISUAL: [&[u8; 4]; 12] = [
+        b"avc1", b"avc3", b"avc2", b"avc4", b"hvc1", b"hev1", b"mp4v", b"encv", b"av01", b"vp08",
+        b"vp09", b"s263",
+    ];
+    const AUDIO: [&[u8; 4]; 9] = [
+        b"mp4a", b"enca", b"Opus", b"fLaC", b"ac-3", b"ec-3", b"alac", b"samr", b".mp3",
+    ];
+    if VISUAL.iter().any(|k| k.as_slice() == kind) {
+        return Some(78);
+    }
+    if AUDIO.iter().any(|k| k.as_slice() == kind) {
+        // The version is the u16 after the 6 reserved bytes and the data reference index.
+        let version = body
+            .get(8..10)
+            .map_or(0, |v| u16::from_be_bytes([v[0], v[1]]));
+        return Some(match version {
+            1 => 44,
+            2 => 64,
+            _ => 28,
+        });
+    }
+    None
 }
 
 /// For a table box: its declared count times its entry size fits in `body`.
