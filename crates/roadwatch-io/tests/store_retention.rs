@@ -1,16 +1,18 @@
-//! Retention of the SQLite store ([`Retention`]): on a long synthetic run, the per-frame rows
-//! (`frames`, `objects`, `matches`) stay bounded while `tracks`, `crossings` and `gaps` keep every
-//! row; without retention every row is kept.
+//! Retention of the stores ([`Retention`]), SQLite and PostgreSQL alike (`store_backends`): on a
+//! long synthetic run, the per-frame rows (`frames`, `objects`, `matches`) stay bounded while
+//! `tracks`, `crossings` and `gaps` keep every row; without retention every row is kept.
+
+mod store_backends;
 
 use roadwatch::BBox;
 use roadwatch::FrameMeta;
 use roadwatch::records::{
     Crossing, FrameReport, MatchRecord, ObjectRecord, SizeClass, TrackSummary, Transform,
 };
-use roadwatch_io::sink::{FrameView, RunEnd, RunInfo, RunStatus, Sink, SqliteWriter};
+use roadwatch_io::sink::{FrameView, RunEnd, RunInfo, RunStatus};
 use roadwatch_io::source::StreamGap;
 use roadwatch_io::store::Retention;
-use rusqlite::Connection;
+use store_backends::{Store, Watch, stores};
 
 /// Frames of the synthetic run (at 25 fps: 1 h 20 min).
 const FRAMES: u64 = 120_000;
@@ -75,19 +77,12 @@ fn report(i: u64) -> FrameReport {
     r
 }
 
-fn count(conn: &Connection, table: &str) -> u64 {
-    conn.query_row(&format!("SELECT COUNT(*) FROM {table}"), [], |r| r.get(0))
-        .unwrap()
-}
-
-/// Runs the synthetic run into a fresh store; returns the largest `frames` / `objects` /
+/// Runs the synthetic run into the fresh `store`; returns the largest `frames` / `objects` /
 /// `matches` row counts seen along the way (read from a second connection every 10,000 frames)
-/// and the connection at the end.
-fn long_run(retention: Retention) -> ([u64; 3], Connection, tempfile::TempDir) {
-    let dir = tempfile::tempdir().unwrap();
-    let db = dir.path().join("r.db");
-    let mut store = SqliteWriter::create(&db).unwrap().with_retention(retention);
-    store
+/// and that connection at the end.
+fn long_run(store: &Store, retention: Retention) -> ([u64; 3], Watch) {
+    let mut writer = store.writer(None, None, retention);
+    writer
         .begin(&RunInfo {
             input: "rtsp://camera/stream".into(),
             config_json: "{}".into(),
@@ -99,17 +94,17 @@ fn long_run(retention: Retention) -> ([u64; 3], Connection, tempfile::TempDir) {
             lines: vec![],
         })
         .unwrap();
-    let watch = Connection::open(&db).unwrap();
+    let mut watch = store.watch();
     let mut most = [0u64; 3];
     for i in 0..FRAMES {
-        store.frame(&FrameView::of(&report(i))).unwrap();
+        writer.frame(&FrameView::of(&report(i))).unwrap();
         if i % 10_000 == 9_999 {
             for (m, t) in most.iter_mut().zip(["frames", "objects", "matches"]) {
-                *m = (*m).max(count(&watch, t));
+                *m = (*m).max(watch.count(t));
             }
         }
         if i == 60_000 {
-            store
+            writer
                 .gap(&StreamGap {
                     start_utc: "2026-01-01T00:40:00.000Z".into(),
                     end_utc: Some("2026-01-01T00:40:03.000Z".into()),
@@ -122,7 +117,7 @@ fn long_run(retention: Retention) -> ([u64; 3], Connection, tempfile::TempDir) {
                 .unwrap();
         }
     }
-    store
+    writer
         .finish(&RunEnd {
             status: RunStatus::Incomplete,
             ended_at: "e".into(),
@@ -132,57 +127,76 @@ fn long_run(retention: Retention) -> ([u64; 3], Connection, tempfile::TempDir) {
             error: None,
         })
         .unwrap();
-    drop(store);
-    (most, watch, dir)
+    drop(writer);
+    (most, watch)
 }
 
 #[test]
 fn retention_keeps_per_frame_rows_bounded_and_every_vehicle() {
-    let keep = 5_000;
-    let (most, conn, _dir) = long_run(Retention {
-        retention_frames: Some(keep),
-        retention_s: None,
-    });
-    // A batch (100 frames) may come on top of the window before it is pruned.
-    let bound = keep + 100;
-    assert!(most[0] <= bound, "frames rows reached {}", most[0]);
-    assert!(most[1] <= 2 * bound, "objects rows reached {}", most[1]);
-    assert!(most[2] <= bound, "matches rows reached {}", most[2]);
-    assert_eq!(count(&conn, "frames"), keep);
-    let oldest: u64 = conn
-        .query_row("SELECT MIN(frame_index) FROM objects", [], |r| r.get(0))
-        .unwrap();
-    assert_eq!(oldest, FRAMES - keep);
-    // Every vehicle is kept.
-    assert_eq!(count(&conn, "crossings"), FRAMES / VEHICLE_EVERY);
-    assert_eq!(count(&conn, "tracks"), FRAMES / VEHICLE_EVERY);
-    assert_eq!(count(&conn, "gaps"), 1);
-    let frames: u64 = conn
-        .query_row("SELECT frames FROM runs WHERE id = 1", [], |r| r.get(0))
-        .unwrap();
-    assert_eq!(frames, FRAMES, "the run still counts every frame stored");
+    for store in stores("retention_keeps_per_frame_rows_bounded_and_every_vehicle") {
+        let keep = 5_000;
+        let (most, mut watch) = long_run(
+            &store,
+            Retention {
+                retention_frames: Some(keep),
+                retention_s: None,
+            },
+        );
+        let name = store.name;
+        // A batch (100 frames) may come on top of the window before it is pruned.
+        let bound = keep + 100;
+        assert!(most[0] <= bound, "{name}: frames rows reached {}", most[0]);
+        assert!(
+            most[1] <= 2 * bound,
+            "{name}: objects rows reached {}",
+            most[1]
+        );
+        assert!(most[2] <= bound, "{name}: matches rows reached {}", most[2]);
+        assert_eq!(watch.count("frames"), keep, "{name}");
+        let oldest = watch.int("SELECT MIN(frame_index) FROM objects");
+        assert_eq!(oldest as u64, FRAMES - keep, "{name}");
+        // Every vehicle is kept.
+        assert_eq!(watch.count("crossings"), FRAMES / VEHICLE_EVERY, "{name}");
+        assert_eq!(watch.count("tracks"), FRAMES / VEHICLE_EVERY, "{name}");
+        assert_eq!(watch.count("gaps"), 1, "{name}");
+        let frames = watch.int("SELECT frames FROM runs WHERE id = 1");
+        assert_eq!(
+            frames as u64, FRAMES,
+            "{name}: the run still counts every frame stored"
+        );
+    }
 }
 
 #[test]
 fn retention_in_seconds_keeps_the_last_minutes() {
-    let (most, conn, _dir) = long_run(Retention {
-        retention_frames: None,
-        retention_s: Some(600.0),
-    });
-    // 600 s at 25 fps, plus a batch.
-    assert!(most[0] <= 15_000 + 100, "frames rows reached {}", most[0]);
-    let span: f64 = conn
-        .query_row("SELECT MAX(pts) - MIN(pts) FROM frames", [], |r| r.get(0))
-        .unwrap();
-    assert!((span - 600.0).abs() < 0.05, "kept {span} s");
-    assert_eq!(count(&conn, "crossings"), FRAMES / VEHICLE_EVERY);
+    for store in stores("retention_in_seconds_keeps_the_last_minutes") {
+        let (most, mut watch) = long_run(
+            &store,
+            Retention {
+                retention_frames: None,
+                retention_s: Some(600.0),
+            },
+        );
+        let name = store.name;
+        // 600 s at 25 fps, plus a batch.
+        assert!(
+            most[0] <= 15_000 + 100,
+            "{name}: frames rows reached {}",
+            most[0]
+        );
+        let span = watch.float("SELECT MAX(pts) - MIN(pts) FROM frames");
+        assert!((span - 600.0).abs() < 0.05, "{name}: kept {span} s");
+        assert_eq!(watch.count("crossings"), FRAMES / VEHICLE_EVERY, "{name}");
+    }
 }
 
 #[test]
 fn without_retention_every_row_is_kept() {
-    let (_, conn, _dir) = long_run(Retention::default().resolved(false));
-    assert_eq!(count(&conn, "frames"), FRAMES);
-    assert_eq!(count(&conn, "objects"), 2 * FRAMES);
+    for store in stores("without_retention_every_row_is_kept") {
+        let (_, mut watch) = long_run(&store, Retention::default().resolved(false));
+        assert_eq!(watch.count("frames"), FRAMES, "{}", store.name);
+        assert_eq!(watch.count("objects"), 2 * FRAMES, "{}", store.name);
+    }
     // A live input keeps 24 h by default: this 80-minute run keeps everything too.
     let live = Retention::default().resolved(true);
     assert_eq!(live.retention_s, Some(86_400.0));

@@ -1,12 +1,16 @@
-//! The zones' outputs: a vehicle driving from one zone to another lands in the SQLite tables
-//! `zone_visits`, `od_movements` and `zone_intervals`, and in `od.csv` and `zone_visits.csv`;
-//! without zones those files are not written.
+//! The zones' outputs: a vehicle driving from one zone to another lands in the tables
+//! `zone_visits`, `od_movements` and `zone_intervals` of both stores (SQLite and PostgreSQL,
+//! `store_backends`), and in `od.csv` and `zone_visits.csv`; without zones those files are not
+//! written.
+
+mod store_backends;
 
 use roadwatch::measures::{MeasureContext, MeasuresConfig};
 use roadwatch::records::{FrameReport, ObjectRecord};
 use roadwatch::zones::{ZoneConfig, ZoneContext};
 use roadwatch::{BBox, FrameMeta};
-use roadwatch_io::sink::{FrameView, MeasuresSink, RunEnd, RunInfo, RunStatus, Sink, SqliteWriter};
+use roadwatch_io::sink::{FrameView, MeasuresSink, RunEnd, RunInfo, RunStatus, Sink};
+use roadwatch_io::store::Retention;
 
 fn ctx() -> (MeasureContext, ZoneContext) {
     let m = MeasureContext {
@@ -79,56 +83,39 @@ fn run(sink: &mut dyn Sink) {
 
 #[test]
 fn a_movement_lands_in_the_zone_tables() {
-    let dir = tempfile::tempdir().unwrap();
-    let db = dir.path().join("z.db");
-    let (m, z) = ctx();
-    let mut store = SqliteWriter::create(&db)
-        .unwrap()
-        .with_measures(m)
-        .with_zones(Some(z));
-    run(&mut store);
-    drop(store);
-    let conn = rusqlite::Connection::open(&db).unwrap();
-    let od: Vec<(String, String, String, i64)> = conn
-        .prepare(
-            "SELECT origin, destination, class, SUM(count) FROM od_movements WHERE run_id = 1
-             GROUP BY 1, 2, 3",
-        )
-        .unwrap()
-        .query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)))
-        .unwrap()
-        .collect::<Result<_, _>>()
-        .unwrap();
-    assert_eq!(
-        od,
-        [("north".into(), "south".into(), "unclassified".into(), 1)]
-    );
-    // North (10..40): y = 19.5 + 8 i inside at i = 0..2, left between 35.5 and 43.5 (at 40,
-    // 4.5 / 8 of frame 2 to 3).
-    let (zone, enter, leave, leave_s): (String, i64, i64, f64) = conn
-        .query_row(
-            "SELECT zone, enter_frame, leave_frame, leave_s FROM zone_visits ORDER BY enter_s",
-            [],
-            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)),
-        )
-        .unwrap();
-    assert_eq!((zone.as_str(), enter, leave), ("north", 0, 2));
-    assert!(
-        (leave_s - (2.0 + 4.5 / 8.0) / 25.0).abs() < 1e-9,
-        "{leave_s}"
-    );
-    let rows: i64 = conn
-        .query_row(
+    for store in store_backends::stores("a_movement_lands_in_the_zone_tables") {
+        let name = store.name;
+        let (m, z) = ctx();
+        let mut writer = store.writer(Some(m), Some(z), Retention::default());
+        run(&mut writer);
+        drop(writer);
+        let mut watch = store.watch();
+        let od = watch.rows(
+            "SELECT origin, destination, class, CAST(SUM(count) AS BIGINT) FROM od_movements
+             WHERE run_id = 1 GROUP BY 1, 2, 3",
+        );
+        assert_eq!(od, ["north south unclassified 1"], "{name}");
+        // North (10..40): y = 19.5 + 8 i inside at i = 0..2, left between 35.5 and 43.5 (at 40,
+        // 4.5 / 8 of frame 2 to 3).
+        let visits = watch.rows(
+            "SELECT zone, enter_frame, leave_frame FROM zone_visits ORDER BY enter_s LIMIT 1",
+        );
+        assert_eq!(visits, ["north 0 2"], "{name}");
+        let leave_s =
+            watch.float("SELECT leave_s FROM zone_visits WHERE zone = 'north' ORDER BY enter_s");
+        assert!(
+            (leave_s - (2.0 + 4.5 / 8.0) / 25.0).abs() < 1e-9,
+            "{name}: {leave_s}"
+        );
+        let rows = watch.int(
             "SELECT COUNT(*) FROM zone_intervals WHERE run_id = 1 AND queue_max = 1
              AND queue_max_m IS NULL",
-            [],
-            |r| r.get(0),
-        )
-        .unwrap();
-    assert_eq!(
-        rows, 2,
-        "one interval per zone, one vehicle, no metres uncalibrated"
-    );
+        );
+        assert_eq!(
+            rows, 2,
+            "{name}: one interval per zone, one vehicle, no metres uncalibrated"
+        );
+    }
 }
 
 #[test]

@@ -27,8 +27,9 @@ pub fn shown(db: &Path) -> PathBuf {
     db.to_path_buf()
 }
 
-/// The store sink for `db`, storing the run's measures (and its zones' visits and movements,
-/// SQLite only so far) too; `job` ties the run to a claimed job of the queue (PostgreSQL only).
+/// The store sink for `db`, storing the run's measures and its zones' visits and movements too,
+/// and keeping the per-frame rows for `retention`; `job` ties the run to a claimed job of the
+/// queue (PostgreSQL only).
 pub fn open_store(
     db: &Path,
     measures: MeasureContext,
@@ -37,12 +38,7 @@ pub fn open_store(
     job: Option<&JobFence>,
 ) -> Result<Box<dyn Sink>> {
     if is_postgres(db) {
-        if zones.is_some() {
-            errln!(
-                "roadwatch: warning: zones are not stored in PostgreSQL yet; their visits and movements are in od.csv and zone_visits.csv of the output folder"
-            );
-        }
-        return open_postgres(db, measures, job);
+        return open_postgres(db, measures, zones, retention, job);
     }
     if job.is_some() {
         return Err(anyhow::anyhow!(
@@ -63,13 +59,17 @@ pub fn open_store(
 fn open_postgres(
     db: &Path,
     measures: MeasureContext,
+    zones: Option<ZoneContext>,
+    retention: Retention,
     job: Option<&JobFence>,
 ) -> Result<Box<dyn Sink>> {
     use roadwatch_io::store::postgres::PgWriter;
     let url = db.to_str().unwrap_or_default();
     let mut store = PgWriter::create(url)
         .exit(Exit::Output)?
-        .with_measures(measures);
+        .with_measures(measures)
+        .with_zones(zones)
+        .with_retention(retention);
     if let Some(job) = job {
         store = store.with_job(job.clone());
     }
@@ -80,6 +80,8 @@ fn open_postgres(
 fn open_postgres(
     _db: &Path,
     _measures: MeasureContext,
+    _zones: Option<ZoneContext>,
+    _retention: Retention,
     _job: Option<&JobFence>,
 ) -> Result<Box<dyn Sink>> {
     Err(anyhow::anyhow!(

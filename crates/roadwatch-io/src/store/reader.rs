@@ -113,6 +113,19 @@ pub(crate) const RUN_ROW_TABLES: [(&str, &str); 7] = [
     ("crossings", "frame_index, track_id, line"),
 ];
 
+/// The tables of [`SqliteReader::measure_rows`] (shared with the PostgreSQL store's): the live
+/// gaps, the traffic measures and the zones.
+pub(crate) const MEASURE_ROW_TABLES: [&str; 8] = [
+    "gaps",
+    "vehicles",
+    "spot_speeds",
+    "intervals",
+    "peak_hours",
+    "zone_visits",
+    "od_movements",
+    "zone_intervals",
+];
+
 /// One observation of a track: `(track_id, frame_index, cx, cy)`, centroid in pixels.
 pub type TrackPoint = (u64, u64, f32, f32);
 
@@ -214,6 +227,31 @@ impl SqliteReader {
     pub fn run_rows(&self, run_id: i64) -> Result<Vec<String>, ReadError> {
         let mut out = Vec::new();
         for (table, order) in RUN_ROW_TABLES {
+            out.extend(self.rows(table, order, run_id)?);
+        }
+        Ok(out)
+    }
+
+    /// Every row a run has in the tables of its gaps, traffic measures and zones (`gaps`,
+    /// `vehicles`, `spot_speeds`, `intervals`, `peak_hours`, `zone_visits`, `od_movements`,
+    /// `zone_intervals`), written as [`SqliteReader::run_rows`] writes them, each table's lines
+    /// sorted as text (so no collation or `NULL` order of a database decides it). A table the
+    /// store does not have gives no rows.
+    pub fn measure_rows(&self, run_id: i64) -> Result<Vec<String>, ReadError> {
+        let mut out = Vec::new();
+        for table in MEASURE_ROW_TABLES {
+            if self.has_table(table)? {
+                let mut rows = self.rows(table, "run_id", run_id)?;
+                rows.sort();
+                out.extend(rows);
+            }
+        }
+        Ok(out)
+    }
+
+    fn rows(&self, table: &str, order: &str, run_id: i64) -> Result<Vec<String>, ReadError> {
+        let mut out = Vec::new();
+        {
             let mut stmt = self
                 .conn
                 .prepare(&format!(

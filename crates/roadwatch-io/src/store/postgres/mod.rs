@@ -14,8 +14,9 @@
 
 pub mod schema;
 pub mod writer;
+mod zones;
 
-pub use schema::{PG_EXTRA_SQL, PG_MEASURES_SQL, PG_SCHEMA_SQL};
+pub use schema::{PG_EXTRA_SQL, PG_LIVE_SQL, PG_MEASURES_SQL, PG_ONLY, PG_SCHEMA_SQL};
 pub use writer::{DEFAULT_RECONNECT_TIMEOUT_MS, PgConfig, PgWriter};
 
 use crate::sink::{RunStatus, SinkError};
@@ -80,6 +81,10 @@ pub(crate) struct PgConn {
     retry_for: Duration,
     /// Connections made again after one was lost.
     pub(crate) reconnects: u64,
+    /// Tests: every transaction is committed, then sent again in full (as after a `COMMIT`
+    /// whose reply was lost), to check that each write is idempotent.
+    #[cfg(test)]
+    pub(crate) resend_every_transaction: bool,
 }
 
 impl PgConn {
@@ -102,6 +107,8 @@ impl PgConn {
             client: None,
             retry_for: Duration::from_millis(u64::from(retry_ms)),
             reconnects: 0,
+            #[cfg(test)]
+            resend_every_transaction: false,
         };
         conn.transact(|_| Ok(()))?;
         conn.reconnects = 0;
@@ -132,10 +139,19 @@ impl PgConn {
         &mut self,
         mut op: impl FnMut(&mut postgres::Transaction<'_>) -> Result<T, postgres::Error>,
     ) -> Result<T, SinkError> {
+        #[cfg(test)]
+        let sends = if self.resend_every_transaction { 2 } else { 1 };
+        #[cfg(not(test))]
+        let sends = 1;
         self.transact_client(|client| {
             let mut tx = client.transaction()?;
-            let value = op(&mut tx)?;
+            let mut value = op(&mut tx)?;
             tx.commit()?;
+            for _ in 1..sends {
+                let mut tx = client.transaction()?;
+                value = op(&mut tx)?;
+                tx.commit()?;
+            }
             Ok(value)
         })
     }
@@ -254,6 +270,18 @@ impl PgReader {
         let mut out = Vec::new();
         for (table, order) in crate::store::reader::RUN_ROW_TABLES {
             out.extend(self.rows(table, order, run_id)?);
+        }
+        Ok(out)
+    }
+
+    /// Every row a run has in the tables of its gaps, traffic measures and zones, exactly as
+    /// [`SqliteReader::measure_rows`](crate::store::SqliteReader::measure_rows) writes them.
+    pub fn measure_rows(&mut self, run_id: i64) -> Result<Vec<String>, SinkError> {
+        let mut out = Vec::new();
+        for table in crate::store::reader::MEASURE_ROW_TABLES {
+            let mut rows = self.rows(table, "run_id", run_id)?;
+            rows.sort();
+            out.extend(rows);
         }
         Ok(out)
     }

@@ -1,7 +1,9 @@
 //! The PostgreSQL store's schema: the tables and views of the SQLite store
-//! ([`SCHEMA_SQL`](crate::store::SCHEMA_SQL), [`MEASURES_SQL`](crate::store::MEASURES_SQL))
-//! with PostgreSQL types, version [`SCHEMA_VERSION`](crate::store::SCHEMA_VERSION), kept in the
-//! table `roadwatch_meta` with the store's id.
+//! ([`SCHEMA_SQL`](crate::store::SCHEMA_SQL), [`MEASURES_SQL`](crate::store::MEASURES_SQL),
+//! [`LIVE_SQL`](crate::store::LIVE_SQL)): every table, column and view, with PostgreSQL types,
+//! version [`SCHEMA_VERSION`](crate::store::SCHEMA_VERSION), kept in the table `roadwatch_meta`
+//! with the store's id. The tables and views only PostgreSQL has are [`PG_ONLY`]; a test lists
+//! both stores' tables, views and columns and checks they are the same.
 //!
 //! # Types
 //!
@@ -15,9 +17,12 @@
 //! Every per-frame row is keyed by its run and time: `frames`, `skipped_frames` by
 //! `(run_id, frame_index)`, `objects` and `matches` by `(run_id, frame_index, object_index)`,
 //! `crossings` by `(run_id, frame_index, track_id, line)`, `intervals` by
-//! `(run_id, start_s, line, direction, lane)` (a unique index, `lane` may be `NULL`). The writer
-//! inserts with `ON CONFLICT DO NOTHING`, so a batch re-sent after a dropped connection (whose
-//! first `COMMIT` may or may not have reached the server) stores each row exactly once.
+//! `(run_id, start_s, line, direction, lane)` (a unique index, `lane` may be `NULL`), `gaps` by
+//! `(run_id, start_frame)`. The writer inserts with `ON CONFLICT DO NOTHING` (a gap with
+//! `ON CONFLICT DO UPDATE`, as SQLite's `INSERT OR REPLACE`), and replaces a run's measures and
+//! zone rows (`zone_visits`, `od_movements`, `zone_intervals`: deleted, then inserted, in one
+//! transaction), so a batch re-sent after a dropped connection (whose first `COMMIT` may or may
+//! not have reached the server) stores each row exactly once.
 //!
 //! TimescaleDB is optional and never required: the interval rows carry their run and start time
 //! in the key; [`interval_times`](PG_EXTRA_SQL) gives each interval its wall-clock start
@@ -28,8 +33,8 @@
 //!
 //! The schema is created (under a transaction-scoped advisory lock, so that several workers
 //! starting at once create it once) in a database that has none of its tables; a database with
-//! `roadwatch_meta` of our id and version is used as is (the measure tables are created if
-//! missing); a newer version, another id, or tables of ours without `roadwatch_meta` are refused
+//! `roadwatch_meta` of our id and version is used as is (the measure, zone and `gaps` tables are
+//! created if missing); a newer version, another id, or tables of ours without `roadwatch_meta` are refused
 //! with a message, nothing written.
 
 /// Key of the advisory lock taken while the schema is checked or created (roadwatch choice:
@@ -216,7 +221,61 @@ CREATE OR REPLACE VIEW daily_volumes AS
            SUM(volume) AS volume
     FROM intervals WHERE lane IS NULL
     GROUP BY run_id, line, direction, day;
+CREATE TABLE IF NOT EXISTS zone_visits (
+    run_id      BIGINT           NOT NULL REFERENCES runs (id),
+    track_id    BIGINT           NOT NULL,
+    zone        TEXT             NOT NULL,
+    enter_frame BIGINT           NOT NULL,
+    leave_frame BIGINT           NOT NULL,
+    enter_s     DOUBLE PRECISION NOT NULL,
+    leave_s     DOUBLE PRECISION NOT NULL,
+    dwell_s     DOUBLE PRECISION NOT NULL
+);
+CREATE INDEX IF NOT EXISTS zone_visits_run ON zone_visits (run_id, track_id);
+CREATE TABLE IF NOT EXISTS od_movements (
+    run_id      BIGINT           NOT NULL REFERENCES runs (id),
+    start_s     DOUBLE PRECISION NOT NULL,
+    end_s       DOUBLE PRECISION NOT NULL,
+    origin      TEXT             NOT NULL,
+    destination TEXT             NOT NULL,
+    class       TEXT             NOT NULL,
+    count       BIGINT           NOT NULL
+);
+CREATE INDEX IF NOT EXISTS od_movements_run ON od_movements (run_id, start_s);
+CREATE TABLE IF NOT EXISTS zone_intervals (
+    run_id        BIGINT           NOT NULL REFERENCES runs (id),
+    zone          TEXT             NOT NULL,
+    start_s       DOUBLE PRECISION NOT NULL,
+    end_s         DOUBLE PRECISION NOT NULL,
+    occupancy_pct DOUBLE PRECISION NOT NULL,
+    queue_max     BIGINT           NOT NULL,
+    queue_mean    DOUBLE PRECISION NOT NULL,
+    queue_max_m   DOUBLE PRECISION
+);
+CREATE INDEX IF NOT EXISTS zone_intervals_run ON zone_intervals (run_id, start_s);
 ";
+
+/// The live-stream table `gaps`, as in the SQLite store's [`LIVE_SQL`](crate::store::LIVE_SQL),
+/// keyed by `(run_id, start_frame)`: a gap given again (the one open at the end of a run, closed
+/// later, or a re-sent transaction) replaces its row.
+pub const PG_LIVE_SQL: &str = "
+CREATE TABLE IF NOT EXISTS gaps (
+    run_id         BIGINT           NOT NULL REFERENCES runs (id),
+    start_utc      TEXT             NOT NULL,
+    end_utc        TEXT,
+    start_frame    BIGINT           NOT NULL,
+    frames_missing BIGINT,
+    reason         TEXT             NOT NULL,
+    attempts       BIGINT           NOT NULL,
+    duration_s     DOUBLE PRECISION NOT NULL,
+    PRIMARY KEY (run_id, start_frame)
+);
+";
+
+/// The tables and views only the PostgreSQL store has (the schema test checks every other one
+/// against the SQLite store's): `roadwatch_meta`, the view `interval_times` ([`PG_EXTRA_SQL`])
+/// and the job queue's `jobs` ([`JOBS_SQL`](crate::queue::JOBS_SQL)).
+pub const PG_ONLY: [&str; 3] = ["roadwatch_meta", "interval_times", "jobs"];
 
 /// Views only the PostgreSQL store has: `interval_times`, every interval row with its
 /// wall-clock start `start_at` (`runs.started_at` + `start_s`, `timestamptz`).
@@ -227,7 +286,7 @@ CREATE OR REPLACE VIEW interval_times AS
 ";
 
 /// The tables of the store, for the check of a database without `roadwatch_meta`.
-pub(crate) const TABLES: [&str; 12] = [
+pub(crate) const TABLES: [&str; 16] = [
     "runs",
     "lines",
     "frames",
@@ -240,6 +299,10 @@ pub(crate) const TABLES: [&str; 12] = [
     "spot_speeds",
     "intervals",
     "peak_hours",
+    "zone_visits",
+    "od_movements",
+    "zone_intervals",
+    "gaps",
 ];
 
 /// Creates or checks the schema in the database of `client` (see the [module docs](self)).
@@ -283,6 +346,7 @@ pub(crate) fn ensure_schema(
             }
         }
         tx.batch_execute(PG_MEASURES_SQL)?;
+        tx.batch_execute(PG_LIVE_SQL)?;
         tx.batch_execute(PG_EXTRA_SQL)?;
     } else {
         let mut present = Vec::new();
@@ -303,6 +367,7 @@ pub(crate) fn ensure_schema(
         }
         tx.batch_execute(PG_SCHEMA_SQL)?;
         tx.batch_execute(PG_MEASURES_SQL)?;
+        tx.batch_execute(PG_LIVE_SQL)?;
         tx.batch_execute(PG_EXTRA_SQL)?;
         tx.execute(
             "INSERT INTO roadwatch_meta (key, value) VALUES ('application_id', $1), \

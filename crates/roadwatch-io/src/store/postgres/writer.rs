@@ -7,16 +7,22 @@
 //! sent again on a new connection: the run id is drawn from the `runs` sequence before the row is
 //! inserted (`ON CONFLICT (id) DO NOTHING`), per-frame rows are inserted with
 //! `ON CONFLICT DO NOTHING` on their `(run_id, frame_index, ...)` keys, counters are set (not
-//! added to), the tracks are upserted and the measures of a run are deleted and inserted again.
+//! added to), the tracks and gaps are upserted and the measures and zone rows of a run are deleted
+//! and inserted again. Retention ([`PgWriter::with_retention`]) deletes the old per-frame rows in
+//! each batch's transaction, after its inserts, as the SQLite store does (a re-sent batch's rows
+//! older than the window are deleted again).
 //! A dropped connection is retried with backoff for [`PgConfig::reconnect_timeout_ms`]; a frame
 //! is never lost (its batch stays in memory until a commit succeeds) nor stored twice.
 //!
 //! Several writers may append runs to one database at once: each draws its own run id and only
 //! writes rows of that run.
 
+use super::zones::{replace_zones, upsert_gap};
 use super::{PgConn, big};
 use crate::queue::JobFence;
 use crate::sink::{FrameView, RunEnd, RunInfo, RunStatus, Sink, SinkError};
+use crate::source::StreamGap;
+use crate::store::Retention;
 use crate::store::measures::{Measured, StoreMeasures, counts_json};
 use roadwatch::config::{ConfigError, check_range};
 use roadwatch::records::{FrameReport, TrackSummary};
@@ -93,6 +99,8 @@ pub struct PgWriter {
     run: Option<OpenRun>,
     measures: Option<StoreMeasures>,
     fence: Option<JobFence>,
+    /// How long per-frame rows are kept (see [`PgWriter::with_retention`]).
+    retention: Retention,
 }
 
 impl std::fmt::Debug for PgWriter {
@@ -126,6 +134,7 @@ impl PgWriter {
             run: None,
             measures: None,
             fence: None,
+            retention: Retention::default(),
         })
     }
 
@@ -133,6 +142,25 @@ impl PgWriter {
     /// [`SqliteWriter::with_measures`](crate::store::SqliteWriter::with_measures) does.
     pub fn with_measures(mut self, ctx: roadwatch::measures::MeasureContext) -> Self {
         self.measures = Some(StoreMeasures::new(ctx));
+        self
+    }
+
+    /// Also stores the zones of each run (tables `zone_visits`, `od_movements`,
+    /// `zone_intervals`) when `ctx` is given, as
+    /// [`SqliteWriter::with_zones`](crate::store::SqliteWriter::with_zones) does; call after
+    /// [`PgWriter::with_measures`].
+    pub fn with_zones(mut self, ctx: Option<roadwatch::zones::ZoneContext>) -> Self {
+        if let (Some(m), Some(z)) = (&mut self.measures, ctx) {
+            m.set_zones(z);
+        }
+        self
+    }
+
+    /// Deletes per-frame rows (`frames`, `objects`, `matches`) older than `retention` in each
+    /// batch, as [`SqliteWriter::with_retention`](crate::store::SqliteWriter::with_retention)
+    /// does (give it [`Retention::resolved`]).
+    pub fn with_retention(mut self, retention: Retention) -> Self {
+        self.retention = retention;
         self
     }
 
@@ -208,9 +236,10 @@ impl PgWriter {
                 .filter(|p| matches!(p, Pending::Frame(_)))
                 .count() as u64;
         let skipped = run.skipped + run.pending.len() as u64 - (frames - run.frames);
-        let (id, pending) = (run.id, &run.pending);
+        let (id, pending, retention) = (run.id, &run.pending, &self.retention);
         self.conn.transact(|tx| {
             insert_batch(tx, id, pending)?;
+            prune(tx, id, retention, pending)?;
             tx.execute(
                 "UPDATE runs SET frames = $2, skipped_frames = $3 WHERE id = $1",
                 &[&id, &big(frames), &big(skipped)],
@@ -226,6 +255,12 @@ impl PgWriter {
 
 #[cfg(test)]
 impl PgWriter {
+    /// Commits every transaction, then sends it again in full (what a retry after a lost
+    /// `COMMIT` reply does), for the idempotence tests.
+    pub(super) fn resend_every_transaction(&mut self) {
+        self.conn.resend_every_transaction = true;
+    }
+
     /// Queues `reports` again as if their batch had not been acknowledged: the counters go back
     /// by as many frames (what a retry after a lost `COMMIT` reply sends).
     pub(super) fn resend_for_test(&mut self, reports: Vec<FrameReport>) {
@@ -233,6 +268,45 @@ impl PgWriter {
         run.frames -= reports.len() as u64;
         run.pending = reports.into_iter().map(Pending::Frame).collect();
     }
+}
+
+/// Deletes the per-frame rows older than the retention, given the batch just inserted (the
+/// SQLite store's rule: the older of the frame-count and the time cutoff wins).
+fn prune(
+    tx: &mut postgres::Transaction<'_>,
+    run_id: i64,
+    retention: &Retention,
+    batch: &[Pending],
+) -> Result<(), postgres::Error> {
+    let Some(newest) = batch.iter().rev().find_map(|p| match p {
+        Pending::Frame(r) => Some(r.meta),
+        Pending::Skipped(..) => None,
+    }) else {
+        return Ok(());
+    };
+    let by_frames = retention
+        .retention_frames
+        .map(|n| (newest.index + 1).saturating_sub(n));
+    let by_time = match retention.retention_s.filter(|s| *s > 0.0) {
+        Some(s) => tx
+            .query_one(
+                "SELECT MIN(frame_index) FROM frames WHERE run_id = $1 AND pts >= $2",
+                &[&run_id, &(newest.pts_seconds - s)],
+            )?
+            .get::<_, Option<i64>>(0)
+            .map(|v| u64::try_from(v).unwrap_or(0)),
+        None => None,
+    };
+    let Some(cutoff) = by_frames.max(by_time).filter(|&c| c > 0) else {
+        return Ok(());
+    };
+    for table in ["objects", "matches", "frames"] {
+        tx.execute(
+            &format!("DELETE FROM {table} WHERE run_id = $1 AND frame_index < $2"),
+            &[&run_id, &big(cutoff)],
+        )?;
+    }
+    Ok(())
 }
 
 fn insert_batch(
@@ -494,6 +568,9 @@ fn replace_measures(
             ],
         )?;
     }
+    if let Some(z) = &m.zones {
+        replace_zones(tx, run_id, z)?;
+    }
     Ok(())
 }
 
@@ -582,6 +659,16 @@ impl Sink for PgWriter {
 
     fn skipped_frame(&mut self, index: u64, reason: &str) -> Result<(), SinkError> {
         self.push(Pending::Skipped(index, reason.to_string()))
+    }
+
+    /// Writes the gap's row at once, in its own transaction (as the SQLite store: a gap is rare,
+    /// and its row is then visible while the run goes on), re-sent on a new connection if the
+    /// connection drops.
+    fn gap(&mut self, gap: &StreamGap) -> Result<(), SinkError> {
+        let Some(id) = self.current_run_id() else {
+            return Err(self.usage("no run is open: call begin first"));
+        };
+        self.conn.transact(|tx| upsert_gap(tx, id, gap))
     }
 
     /// Writes the last batch, the tracks still open, the measures and the final status in one
