@@ -14,8 +14,20 @@ use roadwatch_io::source::StreamGap;
 use roadwatch_io::store::Retention;
 use store_backends::{Store, Watch, stores};
 
-/// Frames of the synthetic run (at 25 fps: 1 h 20 min).
+/// Frames of the synthetic run into SQLite (at 25 fps: 1 h 20 min).
 const FRAMES: u64 = 120_000;
+/// Frames of the run into PostgreSQL (20 min: still twice the 600 s window; a row costs a round
+/// trip to the server there, and 120,000 frames took minutes).
+const PG_FRAMES: u64 = 30_000;
+
+/// The run's length for `store`.
+fn frames(store: &Store) -> u64 {
+    if store.name == "postgres" {
+        PG_FRAMES
+    } else {
+        FRAMES
+    }
+}
 /// A vehicle every this many frames: it crosses, its track ends.
 const VEHICLE_EVERY: u64 = 50;
 
@@ -96,14 +108,15 @@ fn long_run(store: &Store, retention: Retention) -> ([u64; 3], Watch) {
         .unwrap();
     let mut watch = store.watch();
     let mut most = [0u64; 3];
-    for i in 0..FRAMES {
+    let n = frames(store);
+    for i in 0..n {
         writer.frame(&FrameView::of(&report(i))).unwrap();
         if i % 10_000 == 9_999 {
             for (m, t) in most.iter_mut().zip(["frames", "objects", "matches"]) {
                 *m = (*m).max(watch.count(t));
             }
         }
-        if i == 60_000 {
+        if i == n / 2 {
             writer
                 .gap(&StreamGap {
                     start_utc: "2026-01-01T00:40:00.000Z".into(),
@@ -121,7 +134,7 @@ fn long_run(store: &Store, retention: Retention) -> ([u64; 3], Watch) {
         .finish(&RunEnd {
             status: RunStatus::Incomplete,
             ended_at: "e".into(),
-            frames: FRAMES,
+            frames: n,
             skipped_frames: 0,
             remaining_tracks: vec![],
             error: None,
@@ -142,7 +155,7 @@ fn retention_keeps_per_frame_rows_bounded_and_every_vehicle() {
                 retention_s: None,
             },
         );
-        let name = store.name;
+        let (name, n) = (store.name, frames(&store));
         // A batch (100 frames) may come on top of the window before it is pruned.
         let bound = keep + 100;
         assert!(most[0] <= bound, "{name}: frames rows reached {}", most[0]);
@@ -154,14 +167,14 @@ fn retention_keeps_per_frame_rows_bounded_and_every_vehicle() {
         assert!(most[2] <= bound, "{name}: matches rows reached {}", most[2]);
         assert_eq!(watch.count("frames"), keep, "{name}");
         let oldest = watch.int("SELECT MIN(frame_index) FROM objects");
-        assert_eq!(oldest as u64, FRAMES - keep, "{name}");
+        assert_eq!(oldest as u64, n - keep, "{name}");
         // Every vehicle is kept.
-        assert_eq!(watch.count("crossings"), FRAMES / VEHICLE_EVERY, "{name}");
-        assert_eq!(watch.count("tracks"), FRAMES / VEHICLE_EVERY, "{name}");
+        assert_eq!(watch.count("crossings"), n / VEHICLE_EVERY, "{name}");
+        assert_eq!(watch.count("tracks"), n / VEHICLE_EVERY, "{name}");
         assert_eq!(watch.count("gaps"), 1, "{name}");
         let frames = watch.int("SELECT frames FROM runs WHERE id = 1");
         assert_eq!(
-            frames as u64, FRAMES,
+            frames as u64, n,
             "{name}: the run still counts every frame stored"
         );
     }
@@ -177,7 +190,7 @@ fn retention_in_seconds_keeps_the_last_minutes() {
                 retention_s: Some(600.0),
             },
         );
-        let name = store.name;
+        let (name, n) = (store.name, frames(&store));
         // 600 s at 25 fps, plus a batch.
         assert!(
             most[0] <= 15_000 + 100,
@@ -186,7 +199,7 @@ fn retention_in_seconds_keeps_the_last_minutes() {
         );
         let span = watch.float("SELECT MAX(pts) - MIN(pts) FROM frames");
         assert!((span - 600.0).abs() < 0.05, "{name}: kept {span} s");
-        assert_eq!(watch.count("crossings"), FRAMES / VEHICLE_EVERY, "{name}");
+        assert_eq!(watch.count("crossings"), n / VEHICLE_EVERY, "{name}");
     }
 }
 
@@ -194,8 +207,9 @@ fn retention_in_seconds_keeps_the_last_minutes() {
 fn without_retention_every_row_is_kept() {
     for store in stores("without_retention_every_row_is_kept") {
         let (_, mut watch) = long_run(&store, Retention::default().resolved(false));
-        assert_eq!(watch.count("frames"), FRAMES, "{}", store.name);
-        assert_eq!(watch.count("objects"), 2 * FRAMES, "{}", store.name);
+        let n = frames(&store);
+        assert_eq!(watch.count("frames"), n, "{}", store.name);
+        assert_eq!(watch.count("objects"), 2 * n, "{}", store.name);
     }
     // A live input keeps 24 h by default: this 80-minute run keeps everything too.
     let live = Retention::default().resolved(true);
