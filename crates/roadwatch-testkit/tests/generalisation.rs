@@ -132,13 +132,6 @@ fn assert_target(condition: Condition) {
     assert!(all.is_empty(), "{all:#?}");
 }
 
-/// The counts part of the target alone, for conditions whose identity switches are not met yet
-/// (their whole target is asserted by an ignored test).
-fn assert_counts(condition: Condition) {
-    let f = measure(condition);
-    assert!(f.counts.is_empty(), "{:#?}", f.counts);
-}
-
 #[test]
 fn plain() {
     assert_target(Condition::Plain);
@@ -159,33 +152,27 @@ fn jpeg_compression() {
     assert_target(Condition::Jpeg);
 }
 
+/// Counts exact and no identity switch since the tracks at the frame's borders follow their
+/// inner edge and end when predicted past the border (`Track::motion_distance`,
+/// `Track::has_left`); before, 3 identity switches (seed 3: a track that had just left at the
+/// top took the next vehicle of its lane there), and 647 before the registration of
+/// `background.register_px`, with 52.5% / 42.5% count errors.
 #[test]
-fn camera_jitter_counts() {
-    assert_counts(Condition::Jitter);
-}
-
-#[test]
-fn small_vehicles_far_away_counts() {
-    assert_counts(Condition::Distance);
-}
-
-// Not met yet (measured 2026-12-16 with the defaults, 10 seeds; run with `--ignored`). The target
-// is the issue's, not loosened.
-
-/// Measured: counts exact (0 of 240 wrong), 3 identity switches (seed 3; 647 before the
-/// registration of `background.register_px`, with 52.5% / 42.5% count errors).
-#[test]
-#[ignore = "3 identity switches (counts exact)"]
 fn camera_jitter() {
     assert_target(Condition::Jitter);
 }
 
-/// Measured: counts exact, 2 identity switches (seeds 2 and 9).
+/// Counts exact and no identity switch since the tracks at the frame's borders follow their
+/// inner edge (`Track::motion_distance`); before, 2 identity switches (seeds 2 and 9: a small
+/// vehicle entering at the top left a ghost at the edge, and the ghost kept its track when the
+/// blob split).
 #[test]
-#[ignore = "2 identity switches (counts exact)"]
 fn small_vehicles_far_away() {
     assert_target(Condition::Distance);
 }
+
+// Not met yet (measured 2026-12-16 with the defaults, 10 seeds; run with `--ignored`). The target
+// is the issue's, not loosened.
 
 /// Measured: down 118 of 120 counted, 4 wrong (3.3%), up 101 of 104, 3 wrong (2.9%), 70 identity
 /// switches: the first frame is the background until the median of 7, 15 and 31 frames replaces

@@ -63,7 +63,7 @@ struct AssociationScratch {
     candidates: Vec<(usize, usize)>,
     /// GA score of each candidate.
     scores: Vec<PairScore>,
-    /// Distance of each candidate's object to its track's predicted centroid, processed pixels.
+    /// Distance of each candidate's object to its track's prediction (`Tracker::motion_distance`), processed pixels.
     distances: Vec<f32>,
     /// The matched `(row, column)` pairs.
     pairs: Vec<(usize, usize)>,
@@ -128,8 +128,10 @@ impl AssociationStage {
             threshold,
             objects,
             scale,
+            size,
         } = detected;
         let unscale = Unscale(scale);
+        self.tracker.set_frame_size(size.0, size.1);
         let objects = self
             .splitter
             .split(objects, self.tracker.previous_level(), meta.index);
@@ -218,11 +220,11 @@ impl AssociationStage {
             ..
         } = scratch;
         distances.clear();
-        distances.extend(candidates.iter().map(|&(r, c)| {
-            let p = tracker.predicted_centroid(c, meta.index);
-            let o = objects[r].centroid;
-            ((o.0 - p.0).powi(2) + (o.1 - p.1).powi(2)).sqrt()
-        }));
+        distances.extend(
+            candidates
+                .iter()
+                .map(|&(r, c)| tracker.motion_distance(c, &objects[r], meta.index)),
+        );
         costs.reset(objects.len(), tracker.previous_level().len());
         for (k, &(r, c)) in candidates.iter().enumerate() {
             let d = scores[k].dissimilarity;

@@ -18,6 +18,8 @@ pub struct DetectedFrame {
     pub(super) threshold: f32,
     pub(super) objects: Vec<DetectedObject>,
     pub(super) scale: u32,
+    /// Size of the processed frame, pixels.
+    pub(super) size: (u32, u32),
 }
 
 impl DetectedFrame {
@@ -101,12 +103,14 @@ impl DetectionStage {
         };
         let r = self.detector.config().background.register_px;
         let image = self.register.align(image, self.detector.background(), r);
+        let size = image.size();
         let d = self.detector.detect(image)?;
         Ok(DetectedFrame {
             meta,
             threshold: d.threshold,
             objects: d.objects,
             scale: self.scale,
+            size,
         })
     }
 }

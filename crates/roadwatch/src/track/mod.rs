@@ -90,6 +90,8 @@ pub struct Tracker {
     continued: Vec<(u64, BBox)>,
     /// Scratch: the previous boxes of the tracks continued this frame, with the track id.
     parents: Vec<(u64, BBox)>,
+    /// Size of the frames the objects come from, if told ([`Tracker::set_frame_size`]).
+    frame: Option<(u32, u32)>,
 }
 
 impl Tracker {
@@ -104,7 +106,14 @@ impl Tracker {
             remap: Vec::new(),
             continued: Vec::new(),
             parents: Vec::new(),
+            frame: None,
         })
+    }
+
+    /// Tells the tracker the size of the frames its objects come from, so that it knows their
+    /// right and bottom borders too ([`Track::motion_distance`], [`Track::has_left`]).
+    pub fn set_frame_size(&mut self, width: u32, height: u32) {
+        self.frame = Some((width, height));
     }
 
     /// The configuration in use.
@@ -141,6 +150,20 @@ impl Tracker {
     /// If `track_index >= previous_level().len()` (a caller bug, like slice indexing).
     pub fn predicted_centroid(&self, track_index: usize, frame_index: u64) -> (f32, f32) {
         self.tracks[track_index].predicted_centroid(frame_index)
+    }
+
+    /// Distance of `object`, seen in frame `frame_index`, from the prediction of
+    /// `previous_level()[track_index]` ([`Track::motion_distance`]), pixels.
+    ///
+    /// # Panics
+    /// If `track_index >= previous_level().len()` (a caller bug, like slice indexing).
+    pub fn motion_distance(
+        &self,
+        track_index: usize,
+        object: &DetectedObject,
+        frame_index: u64,
+    ) -> f32 {
+        self.tracks[track_index].motion_distance(object, frame_index, self.frame)
     }
 
     /// Whether `object`, seen in frame `frame_index`, may continue `previous_level()[track_index]`:
@@ -292,12 +315,16 @@ impl Tracker {
     /// at `n_prev..` and were all observed), into `out.ended`. An unconfirmed track predicted
     /// inside an object that continued another track was a fragment of that object (a vehicle
     /// split for a frame or two): it ends now, so the two never take turns at the same vehicle.
+    /// So does a track predicted to have left the frame through the border it was last seen at
+    /// ([`Track::has_left`]).
     fn age_missed(&mut self, n_prev: usize, meta: FrameMeta, out: &mut TrackerUpdate) {
         let mut ended_any = false;
         for (track, &taken) in self.tracks[..n_prev].iter_mut().zip(&self.taken) {
             if !taken {
                 track.missed = track.missed.saturating_add(1);
-                if parents::merged_back(track, &self.continued, meta.index) {
+                if parents::merged_back(track, &self.continued, meta.index)
+                    || track.has_left(meta.index, self.frame)
+                {
                     track.missed = self.cfg.max_missed_frames.saturating_add(1);
                 }
                 if track.missed > self.cfg.max_missed_frames {

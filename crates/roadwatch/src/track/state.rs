@@ -20,6 +20,10 @@ pub struct Track {
     pub last_pts: f64,
     /// Smoothed centroid velocity `(vx, vy)`, pixels per frame (zero until the second observation).
     pub velocity: (f32, f32),
+    /// Smoothed velocity of the box's edges `[left, top, right, bottom]`, pixels per frame (zero
+    /// until the second observation). A box cut by the frame's border moves by its inner edge:
+    /// see [`Track::motion_distance`].
+    pub edge_velocity: [f32; 4],
     /// Frames the track was observed in.
     pub observations: u32,
     /// Consecutive frames the track has not been observed in (0 if seen in the latest frame).
@@ -56,6 +60,7 @@ impl Track {
             last_frame: meta.index,
             last_pts: meta.pts_seconds,
             velocity: (0.0, 0.0),
+            edge_velocity: [0.0; 4],
             observations: 1,
             missed: 0,
             confirmed: min_observations <= 1,
@@ -82,15 +87,19 @@ impl Track {
         let (x1, y1) = object.centroid;
         let (dx, dy) = (x1 - x0, y1 - y0);
         let measured = (dx / gap, dy / gap);
-        self.velocity = if self.observations == 1 {
-            measured
+        let (old, new) = (edges(&self.last.bbox), edges(&object.bbox));
+        let w = if self.observations == 1 {
+            1.0
         } else {
-            let w = cfg.velocity_smoothing;
-            (
-                w * measured.0 + (1.0 - w) * self.velocity.0,
-                w * measured.1 + (1.0 - w) * self.velocity.1,
-            )
+            cfg.velocity_smoothing
         };
+        self.velocity = (
+            w * measured.0 + (1.0 - w) * self.velocity.0,
+            w * measured.1 + (1.0 - w) * self.velocity.1,
+        );
+        for ((v, a), b) in self.edge_velocity.iter_mut().zip(old).zip(new) {
+            *v = w * (b - a) / gap + (1.0 - w) * *v;
+        }
         self.path_length_px += (dx * dx + dy * dy).sqrt();
         self.observations = self.observations.saturating_add(1);
         self.missed = 0;
@@ -111,6 +120,58 @@ impl Track {
         )
     }
 
+    /// Distance of `object`, seen in frame `frame_index`, from this track's prediction, pixels:
+    /// the distance between the object's centroid and the predicted one, except along an axis on
+    /// which the track's last box touches one border of the frame (`frame`: its size, if known;
+    /// the top and left borders are always known). There the box is cut by the border, so its
+    /// centroid moves at a fraction of the vehicle's speed and a blob that splits there (a vehicle
+    /// leaving a ghost behind at the edge) leaves two parts at similar centroid distances; along
+    /// that axis the distance is the one between the object's edge facing the same way as the
+    /// box's inner edge and that inner edge's prediction (moved by its own velocity).
+    ///
+    /// roadwatch addition (issue 9: identity switches of small vehicles entering at the far edge,
+    /// and of a vehicle reaching the edge where the previous one just left).
+    pub fn motion_distance(
+        &self,
+        object: &DetectedObject,
+        frame_index: u64,
+        frame: Option<(u32, u32)>,
+    ) -> f32 {
+        let gap = frame_index.saturating_sub(self.last_frame) as f32;
+        let (px, py) = self.predicted_centroid(frame_index);
+        let (last, now) = (edges(&self.last.bbox), edges(&object.bbox));
+        let axis = |centre: f32, predicted: f32, lo: usize, hi: usize, extent: Option<u32>| {
+            let at_lo = last[lo] <= 0.0;
+            let at_hi = extent.is_some_and(|e| last[hi] >= e as f32);
+            match (at_lo, at_hi) {
+                (true, false) => now[hi] - (last[hi] + self.edge_velocity[hi] * gap),
+                (false, true) => now[lo] - (last[lo] + self.edge_velocity[lo] * gap),
+                _ => centre - predicted,
+            }
+        };
+        let dx = axis(object.centroid.0, px, 0, 2, frame.map(|f| f.0));
+        let dy = axis(object.centroid.1, py, 1, 3, frame.map(|f| f.1));
+        (dx * dx + dy * dy).sqrt()
+    }
+
+    /// Whether this track, last seen with its box touching a border of the frame (`frame`: its
+    /// size, if known), is predicted in frame `frame_index` to have left through that border:
+    /// its box's inner edge, moved by its velocity, is past the border.
+    ///
+    /// roadwatch addition (issue 9): such a track stays a candidate while it is missed, right
+    /// where the next vehicle of its lane reaches the edge, and takes that vehicle's blob.
+    pub fn has_left(&self, frame_index: u64, frame: Option<(u32, u32)>) -> bool {
+        let gap = frame_index.saturating_sub(self.last_frame) as f32;
+        let e = edges(&self.last.bbox);
+        let at = |i: usize| e[i] + self.edge_velocity[i] * gap;
+        let (left, top) = (e[0] <= 0.0, e[1] <= 0.0);
+        let out_low = (left && at(2) <= 0.0) || (top && at(3) <= 0.0);
+        let out_high = frame.is_some_and(|(w, h)| {
+            (e[2] >= w as f32 && at(0) >= w as f32) || (e[3] >= h as f32 && at(1) >= h as f32)
+        });
+        out_low || out_high
+    }
+
     /// The summary of this track as it stands.
     pub fn summary(&self, cfg: &TrackerConfig) -> TrackSummary {
         TrackSummary {
@@ -126,4 +187,14 @@ impl Track {
             confirmed: self.confirmed,
         }
     }
+}
+
+/// The edges of a box `[left, top, right, bottom]`, the right and bottom ones past its last pixel.
+fn edges(b: &crate::object::BBox) -> [f32; 4] {
+    [
+        b.x as f32,
+        b.y as f32,
+        (b.x + b.width) as f32,
+        (b.y + b.height) as f32,
+    ]
 }

@@ -420,3 +420,57 @@ fn same_input_same_output() {
     };
     assert_eq!(run(), run());
 }
+
+#[test]
+fn a_box_cut_by_the_top_border_is_followed_by_its_inner_edge() {
+    // A vehicle entering at the top: the box grows down from y = 0 by 2 rows a frame, so its
+    // centroid moves by only 1 px a frame.
+    let mut t = tracker();
+    t.set_frame_size(320, 240);
+    for (f, h) in [(0u64, 10u32), (1, 12), (2, 14)] {
+        let a = if f == 0 { None } else { Some(0) };
+        t.update(meta(f), vec![boxed(0, 100, 0, 8, h)], &[a]);
+    }
+    let track = &t.previous_level()[0];
+    assert_eq!(track.edge_velocity, [0.0, 0.0, 0.0, 2.0]);
+    // Frame 3: the blob has split into the ghost left at the edge (rows 0-6) and the vehicle
+    // (rows 8-15): the vehicle's bottom edge is where the inner edge goes, the ghost's is not.
+    let ghost = boxed(0, 100, 0, 8, 7);
+    let vehicle = boxed(1, 100, 8, 8, 8);
+    let (dg, dv) = (
+        t.motion_distance(0, &ghost, 3),
+        t.motion_distance(0, &vehicle, 3),
+    );
+    assert!(dv < 0.5, "vehicle {dv}");
+    assert!(dg > 8.0, "ghost {dg}");
+    // Inside the frame a box is followed by its centroid, as before.
+    let inside = boxed(0, 100, 50, 8, 8);
+    let mut u = tracker();
+    u.set_frame_size(320, 240);
+    u.update(meta(0), vec![inside.clone()], &[None]);
+    let moved = boxed(0, 100, 53, 8, 8);
+    assert_eq!(u.motion_distance(0, &moved, 1), 3.0);
+}
+
+#[test]
+fn a_track_that_leaves_through_a_border_ends_when_missed_past_it() {
+    // Leaving at the bottom of a 100-row frame: the top edge moves down 3 rows a frame.
+    let mut t = tracker();
+    t.set_frame_size(320, 100);
+    for (f, y) in [(0u64, 88u32), (1, 91), (2, 94), (3, 97)] {
+        let a = if f == 0 { None } else { Some(0) };
+        t.update(meta(f), vec![boxed(0, 100, y, 8, 100 - y)], &[a]);
+    }
+    assert!(!t.previous_level()[0].has_left(3, Some((320, 100))));
+    // Frame 4: the top edge is predicted at row 100, past the border: the track ends at once
+    // instead of waiting `max_missed_frames` for the next vehicle of the lane.
+    let up = t.update(meta(4), vec![], &[]);
+    assert_eq!(up.ended_ids().collect::<Vec<_>>(), vec![1]);
+    // A track missed inside the frame is kept.
+    let mut u = tracker();
+    u.set_frame_size(320, 100);
+    u.update(meta(0), vec![boxed(0, 100, 40, 8, 8)], &[None]);
+    u.update(meta(1), vec![boxed(0, 100, 43, 8, 8)], &[Some(0)]);
+    let up = u.update(meta(2), vec![], &[]);
+    assert!(up.ended.is_empty());
+}
