@@ -447,7 +447,7 @@ fn a_box_cut_by_the_top_border_is_followed_by_its_inner_edge() {
     let inside = boxed(0, 100, 50, 8, 8);
     let mut u = tracker();
     u.set_frame_size(320, 240);
-    u.update(meta(0), vec![inside.clone()], &[None]);
+    u.update(meta(0), vec![inside], &[None]);
     let moved = boxed(0, 100, 53, 8, 8);
     assert_eq!(u.motion_distance(0, &moved, 1), 3.0);
 }
