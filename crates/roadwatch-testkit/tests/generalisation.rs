@@ -189,7 +189,11 @@ fn small_vehicles_far_away() {
 
 /// Measured: down 118 of 120 counted, 4 wrong (3.3%), up 101 of 104, 3 wrong (2.9%), 70 identity
 /// switches: the first frame is the background until the median of 7, 15 and 31 frames replaces
-/// it, and the first frame's vehicles are ghosts in the meantime.
+/// it, and the first frame's vehicles are ghosts in the meantime. Every switch (seeds 1 to 3
+/// traced with the `condition_trace` example) falls in frames 4 to 31, on vehicles of the first
+/// frame. Tried 2026-12-20: the median at every sample from the 7th on, 47 switches, 2.5% / 1.0%
+/// (with `background.standing_margin_from_frames = 5`); only at the 31st, 66 switches, 5.0% /
+/// 4.8%.
 #[test]
 #[ignore = "3.3% / 2.9% count errors, 70 identity switches"]
 fn vehicles_in_the_first_frame() {
@@ -197,7 +201,12 @@ fn vehicles_in_the_first_frame() {
 }
 
 /// Measured: down 148 of 160 counted, 12 wrong (7.5%), up exact, 69 identity switches (before
-/// the standing pixels of `background.standing_frames`: 85 of 160, 46.9%, 298 switches).
+/// the standing pixels of `background.standing_frames`: 85 of 160, 46.9%, 298 switches). The
+/// cause: a vehicle slowing into the queue is on objects for 45 frames before it stands, its
+/// outline is taken into the background meanwhile, and its edge then passes for a ghost's edge:
+/// it is eroded away within about 40 frames of stopping. With `background.standing_margin_from_frames
+/// = 5` (not the default: it costs CDnet highway F 0.0009): down 160 of 160, up exact, 2 identity
+/// switches (measured 2026-12-20).
 #[test]
 #[ignore = "7.5% count error down, 69 identity switches"]
 fn queue_stops_for_ten_seconds() {

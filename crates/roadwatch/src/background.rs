@@ -76,6 +76,19 @@ pub const GHOST_MATCH: f32 = 24.0;
 /// the smoothed difference misses a stopped vehicle's outline, which would otherwise be absorbed
 /// at the rate off objects and melt the vehicle from its edges inwards. Roadwatch choice.
 pub const STANDING_MARGIN_PX: usize = 2;
+/// Default number of consecutive frames on objects after which a pixel's margin
+/// ([`STANDING_MARGIN_PX`]) is frozen before the pixel is standing
+/// (`background.standing_margin_from_frames`; issue 9, queues): [`DEFAULT_STANDING_FRAMES`], the
+/// margin of standing pixels only, which keeps the real-data scorecard as it was. Measured on the
+/// generalisation suite's queues (10 seeds): from 45 frames 69 identity switches and 148 of 160
+/// counted down; from 20 frames 44 and 151; from 15 frames 28 and 155; from 10 frames 4 and 160;
+/// from 5 frames 2 and 160 (CDnet highway F 0.9580 -> 0.9571 at 5, 0.9573 at 10 and 15; SBI
+/// HighwayI 0.7350 -> 0.7347 at 5). A vehicle slowing into a queue is on objects for 45 frames
+/// before it stands, and meanwhile the outline the smoothed difference misses is taken into the
+/// background at the rate off objects; the standing vehicle's edge then matches that background,
+/// looks like a ghost's edge, and the vehicle is eroded away pixel by pixel (a queue's vehicle
+/// gone 40 frames after it stopped) and is a new track, or none, when it leaves.
+pub const DEFAULT_STANDING_MARGIN_FROM_FRAMES: u32 = DEFAULT_STANDING_FRAMES;
 
 /// Configuration of the selective running average.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -102,6 +115,11 @@ pub struct BackgroundConfig {
     /// Consecutive frames on objects after which a standing pixel is absorbed at
     /// `rate_off_objects` (a parked vehicle becomes background); at least `standing_frames`.
     pub hold_frames: u32,
+    /// Consecutive frames on objects after which the pixels off objects within
+    /// [`STANDING_MARGIN_PX`] of a pixel are not updated, before it is standing (a vehicle
+    /// slowing into a queue keeps its outline out of the model); 1..=`standing_frames`
+    /// (`standing_frames` = the margin of standing pixels only).
+    pub standing_margin_from_frames: u32,
 }
 
 impl Default for BackgroundConfig {
@@ -115,6 +133,7 @@ impl Default for BackgroundConfig {
             register_px: DEFAULT_REGISTER_PX,
             standing_frames: DEFAULT_STANDING_FRAMES,
             hold_frames: DEFAULT_HOLD_FRAMES,
+            standing_margin_from_frames: DEFAULT_STANDING_MARGIN_FROM_FRAMES,
         }
     }
 }
@@ -161,6 +180,12 @@ impl BackgroundConfig {
                 self.standing_frames,
                 65_000,
             )?;
+            check_range(
+                "background.standing_margin_from_frames",
+                self.standing_margin_from_frames,
+                1,
+                self.standing_frames,
+            )?;
         }
         Ok(())
     }
@@ -179,6 +204,9 @@ pub struct Background {
     standing: Vec<(u32, f32, [f32; 3])>,
     /// Scratch: 1 on the pixels listed in `standing` (cleared after each update).
     listed: Vec<u8>,
+    /// Scratch: pixels on objects for more than `standing_margin_from_frames` frames but not
+    /// standing yet, whose margin is frozen too.
+    sources: Vec<u32>,
 }
 
 impl Background {
@@ -192,6 +220,7 @@ impl Background {
             grown: Mask::new(width, height),
             age: vec![0; width as usize * height as usize],
             standing: Vec::new(),
+            sources: Vec::new(),
             listed: vec![0; width as usize * height as usize],
         }
     }
@@ -287,6 +316,8 @@ impl Background {
         let (f, b) = (frame.as_raw(), &self.data);
         let standing = cfg.standing_frames.min(u16::MAX as u32) as u16;
         let hold = cfg.hold_frames.min(u16::MAX as u32) as u16;
+        let margin_from = cfg.standing_margin_from_frames.min(u32::from(standing)) as u16;
+        self.sources.clear();
         for (k, (ac, mc)) in self.age.chunks_mut(P).zip(m.chunks(P)).enumerate() {
             if all_zero(mc) {
                 ac.fill(0);
@@ -298,6 +329,10 @@ impl Background {
                     continue;
                 }
                 *a = a.saturating_add(1);
+                if *a > margin_from && *a <= standing {
+                    // Its margin is frozen already, its own rate stays the rate on objects.
+                    self.sources.push((k * P + j) as u32);
+                }
                 if *a <= standing {
                     continue;
                 }
@@ -326,10 +361,15 @@ impl Background {
                 self.listed[i] = 1;
             }
         }
-        // The margin around standing pixels: off objects, not updated.
+        // The margin around standing pixels and long-covered ones: off objects, not updated.
         let r = STANDING_MARGIN_PX;
-        for k in 0..self.standing.len() {
-            let i = self.standing[k].0 as usize;
+        let n_standing = self.standing.len();
+        for k in 0..n_standing + self.sources.len() {
+            let i = if k < n_standing {
+                self.standing[k].0 as usize
+            } else {
+                self.sources[k - n_standing] as usize
+            };
             let (x, y) = (i % w, i / w);
             for qy in y.saturating_sub(r)..(y + r + 1).min(h) {
                 for qx in x.saturating_sub(r)..(x + r + 1).min(w) {
@@ -529,6 +569,37 @@ mod tests {
             ..cfg
         };
         assert!(run(&paper, 150) > 125.0);
+    }
+
+    #[test]
+    fn an_early_margin_keeps_a_slowing_vehicles_outline_out_of_the_model() {
+        // The square stands on the road; the pixel left of it, off objects, shows the vehicle's
+        // outline (200) the mask misses.
+        let (mut frame, mask) = square(200);
+        frame.put_pixel(1, 3, [200; 3]);
+        let grey = RgbFrame::from_raw(8, 8, vec![100; 192]).unwrap();
+        let outline = |from: u32| {
+            let cfg = BackgroundConfig {
+                standing_margin_from_frames: from,
+                ..BackgroundConfig::default()
+            };
+            assert!(cfg.validate().is_ok());
+            let mut bg = Background::from_frame(&grey);
+            for _ in 0..20 {
+                bg.update(&frame, &mask, &cfg).unwrap();
+            }
+            bg.as_raw()[(3 * 8 + 1) * 3]
+        };
+        // Margin of standing pixels only: the outline is absorbed at a1 within 20 frames.
+        assert!(outline(DEFAULT_STANDING_FRAMES) > 190.0);
+        // Frozen once the square has been on objects for 5 frames: 100 + 100 (1 - 0.85^5) = 155.6.
+        let early = outline(5);
+        assert!((early - 155.6).abs() < 0.1, "{early}");
+        let bad = BackgroundConfig {
+            standing_margin_from_frames: 0,
+            ..BackgroundConfig::default()
+        };
+        assert!(bad.validate().is_err());
     }
 
     #[test]
