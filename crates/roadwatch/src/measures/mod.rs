@@ -13,6 +13,7 @@
 //! measured with it (front to front, or rear to rear).
 
 mod collect;
+mod footprint;
 mod interval;
 mod robust;
 #[cfg(test)]

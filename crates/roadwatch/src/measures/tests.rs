@@ -252,3 +252,63 @@ fn a_tall_vehicle_is_measured_by_its_footprint_not_its_box() {
         assert!((v - 15.0).abs() < 0.3, "{v}");
     }
 }
+
+/// A flat vehicle `len` by `width` metres whose centre drives through `(0, y)` at `v` m/s along
+/// `heading` degrees from ground `X` under [`camera`], sampled at 25 fps for 1.2 s: its box is
+/// the pixels whose centres lie inside its projected footprint.
+fn drive_heading(y: f64, heading: f64, v: f64, len: f64, width: f64) -> Vec<TrackPoint> {
+    let h = camera();
+    let (s, c) = heading.to_radians().sin_cos();
+    let (d, n) = ([c, s], [-s, c]);
+    (0..30)
+        .map(|f| {
+            let t = f as f64 / 25.0;
+            let along = v * (t - 0.6);
+            let centre = [along * d[0], y + along * d[1]];
+            let mut b = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
+            for (sl, sw) in [(1.0, 1.0), (1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0)] {
+                let g = [
+                    centre[0] + sl * len / 2.0 * d[0] + sw * width / 2.0 * n[0],
+                    centre[1] + sl * len / 2.0 * d[1] + sw * width / 2.0 * n[1],
+                ];
+                let p = h.apply(g).unwrap();
+                b = [
+                    b[0].min(p[0]),
+                    b[1].min(p[1]),
+                    b[2].max(p[0]),
+                    b[3].max(p[1]),
+                ];
+            }
+            let (x0, y0) = (b[0].ceil() as u32, b[1].ceil() as u32);
+            let (x1, y1) = (b[2].floor() as u32, b[3].floor() as u32);
+            TrackPoint {
+                pts_seconds: t,
+                bbox: BBox {
+                    x: x0,
+                    y: y0,
+                    width: x1 + 1 - x0,
+                    height: y1 + 1 - y0,
+                },
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn a_vehicle_is_measured_along_its_heading_whichever_way_it_drives() {
+    let c = ctx(true);
+    for heading in [0.0, 30.0, 45.0, 60.0, 90.0, 135.0, 180.0] {
+        for (len, width) in [(4.5, 1.8), (9.0, 2.4)] {
+            let pts = drive_heading(22.0, heading, 8.0, len, width);
+            let m = measure_vehicle(&c, 1, &pts, &[]);
+            let l = m.length_m.expect("a length");
+            // Boxes are whole pixels: a row here spans up to a quarter of a metre.
+            assert!(
+                (l - len).abs() < 0.3,
+                "heading {heading} degrees, {len} m: measured {l} m"
+            );
+            let want = if len < 6.55 { "short" } else { "medium" };
+            assert_eq!(m.class.as_deref(), Some(want), "heading {heading}, {len} m");
+        }
+    }
+}

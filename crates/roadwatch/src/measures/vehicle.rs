@@ -1,5 +1,6 @@
 //! Per-vehicle measures: ground track, crossing times, spot and mean speeds, length and class.
 
+use super::footprint;
 use super::robust::{ls_slope, median, theil_sen};
 use super::{MeasureContext, MeasuresConfig};
 use crate::calibration::{Calibration, GroundCalibration};
@@ -140,6 +141,7 @@ pub fn measure_vehicle(
         .collect();
     let mut fit = None;
     let mut fine: Vec<GroundPoint> = Vec::new();
+    let mut extent = None;
     if let Some(cal) = ground {
         let mapped: Vec<(&TrackPoint, GroundPoint)> = usable
             .iter()
@@ -167,17 +169,15 @@ pub fn measure_vehicle(
         });
         if let Some(f) = &fit {
             m.mean_speed_mps = Some(f.speed);
-            m.length_m = length(cal, &usable, f.dir, ctx.frame_size).map(|(l, _)| l);
+            let measured = length(cal, &usable, &m.ground_track, f.dir, ctx.frame_size);
+            m.length_m = measured.map(|(l, _)| l);
+            extent = measured.map(|(_, e)| e);
             m.class = m
                 .length_m
                 .and_then(|l| ctx.config.class_of(l))
                 .map(str::to_string);
         }
     }
-    let extent = match (ground, &fit) {
-        (Some(cal), Some(f)) => length(cal, &usable, f.dir, ctx.frame_size).map(|(_, e)| e),
-        _ => None,
-    };
     for c in crossings {
         let Some(line) = ctx.lines.iter().find(|l| l.name == c.line) else {
             continue;
@@ -189,9 +189,9 @@ pub fn measure_vehicle(
             _ => None,
         };
         let zone_s = match (extent, speed_mps.or(m.mean_speed_mps)) {
-            (Some(e), Some(v)) if v > 0.0 => {
+            (Some((behind, ahead)), Some(v)) if v > 0.0 => {
                 let z = ctx.config.zone_length_m / 2.0;
-                let (o_min, o_max) = (e.min(0.0), e.max(0.0));
+                let (o_min, o_max) = (behind.min(0.0), ahead.max(0.0));
                 Some((time_s + (-z - o_max) / v, time_s + (z - o_min) / v))
             }
             _ => None,
@@ -278,22 +278,82 @@ const MIN_LENGTH_POINTS: usize = 6;
 /// Shortest range of distances from the camera, metres, over which the top's growth is fitted;
 /// over less the slope is noise and the box is taken as flat (roadwatch choice).
 const MIN_LENGTH_SPAN_M: f64 = 5.0;
+/// Half width of the window of the ground track a frame's heading is fitted over, seconds
+/// (roadwatch choice: a few metres of travel at urban speeds, short enough to follow a turn).
+const HEADING_WINDOW_S: f64 = 0.4;
+/// Largest distance, pixels, between a box's edge and the same edge of the box of the footprint
+/// fitted to it for the frame to be measured (roadwatch choice: a pixel of detector noise on
+/// each side, and the corners rounded to pixels).
+const MAX_FOOTPRINT_RESIDUAL_PX: f64 = 2.0;
+/// Smallest cosine between a frame's heading and the camera's viewing direction on the ground
+/// for the frame to enter the height fit (roadwatch choice: within 45 degrees the box's top is
+/// the vehicle's far end; across the view it is its far side, and the length comes from the
+/// box's columns, which the height does not stretch along the heading).
+const MIN_RADIAL_COS: f64 = std::f64::consts::FRAC_1_SQRT_2;
 
-/// The length along `dir` and the signed extent of the body from the reference point (positive
-/// when it lies ahead in the direction of motion, i.e. the vehicle drives away from the camera).
+/// The heading at time `t`: least-squares velocity of the ground track over
+/// [`HEADING_WINDOW_S`] around it (at least four positions), else `fallback`.
+fn heading(track: &[GroundPoint], t: f64, fallback: [f64; 2]) -> [f64; 2] {
+    let near: Vec<&GroundPoint> = track
+        .iter()
+        .filter(|g| (g.pts_seconds - t).abs() <= HEADING_WINDOW_S)
+        .collect();
+    if near.len() < 4 {
+        return fallback;
+    }
+    let xs: Vec<(f64, f64)> = near.iter().map(|g| (g.pts_seconds, g.x_m)).collect();
+    let ys: Vec<(f64, f64)> = near.iter().map(|g| (g.pts_seconds, g.y_m)).collect();
+    match (ls_slope(&xs), ls_slope(&ys)) {
+        (Some(vx), Some(vy)) => {
+            let norm = (vx * vx + vy * vy).sqrt();
+            if norm.is_finite() && norm > 1e-6 {
+                [vx / norm, vy / norm]
+            } else {
+                fallback
+            }
+        }
+        _ => fallback,
+    }
+}
+
+/// One frame's footprint, as [`length`] uses it.
+#[derive(Debug, Clone, Copy)]
+struct FrameLength {
+    /// Signed distance of the reference point from the camera's trace along the heading
+    /// (positive driving away); `NaN` for a heading across the view.
+    d: f64,
+    /// Length of the footprint fitted to the box, metres.
+    len: f64,
+    /// The footprint's extent along the heading from the reference point, metres.
+    span: (f64, f64),
+    /// Ground metres per row at the box's top.
+    top_res: f64,
+    /// Box height, pixels.
+    height: u32,
+}
+
+/// The length along the direction of travel and the extent of the body along it from the
+/// reference point, `(behind, ahead)` in metres (`behind <= 0 <= ahead` for a vehicle whose
+/// reference point is on its body).
 ///
-/// **Model.** The bottom of a box is where the vehicle meets the road; its top is the top of
-/// the vehicle's far end (the roof's rear edge for a vehicle driving towards the camera, the
-/// front's top driving away), at a height `h` that is not known. Mapped through the ground
-/// homography, that top lands where the camera's ray through it meets the road, beyond the
-/// vehicle by a factor `k = H / (H - h)` (camera height `H`) of its distance from the camera's
-/// foot `F`: `top - F = k (far end - F)`. Along `dir`, with `d` the reference point's distance
-/// from `F` and `e` the extent of the box on the ground (top less reference point), each frame
-/// gives `e = (k - 1) d + k l`, where `l` is the signed body extent. A Theil-Sen line of `e`
-/// against `d` over the frames gives `k - 1` (its slope, never below 0: a top below the camera
-/// is never nearer than the vehicle) and `k l` (its intercept): the height is measured from how
-/// fast the box grows as the vehicle nears, not assumed. A flat footprint (a synthetic scene)
-/// has `k = 1`, and the length is the box's ground extent as before.
+/// **Footprint.** Each frame's box is fitted with the rectangle on the ground whose projected
+/// box it is ([`footprint`](super::footprint)), turned along the vehicle's heading in that frame
+/// (the ground track's direction over [`HEADING_WINDOW_S`] around it, so a turning vehicle is
+/// measured along its path): for any heading, the box's rows and columns both measure it. A
+/// flat footprint (a synthetic scene) gives its length in every frame.
+///
+/// **Height.** The box's top is not on the ground: it is the top of the vehicle's far end (the
+/// roof's rear edge for a vehicle driving towards the camera, the front's top driving away), at
+/// a height `h` that is not known. Mapped through the ground homography, that top lands where
+/// the camera's ray through it meets the road, beyond the vehicle by a factor `k = H / (H - h)`
+/// (camera height `H`) of its distance from the camera's foot `F`: `top - F = k (far end - F)`.
+/// For a vehicle driving along the view, with `d` the reference point's distance from `F`
+/// along the heading, the footprint fitted as if flat is `len = (k - 1) |d| + k l` long, `l`
+/// the true length. A Theil-Sen line of `len` against `|d|` over the frames gives `k - 1` (its
+/// slope, never below 0: a top below the camera is never nearer than the vehicle) and `k l`
+/// (its intercept): the height is measured from how fast the box grows as the vehicle nears,
+/// not assumed. Only frames whose heading is within 45 degrees of the view ([`MIN_RADIAL_COS`])
+/// enter this fit: across the view the top is the far side and does not lengthen the footprint.
 ///
 /// `F` is taken as the point where the ground trace of the camera's principal plane (the ground
 /// line the homography maps to the image's line at infinity) crosses the track: it lies
@@ -302,83 +362,116 @@ const MIN_LENGTH_SPAN_M: f64 = 5.0;
 /// below the horizon); more for a steep camera looking down at tall vehicles.
 ///
 /// A growth below [`MIN_GROWTH`] is taken as a flat box. Frames are used where the whole box
-/// is in view: a first fit over the half whose top is
-/// finest on the ground gives `k`, a second over those whose top row spans at most
-/// [`MAX_TOP_M_PER_PX`] of the vehicle (`k` times that of ground) gives the length. With fewer
-/// than [`MIN_LENGTH_POINTS`] frames, or spread over less than [`MIN_LENGTH_SPAN_M`] of
-/// distance, the box is taken as flat (`k = 1`) over the frames where it is at least three
-/// quarters of its tallest.
+/// is in view and the fitted footprint reproduces it within [`MAX_FOOTPRINT_RESIDUAL_PX`]: a
+/// first fit over the half whose top is finest on the ground gives `k`, a second over those
+/// whose top row spans at most [`MAX_TOP_M_PER_PX`] of the vehicle (`k` times that of ground)
+/// gives the length, and the body keeps its near end (the one on the road). With fewer than
+/// [`MIN_LENGTH_POINTS`] frames, or spread over less than [`MIN_LENGTH_SPAN_M`] of distance,
+/// the box is taken as flat (`k = 1`): the median footprint over the frames where the box is at
+/// least three quarters of its tallest.
 fn length(
     cal: &GroundCalibration,
     usable: &[&TrackPoint],
+    track: &[GroundPoint],
     dir: [f64; 2],
     (w, h): (u32, u32),
-) -> Option<(f64, f64)> {
-    let whole: Vec<&&TrackPoint> = usable
+) -> Option<(f64, (f64, f64))> {
+    // Distance along a heading from the camera's trace to a ground point: the trace is where
+    // the third row of the ground-to-image homography vanishes.
+    let m = cal.to_image.matrix()[2];
+    let m_norm = (m[0] * m[0] + m[1] * m[1]).sqrt();
+    let frames: Vec<FrameLength> = usable
         .iter()
         .filter(|p| p.bbox.y > 0 && p.bbox.x > 0 && p.bbox.x + p.bbox.width < w)
         .filter(|p| p.bbox.y + p.bbox.height < h)
-        .collect();
-    let extent = |p: &TrackPoint| -> Option<([f64; 2], f64)> {
-        let a = cal.ground(p.reference())?;
-        let b = cal.ground(p.top())?;
-        Some((a, (b[0] - a[0]) * dir[0] + (b[1] - a[1]) * dir[1]))
-    };
-    // Distance along dir from the camera's trace to a ground point: the trace is where the
-    // third row of the ground-to-image homography vanishes.
-    let m = cal.to_image.matrix()[2];
-    let den = m[0] * dir[0] + m[1] * dir[1];
-    let from_camera = |a: [f64; 2]| (m[0] * a[0] + m[1] * a[1] + m[2]) / den;
-    // (distance from the camera, extent, ground metres per row at the top) per frame.
-    let mut frames: Vec<(f64, f64, f64)> = if den.abs() > 1e-12 {
-        whole
-            .iter()
-            .filter_map(|p| {
-                let (a, e) = extent(p)?;
-                Some((from_camera(a), e, resolution(cal, p.top())?))
+        .filter_map(|p| {
+            let b = &p.bbox;
+            let a = cal.ground(p.reference())?;
+            let hd = heading(track, p.pts_seconds, dir);
+            let edges = [
+                b.x as f64 - 0.5,
+                b.y as f64 - 0.5,
+                (b.x + b.width) as f64 - 0.5,
+                (b.y + b.height) as f64 - 0.5,
+            ];
+            let f = footprint::footprint(cal, edges, hd)?;
+            if f.residual_px > MAX_FOOTPRINT_RESIDUAL_PX {
+                return None;
+            }
+            let mid = (f.centre[0] - a[0]) * hd[0] + (f.centre[1] - a[1]) * hd[1];
+            let den = m[0] * hd[0] + m[1] * hd[1];
+            let d = if den.abs() >= MIN_RADIAL_COS * m_norm && m_norm > 0.0 {
+                (m[0] * a[0] + m[1] * a[1] + m[2]) / den
+            } else {
+                f64::NAN
+            };
+            Some(FrameLength {
+                d,
+                len: f.length,
+                span: (mid - f.length / 2.0, mid + f.length / 2.0),
+                top_res: resolution(cal, p.top())?,
+                height: b.height,
             })
-            .filter(|(d, e, r)| d.is_finite() && e.is_finite() && r.is_finite())
-            .collect()
-    } else {
-        Vec::new()
+        })
+        .filter(|f| f.len.is_finite() && f.top_res.is_finite())
+        .collect();
+    let mut along: Vec<FrameLength> = frames.iter().copied().filter(|f| f.d.is_finite()).collect();
+    along.sort_by(|a, b| a.top_res.total_cmp(&b.top_res));
+    let fit_points = |fs: &[FrameLength]| -> Vec<(f64, f64, f64)> {
+        fs.iter().map(|f| (f.d.abs(), f.len, f.top_res)).collect()
     };
-    frames.sort_by(|a, b| a.2.total_cmp(&b.2));
     // A row at the top is `r` metres of ground but `r / k` of the vehicle: a first fit over the
     // finer half of the frames gives `k`, the second takes the frames whose top is known to
     // better than MAX_TOP_M_PER_PX on the vehicle.
-    let half = frames
+    let half = along
         .len()
         .div_ceil(2)
-        .max(MIN_LENGTH_POINTS.min(frames.len()));
-    let mut body = None;
-    if let Some((k0, l0)) = height_fit(&frames[..half]) {
-        let fine: Vec<(f64, f64, f64)> = frames
+        .max(MIN_LENGTH_POINTS.min(along.len()));
+    if let Some((k0, l0)) = height_fit(&fit_points(&along[..half])) {
+        let fine: Vec<FrameLength> = along
             .iter()
             .copied()
-            .filter(|f| f.2 <= MAX_TOP_M_PER_PX * k0)
+            .filter(|f| f.top_res <= MAX_TOP_M_PER_PX * k0)
             .collect();
-        body = Some(height_fit(&fine).unwrap_or((k0, l0)));
-    }
-    if let Some((k, l)) = body
-        && k - 1.0 >= MIN_GROWTH
-    {
-        return Some((l.abs(), l));
+        let (k, l) = height_fit(&fit_points(&fine)).unwrap_or((k0, l0));
+        let used = if fine.len() >= MIN_LENGTH_POINTS {
+            &fine[..]
+        } else {
+            &along[..half]
+        };
+        if k - 1.0 >= MIN_GROWTH && l > 0.0 {
+            // The near end is on the road: the rear driving away, the front driving towards.
+            let away = used.iter().filter(|f| f.d > 0.0).count() * 2 >= used.len();
+            let span = if away {
+                let rear = median(&used.iter().map(|f| f.span.0).collect::<Vec<_>>())?;
+                (rear, rear + l)
+            } else {
+                let front = median(&used.iter().map(|f| f.span.1).collect::<Vec<_>>())?;
+                (front - l, front)
+            };
+            return Some((l, span));
+        }
     }
     // Far away a vehicle is a few rows tall and a row is metres long (and a box a pixel too
     // large is metres too long): only the frames where the box is at least three quarters as
     // tall as it gets are measured.
-    let tallest = whole.iter().map(|p| p.bbox.height).max()?;
-    let extents: Vec<f64> = whole
+    let tallest = frames.iter().map(|f| f.height).max()?;
+    let near: Vec<&FrameLength> = frames
         .iter()
-        .filter(|p| 4 * p.bbox.height >= 3 * tallest)
-        .filter_map(|p| extent(p).map(|(_, e)| e))
+        .filter(|f| 4 * f.height >= 3 * tallest)
         .collect();
-    let e = median(&extents)?;
-    Some((e.abs(), e))
+    let l = median(&near.iter().map(|f| f.len).collect::<Vec<_>>())?;
+    let mid = median(
+        &near
+            .iter()
+            .map(|f| (f.span.0 + f.span.1) / 2.0)
+            .collect::<Vec<_>>(),
+    )?;
+    Some((l, (mid - l / 2.0, mid + l / 2.0)))
 }
 
-/// The Theil-Sen fit of extent against distance from the camera over `frames` (`(d, e, _)`):
-/// `(k, l)`, the top's growth factor and the signed body extent; `None` with fewer than
+/// The Theil-Sen fit of fitted length against distance from the camera over `frames`
+/// (`(|d|, len, _)`): `(k, l)`, the top's growth factor and the length; `None` with fewer than
 /// [`MIN_LENGTH_POINTS`] frames or a range of distances under [`MIN_LENGTH_SPAN_M`].
 fn height_fit(frames: &[(f64, f64, f64)]) -> Option<(f64, f64)> {
     let lo = frames.iter().map(|f| f.0).fold(f64::INFINITY, f64::min);
