@@ -1,9 +1,9 @@
 //! Zones and turning movements on ten seeded junction scenes where vehicles never touch (issue
-//! 10's target): the OD matrix exact per interval, origin and destination, every movement found;
-//! the dwell error held to two frames' time on average. The matrix per class is printed, not
-//! held: the class comes from the measures' length, which is the box's extent from its bottom to
-//! its top along the motion and so near zero for a vehicle driving across the image (east-west
-//! here: measured `motorcycle`), and off for a long vehicle measured through a turn.
+//! 10's target): the OD matrix exact per interval, origin, destination **and class**, every
+//! movement found; the dwell error held to two frames' time on average. The class comes from the
+//! measures' length, the vehicle's ground footprint along its heading (so east-west vehicles,
+//! driving across the image, and turning ones are measured as long as they are); the matrix
+//! without classes is held as well, so a failure says which of the two broke.
 //! `cargo test --release -p roadwatch-testkit --test zones_synthetic -- --nocapture` prints the
 //! figures.
 
@@ -79,6 +79,13 @@ fn od_matrix_exact_on_ten_junction_scenes() {
             (0, s.truth_movements),
             "seed {}: OD matrix (origin, destination, interval) not exact",
             k + 1
+        );
+        assert_eq!(
+            s.od_abs_error,
+            0,
+            "seed {}: OD matrix per class not exact: {:?}",
+            k + 1,
+            s.od_mismatches
         );
     }
     assert!(
