@@ -127,9 +127,10 @@ fn solve4(mut a: [[f64; 5]; 4]) -> Option<[f64; 4]> {
         a.swap(col, piv);
         for row in 0..4 {
             if row != col {
-                let f = a[row][col] / a[col][col];
-                for k in col..5 {
-                    a[row][k] -= f * a[col][k];
+                let pivot = a[col];
+                let f = a[row][col] / pivot[col];
+                for (k, v) in a[row].iter_mut().enumerate().skip(col) {
+                    *v -= f * pivot[k];
                 }
             }
         }

@@ -339,8 +339,12 @@ struct FrameLength {
 /// **Footprint.** Each frame's box is fitted with the rectangle on the ground whose projected
 /// box it is ([`footprint`](super::footprint)), turned along the vehicle's heading in that frame
 /// (the ground track's direction over [`HEADING_WINDOW_S`] around it, so a turning vehicle is
-/// measured along its path): for any heading, the box's rows and columns both measure it. A
-/// flat footprint (a synthetic scene) gives its length in every frame.
+/// measured along its path; fitted again along the track of the first fit's centres, which,
+/// unlike the reference point, stay on the body): for any heading, the box's rows and columns
+/// both measure it. A flat footprint (a synthetic scene) gives its length in every frame, except
+/// for a vehicle driving diagonally (about 45 degrees in the image's metric: its box is nearly
+/// square on the ground), whose box gives its length plus its width and not each: such frames'
+/// lengths scatter, and only the median over the frames tames them.
 ///
 /// **Height.** The box's top is not on the ground: it is the top of the vehicle's far end (the
 /// roof's rear edge for a vehicle driving towards the camera, the front's top driving away), at
@@ -380,24 +384,50 @@ fn length(
     // the third row of the ground-to-image homography vanishes.
     let m = cal.to_image.matrix()[2];
     let m_norm = (m[0] * m[0] + m[1] * m[1]).sqrt();
-    let frames: Vec<FrameLength> = usable
+    let whole: Vec<&&TrackPoint> = usable
         .iter()
         .filter(|p| p.bbox.y > 0 && p.bbox.x > 0 && p.bbox.x + p.bbox.width < w)
         .filter(|p| p.bbox.y + p.bbox.height < h)
+        .collect();
+    let fit = |p: &TrackPoint, hd: [f64; 2]| -> Option<footprint::Footprint> {
+        let b = &p.bbox;
+        let edges = [
+            b.x as f64 - 0.5,
+            b.y as f64 - 0.5,
+            (b.x + b.width) as f64 - 0.5,
+            (b.y + b.height) as f64 - 0.5,
+        ];
+        footprint::footprint(cal, edges, hd).filter(|f| f.residual_px <= MAX_FOOTPRINT_RESIDUAL_PX)
+    };
+    // The reference point slides over the body as perspective changes (its track runs a few
+    // degrees off the heading for a vehicle driving obliquely): the footprints fitted along the
+    // reference track's heading give the centres, whose track gives the heading the length is
+    // measured along.
+    let first: Vec<([f64; 2], GroundPoint)> = whole
+        .iter()
+        .filter_map(|p| {
+            let hd = heading(track, p.pts_seconds, dir);
+            let f = fit(p, hd)?;
+            let centre = GroundPoint {
+                pts_seconds: p.pts_seconds,
+                x_m: f.centre[0],
+                y_m: f.centre[1],
+            };
+            Some((hd, centre))
+        })
+        .collect();
+    let centres: Vec<GroundPoint> = first.iter().map(|(_, c)| *c).collect();
+    let frames: Vec<FrameLength> = whole
+        .iter()
         .filter_map(|p| {
             let b = &p.bbox;
             let a = cal.ground(p.reference())?;
-            let hd = heading(track, p.pts_seconds, dir);
-            let edges = [
-                b.x as f64 - 0.5,
-                b.y as f64 - 0.5,
-                (b.x + b.width) as f64 - 0.5,
-                (b.y + b.height) as f64 - 0.5,
-            ];
-            let f = footprint::footprint(cal, edges, hd)?;
-            if f.residual_px > MAX_FOOTPRINT_RESIDUAL_PX {
-                return None;
-            }
+            let hd0 = first
+                .iter()
+                .find(|(_, c)| c.pts_seconds == p.pts_seconds)
+                .map_or(dir, |(hd, _)| *hd);
+            let hd = heading(&centres, p.pts_seconds, hd0);
+            let f = fit(p, hd)?;
             let mid = (f.centre[0] - a[0]) * hd[0] + (f.centre[1] - a[1]) * hd[1];
             let den = m[0] * hd[0] + m[1] * hd[1];
             let d = if den.abs() >= MIN_RADIAL_COS * m_norm && m_norm > 0.0 {
