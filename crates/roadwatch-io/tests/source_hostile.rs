@@ -210,3 +210,42 @@ fn a_box_inside_a_sample_entry_larger_than_the_entry_is_refused_before_allocatin
         );
     }
 }
+
+#[cfg(feature = "h264")]
+#[test]
+fn a_data_box_of_a_metadata_item_larger_than_the_item_is_refused_before_allocating() {
+    // Found by the mp4 fuzz target (oom-307739bd..., 2026-12-20): a `data` box inside an `ilst`
+    // item under `moov/udta/meta` declaring 4,294,770,709 bytes made mp4parse reserve 4.3 GB.
+    let data = [&0xfffd_0015_u32.to_be_bytes()[..], b"data", &[0u8; 16]].concat();
+    let item = [
+        &(8 + data.len() as u32).to_be_bytes()[..],
+        b"\xa9too",
+        &data,
+    ]
+    .concat();
+    let ilst = [&(8 + item.len() as u32).to_be_bytes()[..], b"ilst", &item].concat();
+    let hdlr = [
+        &[0u8, 0, 0, 33][..],
+        b"hdlr",
+        &[0u8; 8],
+        b"mdir",
+        &[0u8; 13],
+    ]
+    .concat();
+    let meta_body = [&[0u8; 4][..], &hdlr, &ilst].concat();
+    let meta = [
+        &(8 + meta_body.len() as u32).to_be_bytes()[..],
+        b"meta",
+        &meta_body,
+    ]
+    .concat();
+    let udta = [&(8 + meta.len() as u32).to_be_bytes()[..], b"udta", &meta].concat();
+    let moov = [&(8 + udta.len() as u32).to_be_bytes()[..], b"moov", &udta].concat();
+    let ftyp = [&[0, 0, 0, 16][..], b"ftypisom", &[0, 0, 0, 0]].concat();
+    let (_dir, path) = file("meta.mp4", &[ftyp, moov].concat());
+    let msg = open_within(&path).unwrap_err().to_string();
+    assert!(
+        msg.contains(&path) && msg.contains("data") && msg.contains("declares 4294770709 bytes"),
+        "{msg}"
+    );
+}

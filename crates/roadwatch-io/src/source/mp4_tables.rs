@@ -81,6 +81,11 @@ fn be32(b: &[u8], pos: usize) -> Option<u64> {
 /// # Errors
 /// A message naming the box and the problem.
 pub(crate) fn check_declared_counts(data: &[u8], depth: usize) -> Result<(), String> {
+    check_boxes(data, depth, b"")
+}
+
+/// [`check_declared_counts`] over the boxes of a `parent` box's content.
+fn check_boxes(data: &[u8], depth: usize, parent: &[u8]) -> Result<(), String> {
     if depth > MAX_BOX_DEPTH {
         return Err(format!("boxes nested deeper than {MAX_BOX_DEPTH} levels"));
     }
@@ -109,10 +114,13 @@ pub(crate) fn check_declared_counts(data: &[u8], depth: usize) -> Result<(), Str
         }
         let body = &data[pos + head..pos + size as usize];
         let children = |at: usize| match body.get(at..) {
-            Some(rest) => check_declared_counts(rest, depth + 1),
+            Some(rest) => check_boxes(rest, depth + 1, kind),
             None => Ok(()), // mp4parse reports the short box.
         };
         match kind {
+            // Each item of a metadata list (`©nam`, `cprt`, ...) holds `data`, `mean` and
+            // `name` boxes, which mp4parse reads whole.
+            _ if parent == b"ilst" => children(0)?,
             b"moov" | b"trak" | b"mdia" | b"minf" | b"stbl" | b"edts" | b"mvex" | b"dinf"
             | b"udta" | b"ilst" | b"sinf" | b"schi" | b"moof" | b"traf" => children(0)?,
             // ISO `meta` is a full box (version and flags first); QuickTime's is a plain one.
