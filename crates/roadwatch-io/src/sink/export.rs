@@ -6,15 +6,21 @@
 //! | `tracks_mot.txt` | per frame | MOTChallenge rows `frame+1,id,x,y,w,h,1,-1,-1,-1` (1-based frame, box in pixels as stored) |
 //! | `crossings.csv` | per frame | `frame,pts,track_id,line,lane,direction` |
 //! | `skipped.csv` | per skipped frame | `frame,reason` |
-//! | `tracks.json` | at finish | array of track summaries (fields of [`TrackSummary`] plus `open_at_end`), by id |
-//! | `crossings.json` | at finish | array of [`Crossing`]s in stream order |
+//! | `tracks.json` | streamed, renamed at finish | array of track summaries (fields of [`TrackSummary`] plus `open_at_end`), by id |
+//! | `crossings.json` | streamed, renamed at finish | array of [`Crossing`](roadwatch::records::Crossing)s in stream order |
 //! | `counts.csv` | at finish | `interval_start_s,line,lane,direction,count` per [`ExportConfig::interval_s`] interval, non-empty intervals only |
 //! | `summary.json` | at finish | an [`ExportSummary`] |
 //!
 //! The per-frame files are buffered and flushed every [`ExportConfig::flush_frames`] frames and at
 //! finish, so a run cut short keeps its rows up to the last flush. The files written at finish
-//! are written whole to a temporary file in the folder (`.NAME.tmp`) and renamed over `NAME`, so
-//! a reader never sees half of one. Text fields are quoted as CSV requires (RFC 4180) when they
+//! are written to a temporary file in the folder (`.NAME.tmp`) and renamed over `NAME`, so a
+//! reader never sees half of one.
+//!
+//! Memory stays bounded however long the run: `crossings.json` and `tracks.json` are streamed
+//! into their temporary files as the run goes (a crossing at once, an ended track as soon as no
+//! track with a smaller id is still open, so the file stays in id order: ids are given in
+//! increasing order and every track ends), and the counts are kept per interval, line, lane and
+//! direction, not per crossing. Text fields are quoted as CSV requires (RFC 4180) when they
 //! hold a comma, quote or line break.
 //!
 //! One run per folder: a new `begin` truncates the files, and a sink holds an exclusive lock on
@@ -25,10 +31,10 @@
 
 use super::{FrameView, RunEnd, RunInfo, RunStatus, Sink, SinkError, interval_bucket};
 use roadwatch::config::{ConfigError, check_range};
-use roadwatch::records::{Crossing, TrackSummary};
+use roadwatch::records::TrackSummary;
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -182,8 +188,20 @@ pub struct CsvJsonSink {
     config: ExportConfig,
     files: Option<OpenFiles>,
     run: Option<RunInfo>,
-    tracks: Vec<TrackRecord>,
-    crossings: Vec<Crossing>,
+    /// Tracks seen in a frame and not ended yet.
+    open_tracks: BTreeSet<u64>,
+    /// Ended tracks waiting for the smaller ids to end, by id (a second report replaces the
+    /// first, as the SQLite store overwrites the row).
+    ended: BTreeMap<u64, TrackRecord>,
+    tracks_json: Option<JsonArray>,
+    crossings_json: Option<JsonArray>,
+    /// Crossings per `counts.csv` interval, line, lane and direction.
+    counts: BTreeMap<(i64, String, u32, String), u64>,
+    /// Crossings per line, lane and direction.
+    totals: BTreeMap<(String, u32, String), u64>,
+    tracks: u64,
+    confirmed_tracks: u64,
+    crossings: u64,
     objects: u64,
     pending: u32,
     live: Option<LiveSummary>,
@@ -240,8 +258,15 @@ impl CsvJsonSink {
             config,
             files: None,
             run: None,
-            tracks: Vec::new(),
-            crossings: Vec::new(),
+            open_tracks: BTreeSet::new(),
+            ended: BTreeMap::new(),
+            tracks_json: None,
+            crossings_json: None,
+            counts: BTreeMap::new(),
+            totals: BTreeMap::new(),
+            tracks: 0,
+            confirmed_tracks: 0,
+            crossings: 0,
             objects: 0,
             pending: 0,
             live: None,
@@ -294,6 +319,29 @@ impl CsvJsonSink {
         Ok(())
     }
 
+    /// Writes the ended tracks with ids below every open track's to `tracks.json`.
+    fn release_tracks(&mut self) -> Result<(), SinkError> {
+        let below = self.open_tracks.first().copied().unwrap_or(u64::MAX);
+        let Some(out) = self.tracks_json.as_mut() else {
+            return Ok(());
+        };
+        while let Some(entry) = self.ended.first_entry() {
+            if *entry.key() >= below {
+                break;
+            }
+            let t = entry.remove();
+            out.push(&t)?;
+            self.tracks += 1;
+            self.confirmed_tracks += u64::from(t.summary.confirmed);
+        }
+        Ok(())
+    }
+
+    /// Ended and still-open tracks and crossings held in memory (for tests of the memory bound).
+    pub fn held(&self) -> usize {
+        self.open_tracks.len() + self.ended.len()
+    }
+
     fn write_json<T: Serialize + ?Sized>(&self, name: &str, value: &T) -> Result<(), SinkError> {
         let path = self.dir.join(name);
         write_atomic(&path, |w| {
@@ -304,16 +352,9 @@ impl CsvJsonSink {
 
     fn write_counts(&self) -> Result<(), SinkError> {
         let path = self.dir.join(COUNTS_CSV);
-        let mut counts: BTreeMap<(i64, &str, u32, &str), u64> = BTreeMap::new();
-        for c in &self.crossings {
-            let bucket = interval_bucket(c.pts_seconds, self.config.interval_s);
-            *counts
-                .entry((bucket, &c.line, c.lane, &c.direction))
-                .or_default() += 1;
-        }
         write_atomic(&path, |w| {
             writeln!(w, "interval_start_s,line,lane,direction,count")?;
-            for ((bucket, line, lane, direction), count) in counts {
+            for ((bucket, line, lane, direction), count) in &self.counts {
                 writeln!(
                     w,
                     "{},{},{lane},{},{count}",
@@ -327,7 +368,7 @@ impl CsvJsonSink {
     }
 
     fn line_counts(&self, run: &RunInfo) -> Vec<LineCount> {
-        let mut totals: BTreeMap<(String, u32, String), u64> = BTreeMap::new();
+        let mut totals = self.totals.clone();
         for line in &run.lines {
             for lane in 0..=line.lanes.len() as u32 {
                 for direction in &line.directions {
@@ -336,11 +377,6 @@ impl CsvJsonSink {
                         .or_default();
                 }
             }
-        }
-        for c in &self.crossings {
-            *totals
-                .entry((c.line.clone(), c.lane, c.direction.clone()))
-                .or_default() += 1;
         }
         totals
             .into_iter()
@@ -375,9 +411,16 @@ impl Sink for CsvJsonSink {
             skipped_csv: self.open_file(SKIPPED_CSV, "frame,reason")?,
         };
         self.files = Some(files);
+        self.tracks_json = Some(JsonArray::create(&self.dir, TRACKS_JSON)?);
+        self.crossings_json = Some(JsonArray::create(&self.dir, CROSSINGS_JSON)?);
         self.run = Some(run.clone());
-        self.tracks.clear();
-        self.crossings.clear();
+        self.open_tracks.clear();
+        self.ended.clear();
+        self.counts.clear();
+        self.totals.clear();
+        self.tracks = 0;
+        self.confirmed_tracks = 0;
+        self.crossings = 0;
         self.objects = 0;
         self.live = crate::source::is_stream_input(&run.input).then(LiveSummary::default);
         // Headers reach the disk at once: a run cut before its first flush still leaves valid,
@@ -427,12 +470,34 @@ impl Sink for CsvJsonSink {
             .map_err(|e| io_err(&self.dir.join(CROSSINGS_CSV))(e))?;
         }
         self.objects += report.objects.len() as u64;
-        self.crossings.extend_from_slice(&report.crossings);
-        self.tracks
-            .extend(report.ended_tracks.iter().map(|t| TrackRecord {
-                summary: t.clone(),
-                open_at_end: false,
-            }));
+        self.open_tracks
+            .extend(report.objects.iter().map(|o| o.track_id));
+        for c in &report.crossings {
+            if let Some(out) = self.crossings_json.as_mut() {
+                out.push(c)?;
+            }
+            self.crossings += 1;
+            let bucket = interval_bucket(c.pts_seconds, self.config.interval_s);
+            *self
+                .counts
+                .entry((bucket, c.line.clone(), c.lane, c.direction.clone()))
+                .or_default() += 1;
+            *self
+                .totals
+                .entry((c.line.clone(), c.lane, c.direction.clone()))
+                .or_default() += 1;
+        }
+        for t in &report.ended_tracks {
+            self.open_tracks.remove(&t.id);
+            self.ended.insert(
+                t.id,
+                TrackRecord {
+                    summary: t.clone(),
+                    open_at_end: false,
+                },
+            );
+        }
+        self.release_tracks()?;
         self.end_item()
     }
 
@@ -464,19 +529,25 @@ impl Sink for CsvJsonSink {
         };
         self.flush_files()?;
         self.files = None;
-        self.tracks
-            .extend(end.remaining_tracks.iter().map(|t| TrackRecord {
-                summary: t.clone(),
-                open_at_end: true,
-            }));
         // Ids ascend; a track reported twice keeps its last report, as the SQLite store (which
-        // overwrites the row) does. The sort is stable, so the last report is the last of its run.
-        self.tracks.sort_by_key(|t| t.summary.id);
-        self.tracks.reverse();
-        self.tracks.dedup_by_key(|t| t.summary.id);
-        self.tracks.reverse();
-        self.write_json(TRACKS_JSON, &self.tracks)?;
-        self.write_json(CROSSINGS_JSON, &self.crossings)?;
+        // overwrites the row) does.
+        for t in &end.remaining_tracks {
+            self.ended.insert(
+                t.id,
+                TrackRecord {
+                    summary: t.clone(),
+                    open_at_end: true,
+                },
+            );
+        }
+        self.open_tracks.clear();
+        self.release_tracks()?;
+        for out in [self.tracks_json.take(), self.crossings_json.take()]
+            .into_iter()
+            .flatten()
+        {
+            out.finish()?;
+        }
         self.write_counts()?;
         let summary = ExportSummary {
             input: run.input.clone(),
@@ -491,9 +562,9 @@ impl Sink for CsvJsonSink {
             frames: end.frames,
             skipped_frames: end.skipped_frames,
             objects: self.objects,
-            tracks: self.tracks.len() as u64,
-            confirmed_tracks: self.tracks.iter().filter(|t| t.summary.confirmed).count() as u64,
-            crossings: self.crossings.len() as u64,
+            tracks: self.tracks,
+            confirmed_tracks: self.confirmed_tracks,
+            crossings: self.crossings,
             interval_s: self.config.interval_s,
             counts: self.line_counts(&run),
             live: self.live.take(),
@@ -547,6 +618,64 @@ fn describe_holder(mut file: &File, text: &str) -> std::io::Result<()> {
 
 /// Writes `path` whole: into `.NAME.tmp` beside it, flushed, then renamed over it. On failure
 /// the temporary file is removed and `path` is left as it was.
+/// A JSON array written one element at a time to `.NAME.tmp` in the folder, byte for byte as
+/// `serde_json::to_writer_pretty` writes the whole array, and renamed over `NAME` by
+/// [`JsonArray::finish`].
+struct JsonArray {
+    w: BufWriter<File>,
+    tmp: PathBuf,
+    path: PathBuf,
+    len: u64,
+}
+
+impl JsonArray {
+    fn create(dir: &Path, name: &str) -> Result<Self, SinkError> {
+        let path = dir.join(name);
+        let tmp = dir.join(format!(".{name}.tmp"));
+        let w = BufWriter::new(File::create(&tmp).map_err(io_err(&tmp))?);
+        Ok(JsonArray {
+            w,
+            tmp,
+            path,
+            len: 0,
+        })
+    }
+
+    fn push<T: Serialize>(&mut self, value: &T) -> Result<(), SinkError> {
+        // A one-element array, pretty: "[\n" + the element indented one level + "\n]".
+        let text =
+            serde_json::to_string_pretty(std::slice::from_ref(value)).map_err(|source| {
+                SinkError::Json {
+                    path: self.tmp.clone(),
+                    source,
+                }
+            })?;
+        let element = &text[2..text.len() - 2];
+        let sep: &[u8] = if self.len == 0 { b"[\n" } else { b",\n" };
+        self.w
+            .write_all(sep)
+            .and_then(|()| self.w.write_all(element.as_bytes()))
+            .map_err(io_err(&self.tmp))?;
+        self.len += 1;
+        Ok(())
+    }
+
+    fn finish(mut self) -> Result<(), SinkError> {
+        let end: &[u8] = if self.len == 0 { b"[]\n" } else { b"\n]\n" };
+        let result = self
+            .w
+            .write_all(end)
+            .and_then(|()| self.w.into_inner().map_err(|e| e.into_error()))
+            .and_then(|f| f.sync_data())
+            .map_err(io_err(&self.tmp))
+            .and_then(|()| std::fs::rename(&self.tmp, &self.path).map_err(io_err(&self.path)));
+        if result.is_err() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+        result
+    }
+}
+
 fn write_atomic(
     path: &Path,
     body: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,

@@ -10,8 +10,14 @@
 //! | `od.csv` | with zones only: the OD matrix, one row per non-empty cell ([`super::zones::od_csv`]) |
 //! | `zone_visits.csv` | with zones only: one row per stay of a vehicle in a zone ([`super::zones::zone_visits_csv`]) |
 //!
-//! Empty cells are values that were not measured (no calibration, no vehicle before, ...). All
-//! files are written at finish.
+//! Empty cells are values that were not measured (no calibration, no vehicle before, ...).
+//!
+//! Memory stays bounded however long the run: each vehicle is written out (its `vehicles.csv`
+//! rows and its `measures.json` entry) as soon as the [`MeasureCollector`] releases it, a short
+//! while after its track ends, into `.vehicles.csv.tmp` and `.measures.json.tmp` in the folder;
+//! at finish the interval rows (kept per closed interval, a few hundred bytes each) are added and
+//! the two files renamed over `vehicles.csv` and `measures.json`, so a reader never sees half of
+//! one. The other files are written whole at finish.
 
 use super::{FrameView, RunEnd, RunInfo, Sink, SinkError};
 use roadwatch::calibration::Calibration;
@@ -21,6 +27,8 @@ use roadwatch::measures::{
 use roadwatch::zones::{ZoneCollector, ZoneContext, ZoneReport};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
+use std::fs::File;
+use std::io::{BufWriter, Write as _};
 use std::path::{Path, PathBuf};
 
 /// Vehicles as CSV.
@@ -87,6 +95,24 @@ pub struct MeasuresSink {
     collector: Option<MeasureCollector>,
     zones: Option<ZoneContext>,
     zone_collector: Option<ZoneCollector>,
+    spill: Option<Spill>,
+}
+
+/// The two files vehicles are streamed into, under their temporary names.
+#[derive(Debug)]
+struct Spill {
+    csv: BufWriter<File>,
+    json: BufWriter<File>,
+    vehicles: u64,
+}
+
+/// The temporary name `NAME` is written under in `dir`.
+fn tmp_path(dir: &Path, name: &str) -> PathBuf {
+    dir.join(format!(".{name}.tmp"))
+}
+
+fn io(path: PathBuf) -> impl FnOnce(std::io::Error) -> SinkError {
+    move |source| SinkError::Io { path, source }
 }
 
 impl MeasuresSink {
@@ -98,6 +124,7 @@ impl MeasuresSink {
             collector: None,
             zones: None,
             zone_collector: None,
+            spill: None,
         }
     }
 
@@ -105,6 +132,33 @@ impl MeasuresSink {
     pub fn with_zones(mut self, ctx: Option<ZoneContext>) -> Self {
         self.zones = ctx;
         self
+    }
+
+    /// Writes the vehicles the collector released to the spill files.
+    fn spill_vehicles(&mut self) -> Result<(), SinkError> {
+        let (Some(c), Some(spill)) = (&mut self.collector, &mut self.spill) else {
+            return Ok(());
+        };
+        let vehicles = c.drain_vehicles();
+        if vehicles.is_empty() {
+            return Ok(());
+        }
+        spill
+            .csv
+            .write_all(vehicle_rows(&vehicles).as_bytes())
+            .map_err(io(tmp_path(&self.dir, VEHICLES_CSV)))?;
+        let json_path = || tmp_path(&self.dir, MEASURES_JSON);
+        for v in &vehicles {
+            if spill.vehicles > 0 {
+                spill.json.write_all(b",").map_err(io(json_path()))?;
+            }
+            serde_json::to_writer(&mut spill.json, v).map_err(|source| SinkError::Json {
+                path: json_path(),
+                source,
+            })?;
+            spill.vehicles += 1;
+        }
+        Ok(())
     }
 
     fn write(&self, name: &str, text: &str) -> Result<(), SinkError> {
@@ -125,11 +179,18 @@ pub(super) fn csv_text(s: &str) -> String {
     }
 }
 
+/// The header of `vehicles.csv`.
+const VEHICLES_HEADER: &str =
+    "track_id,line,lane,direction,time_s,spot_speed_kmh,mean_speed_kmh,length_m,class\n";
+
 /// `vehicles.csv`.
 pub fn vehicles_csv(vehicles: &[VehicleMeasure]) -> String {
-    let mut s = String::from(
-        "track_id,line,lane,direction,time_s,spot_speed_kmh,mean_speed_kmh,length_m,class\n",
-    );
+    format!("{VEHICLES_HEADER}{}", vehicle_rows(vehicles))
+}
+
+/// The rows of `vehicles.csv` for `vehicles`.
+fn vehicle_rows(vehicles: &[VehicleMeasure]) -> String {
+    let mut s = String::new();
     for v in vehicles {
         for p in &v.spots {
             let _ = writeln!(
@@ -213,6 +274,28 @@ impl Sink for MeasuresSink {
     fn begin(&mut self, _run: &RunInfo) -> Result<(), SinkError> {
         self.collector = Some(MeasureCollector::new(self.ctx.clone()));
         self.zone_collector = self.zones.clone().map(ZoneCollector::new);
+        let create = |name: &str| {
+            let path = tmp_path(&self.dir, name);
+            File::create(&path)
+                .map(BufWriter::new)
+                .map_err(io(path))
+        };
+        let (mut csv, mut json) = (create(VEHICLES_CSV)?, create(MEASURES_JSON)?);
+        csv.write_all(VEHICLES_HEADER.as_bytes())
+            .map_err(io(tmp_path(&self.dir, VEHICLES_CSV)))?;
+        // `measures.json` up to its vehicles array; the fields follow [`MeasuresFile`]'s order.
+        let calibration = self.ctx.calibration.as_ref().map(CalibrationFit::of);
+        let head = serde_json::to_string(&calibration).map_err(|source| SinkError::Json {
+            path: tmp_path(&self.dir, MEASURES_JSON),
+            source,
+        })?;
+        write!(json, "{{\"calibration\":{head},\"vehicles\":[")
+            .map_err(io(tmp_path(&self.dir, MEASURES_JSON)))?;
+        self.spill = Some(Spill {
+            csv,
+            json,
+            vehicles: 0,
+        });
         Ok(())
     }
 
@@ -223,7 +306,7 @@ impl Sink for MeasuresSink {
                 if let Some(z) = &mut self.zone_collector {
                     z.frame(view.report);
                 }
-                Ok(())
+                self.spill_vehicles()
             }
             None => Err(SinkError::Usage {
                 path: self.dir.clone(),
@@ -244,9 +327,33 @@ impl Sink for MeasuresSink {
             });
         };
         let (vehicles, intervals) = collector.finish();
+        let Some(mut spill) = self.spill.take() else {
+            return Err(SinkError::Usage {
+                path: self.dir.clone(),
+                message: "finish before begin".into(),
+            });
+        };
         let cfg = &self.ctx.config;
         let classes: Vec<String> = cfg.length_classes.iter().map(|c| c.name.clone()).collect();
-        self.write(VEHICLES_CSV, &vehicles_csv(&vehicles))?;
+        let (csv_tmp, json_tmp) = (
+            tmp_path(&self.dir, VEHICLES_CSV),
+            tmp_path(&self.dir, MEASURES_JSON),
+        );
+        spill
+            .csv
+            .write_all(vehicle_rows(&vehicles).as_bytes())
+            .map_err(io(csv_tmp.clone()))?;
+        let json_err = |source| SinkError::Json {
+            path: json_tmp.clone(),
+            source,
+        };
+        for v in &vehicles {
+            if spill.vehicles > 0 {
+                spill.json.write_all(b",").map_err(io(json_tmp.clone()))?;
+            }
+            serde_json::to_writer(&mut spill.json, v).map_err(json_err)?;
+            spill.vehicles += 1;
+        }
         self.write(
             INTERVALS_CSV,
             &intervals_csv(&intervals, &classes, &cfg.speed_bin_names()),
@@ -260,17 +367,24 @@ impl Sink for MeasuresSink {
                 &super::zones::zone_visits_csv(z),
             )?;
         }
-        let file = MeasuresFile {
-            calibration: self.ctx.calibration.as_ref().map(CalibrationFit::of),
-            vehicles,
-            intervals,
-            zones,
-        };
-        let path = self.dir.join(MEASURES_JSON);
-        let json = serde_json::to_string(&file).map_err(|source| SinkError::Json {
-            path: path.clone(),
-            source,
-        })?;
-        self.write(MEASURES_JSON, &json)
+        let tail = serde_json::to_string(&intervals).map_err(json_err)?;
+        write!(spill.json, "],\"intervals\":{tail}").map_err(io(json_tmp.clone()))?;
+        if let Some(z) = &zones {
+            let z = serde_json::to_string(z).map_err(json_err)?;
+            write!(spill.json, ",\"zones\":{z}").map_err(io(json_tmp.clone()))?;
+        }
+        spill.json.write_all(b"}").map_err(io(json_tmp.clone()))?;
+        for (w, tmp, name) in [
+            (spill.csv, &csv_tmp, VEHICLES_CSV),
+            (spill.json, &json_tmp, MEASURES_JSON),
+        ] {
+            w.into_inner()
+                .map_err(|e| e.into_error())
+                .and_then(|f| f.sync_data())
+                .map_err(io(tmp.clone()))?;
+            let path = self.dir.join(name);
+            std::fs::rename(tmp, &path).map_err(io(path))?;
+        }
+        Ok(())
     }
 }

@@ -46,6 +46,13 @@ impl StoreMeasures {
         }
     }
 
+    /// The vehicles the collector released so far (in order), to be stored with the frames'
+    /// batch so that they are not kept in memory (the rest come from
+    /// [`StoreMeasures::take`]).
+    pub(crate) fn drain_vehicles(&mut self) -> Vec<VehicleMeasure> {
+        self.collector.drain_vehicles()
+    }
+
     /// The run's measures; the collector starts afresh for the next run.
     pub(crate) fn take(&mut self) -> Measured {
         let c = std::mem::replace(&mut self.collector, MeasureCollector::new(self.ctx.clone()));
@@ -80,11 +87,11 @@ pub(crate) fn counts_json(names: &[String], counts: &[u64]) -> String {
     serde_json::Value::Object(map).to_string()
 }
 
-/// Inserts `m` for run `run_id` (inside the caller's transaction).
-pub(crate) fn insert_measures(
+/// Inserts `vehicles` and their spot speeds for run `run_id` (inside the caller's transaction).
+pub(crate) fn insert_vehicles(
     conn: &Connection,
     run_id: i64,
-    m: &Measured,
+    vehicles: &[VehicleMeasure],
 ) -> rusqlite::Result<()> {
     let kmh = |v: Option<f64>| v.map(|v| v * MPS_TO_KMH);
     let mut vehicle = conn.prepare_cached(
@@ -95,7 +102,7 @@ pub(crate) fn insert_measures(
         "INSERT INTO spot_speeds (run_id, track_id, line, lane, direction, time_s, speed_kmh)
          VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
     )?;
-    for v in &m.vehicles {
+    for v in vehicles {
         vehicle.execute(params![
             run_id,
             v.track_id,
@@ -117,6 +124,16 @@ pub(crate) fn insert_measures(
             ])?;
         }
     }
+    Ok(())
+}
+
+/// Inserts `m` for run `run_id` (inside the caller's transaction).
+pub(crate) fn insert_measures(
+    conn: &Connection,
+    run_id: i64,
+    m: &Measured,
+) -> rusqlite::Result<()> {
+    insert_vehicles(conn, run_id, &m.vehicles)?;
     let mut row = conn.prepare_cached(
         "INSERT INTO intervals (run_id, line, lane, direction, start_s, interval_s, volume,
                                 flow_vph, flow_vphpl, mean_speed_kmh, v85_kmh, headway_mean_s,

@@ -151,7 +151,8 @@ pub struct SqliteWriter {
     path: PathBuf,
     config: SqliteConfig,
     run: Option<OpenRun>,
-    /// Traffic measures of the open run, stored at finish (see [`SqliteWriter::with_measures`]).
+    /// Traffic measures of the open run: vehicles stored with the batch after they are
+    /// released, intervals at finish (see [`SqliteWriter::with_measures`]).
     measures: Option<super::measures::StoreMeasures>,
     /// How long per-frame rows are kept (see [`SqliteWriter::with_retention`]).
     retention: Retention,
@@ -204,7 +205,9 @@ impl SqliteWriter {
     }
 
     /// Also stores the traffic measures of each run (tables `vehicles`, `spot_speeds`,
-    /// `intervals`, `peak_hours`), computed with `ctx` and written at finish.
+    /// `intervals`, `peak_hours`), computed with `ctx`: a vehicle is written with the first batch
+    /// after the measure collector releases it (a short while after its track ended, so memory
+    /// does not grow with the vehicles of a long run), the intervals and peak hours at finish.
     pub fn with_measures(mut self, ctx: roadwatch::measures::MeasureContext) -> Self {
         self.measures = Some(super::measures::StoreMeasures::new(ctx));
         self
@@ -280,6 +283,12 @@ impl SqliteWriter {
             return Ok(());
         }
         let pending = std::mem::take(&mut run.pending);
+        // Vehicles released since the last batch go with it (see `measures.rs`).
+        let vehicles = self
+            .measures
+            .as_mut()
+            .map(|m| m.drain_vehicles())
+            .unwrap_or_default();
         let conn = &self.conn;
         let mut first_frame_error = None;
         let result = retry_busy(self.config.busy_timeout(), || {
@@ -316,6 +325,7 @@ impl SqliteWriter {
             });
             let retention = &self.retention;
             let result = written
+                .and_then(|()| super::measures::insert_vehicles(conn, run.id, &vehicles))
                 .and_then(|()| prune(conn, run.id, retention, &pending))
                 .and_then(|()| {
                     conn.prepare_cached(

@@ -12,6 +12,7 @@
 //! For a vehicle driving towards the camera it is the front, driving away the rear; headways are
 //! measured with it (front to front, or rear to rear).
 
+mod accumulate;
 mod collect;
 mod interval;
 mod robust;
@@ -19,7 +20,8 @@ mod robust;
 mod tests;
 mod vehicle;
 
-pub use collect::MeasureCollector;
+pub use accumulate::IntervalAccumulator;
+pub use collect::{HOLD_BACK_S, MeasureCollector};
 pub use interval::{IntervalReport, IntervalRow, PeakHour, aggregate};
 pub use robust::{percentile, theil_sen};
 pub use vehicle::{GroundPoint, SpotSpeed, TrackPoint, VehicleMeasure, measure_vehicle};
