@@ -358,7 +358,7 @@ impl CsvJsonSink {
                 writeln!(
                     w,
                     "{},{},{lane},{},{count}",
-                    bucket as f64 * self.config.interval_s,
+                    *bucket as f64 * self.config.interval_s,
                     csv_field(line),
                     csv_field(direction)
                 )?;
