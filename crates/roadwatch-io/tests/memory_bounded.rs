@@ -3,6 +3,9 @@
 //! hold no more heap after 3,000 vehicles than after 1,000. The heap is measured by a counting
 //! global allocator (live bytes), not timed.
 
+// A global allocator is unsafe to implement; this one only counts and forwards to `System`.
+#![allow(unsafe_code)]
+
 use roadwatch::count::{CountingLine, default_directions};
 use roadwatch::measures::{MeasureContext, MeasuresConfig};
 use roadwatch::records::{Crossing, FrameReport, ObjectRecord, SizeClass, TrackSummary};
@@ -170,6 +173,7 @@ fn heap_does_not_grow_with_the_vehicles_of_a_run() {
     // Intervals (15 min) and counts (1 min) rows grow with stream time, not vehicles: 4,000 s
     // more hold a few kilobytes. 2,000 more vehicles held would be hundreds of kilobytes.
     let growth = large - small;
+    eprintln!("live heap after 1,000 vehicles {small} B, after 3,000 {large} B");
     assert!(
         growth < 64 * 1024,
         "heap after 1,000 vehicles {small} B, after 3,000 {large} B: grew {growth} B"
