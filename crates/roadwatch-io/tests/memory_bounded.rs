@@ -11,8 +11,7 @@ use roadwatch::measures::{MeasureContext, MeasuresConfig};
 use roadwatch::records::{Crossing, FrameReport, ObjectRecord, SizeClass, TrackSummary};
 use roadwatch::{BBox, FrameMeta};
 use roadwatch_io::sink::{
-    CsvJsonSink, FrameView, MeasuresSink, MultiSink, RunEnd, RunInfo, RunStatus, Sink,
-    SqliteWriter,
+    CsvJsonSink, FrameView, MeasuresSink, MultiSink, RunEnd, RunInfo, RunStatus, Sink, SqliteWriter,
 };
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicIsize, Ordering};
@@ -31,7 +30,10 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        LIVE.fetch_add(new_size as isize - layout.size() as isize, Ordering::Relaxed);
+        LIVE.fetch_add(
+            new_size as isize - layout.size() as isize,
+            Ordering::Relaxed,
+        );
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -127,7 +129,9 @@ fn heap_after(vehicles: u64) -> isize {
             .unwrap()
             .with_measures(ctx.clone()),
     ));
-    sinks.push(Box::new(CsvJsonSink::create(dir.path().join("out")).unwrap()));
+    sinks.push(Box::new(
+        CsvJsonSink::create(dir.path().join("out")).unwrap(),
+    ));
     sinks.push(Box::new(MeasuresSink::new(dir.path().join("out"), ctx)));
     sinks
         .begin(&RunInfo {

@@ -643,13 +643,12 @@ impl JsonArray {
 
     fn push<T: Serialize>(&mut self, value: &T) -> Result<(), SinkError> {
         // A one-element array, pretty: "[\n" + the element indented one level + "\n]".
-        let text =
-            serde_json::to_string_pretty(std::slice::from_ref(value)).map_err(|source| {
-                SinkError::Json {
-                    path: self.tmp.clone(),
-                    source,
-                }
-            })?;
+        let text = serde_json::to_string_pretty(std::slice::from_ref(value)).map_err(|source| {
+            SinkError::Json {
+                path: self.tmp.clone(),
+                source,
+            }
+        })?;
         let element = &text[2..text.len() - 2];
         let sep: &[u8] = if self.len == 0 { b"[\n" } else { b",\n" };
         self.w

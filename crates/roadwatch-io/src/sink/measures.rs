@@ -276,9 +276,7 @@ impl Sink for MeasuresSink {
         self.zone_collector = self.zones.clone().map(ZoneCollector::new);
         let create = |name: &str| {
             let path = tmp_path(&self.dir, name);
-            File::create(&path)
-                .map(BufWriter::new)
-                .map_err(io(path))
+            File::create(&path).map(BufWriter::new).map_err(io(path))
         };
         let (mut csv, mut json) = (create(VEHICLES_CSV)?, create(MEASURES_JSON)?);
         csv.write_all(VEHICLES_HEADER.as_bytes())

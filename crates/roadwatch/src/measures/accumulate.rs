@@ -59,7 +59,11 @@ impl IntervalAccumulator {
         for line in &ctx.lines {
             for d in &line.directions {
                 for lane in (0..line.lane_count()).map(Some).chain([None]) {
-                    let lanes = if lane.is_some() { 1 } else { line.lane_count() as usize };
+                    let lanes = if lane.is_some() {
+                        1
+                    } else {
+                        line.lane_count() as usize
+                    };
                     streams.insert(
                         (line.name.clone(), d.clone(), lane),
                         Stream {

@@ -63,7 +63,10 @@ pub struct MeasureCollector {
 }
 
 fn order_key(v: &VehicleMeasure) -> (f64, u64) {
-    (v.spots.first().map_or(v.first_pts, |s| s.time_s), v.track_id)
+    (
+        v.spots.first().map_or(v.first_pts, |s| s.time_s),
+        v.track_id,
+    )
 }
 
 fn before(a: (f64, u64), b: (f64, u64)) -> bool {
@@ -98,10 +101,14 @@ impl MeasureCollector {
         }
         self.span = Some(self.span.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
         for o in &report.objects {
-            self.open.entry(o.track_id).or_default().points.push(TrackPoint {
-                pts_seconds: t,
-                bbox: o.bbox,
-            });
+            self.open
+                .entry(o.track_id)
+                .or_default()
+                .points
+                .push(TrackPoint {
+                    pts_seconds: t,
+                    bbox: o.bbox,
+                });
         }
         for c in &report.crossings {
             self.open
@@ -137,9 +144,7 @@ impl MeasureCollector {
 
     /// Releases the vehicles before `watermark` and closes the intervals ending by then.
     fn release(&mut self, watermark: f64) {
-        let n = self
-            .waiting
-            .partition_point(|w| order_key(w).0 < watermark);
+        let n = self.waiting.partition_point(|w| order_key(w).0 < watermark);
         for v in self.waiting.drain(..n) {
             self.intervals.add(&v);
             self.released = Some(order_key(&v));

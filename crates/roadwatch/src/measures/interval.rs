@@ -1,8 +1,8 @@
 //! Per line, lane, direction and interval: volume, flow, speeds, classes, headways, gaps and
 //! occupancy; per stream day and line direction: the peak hour and its peak hour factor.
 
-use super::accumulate::IntervalAccumulator;
 use super::MeasureContext;
+use super::accumulate::IntervalAccumulator;
 use super::vehicle::VehicleMeasure;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
