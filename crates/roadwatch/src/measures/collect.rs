@@ -9,7 +9,8 @@
 //! a vehicle still to come may have: the smaller of the stream time less [`HOLD_BACK_S`] and, for
 //! every open track that has crossed a line, its first box's and first crossing's times (its
 //! passages lie between its boxes, or at a crossing's time). Vehicles before the watermark are
-//! released in order, and intervals ending at or before it are closed. A track that crossed and
+//! released in order, and intervals ending [`HOLD_BACK_S`] before it are closed (the further
+//! hold-back covers detection-zone times, which start before the passage). A track that crossed and
 //! stays in view holds the watermark back (and its vehicles in memory) until it ends; a
 //! crossing counted more than [`HOLD_BACK_S`] after it happened would come too late for its
 //! interval ([`MeasureCollector::late`] counts such passages; none in any scene we have).
@@ -150,7 +151,10 @@ impl MeasureCollector {
             self.released = Some(order_key(&v));
             self.ready.push_back(v);
         }
-        self.intervals.close_until(watermark);
+        // A vehicle's detection-zone time starts before its passage (by the zone and vehicle
+        // length over its speed), so its occupancy may reach back into an earlier interval:
+        // intervals close a further hold-back later than the vehicles are released.
+        self.intervals.close_until(watermark - HOLD_BACK_S);
     }
 
     /// The vehicles released so far and not yet drained, in order of their first passage (then
