@@ -40,7 +40,8 @@ struct Stream {
 
 type Key = (String, String, Option<u32>);
 
-/// Streaming interval aggregation (see the [module docs](self)).
+/// Streaming interval aggregation: vehicles are added as they are known, and each interval is
+/// closed (its rows computed) once no vehicle can fall in it any more.
 #[derive(Debug, Clone)]
 pub struct IntervalAccumulator {
     ctx: MeasureContext,
