@@ -67,6 +67,7 @@ fn a_job_under_the_cap_is_taken_over_as_before() {
     expire();
     let second = queue.claim("w2", LEASE, 2).unwrap().expect("taken over");
     assert_eq!((first.fence.attempt, second.fence.attempt), (1, 2));
+    expire();
     // A held lease is not taken, whatever the cap.
     let mut held = Queue::open(&url, 10_000).unwrap();
     let third = held.claim("w3", Duration::from_secs(60), 5).unwrap();
