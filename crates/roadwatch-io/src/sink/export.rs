@@ -193,6 +193,8 @@ pub struct CsvJsonSink {
     /// Ended tracks waiting for the smaller ids to end, by id (a second report replaces the
     /// first, as the SQLite store overwrites the row).
     ended: BTreeMap<u64, TrackRecord>,
+    /// The largest id written to `tracks.json` so far (ids are written in ascending order).
+    released_max: Option<u64>,
     tracks_json: Option<JsonArray>,
     crossings_json: Option<JsonArray>,
     /// Crossings per `counts.csv` interval, line, lane and direction.
@@ -260,6 +262,7 @@ impl CsvJsonSink {
             run: None,
             open_tracks: BTreeSet::new(),
             ended: BTreeMap::new(),
+            released_max: None,
             tracks_json: None,
             crossings_json: None,
             counts: BTreeMap::new(),
@@ -331,10 +334,33 @@ impl CsvJsonSink {
             }
             let t = entry.remove();
             out.push(&t)?;
+            self.released_max = Some(t.summary.id);
             self.tracks += 1;
             self.confirmed_tracks += u64::from(t.summary.confirmed);
         }
         Ok(())
+    }
+
+    /// Rewrites `tracks.json` with `late` replacing the entries of their ids (or added), by id.
+    fn replace_tracks(&mut self, late: Vec<TrackRecord>) -> Result<(), SinkError> {
+        let path = self.dir.join(TRACKS_JSON);
+        let file = File::open(&path).map_err(io_err(&path))?;
+        let mut tracks: BTreeMap<u64, TrackRecord> =
+            serde_json::from_reader::<_, Vec<TrackRecord>>(std::io::BufReader::new(file))
+                .map_err(|source| SinkError::Json {
+                    path: path.clone(),
+                    source,
+                })?
+                .into_iter()
+                .map(|t| (t.summary.id, t))
+                .collect();
+        for t in late {
+            tracks.insert(t.summary.id, t);
+        }
+        let tracks: Vec<TrackRecord> = tracks.into_values().collect();
+        self.tracks = tracks.len() as u64;
+        self.confirmed_tracks = tracks.iter().filter(|t| t.summary.confirmed).count() as u64;
+        self.write_json(TRACKS_JSON, &tracks)
     }
 
     /// Ended and still-open tracks and crossings held in memory (for tests of the memory bound).
@@ -416,6 +442,7 @@ impl Sink for CsvJsonSink {
         self.run = Some(run.clone());
         self.open_tracks.clear();
         self.ended.clear();
+        self.released_max = None;
         self.counts.clear();
         self.totals.clear();
         self.tracks = 0;
@@ -531,14 +558,19 @@ impl Sink for CsvJsonSink {
         self.files = None;
         // Ids ascend; a track reported twice keeps its last report, as the SQLite store (which
         // overwrites the row) does.
+        // A track reported again after it was written (rare) is replaced by rewriting the file
+        // once at the end; every other track is streamed.
+        let mut late = Vec::new();
         for t in &end.remaining_tracks {
-            self.ended.insert(
-                t.id,
-                TrackRecord {
-                    summary: t.clone(),
-                    open_at_end: true,
-                },
-            );
+            let record = TrackRecord {
+                summary: t.clone(),
+                open_at_end: true,
+            };
+            if self.released_max.is_some_and(|m| t.id <= m) {
+                late.push(record);
+            } else {
+                self.ended.insert(t.id, record);
+            }
         }
         self.open_tracks.clear();
         self.release_tracks()?;
@@ -547,6 +579,9 @@ impl Sink for CsvJsonSink {
             .flatten()
         {
             out.finish()?;
+        }
+        if !late.is_empty() {
+            self.replace_tracks(late)?;
         }
         self.write_counts()?;
         let summary = ExportSummary {
