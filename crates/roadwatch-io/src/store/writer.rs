@@ -92,6 +92,23 @@ pub struct Retention {
 }
 
 impl Retention {
+    /// The first frame index whose per-frame rows are kept after a batch whose newest frame is
+    /// `index` at `pts`, or `None` to keep every row. `first_at(t)` is the store's first frame
+    /// at or after pts `t` (asked only with `retention_s`). One rule for both backends.
+    pub(crate) fn cutoff<E>(
+        &self,
+        index: u64,
+        pts: f64,
+        first_at: impl FnOnce(f64) -> Result<Option<u64>, E>,
+    ) -> Result<Option<u64>, E> {
+        let by_frames = self.retention_frames.map(|n| (index + 1).saturating_sub(n));
+        let by_time = match self.retention_s.filter(|s| *s > 0.0) {
+            Some(s) => first_at(pts - s)?,
+            None => None,
+        };
+        Ok(by_frames.max(by_time).filter(|&c| c > 0))
+    }
+
     /// Checks the ranges; errors name the keys as `store.*`.
     pub fn validate(&self) -> Result<(), ConfigError> {
         if let Some(f) = self.retention_frames {
@@ -356,18 +373,11 @@ fn prune(
     }) else {
         return Ok(());
     };
-    let by_frames = retention
-        .retention_frames
-        .map(|n| (newest.index + 1).saturating_sub(n));
-    let by_time = match retention.retention_s.filter(|s| *s > 0.0) {
-        Some(s) => conn
-            .prepare_cached("SELECT MIN(frame_index) FROM frames WHERE run_id = ?1 AND pts >= ?2")?
-            .query_row(params![run_id, newest.pts_seconds - s], |r| {
-                r.get::<_, Option<u64>>(0)
-            })?,
-        None => None,
-    };
-    let Some(cutoff) = by_frames.max(by_time).filter(|&c| c > 0) else {
+    let cutoff = retention.cutoff(newest.index, newest.pts_seconds, |t| {
+        conn.prepare_cached("SELECT MIN(frame_index) FROM frames WHERE run_id = ?1 AND pts >= ?2")?
+            .query_row(params![run_id, t], |r| r.get::<_, Option<u64>>(0))
+    })?;
+    let Some(cutoff) = cutoff else {
         return Ok(());
     };
     for table in ["objects", "matches", "frames"] {

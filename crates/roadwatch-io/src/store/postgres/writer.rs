@@ -284,20 +284,17 @@ fn prune(
     }) else {
         return Ok(());
     };
-    let by_frames = retention
-        .retention_frames
-        .map(|n| (newest.index + 1).saturating_sub(n));
-    let by_time = match retention.retention_s.filter(|s| *s > 0.0) {
-        Some(s) => tx
-            .query_one(
+    let cutoff = retention.cutoff(newest.index, newest.pts_seconds, |t| {
+        Ok::<_, postgres::Error>(
+            tx.query_one(
                 "SELECT MIN(frame_index) FROM frames WHERE run_id = $1 AND pts >= $2",
-                &[&run_id, &(newest.pts_seconds - s)],
+                &[&run_id, &t],
             )?
             .get::<_, Option<i64>>(0)
             .map(|v| u64::try_from(v).unwrap_or(0)),
-        None => None,
-    };
-    let Some(cutoff) = by_frames.max(by_time).filter(|&c| c > 0) else {
+        )
+    })?;
+    let Some(cutoff) = cutoff else {
         return Ok(());
     };
     for table in ["objects", "matches", "frames"] {
