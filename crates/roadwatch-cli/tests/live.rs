@@ -1,5 +1,7 @@
 //! Live runs that survive (issue 11): `roadwatch run http://...` against an MJPEG-over-HTTP stream
-//! that this test serves itself on 127.0.0.1 with ffmpeg, kills and restarts mid-run.
+//! that this test serves itself on 127.0.0.1 with ffmpeg, and `roadwatch run rtsp://...` against
+//! an RTSP server (GStreamer's, `tests/live/rtsp_server.py`) on 127.0.0.1; each is killed, stalled
+//! and restarted mid-run.
 //!
 //! Why the counts must be equal to the file run's: the stream is a folder of JPEG frames served in
 //! order by `ffmpeg -re -start_number S -i DIR/in%06d.jpg -c copy -f mpjpeg -flush_packets 1
@@ -10,10 +12,13 @@
 //! (their time limits are frame counts) and the pipeline is not reset across a gap, so the live
 //! run sees the same frame sequence as the file run and must count the same vehicles on the same
 //! lines. The file run reads the same JPEG bytes (copied into an MJPEG Matroska file) through the
-//! same ffmpeg decoder, so the pixels are the same too.
+//! same ffmpeg decoder, so the pixels are the same too. The RTSP server sends the JPEG bytes of a
+//! Matroska clip of frames `K..` as RTP/JPEG over the RTSP connection (roadwatch's default
+//! `live.rtsp_transport = "tcp"`), paced by the clip's times.
 //!
-//! Needs ffmpeg: skipped with a message when it is missing, a failure under `CI=true` (CI
-//! installs it). Uses the CDnet highway frames of `../shared/data` when present, else a synthetic
+//! Needs ffmpeg, and for RTSP the system Python with GStreamer's RTSP server (`python3-gi`,
+//! `gir1.2-gst-rtsp-server-1.0`, `gstreamer1.0-plugins-good`): skipped with a message when
+//! missing, a failure under `CI=true` (CI installs them). Uses the CDnet highway frames of `../shared/data` when present, else a synthetic
 //! scene from `roadwatch synth` encoded to JPEG by ffmpeg.
 
 use std::io::{BufRead, BufReader};
@@ -47,13 +52,46 @@ fn have_ffmpeg() -> bool {
         .stderr(Stdio::null())
         .status()
         .is_ok_and(|s| s.success());
+    present(ok, "ffmpeg", "ffmpeg")
+}
+
+/// Whether `what` is there; if not, a skip message, or a failure under `CI=true`.
+fn present(ok: bool, what: &str, packages: &str) -> bool {
     if !ok {
         if std::env::var("CI").is_ok_and(|v| v == "true") {
-            panic!("live tests: ffmpeg is missing, and CI=true: CI installs ffmpeg");
+            panic!("live tests: {what} is missing, and CI=true: CI installs {packages}");
         }
-        eprintln!("skipped live tests: ffmpeg is not installed (apt-get install ffmpeg)");
+        eprintln!("skipped live test: {what} is not installed (apt-get install {packages})");
     }
     ok
+}
+
+/// The system Python (the one Debian's `python3-gi` belongs to).
+fn system_python() -> &'static str {
+    if Path::new("/usr/bin/python3").is_file() {
+        "/usr/bin/python3"
+    } else {
+        "python3"
+    }
+}
+
+fn have_rtsp_server() -> bool {
+    let ok = Command::new(system_python())
+        .args([
+            "-c",
+            "import gi; gi.require_version('GstRtspServer', '1.0'); \
+             from gi.repository import Gst, GstRtspServer; Gst.init(None); \
+             assert Gst.ElementFactory.find('rtpjpegpay') and Gst.ElementFactory.find('matroskademux')",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    present(
+        ok,
+        "GStreamer's RTSP server for the system python3",
+        "python3-gi gir1.2-gst-rtsp-server-1.0 gstreamer1.0-plugins-good",
+    )
 }
 
 /// The frames (`DIR/in%06d.jpg` from 1) and the config to count them with.
@@ -122,8 +160,78 @@ fn listening(port: u16) -> bool {
     std::fs::read_to_string("/proc/net/tcp").is_ok_and(|t| t.contains(&needle))
 }
 
-/// Serves frames `from..FRAMES` (0-based) of `dir` at 30 fps; returns once it listens.
-fn serve(dir: &Path, from: u64, port: u16) -> Guard {
+/// A kind of stream the live run reads.
+#[derive(Clone, Copy, PartialEq)]
+enum Protocol {
+    /// MJPEG over HTTP, served by ffmpeg; frames timed by arrival.
+    Http,
+    /// RTP/JPEG over RTSP, served by GStreamer; frames timed by the stream.
+    Rtsp,
+}
+
+impl Protocol {
+    fn url(self, port: u16) -> String {
+        match self {
+            Protocol::Http => format!("http://127.0.0.1:{port}/"),
+            Protocol::Rtsp => format!("rtsp://127.0.0.1:{port}/cam"),
+        }
+    }
+
+    /// Serves frames `from..FRAMES` (0-based) of `dir` at 30 fps; returns once it listens.
+    fn serve(self, dir: &Path, from: u64, port: u16, tmp: &Path) -> Guard {
+        let child = match self {
+            Protocol::Http => return serve_http(dir, from, port),
+            Protocol::Rtsp => {
+                let clip = tmp.join(format!("from{from}.mkv"));
+                mjpeg_clip(dir, from, &clip);
+                let script =
+                    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/live/rtsp_server.py");
+                Command::new(system_python())
+                    .arg(script)
+                    .arg(&clip)
+                    .arg(port.to_string())
+                    .stdin(Stdio::null())
+                    .stdout(Stdio::null())
+                    .spawn()
+                    .unwrap()
+            }
+        };
+        wait_listening(port);
+        Guard(child)
+    }
+}
+
+/// Copies the JPEG bytes of frames `from..FRAMES` (0-based) of `dir` into an MJPEG Matroska
+/// clip at 30 fps.
+fn mjpeg_clip(dir: &Path, from: u64, clip: &Path) {
+    ffmpeg(&[
+        "-framerate",
+        "30",
+        "-start_number",
+        &(from + 1).to_string(),
+        "-i",
+        &dir.join("in%06d.jpg").to_string_lossy(),
+        "-frames:v",
+        &(FRAMES - from).to_string(),
+        "-c",
+        "copy",
+        &clip.to_string_lossy(),
+    ]);
+}
+
+fn wait_listening(port: u16) {
+    let t0 = Instant::now();
+    while !listening(port) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "the server does not listen"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Serves frames `from..FRAMES` (0-based) of `dir` at 30 fps as MJPEG over HTTP.
+fn serve_http(dir: &Path, from: u64, port: u16) -> Guard {
     let child = Command::new("ffmpeg")
         .args(["-nostdin", "-hide_banner", "-loglevel", "error", "-re"])
         .args([
@@ -149,14 +257,7 @@ fn serve(dir: &Path, from: u64, port: u16) -> Guard {
         .stdin(Stdio::null())
         .spawn()
         .unwrap();
-    let t0 = Instant::now();
-    while !listening(port) {
-        assert!(
-            t0.elapsed() < Duration::from_secs(20),
-            "the server does not listen"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    wait_listening(port);
     Guard(child)
 }
 
@@ -192,24 +293,26 @@ fn summary(dir: &Path) -> serde_json::Value {
 
 #[test]
 fn a_stream_killed_stalled_and_restarted_counts_as_the_file() {
-    if !have_ffmpeg() {
-        return;
+    if have_ffmpeg() {
+        killed_stalled_and_restarted(Protocol::Http);
     }
+}
+
+#[test]
+fn an_rtsp_stream_killed_stalled_and_restarted_counts_as_the_file() {
+    if have_ffmpeg() && have_rtsp_server() {
+        killed_stalled_and_restarted(Protocol::Rtsp);
+    }
+}
+
+/// The file run and the live run of the same frames: the server is killed, then stalled and
+/// killed, then serves to the end; every frame reaches the pipeline once, so the counts are equal.
+fn killed_stalled_and_restarted(protocol: Protocol) {
     let tmp = tempfile::tempdir().unwrap();
     let (dir, config) = frames(tmp.path());
     // The file run: the same JPEG bytes, decoded by the same ffmpeg.
     let clip = tmp.path().join("clip.mkv");
-    ffmpeg(&[
-        "-framerate",
-        "30",
-        "-i",
-        &dir.join("in%06d.jpg").to_string_lossy(),
-        "-frames:v",
-        &FRAMES.to_string(),
-        "-c",
-        "copy",
-        &clip.to_string_lossy(),
-    ]);
+    mjpeg_clip(&dir, 0, &clip);
     let file_out = tmp.path().join("file");
     let out = bin()
         .arg("run")
@@ -233,12 +336,12 @@ fn a_stream_killed_stalled_and_restarted_counts_as_the_file() {
     text.push_str("\n[live]\nstall_timeout_s = 2\nbackoff_initial_s = 0.25\nbackoff_max_s = 1\n");
     std::fs::write(&live_config, text).unwrap();
     let port = free_port();
-    let mut server = serve(&dir, 0, port);
+    let mut server = protocol.serve(&dir, 0, port, tmp.path());
     let live_out = tmp.path().join("live");
     let mut run = Guard(
         bin()
             .arg("run")
-            .arg(format!("http://127.0.0.1:{port}/"))
+            .arg(protocol.url(port))
             .arg("-c")
             .arg(&live_config)
             .arg("-o")
@@ -266,7 +369,7 @@ fn a_stream_killed_stalled_and_restarted_counts_as_the_file() {
     let k1 = wait_for(&lines, "stream lost after frame ", &mut log);
     assert!(k1 > 0 && k1 < FRAMES, "{k1}");
     std::thread::sleep(Duration::from_millis(1500));
-    let mut server = serve(&dir, k1, port);
+    let mut server = protocol.serve(&dir, k1, port, tmp.path());
     assert_eq!(wait_for(&lines, "stream back at frame ", &mut log), k1);
 
     // 2. Stopped: the stream stalls until live.stall_timeout_s; then the server is gone.
@@ -276,7 +379,7 @@ fn a_stream_killed_stalled_and_restarted_counts_as_the_file() {
     assert!(k2 > k1 && k2 < FRAMES, "{k1} {k2}");
     server.0.kill().unwrap();
     server.0.wait().unwrap();
-    let mut server = serve(&dir, k2, port);
+    let server = protocol.serve(&dir, k2, port, tmp.path());
     assert_eq!(wait_for(&lines, "stream back at frame ", &mut log), k2);
 
     // 3. The stream is served to its end, then the run is stopped as a service manager would.
@@ -284,7 +387,7 @@ fn a_stream_killed_stalled_and_restarted_counts_as_the_file() {
         wait_for(&lines, "stream lost after frame ", &mut log),
         FRAMES
     );
-    server.0.wait().unwrap();
+    drop(server);
     signal(&run.0, "INT");
     let status = run.0.wait().unwrap();
     assert_eq!(status.code(), Some(130), "{}", log.join("\n"));
@@ -331,7 +434,8 @@ fn a_stream_killed_stalled_and_restarted_counts_as_the_file() {
         .collect::<Result<_, _>>()
         .unwrap();
     assert!(pts.windows(2).all(|w| w[1] > w[0]), "pts must increase");
-    // An MJPEG stream has no times: frames are timed by their arrival, paced at 30 fps by `-re`.
+    // An MJPEG stream has no times: frames are timed by their arrival, paced at 30 fps by `-re`;
+    // RTSP frames carry the stream's times, 1/30 s apart.
     let rate = (k1 - 1) as f64 / (pts[k1 as usize - 1] - pts[0]);
     assert!((rate - 30.0).abs() < 3.0, "{rate} fps");
     let jump = pts[k1 as usize] - pts[k1 as usize - 1];

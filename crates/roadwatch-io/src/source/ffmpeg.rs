@@ -210,13 +210,14 @@ impl FfmpegSource {
             fps,
             frame_count,
         };
-        Self::spawn(&ffmpeg, info, &[], None)
+        Self::spawn(&ffmpeg, info, &[], &[], None)
     }
 
     /// Opens a stream (URL, device) without `ffprobe`, which would take the connection of a
     /// server that serves one client: the size and rate come from ffmpeg's own description of
     /// its output, waited for up to `wait`. Output is flushed frame by frame (`-flush_packets 1`).
-    /// Used by [`LiveSource`](super::LiveSource) for every (re)connection.
+    /// `input_options` go before `-i` (for example `-rtsp_transport tcp`). Used by
+    /// [`LiveSource`](super::LiveSource) for every (re)connection.
     ///
     /// # Errors
     /// As [`FfmpegSource::open_with`]; [`DecodeError::Ffmpeg`] with ffmpeg's error lines when it
@@ -224,6 +225,7 @@ impl FfmpegSource {
     pub fn open_stream(
         input: &str,
         programs: &FfmpegPrograms,
+        input_options: &[&str],
         wait: std::time::Duration,
     ) -> Result<Self, DecodeError> {
         let ffmpeg = find_program(&programs.ffmpeg).ok_or_else(|| DecodeError::FfmpegMissing {
@@ -240,7 +242,13 @@ impl FfmpegSource {
             frame_count: None,
         };
         let (header_tx, header) = channel();
-        let mut source = Self::spawn(&ffmpeg, info, &["-flush_packets", "1"], Some(header_tx))?;
+        let mut source = Self::spawn(
+            &ffmpeg,
+            info,
+            input_options,
+            &["-flush_packets", "1"],
+            Some(header_tx),
+        )?;
         match header.recv_timeout(wait) {
             Ok((width, height, fps)) => {
                 roadwatch::frame::check_size(width, height)
@@ -270,11 +278,13 @@ impl FfmpegSource {
         }
     }
 
-    /// Starts ffmpeg on `info.path`, decoding to rgb24 on stdout (`extra`: more output options;
-    /// `header`: where the log reader sends the output's size and rate).
+    /// Starts ffmpeg on `info.path`, decoding to rgb24 on stdout (`input_options`: options for
+    /// the input, before `-i`; `extra`: more output options; `header`: where the log reader sends
+    /// the output's size and rate).
     fn spawn(
         ffmpeg: &Path,
         info: SourceInfo,
+        input_options: &[&str],
         extra: &[&str],
         header: Option<Sender<OutputHeader>>,
     ) -> Result<Self, DecodeError> {
@@ -292,9 +302,9 @@ impl FfmpegSource {
                 "-nostats",
                 "-loglevel",
                 "level+info",
-                "-i",
-                input,
             ])
+            .args(input_options)
+            .args(["-i", input])
             .args([
                 "-map",
                 "0:v:0",

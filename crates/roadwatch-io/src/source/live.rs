@@ -71,6 +71,38 @@ pub struct LiveConfig {
     pub max_gap_s: Option<f64>,
     /// Where frame times come from within a connection (see [`LiveTimestamps`]).
     pub timestamps: LiveTimestamps,
+    /// How `rtsp://` inputs carry their packets (see [`RtspTransport`]).
+    pub rtsp_transport: RtspTransport,
+}
+
+/// How an RTSP stream's packets travel from the camera (ffmpeg's `-rtsp_transport`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RtspTransport {
+    /// Interleaved in the RTSP TCP connection (roadwatch's default: no packet is lost to a full
+    /// socket buffer on a loaded host, where a lost packet would smear a frame into false
+    /// foreground; a camera that drops the connection is a gap like any other).
+    #[default]
+    Tcp,
+    /// RTP over UDP (lower latency on a clean network; a lost packet damages its frame).
+    Udp,
+    /// ffmpeg's own order: UDP first, then TCP.
+    Auto,
+}
+
+impl RtspTransport {
+    /// The ffmpeg input options for `input` (none unless it is an `rtsp://` or `rtsps://` URL).
+    pub fn input_options(self, input: &str) -> &'static [&'static str] {
+        let scheme = input.split_once("://").map(|(s, _)| s.to_ascii_lowercase());
+        if !matches!(scheme.as_deref(), Some("rtsp" | "rtsps")) {
+            return &[];
+        }
+        match self {
+            RtspTransport::Tcp => &["-rtsp_transport", "tcp"],
+            RtspTransport::Udp => &["-rtsp_transport", "udp"],
+            RtspTransport::Auto => &[],
+        }
+    }
 }
 
 /// Where a live frame's time comes from within one connection.
@@ -110,6 +142,7 @@ impl Default for LiveConfig {
             jitter: false,
             max_gap_s: None,
             timestamps: LiveTimestamps::Auto,
+            rtsp_transport: RtspTransport::Tcp,
         }
     }
 }
@@ -314,7 +347,12 @@ impl LiveSource {
         config
             .validate()
             .map_err(|e| DecodeError::unsupported(input, e.to_string()))?;
-        let first = FfmpegSource::open_stream(input, programs, config.stall())?;
+        let first = FfmpegSource::open_stream(
+            input,
+            programs,
+            config.rtsp_transport.input_options(input),
+            config.stall(),
+        )?;
         let mut info = first.info().clone();
         info.path = input.into();
         let period = 1.0 / info.fps.unwrap_or(super::DEFAULT_IMAGE_FPS);
@@ -408,6 +446,7 @@ impl LiveSource {
             let why = match FfmpegSource::open_stream(
                 &self.info.path,
                 &self.programs,
+                self.config.rtsp_transport.input_options(&self.info.path),
                 self.config.stall(),
             ) {
                 Ok(s)
@@ -566,6 +605,25 @@ mod tests {
         assert!(!auto.arrival("rtsp://cam/1") && !auto.arrival("/dev/video0"));
         assert!(LiveTimestamps::Arrival.arrival("rtsp://cam/1"));
         assert!(!LiveTimestamps::Stream.arrival("http://cam/x"));
+    }
+
+    #[test]
+    fn rtsp_inputs_get_their_transport_and_other_inputs_nothing() {
+        let tcp = RtspTransport::default();
+        assert_eq!(
+            tcp.input_options("rtsp://cam/1"),
+            ["-rtsp_transport", "tcp"]
+        );
+        assert_eq!(
+            RtspTransport::Udp.input_options("RTSPS://cam/1"),
+            ["-rtsp_transport", "udp"]
+        );
+        assert!(RtspTransport::Auto.input_options("rtsp://cam/1").is_empty());
+        assert!(tcp.input_options("http://cam/video.mjpg").is_empty());
+        assert!(tcp.input_options("/dev/video0").is_empty());
+        let parsed: LiveConfig = serde_json::from_str(r#"{"rtsp_transport": "udp"}"#).unwrap();
+        assert_eq!(parsed.rtsp_transport, RtspTransport::Udp);
+        assert!(serde_json::from_str::<LiveConfig>(r#"{"rtsp_transport": "quic"}"#).is_err());
     }
 
     #[test]

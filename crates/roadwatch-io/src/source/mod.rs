@@ -44,7 +44,8 @@ use thiserror::Error;
 pub use self::ffmpeg::{ENV_FFMPEG, ENV_FFPROBE, FfmpegKiller, FfmpegPrograms, FfmpegSource};
 pub use self::images::{ImageSequence, natural_cmp};
 pub use self::live::{
-    LiveConfig, LiveEvent, LiveMonitor, LiveNotify, LiveSource, LiveTimestamps, StreamGap,
+    LiveConfig, LiveEvent, LiveMonitor, LiveNotify, LiveSource, LiveTimestamps, RtspTransport,
+    StreamGap,
 };
 #[cfg(feature = "h264")]
 pub use self::mp4::Mp4Source;
