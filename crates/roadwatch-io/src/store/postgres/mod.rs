@@ -8,17 +8,21 @@
 //!   same text as [`SqliteReader::run_rows`](crate::store::SqliteReader::run_rows), so that one
 //!   run written to both stores can be compared row for row).
 //!
-//! Connections are plain (no TLS): reach the server over a Unix socket
-//! (`postgresql:///roadwatch?host=/run/postgresql`) or a trusted network. The URL's password,
-//! if any, is never printed.
+//! - `tls`: TLS with libpq's `sslmode` (`disable`, `prefer` (default), `require`,
+//!   `verify-ca`, `verify-full`) and `sslrootcert`. A Unix socket
+//!   (`postgresql:///roadwatch?host=/run/postgresql`) is never encrypted.
+//!
+//! The URL's password, if any, is never printed.
 
 pub mod schema;
+mod tls;
 pub mod writer;
 mod zones;
 
 pub use schema::{PG_EXTRA_SQL, PG_LIVE_SQL, PG_MEASURES_SQL, PG_ONLY, PG_SCHEMA_SQL};
 pub use writer::{DEFAULT_RECONNECT_TIMEOUT_MS, PgConfig, PgWriter};
 
+use self::tls::PgTarget;
 use crate::sink::{RunStatus, SinkError};
 use crate::store::RunRow;
 use std::time::{Duration, Instant};
@@ -74,7 +78,7 @@ pub fn is_transient(e: &postgres::Error) -> bool {
 
 /// A connection to the store, opened again when it drops.
 pub(crate) struct PgConn {
-    config: postgres::Config,
+    target: PgTarget,
     /// The URL as messages show it (no password).
     pub(crate) shown: String,
     client: Option<postgres::Client>,
@@ -91,10 +95,8 @@ impl PgConn {
     /// Parses `url` and connects (retrying a connection refused for `retry_ms`).
     pub(crate) fn new(url: &str, retry_ms: u32) -> Result<Self, SinkError> {
         let shown = redact(url);
-        let mut config: postgres::Config = url.parse().map_err(|source| SinkError::Postgres {
-            url: shown.clone(),
-            source,
-        })?;
+        let mut target = PgTarget::parse(url).map_err(|e| e.into_sink_error(&shown))?;
+        let config = &mut target.config;
         if config.get_application_name().is_none() {
             config.application_name("roadwatch");
         }
@@ -102,7 +104,7 @@ impl PgConn {
             config.connect_timeout(Duration::from_secs(10));
         }
         let mut conn = PgConn {
-            config,
+            target,
             shown,
             client: None,
             retry_for: Duration::from_millis(u64::from(retry_ms)),
@@ -167,7 +169,7 @@ impl PgConn {
         loop {
             let result = match self.client.as_mut() {
                 Some(client) => op(client),
-                None => match self.config.connect(postgres::NoTls) {
+                None => match self.target.connect() {
                     Ok(client) => op(self.client.insert(client)),
                     Err(e) => Err(e),
                 },
@@ -212,9 +214,9 @@ impl PgReader {
             url: shown.clone(),
             source,
         };
-        let client = url
-            .parse::<postgres::Config>()
-            .and_then(|c| c.connect(postgres::NoTls))
+        let client = PgTarget::parse(url)
+            .map_err(|e| e.into_sink_error(&shown))?
+            .connect()
             .map_err(err)?;
         Ok(PgReader { client, shown })
     }
