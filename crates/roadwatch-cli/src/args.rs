@@ -317,12 +317,12 @@ pub struct EvalCountsArgs {
 
 #[derive(Debug, Args)]
 pub struct ReportArgs {
-    /// The run's SQLite database.
+    /// The run's store: an SQLite file, or a PostgreSQL URL (`postgres://...`).
     pub db: PathBuf,
     /// Run id (default: the last run in the file).
     #[arg(long)]
     pub run: Option<i64>,
-    /// Output folder (default: beside the database, report/).
+    /// Output folder (default: beside the SQLite file, report/; for PostgreSQL, ./report).
     #[arg(long, short)]
     pub out: Option<PathBuf>,
     /// Interval of the counts over time, seconds (above 0).

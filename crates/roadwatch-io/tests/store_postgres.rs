@@ -15,7 +15,7 @@ use roadwatch::zones::{ZoneConfig, ZoneContext};
 use roadwatch_io::sink::{FrameView, RunEnd, RunStatus, Sink, SinkError, SqliteWriter};
 use roadwatch_io::source::StreamGap;
 use roadwatch_io::store::SqliteReader;
-use roadwatch_io::store::postgres::{PG_ONLY, PgConfig, PgReader, PgWriter};
+use roadwatch_io::store::postgres::{PG_ONLY, PgConfig, PgReader, PgWriter, copy_run_to_sqlite};
 use roadwatch_testkit::pg_server;
 use roadwatch_testkit::{Scene, SceneConfig};
 
@@ -534,4 +534,37 @@ fn postgres_has_every_table_view_and_column_of_sqlite() {
     assert_ne!(pg_schema(&mut reader), sqlite);
     drop(PgWriter::create(&url).unwrap());
     assert_eq!(pg_schema(&mut reader), sqlite);
+}
+
+#[test]
+fn a_run_copied_out_of_postgresql_has_every_row_of_the_sqlite_store() {
+    let Some(server) = pg_server::require("store_postgres") else {
+        return;
+    };
+    let run = scene_run(5);
+    let (rows, measures, _) = sqlite_rows(&run);
+    assert!(!measures.is_empty());
+    let url = server.create_db("export");
+    for _ in 0..2 {
+        let mut store = pg_writer(&url, &run, PgConfig::default());
+        write(&mut store, &run, |_| {}).unwrap();
+    }
+    let dir = tempfile::tempdir().unwrap();
+    // The newest run by default, any run by id; only that run is copied.
+    let newest = copy_run_to_sqlite(&url, None, &dir.path().join("newest.db")).unwrap();
+    let first = copy_run_to_sqlite(&url, Some(newest - 1), &dir.path().join("first.db")).unwrap();
+    assert_eq!(first, newest - 1);
+    for (id, file) in [(newest, "newest.db"), (first, "first.db")] {
+        let reader = SqliteReader::open(dir.path().join(file)).unwrap();
+        let runs = reader.runs().unwrap();
+        assert_eq!(runs.iter().map(|r| r.id).collect::<Vec<_>>(), [id]);
+        assert_eq!(runs[0].status, RunStatus::Complete);
+        assert_eq!(reader.run_rows(id).unwrap(), rows);
+        assert_eq!(reader.measure_rows(id).unwrap(), measures);
+    }
+    let err = copy_run_to_sqlite(&url, Some(newest + 7), &dir.path().join("none.db")).unwrap_err();
+    assert!(
+        err.to_string().contains(&format!("no run {}", newest + 7)),
+        "{err}"
+    );
 }

@@ -8,17 +8,21 @@
 //!   same text as [`SqliteReader::run_rows`](crate::store::SqliteReader::run_rows), so that one
 //!   run written to both stores can be compared row for row).
 //!
+//! - [`copy_run_to_sqlite`]: a run copied into an SQLite store of the same schema, for whatever
+//!   reads SQLite (`roadwatch report`, `serve --db`).
 //! - `tls`: TLS with libpq's `sslmode` (`disable`, `prefer` (default), `require`,
 //!   `verify-ca`, `verify-full`) and `sslrootcert`. A Unix socket
 //!   (`postgresql:///roadwatch?host=/run/postgresql`) is never encrypted.
 //!
 //! The URL's password, if any, is never printed.
 
+mod export;
 pub mod schema;
 mod tls;
 pub mod writer;
 mod zones;
 
+pub use export::copy_run_to_sqlite;
 pub use schema::{PG_EXTRA_SQL, PG_LIVE_SQL, PG_MEASURES_SQL, PG_ONLY, PG_SCHEMA_SQL};
 pub use writer::{DEFAULT_RECONNECT_TIMEOUT_MS, PgConfig, PgWriter};
 
