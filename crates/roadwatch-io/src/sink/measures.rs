@@ -17,7 +17,10 @@
 //! while after its track ends, into `.vehicles.csv.tmp` and `.measures.json.tmp` in the folder;
 //! at finish the interval rows (kept per closed interval, a few hundred bytes each) are added and
 //! the two files renamed over `vehicles.csv` and `measures.json`, so a reader never sees half of
-//! one. The other files are written whole at finish.
+//! one. With zones, each visit and trip is likewise written as the [`ZoneCollector`] releases it:
+//! `zone_visits.csv` under `.zone_visits.csv.tmp`, the JSON of the visits and trips into
+//! `.zone_visits.json.tmp` and `.trips.json.tmp`, copied into `measures.json` at finish (and
+//! removed). The other files (`od.csv`, intervals) are written whole at finish.
 
 use super::{FrameView, RunEnd, RunInfo, Sink, SinkError};
 use roadwatch::calibration::Calibration;
@@ -104,6 +107,69 @@ struct Spill {
     csv: BufWriter<File>,
     json: BufWriter<File>,
     vehicles: u64,
+    zones: Option<ZoneSpill>,
+}
+
+/// The files zone visits and trips are streamed into, under their temporary names.
+#[derive(Debug)]
+struct ZoneSpill {
+    visits_csv: BufWriter<File>,
+    visits_json: BufWriter<File>,
+    trips_json: BufWriter<File>,
+    visits: u64,
+    trips: u64,
+}
+
+/// Temporary JSON files of the zone visits and trips (elements of the arrays, comma-separated).
+const VISITS_JSON_TMP: &str = "zone_visits.json";
+const TRIPS_JSON_TMP: &str = "trips.json";
+
+/// Appends `items` to a JSON array's elements in `w` (`n` written so far).
+fn json_items<T: Serialize>(
+    w: &mut BufWriter<File>,
+    n: &mut u64,
+    items: &[T],
+    path: &Path,
+) -> Result<(), SinkError> {
+    for item in items {
+        if *n > 0 {
+            w.write_all(b",").map_err(io(path.to_path_buf()))?;
+        }
+        serde_json::to_writer(&mut *w, item).map_err(|source| SinkError::Json {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        *n += 1;
+    }
+    Ok(())
+}
+
+impl ZoneSpill {
+    /// Writes released visits and trips.
+    fn write(
+        &mut self,
+        dir: &Path,
+        visits: &[roadwatch::zones::ZoneVisit],
+        trips: &[roadwatch::zones::Trip],
+    ) -> Result<(), SinkError> {
+        if !visits.is_empty() {
+            self.visits_csv
+                .write_all(super::zones::zone_visit_rows(visits).as_bytes())
+                .map_err(io(tmp_path(dir, super::zones::ZONE_VISITS_CSV)))?;
+            json_items(
+                &mut self.visits_json,
+                &mut self.visits,
+                visits,
+                &tmp_path(dir, VISITS_JSON_TMP),
+            )?;
+        }
+        json_items(
+            &mut self.trips_json,
+            &mut self.trips,
+            trips,
+            &tmp_path(dir, TRIPS_JSON_TMP),
+        )
+    }
 }
 
 /// The temporary name `NAME` is written under in `dir`.
@@ -134,11 +200,14 @@ impl MeasuresSink {
         self
     }
 
-    /// Writes the vehicles the collector released to the spill files.
+    /// Writes the vehicles, zone visits and trips the collectors released to the spill files.
     fn spill_vehicles(&mut self) -> Result<(), SinkError> {
         let (Some(c), Some(spill)) = (&mut self.collector, &mut self.spill) else {
             return Ok(());
         };
+        if let (Some(z), Some(zs)) = (&mut self.zone_collector, &mut spill.zones) {
+            zs.write(&self.dir, &z.drain_visits(), &z.drain_trips())?;
+        }
         let vehicles = c.drain_vehicles();
         if vehicles.is_empty() {
             return Ok(());
@@ -289,10 +358,27 @@ impl Sink for MeasuresSink {
         })?;
         write!(json, "{{\"calibration\":{head},\"vehicles\":[")
             .map_err(io(tmp_path(&self.dir, MEASURES_JSON)))?;
+        let zones = match self.zone_collector {
+            Some(_) => {
+                let mut visits_csv = create(super::zones::ZONE_VISITS_CSV)?;
+                visits_csv
+                    .write_all(super::zones::ZONE_VISITS_HEADER.as_bytes())
+                    .map_err(io(tmp_path(&self.dir, super::zones::ZONE_VISITS_CSV)))?;
+                Some(ZoneSpill {
+                    visits_csv,
+                    visits_json: create(VISITS_JSON_TMP)?,
+                    trips_json: create(TRIPS_JSON_TMP)?,
+                    visits: 0,
+                    trips: 0,
+                })
+            }
+            None => None,
+        };
         self.spill = Some(Spill {
             csv,
             json,
             vehicles: 0,
+            zones,
         });
         Ok(())
     }
@@ -358,24 +444,52 @@ impl Sink for MeasuresSink {
         )?;
         self.write(PEAK_HOURS_CSV, &peak_hours_csv(&intervals))?;
         let zones = self.zone_collector.take().map(ZoneCollector::finish);
-        if let Some(z) = &zones {
-            self.write(super::zones::OD_CSV, &super::zones::od_csv(z))?;
-            self.write(
-                super::zones::ZONE_VISITS_CSV,
-                &super::zones::zone_visits_csv(z),
-            )?;
-        }
         let tail = serde_json::to_string(&intervals).map_err(json_err)?;
         write!(spill.json, "],\"intervals\":{tail}").map_err(io(json_tmp.clone()))?;
-        if let Some(z) = &zones {
-            let z = serde_json::to_string(z).map_err(json_err)?;
-            write!(spill.json, ",\"zones\":{z}").map_err(io(json_tmp.clone()))?;
+        let mut renames = vec![
+            (spill.csv, csv_tmp.clone(), VEHICLES_CSV),
+            (spill.json, json_tmp.clone(), MEASURES_JSON),
+        ];
+        if let (Some(z), Some(mut zs)) = (&zones, spill.zones.take()) {
+            self.write(super::zones::OD_CSV, &super::zones::od_csv(z))?;
+            zs.write(&self.dir, &z.visits, &z.trips)?;
+            // `"zones": ZoneReport`, its fields in declaration order, the visits and trips
+            // copied from their spill files.
+            let json = &mut renames[1].0;
+            let names = serde_json::to_string(&z.zones).map_err(json_err)?;
+            write!(json, ",\"zones\":{{\"zones\":{names},\"visits\":[")
+                .map_err(io(json_tmp.clone()))?;
+            for (w, name, close) in [
+                (zs.visits_json, VISITS_JSON_TMP, "],\"trips\":["),
+                (zs.trips_json, TRIPS_JSON_TMP, "]"),
+            ] {
+                let tmp = tmp_path(&self.dir, name);
+                w.into_inner()
+                    .map_err(|e| e.into_error())
+                    .and_then(|f| f.sync_data())
+                    .map_err(io(tmp.clone()))?;
+                let mut f = File::open(&tmp).map_err(io(tmp.clone()))?;
+                std::io::copy(&mut f, json).map_err(io(tmp.clone()))?;
+                std::fs::remove_file(&tmp).map_err(io(tmp.clone()))?;
+                json.write_all(close.as_bytes())
+                    .map_err(io(json_tmp.clone()))?;
+            }
+            let movements = serde_json::to_string(&z.movements).map_err(json_err)?;
+            let zone_intervals = serde_json::to_string(&z.intervals).map_err(json_err)?;
+            write!(
+                json,
+                ",\"movements\":{movements},\"intervals\":{zone_intervals}}}"
+            )
+            .map_err(io(json_tmp.clone()))?;
+            renames.push((
+                zs.visits_csv,
+                tmp_path(&self.dir, super::zones::ZONE_VISITS_CSV),
+                super::zones::ZONE_VISITS_CSV,
+            ));
         }
-        spill.json.write_all(b"}").map_err(io(json_tmp.clone()))?;
-        for (w, tmp, name) in [
-            (spill.csv, &csv_tmp, VEHICLES_CSV),
-            (spill.json, &json_tmp, MEASURES_JSON),
-        ] {
+        renames[1].0.write_all(b"}").map_err(io(json_tmp.clone()))?;
+        for (w, tmp, name) in renames {
+            let tmp = &tmp;
             w.into_inner()
                 .map_err(|e| e.into_error())
                 .and_then(|f| f.sync_data())

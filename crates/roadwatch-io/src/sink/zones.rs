@@ -7,7 +7,7 @@
 //! | `zone_visits.csv` | one row per stay of a vehicle in a zone: `track_id,zone,enter_frame,leave_frame,enter_s,leave_s,dwell_s` |
 
 use super::measures::csv_text;
-use roadwatch::zones::ZoneReport;
+use roadwatch::zones::{ZoneReport, ZoneVisit};
 use std::fmt::Write as _;
 
 /// The OD matrix as CSV.
@@ -33,10 +33,19 @@ pub fn od_csv(z: &ZoneReport) -> String {
     s
 }
 
+/// The header of `zone_visits.csv`.
+pub(super) const ZONE_VISITS_HEADER: &str =
+    "track_id,zone,enter_frame,leave_frame,enter_s,leave_s,dwell_s\n";
+
 /// `zone_visits.csv`.
 pub fn zone_visits_csv(z: &ZoneReport) -> String {
-    let mut s = String::from("track_id,zone,enter_frame,leave_frame,enter_s,leave_s,dwell_s\n");
-    for v in &z.visits {
+    format!("{ZONE_VISITS_HEADER}{}", zone_visit_rows(&z.visits))
+}
+
+/// The rows of `zone_visits.csv` for `visits`.
+pub(super) fn zone_visit_rows(visits: &[ZoneVisit]) -> String {
+    let mut s = String::new();
+    for v in visits {
         let _ = writeln!(
             s,
             "{},{},{},{},{:.3},{:.3},{:.3}",

@@ -4,7 +4,7 @@ use roadwatch::measures::{
     IntervalReport, MPS_TO_KMH, MeasureCollector, MeasureContext, VehicleMeasure,
 };
 use roadwatch::records::FrameReport;
-use roadwatch::zones::{ZoneCollector, ZoneContext, ZoneReport};
+use roadwatch::zones::{ZoneCollector, ZoneContext, ZoneReport, ZoneVisit};
 use rusqlite::{Connection, params};
 
 /// The measures of the open run, and what the next run is measured with.
@@ -51,6 +51,19 @@ impl StoreMeasures {
     /// [`StoreMeasures::take`]).
     pub(crate) fn drain_vehicles(&mut self) -> Vec<VehicleMeasure> {
         self.collector.drain_vehicles()
+    }
+
+    /// The zone visits the zone collector released so far (in order), to be stored with the
+    /// frames' batch as the vehicles are (the rest come from [`StoreMeasures::take`]). The
+    /// released trips are dropped: the store has no table of trips, only their OD cells.
+    pub(crate) fn drain_visits(&mut self) -> Vec<ZoneVisit> {
+        match &mut self.zones {
+            Some((_, z)) => {
+                z.drain_trips();
+                z.drain_visits()
+            }
+            None => Vec::new(),
+        }
     }
 
     /// The run's measures; the collector starts afresh for the next run.

@@ -156,6 +156,9 @@ struct OpenRun {
     skipped: u64,
     /// Frames of the next batch.
     pending: Vec<Pending>,
+    /// Vehicles and zone visits released by the measures and not committed yet.
+    vehicles: Vec<roadwatch::measures::VehicleMeasure>,
+    visits: Vec<roadwatch::zones::ZoneVisit>,
 }
 
 /// The SQLite store's writer: writes runs as a [`Sink`]. Read them back with
@@ -288,10 +291,12 @@ impl SqliteWriter {
         Ok(())
     }
 
-    /// Writes the queued frames and the run's counters in one immediate transaction. A frame whose
-    /// rows fail (e.g. a frame index given twice) is left out whole and its error returned; the
-    /// others are committed. If the transaction itself fails (disk full), none of its frames are
-    /// stored or counted, and that first error is returned (the transaction is rolled back).
+    /// Writes the queued frames, the vehicles and zone visits released since the last batch and
+    /// the run's counters in one immediate transaction. A frame whose rows fail (e.g. a frame
+    /// index given twice) is left out whole and its error returned; the others are committed. If
+    /// the transaction itself fails (disk full, a lock held too long), it is rolled back and that
+    /// error returned, and its frames, vehicles and visits stay queued for the next batch (or
+    /// `finish`), so that none is lost when a later one commits.
     fn commit_batch(&mut self) -> Result<(), SinkError> {
         let Some(run) = self.run.as_mut() else {
             return Ok(());
@@ -300,12 +305,11 @@ impl SqliteWriter {
             return Ok(());
         }
         let pending = std::mem::take(&mut run.pending);
-        // Vehicles released since the last batch go with it (see `measures.rs`).
-        let vehicles = self
-            .measures
-            .as_mut()
-            .map(|m| m.drain_vehicles())
-            .unwrap_or_default();
+        // Vehicles and visits released since the last batch go with it (see `measures.rs`).
+        if let Some(m) = self.measures.as_mut() {
+            run.vehicles.extend(m.drain_vehicles());
+            run.visits.extend(m.drain_visits());
+        }
         let conn = &self.conn;
         let mut first_frame_error = None;
         let result = retry_busy(self.config.busy_timeout(), || {
@@ -342,7 +346,8 @@ impl SqliteWriter {
             });
             let retention = &self.retention;
             let result = written
-                .and_then(|()| super::measures::insert_vehicles(conn, run.id, &vehicles))
+                .and_then(|()| super::measures::insert_vehicles(conn, run.id, &run.vehicles))
+                .and_then(|()| super::zones::insert_visits(conn, run.id, &run.visits))
                 .and_then(|()| prune(conn, run.id, retention, &pending))
                 .and_then(|()| {
                     conn.prepare_cached(
@@ -353,9 +358,20 @@ impl SqliteWriter {
                 });
             end_tx(conn, result)
         });
-        let (frames, skipped) = result.map_err(sql_err(&self.path))?;
+        let (frames, skipped) = match result {
+            Ok(v) => v,
+            Err(e) => {
+                // Rolled back: everything stays queued, in order, for the next try.
+                let mut retry = pending;
+                retry.append(&mut run.pending);
+                run.pending = retry;
+                return Err(sql_err(&self.path)(e));
+            }
+        };
         run.frames = frames;
         run.skipped = skipped;
+        run.vehicles.clear();
+        run.visits.clear();
         first_frame_error.map_or(Ok(()), |e| Err(sql_err(&self.path)(e)))
     }
 }
@@ -588,6 +604,8 @@ impl Sink for SqliteWriter {
             frames: 0,
             skipped: 0,
             pending: Vec::new(),
+            vehicles: Vec::new(),
+            visits: Vec::new(),
         });
         Ok(())
     }
@@ -629,7 +647,19 @@ impl Sink for SqliteWriter {
         let Some(run) = self.run.take() else {
             return Ok(());
         };
-        let measures = self.measures.as_mut().map(|m| m.take());
+        // The vehicles and visits of a batch that did not commit go first, then the rest.
+        let measures = self.measures.as_mut().map(|m| {
+            let mut m = m.take();
+            let mut vehicles = run.vehicles.clone();
+            vehicles.append(&mut m.vehicles);
+            m.vehicles = vehicles;
+            if let Some(z) = &mut m.zones {
+                let mut visits = run.visits.clone();
+                visits.append(&mut z.visits);
+                z.visits = visits;
+            }
+            m
+        });
         let conn = &self.conn;
         let timeout = self.config.busy_timeout();
         let update = |status: &str, error: Option<&str>| -> rusqlite::Result<()> {

@@ -371,3 +371,165 @@ fn a_calibrated_queue_is_the_ground_extent_of_the_outlines_in_the_zone() {
     assert!(r.trips.is_empty() && r.movements.is_empty());
     assert_eq!(r.visits.len(), 2);
 }
+
+/// The occupancy of the collect-everything code the streaming collector replaced: per zone the
+/// union of all its visits, summed over each interval.
+fn reference_occupancy(
+    names: &[String],
+    visits: &[ZoneVisit],
+    (first, last): (f64, f64),
+    iv: f64,
+) -> Vec<f64> {
+    let (k0, k1) = ((first / iv).floor() as i64, (last / iv).floor() as i64);
+    let mut out = Vec::new();
+    for name in names {
+        let mut spans: Vec<(f64, f64)> = visits
+            .iter()
+            .filter(|v| &v.zone == name)
+            .map(|v| (v.enter_s, v.leave_s))
+            .collect();
+        spans.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut stays: Vec<(f64, f64)> = Vec::new();
+        for (a, b) in spans {
+            match stays.last_mut() {
+                Some(l) if a <= l.1 => l.1 = l.1.max(b),
+                _ => stays.push((a, b)),
+            }
+        }
+        for k in k0..=k1 {
+            let (t0, t1) = (k as f64 * iv, (k + 1) as f64 * iv);
+            let covered: f64 = stays
+                .iter()
+                .map(|&(a, b)| (b.min(t1) - a.max(t0)).max(0.0))
+                .sum();
+            out.push(100.0 * covered / iv);
+        }
+    }
+    out
+}
+
+#[test]
+fn streaming_gives_the_collect_everything_output_and_holds_little() {
+    let measures = MeasuresConfig {
+        interval_s: 7.0,
+        ..MeasuresConfig::default()
+    };
+    let mctx =
+        MeasureContext::new(&CalibrationConfig::default(), &[], &measures, (200, 50)).unwrap();
+    let band = |name: &str, x0: f64, x1: f64| {
+        zone(name, vec![[x0, 20.0], [x1, 20.0], [x1, 40.0], [x0, 40.0]])
+    };
+    let cfg = [
+        band("a", 10.0, 60.0),
+        band("b", 80.0, 130.0),
+        band("c", 150.0, 190.0),
+        // Never visited: its rows have the empty sum's occupancy.
+        zone(
+            "never",
+            vec![[10.0, 1.0], [190.0, 1.0], [190.0, 10.0], [10.0, 10.0]],
+        ),
+    ];
+    let ctx = ZoneContext::new(&cfg, mctx).unwrap();
+    // Vehicles born every few frames, each with its own speed and a stop of up to 40 s in one
+    // of the zones; 1,500 frames of one second.
+    let mut seed = 12345u64;
+    let mut next = |n: u64| {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 33) % n
+    };
+    struct Car {
+        id: u64,
+        x: f64,
+        speed: f64,
+        stop_at: f64,
+        stop_left: u64,
+    }
+    let mut cars: Vec<Car> = Vec::new();
+    let mut reports = Vec::new();
+    let mut id = 0;
+    for i in 0..1_500u64 {
+        if next(4) == 0 {
+            id += 1;
+            cars.push(Car {
+                id,
+                x: 1.0,
+                speed: 2.0 + next(10) as f64,
+                stop_at: [35.0, 105.0, 170.0][next(3) as usize],
+                stop_left: if next(3) == 0 { next(40) } else { 0 },
+            });
+        }
+        let mut objects = Vec::new();
+        let mut ended = Vec::new();
+        for c in &mut cars {
+            if c.stop_left > 0 && c.x >= c.stop_at {
+                c.stop_left -= 1;
+            } else {
+                c.x += c.speed;
+            }
+            if c.x + 9.0 >= 200.0 {
+                ended.push(c.id);
+            } else {
+                let b = BBox {
+                    x: c.x as u32,
+                    y: 25,
+                    width: 9,
+                    height: 5,
+                };
+                objects.push((c.id, b));
+            }
+        }
+        cars.retain(|c| !ended.contains(&c.id));
+        reports.push(report(i, &objects, &ended));
+    }
+    // Kept to the end (nothing drained): everything comes from `finish`.
+    let mut whole = ZoneCollector::new(ctx.clone());
+    // Drained after every frame.
+    let mut streamed = ZoneCollector::new(ctx);
+    let (mut visits, mut trips, mut most_held) = (Vec::new(), Vec::new(), 0);
+    for r in &reports {
+        whole.frame(r);
+        streamed.frame(r);
+        visits.extend(streamed.drain_visits());
+        trips.extend(streamed.drain_trips());
+        most_held = most_held.max(streamed.held());
+    }
+    assert_eq!(streamed.late(), 0);
+    let drained = (visits.len(), trips.len());
+    let rest = streamed.finish();
+    visits.extend(rest.visits);
+    trips.extend(rest.trips);
+    let whole = whole.finish();
+    assert!(drained.0 > 1_000 && drained.1 > 300, "{drained:?}");
+    assert_eq!(visits, whole.visits);
+    assert_eq!(trips, whole.trips);
+    assert_eq!(rest.movements, whole.movements);
+    assert_eq!(rest.intervals, whole.intervals);
+    // Against the collect-everything computations: sorted visits and trips, the OD matrix of all
+    // trips, the occupancy of the union of all visits (bit for bit, the sign of zero included).
+    let mut sorted = visits.clone();
+    let order = |z: &str| cfg.iter().position(|c| c.name == z);
+    sorted.sort_by(|a, b| {
+        a.enter_s
+            .total_cmp(&b.enter_s)
+            .then(a.track_id.cmp(&b.track_id))
+            .then(order(&a.zone).cmp(&order(&b.zone)))
+    });
+    assert_eq!(visits, sorted);
+    assert!(trips.windows(2).all(|w| w[0].start_s <= w[1].start_s));
+    assert_eq!(whole.movements, od_matrix(&trips, 7.0));
+    let occupancy: Vec<u64> = whole
+        .intervals
+        .iter()
+        .map(|r| r.occupancy_pct.to_bits())
+        .collect();
+    let reference: Vec<u64> = reference_occupancy(&whole.zones, &visits, (0.0, 1_499.0), 7.0)
+        .iter()
+        .map(|v| v.to_bits())
+        .collect();
+    assert_eq!(occupancy, reference);
+    assert!(whole.intervals.iter().any(|r| r.occupancy_pct > 50.0));
+    // Memory: the open tracks and about two minutes of visits, not the run's 1,500 s.
+    assert!(most_held < 400, "held {most_held}");
+}

@@ -17,7 +17,7 @@
 //! Several writers may append runs to one database at once: each draws its own run id and only
 //! writes rows of that run.
 
-use super::zones::{replace_zones, upsert_gap};
+use super::zones::{insert_visits, replace_zones, upsert_gap};
 use super::{PgConn, big};
 use crate::queue::JobFence;
 use crate::sink::{FrameView, RunEnd, RunInfo, RunStatus, Sink, SinkError};
@@ -89,6 +89,9 @@ struct OpenRun {
     last_frame: Option<u64>,
     last_skipped: Option<u64>,
     pending: Vec<Pending>,
+    /// Vehicles and zone visits released by the measures and not committed yet.
+    vehicles: Vec<roadwatch::measures::VehicleMeasure>,
+    visits: Vec<roadwatch::zones::ZoneVisit>,
 }
 
 /// The PostgreSQL store's writer (`--db postgres://...`): writes runs as a [`Sink`] into the
@@ -220,14 +223,20 @@ impl PgWriter {
         Ok(())
     }
 
-    /// Writes the queued frames and the run's counters in one transaction, retried on a new
-    /// connection if the connection drops; the frames stay queued until it commits.
+    /// Writes the queued frames, the vehicles and zone visits the measures released since the
+    /// last batch, and the run's counters in one transaction, retried on a new connection if the
+    /// connection drops; the frames, vehicles and visits stay queued until it commits (a batch
+    /// that fails for good is tried again with the next one, or at `finish`).
     pub(super) fn commit_batch(&mut self) -> Result<(), SinkError> {
         let Some(run) = self.run.as_mut() else {
             return Ok(());
         };
         if run.pending.is_empty() {
             return Ok(());
+        }
+        if let Some(m) = self.measures.as_mut() {
+            run.vehicles.extend(m.drain_vehicles());
+            run.visits.extend(m.drain_visits());
         }
         let frames = run.frames
             + run
@@ -237,8 +246,11 @@ impl PgWriter {
                 .count() as u64;
         let skipped = run.skipped + run.pending.len() as u64 - (frames - run.frames);
         let (id, pending, retention) = (run.id, &run.pending, &self.retention);
+        let (vehicles, visits) = (&run.vehicles, &run.visits);
         self.conn.transact(|tx| {
             insert_batch(tx, id, pending)?;
+            upsert_vehicles(tx, id, vehicles)?;
+            insert_visits(tx, id, visits)?;
             prune(tx, id, retention, pending)?;
             tx.execute(
                 "UPDATE runs SET frames = $2, skipped_frames = $3 WHERE id = $1",
@@ -249,6 +261,8 @@ impl PgWriter {
         run.frames = frames;
         run.skipped = skipped;
         run.pending.clear();
+        run.vehicles.clear();
+        run.visits.clear();
         Ok(())
     }
 }
@@ -461,20 +475,23 @@ fn upsert_tracks<'a>(
     Ok(())
 }
 
-/// Replaces the measures of run `run_id` with `m` (deleted first, so a re-sent transaction
-/// stores them once).
-fn replace_measures(
+/// Inserts `vehicles` and their spot speeds for run `run_id`, or replaces them when stored before
+/// (a vehicle is keyed by its track; its spot speeds are deleted and inserted again), so that a
+/// re-sent transaction stores each row once.
+fn upsert_vehicles(
     tx: &mut postgres::Transaction<'_>,
     run_id: i64,
-    m: &Measured,
+    vehicles: &[roadwatch::measures::VehicleMeasure],
 ) -> Result<(), postgres::Error> {
     use roadwatch::measures::MPS_TO_KMH;
-    for table in ["spot_speeds", "vehicles", "intervals", "peak_hours"] {
-        tx.execute(
-            &format!("DELETE FROM {table} WHERE run_id = $1"),
-            &[&run_id],
-        )?;
+    if vehicles.is_empty() {
+        return Ok(());
     }
+    let ids: Vec<i64> = vehicles.iter().map(|v| big(v.track_id)).collect();
+    tx.execute(
+        "DELETE FROM spot_speeds WHERE run_id = $1 AND track_id = ANY($2)",
+        &[&run_id, &ids],
+    )?;
     let kmh = |v: Option<f64>| v.map(|v| v * MPS_TO_KMH);
     let vehicle = tx.prepare(
         "INSERT INTO vehicles (run_id, track_id, first_pts, last_pts, class, length_m,
@@ -487,7 +504,7 @@ fn replace_measures(
         "INSERT INTO spot_speeds (run_id, track_id, line, lane, direction, time_s, speed_kmh)
          VALUES ($1, $2, $3, $4, $5, $6, $7)",
     )?;
-    for v in &m.vehicles {
+    for v in vehicles {
         tx.execute(
             &vehicle,
             &[
@@ -515,6 +532,24 @@ fn replace_measures(
             )?;
         }
     }
+    Ok(())
+}
+
+/// Stores the measures of run `run_id` at its end: the vehicles not stored with a batch
+/// (upserted), and the intervals and peak hours (deleted first), so a re-sent transaction stores
+/// them once.
+fn replace_measures(
+    tx: &mut postgres::Transaction<'_>,
+    run_id: i64,
+    m: &Measured,
+) -> Result<(), postgres::Error> {
+    for table in ["intervals", "peak_hours"] {
+        tx.execute(
+            &format!("DELETE FROM {table} WHERE run_id = $1"),
+            &[&run_id],
+        )?;
+    }
+    upsert_vehicles(tx, run_id, &m.vehicles)?;
     let row = tx.prepare(
         "INSERT INTO intervals (run_id, line, lane, direction, start_s, interval_s, volume,
                                 flow_vph, flow_vphpl, mean_speed_kmh, v85_kmh, headway_mean_s,
@@ -639,6 +674,8 @@ impl Sink for PgWriter {
             last_frame: None,
             last_skipped: None,
             pending: Vec::new(),
+            vehicles: Vec::new(),
+            visits: Vec::new(),
         });
         Ok(())
     }
@@ -678,7 +715,19 @@ impl Sink for PgWriter {
         let Some(run) = self.run.take() else {
             return Ok(());
         };
-        let measures = self.measures.as_mut().map(|m| m.take());
+        // The vehicles and visits of a batch that did not commit go with the end, then the rest.
+        let measures = self.measures.as_mut().map(|m| {
+            let mut m = m.take();
+            let mut vehicles = run.vehicles.clone();
+            vehicles.append(&mut m.vehicles);
+            m.vehicles = vehicles;
+            if let Some(z) = &mut m.zones {
+                let mut visits = run.visits.clone();
+                visits.append(&mut z.visits);
+                z.visits = visits;
+            }
+            m
+        });
         let batch_error = batch.as_ref().err().map(|e| e.to_string());
         let (status, error) = match &batch_error {
             Some(e) => (

@@ -5,40 +5,23 @@
 
 use super::big;
 use crate::source::StreamGap;
-use roadwatch::zones::ZoneReport;
+use roadwatch::zones::{ZoneReport, ZoneVisit};
 
-/// Replaces the zone rows of run `run_id` with `z` (deleted first, inside the caller's
-/// transaction, so a re-sent transaction stores them once).
+/// Stores the zone rows of run `run_id` at its end: the visits not stored with a batch
+/// ([`insert_visits`]), and the OD cells and zone intervals (deleted first, inside the caller's
+/// transaction), so a re-sent transaction stores them once.
 pub(crate) fn replace_zones(
     tx: &mut postgres::Transaction<'_>,
     run_id: i64,
     z: &ZoneReport,
 ) -> Result<(), postgres::Error> {
-    for table in ["zone_visits", "od_movements", "zone_intervals"] {
+    for table in ["od_movements", "zone_intervals"] {
         tx.execute(
             &format!("DELETE FROM {table} WHERE run_id = $1"),
             &[&run_id],
         )?;
     }
-    let visit = tx.prepare(
-        "INSERT INTO zone_visits (run_id, track_id, zone, enter_frame, leave_frame, enter_s,
-                                  leave_s, dwell_s) VALUES ($1, $2, $3, $4, $5, $6, $7, $8)",
-    )?;
-    for v in &z.visits {
-        tx.execute(
-            &visit,
-            &[
-                &run_id,
-                &big(v.track_id),
-                &v.zone,
-                &big(v.enter_frame),
-                &big(v.leave_frame),
-                &v.enter_s,
-                &v.leave_s,
-                &v.dwell_s,
-            ],
-        )?;
-    }
+    insert_visits(tx, run_id, &z.visits)?;
     let od = tx.prepare(
         "INSERT INTO od_movements (run_id, start_s, end_s, origin, destination, class, count)
          VALUES ($1, $2, $3, $4, $5, $6, $7)",
@@ -106,5 +89,43 @@ pub(crate) fn upsert_gap(
             &gap.duration_s,
         ],
     )?;
+    Ok(())
+}
+
+/// Inserts zone visits of run `run_id`, each unless already stored (a visit is one track's stay
+/// in one zone from one frame: `(track_id, zone, enter_frame)`), so that a re-sent transaction
+/// stores each once.
+pub(crate) fn insert_visits(
+    tx: &mut postgres::Transaction<'_>,
+    run_id: i64,
+    visits: &[ZoneVisit],
+) -> Result<(), postgres::Error> {
+    if visits.is_empty() {
+        return Ok(());
+    }
+    let visit = tx.prepare(
+        "INSERT INTO zone_visits (run_id, track_id, zone, enter_frame, leave_frame, enter_s,
+                                  leave_s, dwell_s)
+         SELECT $1::BIGINT, $2::BIGINT, $3::TEXT, $4::BIGINT, $5::BIGINT,
+                $6::DOUBLE PRECISION, $7::DOUBLE PRECISION, $8::DOUBLE PRECISION
+         WHERE NOT EXISTS (SELECT 1 FROM zone_visits
+                           WHERE run_id = $1 AND track_id = $2 AND zone = $3
+                             AND enter_frame = $4)",
+    )?;
+    for v in visits {
+        tx.execute(
+            &visit,
+            &[
+                &run_id,
+                &big(v.track_id),
+                &v.zone,
+                &big(v.enter_frame),
+                &big(v.leave_frame),
+                &v.enter_s,
+                &v.leave_s,
+                &v.dwell_s,
+            ],
+        )?;
+    }
     Ok(())
 }
