@@ -48,7 +48,7 @@ pub(crate) fn cut_object(
             Axis::Rows => (0, start, w, end),
             Axis::Columns => (start, 0, end, h),
         };
-        match part(object, x0, y0, x1, y1)? {
+        match part(object, (x0, y0, x1, y1), |_, _| true)? {
             Some(p) => parts.push(p),
             None => return Ok(None),
         }
@@ -57,20 +57,42 @@ pub(crate) fn cut_object(
     Ok(Some(parts))
 }
 
-/// The pixels of `object` inside the local window `[x0, x1) x [y0, y1)` as an object of their own.
+/// `object` partitioned by `labels` (one per pixel of its box, row by row): part `k` holds the
+/// object's pixels labelled `k`, for `k` in `0..parts`, in that order, with `index` 0 (the caller
+/// numbers them). `None` if a part would have no pixel or `labels` is not the box's size.
+pub(crate) fn partition_object(
+    object: &DetectedObject,
+    labels: &[u8],
+    parts: usize,
+) -> Result<Option<Vec<DetectedObject>>, FrameError> {
+    let (w, h) = object.mask.size();
+    if labels.len() != (w * h) as usize {
+        return Ok(None);
+    }
+    let mut out = Vec::with_capacity(parts);
+    for k in 0..parts {
+        let keep = |x: u32, y: u32| labels[(y * w + x) as usize] as usize == k;
+        match part(object, (0, 0, w, h), keep)? {
+            Some(p) => out.push(p),
+            None => return Ok(None),
+        }
+    }
+    Ok(Some(out))
+}
+
+/// The pixels of `object` inside the local window `[x0, x1) x [y0, y1)` for which `keep(x, y)`
+/// holds, as an object of their own.
 fn part(
     object: &DetectedObject,
-    x0: u32,
-    y0: u32,
-    x1: u32,
-    y1: u32,
+    (x0, y0, x1, y1): (u32, u32, u32, u32),
+    keep: impl Fn(u32, u32) -> bool,
 ) -> Result<Option<DetectedObject>, FrameError> {
     let (mut lx, mut ly, mut hx, mut hy) = (u32::MAX, u32::MAX, 0u32, 0u32);
     let (mut area, mut sx, mut sy) = (0u64, 0u64, 0u64);
     let mut rgb = [0u64; 3];
     for y in y0..y1 {
         for x in x0..x1 {
-            if object.mask.get(x, y) != 0 {
+            if object.mask.get(x, y) != 0 && keep(x, y) {
                 lx = lx.min(x);
                 ly = ly.min(y);
                 hx = hx.max(x);
@@ -95,7 +117,8 @@ fn part(
     for dy in 0..bh {
         let y = ly + dy;
         for dx in 0..bw {
-            mask[(dy * bw + dx) as usize] = object.mask.get(lx + dx, y);
+            let x = lx + dx;
+            mask[(dy * bw + dx) as usize] = u8::from(object.mask.get(x, y) != 0 && keep(x, y));
         }
         let src = 3 * (y as usize * pw + lx as usize);
         let dst = 3 * (dy * bw) as usize;

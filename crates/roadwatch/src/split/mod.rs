@@ -3,13 +3,16 @@
 //! track, identity and count.
 //!
 //! Two cases, tried in this order for each object of a frame ([`Splitter::split`]):
-//! 1. **Tracks merged into one blob.** The predicted centroids of two or more confirmed tracks
-//!    (not fragments, seen within the last [`MAX_MISSED_FRAMES`] frames) lie inside the object's
-//!    box, their predicted boxes overlap by less than half along the axis they are spread on, and
-//!    the object is larger than the largest of them: it is cut between each pair of neighbouring
-//!    predicted boxes, at the least foreground row (or column) near half way between their
-//!    facing edges. Each part is then matched like any object, so each track goes on with its
-//!    own part.
+//! 1. **Tracks merged into one blob.** The predicted centroids of two or more tracks lie inside
+//!    the object's box (confirmed tracks, not fragments, seen within the last
+//!    [`MAX_MISSED_FRAMES`] frames; or tracks holding a part of an object cut before, confirmed
+//!    or not, so that a cut once made is kept while they stay apart and codec noise in one frame
+//!    does not undo it), their predicted boxes overlap by at most [`MAX_CLAIM_OVERLAP`] of the
+//!    smaller, and the object is [`MIN_MERGED_AREA_RATIO`] times the largest of their last
+//!    objects: each of its pixels goes to the track whose predicted box is nearest, so that
+//!    vehicles merged side by side (two lanes), nose to tail or corner to corner each keep their
+//!    own pixels. Each part is then matched like any object, so each track goes on with its own
+//!    part.
 //! 2. **Vehicles that arrive merged.** The object is at least [`TrackerConfig::split_min_ratio`]
 //!    times as long along the direction of travel as one vehicle at that place
 //!    ([`SizeModel`], learned from tracks seen alone there) and no wider than
@@ -34,9 +37,9 @@ pub use size_model::{
 
 use crate::object::{BBox, DetectedObject};
 use crate::track::Track;
-use cut::{cut_object, profile};
+use cut::{cut_object, partition_object, profile};
 use serde::{Deserialize, Serialize};
-use valley::{joint_cuts, valley_cuts};
+use valley::joint_cuts;
 
 /// The axis an object is cut along: [`Axis::Rows`] cuts between rows (vehicles one behind the
 /// other down the image), [`Axis::Columns`] between columns.
@@ -54,6 +57,20 @@ pub const MAX_MISSED_FRAMES: u32 = 2;
 /// Least observations of a track for it to claim a part of a blob, or to teach the size model
 /// (roadwatch choice: past the 3 frames of confirmation, the box has settled).
 pub const MIN_TRACK_OBSERVATIONS: u32 = 3;
+/// Least area of a blob, relative to the largest last object of the tracks predicted inside it,
+/// for it to be cut between them (roadwatch choice: two vehicles are more than one and a fifth of
+/// the larger; a vehicle that only grew is not).
+pub const MIN_MERGED_AREA_RATIO: f32 = 1.2;
+/// Most overlap of two tracks' predicted boxes, over the smaller, for them to be two vehicles in
+/// one blob (roadwatch choice: more is one vehicle followed twice).
+pub const MAX_CLAIM_OVERLAP: f32 = 0.5;
+/// Least foreground of a blob inside a track's predicted box, relative to the track's last
+/// object, for the track to claim a part of the blob (roadwatch choice: half of the vehicle at
+/// least is where it is predicted).
+pub const MIN_CLAIM_COVER: f32 = 0.5;
+/// Least part of a blob cut by its tracks, relative to the last object of the track it goes to
+/// (roadwatch choice: less, and the vehicle is hidden or gone; the blob stays whole).
+pub const MIN_PART_AREA_RATIO: f32 = 0.3;
 /// Least length left, in vehicles expected there, for one more cut of a blob of vehicles that
 /// arrive merged (roadwatch choice: what remains after the last cut is one vehicle, up to one
 /// and a half).
@@ -81,17 +98,50 @@ pub struct Splitter {
     cut: Vec<bool>,
     /// Scratch: a profile.
     profile: Vec<u32>,
+    /// Scratch: the part of each pixel of a blob cut by its tracks.
+    labels: Vec<u8>,
+    /// Ids of the alive tracks that hold a part of a cut object (increasing): a cut once made is
+    /// kept while they stay apart, since they may claim their parts of a blob before they are
+    /// confirmed.
+    kept: Vec<u64>,
     /// Objects cut so far, and the parts they were cut into.
     stats: (u64, u64),
 }
 
-/// A confirmed track's predicted box inside a blob: centre along and across the axis, extent
-/// along it.
+/// A track's predicted box inside a blob: its centre and size (pixel-centre coordinates), and the
+/// area of its last object.
 #[derive(Debug, Clone, Copy)]
 struct Claim {
     centre: (f32, f32),
     size: (f32, f32),
     area: u32,
+}
+
+impl Claim {
+    /// How far pixel `p` is from this box: its distance to the box, pixels, or inside it a
+    /// negative value the larger the nearer the centre (relative to the box's size), so that the
+    /// least rank wins.
+    fn rank(&self, (x, y): (f32, f32)) -> f32 {
+        let (hx, hy) = (self.size.0 / 2.0, self.size.1 / 2.0);
+        let (ax, ay) = ((x - self.centre.0).abs(), (y - self.centre.1).abs());
+        let (ox, oy) = ((ax - hx).max(0.0), (ay - hy).max(0.0));
+        if ox > 0.0 || oy > 0.0 {
+            ox.hypot(oy)
+        } else {
+            (ax / hx.max(0.5)).max(ay / hy.max(0.5)) - 1.0
+        }
+    }
+
+    /// The intersection of the two boxes over the smaller one, 0..=1.
+    fn overlap(&self, other: &Claim) -> f32 {
+        let inter = |a: f32, la: f32, b: f32, lb: f32| {
+            ((a + la / 2.0).min(b + lb / 2.0) - (a - la / 2.0).max(b - lb / 2.0)).max(0.0)
+        };
+        let i = inter(self.centre.0, self.size.0, other.centre.0, other.size.0)
+            * inter(self.centre.1, self.size.1, other.centre.1, other.size.1);
+        let smaller = (self.size.0 * self.size.1).min(other.size.0 * other.size.1);
+        if smaller <= 0.0 { 1.0 } else { i / smaller }
+    }
 }
 
 impl Splitter {
@@ -137,6 +187,9 @@ impl Splitter {
             self.cut.resize(objects.len(), false);
             return objects;
         }
+        // Forget the tracks that have ended (both lists are in increasing id order).
+        self.kept
+            .retain(|id| tracks.binary_search_by_key(id, |t| t.id).is_ok());
         let mut out = Vec::with_capacity(objects.len());
         for o in objects {
             let parts = self
@@ -163,7 +216,10 @@ impl Splitter {
         out
     }
 
-    /// Case 1: the parts of `o` claimed by the tracks predicted inside it.
+    /// Case 1: the parts of `o` claimed by the tracks predicted inside it: each pixel of the blob
+    /// goes to the track whose predicted box is nearest (inside two or more, the one whose centre
+    /// is nearest relative to its size), so that vehicles merged side by side, nose to tail or
+    /// corner to corner each keep their own pixels.
     fn by_tracks(
         &mut self,
         o: &DetectedObject,
@@ -172,68 +228,74 @@ impl Splitter {
     ) -> Option<Vec<DetectedObject>> {
         let mut claims: Vec<Claim> = Vec::new();
         for t in tracks {
-            if !t.confirmed
-                || t.fragment_of.is_some()
-                || t.missed > MAX_MISSED_FRAMES
-                || t.observations < MIN_TRACK_OBSERVATIONS
+            let kept = self.kept.binary_search(&t.id).is_ok();
+            if t.missed > MAX_MISSED_FRAMES
+                || !(kept
+                    || (t.confirmed
+                        && t.fragment_of.is_none()
+                        && t.observations >= MIN_TRACK_OBSERVATIONS))
             {
                 continue;
             }
             let c = t.predicted_centroid(frame);
             if contains(&o.bbox, c) {
+                let b = t.last.bbox;
+                // The last box moved by the prediction, in pixel-centre coordinates.
+                let (dx, dy) = (c.0 - t.last.centroid.0, c.1 - t.last.centroid.1);
+                let x0 = b.x as f32 - 0.5 + dx;
+                let y0 = b.y as f32 - 0.5 + dy;
                 claims.push(Claim {
-                    centre: c,
-                    size: (t.last.bbox.width as f32, t.last.bbox.height as f32),
+                    centre: (x0 + b.width as f32 / 2.0, y0 + b.height as f32 / 2.0),
+                    size: (b.width as f32, b.height as f32),
                     area: t.last.area_px,
                 });
             }
         }
-        if claims.len() < 2 {
+        // A track is there only if the blob covers its predicted box about as much as its last
+        // object filled its own box (a track of flicker or a vehicle gone claims nothing).
+        claims.retain(|c| {
+            (cover(o, c) as f32) >= MIN_CLAIM_COVER * c.area as f32
+        });
+        if claims.len() < 2 || claims.len() > MAX_PARTS {
             return None;
         }
         let largest = claims.iter().map(|c| c.area).max().unwrap_or(0);
-        if (o.area_px as f32) < 1.2 * largest as f32 {
+        if (o.area_px as f32) < MIN_MERGED_AREA_RATIO * largest as f32 {
             return None;
         }
-        let n = claims.len() as f32;
-        let spread = |f: &dyn Fn(&Claim) -> f32| {
-            let lo = claims.iter().map(f).fold(f32::MAX, f32::min);
-            let hi = claims.iter().map(f).fold(f32::MIN, f32::max);
-            hi - lo
-        };
-        let mean_w = claims.iter().map(|c| c.size.0).sum::<f32>() / n;
-        let mean_h = claims.iter().map(|c| c.size.1).sum::<f32>() / n;
-        let axis = if spread(&|c| c.centre.1) / mean_h.max(1.0)
-            >= spread(&|c| c.centre.0) / mean_w.max(1.0)
-        {
-            Axis::Rows
-        } else {
-            Axis::Columns
-        };
-        let along = |c: &Claim| match axis {
-            Axis::Rows => (c.centre.1, c.size.1),
-            Axis::Columns => (c.centre.0, c.size.0),
-        };
-        claims.sort_by(|a, b| along(a).0.total_cmp(&along(b).0));
-        let origin = match axis {
-            Axis::Rows => o.bbox.y,
-            Axis::Columns => o.bbox.x,
-        } as f32;
-        let mut targets = Vec::with_capacity(claims.len() - 1);
-        let mut window = f32::MAX;
-        for pair in claims.windows(2) {
-            let ((ca, la), (cb, lb)) = (along(&pair[0]), along(&pair[1]));
-            if cb - ca < 0.5 * (la + lb) / 2.0 {
-                return None; // two tracks on one vehicle
+        for (i, a) in claims.iter().enumerate() {
+            for b in &claims[i + 1..] {
+                if a.overlap(b) > MAX_CLAIM_OVERLAP {
+                    return None; // two tracks on one vehicle
+                }
             }
-            // Centroids are in pixel indices: a box's edges are half its length and half a
-            // pixel from them.
-            targets.push(((ca + la / 2.0) + (cb - lb / 2.0)) / 2.0 + 0.5 - origin);
-            window = window.min(0.25 * la.min(lb));
         }
-        profile(&o.mask, axis, &mut self.profile);
-        let cuts = valley_cuts(&self.profile, &targets, window.max(1.0), 1.0)?;
-        cut_object(o, axis, &cuts).ok().flatten()
+        let (w, h) = o.mask.size();
+        self.labels.clear();
+        self.labels.resize((w * h) as usize, 0);
+        let mut areas = [0u32; MAX_PARTS];
+        for y in 0..h {
+            for x in 0..w {
+                if o.mask.get(x, y) == 0 {
+                    continue;
+                }
+                let p = ((o.bbox.x + x) as f32, (o.bbox.y + y) as f32);
+                let k = (0..claims.len())
+                    .min_by(|&a, &b| claims[a].rank(p).total_cmp(&claims[b].rank(p)))
+                    .unwrap_or(0);
+                self.labels[(y * w + x) as usize] = k as u8;
+                areas[k] += 1;
+            }
+        }
+        // A track whose vehicle is not there (hidden, or gone) claims little: no cut.
+        if claims
+            .iter()
+            .zip(areas)
+            .any(|(c, a)| (a as f32) < MIN_PART_AREA_RATIO * c.area as f32)
+        {
+            return None;
+        }
+        partition_object(o, &self.labels, claims.len()).ok().flatten()
     }
 
     /// Case 2: the parts of `o`, vehicles that arrived merged, by the size of one vehicle there.
@@ -260,8 +322,9 @@ impl Splitter {
         cut_object(o, axis, &cuts).ok().flatten()
     }
 
-    /// Teaches the size model the objects of the last update that are whole vehicles on their
-    /// own: not cut, of confirmed moving tracks that are not fragments, clear of the frame's
+    /// Notes the tracks that hold the parts of the objects cut in the last [`Splitter::split`]
+    /// (their cut is kept, see [`Splitter::split`]), and teaches the size model the objects of the
+    /// last update that are whole vehicles on their own: not cut, of confirmed moving tracks that are not fragments, clear of the frame's
     /// edges. `level_index[i]` is object `i`'s track in `tracks` (the tracker's level after the
     /// update).
     pub fn learn(&mut self, tracks: &[Track], level_index: &[usize]) {
@@ -270,6 +333,11 @@ impl Splitter {
         }
         for (i, &li) in level_index.iter().enumerate() {
             let Some(t) = tracks.get(li) else { continue };
+            if self.cut.get(i).copied().unwrap_or(false) {
+                if let Err(k) = self.kept.binary_search(&t.id) {
+                    self.kept.insert(k, t.id);
+                }
+            }
             let b = t.last.bbox;
             let (vx, vy) = t.velocity;
             if self.cut.get(i).copied().unwrap_or(true)
@@ -292,6 +360,26 @@ impl Splitter {
                 .observe(t.id, centre, b.width, b.height, t.velocity);
         }
     }
+}
+
+/// Foreground pixels of `o` inside the predicted box of `c`.
+fn cover(o: &DetectedObject, c: &Claim) -> u32 {
+    let (w, h) = o.mask.size();
+    let local = |centre: f32, size: f32, origin: u32, extent: u32| {
+        let lo = (centre - size / 2.0 - origin as f32 + 0.5).ceil().max(0.0) as u32;
+        let hi = ((centre + size / 2.0 - origin as f32 + 0.5).floor().max(0.0) as u32).min(extent);
+        (lo.min(extent), hi)
+    };
+    let (x0, x1) = local(c.centre.0, c.size.0, o.bbox.x, w);
+    let (y0, y1) = local(c.centre.1, c.size.1, o.bbox.y, h);
+    let mut n = 0;
+    for y in y0..y1 {
+        n += o.mask.row(y)[x0 as usize..x1.max(x0) as usize]
+            .iter()
+            .filter(|&&v| v != 0)
+            .count() as u32;
+    }
+    n
 }
 
 /// Whether `(x, y)` lies inside `b`.

@@ -162,3 +162,96 @@ fn two_tracks_on_one_vehicle_never_split_it() {
     let whole = blob(120, 160, &[(40, 10, 56, 36)]);
     assert_eq!(s.split(vec![whole], tracker.previous_level(), 4).len(), 1);
 }
+
+/// Runs `frames` through a splitter and a tracker, each frame's objects continuing the tracks
+/// nearest their centroids (within 12 px) or starting new ones; returns the last frame's parts.
+fn follow(s: &mut Splitter, tracker: &mut Tracker, frames: &[Vec<DetectedObject>]) -> Vec<DetectedObject> {
+    let mut last = Vec::new();
+    for (f, objs) in frames.iter().enumerate() {
+        let f = f as u64;
+        let parts = s.split(objs.clone(), tracker.previous_level(), f);
+        let level = tracker.previous_level();
+        let mut taken = vec![false; level.len()];
+        let assignment: Vec<Option<usize>> = parts
+            .iter()
+            .map(|p| {
+                let best = (0..level.len())
+                    .filter(|&t| !taken[t])
+                    .map(|t| {
+                        let c = level[t].predicted_centroid(f);
+                        (t, (p.centroid.0 - c.0).hypot(p.centroid.1 - c.1))
+                    })
+                    .filter(|&(_, d)| d < 12.0)
+                    .min_by(|a, b| a.1.total_cmp(&b.1))
+                    .map(|(t, _)| t);
+                if let Some(t) = best {
+                    taken[t] = true;
+                }
+                best
+            })
+            .collect();
+        let update = tracker.update(meta(f), parts.clone(), &assignment);
+        s.learn(tracker.previous_level(), &update.level_index);
+        last = parts;
+    }
+    last
+}
+
+#[test]
+fn vehicles_merged_corner_to_corner_keep_their_own_pixels() {
+    // Two cars driving down in neighbouring lanes, the second one 20 px behind and 16 px to the
+    // right: seen apart, then touching corner to corner. A cut along one axis would hand a
+    // corner of one car to the other; the pixels go to the nearest predicted box instead.
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    let mut s = Splitter::new(true, 1.8);
+    let mut frames = Vec::new();
+    for f in 0..5u32 {
+        let y = 10 + 2 * f;
+        let a = blob(120, 160, &car(40, y + 20));
+        let b = blob(120, 160, &car(58, y + 1));
+        frames.push(vec![a, b]);
+    }
+    // Frame 5: the second car is 2 px to the left, its corner on the first car's.
+    let mut rects = car(40, 40);
+    rects.push((54, 38, 56, 42)); // the touching corners
+    rects.extend(car(56, 21));
+    frames.push(vec![blob(120, 160, &rects)]);
+    let parts = follow(&mut s, &mut tracker, &frames);
+    assert_eq!(parts.len(), 2, "{:?}", parts.iter().map(|p| p.bbox).collect::<Vec<_>>());
+    let mut boxes: Vec<BBox> = parts.iter().map(|p| p.bbox).collect();
+    boxes.sort_by_key(|b| b.x);
+    // Each part is its car, give or take the pixels where the corners touch: neither reaches far
+    // into the other's rows, as a cut between columns or rows would make it.
+    let (a, b) = (boxes[0], boxes[1]);
+    assert!(a.x == 40 && a.width == 16 && (38..=40).contains(&a.y), "{boxes:?}");
+    assert_eq!(a.y + a.height, 60, "{boxes:?}");
+    assert!(b.x == 56 && b.y == 21 && b.y + b.height <= 42, "{boxes:?}");
+}
+
+#[test]
+fn a_cut_once_made_is_kept_while_its_tracks_stay_apart() {
+    // A platoon of two that arrives merged is cut at its notch; in the next frames the notch is
+    // filled (codec noise), and the profile alone would not cut it, but the tracks of its parts,
+    // not yet confirmed, keep it cut.
+    let mut s = taught();
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    let mut frames = Vec::new();
+    let mut rects = car(40, 30);
+    rects.extend(car(40, 50));
+    frames.push(vec![blob(120, 120, &rects)]);
+    for f in 1..4u32 {
+        let y = 30 + 2 * f;
+        // Flat sides from the first car's top to the second car's bottom: no notch.
+        frames.push(vec![blob(
+            120,
+            120,
+            &[(42, y, 54, y + 2), (40, y + 2, 56, y + 38), (42, y + 38, 54, y + 40)],
+        )]);
+    }
+    let parts = follow(&mut s, &mut tracker, &frames);
+    assert_eq!(parts.len(), 2, "{:?}", parts.iter().map(|p| p.bbox).collect::<Vec<_>>());
+    // Without the first frame's cut, the same blob stays whole.
+    let mut fresh = taught();
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    assert_eq!(follow(&mut fresh, &mut tracker, &frames[1..]).len(), 1);
+}
