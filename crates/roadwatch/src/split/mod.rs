@@ -253,9 +253,7 @@ impl Splitter {
         }
         // A track is there only if the blob covers its predicted box about as much as its last
         // object filled its own box (a track of flicker or a vehicle gone claims nothing).
-        claims.retain(|c| {
-            (cover(o, c) as f32) >= MIN_CLAIM_COVER * c.area as f32
-        });
+        claims.retain(|c| (cover(o, c) as f32) >= MIN_CLAIM_COVER * c.area as f32);
         if claims.len() < 2 || claims.len() > MAX_PARTS {
             return None;
         }
@@ -295,7 +293,9 @@ impl Splitter {
         {
             return None;
         }
-        partition_object(o, &self.labels, claims.len()).ok().flatten()
+        partition_object(o, &self.labels, claims.len())
+            .ok()
+            .flatten()
     }
 
     /// Case 2: the parts of `o`, vehicles that arrived merged, by the size of one vehicle there.

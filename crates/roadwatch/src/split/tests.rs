@@ -165,7 +165,11 @@ fn two_tracks_on_one_vehicle_never_split_it() {
 
 /// Runs `frames` through a splitter and a tracker, each frame's objects continuing the tracks
 /// nearest their centroids (within 12 px) or starting new ones; returns the last frame's parts.
-fn follow(s: &mut Splitter, tracker: &mut Tracker, frames: &[Vec<DetectedObject>]) -> Vec<DetectedObject> {
+fn follow(
+    s: &mut Splitter,
+    tracker: &mut Tracker,
+    frames: &[Vec<DetectedObject>],
+) -> Vec<DetectedObject> {
     let mut last = Vec::new();
     for (f, objs) in frames.iter().enumerate() {
         let f = f as u64;
@@ -217,13 +221,21 @@ fn vehicles_merged_corner_to_corner_keep_their_own_pixels() {
     rects.extend(car(56, 21));
     frames.push(vec![blob(120, 160, &rects)]);
     let parts = follow(&mut s, &mut tracker, &frames);
-    assert_eq!(parts.len(), 2, "{:?}", parts.iter().map(|p| p.bbox).collect::<Vec<_>>());
+    assert_eq!(
+        parts.len(),
+        2,
+        "{:?}",
+        parts.iter().map(|p| p.bbox).collect::<Vec<_>>()
+    );
     let mut boxes: Vec<BBox> = parts.iter().map(|p| p.bbox).collect();
     boxes.sort_by_key(|b| b.x);
     // Each part is its car, give or take the pixels where the corners touch: neither reaches far
     // into the other's rows, as a cut between columns or rows would make it.
     let (a, b) = (boxes[0], boxes[1]);
-    assert!(a.x == 40 && a.width == 16 && (38..=40).contains(&a.y), "{boxes:?}");
+    assert!(
+        a.x == 40 && a.width == 16 && (38..=40).contains(&a.y),
+        "{boxes:?}"
+    );
     assert_eq!(a.y + a.height, 60, "{boxes:?}");
     assert!(b.x == 56 && b.y == 21 && b.y + b.height <= 42, "{boxes:?}");
 }
@@ -245,11 +257,20 @@ fn a_cut_once_made_is_kept_while_its_tracks_stay_apart() {
         frames.push(vec![blob(
             120,
             120,
-            &[(42, y, 54, y + 2), (40, y + 2, 56, y + 38), (42, y + 38, 54, y + 40)],
+            &[
+                (42, y, 54, y + 2),
+                (40, y + 2, 56, y + 38),
+                (42, y + 38, 54, y + 40),
+            ],
         )]);
     }
     let parts = follow(&mut s, &mut tracker, &frames);
-    assert_eq!(parts.len(), 2, "{:?}", parts.iter().map(|p| p.bbox).collect::<Vec<_>>());
+    assert_eq!(
+        parts.len(),
+        2,
+        "{:?}",
+        parts.iter().map(|p| p.bbox).collect::<Vec<_>>()
+    );
     // Without the first frame's cut, the same blob stays whole.
     let mut fresh = taught();
     let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
