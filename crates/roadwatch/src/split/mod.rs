@@ -11,8 +11,10 @@
 //!    smaller, and the object is [`MIN_MERGED_AREA_RATIO`] times the largest of their last
 //!    objects: each of its pixels goes to the track whose predicted box is nearest, so that
 //!    vehicles merged side by side (two lanes), nose to tail or corner to corner each keep their
-//!    own pixels. Each part is then matched like any object, so each track goes on with its own
-//!    part.
+//!    own pixels; pixels farther than [`REST_MARGIN`] from every predicted box, if they make at
+//!    least [`MIN_REST_PART_RATIO`] of a vehicle, are a part of their own (a vehicle that joined
+//!    the blob unseen). Each part is then matched like any object, so each track goes on with its
+//!    own part.
 //! 2. **Vehicles that arrive merged.** The object is at least [`TrackerConfig::split_min_ratio`]
 //!    times as long along the direction of travel as one vehicle at that place
 //!    ([`SizeModel`], learned from tracks seen alone there) and no wider than
@@ -71,6 +73,16 @@ pub const MIN_CLAIM_COVER: f32 = 0.5;
 /// Least part of a blob cut by its tracks, relative to the last object of the track it goes to
 /// (roadwatch choice: less, and the vehicle is hidden or gone; the blob stays whole).
 pub const MIN_PART_AREA_RATIO: f32 = 0.3;
+/// Distance from the nearest predicted box, relative to its smaller side, beyond which a pixel
+/// of a blob cut by its tracks belongs to none of them (roadwatch choice: predictions are good to
+/// a quarter of a vehicle).
+pub const REST_MARGIN: f32 = 0.25;
+/// Least area of the pixels of a blob far from every predicted box ([`REST_MARGIN`]), relative to
+/// the smallest of the tracks' last objects, for them to be a part of their own (roadwatch
+/// choice: half a vehicle; less is a shadow or the blob's fringe, given to the nearest track).
+pub const MIN_REST_PART_RATIO: f32 = 0.5;
+/// Label flag of a pixel far from every predicted box.
+const FAR: u8 = 0x80;
 /// Least length left, in vehicles expected there, for one more cut of a blob of vehicles that
 /// arrive merged (roadwatch choice: what remains after the last cut is one vehicle, up to one
 /// and a half).
@@ -271,29 +283,47 @@ impl Splitter {
         let (w, h) = o.mask.size();
         self.labels.clear();
         self.labels.resize((w * h) as usize, 0);
-        let mut areas = [0u32; MAX_PARTS];
+        let n = claims.len();
+        // Pixels near a predicted box, and pixels far from every one, by their nearest box.
+        let (mut near, mut far) = ([0u32; MAX_PARTS], [0u32; MAX_PARTS]);
         for y in 0..h {
             for x in 0..w {
                 if o.mask.get(x, y) == 0 {
                     continue;
                 }
                 let p = ((o.bbox.x + x) as f32, (o.bbox.y + y) as f32);
-                let k = (0..claims.len())
-                    .min_by(|&a, &b| claims[a].rank(p).total_cmp(&claims[b].rank(p)))
-                    .unwrap_or(0);
-                self.labels[(y * w + x) as usize] = k as u8;
-                areas[k] += 1;
+                let (k, r) = claims
+                    .iter()
+                    .map(|c| c.rank(p))
+                    .enumerate()
+                    .min_by(|a, b| a.1.total_cmp(&b.1))
+                    .unwrap_or((0, 0.0));
+                let away = r > REST_MARGIN * claims[k].size.0.min(claims[k].size.1);
+                self.labels[(y * w + x) as usize] = k as u8 | if away { FAR } else { 0 };
+                if away {
+                    far[k] += 1;
+                } else {
+                    near[k] += 1;
+                }
+            }
+        }
+        // Enough pixels far from every track: a vehicle no track holds yet, a part of its own.
+        let smallest = claims.iter().map(|c| c.area).min().unwrap_or(0);
+        let rest: u32 = far.iter().sum();
+        let own_part = rest > 0 && rest as f32 >= MIN_REST_PART_RATIO * smallest as f32;
+        for l in self.labels.iter_mut() {
+            if *l & FAR != 0 {
+                *l = if own_part { n as u8 } else { *l & !FAR };
             }
         }
         // A track whose vehicle is not there (hidden, or gone) claims little: no cut.
-        if claims
-            .iter()
-            .zip(areas)
-            .any(|(c, a)| (a as f32) < MIN_PART_AREA_RATIO * c.area as f32)
-        {
+        if claims.iter().enumerate().any(|(k, c)| {
+            let a = near[k] + if own_part { 0 } else { far[k] };
+            (a as f32) < MIN_PART_AREA_RATIO * c.area as f32
+        }) {
             return None;
         }
-        partition_object(o, &self.labels, claims.len())
+        partition_object(o, &self.labels, n + usize::from(own_part))
             .ok()
             .flatten()
     }

@@ -276,3 +276,31 @@ fn a_cut_once_made_is_kept_while_its_tracks_stay_apart() {
     let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
     assert_eq!(follow(&mut fresh, &mut tracker, &frames[1..]).len(), 1);
 }
+
+#[test]
+fn a_vehicle_no_track_holds_yet_gets_a_part_of_its_own() {
+    // Two cars followed apart, nose to tail 3 px apart, then one blob with a third car, never
+    // seen before, right behind the second: its pixels are far from both predicted boxes.
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    let mut s = Splitter::new(true, 1.8);
+    let mut frames = Vec::new();
+    for f in 0..5u32 {
+        let y = 10 + 2 * f;
+        frames.push(vec![
+            blob(120, 200, &car(40, y)),
+            blob(120, 200, &car(40, y + 23)),
+        ]);
+    }
+    let mut rects = car(40, 20);
+    rects.push((46, 40, 50, 43)); // the first two touch
+    rects.extend(car(40, 43));
+    rects.extend(car(40, 63));
+    frames.push(vec![blob(120, 200, &rects)]);
+    let parts = follow(&mut s, &mut tracker, &frames);
+    let boxes: Vec<BBox> = parts.iter().map(|p| p.bbox).collect();
+    assert_eq!(parts.len(), 3, "{boxes:?}");
+    let mut ys: Vec<u32> = boxes.iter().map(|b| b.y).collect();
+    ys.sort_unstable();
+    assert_eq!(ys[0], 20, "{boxes:?}");
+    assert!((41..=43).contains(&ys[1]) && ys[2] >= 63, "{boxes:?}");
+}

@@ -58,7 +58,7 @@ pub const DEFAULT_FRAGMENT_FRAMES: u32 = 10;
 /// Default for splitting merged vehicles ([`crate::split`]): off, opt-in (roadwatch addition,
 /// issue 9 point 4; `false` keeps every blob whole, as the paper). Measured with it on
 /// (2026-12-20): highway_bgslibrary.avi y110 24/28 -> 27/28 (event F1 0.846 -> 0.909), y170 26/27
-/// (F1 0.943 -> 0.981), webcam_tunnelligure 10/9 (F1 0.778 -> 0.842), but CDnet highway counts
+/// (F1 0.943 -> 0.981), webcam_tunnelligure 9/9 (F1 0.778 -> 0.889), but CDnet highway counts
 /// 24 from its JPEG frames, 27 from its High-profile MP4 and 26 from its Baseline MP4 (merged
 /// pairs cut in one encoding and not in another), so the counts would depend on the codec.
 pub const DEFAULT_SPLIT_MERGED: bool = false;
