@@ -48,6 +48,23 @@ pub const MAX_BOOTSTRAP_FRAMES: u32 = 63;
 /// measured with the bootstrap reseeding at 1, 2, 4, ... samples).
 pub const DEFAULT_BOOTSTRAP_STRIDE: u32 = 1;
 
+/// How the frames of the bootstrap are detected (`background.bootstrap_mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BootstrapMode {
+    /// Each frame is detected when it comes, against the best background so far: the first
+    /// frame, then the median of 7, 15, 31, ... frames ([`crate::bootstrap`]). The default.
+    #[default]
+    Progressive,
+    /// The pipeline holds the bootstrap's frames (reported without objects), and once it has
+    /// all `bootstrap_frames` of them detects each again, in order, against their median and
+    /// hands them to the tracker: the first frames' vehicles leave no ghosts of the first frame
+    /// or of partial medians. The report of the bootstrap's last frame carries the crossings and
+    /// ended tracks of all its frames (each crossing with its own frame and time). Memory: the
+    /// held frames, one byte per value each (45 x 230 KB = 10 MB at 320x240).
+    Replay,
+}
+
 /// Default radius of the camera-shake registration ([`crate::register`]), pixels: each frame is
 /// aligned to the background by the best whole-pixel shift within `-4..=4` in x and y (0 = off;
 /// a camera shaking by 2 px is up to 4 px from the frame the background started from).
@@ -103,8 +120,12 @@ pub struct BackgroundConfig {
     /// Frames whose temporal median is the first background, 1..=[`MAX_BOOTSTRAP_FRAMES`]
     /// (1 = the paper's copy of the first frame).
     pub bootstrap_frames: u32,
-    /// Take every `bootstrap_stride`-th frame into the bootstrap, 1..=30.
+    /// Take every `bootstrap_stride`-th frame into the bootstrap, 1..=30 (with
+    /// [`BootstrapMode::Replay`], every frame is held and taken).
     pub bootstrap_stride: u32,
+    /// How the bootstrap's frames are detected: as they come (the default) or held and replayed
+    /// against the final median.
+    pub bootstrap_mode: BootstrapMode,
     /// Radius in pixels of the search for a global shift of each frame against the background
     /// (camera shake, [`crate::register`]), 0..=[`MAX_REGISTER_PX`]; 0 = off.
     pub register_px: u32,
@@ -130,6 +151,7 @@ impl Default for BackgroundConfig {
             mask_growth_px: DEFAULT_MASK_GROWTH_PX,
             bootstrap_frames: DEFAULT_BOOTSTRAP_FRAMES,
             bootstrap_stride: DEFAULT_BOOTSTRAP_STRIDE,
+            bootstrap_mode: BootstrapMode::Progressive,
             register_px: DEFAULT_REGISTER_PX,
             standing_frames: DEFAULT_STANDING_FRAMES,
             hold_frames: DEFAULT_HOLD_FRAMES,

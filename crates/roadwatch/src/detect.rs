@@ -336,6 +336,25 @@ impl Detector {
         self.state.as_ref().map(|s| &s.mask)
     }
 
+    /// Starts a new background from `bg` (the median of held frames,
+    /// [`BootstrapMode::Replay`](crate::background::BootstrapMode::Replay)), without a bootstrap:
+    /// the next frame of its size is detected against it.
+    pub(crate) fn start_from(&mut self, bg: Background) {
+        let (w, h) = bg.size();
+        self.state = Some(State {
+            bg,
+            diff: DiffImage::new(w, h),
+            smoothed: DiffImage::new(w, h),
+            raw: Mask::new(w, h),
+            mask: Mask::new(w, h),
+            peeled: Mask::new(w, h),
+            soft: Mask::new(w, h),
+            slow: Mask::new(w, h),
+            bootstrap: None,
+            frames: 1,
+        });
+    }
+
     /// Forgets the background; the next frame starts a new one.
     pub fn reset(&mut self) {
         self.state = None;

@@ -122,13 +122,43 @@ impl AssociationStage {
 
     /// Associates one detected frame with the tracks ([`super::Pipeline::associate`]); the
     /// report is in input pixels.
-    pub(super) fn associate(&mut self, detected: DetectedFrame) -> FrameReport {
+    ///
+    /// A frame held by the bootstrap replay is reported without objects; a frame that carries the
+    /// replayed ones associates them first, in order, and its report holds their crossings and
+    /// ended tracks before its own.
+    pub(super) fn associate(&mut self, mut detected: DetectedFrame) -> FrameReport {
+        if detected.held {
+            return FrameReport {
+                meta: detected.meta,
+                threshold: detected.threshold,
+                ..FrameReport::default()
+            };
+        }
+        let (mut crossings, mut ended_tracks) = (Vec::new(), Vec::new());
+        for d in std::mem::take(&mut detected.replayed) {
+            let r = self.associate_one(d);
+            crossings.extend(r.crossings);
+            ended_tracks.extend(r.ended_tracks);
+        }
+        let mut report = self.associate_one(detected);
+        if !crossings.is_empty() || !ended_tracks.is_empty() {
+            crossings.append(&mut report.crossings);
+            ended_tracks.append(&mut report.ended_tracks);
+            report.crossings = crossings;
+            report.ended_tracks = ended_tracks;
+        }
+        report
+    }
+
+    /// Associates one detected frame (not held, without replayed ones).
+    fn associate_one(&mut self, detected: DetectedFrame) -> FrameReport {
         let DetectedFrame {
             meta,
             threshold,
             objects,
             scale,
             size,
+            ..
         } = detected;
         let unscale = Unscale(scale);
         self.tracker.set_frame_size(size.0, size.1);

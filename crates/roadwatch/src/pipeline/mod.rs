@@ -239,15 +239,27 @@ impl Pipeline {
     }
 
     /// Ends every open track at the end of the stream and returns their summaries.
+    ///
+    /// With `background.bootstrap_mode = "replay"`, a stream shorter than the bootstrap has its
+    /// held frames replayed here: their tracks are among those returned and their crossings in
+    /// [`totals`](Self::totals) (no report carries those crossings).
     pub fn finish(&mut self) -> Vec<TrackSummary> {
+        let mut ended = Vec::new();
+        if self.detection.holds_frames() {
+            // The frames were checked when they came; a replay of them cannot fail on their size.
+            if let Ok(Some(d)) = self.detection.replay() {
+                ended = self.association.associate(d).ended_tracks;
+            }
+        }
         let association = &mut self.association;
         let unscale = Unscale(self.detection.scale);
-        let ended: Vec<TrackSummary> = association
-            .tracker
-            .finish()
-            .into_iter()
-            .map(|t| unscale.summary(t))
-            .collect();
+        ended.extend(
+            association
+                .tracker
+                .finish()
+                .into_iter()
+                .map(|t| unscale.summary(t)),
+        );
         association.counter.finish();
         ended
     }

@@ -235,3 +235,65 @@ fn config_tree_reads_and_writes_the_detection_sections_at_the_top_level() {
         assert!(err.to_string().contains(name), "{bad}: {err}");
     }
 }
+
+/// `config(1)` with the bootstrap's 45 frames held and replayed.
+fn replay_config() -> PipelineConfig {
+    let mut cfg = config(1);
+    cfg.detection.background.bootstrap_mode = crate::background::BootstrapMode::Replay;
+    cfg.detection.background.bootstrap_frames = 45;
+    cfg
+}
+
+#[test]
+fn a_replayed_bootstrap_reports_the_held_frames_crossings_with_their_own_frames() {
+    let (progressive, mut pp) = run_sequential(config(1), 1, 70);
+    let (replayed, mut pr) = run_sequential(replay_config(), 1, 70);
+    // The held frames (0..44) are reported without objects; their crossings come with frame 44.
+    for r in &replayed[..44] {
+        assert!(r.objects.is_empty() && r.crossings.is_empty() && r.matches.is_empty());
+    }
+    assert_eq!(replayed[44].meta.index, 44);
+    let all = |reports: &[FrameReport]| -> Vec<(u64, String, u32)> {
+        reports
+            .iter()
+            .flat_map(|r| &r.crossings)
+            .map(|c| (c.frame, c.direction.clone(), c.lane))
+            .collect()
+    };
+    // Vehicle 1 crosses in frame 31, during the hold; vehicle 2 after it, in frame 50.
+    let (a, b) = (all(&progressive), all(&replayed));
+    assert_eq!(b.len(), 2, "{b:?}");
+    assert!(b[0].0 < 44 && replayed[44].crossings.len() == 1, "{b:?}");
+    assert_eq!(a, b);
+    assert_eq!(pr.totals(), pp.totals());
+    // Each frame is counted once.
+    assert_eq!(pr.stats().frames, 70);
+    assert_eq!(pr.finish().len(), pp.finish().len());
+}
+
+#[test]
+fn a_replayed_bootstrap_gives_the_same_reports_overlapped_and_for_short_streams() {
+    let (sequential, _) = run_sequential(replay_config(), 1, 60);
+    let mut p = Pipeline::new(replay_config()).unwrap();
+    let mut reports = Vec::new();
+    let mut pending = None;
+    for i in 0..60 {
+        let meta = FrameMeta {
+            index: i as u64,
+            pts_seconds: i as f64 / 30.0,
+        };
+        let (report, detected) = p.process_overlapped(pending.take(), meta, &frame(i));
+        reports.extend(report);
+        pending = Some(detected.unwrap());
+    }
+    reports.extend(pending.map(|d| p.associate(d)));
+    assert_eq!(reports, sequential);
+    // A stream of 40 frames, shorter than the bootstrap: replayed when it ends, so vehicle 1's
+    // crossing (frame 31) is in the totals and its track among those ended.
+    let (short, mut ps) = run_sequential(replay_config(), 1, 40);
+    assert!(short.iter().all(|r| r.objects.is_empty()));
+    assert!(ps.totals().iter().all(|t| t.count == 0));
+    let ended = ps.finish();
+    assert_eq!(ps.totals().iter().map(|t| t.count).sum::<u64>(), 1);
+    assert!(!ended.is_empty());
+}
