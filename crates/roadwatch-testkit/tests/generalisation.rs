@@ -180,7 +180,10 @@ fn small_vehicles_far_away() {
 /// traced with the `condition_trace` example) falls in frames 4 to 31, on vehicles of the first
 /// frame. Tried 2026-12-20: the median at every sample from the 7th on, 47 switches, 2.5% / 1.0%
 /// (with `background.standing_margin_from_frames = 5`); only at the 31st, 66 switches, 5.0% /
-/// 4.8%.
+/// 4.8%. With `background.bootstrap_mode = "replay"` (the bootstrap's frames held, then detected
+/// again against their median; `bootstrap_replay` example, not the default): 0 identity switches,
+/// down 119 of 120 (0.8%), up 104 of 104 with 45 frames, the same with 63, 7 switches and 1.7% /
+/// 1.9% with 31 (a median of 31 frames still holds the slower vehicles of a busy lane).
 #[test]
 #[ignore = "3.3% / 2.9% count errors, 70 identity switches"]
 fn vehicles_in_the_first_frame() {
@@ -192,8 +195,9 @@ fn vehicles_in_the_first_frame() {
 /// cause: a vehicle slowing into the queue is on objects for 45 frames before it stands, its
 /// outline is taken into the background meanwhile, and its edge then passes for a ghost's edge:
 /// it is eroded away within about 40 frames of stopping. With `background.standing_margin_from_frames
-/// = 5` (not the default: it costs CDnet highway F 0.0009): down 160 of 160, up exact, 2 identity
-/// switches (measured 2026-12-20).
+/// = 5` (not the default: it costs CDnet highway F 0.0009, and `small_vehicles_far_away` gets 3
+/// identity switches): down 160 of 160, up exact, 2 identity switches; at 10, 160 of 160 and 4
+/// switches, with 1 in `small_vehicles_far_away` (measured 2026-12-20).
 #[test]
 #[ignore = "7.5% count error down, 69 identity switches"]
 fn queue_stops_for_ten_seconds() {

@@ -104,7 +104,9 @@ pub const STANDING_MARGIN_PX: usize = 2;
 /// before it stands, and meanwhile the outline the smoothed difference misses is taken into the
 /// background at the rate off objects; the standing vehicle's edge then matches that background,
 /// looks like a ghost's edge, and the vehicle is eroded away pixel by pixel (a queue's vehicle
-/// gone 40 frames after it stopped) and is a new track, or none, when it leaves.
+/// gone 40 frames after it stopped) and is a new track, or none, when it leaves. Not the default
+/// because the suite's small far vehicles (`Distance`, 0 identity switches at 45) get 3 identity
+/// switches from 5 frames and 1 from 10 (measured 2026-12-20; at 10 the queues keep 4).
 pub const DEFAULT_STANDING_MARGIN_FROM_FRAMES: u32 = DEFAULT_STANDING_FRAMES;
 
 /// Configuration of the selective running average.

@@ -20,6 +20,11 @@
 //! the first frames are processed against the first frame, later ones against a median of more
 //! and more samples, and from the last sample on against the median of all of them. Memory: `samples` bytes per
 //! value while bootstrapping (31 x 230 KB = 7 MB at 320x240), freed at the end.
+//!
+//! With `background.bootstrap_mode = "replay"` the pipeline instead holds the bootstrap's frames,
+//! takes the median of all of them once they are in, and detects each again against it before
+//! the tracker sees any (`pipeline/detection.rs`): no frame is detected against the first frame
+//! or a partial median, whose ghosts otherwise join the moving vehicles' blobs.
 
 use crate::frame::{FrameError, RgbFrame, check_same_size};
 
