@@ -26,7 +26,7 @@ use crate::segment::{SegmentConfig, Segmenter};
 use crate::smooth::{FilterConfig, smooth_bounded};
 use crate::softshadow::{
     SoftShadowConfig, SoftShadowMode, SoftShadowScratch, SoftShadowVote, keep_split_blobs,
-    remove_soft_shadows,
+    keep_untextured_regions, remove_soft_shadows,
 };
 use crate::threshold::{
     HysteresisScratch, ThresholdConfig, ThresholdMethod, apply_hysteresis, apply_threshold,
@@ -412,6 +412,7 @@ impl Detector {
                     ..cfg.soft_shadow.clone()
                 };
                 remove_soft_shadows(frame, &st.bg, &mut st.raw, &mut st.soft, &test)?;
+                keep_untextured_regions(frame, &st.bg, &mut st.raw, &mut st.soft, &test, soft)?;
                 keep_split_blobs(
                     &mut st.raw,
                     &mut st.soft,

@@ -28,6 +28,13 @@
 //! beside a vehicle leaves one part and goes; two vehicles joined only by a shadow stay one blob,
 //! as they were without this stage.
 //!
+//! Pixel by pixel, too, the flat grey side of a truck hides the road where a shadow keeps it: a
+//! texture guard (`min_texture_correlation`, in `softshadow/texture.rs`) follows the
+//! pixel test and puts back every connected region of removed pixels whose luminance gradients
+//! do not correlate with the background's (the correlation pooled over the region, so that the
+//! noise of one pixel does not decide); a region whose background has no texture to compare
+//! (`min_background_gradient`) keeps the pixel test's decision.
+//!
 //! The removed pixels are returned in a second mask so that the background update keeps them at
 //! the slow rate on objects: a shadow passing over the road must not darken the background.
 //!
@@ -43,6 +50,9 @@ use crate::config::{ConfigError, check_range};
 use crate::frame::{FrameError, LabelMap, Mask, RgbFrame, check_same_size};
 use serde::{Deserialize, Serialize};
 
+mod texture;
+pub(crate) use texture::keep_untextured_regions;
+
 /// Default for [`SoftShadowConfig::enabled`]: off, with the scene measured and reported
 /// (roadwatch choice, measured with the median bootstrap and the other defaults). On, SBI
 /// HighwayI's long soft shadows go (F 0.735 -> 0.8565 with the split guard) and CDnet highway keeps
@@ -56,8 +66,15 @@ use serde::{Deserialize, Serialize};
 /// 3 seeds each, 10 for cast shadows): plain 0.017-0.050, JPEG 0.007-0.052, sway 0.033-0.037,
 /// first frame 0.018-0.071, queue 0.042-0.068, distance 0.040-0.050, all off; but the synthetic
 /// cast-shadow scenes (a flat shadow at 0.55 of the road beside each vehicle) 0.236-0.311, on,
-/// and there the stage costs 19 identity switches over 10 seeds (0 off; counts 1.7% / 0.8% off
-/// the truth instead of exact). Running the stage while it measures (needed on SBI: 0.8342
+/// and there the stage costs identity switches: 19 over 10 seeds before the texture guard, 20
+/// with it (0 off; counts 3.3% / 0.8% off the truth instead of exact), the same with
+/// `min_texture_correlation` 0.5 and with `min_split_part_px` 0, 30 or 400: they do not come from
+/// vehicle bodies taken for shadow. Traced (`condition_trace CastShadow 5 90 '{"enabled":true}'`):
+/// the removal flickers at the shadow's rim and where a vehicle enters the frame, leaves
+/// fragments of 7x9 to 13x8 px beside or inside the vehicle for a frame or two, each gets a track,
+/// and when it joins the vehicle again the whole blob takes the fragment's track (seed 5, frames
+/// 40-42 and 83-85). Removing two rings of road-coloured rim beside the removed pixels as well
+/// made it worse (221 switches). Running the stage while it measures (needed on SBI: 0.8342
 /// without) also costs 5 identity switches on one JPEG scene. So `"auto"` is not the default
 /// yet: the vote is right, the stage is what a flat synthetic shadow beside a flat synthetic
 /// vehicle breaks. With `false` the first frames are still measured and the run's summary says
@@ -90,6 +107,22 @@ pub const DEFAULT_MAX_RATIO_DEVIATION: f32 = 0.04;
 /// 400 px: 0.865 and 0.869 / 12 / 0.762. CDnet highway F 0.9504 throughout. Smaller parts keep
 /// more of the shadows that join two vehicles; larger ones let trucks fall apart again).
 pub const DEFAULT_MIN_SPLIT_PART_PX: u32 = 100;
+
+/// Default of [`SoftShadowConfig::min_texture_correlation`] (roadwatch choice, measured with
+/// `enabled = true` and the other defaults; the guard off (-1) / 0.0 / 0.1 / 0.3: SBI HighwayI F
+/// 0.8565 / **0.8528** / 0.8430 / 0.7828; at 0.0 CDnet highway F 0.9576 (0.9580 with the stage
+/// off), `highway_bgslibrary.avi` y110 24 of 28 (event F1 0.846) and y170 26 of 27 (0.943),
+/// `webcam_foreste.mp4` 2 of 3 (0.800), all as with the stage off, and `webcam_tunnelligure.mp4`
+/// 9 of 9 at event F1 0.778 as off, against 0.667 with the guard off: the flat truck sides stay.
+/// Tuned on SBI; the others held out. On SBI the regions the pixel test takes spread over the
+/// whole range (over 440 frames, pixels of regions by correlation: below 0, 48k of which 57%
+/// vehicle; 0-0.1, 96k, 29%; 0.1-0.3, 496k, 15%; above 0.3, 460k, 12%): its soft shadows keep
+/// the road's streaks only weakly, so the bound stays low, where flat surfaces are).
+pub const DEFAULT_MIN_TEXTURE_CORRELATION: f32 = 0.0;
+/// Default of [`SoftShadowConfig::min_background_gradient`], grey levels of `R + G + B` per
+/// pixel (roadwatch choice, not swept: on SBI HighwayI no region the pixel test takes is below 2
+/// and 22 of 5,875 are below 4; the synthetic roads' grain is about 10).
+pub const DEFAULT_MIN_BACKGROUND_GRADIENT: f32 = 4.0;
 
 /// Whether the soft-shadow stage runs: `false` (never), `true` (always) or `"auto"` (when the
 /// first seconds of the scene show long soft shadows, [`SoftShadowVote`]).
@@ -170,6 +203,13 @@ pub struct SoftShadowConfig {
     /// thresholded mask) leaves two or more parts of at least this many pixels, the blob keeps
     /// them (module documentation); 0 switches the guard off.
     pub min_split_part_px: u32,
+    /// Texture guard: a region of removed pixels whose gradient correlation with the background
+    /// is below this is put back (module documentation); -1 switches the guard off.
+    pub min_texture_correlation: f32,
+    /// Texture guard: the root mean square background gradient (`R + G + B`, central
+    /// differences) a region needs for its texture to be compared; below it the pixel test
+    /// stands.
+    pub min_background_gradient: f32,
     /// With `enabled = "auto"`: the stage stays on when the soft-shadow test takes at least this
     /// share of the foreground pixels of the first frames ([`SoftShadowVote`]), 0..=1.
     pub auto_min_share: f32,
@@ -186,6 +226,8 @@ impl Default for SoftShadowConfig {
             max_chroma_distance: DEFAULT_MAX_CHROMA_DISTANCE,
             max_ratio_deviation: DEFAULT_MAX_RATIO_DEVIATION,
             min_split_part_px: DEFAULT_MIN_SPLIT_PART_PX,
+            min_texture_correlation: DEFAULT_MIN_TEXTURE_CORRELATION,
+            min_background_gradient: DEFAULT_MIN_BACKGROUND_GRADIENT,
             auto_min_share: DEFAULT_AUTO_MIN_SHARE,
             auto_while_measuring: DEFAULT_AUTO_WHILE_MEASURING,
         }
@@ -218,6 +260,18 @@ impl SoftShadowConfig {
             self.max_ratio_deviation,
             0.0,
             1.0,
+        )?;
+        check_range(
+            "soft_shadow.min_texture_correlation",
+            self.min_texture_correlation,
+            -1.0,
+            1.0,
+        )?;
+        check_range(
+            "soft_shadow.min_background_gradient",
+            self.min_background_gradient,
+            0.0,
+            1530.0,
         )?;
         check_range("soft_shadow.auto_min_share", self.auto_min_share, 0.0, 1.0)
     }
@@ -259,6 +313,8 @@ pub(crate) struct SoftShadowScratch {
     parts: Vec<u32>,
     /// Per blob of the vote: sums of x and y and the count of its kept, then its removed pixels.
     sums: Vec<[f64; 6]>,
+    /// Per region of the texture guard: its gradient sums.
+    texture: Vec<texture::TextureSums>,
 }
 
 impl SoftShadowScratch {
@@ -271,6 +327,7 @@ impl SoftShadowScratch {
             area: Vec::new(),
             parts: Vec::new(),
             sums: Vec::new(),
+            texture: Vec::new(),
         }
     }
 }

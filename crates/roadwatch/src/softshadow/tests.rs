@@ -174,7 +174,7 @@ fn enabled_reads_true_false_and_auto_and_rejects_anything_else() {
     assert_eq!(read("true").unwrap().enabled, SoftShadowMode::On);
     assert_eq!(read("false").unwrap().enabled, SoftShadowMode::Off);
     assert_eq!(read(r#""auto""#).unwrap().enabled, SoftShadowMode::Auto);
-    assert_eq!(SoftShadowConfig::default().enabled, SoftShadowMode::Off);
+    assert_eq!(SoftShadowConfig::default().enabled, DEFAULT_ENABLED);
     let e = read(r#""sometimes""#).unwrap_err().to_string();
     assert!(e.contains("auto"), "{e}");
     assert!(read("3").is_err());
@@ -317,4 +317,88 @@ fn off_measures_the_shadows_without_removing_them_and_auto_removes_them() {
     // The shadow's inside (18 x 8) goes; its one-pixel rim, not flat, stays.
     assert_eq!(middle, 0, "{summary}");
     assert!(px < 200, "{px} pixels: {summary}");
+}
+
+/// A 40x12 road of grey 120 with a grain of up to ±4 per pixel (the same on the three
+/// channels, from an LCG), and what `paint` puts at columns 10..30.
+fn grainy(shade: impl Fn([u8; 3]) -> [u8; 3]) -> (RgbFrame, RgbFrame) {
+    let mut seed = 7u32;
+    let mut grain = Vec::new();
+    for _ in 0..40 * 12 {
+        seed = seed.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+        grain.push(116 + ((seed >> 16) % 9) as u8);
+    }
+    let road = scene(40, 12, 0, |x, y| {
+        let g = grain[(y * 40 + x) as usize];
+        Some([g, g, g])
+    });
+    let frame = scene(40, 12, 0, |x, y| {
+        let g = grain[(y * 40 + x) as usize];
+        Some(if (10..30).contains(&x) {
+            shade([g, g, g])
+        } else {
+            [g, g, g]
+        })
+    });
+    (road, frame)
+}
+
+/// The pixel test then the texture guard, on a full mask.
+fn textured(frame: &RgbFrame, bg: &Background, cfg: &SoftShadowConfig) -> (Mask, Mask) {
+    let (w, h) = frame.size();
+    let mut mask = full_mask(w, h);
+    let mut removed = Mask::new(w, h);
+    remove_soft_shadows(frame, bg, &mut mask, &mut removed, cfg).unwrap();
+    let mut s = SoftShadowScratch::new();
+    keep_untextured_regions(frame, bg, &mut mask, &mut removed, cfg, &mut s).unwrap();
+    (mask, removed)
+}
+
+#[test]
+fn the_texture_guard_keeps_a_flat_grey_side_and_lets_a_shadow_go() {
+    // A shadow at 60% keeps the road's grain; a flat side as dark (72 = 0.6 x 120) hides it.
+    // Both pass the pixel test (same colour, ratio flat within 0.04 over 3x3).
+    let (road, shadow) = grainy(|p| p.map(|v| (f32::from(v) * 0.6).round() as u8));
+    let (_, side) = grainy(|_| [72, 72, 72]);
+    let bg = Background::from_frame(&road);
+    let off = SoftShadowConfig {
+        min_texture_correlation: -1.0,
+        ..on()
+    };
+    let inside = |m: &Mask| (12..28).all(|x| (2..10).all(|y| m.get(x, y) == 1));
+    // Without the guard both go.
+    let (_, r) = textured(&side, &bg, &off);
+    assert!(inside(&r), "the pixel test takes the flat side");
+    let (_, r) = textured(&shadow, &bg, &off);
+    assert!(inside(&r));
+    // With it the shadow still goes and the side stays.
+    let (m, r) = textured(&shadow, &bg, &on());
+    assert!(inside(&r), "the shadow was kept");
+    assert_eq!(m.get(20, 6), 0);
+    let (m, r) = textured(&side, &bg, &on());
+    assert!(inside(&m), "the flat side was removed");
+    assert!(r.as_raw().iter().all(|&v| v == 0));
+}
+
+#[test]
+fn on_a_road_without_texture_the_guard_leaves_the_pixel_test() {
+    // The flat road of the other tests: nothing to compare, the shadow goes.
+    let road = scene(30, 10, 0, |_, _| Some([120, 118, 115]));
+    let shaded = scene(30, 10, 0, |x, _| {
+        Some(if (5..25).contains(&x) {
+            [72, 71, 69]
+        } else {
+            [120, 118, 115]
+        })
+    });
+    let bg = Background::from_frame(&road);
+    let (m, r) = textured(&shaded, &bg, &on());
+    assert_eq!((m.get(15, 5), r.get(15, 5)), (0, 1));
+}
+
+#[test]
+fn the_gradient_correlation_is_one_for_a_scaled_copy_and_zero_without_gradient() {
+    let t: texture::TextureSums = [0.6 * 50.0, 0.36 * 50.0, 50.0, 10.0];
+    assert!((texture::correlation(&t) - 1.0).abs() < 1e-9);
+    assert_eq!(texture::correlation(&[0.0, 0.0, 50.0, 10.0]), 0.0);
 }
