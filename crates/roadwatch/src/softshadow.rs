@@ -204,7 +204,7 @@ pub struct SoftShadowConfig {
     /// them (module documentation); 0 switches the guard off.
     pub min_split_part_px: u32,
     /// Texture guard: a region of removed pixels whose gradient correlation with the background
-    /// is below this is put back (module documentation); -1 switches the guard off.
+    /// is at most this is put back (module documentation); -1 switches the guard off.
     pub min_texture_correlation: f32,
     /// Texture guard: the root mean square background gradient (`R + G + B`, central
     /// differences) a region needs for its texture to be compared; below it the pixel test

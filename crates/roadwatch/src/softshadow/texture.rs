@@ -9,7 +9,7 @@
 //! over its pixels, `∇F · ∇B`, `|∇F|²` and `|∇B|²` (central differences of `R + G + B`), and
 //! their normalised correlation `Σ ∇F·∇B / sqrt(Σ|∇F|² Σ|∇B|²)` pools the evidence of the whole
 //! region: about 0 ± 1/sqrt(n) for a surface that hides the road, near 1 for a shadow on a road
-//! with visible grain. A region whose correlation is below `min_texture_correlation` is put back
+//! with visible grain. A region whose correlation is at most `min_texture_correlation` is put back
 //! into the mask.
 //!
 //! Where the background has no texture to compare with (the mean of `|∇B|²` over the region below
@@ -31,13 +31,14 @@ pub(crate) fn correlation(t: &TextureSums) -> f64 {
 }
 
 /// Whether a region with sums `t` is a shadow by texture: its background has too little texture
-/// to tell (then the pixel test stands), or its correlation is at least `min_correlation`.
+/// to tell (then the pixel test stands), or its correlation is above `min_texture_correlation`
+/// (strictly: a region of the frame without any gradient hides the road).
 pub(crate) fn is_shadow_texture(t: &TextureSums, cfg: &SoftShadowConfig) -> bool {
     let g = f64::from(cfg.min_background_gradient);
     if t[3] == 0.0 || t[2] / t[3] < g * g {
         return true;
     }
-    correlation(t) >= f64::from(cfg.min_texture_correlation)
+    correlation(t) > f64::from(cfg.min_texture_correlation)
 }
 
 /// Puts back into `mask` every component of `removed` whose texture is not the background's
