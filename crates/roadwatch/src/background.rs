@@ -207,6 +207,8 @@ pub struct Background {
     /// Scratch: pixels on objects for more than `standing_margin_from_frames` frames but not
     /// standing yet, whose margin is frozen too.
     sources: Vec<u32>,
+    /// Scratch: the chunks of [`AGE_CHUNK_PX`] pixels holding such pixels or standing ones.
+    long_chunks: Vec<u32>,
 }
 
 impl Background {
@@ -221,6 +223,7 @@ impl Background {
             age: vec![0; width as usize * height as usize],
             standing: Vec::new(),
             sources: Vec::new(),
+            long_chunks: Vec::new(),
             listed: vec![0; width as usize * height as usize],
         }
     }
@@ -309,7 +312,6 @@ impl Background {
     /// rates: `rate_off_objects` past `hold_frames`, 1 on a ghost's edge (the frame matches the
     /// background of a 4-neighbour off objects within [`GHOST_MATCH`]), else 0.
     fn find_standing(&mut self, frame: &RgbFrame, cfg: &BackgroundConfig) {
-        const P: usize = 16;
         self.standing.clear();
         let m = self.grown.as_raw();
         let (w, h) = (self.width as usize, self.height as usize);
@@ -318,26 +320,25 @@ impl Background {
         let hold = cfg.hold_frames.min(u16::MAX as u32) as u16;
         let margin_from = cfg.standing_margin_from_frames.min(u32::from(standing)) as u16;
         self.sources.clear();
-        for (k, (ac, mc)) in self.age.chunks_mut(P).zip(m.chunks(P)).enumerate() {
-            if all_zero(mc) {
-                ac.fill(0);
-                continue;
-            }
-            for (j, (a, &mv)) in ac.iter_mut().zip(mc).enumerate() {
-                if mv == 0 {
-                    *a = 0;
+        // The ages in one vectorised pass; only the chunks it lists hold a pixel on objects for
+        // more than `margin_from` frames (a few on a road of moving traffic).
+        age_pixels(&mut self.age, m, margin_from, &mut self.long_chunks);
+        for &k in &self.long_chunks {
+            let k = k as usize * AGE_CHUNK_PX;
+            let ages = self
+                .age
+                .get(k..(k + AGE_CHUNK_PX).min(m.len()))
+                .unwrap_or(&[]);
+            for (i, &a) in (k..).zip(ages) {
+                if a <= margin_from {
                     continue;
                 }
-                *a = a.saturating_add(1);
-                if *a > margin_from && *a <= standing {
+                if a <= standing {
                     // Its margin is frozen already, its own rate stays the rate on objects.
-                    self.sources.push((k * P + j) as u32);
-                }
-                if *a <= standing {
+                    self.sources.push(i as u32);
                     continue;
                 }
-                let i = k * P + j;
-                let rate = if *a > hold {
+                let rate = if a > hold {
                     cfg.rate_off_objects
                 } else {
                     let (x, y) = (i % w, i / w);
@@ -371,11 +372,13 @@ impl Background {
                 self.sources[k - n_standing] as usize
             };
             let (x, y) = (i % w, i / w);
+            let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
             for qy in y.saturating_sub(r)..(y + r + 1).min(h) {
-                for qx in x.saturating_sub(r)..(x + r + 1).min(w) {
-                    let q = qy * w + qx;
-                    if m[q] == 0 && self.listed[q] == 0 {
-                        self.listed[q] = 1;
+                let row = qy * w + x0..qy * w + x1;
+                let (mrow, lrow) = (&m[row.clone()], &mut self.listed[row.clone()]);
+                for ((q, &mq), lq) in row.zip(mrow).zip(lrow) {
+                    if mq == 0 && *lq == 0 {
+                        *lq = 1;
                         self.standing
                             .push((q as u32, 0.0, [b[3 * q], b[3 * q + 1], b[3 * q + 2]]));
                     }
@@ -384,6 +387,50 @@ impl Background {
         }
         for &(i, _, _) in &self.standing {
             self.listed[i as usize] = 0;
+        }
+    }
+}
+
+/// `age + 1` (saturating) on objects (`m != 0`), 0 elsewhere, without a branch (a select the
+/// compiler would turn into a jump per pixel): the sum is masked with all ones or all zeros.
+#[inline(always)]
+fn next_age(age: u16, m: u8) -> u16 {
+    age.saturating_add(1) & u16::from(m != 0).wrapping_neg()
+}
+
+/// Pixels per chunk of [`age_pixels`]' list (one 256-bit vector of ages).
+const AGE_CHUNK_PX: usize = 16;
+
+simd_kernel! {
+    /// One frame of ages: `age + 1` (saturating) on objects (`m != 0`), 0 elsewhere; lists in
+    /// `long` (cleared first) the indices of the chunks of [`AGE_CHUNK_PX`] pixels that hold an
+    /// age above `limit`, in increasing order.
+    fn age_pixels(age: &mut [u16], m: &[u8], limit: u16, long: &mut Vec<u32>) {
+        const P: usize = AGE_CHUNK_PX;
+        long.clear();
+        let body = age.len().min(m.len()) / P * P;
+        let (ab, at) = age.split_at_mut(body);
+        for (k, (ac, mc)) in ab.chunks_exact_mut(P).zip(m.chunks_exact(P)).enumerate() {
+            // Fixed-size chunks: the loop is a few vector instructions, without branches.
+            let (Ok(ac), Ok(mc)) = (<&mut [u16; P]>::try_from(ac), <&[u8; P]>::try_from(mc)) else {
+                continue;
+            };
+            let mut top = 0u16;
+            for (a, &mv) in ac.iter_mut().zip(mc) {
+                *a = next_age(*a, mv);
+                top = top.max(*a);
+            }
+            if top > limit {
+                long.push(k as u32);
+            }
+        }
+        let mut top = 0u16;
+        for (a, &mv) in at.iter_mut().zip(&m[body..]) {
+            *a = next_age(*a, mv);
+            top = top.max(*a);
+        }
+        if top > limit {
+            long.push((body / P) as u32);
         }
     }
 }
@@ -674,6 +721,32 @@ mod tests {
     }
 
     proptest! {
+        /// The ages' vector pass against the plain rule pixel by pixel, and its list of chunks
+        /// against the chunks' largest ages, on lengths around the chunk size.
+        #[test]
+        fn ages_and_long_chunks_equal_the_rule(
+            cells in proptest::collection::vec((0u16..=u16::MAX, any::<bool>()), 0..100),
+            limit in 0u16..50,
+        ) {
+            let mut age: Vec<u16> = cells.iter().map(|&(a, _)| if a % 3 == 0 { a } else { a % 60 }).collect();
+            let m: Vec<u8> = cells.iter().map(|&(a, on)| if on { 1 + (a % 255) as u8 } else { 0 }).collect();
+            let want: Vec<u16> = age
+                .iter()
+                .zip(&m)
+                .map(|(&a, &mv)| if mv != 0 { a.saturating_add(1) } else { 0 })
+                .collect();
+            let want_long: Vec<u32> = want
+                .chunks(AGE_CHUNK_PX)
+                .enumerate()
+                .filter(|(_, c)| c.iter().any(|&a| a > limit))
+                .map(|(k, _)| k as u32)
+                .collect();
+            let mut long = vec![7];
+            age_pixels(&mut age, &m, limit, &mut long);
+            prop_assert_eq!(age, want);
+            prop_assert_eq!(long, want_long);
+        }
+
         /// Frames of up to 200x20 pixels (many 16-pixel chunks of the vector body, plus a tail),
         /// with and without objects in a chunk, against the update's equation
         /// `b + a * (f - b)` in `f32`, exactly (the kernel promises the same operations in the

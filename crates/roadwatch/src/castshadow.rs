@@ -128,36 +128,43 @@ impl SideVotes {
         };
         let reach = cfg.rim_px as usize + 1;
         let before = self.entries.iter().sum::<u64>();
-        // One line in walking order: `n` pixels, the `t`-th at `at(t)`.
-        let mut line = |side: usize, n: usize, at: &dyn Fn(usize) -> usize| {
-            let mut t = 0;
-            while t < n {
-                if m[at(t)] == 0 || (t > 0 && m[at(t - 1)] != 0) {
-                    t += 1;
+        // A walk from a side enters a blob at each mask pixel whose neighbour towards that side
+        // is off the mask or off the frame; from there it goes on into the blob, at most `reach`
+        // pixels, while on the mask. Counted pixel by pixel in raster order (the counts do not
+        // depend on the order), skipping runs of background.
+        let (wi, one) = (w as isize, 1isize);
+        for y in 0..h {
+            let row = &m[y * w..(y + 1) * w];
+            for x0 in (0..w).step_by(CHUNK_PX) {
+                let chunk = &row[x0..(x0 + CHUNK_PX).min(w)];
+                if chunk.iter().fold(0u8, |a, &v| a | v) == 0 {
                     continue;
                 }
-                self.entries[side] += 1;
-                let mut j = t;
-                while j < n && j - t < reach && m[at(j)] != 0 {
-                    if dark(at(j)) {
-                        self.dark[side] += 1;
-                        break;
+                for (x, _) in (x0..).zip(chunk).filter(|(_, v)| **v != 0) {
+                    let k = y * w + x;
+                    // Down (walking up from the bottom), up, left, right: the neighbour the walk
+                    // comes from, the step into the blob and the pixels left before the border.
+                    let sides = [
+                        (y + 1 == h || m[k + w] == 0, -wi, y + 1),
+                        (y == 0 || m[k - w] == 0, wi, h - y),
+                        (x == 0 || m[k - 1] == 0, one, w - x),
+                        (x + 1 == w || m[k + 1] == 0, -one, x + 1),
+                    ];
+                    for (side, (entry, step, left)) in sides.into_iter().enumerate() {
+                        if !entry {
+                            continue;
+                        }
+                        self.entries[side] += 1;
+                        let meets_dark = (0..reach.min(left))
+                            .map(|d| k.wrapping_add_signed(d as isize * step))
+                            .take_while(|&q| m[q] != 0)
+                            .any(dark);
+                        if meets_dark {
+                            self.dark[side] += 1;
+                        }
                     }
-                    j += 1;
                 }
-                t += 1;
             }
-        };
-        for x in 0..w {
-            line(0, h, &|t| (h - 1 - t) * w + x);
-            line(1, h, &|t| t * w + x);
-        }
-        for y in 0..h {
-            if m[y * w..(y + 1) * w].iter().all(|&v| v == 0) {
-                continue;
-            }
-            line(2, w, &|t| y * w + t);
-            line(3, w, &|t| y * w + w - 1 - t);
         }
         if self.entries.iter().sum::<u64>() > before {
             self.frames += 1;
@@ -693,6 +700,82 @@ mod tests {
             for ((&g, &mv), &wv) in got.as_raw().iter().zip(m.as_raw()).zip(&want) {
                 proptest::prop_assert_eq!(g, mv & (wv ^ 1));
             }
+        }
+    }
+
+    /// The vote's counts straight from its definition: every column walked from the bottom and
+    /// from the top, every row from the left and from the right; an entry is a mask pixel after
+    /// one off the mask (or the line's start), dark when one of the `rim_px + 1` pixels from it,
+    /// on the mask, is dark.
+    fn reference_votes(
+        f: &RgbFrame,
+        bg: &Background,
+        m: &Mask,
+        cfg: &CastShadowConfig,
+    ) -> SideVotes {
+        let (w, h) = (m.width() as usize, m.height() as usize);
+        let lines: [Vec<Vec<usize>>; 4] = [
+            (0..w)
+                .map(|x| (0..h).rev().map(|y| y * w + x).collect())
+                .collect(),
+            (0..w)
+                .map(|x| (0..h).map(|y| y * w + x).collect())
+                .collect(),
+            (0..h)
+                .map(|y| (0..w).map(|x| y * w + x).collect())
+                .collect(),
+            (0..h)
+                .map(|y| (0..w).rev().map(|x| y * w + x).collect())
+                .collect(),
+        ];
+        let dark = |k: usize| {
+            let p = &f.as_raw()[3 * k..3 * k + 3];
+            let q = &bg.as_raw()[3 * k..3 * k + 3];
+            (p[0] as f32 + p[1] as f32 + p[2] as f32)
+                < cfg.max_brightness_ratio * (q[0] + q[1] + q[2])
+        };
+        let inm = |k: usize| m.as_raw()[k] != 0;
+        let mut v = SideVotes::default();
+        for (side, lines) in lines.iter().enumerate() {
+            for line in lines {
+                for i in 0..line.len() {
+                    if !inm(line[i]) || (i > 0 && inm(line[i - 1])) {
+                        continue;
+                    }
+                    v.entries[side] += 1;
+                    let walk = line[i..].iter().take(cfg.rim_px as usize + 1);
+                    if walk.take_while(|&&k| inm(k)).any(|&k| dark(k)) {
+                        v.dark[side] += 1;
+                    }
+                }
+            }
+        }
+        v.frames = u32::from(v.entries.iter().sum::<u64>() > 0);
+        v
+    }
+
+    proptest::proptest! {
+        /// The vote's raster scan counts what the line-by-line definition counts.
+        #[test]
+        fn votes_match_the_definition(
+            w in 1u32..90,
+            h in 1u32..40,
+            rim in 0u32..4,
+            fill in 0.0f64..1.0,
+            seed in proptest::prelude::any::<u64>(),
+        ) {
+            use rand::{Rng, SeedableRng};
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let n = (w * h) as usize;
+            let fr: Vec<u8> = (0..3 * n).map(|_| if rng.random_bool(0.4) { 10 } else { 150 }).collect();
+            let mv: Vec<u8> = (0..n).map(|_| u8::from(rng.random_bool(fill))).collect();
+            let f = RgbFrame::from_raw(w, h, fr).unwrap();
+            let bg = Background::from_frame(&RgbFrame::from_raw(w, h, vec![120; 3 * n]).unwrap());
+            let m = Mask::from_raw(w, h, mv).unwrap();
+            let cfg = CastShadowConfig { rim_px: rim, ..Default::default() };
+            let mut got = SideVotes::default();
+            got.add(&f, &bg, &m, &cfg).unwrap();
+            proptest::prop_assert_eq!(got, reference_votes(&f, &bg, &m, &cfg));
         }
     }
 
