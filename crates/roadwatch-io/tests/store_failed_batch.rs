@@ -4,122 +4,16 @@
 //! vehicles (one every two seconds, each through two zones); at the end every frame, vehicle,
 //! spot speed and visit is stored, once. SQLite, and PostgreSQL against a test server.
 
-use roadwatch::count::{CountingLine, default_directions};
-use roadwatch::measures::{MeasureContext, MeasuresConfig};
-use roadwatch::records::{Crossing, FrameReport, ObjectRecord, SizeClass, TrackSummary};
-use roadwatch::zones::{ZoneConfig, ZoneContext};
-use roadwatch::{BBox, FrameMeta};
-use roadwatch_io::sink::{FrameView, RunEnd, RunInfo, RunStatus, Sink, SqliteWriter};
+mod vehicle_stream;
 
-const FPS: f64 = 25.0;
-/// Frames between vehicles, and frames a vehicle is in view.
-const EVERY: u64 = 50;
-const LIFE: u64 = 40;
+use roadwatch_io::sink::{FrameView, RunEnd, RunStatus, Sink, SqliteWriter};
+use vehicle_stream::{EVERY, report, run_info};
+
 const VEHICLES: u64 = 150;
 const FRAMES: u64 = VEHICLES * EVERY;
 /// The frames during which inserting a vehicle fails (the measures release vehicles two
 /// minutes after their passage, so from frame 3,000 on).
 const FAILING: std::ops::Range<u64> = 4_000..4_150;
-
-fn line() -> CountingLine {
-    CountingLine {
-        name: "main".into(),
-        start: [0.0, 120.0],
-        end: [320.0, 120.0],
-        lanes: vec![],
-        directions: default_directions(),
-    }
-}
-
-fn measures() -> MeasureContext {
-    MeasureContext {
-        calibration: None,
-        lines: vec![line()],
-        config: MeasuresConfig::default(),
-        frame_size: (320, 240),
-    }
-}
-
-fn zones() -> ZoneContext {
-    let band = |name: &str, y0: f64, y1: f64| ZoneConfig {
-        name: name.into(),
-        points: vec![[50.0, y0], [200.0, y0], [200.0, y1], [50.0, y1]],
-    };
-    ZoneContext::new(
-        &[band("top", 30.0, 100.0), band("bottom", 150.0, 230.0)],
-        measures(),
-    )
-    .unwrap()
-}
-
-/// Frame `i`: vehicle `k` (track `k + 1`) is born at frame `k * EVERY`, drives down for `LIFE`
-/// frames, crosses the line half way and ends after its last box.
-fn report(i: u64) -> FrameReport {
-    let mut r = FrameReport {
-        meta: FrameMeta {
-            index: i,
-            pts_seconds: i as f64 / FPS,
-        },
-        ..FrameReport::default()
-    };
-    let (k, age) = (i / EVERY, i % EVERY);
-    let id = k + 1;
-    if age < LIFE {
-        let y = 20 + 5 * age as u32;
-        r.objects.push(ObjectRecord {
-            index: 0,
-            track_id: id,
-            bbox: BBox {
-                x: 100,
-                y,
-                width: 20,
-                height: 20,
-            },
-            centroid: (109.5, y as f32 + 9.5),
-            area_px: 400,
-            mean_rgb: [0.0; 3],
-        });
-        if age == LIFE / 2 {
-            r.crossings.push(Crossing {
-                track_id: id,
-                line: "main".into(),
-                lane: 0,
-                direction: "down".into(),
-                frame: i,
-                pts_seconds: i as f64 / FPS,
-            });
-        }
-    }
-    if age == LIFE {
-        let start = k * EVERY;
-        r.ended_tracks.push(TrackSummary {
-            id,
-            first_frame: start,
-            last_frame: start + LIFE - 1,
-            first_pts: start as f64 / FPS,
-            last_pts: (start + LIFE - 1) as f64 / FPS,
-            observations: LIFE as u32,
-            path_length_px: 5.0 * LIFE as f32,
-            mean_area_px: 400.0,
-            size_class: SizeClass::Medium,
-            confirmed: true,
-        });
-    }
-    r
-}
-
-fn run_info() -> RunInfo {
-    RunInfo {
-        input: "synthetic".into(),
-        config_json: "{}".into(),
-        version: "t".into(),
-        started_at: "2026-01-01T00:00:00Z".into(),
-        width: 320,
-        height: 240,
-        fps: Some(FPS),
-        lines: vec![line()],
-    }
-}
 
 fn run_end() -> RunEnd {
     RunEnd {
@@ -146,8 +40,8 @@ fn sqlite_batch_that_fails_loses_no_vehicle() {
     let path = dir.path().join("f.db");
     let mut store = SqliteWriter::create(&path)
         .unwrap()
-        .with_measures(measures())
-        .with_zones(Some(zones()));
+        .with_measures(vehicle_stream::measure_context())
+        .with_zones(Some(vehicle_stream::zone_context()));
     store.begin(&run_info()).unwrap();
     let mut failed = 0;
     for i in 0..FRAMES {
@@ -200,8 +94,8 @@ fn postgres_batch_that_fails_loses_no_vehicle() {
     let url = server.create_db("failing");
     let mut store = PgWriter::create(&url)
         .unwrap()
-        .with_measures(measures())
-        .with_zones(Some(zones()));
+        .with_measures(vehicle_stream::measure_context())
+        .with_zones(Some(vehicle_stream::zone_context()));
     let mut admin = PgReader::open(&url).unwrap();
     admin
         .client()
