@@ -66,14 +66,24 @@ impl StoreMeasures {
         }
     }
 
-    /// The run's measures; the collector starts afresh for the next run.
-    pub(crate) fn take(&mut self) -> Measured {
+    /// The run's measures; the collector starts afresh for the next run. `unsent_vehicles` and
+    /// `unsent_visits` were drained into a batch that did not commit: they come first, as they
+    /// were released first.
+    pub(crate) fn take(
+        &mut self,
+        mut unsent_vehicles: Vec<VehicleMeasure>,
+        mut unsent_visits: Vec<ZoneVisit>,
+    ) -> Measured {
         let c = std::mem::replace(&mut self.collector, MeasureCollector::new(self.ctx.clone()));
-        let (vehicles, intervals) = c.finish();
-        let zones = self
-            .zones
-            .as_mut()
-            .map(|(ctx, z)| std::mem::replace(z, ZoneCollector::new(ctx.clone())).finish());
+        let (rest, intervals) = c.finish();
+        unsent_vehicles.extend(rest);
+        let vehicles = unsent_vehicles;
+        let zones = self.zones.as_mut().map(|(ctx, z)| {
+            let mut report = std::mem::replace(z, ZoneCollector::new(ctx.clone())).finish();
+            unsent_visits.append(&mut report.visits);
+            report.visits = unsent_visits;
+            report
+        });
         Measured {
             zones,
             vehicles,

@@ -712,22 +712,18 @@ impl Sink for PgWriter {
             return Err(self.usage("no run is open: call begin first"));
         }
         let batch = self.commit_batch();
-        let Some(run) = self.run.take() else {
+        let Some(mut run) = self.run.take() else {
             return Ok(());
         };
-        // The vehicles and visits of a batch that did not commit go with the end, then the rest.
-        let measures = self.measures.as_mut().map(|m| {
-            let mut m = m.take();
-            let mut vehicles = run.vehicles.clone();
-            vehicles.append(&mut m.vehicles);
-            m.vehicles = vehicles;
-            if let Some(z) = &mut m.zones {
-                let mut visits = run.visits.clone();
-                visits.append(&mut z.visits);
-                z.visits = visits;
-            }
-            m
-        });
+        // The vehicles and visits of a batch that did not commit go first, then the rest.
+        let (unsent_vehicles, unsent_visits) = (
+            std::mem::take(&mut run.vehicles),
+            std::mem::take(&mut run.visits),
+        );
+        let measures = self
+            .measures
+            .as_mut()
+            .map(|m| m.take(unsent_vehicles, unsent_visits));
         let batch_error = batch.as_ref().err().map(|e| e.to_string());
         let (status, error) = match &batch_error {
             Some(e) => (
