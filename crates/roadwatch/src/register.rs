@@ -47,6 +47,12 @@ pub struct Registration {
     aligned: Option<RgbFrame>,
     /// The last shift applied.
     shift: (i32, i32),
+    /// Scratch of [`Registration::estimate`]: the background's grey at each anchor this frame,
+    /// the shifts tried, their frame offsets and their sums.
+    anchor_grey: Vec<f32>,
+    shifts: Vec<(i32, i32)>,
+    offsets: Vec<isize>,
+    sums: Vec<f32>,
 }
 
 #[inline]
@@ -55,6 +61,7 @@ fn grey_bg(data: &[f32], width: u32, x: u32, y: u32) -> f32 {
     data[i] + data[i + 1] + data[i + 2]
 }
 
+#[cfg(test)]
 #[inline]
 fn grey_frame(data: &[u8], width: u32, x: u32, y: u32) -> f32 {
     let i = (y as usize * width as usize + x as usize) * 3;
@@ -103,7 +110,9 @@ impl Registration {
     }
 
     /// Sum of absolute grey differences between `frame` shifted by `(dx, dy)` and `bg` at every
-    /// `step`-th anchor.
+    /// `step`-th anchor: the plain definition, which [`Registration::sads`] computes for many
+    /// shifts at once with the same bits.
+    #[cfg(test)]
     fn sad(&self, frame: &RgbFrame, bg: &Background, (dx, dy): (i32, i32), step: usize) -> f32 {
         let w = frame.width();
         let (f, b) = (frame.as_raw(), bg.as_raw());
@@ -119,9 +128,85 @@ impl Registration {
             .sum()
     }
 
+    /// [`Registration::sad`] of each of `self.shifts` into `self.sums` (same order), bit for bit:
+    /// each sum adds the same terms in the same order (anchor after anchor), but the anchors are
+    /// the outer loop, so that the shifts' sums are independent chains and the background's grey
+    /// at an anchor is taken once (from `self.anchor_grey`, filled by
+    /// [`Registration::estimate`]). The shifts keep the anchors inside the frame (`|dx|, |dy| <=
+    /// r + 1`, see `choose_anchors`).
+    fn sads(&mut self, frame: &RgbFrame, step: usize) {
+        let w = frame.width() as isize;
+        let f = frame.as_raw();
+        self.offsets.clear();
+        self.offsets.extend(
+            self.shifts
+                .iter()
+                .map(|&(dx, dy)| 3 * (dy as isize * w + dx as isize)),
+        );
+        self.sums.clear();
+        self.sums.resize(self.shifts.len(), 0.0);
+        for (&(x, y), &gb) in self.anchors.iter().zip(&self.anchor_grey).step_by(step) {
+            let base = 3 * (y as isize * w + x as isize);
+            for (s, &o) in self.sums.iter_mut().zip(&self.offsets) {
+                let i = (base + o) as usize;
+                // `grey_frame` at the shifted pixel (one outside the frame, which the anchors'
+                // margin rules out, would count as black).
+                let gf = f
+                    .get(i..i + 3)
+                    .map_or(0.0, |p| (p[0] as u32 + p[1] as u32 + p[2] as u32) as f32);
+                *s += (gf - gb).abs();
+            }
+        }
+    }
+
+    /// The first of `self.shifts[..n]` with the least of `self.sums` (a later one must be
+    /// strictly smaller), and its sum.
+    fn best_of(&self, n: usize) -> ((i32, i32), f32) {
+        self.shifts[..n]
+            .iter()
+            .zip(&self.sums)
+            .fold(
+                ((0, 0), f32::INFINITY),
+                |a, (&d, &s)| {
+                    if s < a.1 { (d, s) } else { a }
+                },
+            )
+    }
+
     /// The shift of `frame` against `bg` within `-r..=r` (see the module documentation): every
     /// shift on every [`COARSE_STEP`]-th anchor, then the best one and its 8 neighbours on all.
-    fn estimate(&self, frame: &RgbFrame, bg: &Background, r: i32) -> (i32, i32) {
+    /// The same shift as [`Registration::estimate_reference`], the plain definition.
+    fn estimate(&mut self, frame: &RgbFrame, bg: &Background, r: i32) -> (i32, i32) {
+        let (w, b) = (bg.width(), bg.as_raw());
+        self.anchor_grey.clear();
+        self.anchor_grey
+            .extend(self.anchors.iter().map(|&(x, y)| grey_bg(b, w, x, y)));
+        let square = |c: (i32, i32), r: i32| {
+            (-r..=r).flat_map(move |dy| (-r..=r).map(move |dx| (c.0 + dx, c.1 + dy)))
+        };
+        self.shifts.clear();
+        self.shifts.extend(square((0, 0), r));
+        self.sads(frame, COARSE_STEP);
+        let (coarse, _) = self.best_of(self.shifts.len());
+        // The best one's neighbours, then the zero shift (on all anchors too).
+        self.shifts.clear();
+        self.shifts
+            .extend(square(coarse, 1).filter(|d| d.0.abs() <= r && d.1.abs() <= r));
+        let n = self.shifts.len();
+        self.shifts.push((0, 0));
+        self.sads(frame, 1);
+        let (best, sad) = self.best_of(n);
+        let zero = self.sums[n];
+        if sad < ACCEPT_RATIO * zero {
+            best
+        } else {
+            (0, 0)
+        }
+    }
+
+    /// [`Registration::estimate`] by its plain definition, the reference of the tests.
+    #[cfg(test)]
+    fn estimate_reference(&self, frame: &RgbFrame, bg: &Background, r: i32) -> (i32, i32) {
         let best_of = |shifts: &mut dyn Iterator<Item = (i32, i32)>, step: usize| {
             shifts.map(|d| (d, self.sad(frame, bg, d, step))).fold(
                 ((0, 0), f32::INFINITY),
@@ -247,6 +332,59 @@ mod tests {
         let flat = Background::from_frame(&RgbFrame::new(32, 24));
         // A flat background has no anchors: no shift.
         assert!(std::ptr::eq(reg.align(&f, Some(&flat), 2), &f));
+    }
+
+    /// A frame of noise over a textured road, content moved by `(dx, dy)`, from an LCG.
+    fn noisy(w: u32, h: u32, dx: i32, dy: i32, seed: u32) -> RgbFrame {
+        let base = textured(w, h, dx, dy);
+        let mut f = base.clone();
+        let mut s = seed;
+        for v in f.as_raw_mut() {
+            s = s.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+            *v = v.saturating_add((s >> 16) as u8 % 9);
+        }
+        f
+    }
+
+    /// The shifts' sums computed together, and the shift chosen from them, against the plain
+    /// definitions, bit for bit: frames shaken by every shift of the search and beyond, a
+    /// background with fractional values (after running-average updates), radii 1 to 4, anchors
+    /// chosen afresh and kept.
+    #[test]
+    fn the_sums_of_many_shifts_equal_the_plain_sums() {
+        let (w, h) = (96, 64);
+        let mut bg = Background::from_frame(&noisy(w, h, 0, 0, 1));
+        let cfg = crate::background::BackgroundConfig::default();
+        for k in 0..3 {
+            bg.update(&noisy(w, h, 0, 0, 2 + k), &crate::Mask::new(w, h), &cfg)
+                .unwrap();
+        }
+        assert!(bg.as_raw().iter().any(|v| v.fract() != 0.0));
+        let mut chosen = 0;
+        for r in 1..=4i32 {
+            let mut reg = Registration::default();
+            for (k, (dx, dy)) in [(0, 0), (1, -1), (-2, 2), (3, 1), (-4, -3), (5, 0), (2, -5)]
+                .into_iter()
+                .enumerate()
+            {
+                let f = noisy(w, h, dx, dy, 10 + k as u32);
+                reg.align(&f, Some(&bg), r as u32);
+                let want = reg.estimate_reference(&f, &bg, r);
+                assert_eq!(reg.last_shift(), want, "r {r}, shake ({dx}, {dy})");
+                chosen += usize::from(want != (0, 0));
+                for step in [1, COARSE_STEP] {
+                    reg.shifts.clear();
+                    reg.shifts.extend(
+                        (-r - 1..=r + 1).flat_map(|y| (-r - 1..=r + 1).map(move |x| (x, y))),
+                    );
+                    reg.sads(&f, step);
+                    for (&d, &s) in reg.shifts.iter().zip(&reg.sums) {
+                        assert_eq!(s.to_bits(), reg.sad(&f, &bg, d, step).to_bits(), "{d:?}");
+                    }
+                }
+            }
+        }
+        assert!(chosen >= 10, "shakes found: {chosen}");
     }
 
     #[test]
