@@ -128,7 +128,7 @@ impl Registration {
             .sum()
     }
 
-    /// [`Registration::sad`] of each of `self.shifts` into `self.sums` (same order), bit for bit:
+    /// `Registration::sad` of each of `self.shifts` into `self.sums` (same order), bit for bit:
     /// each sum adds the same terms in the same order (anchor after anchor), but the anchors are
     /// the outer loop, so that the shifts' sums are independent chains and the background's grey
     /// at an anchor is taken once (from `self.anchor_grey`, filled by
@@ -175,7 +175,7 @@ impl Registration {
 
     /// The shift of `frame` against `bg` within `-r..=r` (see the module documentation): every
     /// shift on every [`COARSE_STEP`]-th anchor, then the best one and its 8 neighbours on all.
-    /// The same shift as [`Registration::estimate_reference`], the plain definition.
+    /// The same shift as `Registration::estimate_reference` (tests), the plain definition.
     fn estimate(&mut self, frame: &RgbFrame, bg: &Background, r: i32) -> (i32, i32) {
         let (w, b) = (bg.width(), bg.as_raw());
         self.anchor_grey.clear();
