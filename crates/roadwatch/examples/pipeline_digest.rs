@@ -80,6 +80,7 @@ fn main() {
         }
     }
     let secs = t0.elapsed().as_secs_f64();
+    let stats = p.stats();
     let tracks = p.finish();
     format!("{tracks:?}").hash(&mut h);
     if let Some(bg) = p.detector().background() {
@@ -92,5 +93,14 @@ fn main() {
         if overlap { " overlapped" } else { "" },
         h.finish(),
         f64::from(count) / secs
+    );
+    let frames_with_pairs = stats.frames.max(1) as f64;
+    println!(
+        "{} objects, {} pairs scored by the GA ({:.2} a frame), {} GA evaluations ({:.0} a pair)",
+        stats.objects,
+        stats.pairs_scored,
+        stats.pairs_scored as f64 / frames_with_pairs,
+        stats.ga_evaluations,
+        stats.ga_evaluations as f64 / stats.pairs_scored.max(1) as f64
     );
 }
