@@ -93,21 +93,26 @@ pub const GHOST_MATCH: f32 = 24.0;
 /// the smoothed difference misses a stopped vehicle's outline, which would otherwise be absorbed
 /// at the rate off objects and melt the vehicle from its edges inwards. Roadwatch choice.
 pub const STANDING_MARGIN_PX: usize = 2;
-/// Default number of consecutive frames on objects after which a pixel's margin
-/// ([`STANDING_MARGIN_PX`]) is frozen before the pixel is standing
-/// (`background.standing_margin_from_frames`; issue 9, queues): [`DEFAULT_STANDING_FRAMES`], the
-/// margin of standing pixels only, which keeps the real-data scorecard as it was. Measured on the
-/// generalisation suite's queues (10 seeds): from 45 frames 69 identity switches and 148 of 160
-/// counted down; from 20 frames 44 and 151; from 15 frames 28 and 155; from 10 frames 4 and 160;
-/// from 5 frames 2 and 160 (CDnet highway F 0.9580 -> 0.9571 at 5, 0.9573 at 10 and 15; SBI
-/// HighwayI 0.7350 -> 0.7347 at 5). A vehicle slowing into a queue is on objects for 45 frames
-/// before it stands, and meanwhile the outline the smoothed difference misses is taken into the
-/// background at the rate off objects; the standing vehicle's edge then matches that background,
-/// looks like a ghost's edge, and the vehicle is eroded away pixel by pixel (a queue's vehicle
-/// gone 40 frames after it stopped) and is a new track, or none, when it leaves. Not the default
-/// because the suite's small far vehicles (`Distance`, 0 identity switches at 45) get 3 identity
-/// switches from 5 frames and 1 from 10 (measured 2026-12-20; at 10 the queues keep 4).
-pub const DEFAULT_STANDING_MARGIN_FROM_FRAMES: u32 = DEFAULT_STANDING_FRAMES;
+/// Default number of consecutive frames a pixel must be on objects, *and still* (its frame within
+/// [`GHOST_MATCH`] of itself), for its margin ([`STANDING_MARGIN_PX`]) to be frozen before it is
+/// standing (`background.standing_margin_from_frames`; issue 9, queues). Roadwatch choice, measured
+/// on the generalisation suite (10 seeds per condition, 2026-12-20). A vehicle stopping in a queue
+/// is on objects for [`DEFAULT_STANDING_FRAMES`] frames before it stands, and meanwhile the
+/// outline the smoothed difference misses is taken into the background at the rate off objects;
+/// the vehicle then melts from its edges inwards (the next pixels' smoothed difference falls
+/// below the threshold) and its edge looks like a ghost's: a queue's vehicle was gone about 30
+/// frames after it stopped, and was a new track, or none, when it left. Freezing the margin from
+/// 10 frames on objects *whatever the pixel shows* (the rule before the stillness test) counted
+/// the queues exactly but gave the small far vehicles of `Distance` an identity switch (3 from 5
+/// frames): their slow blobs are on objects for more than 10 frames, and the switches fall where a
+/// vehicle enters at the top over the partly absorbed vehicle before it (traced with the
+/// `condition_trace` example: seeds 4, 5 and 9, rows 6 to 29), where frozen margins change how that
+/// ghost heals. With the stillness test a moving vehicle's pixels restart their count whenever a
+/// window, an end or a border passes over them.
+/// Queues, down / switches: 148 of 160 and 70 at 45 frames (the margin of standing pixels only);
+/// with stillness 160 of 160 and 5 at 10 frames, 160 and 4 at 5; `Distance` 0 switches at 10, 1 at
+/// 5 (without stillness 1 at 10, 3 at 5).
+pub const DEFAULT_STANDING_MARGIN_FROM_FRAMES: u32 = 10;
 
 /// Configuration of the selective running average.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -138,9 +143,10 @@ pub struct BackgroundConfig {
     /// Consecutive frames on objects after which a standing pixel is absorbed at
     /// `rate_off_objects` (a parked vehicle becomes background); at least `standing_frames`.
     pub hold_frames: u32,
-    /// Consecutive frames on objects after which the pixels off objects within
-    /// [`STANDING_MARGIN_PX`] of a pixel are not updated, before it is standing (a vehicle
-    /// slowing into a queue keeps its outline out of the model); 1..=`standing_frames`
+    /// Consecutive frames on objects, with the frame there within [`GHOST_MATCH`] of itself, after
+    /// which the pixels off objects within [`STANDING_MARGIN_PX`] of a pixel are not updated,
+    /// before it is standing (a vehicle stopping in a queue keeps its outline out of the model; a
+    /// moving one, whose pixels change as it passes, does not); 1..=`standing_frames`
     /// (`standing_frames` = the margin of standing pixels only).
     pub standing_margin_from_frames: u32,
 }
@@ -228,11 +234,16 @@ pub struct Background {
     standing: Vec<(u32, f32, [f32; 3])>,
     /// Scratch: 1 on the pixels listed in `standing` (cleared after each update).
     listed: Vec<u8>,
-    /// Scratch: pixels on objects for more than `standing_margin_from_frames` frames but not
-    /// standing yet, whose margin is frozen too.
+    /// Scratch: pixels on objects and still for `standing_margin_from_frames` frames or more but
+    /// not standing yet, whose margin is frozen too.
     sources: Vec<u32>,
     /// Scratch: the chunks of [`AGE_CHUNK_PX`] pixels holding such pixels or standing ones.
     long_chunks: Vec<u32>,
+    /// Per pixel on objects, the consecutive frames its frame value has stayed within
+    /// [`GHOST_MATCH`] of `still_ref` (saturating).
+    still: Vec<u16>,
+    /// Per pixel, RGB: the frame value the pixel's stillness is measured against.
+    still_ref: Vec<u8>,
 }
 
 impl Background {
@@ -249,6 +260,8 @@ impl Background {
             sources: Vec::new(),
             long_chunks: Vec::new(),
             listed: vec![0; width as usize * height as usize],
+            still: vec![0; width as usize * height as usize],
+            still_ref: vec![0; 3 * width as usize * height as usize],
         }
     }
 
@@ -347,6 +360,9 @@ impl Background {
         // The ages in one vectorised pass; only the chunks it lists hold a pixel on objects for
         // more than `margin_from` frames (a few on a road of moving traffic).
         age_pixels(&mut self.age, m, margin_from, &mut self.long_chunks);
+        if margin_from < standing {
+            still_pixels(&self.age, m, f, &mut self.still, &mut self.still_ref);
+        }
         for &k in &self.long_chunks {
             let k = k as usize * AGE_CHUNK_PX;
             let ages = self
@@ -358,8 +374,11 @@ impl Background {
                     continue;
                 }
                 if a <= standing {
-                    // Its margin is frozen already, its own rate stays the rate on objects.
-                    self.sources.push(i as u32);
+                    // Still as long: its margin is frozen already, its own rate stays the rate on
+                    // objects.
+                    if self.still[i] >= margin_from {
+                        self.sources.push(i as u32);
+                    }
                     continue;
                 }
                 let rate = if a > hold {
@@ -411,6 +430,34 @@ impl Background {
         }
         for &(i, _, _) in &self.standing {
             self.listed[i as usize] = 0;
+        }
+    }
+}
+
+/// One frame of stillness for the pixels on objects (`m != 0`, `age` already this frame's): the
+/// count restarts at 0, with `still_ref` set to the frame, where the pixel has just come on
+/// objects (`age <= 1`) or its frame differs from `still_ref` by [`GHOST_MATCH`] or more (sum
+/// over R, G, B), else it counts one more frame. Off objects the values are stale, and restart
+/// when the pixel comes back on objects. Chunks of 16 pixels without objects are skipped.
+fn still_pixels(age: &[u16], m: &[u8], f: &[u8], still: &mut [u16], still_ref: &mut [u8]) {
+    const P: usize = 16;
+    for (k, mc) in m.chunks(P).enumerate() {
+        if all_zero(mc) {
+            continue;
+        }
+        for (j, &mv) in mc.iter().enumerate() {
+            let i = k * P + j;
+            if mv == 0 {
+                continue;
+            }
+            let (fi, ri) = (&f[3 * i..3 * i + 3], &mut still_ref[3 * i..3 * i + 3]);
+            let d: u32 = fi.iter().zip(ri.iter()).map(|(&a, &b)| a.abs_diff(b) as u32).sum();
+            if age[i] <= 1 || d as f32 >= GHOST_MATCH {
+                ri.copy_from_slice(fi);
+                still[i] = 0;
+            } else {
+                still[i] = still[i].saturating_add(1);
+            }
         }
     }
 }
@@ -663,6 +710,7 @@ mod tests {
         };
         // Margin of standing pixels only: the outline is absorbed at a1 within 20 frames.
         assert!(outline(DEFAULT_STANDING_FRAMES) > 190.0);
+        assert!(DEFAULT_STANDING_MARGIN_FROM_FRAMES < DEFAULT_STANDING_FRAMES);
         // Frozen once the square has been on objects for 5 frames: 100 + 100 (1 - 0.85^5) = 155.6.
         let early = outline(5);
         assert!((early - 155.6).abs() < 0.1, "{early}");
@@ -671,6 +719,29 @@ mod tests {
             ..BackgroundConfig::default()
         };
         assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn a_moving_objects_margin_is_not_frozen_early() {
+        // The square stays on objects but what it shows changes every other frame (a vehicle
+        // passing: its windows and ends go by); the pixel left of it shows a steady outline.
+        let (mut bright, mask) = square(200);
+        let (mut dim, _) = square(140);
+        bright.put_pixel(1, 3, [200; 3]);
+        dim.put_pixel(1, 3, [200; 3]);
+        let grey = RgbFrame::from_raw(8, 8, vec![100; 192]).unwrap();
+        let cfg = BackgroundConfig {
+            standing_margin_from_frames: 5,
+            ..BackgroundConfig::default()
+        };
+        let mut bg = Background::from_frame(&grey);
+        for k in 0..20 {
+            let frame = if k % 2 == 0 { &bright } else { &dim };
+            bg.update(frame, &mask, &cfg).unwrap();
+        }
+        // Not still: the outline follows the frame at a1 (100 + 100 (1 - 0.85^20) = 196.1).
+        let outline = bg.as_raw()[(3 * 8 + 1) * 3];
+        assert!((outline - 196.1).abs() < 0.1, "{outline}");
     }
 
     #[test]
