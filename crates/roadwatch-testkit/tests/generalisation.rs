@@ -190,16 +190,23 @@ fn vehicles_in_the_first_frame() {
     assert_target(Condition::FirstFrame);
 }
 
-/// Measured: down 148 of 160 counted, 12 wrong (7.5%), up exact, 69 identity switches (before
+/// Measured: down 148 of 160 counted, 12 wrong (7.5%), up exact, 70 identity switches (before
 /// the standing pixels of `background.standing_frames`: 85 of 160, 46.9%, 298 switches). The
-/// cause: a vehicle slowing into the queue is on objects for 45 frames before it stands, its
-/// outline is taken into the background meanwhile, and its edge then passes for a ghost's edge:
-/// it is eroded away within about 40 frames of stopping. With `background.standing_margin_from_frames
-/// = 5` (not the default: it costs CDnet highway F 0.0009, and `small_vehicles_far_away` gets 3
-/// identity switches): down 160 of 160, up exact, 2 identity switches; at 10, 160 of 160 and 4
-/// switches, with 1 in `small_vehicles_far_away` (measured 2026-12-20).
+/// cause: a vehicle stopping in the queue is on objects for 45 frames before it stands, its
+/// outline is taken into the background meanwhile, and it melts from its edges inwards (from
+/// about 13 frames after it stopped, traced with the `condition_trace` example, seed 1) and its
+/// edge then passes for a ghost's edge: it is gone within about 30 frames of stopping. With
+/// `background.standing_margin_from_frames = 10` (the margin frozen early where the pixel is
+/// still): down 160 of 160, up exact, 5 identity switches (seeds 2 and 5 where the queue's first
+/// vehicle leaves, 8 and 9 away from the stop line), and every condition that passes with the defaults
+/// still passes; not the default: CDnet highway F 0.9580 -> 0.9578 and webcam_tunnelligure
+/// 9 -> 8 of 9 counted (measured 2026-12-20; figures per value in
+/// `roadwatch::background::DEFAULT_STANDING_MARGIN_FROM_FRAMES`). Also tried: a ghost's edge
+/// only where the background of 2 or 3 pixels outwards, not 1, matches the frame (the absorbed
+/// outline is 1 to 2 px wide): 158 of 160 and 26 / 25 switches; with the stillness margin at
+/// 10, 4 switches.
 #[test]
-#[ignore = "7.5% count error down, 69 identity switches"]
+#[ignore = "7.5% count error down, 70 identity switches (0% and 5 with standing_margin_from_frames = 10)"]
 fn queue_stops_for_ten_seconds() {
     assert_target(Condition::Queue);
 }

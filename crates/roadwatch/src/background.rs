@@ -95,24 +95,28 @@ pub const GHOST_MATCH: f32 = 24.0;
 pub const STANDING_MARGIN_PX: usize = 2;
 /// Default number of consecutive frames a pixel must be on objects, *and still* (its frame within
 /// [`GHOST_MATCH`] of itself), for its margin ([`STANDING_MARGIN_PX`]) to be frozen before it is
-/// standing (`background.standing_margin_from_frames`; issue 9, queues). Roadwatch choice, measured
-/// on the generalisation suite (10 seeds per condition, 2026-12-20). A vehicle stopping in a queue
-/// is on objects for [`DEFAULT_STANDING_FRAMES`] frames before it stands, and meanwhile the
-/// outline the smoothed difference misses is taken into the background at the rate off objects;
-/// the vehicle then melts from its edges inwards (the next pixels' smoothed difference falls
-/// below the threshold) and its edge looks like a ghost's: a queue's vehicle was gone about 30
-/// frames after it stopped, and was a new track, or none, when it left. Freezing the margin from
-/// 10 frames on objects *whatever the pixel shows* (the rule before the stillness test) counted
-/// the queues exactly but gave the small far vehicles of `Distance` an identity switch (3 from 5
-/// frames): their slow blobs are on objects for more than 10 frames, and the switches fall where a
-/// vehicle enters at the top over the partly absorbed vehicle before it (traced with the
-/// `condition_trace` example: seeds 4, 5 and 9, rows 6 to 29), where frozen margins change how that
-/// ghost heals. With the stillness test a moving vehicle's pixels restart their count whenever a
-/// window, an end or a border passes over them.
-/// Queues, down / switches: 148 of 160 and 70 at 45 frames (the margin of standing pixels only);
-/// with stillness 160 of 160 and 5 at 10 frames, 160 and 4 at 5; `Distance` 0 switches at 10, 1 at
-/// 5 (without stillness 1 at 10, 3 at 5).
-pub const DEFAULT_STANDING_MARGIN_FROM_FRAMES: u32 = 10;
+/// standing (`background.standing_margin_from_frames`; issue 9, queues):
+/// [`DEFAULT_STANDING_FRAMES`], the margin of standing pixels only, which keeps the real-data
+/// scorecard as it was. A vehicle stopping in a queue is on objects for 45 frames before it
+/// stands, and meanwhile the outline the smoothed difference misses is taken into the background
+/// at the rate off objects: the vehicle melts from its edges inwards (the next pixels' smoothed
+/// difference falls below the threshold, from about 13 frames after it stopped) and its edge then
+/// looks like a ghost's; a queue's vehicle is gone about 30 frames after it stopped, and is a new
+/// track, or none, when it leaves. Measured on the generalisation suite (10 seeds, 2026-12-20),
+/// queues counted down of 160 / identity switches: 148 / 70 at 45; with the stillness test 160 / 4
+/// at 5, 160 / 5 at 10, 155 / 29 at 15; without it (the margin frozen whatever the pixel shows)
+/// 160 / 2 at 5 and 160 / 4 at 10, but then the small far vehicles of `Distance` get 3 switches at
+/// 5 and 1 at 10 (their slow blobs are on objects for more than 10 frames; the switches fall where
+/// a vehicle enters at the top over the partly absorbed vehicle before it, seeds 4, 5 and 9), with
+/// the stillness test 1 at 5 and 0 at 10 and 15 (a moving vehicle's pixels restart their count
+/// whenever a window, an end or a border passes over them). At 10 with the stillness test every
+/// condition that passes at 45 still passes (plain, cast shadow, sway, JPEG, jitter, distance);
+/// not the default because of the real data (`../shared/tools/scorecard.sh`): CDnet highway F
+/// 0.9580 -> 0.9578 (0.9571 at 15, 0.9580 at 20; the same with a stillness tolerance of 12 or 48),
+/// webcam_tunnelligure.mp4 9 of 9 -> 8 of 9 (one false count fewer in lane 0, so its event F1
+/// 0.778 -> 0.824, but one count fewer in all; 9 of 9 from 15), highway_bgslibrary.avi y110 event
+/// F1 0.846 -> 0.885, the other rows equal.
+pub const DEFAULT_STANDING_MARGIN_FROM_FRAMES: u32 = DEFAULT_STANDING_FRAMES;
 
 /// Configuration of the selective running average.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -451,7 +455,11 @@ fn still_pixels(age: &[u16], m: &[u8], f: &[u8], still: &mut [u16], still_ref: &
                 continue;
             }
             let (fi, ri) = (&f[3 * i..3 * i + 3], &mut still_ref[3 * i..3 * i + 3]);
-            let d: u32 = fi.iter().zip(ri.iter()).map(|(&a, &b)| a.abs_diff(b) as u32).sum();
+            let d: u32 = fi
+                .iter()
+                .zip(ri.iter())
+                .map(|(&a, &b)| a.abs_diff(b) as u32)
+                .sum();
             if age[i] <= 1 || d as f32 >= GHOST_MATCH {
                 ri.copy_from_slice(fi);
                 still[i] = 0;
@@ -710,7 +718,6 @@ mod tests {
         };
         // Margin of standing pixels only: the outline is absorbed at a1 within 20 frames.
         assert!(outline(DEFAULT_STANDING_FRAMES) > 190.0);
-        assert!(DEFAULT_STANDING_MARGIN_FROM_FRAMES < DEFAULT_STANDING_FRAMES);
         // Frozen once the square has been on objects for 5 frames: 100 + 100 (1 - 0.85^5) = 155.6.
         let early = outline(5);
         assert!((early - 155.6).abs() < 0.1, "{early}");
