@@ -26,7 +26,7 @@ use crate::segment::{SegmentConfig, Segmenter};
 use crate::smooth::{FilterConfig, smooth_bounded};
 use crate::softshadow::{
     SoftShadowConfig, SoftShadowMode, SoftShadowScratch, SoftShadowVote, keep_split_blobs,
-    keep_untextured_regions, remove_soft_shadows,
+    hold_shadow_rims, keep_untextured_regions, remove_soft_shadows,
 };
 use crate::threshold::{
     HysteresisScratch, ThresholdConfig, ThresholdMethod, apply_hysteresis, apply_threshold,
@@ -499,6 +499,9 @@ impl Detector {
                     .zip(st.soft.as_raw())
                 {
                     *u = m | p | s;
+                }
+                if soft_active {
+                    hold_shadow_rims(&st.raw, &st.soft, &mut st.slow, soft)?;
                 }
                 st.bg.update(frame, &st.slow, &cfg.background)?;
             } else {

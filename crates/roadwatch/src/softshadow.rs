@@ -36,7 +36,9 @@
 //! (`min_background_gradient`) keeps the pixel test's decision.
 //!
 //! The removed pixels are returned in a second mask so that the background update keeps them at
-//! the slow rate on objects: a shadow passing over the road must not darken the background.
+//! the slow rate on objects: a shadow passing over the road must not darken the background. So
+//! does the shadow's rim, the thresholded pixels within [`RIM_PX`] of the removed ones that the
+//! pixel test cannot take and the cleaning removes (`softshadow/rim.rs`).
 //!
 //! Whether a scene has long soft shadows is measured in its first seconds ([`SoftShadowVote`]:
 //! the share of the thresholded foreground the test takes, and how the removed parts lie beside
@@ -50,7 +52,10 @@ use crate::config::{ConfigError, check_range};
 use crate::frame::{FrameError, LabelMap, Mask, RgbFrame, check_same_size};
 use serde::{Deserialize, Serialize};
 
+mod rim;
 mod texture;
+pub use rim::RIM_PX;
+pub(crate) use rim::hold_shadow_rims;
 pub(crate) use texture::keep_untextured_regions;
 
 /// Default for [`SoftShadowConfig::enabled`]: off, with the scene measured and reported
@@ -65,20 +70,26 @@ pub(crate) use texture::keep_untextured_regions;
 /// `webcam_tunnelligure.mp4` 0.075 (off: all their figures unchanged); the synthetic suites (2 or
 /// 3 seeds each, 10 for cast shadows): plain 0.017-0.050, JPEG 0.007-0.052, sway 0.033-0.037,
 /// first frame 0.018-0.071, queue 0.042-0.068, distance 0.040-0.050, all off; but the synthetic
-/// cast-shadow scenes (a flat shadow at 0.55 of the road beside each vehicle) 0.236-0.311, on,
-/// and there the stage costs identity switches: 19 over 10 seeds before the texture guard, 20
-/// with it (0 off; counts 3.3% / 0.8% off the truth instead of exact), the same with
-/// `min_texture_correlation` 0.5 and with `min_split_part_px` 0, 30 or 400: they do not come from
-/// vehicle bodies taken for shadow. Traced (`condition_trace CastShadow 5 90 '{"enabled":true}'`):
-/// the removal flickers at the shadow's rim and where a vehicle enters the frame, leaves
-/// fragments of 7x9 to 13x8 px beside or inside the vehicle for a frame or two, each gets a track,
-/// and when it joins the vehicle again the whole blob takes the fragment's track (seed 5, frames
-/// 40-42 and 83-85). Removing two rings of road-coloured rim beside the removed pixels as well
-/// made it worse (221 switches). Running the stage while it measures (needed on SBI: 0.8342
-/// without) also costs 5 identity switches on one JPEG scene. So `"auto"` is not the default
-/// yet: the vote is right, the stage is what a flat synthetic shadow beside a flat synthetic
-/// vehicle breaks. With `false` the first frames are still measured and the run's summary says
-/// when `"auto"` would turn the stage on.
+/// cast-shadow scenes (a flat shadow at 0.55 of the road beside each vehicle) 0.236-0.311, on.
+/// There the stage cost 20 identity switches over 10 seeds (0 off), traced to the shadow's rim:
+/// the pixel test cannot take it and the cleaning removes it, so the background took it at the
+/// fast rate and each vehicle of a lane darkened the background along its shadow's edge, until a
+/// stripe of foreground joined the lane's vehicles into one blob (`condition_trace CastShadow 7`).
+/// Since the rim is held at the slow rate (`softshadow/rim.rs`): 0 identity switches and exact
+/// counts there, SBI HighwayI F 0.8549, CDnet highway 0.9576 (0.9580 off), the AVI,
+/// `webcam_foreste` and `webcam_tunnelligure` rows as off. Still not the default: with it the
+/// JPEG condition gets 13 identity switches (0 off) and the distance condition 1 (0 off): the
+/// pixel test takes a flat, road-coloured band or rear of a vehicle (JPEG flattens them more),
+/// and its texture is noise against the background's (region correlations -0.4..0.6 inside
+/// vehicles, JPEG's block grid being in both), so the vehicle loses its rear or falls apart for
+/// a frame, after the cleaning removes the thin side edges that held it together (the split guard
+/// sees it whole before the cleaning). Tried and dropped: putting back after the cleaning each
+/// removed region that touches two objects of 40 px (JPEG 13 -> 4 switches, but SBI 0.8549 ->
+/// 0.7581: long shadows join vehicles), and with it putting back regions under 150 / 250 px (JPEG
+/// 0, distance 0, but cast shadows 4 / 2 switches and SBI 0.7530 / 0.7508). Running the stage while
+/// it measures (needed on SBI: 0.8342 without) also cost 5 identity switches on one JPEG scene. So
+/// `"auto"` is not the default yet either. With `false` the first frames are still measured and
+/// the run's summary says when `"auto"` would turn the stage on.
 pub const DEFAULT_ENABLED: SoftShadowMode = SoftShadowMode::Off;
 /// Default lower bound of the brightness ratio (roadwatch choice: below a quarter of the road's
 /// brightness a pixel is a hard cast shadow or a dark vehicle, left to the other stages).
@@ -315,6 +326,8 @@ pub(crate) struct SoftShadowScratch {
     sums: Vec<[f64; 6]>,
     /// Per region of the texture guard: its gradient sums.
     texture: Vec<texture::TextureSums>,
+    /// The removed pixels grown by [`RIM_PX`] (`rim.rs`).
+    rim: Option<Mask>,
 }
 
 impl SoftShadowScratch {
@@ -328,6 +341,7 @@ impl SoftShadowScratch {
             parts: Vec::new(),
             sums: Vec::new(),
             texture: Vec::new(),
+            rim: None,
         }
     }
 }

@@ -402,3 +402,40 @@ fn the_gradient_correlation_is_one_for_a_scaled_copy_and_zero_without_gradient()
     assert!((texture::correlation(&t) - 1.0).abs() < 1e-9);
     assert_eq!(texture::correlation(&[0.0, 0.0, 50.0, 10.0]), 0.0);
 }
+
+#[test]
+fn the_rim_of_a_removed_shadow_is_held_at_the_slow_rate() {
+    // A 20x5 thresholded mask over x in 2..18; the removal took x in 5..12. The kept pixels
+    // within RIM_PX of it (x 3..5 and 12..14) join the slow mask; those farther away do not,
+    // nor do pixels outside the thresholded mask.
+    let (w, h) = (20, 5);
+    let kept = Mask::from_raw(
+        w,
+        h,
+        (0..w * h)
+            .map(|i| u8::from((2..18).contains(&(i % w)) && !(5..12).contains(&(i % w))))
+            .collect(),
+    )
+    .unwrap();
+    let removed = Mask::from_raw(
+        w,
+        h,
+        (0..w * h)
+            .map(|i| u8::from((5..12).contains(&(i % w))))
+            .collect(),
+    )
+    .unwrap();
+    let mut slow = Mask::new(w, h);
+    let mut s = SoftShadowScratch::new();
+    hold_shadow_rims(&kept, &removed, &mut slow, &mut s).unwrap();
+    for x in 0..w {
+        let held = (3..5).contains(&x) || (12..14).contains(&x);
+        for y in 0..h {
+            assert_eq!(slow.get(x, y), u8::from(held), "({x}, {y})");
+        }
+    }
+    // Nothing removed: nothing held.
+    let mut slow = Mask::new(w, h);
+    hold_shadow_rims(&kept, &Mask::new(w, h), &mut slow, &mut s).unwrap();
+    assert!(slow.as_raw().iter().all(|&v| v == 0));
+}
