@@ -25,8 +25,8 @@ use crate::object::DetectedObject;
 use crate::segment::{SegmentConfig, Segmenter};
 use crate::smooth::{FilterConfig, smooth_bounded};
 use crate::softshadow::{
-    SoftShadowConfig, SoftShadowMode, SoftShadowScratch, SoftShadowVote, keep_split_blobs,
-    hold_shadow_rims, keep_untextured_regions, remove_soft_shadows,
+    SoftShadowConfig, SoftShadowMode, SoftShadowScratch, SoftShadowVote, hold_shadow_rims,
+    keep_split_blobs, keep_untextured_regions, remove_soft_shadows,
 };
 use crate::threshold::{
     HysteresisScratch, ThresholdConfig, ThresholdMethod, apply_hysteresis, apply_threshold,
