@@ -494,3 +494,67 @@ fn nonsensical_iou_and_interval_are_refused_naming_the_option() {
         assert!(stderr(&o).contains("--interval"), "{}", stderr(&o));
     }
 }
+
+/// A stream shorter than the bootstrap (the default replay holds its first 45 frames, then
+/// detects them again against their median): its frames are detected when it ends, and their
+/// objects, tracks and crossings are stored and exported like those of any other frame.
+#[test]
+fn a_stream_shorter_than_the_bootstrap_stores_and_exports_its_crossings_and_tracks() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("scene");
+    // Seed 7's first vehicles cross the line in frames 37 and 40 (the golden case's scene).
+    let o = run(&["synth", scene.to_str().unwrap(), "--seed", "7", "--frames", "42"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = dir.path().join("out");
+    let o = roadwatch()
+        .args(["run", "-q"])
+        .arg(scene.join("input"))
+        .arg("-c")
+        .arg(scene.join("roadwatch.toml"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("roadwatch runs");
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // The exports: every true crossing counted, each in its own frame; objects from the frames
+    // of the hold.
+    let o = run(&[
+        "eval",
+        "counts",
+        scene.join("crossings.json").to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let overall = &r["overall"];
+    assert!(overall["true_count"].as_u64() >= Some(2), "{r}");
+    assert_eq!(overall["counted"], overall["true_count"], "{r}");
+    assert_eq!(overall["matched"], overall["true_count"], "{r}");
+    let csv = std::fs::read_to_string(out.join("crossings.csv")).unwrap();
+    let frames: Vec<u64> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert!(frames.iter().all(|&f| f < 42), "{csv}");
+    let tracks = std::fs::read_to_string(out.join("tracks.csv")).unwrap();
+    let object_frames: std::collections::BTreeSet<u64> = tracks
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert!(object_frames.len() > 20 && object_frames.iter().all(|&f| f < 42), "{tracks}");
+    // The store: the same crossings, every frame, the tracks.
+    let (store, run) = open_last_run(&out.join("roadwatch.db"));
+    assert_eq!(run.status, roadwatch_io::sink::RunStatus::Complete);
+    let stored: Vec<u64> = store
+        .crossings(run.id)
+        .unwrap()
+        .iter()
+        .map(|c| c.frame)
+        .collect();
+    assert_eq!(stored, frames);
+    assert_eq!(store.frame_count(run.id).unwrap(), 42);
+    assert!(store.tracks(run.id).unwrap().iter().any(|t| t.confirmed));
+}

@@ -63,6 +63,8 @@ fn report(index: u64) -> FrameReport {
         matches,
         crossings,
         ended_tracks: vec![],
+        held: false,
+        replayed: Vec::new(),
     }
 }
 

@@ -5,7 +5,7 @@ use crate::Scene;
 use roadwatch::count::ReferencePoint;
 use roadwatch::eval::mot::MotBox;
 use roadwatch::pipeline::{Pipeline, PipelineConfig};
-use roadwatch::records::Crossing;
+use roadwatch::records::{Crossing, FrameReport};
 
 /// What one run of the pipeline over a scene produced.
 #[derive(Debug, Clone, Default)]
@@ -32,14 +32,24 @@ pub fn run_scene(scene: &Scene, mut config: PipelineConfig) -> SceneRun {
         let report = pipeline
             .process(scene.frame_meta(i), &frame)
             .expect("a frame of the scene's size");
-        out.crossings.extend(report.crossings);
-        out.boxes.extend(
-            report
-                .objects
-                .iter()
-                .map(|o| MotBox::from_record(u64::from(i), o)),
-        );
+        out.add(report);
+    }
+    if let Some(report) = pipeline.replay_held() {
+        out.add(report);
     }
     pipeline.finish();
     out
+}
+
+impl SceneRun {
+    /// Adds the crossings and boxes of every frame `report` delivers (the bootstrap replay's
+    /// held frames come with its last one, each under its own frame index).
+    fn add(&mut self, report: FrameReport) {
+        for r in report.into_frames() {
+            let frame = r.meta.index;
+            self.boxes
+                .extend(r.objects.iter().map(|o| MotBox::from_record(frame, o)));
+            self.crossings.extend(r.crossings);
+        }
+    }
 }

@@ -32,15 +32,22 @@ pub const DEFAULT_RATE_ON_OBJECTS: f32 = 0.002;
 pub const DEFAULT_MASK_GROWTH_PX: u32 = 0;
 
 /// Default number of frames whose per-value temporal median is the first background
-/// ([`crate::bootstrap`]; roadwatch's addition: 1 is the paper's copy of the first frame). Measured
-/// with the other defaults: SBI HighwayI (traffic from the first frame, every frame scored) F 0.517
-/// with the first frame's copy, 0.735 with a median of 31 frames (no shadow model); CDnet highway
-/// 0.9514 -> 0.9510 (its first 470 frames are not scored). 31 frames are about 1 s of a 30 fps camera
-/// (an odd count, so the median is one sample); on SBI a median of 30 frames is within 30 grey levels
-/// of the whole clip's median on 99.5% of the pixels, of 60 frames (every 2nd) on 99.8%.
-pub const DEFAULT_BOOTSTRAP_FRAMES: u32 = 31;
-/// Most frames the bootstrap may keep (memory: one byte per value per frame, 31 x 230 KB = 7 MB at
-/// 320x240, 31 x 389 KB = 12 MB for a 1080p input at the default processing scale 4).
+/// ([`crate::bootstrap`]; roadwatch's addition: 1 is the paper's copy of the first frame), and the
+/// frames the default [`BootstrapMode::Replay`] holds. 45 frames are 1.5 s of a 30 fps camera (an
+/// odd count, so the median is one sample). Measured with the other defaults, on the generalisation
+/// suite's first-frame scenes (10 seeds, every frame's boxes scored, the held ones included):
+/// replay over 45 frames 0 identity switches, 0.8% / 0.0% count errors; over 31 frames 18 and
+/// 1.7% / 1.9% (a median of 31 frames still holds the slower vehicles of a busy lane); the
+/// progressive bootstrap over 31 frames 70 and 3.3% / 2.9%. Earlier, progressive over 31 frames:
+/// SBI HighwayI (traffic from the first frame, every frame scored) F 0.517 with the first frame's
+/// copy, 0.735 with a median of 31 frames (no shadow model); CDnet highway 0.9514 -> 0.9510 (its
+/// first 470 frames are not scored); on SBI a median of 30 frames is within 30 grey levels of the
+/// whole clip's median on 99.5% of the pixels, of 60 frames (every 2nd) on 99.8%.
+pub const DEFAULT_BOOTSTRAP_FRAMES: u32 = 45;
+/// Most frames the bootstrap may keep (memory: one byte per value per frame at the processing
+/// scale, 45 x 230 KB = 10 MB at 320x240, 45 x 389 KB = 17.5 MB for a 1080p or 4K input at the
+/// default scale; fewer if they would take more than
+/// [`MAX_BOOTSTRAP_BYTES`](crate::bootstrap::MAX_BOOTSTRAP_BYTES)).
 pub const MAX_BOOTSTRAP_FRAMES: u32 = 63;
 /// Default spacing of the bootstrap's frames (every frame; measured on SBI HighwayI with 31 frames
 /// and the soft-shadow model: F 0.873 every frame, 0.866 every 2nd, 0.859 every 3rd: its frames are
@@ -53,15 +60,24 @@ pub const DEFAULT_BOOTSTRAP_STRIDE: u32 = 1;
 #[serde(rename_all = "lowercase")]
 pub enum BootstrapMode {
     /// Each frame is detected when it comes, against the best background so far: the first
-    /// frame, then the median of 7, 15, 31, ... frames ([`crate::bootstrap`]). The default.
-    #[default]
+    /// frame, then the median of 7, 15, 31, ... frames ([`crate::bootstrap`]). The detector
+    /// alone ([`crate::detect::Detector`], `roadwatch eval cdnet`) always bootstraps this way.
     Progressive,
-    /// The pipeline holds the bootstrap's frames (reported without objects), and once it has
-    /// all `bootstrap_frames` of them detects each again, in order, against their median and
-    /// hands them to the tracker: the first frames' vehicles leave no ghosts of the first frame
-    /// or of partial medians. The report of the bootstrap's last frame carries the crossings and
-    /// ended tracks of all its frames (each crossing with its own frame and time). Memory: the
-    /// held frames, one byte per value each (45 x 230 KB = 10 MB at 320x240).
+    /// The default (roadwatch choice, issue 9: vehicles in the first frame). The pipeline holds
+    /// the bootstrap's frames (their reports are placeholders,
+    /// [`FrameReport::held`](crate::records::FrameReport::held)), and once it has all
+    /// `bootstrap_frames` of them detects each again, in order, against their median and hands
+    /// them to the tracker: the first frames' vehicles leave no ghosts of the first frame or of
+    /// partial medians. The report of the bootstrap's last frame carries the held frames' full
+    /// reports ([`FrameReport::replayed`](crate::records::FrameReport::replayed)); a stream that
+    /// ends first has them replayed by
+    /// [`Pipeline::replay_held`](crate::pipeline::Pipeline::replay_held). Memory: the held frames
+    /// at the processing scale, one byte per value each, in one buffer that is also the median's
+    /// (31 x 230 KB = 7 MB at 320x240, 31 x 389 KB = 12 MB for a 1080p input at the default scale),
+    /// at most [`MAX_BOOTSTRAP_BYTES`](crate::bootstrap::MAX_BOOTSTRAP_BYTES). Reports come
+    /// `bootstrap_frames` frames late during the bootstrap only (about 1 s at 30 fps); a live
+    /// stream that reconnects keeps its background and is not held again.
+    #[default]
     Replay,
 }
 
@@ -125,8 +141,8 @@ pub struct BackgroundConfig {
     /// Take every `bootstrap_stride`-th frame into the bootstrap, 1..=30 (with
     /// [`BootstrapMode::Replay`], every frame is held and taken).
     pub bootstrap_stride: u32,
-    /// How the bootstrap's frames are detected: as they come (the default) or held and replayed
-    /// against the final median.
+    /// How the bootstrap's frames are detected: held and replayed against the final median (the
+    /// default) or as they come.
     pub bootstrap_mode: BootstrapMode,
     /// Radius in pixels of the search for a global shift of each frame against the background
     /// (camera shake, [`crate::register`]), 0..=[`MAX_REGISTER_PX`]; 0 = off.
@@ -153,7 +169,7 @@ impl Default for BackgroundConfig {
             mask_growth_px: DEFAULT_MASK_GROWTH_PX,
             bootstrap_frames: DEFAULT_BOOTSTRAP_FRAMES,
             bootstrap_stride: DEFAULT_BOOTSTRAP_STRIDE,
-            bootstrap_mode: BootstrapMode::Progressive,
+            bootstrap_mode: BootstrapMode::Replay,
             register_px: DEFAULT_REGISTER_PX,
             standing_frames: DEFAULT_STANDING_FRAMES,
             hold_frames: DEFAULT_HOLD_FRAMES,

@@ -51,6 +51,19 @@ pub struct MedianBootstrap {
 /// Most samples a bootstrap keeps (the config's limit is lower).
 pub const MAX_SAMPLES: usize = 255;
 
+/// Most bytes the bootstrap's samples (or the frames the replay holds) may take, whatever the
+/// frame size (roadwatch choice: 64 MiB. Frames are kept at the processing scale, so a 1080p or 4K
+/// input at the default scale keeps 480x270 frames, 389 KB each, and 45 of them are 17.5 MB; only
+/// an explicit `input.scale = 1` on large frames reaches the limit: 10 frames of 1920x1080).
+pub const MAX_BOOTSTRAP_BYTES: usize = 64 << 20;
+
+/// How many of `frames` samples of frames of `size` fit in [`MAX_BOOTSTRAP_BYTES`] (at least 1).
+pub fn samples_within_budget(frames: u32, size: (u32, u32)) -> u32 {
+    let bytes = (size.0 as usize * size.1 as usize * 3).max(1);
+    let fit = (MAX_BOOTSTRAP_BYTES / bytes).clamp(1, MAX_SAMPLES);
+    frames.min(fit as u32).max(1)
+}
+
 impl MedianBootstrap {
     /// Room for `capacity` samples (1..=[`MAX_SAMPLES`], clamped) of frames of `size`.
     pub fn new(capacity: u32, size: (u32, u32)) -> Self {
@@ -72,6 +85,22 @@ impl MedianBootstrap {
     /// Whether every sample has been taken.
     pub fn is_full(&self) -> bool {
         self.count == self.capacity
+    }
+
+    /// Samples kept at most.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Frame size of the samples.
+    pub fn size(&self) -> (u32, u32) {
+        self.size
+    }
+
+    /// The bytes of sample `k` (a frame's RGB values), if it has been taken.
+    pub fn sample(&self, k: usize) -> Option<&[u8]> {
+        let values = self.samples.len() / self.capacity;
+        (k < self.count).then(|| &self.samples[k * values..(k + 1) * values])
     }
 
     /// Whether the background is replaced by the median once `count` samples are kept: at 7, 15,

@@ -8,7 +8,7 @@
 //! 15, 31, ... frames and at the last one of `background.bootstrap_frames`.
 
 use crate::background::{Background, BackgroundConfig};
-use crate::bootstrap::MedianBootstrap;
+use crate::bootstrap::{MedianBootstrap, samples_within_budget};
 use crate::castshadow::{
     CastDirection, CastShadowConfig, CastShadowScratch, SideVotes, peel_cast_shadows,
 };
@@ -107,7 +107,8 @@ impl State {
     fn new(frame: &RgbFrame, cfg: &BackgroundConfig) -> Result<Self, FrameError> {
         let (w, h) = frame.size();
         let bootstrap = if cfg.bootstrap_frames > 1 {
-            let mut b = MedianBootstrap::new(cfg.bootstrap_frames, (w, h));
+            let n = samples_within_budget(cfg.bootstrap_frames, (w, h));
+            let mut b = MedianBootstrap::new(n, (w, h));
             b.push(frame)?;
             Some(b)
         } else {

@@ -22,7 +22,8 @@
 //! ## Quick start
 //!
 //! A [`pipeline::Pipeline`] takes frames one by one and returns a [`FrameReport`] per frame (objects,
-//! matches, counted crossings, ended tracks); [`pipeline::Pipeline::totals`] gives the counts per
+//! matches, counted crossings, ended tracks; the bootstrap's first frames are held and reported
+//! together with its last one, see [`FrameReport::into_frames`]); [`pipeline::Pipeline::totals`] gives the counts per
 //! line, lane and direction. The config ([`pipeline::PipelineConfig`]) is what `roadwatch.toml`
 //! maps onto; every section is one stage's `XxxConfig`, with its `DEFAULT_*` constants and
 //! `validate`. Here a red car drives down a grey road across a counting line:
@@ -53,12 +54,20 @@
 //!     directions: default_directions(), // ["down", "up"]
 //! });
 //! let mut pipeline = Pipeline::new(config)?;
-//! // The first frame (an empty road) becomes the background.
-//! pipeline.process(FrameMeta::default(), &RgbFrame::from_raw(64, 64, vec![100; 64 * 64 * 3])?)?;
+//! let mut reports = Vec::new();
+//! let road = RgbFrame::from_raw(64, 64, vec![100; 64 * 64 * 3])?;
+//! reports.extend(pipeline.process(FrameMeta::default(), &road)?.into_frames());
 //! for i in 1..12u64 {
 //!     let meta = FrameMeta { index: i, pts_seconds: i as f64 / 25.0 };
-//!     let report = pipeline.process(meta, &road_with_car(4 * i as u32))?;
-//!     assert_eq!(report.objects.len(), 1, "frame {i}: the car");
+//!     // A report per frame; `into_frames` gives the frames it delivers.
+//!     reports.extend(pipeline.process(meta, &road_with_car(4 * i as u32))?.into_frames());
+//! }
+//! // The default bootstrap holds the first 31 frames and detects them again against their
+//! // median (the road): the frames of a stream this short are reported when it ends.
+//! reports.extend(pipeline.replay_held().into_iter().flat_map(|r| r.into_frames()));
+//! assert_eq!(reports.len(), 12);
+//! for r in &reports[1..] {
+//!     assert_eq!(r.objects.len(), 1, "frame {}: the car", r.meta.index);
 //! }
 //! let totals = pipeline.totals();
 //! assert_eq!((totals[0].line.as_str(), totals[0].direction.as_str()), ("main", "down"));

@@ -152,4 +152,28 @@ pub struct FrameReport {
     pub crossings: Vec<Crossing>,
     /// Tracks that ended in this frame (left, or missed for too long).
     pub ended_tracks: Vec<TrackSummary>,
+    /// The frame is held by the bootstrap replay (`background.bootstrap_mode = "replay"`): this
+    /// report is a placeholder without objects, and the frame's real report comes later, in
+    /// [`replayed`](Self::replayed) of the bootstrap's last frame (or from
+    /// [`Pipeline::replay_held`](crate::pipeline::Pipeline::replay_held) when the stream ends
+    /// first). [`into_frames`](Self::into_frames) leaves it out.
+    pub held: bool,
+    /// The reports of the frames held by the bootstrap replay before this one, in frame order,
+    /// each with its own frame, objects, matches, crossings and ended tracks; they are older than
+    /// this frame and come before it. Empty except for the bootstrap's last frame.
+    pub replayed: Vec<FrameReport>,
+}
+
+impl FrameReport {
+    /// The reports of every frame this one delivers, in frame order: the
+    /// [`replayed`](Self::replayed) ones, then this one; none for a [`held`](Self::held) frame.
+    /// A consumer that stores or counts per frame iterates these instead of the report itself.
+    pub fn into_frames(mut self) -> Vec<FrameReport> {
+        if self.held {
+            return Vec::new();
+        }
+        let mut out = std::mem::take(&mut self.replayed);
+        out.push(self);
+        out
+    }
 }

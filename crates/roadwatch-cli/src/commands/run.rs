@@ -10,7 +10,10 @@ use crate::summary::{RunSummary, print_summary};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use roadwatch::measures::MeasureContext;
+use roadwatch::{Mask, RgbFrame};
 use roadwatch::pipeline::{DetectedFrame, Pipeline, PipelineConfig, PipelineError};
+use roadwatch::records::FrameReport;
+use roadwatch::resample::upscale_rgb_nearest;
 use roadwatch::zones::ZoneContext;
 use roadwatch_io::sink::{
     BackgroundPngSink, CsvJsonSink, FrameView, MaskPngSink, MeasuresSink, MultiSink, RunEnd,
@@ -377,6 +380,8 @@ struct RunLoop {
     gap_filled: std::collections::BTreeSet<u64>,
     /// A live input's gaps, recorded as they close.
     live: Option<LiveMonitor>,
+    /// The input size of the frames (for the bootstrap replay's images).
+    input_size: (u32, u32),
 }
 
 impl RunLoop {
@@ -389,6 +394,7 @@ impl RunLoop {
             next_index: 0,
             gap_filled: std::collections::BTreeSet::new(),
             live: None,
+            input_size: (0, 0),
         }
     }
 
@@ -449,6 +455,9 @@ impl RunLoop {
         // time; otherwise detection of frame t + 1 overlaps the association of frame t
         // (identical reports).
         let needs = sinks.needs();
+        if needs.image || needs.mask {
+            pipeline.keep_replayed_images();
+        }
         let mut pending: Option<DetectedFrame> = None;
         loop {
             if interrupted.load(Ordering::SeqCst) {
@@ -516,7 +525,7 @@ impl RunLoop {
                 let t0 = Instant::now();
                 let report = pipeline.associate(d);
                 self.processing += t0.elapsed();
-                if let Err(e) = self.deliver(&FrameView::of(&report), sinks) {
+                if let Err(e) = self.deliver_all(report, sinks) {
                     self.failure.get_or_insert(e);
                 }
             }
@@ -538,7 +547,7 @@ impl RunLoop {
             pipeline.process_overlapped(pending.take(), frame.meta, &frame.image);
         self.processing += t0.elapsed();
         if let Some(report) = report {
-            self.deliver(&FrameView::of(&report), sinks)?;
+            self.deliver_all(report, sinks)?;
         }
         *pending = Some(detected.map_err(|e| frame_error(e, opts, frame))?);
         self.processed += 1;
@@ -554,12 +563,20 @@ impl RunLoop {
         opts: &RunOptions,
     ) -> Result<()> {
         let t0 = Instant::now();
-        let report = pipeline
+        let mut report = pipeline
             .process(frame.meta, &frame.image)
             .map_err(|e| frame_error(e, opts, frame))?;
         self.processing += t0.elapsed();
         self.processed += 1;
         let needs = sinks.needs();
+        self.input_size = frame.image.size();
+        if report.held {
+            // Reported with the bootstrap's last frame.
+            return Ok(());
+        }
+        let replayed = std::mem::take(&mut report.replayed);
+        let images = pipeline.take_replayed_images();
+        self.deliver_replayed(replayed, &images, sinks, pipeline.scale())?;
         let background = if needs.background {
             pipeline.background_rgb()
         } else {
@@ -583,6 +600,50 @@ impl RunLoop {
             .map_err(|e| anyhow::Error::new(Tagged::output(e)))
     }
 
+    /// Delivers the reports of every frame `report` carries, without images (a frame held by
+    /// the bootstrap replay delivers nothing: its report comes with the bootstrap's last frame).
+    fn deliver_all(&mut self, report: FrameReport, sinks: &mut MultiSink) -> Result<()> {
+        for r in report.into_frames() {
+            self.deliver(&FrameView::of(&r), sinks)?;
+        }
+        Ok(())
+    }
+
+    /// Delivers the reports of the frames the bootstrap replay held, in order, each with its
+    /// image and mask if the pipeline kept them (`images`, in the same order; the images are
+    /// upscaled from the processing scale to the input size).
+    fn deliver_replayed(
+        &mut self,
+        replayed: Vec<FrameReport>,
+        images: &[(RgbFrame, Mask)],
+        sinks: &mut MultiSink,
+        scale: u32,
+    ) -> Result<()> {
+        let size = self.input_size;
+        let mut up = None;
+        for (k, r) in replayed.iter().enumerate() {
+            let held = images.get(k);
+            let image = match held {
+                Some((frame, _)) if scale > 1 => {
+                    let up = up.get_or_insert_with(|| RgbFrame::new(size.0, size.1));
+                    upscale_rgb_nearest(frame, scale, up)?;
+                    Some(&*up)
+                }
+                Some((frame, _)) => Some(frame),
+                None => None,
+            };
+            let view = FrameView {
+                report: r,
+                image,
+                mask: held.map(|(_, m)| m),
+                background: None,
+                scale,
+            };
+            self.deliver(&view, sinks)?;
+        }
+        Ok(())
+    }
+
     /// Hands the final background to the sinks, ends the run in every sink and returns the
     /// summary, or the run's failure.
     fn finish(
@@ -592,6 +653,23 @@ impl RunLoop {
         started: Instant,
         input: &str,
     ) -> Result<RunSummary> {
+        // A stream shorter than the bootstrap replay: its held frames are detected and reported
+        // now (not after a storage failure: nothing more is stored then).
+        if self.failure.as_ref().is_none_or(|e| !is_output_error(e)) {
+            let t0 = Instant::now();
+            let replayed = pipeline.replay_held();
+            self.processing += t0.elapsed();
+            if let Some(mut report) = replayed {
+                let mut frames = std::mem::take(&mut report.replayed);
+                frames.push(report);
+                let images = pipeline.take_replayed_images();
+                let scale = pipeline.scale();
+                let delivered = self.deliver_replayed(frames, &images, &mut sinks, scale);
+                if let Err(e) = delivered {
+                    self.failure.get_or_insert(e);
+                }
+            }
+        }
         if let Some(bg) = pipeline.background_rgb() {
             if let Err(e) = sinks.final_background(&bg) {
                 errln!("roadwatch: warning: {}", with_source(&e));

@@ -120,6 +120,8 @@ pub fn reports() -> Vec<FrameReport> {
             matches: vec![],
             crossings: vec![c[0].clone()],
             ended_tracks: vec![],
+            held: false,
+            replayed: Vec::new(),
         },
         FrameReport {
             meta: meta(1250),
@@ -141,6 +143,8 @@ pub fn reports() -> Vec<FrameReport> {
             }],
             crossings: vec![c[1].clone(), c[2].clone()],
             ended_tracks: vec![track(1, 200, 260, true, SizeClass::Medium)],
+            held: false,
+            replayed: Vec::new(),
         },
         FrameReport {
             meta: meta(1500),
@@ -152,6 +156,8 @@ pub fn reports() -> Vec<FrameReport> {
                 track(2, 250, 1260, true, SizeClass::Large),
                 track(3, 1240, 1255, false, SizeClass::Small),
             ],
+            held: false,
+            replayed: Vec::new(),
         },
         FrameReport {
             meta: meta(3137),
@@ -160,6 +166,8 @@ pub fn reports() -> Vec<FrameReport> {
             matches: vec![],
             crossings: vec![c[4].clone()],
             ended_tracks: vec![track(4, 1490, 1510, true, SizeClass::Medium)],
+            held: false,
+            replayed: Vec::new(),
         },
         FrameReport {
             meta: meta(3250),
@@ -172,6 +180,8 @@ pub fn reports() -> Vec<FrameReport> {
             matches: vec![],
             crossings: vec![c[5].clone()],
             ended_tracks: vec![],
+            held: false,
+            replayed: Vec::new(),
         },
     ]
 }

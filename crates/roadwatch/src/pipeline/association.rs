@@ -123,30 +123,25 @@ impl AssociationStage {
     /// Associates one detected frame with the tracks ([`super::Pipeline::associate`]); the
     /// report is in input pixels.
     ///
-    /// A frame held by the bootstrap replay is reported without objects; a frame that carries the
-    /// replayed ones associates them first, in order, and its report holds their crossings and
-    /// ended tracks before its own.
+    /// A frame held by the bootstrap replay is reported without objects, marked
+    /// [`held`](FrameReport::held); a frame that carries the replayed ones associates them
+    /// first, in order, and its report carries their reports in
+    /// [`replayed`](FrameReport::replayed).
     pub(super) fn associate(&mut self, mut detected: DetectedFrame) -> FrameReport {
         if detected.held {
             return FrameReport {
                 meta: detected.meta,
                 threshold: detected.threshold,
+                held: true,
                 ..FrameReport::default()
             };
         }
-        let (mut crossings, mut ended_tracks) = (Vec::new(), Vec::new());
-        for d in std::mem::take(&mut detected.replayed) {
-            let r = self.associate_one(d);
-            crossings.extend(r.crossings);
-            ended_tracks.extend(r.ended_tracks);
-        }
+        let replayed: Vec<FrameReport> = std::mem::take(&mut detected.replayed)
+            .into_iter()
+            .map(|d| self.associate_one(d))
+            .collect();
         let mut report = self.associate_one(detected);
-        if !crossings.is_empty() || !ended_tracks.is_empty() {
-            crossings.append(&mut report.crossings);
-            ended_tracks.append(&mut report.ended_tracks);
-            report.crossings = crossings;
-            report.ended_tracks = ended_tracks;
-        }
+        report.replayed = replayed;
         report
     }
 
@@ -183,6 +178,8 @@ impl AssociationStage {
             matches,
             crossings,
             ended_tracks,
+            held: false,
+            replayed: Vec::new(),
         }
     }
 

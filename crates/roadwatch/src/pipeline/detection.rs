@@ -3,10 +3,10 @@
 
 use super::{InputConfig, PipelineError};
 use crate::background::{Background, BootstrapMode};
-use crate::bootstrap::MedianBootstrap;
+use crate::bootstrap::{MedianBootstrap, samples_within_budget};
 use crate::count::CountingConfig;
 use crate::detect::Detector;
-use crate::frame::{FrameMeta, RgbFrame, check_size};
+use crate::frame::{FrameMeta, Mask, RgbFrame, check_size};
 use crate::object::DetectedObject;
 use crate::register::Registration;
 use crate::resample::{downscale_box, downscaled_size};
@@ -65,11 +65,16 @@ pub(super) struct DetectionStage {
     pub(super) checked_size: Option<(u32, u32)>,
     /// Camera-shake registration of each frame to the background.
     pub(super) register: Registration,
-    /// With [`BootstrapMode::Replay`], the frames held so far (processed size, aligned to the
-    /// first one); `None` once replayed, or without a replay.
-    pub(super) held: Option<Vec<(FrameMeta, RgbFrame)>>,
+    /// With [`BootstrapMode::Replay`], the frames held so far; `None` once replayed, or without
+    /// a replay.
+    pub(super) held: Option<Held>,
     /// The first held frame as a background, which the others are aligned to.
     anchor: Option<Background>,
+    /// Whether the replay keeps the image and final mask of each replayed frame
+    /// ([`super::Pipeline::keep_replayed_images`]).
+    pub(super) keep_images: bool,
+    /// The images and masks of the frames replayed last, in frame order, when kept.
+    pub(super) replayed_images: Vec<(RgbFrame, Mask)>,
 }
 
 impl DetectionStage {
@@ -85,6 +90,8 @@ impl DetectionStage {
             register: Registration::default(),
             held: None,
             anchor: None,
+            keep_images: false,
+            replayed_images: Vec::new(),
         }
         .with_replay()
     }
@@ -93,7 +100,7 @@ impl DetectionStage {
     fn with_replay(mut self) -> Self {
         let b = &self.detector.config().background;
         if b.bootstrap_mode == BootstrapMode::Replay && b.bootstrap_frames > 1 {
-            self.held = Some(Vec::with_capacity(b.bootstrap_frames as usize));
+            self.held = Some(Held::default());
         }
         self
     }
@@ -128,17 +135,21 @@ impl DetectionStage {
         };
         let r = self.detector.config().background.register_px;
         if let Some(held) = self.held.as_mut() {
-            if held.first().is_some_and(|(_, f)| f.size() != image.size()) {
+            if held.frames.as_ref().is_some_and(|f| f.size() != image.size()) {
                 // A new frame size: the held frames cannot be replayed against its background.
-                held.clear();
+                *held = Held::default();
                 self.anchor = None;
             }
+            let n = self.detector.config().background.bootstrap_frames;
+            let frames = held.frames.get_or_insert_with(|| {
+                MedianBootstrap::new(samples_within_budget(n, image.size()), image.size())
+            });
             let anchor = self
                 .anchor
                 .get_or_insert_with(|| Background::from_frame(image));
-            held.push((meta, self.register.align(image, Some(anchor), r).clone()));
-            let n = self.detector.config().background.bootstrap_frames as usize;
-            let full = held.len() >= n;
+            frames.push(self.register.align(image, Some(anchor), r))?;
+            held.metas.push(meta);
+            let full = frames.is_full();
             let size = image.size();
             let replayed = if full { self.replay()? } else { None };
             // `None` only while frames are still to come.
@@ -167,22 +178,30 @@ impl DetectionStage {
     pub(super) fn replay(&mut self) -> Result<Option<DetectedFrame>, PipelineError> {
         let held = self.held.take().unwrap_or_default();
         self.anchor = None;
-        let Some((_, first)) = held.first() else {
+        let Some(frames) = held.frames.filter(|f| f.count() > 0) else {
             return Ok(None);
         };
-        let mut bootstrap = MedianBootstrap::new(held.len() as u32, first.size());
-        for (_, f) in &held {
-            bootstrap.push(f)?;
-        }
-        let mut bg = Background::from_frame(first);
-        bootstrap.median_into(bg.as_raw_mut())?;
-        drop(bootstrap);
+        // The held frames are the median's samples: the median is taken in place, and each
+        // frame is copied out once to be detected again (one frame at a time).
+        let (w, h) = frames.size();
+        let mut image = RgbFrame::new(w, h);
+        let mut bg = Background::from_frame(&image);
+        frames.median_into(bg.as_raw_mut())?;
         self.detector.start_from(bg);
         let r = self.detector.config().background.register_px;
-        let mut detected = Vec::with_capacity(held.len());
-        for (meta, f) in &held {
-            let image = self.register.align(f, self.detector.background(), r);
-            detected.push(detect_one(&mut self.detector, *meta, image, self.scale)?);
+        let mut detected = Vec::with_capacity(held.metas.len());
+        for (k, meta) in held.metas.iter().enumerate() {
+            let Some(values) = frames.sample(k) else {
+                break;
+            };
+            image.as_raw_mut().copy_from_slice(values);
+            let aligned = self.register.align(&image, self.detector.background(), r);
+            detected.push(detect_one(&mut self.detector, *meta, aligned, self.scale)?);
+            if self.keep_images {
+                if let Some(mask) = self.detector.mask() {
+                    self.replayed_images.push((aligned.clone(), mask.clone()));
+                }
+            }
         }
         Ok(detected.pop().map(|mut last| {
             last.replayed = detected;
@@ -193,8 +212,19 @@ impl DetectionStage {
     /// Whether frames are held for a replay that has not happened (a stream shorter than the
     /// bootstrap).
     pub(super) fn holds_frames(&self) -> bool {
-        self.held.as_ref().is_some_and(|h| !h.is_empty())
+        self.held.as_ref().is_some_and(|h| !h.metas.is_empty())
     }
+}
+
+/// The frames held by the bootstrap replay: one contiguous buffer of their bytes at the
+/// processing scale, aligned to the first one, which is also the median's sample buffer
+/// (at most [`MAX_BOOTSTRAP_BYTES`](crate::bootstrap::MAX_BOOTSTRAP_BYTES)), and their times.
+#[derive(Default)]
+pub(super) struct Held {
+    /// The frames' bytes, allocated with the first frame.
+    frames: Option<MedianBootstrap>,
+    /// Index and time of each held frame.
+    metas: Vec<FrameMeta>,
 }
 
 /// Detects one processed (and aligned) frame.

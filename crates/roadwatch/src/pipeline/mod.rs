@@ -103,9 +103,10 @@ pub struct PipelineStats {
 /// use roadwatch::{FrameMeta, RgbFrame};
 ///
 /// let mut pipeline = Pipeline::new(PipelineConfig::default())?;
-/// for i in 0..4u32 {
+/// let mut reports = Vec::new();
+/// for i in 0..8u32 {
 ///     // A grey 48x48 road with a dark 8x8 vehicle moving right by 3 px per frame (absent from
-///     // the first frame, which becomes the background).
+///     // the first frame).
 ///     let mut frame = RgbFrame::from_raw(48, 48, vec![120; 48 * 48 * 3])?;
 ///     if i > 0 {
 ///         for y in 20..28 {
@@ -116,9 +117,18 @@ pub struct PipelineStats {
 ///     }
 ///     let meta = FrameMeta { index: i.into(), pts_seconds: f64::from(i) / 25.0 };
 ///     let report = pipeline.process(meta, &frame)?;
-///     assert_eq!(report.objects.len(), usize::from(i > 0));
+///     // The bootstrap replay holds the first frames (`background.bootstrap_frames`): their
+///     // reports are placeholders, and the real ones come with the bootstrap's last frame.
+///     assert!(report.held);
+///     reports.extend(report.into_frames());
 /// }
-/// assert_eq!(pipeline.stats().frames, 4);
+/// // The stream ended first: the held frames are detected against their median (the road).
+/// reports.extend(pipeline.replay_held().into_iter().flat_map(|r| r.into_frames()));
+/// for (i, r) in reports.iter().enumerate() {
+///     assert_eq!(r.meta.index, i as u64);
+///     assert_eq!(r.objects.len(), usize::from(i > 0));
+/// }
+/// assert_eq!(pipeline.stats().frames, 8);
 /// assert!(pipeline.totals().is_empty()); // no counting line configured
 /// let tracks = pipeline.finish(); // ends the tracks still alive
 /// assert_eq!(tracks.len(), 1);
@@ -238,19 +248,48 @@ impl Pipeline {
         (report, detected)
     }
 
-    /// Ends every open track at the end of the stream and returns their summaries.
-    ///
-    /// With `background.bootstrap_mode = "replay"`, a stream shorter than the bootstrap has its
-    /// held frames replayed here: their tracks are among those returned and their crossings in
-    /// [`totals`](Self::totals) (no report carries those crossings).
-    pub fn finish(&mut self) -> Vec<TrackSummary> {
-        let mut ended = Vec::new();
-        if self.detection.holds_frames() {
-            // The frames were checked when they came; a replay of them cannot fail on their size.
-            if let Ok(Some(d)) = self.detection.replay() {
-                ended = self.association.associate(d).ended_tracks;
-            }
+    /// With `background.bootstrap_mode = "replay"`, for a stream that ends while the bootstrap
+    /// still holds frames (one shorter than `background.bootstrap_frames`): detects the held
+    /// frames against their median and associates them, and returns the report the bootstrap's
+    /// last frame would have carried (that of the last held frame, the earlier ones in its
+    /// [`replayed`](FrameReport::replayed)). `None` when no frame is held. Call it after the last
+    /// frame's report, before [`finish`](Self::finish), to store or count those frames;
+    /// [`finish`](Self::finish) calls it otherwise (their crossings are then in the totals only).
+    pub fn replay_held(&mut self) -> Option<FrameReport> {
+        if !self.detection.holds_frames() {
+            return None;
         }
+        // The frames were checked when they came; a replay of them cannot fail on their size.
+        let detected = self.detection.replay().ok().flatten()?;
+        Some(self.association.associate(detected))
+    }
+
+    /// Keeps, for each frame the bootstrap replay detects again, the frame as detected (processed
+    /// size, aligned to the background) and its final foreground mask, for
+    /// [`take_replayed_images`](Self::take_replayed_images): for sinks that show or write every
+    /// frame's pixels ([`mask`](Self::mask) is the last frame's only). Memory: the held frames
+    /// once more, with a byte per processed pixel each, from the replay until taken.
+    pub fn keep_replayed_images(&mut self) {
+        self.detection.keep_images = true;
+    }
+
+    /// The images and masks of the frames the bootstrap replay detected again, in frame order
+    /// (those of the report's [`replayed`](FrameReport::replayed) frames, then of its own frame),
+    /// if [`keep_replayed_images`](Self::keep_replayed_images) was called; empty otherwise.
+    pub fn take_replayed_images(&mut self) -> Vec<(RgbFrame, Mask)> {
+        std::mem::take(&mut self.detection.replayed_images)
+    }
+
+    /// Ends every open track at the end of the stream and returns their summaries (with the
+    /// tracks that ended in frames still held by the bootstrap replay, if
+    /// [`replay_held`](Self::replay_held) was not called).
+    pub fn finish(&mut self) -> Vec<TrackSummary> {
+        let mut ended: Vec<TrackSummary> = self
+            .replay_held()
+            .into_iter()
+            .flat_map(FrameReport::into_frames)
+            .flat_map(|r| r.ended_tracks)
+            .collect();
         let association = &mut self.association;
         let unscale = Unscale(self.detection.scale);
         ended.extend(

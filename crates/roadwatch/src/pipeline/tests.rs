@@ -236,23 +236,47 @@ fn config_tree_reads_and_writes_the_detection_sections_at_the_top_level() {
     }
 }
 
-/// `config(1)` with the bootstrap's 45 frames held and replayed.
+/// `config(1)` with the bootstrap's 45 frames held and replayed (the default mode).
 fn replay_config() -> PipelineConfig {
     let mut cfg = config(1);
-    cfg.detection.background.bootstrap_mode = crate::background::BootstrapMode::Replay;
+    assert_eq!(
+        cfg.detection.background.bootstrap_mode,
+        crate::background::BootstrapMode::Replay
+    );
     cfg.detection.background.bootstrap_frames = 45;
     cfg
 }
 
+/// Every frame's report, in order: the replayed ones with the bootstrap's last frame.
+fn flatten(reports: Vec<FrameReport>) -> Vec<FrameReport> {
+    reports.into_iter().flat_map(FrameReport::into_frames).collect()
+}
+
 #[test]
-fn a_replayed_bootstrap_reports_the_held_frames_crossings_with_their_own_frames() {
-    let (progressive, mut pp) = run_sequential(config(1), 1, 70);
+fn a_replayed_bootstrap_reports_the_held_frames_with_their_own_frames() {
+    let mut progressive = replay_config();
+    progressive.detection.background.bootstrap_mode = crate::background::BootstrapMode::Progressive;
+    let (progressive, mut pp) = run_sequential(progressive, 1, 70);
     let (replayed, mut pr) = run_sequential(replay_config(), 1, 70);
-    // The held frames (0..44) are reported without objects; their crossings come with frame 44.
+    // The held frames (0..44) have placeholder reports; their reports come with frame 44.
     for r in &replayed[..44] {
-        assert!(r.objects.is_empty() && r.crossings.is_empty() && r.matches.is_empty());
+        assert!(r.held && r.objects.is_empty() && r.crossings.is_empty() && r.matches.is_empty());
+        assert!(r.clone().into_frames().is_empty());
     }
     assert_eq!(replayed[44].meta.index, 44);
+    assert!(!replayed[44].held);
+    assert_eq!(replayed[44].replayed.len(), 44);
+    let flat = flatten(replayed);
+    let indices: Vec<u64> = flat.iter().map(|r| r.meta.index).collect();
+    assert_eq!(indices, (0..70).collect::<Vec<u64>>());
+    // The vehicles are seen from their first frames (vehicle 1 enters in frame 3, vehicle 2 in
+    // frame 12), under one track each.
+    assert!(flat[3..44].iter().all(|r| !r.objects.is_empty()));
+    let tracks: std::collections::BTreeSet<u64> = flat
+        .iter()
+        .flat_map(|r| r.objects.iter().map(|o| o.track_id))
+        .collect();
+    assert_eq!(tracks.len(), 2, "{tracks:?}");
     let all = |reports: &[FrameReport]| -> Vec<(u64, String, u32)> {
         reports
             .iter()
@@ -260,10 +284,14 @@ fn a_replayed_bootstrap_reports_the_held_frames_crossings_with_their_own_frames(
             .map(|c| (c.frame, c.direction.clone(), c.lane))
             .collect()
     };
-    // Vehicle 1 crosses in frame 31, during the hold; vehicle 2 after it, in frame 50.
-    let (a, b) = (all(&progressive), all(&replayed));
+    // Vehicle 1 crosses in frame 31, during the hold; vehicle 2 after it, in frame 50; each in
+    // its own frame's report.
+    let (a, b) = (all(&progressive), all(&flat));
     assert_eq!(b.len(), 2, "{b:?}");
-    assert!(b[0].0 < 44 && replayed[44].crossings.len() == 1, "{b:?}");
+    assert!(b[0].0 < 44, "{b:?}");
+    for r in &flat {
+        assert!(r.crossings.iter().all(|c| c.frame == r.meta.index));
+    }
     assert_eq!(a, b);
     assert_eq!(pr.totals(), pp.totals());
     // Each frame is counted once.
@@ -288,12 +316,50 @@ fn a_replayed_bootstrap_gives_the_same_reports_overlapped_and_for_short_streams(
     }
     reports.extend(pending.map(|d| p.associate(d)));
     assert_eq!(reports, sequential);
-    // A stream of 40 frames, shorter than the bootstrap: replayed when it ends, so vehicle 1's
-    // crossing (frame 31) is in the totals and its track among those ended.
+    assert!(p.replay_held().is_none());
+    // A stream of 40 frames, shorter than the bootstrap: its frames are replayed when it ends,
+    // reported by `replay_held`, with vehicle 1's crossing (frame 31) in frame 31's report.
     let (short, mut ps) = run_sequential(replay_config(), 1, 40);
-    assert!(short.iter().all(|r| r.objects.is_empty()));
+    assert!(short.iter().all(|r| r.held));
     assert!(ps.totals().iter().all(|t| t.count == 0));
-    let ended = ps.finish();
+    let last = ps.replay_held().expect("the held frames");
+    assert!(ps.replay_held().is_none());
+    let flat = last.into_frames();
+    assert_eq!(flat.len(), 40);
+    let crossed: Vec<u64> = flat
+        .iter()
+        .flat_map(|r| r.crossings.iter().map(|c| c.frame))
+        .collect();
+    assert_eq!(crossed.len(), 1, "{crossed:?}");
+    assert_eq!(flat[crossed[0] as usize].meta.index, crossed[0]);
     assert_eq!(ps.totals().iter().map(|t| t.count).sum::<u64>(), 1);
-    assert!(!ended.is_empty());
+    assert_eq!(flat, flatten(sequential)[..40].to_vec());
+    assert!(!ps.finish().is_empty());
+}
+
+#[test]
+fn the_held_frames_stay_within_the_memory_bound() {
+    use crate::bootstrap::{MAX_BOOTSTRAP_BYTES, samples_within_budget};
+    // 320x240 at 45 frames: 10 MB, all held; 1920x1080 processed at full size: 10 frames fit.
+    assert_eq!(samples_within_budget(45, (320, 240)), 45);
+    assert_eq!(samples_within_budget(45, (480, 270)), 45);
+    assert_eq!(samples_within_budget(45, (1920, 1080)), 10);
+    assert!(10 * 1920 * 1080 * 3 <= MAX_BOOTSTRAP_BYTES);
+    assert_eq!(samples_within_budget(45, (8192, 8192)), 1);
+    // A pipeline that cannot hold all its frames replays when the budget is full.
+    let mut cfg = replay_config();
+    cfg.detection.background.bootstrap_frames = 63;
+    cfg.counting.lines.clear();
+    let mut p = Pipeline::new(cfg).unwrap();
+    let big = RgbFrame::new(2200, 2200); // 14.5 MB a frame: 4 fit
+    let meta = |i: u64| FrameMeta {
+        index: i,
+        pts_seconds: i as f64,
+    };
+    for i in 0..3 {
+        assert!(p.process(meta(i), &big).unwrap().held);
+    }
+    let r = p.process(meta(3), &big).unwrap();
+    assert!(!r.held);
+    assert_eq!(r.into_frames().len(), 4);
 }
