@@ -65,7 +65,9 @@ fn run(input: &Path) -> Run {
         let report = pipeline
             .process(frame.meta, &frame.image)
             .unwrap_or_else(|e| panic!("{input}: frame {}: {e}", frame.meta.index));
-        crossings.extend(report.crossings.into_iter().map(|c| (c.frame, c.direction)));
+        for r in report.into_frames() {
+            crossings.extend(r.crossings.into_iter().map(|c| (c.frame, c.direction)));
+        }
         frames += 1;
     }
     pipeline.finish();

@@ -85,7 +85,13 @@ fn run_scene(db: &Path, live: &Arc<LiveState>, frames: u32) {
         .unwrap();
     for i in 0..scene.frames() {
         let image = scene.render(i);
-        let report = pipeline.process(scene.frame_meta(i), &image).unwrap();
+        let mut report = pipeline.process(scene.frame_meta(i), &image).unwrap();
+        if report.held {
+            continue; // reported with the bootstrap's last frame
+        }
+        for r in std::mem::take(&mut report.replayed) {
+            sinks.frame(&FrameView::of(&r)).unwrap();
+        }
         let background = pipeline.background_rgb();
         let view = FrameView {
             report: &report,
@@ -95,6 +101,9 @@ fn run_scene(db: &Path, live: &Arc<LiveState>, frames: u32) {
             scale: pipeline.scale(),
         };
         sinks.frame(&view).unwrap();
+    }
+    for r in pipeline.replay_held().into_iter().flat_map(|r| r.into_frames()) {
+        sinks.frame(&FrameView::of(&r)).unwrap();
     }
     let remaining = pipeline.finish();
     sinks

@@ -55,43 +55,47 @@ fn main() -> ExitCode {
         let Ok(report) = pipeline.process(scene.frame_meta(i), &frame) else {
             return ExitCode::from(1);
         };
-        let truth = scene.boxes_in(i);
-        if i < shown {
-            let t: Vec<String> = truth
-                .iter()
-                .map(|g| format!("{}@{:?}", g.id, g.bbox))
-                .collect();
-            let o: Vec<String> = report
-                .objects
-                .iter()
-                .map(|o| format!("t{}@{:?}", o.track_id, o.bbox))
-                .collect();
-            println!(
-                "frame {i}: truth {}\n          found {}",
-                t.join(" "),
-                o.join(" ")
-            );
-        }
-        let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
-        for (a, g) in truth.iter().enumerate() {
-            for (b, o) in report.objects.iter().enumerate() {
-                let iou = g.bbox.iou(&o.bbox);
-                if iou >= 0.5 {
-                    pairs.push((iou, a, b));
+        // The bootstrap replay's held frames come with its last one, each under its own index.
+        for report in report.into_frames() {
+            let i = report.meta.index as u32;
+            let truth = scene.boxes_in(i);
+            if i < shown {
+                let t: Vec<String> = truth
+                    .iter()
+                    .map(|g| format!("{}@{:?}", g.id, g.bbox))
+                    .collect();
+                let o: Vec<String> = report
+                    .objects
+                    .iter()
+                    .map(|o| format!("t{}@{:?}", o.track_id, o.bbox))
+                    .collect();
+                println!(
+                    "frame {i}: truth {}\n          found {}",
+                    t.join(" "),
+                    o.join(" ")
+                );
+            }
+            let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+            for (a, g) in truth.iter().enumerate() {
+                for (b, o) in report.objects.iter().enumerate() {
+                    let iou = g.bbox.iou(&o.bbox);
+                    if iou >= 0.5 {
+                        pairs.push((iou, a, b));
+                    }
                 }
             }
-        }
-        pairs.sort_by(|x, y| y.0.total_cmp(&x.0));
-        let (mut ga, mut ob) = (vec![false; truth.len()], vec![false; report.objects.len()]);
-        for (_, a, b) in pairs {
-            if ga[a] || ob[b] {
-                continue;
-            }
-            ga[a] = true;
-            ob[b] = true;
-            let (id, track) = (truth[a].id, report.objects[b].track_id);
-            if let Some(prev) = last.insert(id, track).filter(|&p| p != track) {
-                println!("frame {i}: vehicle {id} track {prev} -> {track}");
+            pairs.sort_by(|x, y| y.0.total_cmp(&x.0));
+            let (mut ga, mut ob) = (vec![false; truth.len()], vec![false; report.objects.len()]);
+            for (_, a, b) in pairs {
+                if ga[a] || ob[b] {
+                    continue;
+                }
+                ga[a] = true;
+                ob[b] = true;
+                let (id, track) = (truth[a].id, report.objects[b].track_id);
+                if let Some(prev) = last.insert(id, track).filter(|&p| p != track) {
+                    println!("frame {i}: vehicle {id} track {prev} -> {track}");
+                }
             }
         }
     }

@@ -171,24 +171,25 @@ fn small_vehicles_far_away() {
     assert_target(Condition::Distance);
 }
 
-// Not met yet (measured 2026-12-16 with the defaults, 10 seeds; run with `--ignored`). The target
-// is the issue's, not loosened.
-
-/// Measured: down 118 of 120 counted, 4 wrong (3.3%), up 101 of 104, 3 wrong (2.9%), 70 identity
-/// switches: the first frame is the background until the median of 7, 15 and 31 frames replaces
-/// it, and the first frame's vehicles are ghosts in the meantime. Every switch (seeds 1 to 3
-/// traced with the `condition_trace` example) falls in frames 4 to 31, on vehicles of the first
-/// frame. Tried 2026-12-20: the median at every sample from the 7th on, 47 switches, 2.5% / 1.0%
-/// (with `background.standing_margin_from_frames = 5`); only at the 31st, 66 switches, 5.0% /
-/// 4.8%. With `background.bootstrap_mode = "replay"` (the bootstrap's frames held, then detected
-/// again against their median; `bootstrap_replay` example, not the default): 0 identity switches,
-/// down 119 of 120 (0.8%), up 104 of 104 with 45 frames, the same with 63, 7 switches and 1.7% /
-/// 1.9% with 31 (a median of 31 frames still holds the slower vehicles of a busy lane).
+/// Met since the bootstrap replay is the default (`background.bootstrap_mode = "replay"`, 45
+/// frames: the first frames are held, then detected again against their median; every frame's
+/// boxes scored, the held ones included): 0 identity switches, down 119 of 120 (0.8%), up 104 of
+/// 104. Before, with the progressive bootstrap over 31 frames: down 118 of 120 counted, 4 wrong
+/// (3.3%), up 101 of 104, 3 wrong (2.9%), 70 identity switches: the first frame was the
+/// background until the median of 7, 15 and 31 frames replaced it, and the first frame's vehicles
+/// were ghosts in the meantime (every switch, seeds 1 to 3 traced with the `condition_trace`
+/// example, in frames 4 to 31, on vehicles of the first frame). Tried 2026-12-20: the median at
+/// every sample from the 7th on, 47 switches, 2.5% / 1.0% (with
+/// `background.standing_margin_from_frames = 5`); only at the 31st, 66 switches, 5.0% / 4.8%;
+/// the replay over 31 frames, 18 switches and 1.7% / 1.9% (a median of 31 frames still holds the
+/// slower vehicles of a busy lane).
 #[test]
-#[ignore = "3.3% / 2.9% count errors, 70 identity switches"]
 fn vehicles_in_the_first_frame() {
     assert_target(Condition::FirstFrame);
 }
+
+// Not met yet (measured 2026-12-16 with the defaults, 10 seeds; run with `--ignored`). The target
+// is the issue's, not loosened.
 
 /// Measured: down 148 of 160 counted, 12 wrong (7.5%), up exact, 69 identity switches (before
 /// the standing pixels of `background.standing_frames`: 85 of 160, 46.9%, 298 switches). The

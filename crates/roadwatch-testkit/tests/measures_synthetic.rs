@@ -25,7 +25,9 @@ fn run(seed: u64) -> MeasureScore {
         let report = pipeline
             .process(scene.frame_meta(i), &scene.render(i))
             .expect("process");
-        collector.frame(&report);
+        for r in report.into_frames() {
+            collector.frame(&r);
+        }
     }
     let (vehicles, intervals) = collector.finish();
     score(truth, &vehicles, &intervals).expect("score")

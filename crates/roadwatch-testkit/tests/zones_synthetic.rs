@@ -26,7 +26,9 @@ fn run(seed: u64) -> ZoneScore {
         let report = pipeline
             .process(scene.frame_meta(i), &scene.render(i))
             .expect("process");
-        collector.frame(&report);
+        for r in report.into_frames() {
+            collector.frame(&r);
+        }
     }
     score_zones(truth, &collector.finish()).expect("score")
 }

@@ -195,7 +195,12 @@ fn soak(total: u64) -> Result<Exit> {
             index: i,
             pts_seconds: i as f64 / 30.0,
         };
-        tracks += p.process(meta, &frame)?.ended_tracks.len() as u64;
+        let report = p.process(meta, &frame)?;
+        tracks += report
+            .into_frames()
+            .iter()
+            .map(|r| r.ended_tracks.len() as u64)
+            .sum::<u64>();
         if (i + 1) % step == 0 || i + 1 == total {
             let fps = (i + 1) as f64 / t0.elapsed().as_secs_f64();
             let rss = rss_mib()

@@ -264,9 +264,16 @@ impl LiveState {
         s.status = LiveStatus::Running;
         s.frames += 1;
         s.last_index = Some(report.meta.index);
-        s.first_pts.get_or_insert(report.meta.pts_seconds);
+        let p0 = *s.first_pts.get_or_insert(report.meta.pts_seconds);
         s.last_pts = Some(report.meta.pts_seconds);
-        s.first_frame_at.get_or_insert(now);
+        let t0 = *s.first_frame_at.get_or_insert(now);
+        // The lag is measured from the frame that came with the least delay: frames reported
+        // late together (the bootstrap's held frames, all with its last one) would otherwise
+        // hide the lag by the time they were held.
+        let ahead = report.meta.pts_seconds - p0 - now.duration_since(t0).as_secs_f64();
+        if ahead > 0.0 {
+            s.first_frame_at = t0.checked_sub(Duration::from_secs_f64(ahead)).or(Some(t0));
+        }
         s.last_frame_at = Some(now);
         s.last_frame_wall = Some(SystemTime::now());
         s.recent.push_back(now);
@@ -616,6 +623,21 @@ mod tests {
             (v[0].track_id, v[0].size_class.as_deref()),
             (7, Some("medium"))
         );
+    }
+
+    #[test]
+    fn frames_reported_together_after_a_hold_do_not_hide_the_lag() {
+        // The bootstrap replay reports its 45 held frames (4.5 s of stream time here) at once:
+        // the lag is then measured from the last of them, not from the first.
+        let s = LiveState::new(5.0);
+        for i in 0..45 {
+            s.publish(&report(i, vec![]));
+        }
+        std::thread::sleep(Duration::from_millis(300));
+        s.publish(&report(45, vec![]));
+        // 0.3 s of wall time at least, 0.1 s of stream time.
+        let lag = s.health().lag_seconds;
+        assert!(lag >= 0.19, "lag {lag}");
     }
 
     #[test]

@@ -333,7 +333,14 @@ fn a_replayed_bootstrap_gives_the_same_reports_overlapped_and_for_short_streams(
     assert_eq!(crossed.len(), 1, "{crossed:?}");
     assert_eq!(flat[crossed[0] as usize].meta.index, crossed[0]);
     assert_eq!(ps.totals().iter().map(|t| t.count).sum::<u64>(), 1);
-    assert_eq!(flat, flatten(sequential)[..40].to_vec());
+    // The same crossing as in the longer stream (whose median is of 45 frames, not 40).
+    let long: Vec<u64> = flatten(sequential)
+        .iter()
+        .flat_map(|r| r.crossings.iter().map(|c| c.frame))
+        .filter(|&f| f < 40)
+        .collect();
+    assert_eq!(crossed, long);
+    assert!(flat[3..].iter().all(|r| !r.objects.is_empty()));
     assert!(!ps.finish().is_empty());
 }
 
