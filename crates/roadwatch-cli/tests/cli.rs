@@ -503,7 +503,14 @@ fn a_stream_shorter_than_the_bootstrap_stores_and_exports_its_crossings_and_trac
     let dir = tempfile::tempdir().unwrap();
     let scene = dir.path().join("scene");
     // Seed 7's first vehicles cross the line in frames 37 and 40 (the golden case's scene).
-    let o = run(&["synth", scene.to_str().unwrap(), "--seed", "7", "--frames", "42"]);
+    let o = run(&[
+        "synth",
+        scene.to_str().unwrap(),
+        "--seed",
+        "7",
+        "--frames",
+        "42",
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let out = dir.path().join("out");
     let o = roadwatch()
@@ -544,7 +551,10 @@ fn a_stream_shorter_than_the_bootstrap_stores_and_exports_its_crossings_and_trac
         .skip(1)
         .map(|l| l.split(',').next().unwrap().parse().unwrap())
         .collect();
-    assert!(object_frames.len() > 20 && object_frames.iter().all(|&f| f < 42), "{tracks}");
+    assert!(
+        object_frames.len() > 20 && object_frames.iter().all(|&f| f < 42),
+        "{tracks}"
+    );
     // The store: the same crossings, every frame, the tracks.
     let (store, run) = open_last_run(&out.join("roadwatch.db"));
     assert_eq!(run.status, roadwatch_io::sink::RunStatus::Complete);

@@ -102,7 +102,11 @@ fn run_scene(db: &Path, live: &Arc<LiveState>, frames: u32) {
         };
         sinks.frame(&view).unwrap();
     }
-    for r in pipeline.replay_held().into_iter().flat_map(|r| r.into_frames()) {
+    for r in pipeline
+        .replay_held()
+        .into_iter()
+        .flat_map(|r| r.into_frames())
+    {
         sinks.frame(&FrameView::of(&r)).unwrap();
     }
     let remaining = pipeline.finish();

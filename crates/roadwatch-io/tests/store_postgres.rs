@@ -59,7 +59,12 @@ fn scene_run(seed: u64) -> SceneRun {
         let report = pipeline.process(scene.frame_meta(i), &frame).unwrap();
         reports.extend(report.into_frames());
     }
-    reports.extend(pipeline.replay_held().into_iter().flat_map(|r| r.into_frames()));
+    reports.extend(
+        pipeline
+            .replay_held()
+            .into_iter()
+            .flat_map(|r| r.into_frames()),
+    );
     let end = RunEnd {
         remaining_tracks: pipeline.finish(),
         ..sink_fixture::run_end(RunStatus::Complete)

@@ -160,20 +160,20 @@ pub struct FrameReport {
     pub held: bool,
     /// The reports of the frames held by the bootstrap replay before this one, in frame order,
     /// each with its own frame, objects, matches, crossings and ended tracks; they are older than
-    /// this frame and come before it. Empty except for the bootstrap's last frame.
+    /// this frame and come before it. Empty except for the bootstrap's last frame (and for the
+    /// first frame of a new size while frames were held: those are replayed then).
     pub replayed: Vec<FrameReport>,
 }
 
 impl FrameReport {
     /// The reports of every frame this one delivers, in frame order: the
-    /// [`replayed`](Self::replayed) ones, then this one; none for a [`held`](Self::held) frame.
+    /// [`replayed`](Self::replayed) ones, then this one unless it is [`held`](Self::held).
     /// A consumer that stores or counts per frame iterates these instead of the report itself.
     pub fn into_frames(mut self) -> Vec<FrameReport> {
-        if self.held {
-            return Vec::new();
-        }
         let mut out = std::mem::take(&mut self.replayed);
-        out.push(self);
+        if !self.held {
+            out.push(self);
+        }
         out
     }
 }

@@ -10,11 +10,11 @@ use crate::summary::{RunSummary, print_summary};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use roadwatch::measures::MeasureContext;
-use roadwatch::{Mask, RgbFrame};
 use roadwatch::pipeline::{DetectedFrame, Pipeline, PipelineConfig, PipelineError};
 use roadwatch::records::FrameReport;
 use roadwatch::resample::upscale_rgb_nearest;
 use roadwatch::zones::ZoneContext;
+use roadwatch::{Mask, RgbFrame};
 use roadwatch_io::sink::{
     BackgroundPngSink, CsvJsonSink, FrameView, MaskPngSink, MeasuresSink, MultiSink, RunEnd,
     RunInfo, RunStatus, Sink, SinkError,
@@ -569,14 +569,16 @@ impl RunLoop {
         self.processing += t0.elapsed();
         self.processed += 1;
         let needs = sinks.needs();
+        let replayed = std::mem::take(&mut report.replayed);
+        if !replayed.is_empty() {
+            let images = pipeline.take_replayed_images();
+            self.deliver_replayed(replayed, &images, sinks, pipeline.scale())?;
+        }
         self.input_size = frame.image.size();
         if report.held {
             // Reported with the bootstrap's last frame.
             return Ok(());
         }
-        let replayed = std::mem::take(&mut report.replayed);
-        let images = pipeline.take_replayed_images();
-        self.deliver_replayed(replayed, &images, sinks, pipeline.scale())?;
         let background = if needs.background {
             pipeline.background_rgb()
         } else {

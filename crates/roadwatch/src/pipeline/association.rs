@@ -124,23 +124,24 @@ impl AssociationStage {
     /// report is in input pixels.
     ///
     /// A frame held by the bootstrap replay is reported without objects, marked
-    /// [`held`](FrameReport::held); a frame that carries the replayed ones associates them
-    /// first, in order, and its report carries their reports in
-    /// [`replayed`](FrameReport::replayed).
+    /// [`held`](FrameReport::held); a frame that carries replayed ones (the bootstrap's last, or
+    /// the first of a new size during the hold) associates them first, in order, and its report
+    /// carries their reports in [`replayed`](FrameReport::replayed).
     pub(super) fn associate(&mut self, mut detected: DetectedFrame) -> FrameReport {
-        if detected.held {
-            return FrameReport {
-                meta: detected.meta,
-                threshold: detected.threshold,
-                held: true,
-                ..FrameReport::default()
-            };
-        }
         let replayed: Vec<FrameReport> = std::mem::take(&mut detected.replayed)
             .into_iter()
             .map(|d| self.associate_one(d))
             .collect();
-        let mut report = self.associate_one(detected);
+        let mut report = if detected.held {
+            FrameReport {
+                meta: detected.meta,
+                threshold: detected.threshold,
+                held: true,
+                ..FrameReport::default()
+            }
+        } else {
+            self.associate_one(detected)
+        };
         report.replayed = replayed;
         report
     }

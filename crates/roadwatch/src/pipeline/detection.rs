@@ -31,6 +31,13 @@ pub struct DetectedFrame {
 }
 
 impl DetectedFrame {
+    /// The frames this result carries, in order: the replayed ones, then itself.
+    fn into_frames(mut self) -> Vec<DetectedFrame> {
+        let mut out = std::mem::take(&mut self.replayed);
+        out.push(self);
+        out
+    }
+
     /// The frame's index and time.
     pub fn meta(&self) -> FrameMeta {
         self.meta
@@ -112,11 +119,23 @@ impl DetectionStage {
         meta: FrameMeta,
         frame: &RgbFrame,
     ) -> Result<DetectedFrame, PipelineError> {
+        let mut earlier = Vec::new();
         if self.checked_size != Some(frame.size()) {
             self.counting
                 .validate_in_frame(frame.width(), frame.height())?;
             let f = self.input.scale.factor_for(frame.width());
             let (w, h) = downscaled_size(frame.width(), frame.height(), f);
+            let held_size = self.held.as_ref().and_then(|h| h.frames.as_ref());
+            if held_size.is_some_and(|b| b.size() != (w, h)) {
+                // A new frame size while frames are held: they are replayed against their own
+                // median first (their reports come with this frame's), and the hold starts
+                // again at the new size.
+                earlier = self
+                    .replay()?
+                    .map(DetectedFrame::into_frames)
+                    .unwrap_or_default();
+                self.held = Some(Held::default());
+            }
             if f > 1 {
                 check_size(w, h)?;
                 self.reduced = Some(RgbFrame::new(w, h));
@@ -135,11 +154,6 @@ impl DetectionStage {
         };
         let r = self.detector.config().background.register_px;
         if let Some(held) = self.held.as_mut() {
-            if held.frames.as_ref().is_some_and(|f| f.size() != image.size()) {
-                // A new frame size: the held frames cannot be replayed against its background.
-                *held = Held::default();
-                self.anchor = None;
-            }
             let n = self.detector.config().background.bootstrap_frames;
             let frames = held.frames.get_or_insert_with(|| {
                 MedianBootstrap::new(samples_within_budget(n, image.size()), image.size())
@@ -153,7 +167,7 @@ impl DetectionStage {
             let size = image.size();
             let replayed = if full { self.replay()? } else { None };
             // `None` only while frames are still to come.
-            return Ok(replayed.unwrap_or_else(|| {
+            let mut detected = replayed.unwrap_or_else(|| {
                 let cfg = &self.detector.config().threshold;
                 DetectedFrame {
                     meta,
@@ -167,10 +181,14 @@ impl DetectionStage {
                     held: true,
                     replayed: Vec::new(),
                 }
-            }));
+            });
+            detected.replayed.splice(0..0, earlier);
+            return Ok(detected);
         }
         let image = self.register.align(image, self.detector.background(), r);
-        detect_one(&mut self.detector, meta, image, self.scale)
+        let mut detected = detect_one(&mut self.detector, meta, image, self.scale)?;
+        detected.replayed = earlier;
+        Ok(detected)
     }
 
     /// Ends the hold: the detector starts from the median of the held frames and detects each

@@ -249,7 +249,10 @@ fn replay_config() -> PipelineConfig {
 
 /// Every frame's report, in order: the replayed ones with the bootstrap's last frame.
 fn flatten(reports: Vec<FrameReport>) -> Vec<FrameReport> {
-    reports.into_iter().flat_map(FrameReport::into_frames).collect()
+    reports
+        .into_iter()
+        .flat_map(FrameReport::into_frames)
+        .collect()
 }
 
 #[test]
@@ -369,4 +372,29 @@ fn the_held_frames_stay_within_the_memory_bound() {
     let r = p.process(meta(3), &big).unwrap();
     assert!(!r.held);
     assert_eq!(r.into_frames().len(), 4);
+}
+
+#[test]
+fn a_new_frame_size_during_the_hold_replays_the_held_frames_first() {
+    let mut p = Pipeline::new(replay_config()).unwrap();
+    let meta = |i: u64| FrameMeta {
+        index: i,
+        pts_seconds: i as f64 / 30.0,
+    };
+    for i in 0..20 {
+        assert!(p.process(meta(i.into()), &frame(i)).unwrap().held);
+    }
+    // Twice the size: the 20 held frames are detected against their own median and reported
+    // with the first frame of the new size, which is held in turn.
+    let mut big = RgbFrame::new(2 * W, 2 * H);
+    upscale_rgb_nearest(&frame(20), 2, &mut big).unwrap();
+    let r = p.process(meta(20), &big).unwrap();
+    assert!(r.held);
+    let flat = r.into_frames();
+    let indices: Vec<u64> = flat.iter().map(|r| r.meta.index).collect();
+    assert_eq!(indices, (0..20).collect::<Vec<u64>>());
+    assert!(flat[3..].iter().all(|r| !r.objects.is_empty()));
+    let last = p.replay_held().expect("the frame of the new size");
+    assert_eq!(last.meta.index, 20);
+    assert!(last.replayed.is_empty());
 }
