@@ -502,20 +502,36 @@ fn nonsensical_iou_and_interval_are_refused_naming_the_option() {
 fn a_stream_shorter_than_the_bootstrap_stores_and_exports_its_crossings_and_tracks() {
     let dir = tempfile::tempdir().unwrap();
     let scene = dir.path().join("scene");
-    // Seed 7's first vehicles cross the line in frames 37 and 40 (the golden case's scene).
     let o = run(&[
         "synth",
         scene.to_str().unwrap(),
         "--seed",
         "7",
         "--frames",
-        "42",
+        "200",
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // The first 44 frames of seed 7's scene, whose first vehicles cross the line in frames 37
+    // and 40, and the truth of those frames.
+    const FRAMES: u64 = 44;
+    let input = dir.path().join("short");
+    std::fs::create_dir_all(&input).unwrap();
+    for i in 1..=FRAMES {
+        let name = format!("in{i:06}.png");
+        std::fs::copy(scene.join("input").join(&name), input.join(&name)).unwrap();
+    }
+    let mut truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(scene.join("crossings.json")).unwrap())
+            .unwrap();
+    let crossings = truth["crossings"].as_array_mut().unwrap();
+    crossings.retain(|c| c["frame"].as_u64().unwrap() < FRAMES);
+    assert_eq!(crossings.len(), 2, "{crossings:?}");
+    let truth_file = dir.path().join("truth.json");
+    std::fs::write(&truth_file, truth.to_string()).unwrap();
     let out = dir.path().join("out");
     let o = roadwatch()
         .args(["run", "-q"])
-        .arg(scene.join("input"))
+        .arg(&input)
         .arg("-c")
         .arg(scene.join("roadwatch.toml"))
         .arg("--out")
@@ -528,14 +544,14 @@ fn a_stream_shorter_than_the_bootstrap_stores_and_exports_its_crossings_and_trac
     let o = run(&[
         "eval",
         "counts",
-        scene.join("crossings.json").to_str().unwrap(),
+        truth_file.to_str().unwrap(),
         out.to_str().unwrap(),
         "--json",
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let overall = &r["overall"];
-    assert!(overall["true_count"].as_u64() >= Some(2), "{r}");
+    assert_eq!(overall["true_count"], 2, "{r}");
     assert_eq!(overall["counted"], overall["true_count"], "{r}");
     assert_eq!(overall["matched"], overall["true_count"], "{r}");
     let csv = std::fs::read_to_string(out.join("crossings.csv")).unwrap();
@@ -544,7 +560,7 @@ fn a_stream_shorter_than_the_bootstrap_stores_and_exports_its_crossings_and_trac
         .skip(1)
         .map(|l| l.split(',').next().unwrap().parse().unwrap())
         .collect();
-    assert!(frames.iter().all(|&f| f < 42), "{csv}");
+    assert!(frames.iter().all(|&f| f < FRAMES), "{csv}");
     let tracks = std::fs::read_to_string(out.join("tracks.csv")).unwrap();
     let object_frames: std::collections::BTreeSet<u64> = tracks
         .lines()
@@ -552,7 +568,7 @@ fn a_stream_shorter_than_the_bootstrap_stores_and_exports_its_crossings_and_trac
         .map(|l| l.split(',').next().unwrap().parse().unwrap())
         .collect();
     assert!(
-        object_frames.len() > 20 && object_frames.iter().all(|&f| f < 42),
+        object_frames.len() > 20 && object_frames.iter().all(|&f| f < FRAMES),
         "{tracks}"
     );
     // The store: the same crossings, every frame, the tracks.
@@ -565,6 +581,6 @@ fn a_stream_shorter_than_the_bootstrap_stores_and_exports_its_crossings_and_trac
         .map(|c| c.frame)
         .collect();
     assert_eq!(stored, frames);
-    assert_eq!(store.frame_count(run.id).unwrap(), 42);
+    assert_eq!(store.frame_count(run.id).unwrap(), FRAMES);
     assert!(store.tracks(run.id).unwrap().iter().any(|t| t.confirmed));
 }
