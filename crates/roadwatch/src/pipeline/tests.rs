@@ -354,7 +354,7 @@ fn the_held_frames_stay_within_the_memory_bound() {
     assert_eq!(samples_within_budget(45, (320, 240)), 45);
     assert_eq!(samples_within_budget(45, (480, 270)), 45);
     assert_eq!(samples_within_budget(45, (1920, 1080)), 10);
-    assert!(10 * 1920 * 1080 * 3 <= MAX_BOOTSTRAP_BYTES);
+    const { assert!(10 * 1920 * 1080 * 3 <= MAX_BOOTSTRAP_BYTES) };
     assert_eq!(samples_within_budget(45, (8192, 8192)), 1);
     // A pipeline that cannot hold all its frames replays when the budget is full.
     let mut cfg = replay_config();
