@@ -20,7 +20,12 @@
 //!    ([`SizeModel`], learned from tracks seen alone there) and no wider than
 //!    [`MAX_ACROSS_RATIO`] vehicles across it: it is cut at the joints of its foreground
 //!    profile (a valley, else a step in width) found one vehicle after the other, each between
-//!    half and 1.6 vehicles from the last. A lorry, whose profile has neither, stays whole.
+//!    half and 1.6 vehicles from the last, each part on average at least
+//!    [`MIN_PART_ACROSS_RATIO`] of a vehicle across. A lorry, whose profile has neither, stays whole. Such a cut is made only
+//!    once the same place of the image has asked for it in [`MIN_EVIDENCE_FRAMES`] frames in a
+//!    row (a blob overlapping the last frame's asking blob by half the smaller box at least):
+//!    a joint that codec noise opens in one frame and not the next cuts nothing, so the same
+//!    traffic read from JPEG frames or from an H.264 copy is cut the same way.
 //!
 //! Objects that are neither stay as the paper made them; the extra work is a few comparisons
 //! per object and a profile only for a suspicious one.
@@ -93,6 +98,18 @@ pub const MAX_ACROSS_RATIO: f32 = 1.6;
 /// Most parts an object that arrives merged is cut into (roadwatch choice: platoons of 3, with
 /// one spare).
 pub const MAX_PARTS: usize = 4;
+/// Frames in a row a blob must ask for a cut by the size of one vehicle before it is cut
+/// (roadwatch choice: on CDnet highway's JPEG frames and H.264 copies, the joints opened by codec
+/// noise last one or two frames, those between two vehicles many; at 30 fps three frames are
+/// 0.1 s, a few pixels of travel).
+pub const MIN_EVIDENCE_FRAMES: u32 = 3;
+/// Least mean extent across the direction of travel (area over length along it) of each part
+/// of a blob cut by the size of one vehicle, relative to one vehicle there (roadwatch choice: a
+/// sliver of a blob's fringe, a fifth of a vehicle wide, is no vehicle).
+pub const MIN_PART_ACROSS_RATIO: f32 = 0.5;
+/// Least overlap of two boxes, over the smaller, for a blob to be where the last frame's blob
+/// asked for a cut (roadwatch choice: vehicles move a small part of their length a frame).
+const MIN_EVIDENCE_OVERLAP: f32 = 0.5;
 /// Least motion of a track teaching the size model, pixels per frame (roadwatch choice: the
 /// slowest far-away cars of CDnet highway move 0.7 px per frame; ghosts and flicker stand).
 pub const MIN_TEACHING_SPEED_PX: f32 = 0.3;
@@ -118,6 +135,13 @@ pub struct Splitter {
     kept: Vec<u64>,
     /// Objects cut so far, and the parts they were cut into.
     stats: (u64, u64),
+    /// The blobs of the last frame that asked for a cut by size, with the frames in a row that
+    /// their place has asked ([`MIN_EVIDENCE_FRAMES`]), and the frame they are of.
+    asked: Vec<(BBox, u32)>,
+    /// Scratch: this frame's asking blobs.
+    asking: Vec<(BBox, u32)>,
+    /// Frame of `asked`.
+    asked_frame: Option<u64>,
 }
 
 /// A track's predicted box inside a blob: its centre and size (pixel-centre coordinates), and the
@@ -202,6 +226,11 @@ impl Splitter {
         // Forget the tracks that have ended (both lists are in increasing id order).
         self.kept
             .retain(|id| tracks.binary_search_by_key(id, |t| t.id).is_ok());
+        // The last frame's asking blobs count only for the very next frame.
+        if self.asked_frame.and_then(|f| f.checked_add(1)) != Some(frame) {
+            self.asked.clear();
+        }
+        self.asking.clear();
         let mut out = Vec::with_capacity(objects.len());
         for o in objects {
             let parts = self
@@ -225,7 +254,24 @@ impl Splitter {
         for (i, o) in out.iter_mut().enumerate() {
             o.index = i as u32;
         }
+        std::mem::swap(&mut self.asked, &mut self.asking);
+        self.asked_frame = Some(frame);
         out
+    }
+
+    /// Notes that `b` asks for a cut by size in this frame; whether its place has asked in
+    /// [`MIN_EVIDENCE_FRAMES`] frames in a row now.
+    fn ask(&mut self, b: BBox) -> bool {
+        let before = self
+            .asked
+            .iter()
+            .filter(|(a, _)| overlap_of_smaller(a, &b) >= MIN_EVIDENCE_OVERLAP)
+            .map(|&(_, n)| n)
+            .max()
+            .unwrap_or(0);
+        let n = before.saturating_add(1);
+        self.asking.push((b, n));
+        n >= MIN_EVIDENCE_FRAMES
     }
 
     /// Case 1: the parts of `o` claimed by the tracks predicted inside it: each pixel of the blob
@@ -349,7 +395,20 @@ impl Splitter {
         if cuts.is_empty() {
             return None;
         }
-        cut_object(o, axis, &cuts).ok().flatten()
+        let parts = cut_object(o, axis, &cuts).ok().flatten()?;
+        // Each part's mean extent across: its area over its length along the travel.
+        let thin = parts.iter().any(|p| {
+            let along = match axis {
+                Axis::Rows => p.bbox.height,
+                Axis::Columns => p.bbox.width,
+            };
+            (p.area_px as f32 / along.max(1) as f32) < MIN_PART_ACROSS_RATIO * across_expected
+        });
+        if thin {
+            return None;
+        }
+        // Only a place that has asked for it frames in a row is cut.
+        self.ask(o.bbox).then_some(parts)
     }
 
     /// Notes the tracks that hold the parts of the objects cut in the last [`Splitter::split`]
@@ -410,6 +469,18 @@ fn cover(o: &DetectedObject, c: &Claim) -> u32 {
             .count() as u32;
     }
     n
+}
+
+/// The intersection of two boxes over the smaller one's area, 0..=1.
+fn overlap_of_smaller(a: &BBox, b: &BBox) -> f32 {
+    let ix = (a.x + a.width)
+        .min(b.x + b.width)
+        .saturating_sub(a.x.max(b.x));
+    let iy = (a.y + a.height)
+        .min(b.y + b.height)
+        .saturating_sub(a.y.max(b.y));
+    let smaller = (a.width * a.height).min(b.width * b.height).max(1);
+    (ix * iy) as f32 / smaller as f32
 }
 
 /// Whether `(x, y)` lies inside `b`.

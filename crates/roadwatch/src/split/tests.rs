@@ -65,6 +65,10 @@ fn a_platoon_that_arrives_merged_is_cut_at_its_notches() {
     rects.extend(car(40, 50));
     rects.extend(car(40, 70));
     let o = blob(120, 120, &rects);
+    // Asked for in frames 3 and 4, cut in the third frame in a row.
+    for f in 3..5 {
+        assert_eq!(s.split(vec![o.clone()], &[], f).len(), 1, "frame {f}");
+    }
     let parts = s.split(vec![o], &[], 5);
     assert_eq!(
         parts.len(),
@@ -91,9 +95,52 @@ fn a_lorry_as_long_as_two_cars_stays_whole() {
         120,
         &[(42, 40, 54, 42), (40, 42, 56, 78), (42, 78, 54, 80)],
     );
-    let parts = s.split(vec![o.clone()], &[], 5);
-    assert_eq!(parts, vec![o]);
-    assert_eq!(s.was_cut(), &[false]);
+    for f in 3..=5 {
+        let parts = s.split(vec![o.clone()], &[], f);
+        assert_eq!(parts, vec![o.clone()]);
+        assert_eq!(s.was_cut(), &[false]);
+    }
+}
+
+#[test]
+fn a_joint_that_codec_noise_opens_in_single_frames_cuts_nothing() {
+    // A lorry as long as two cars whose profile shows a notch in every other frame (compression
+    // noise at one spot): never three frames in a row, so never cut; the same notch in three
+    // frames in a row is a joint.
+    let mut s = taught();
+    let flat = blob(
+        120,
+        120,
+        &[(42, 40, 54, 42), (40, 42, 56, 78), (42, 78, 54, 80)],
+    );
+    let mut rects = car(40, 40);
+    rects.extend(car(40, 60));
+    let notched = blob(120, 120, &rects);
+    for f in 0..8u64 {
+        let o = if f % 2 == 0 {
+            notched.clone()
+        } else {
+            flat.clone()
+        };
+        assert_eq!(s.split(vec![o], &[], f).len(), 1, "frame {f}");
+    }
+    // Two frames in a row, then a frame not seen: the run starts again.
+    for f in [8, 9, 11, 12] {
+        assert_eq!(s.split(vec![notched.clone()], &[], f).len(), 1, "frame {f}");
+    }
+    assert_eq!(s.split(vec![notched], &[], 13).len(), 2);
+}
+
+#[test]
+fn a_sliver_of_a_blob_is_no_vehicle_of_its_own() {
+    // Two cars' length, but the first "car" is 4 px wide: a fringe, not a vehicle.
+    let mut s = taught();
+    let mut rects = vec![(46, 30, 50, 50)];
+    rects.extend(car(40, 50));
+    let o = blob(120, 120, &rects);
+    for f in 0..5u64 {
+        assert_eq!(s.split(vec![o.clone()], &[], f).len(), 1, "frame {f}");
+    }
 }
 
 #[test]
@@ -248,10 +295,13 @@ fn a_cut_once_made_is_kept_while_its_tracks_stay_apart() {
     let mut s = taught();
     let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
     let mut frames = Vec::new();
-    let mut rects = car(40, 30);
-    rects.extend(car(40, 50));
-    frames.push(vec![blob(120, 120, &rects)]);
-    for f in 1..4u32 {
+    for f in 0..MIN_EVIDENCE_FRAMES {
+        let mut rects = car(40, 30 + f);
+        rects.extend(car(40, 50 + f));
+        frames.push(vec![blob(120, 120, &rects)]);
+    }
+    let first = frames.len() as u32;
+    for f in first..first + 3 {
         let y = 30 + 2 * f;
         // Flat sides from the first car's top to the second car's bottom: no notch.
         frames.push(vec![blob(
@@ -274,7 +324,10 @@ fn a_cut_once_made_is_kept_while_its_tracks_stay_apart() {
     // Without the first frame's cut, the same blob stays whole.
     let mut fresh = taught();
     let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
-    assert_eq!(follow(&mut fresh, &mut tracker, &frames[1..]).len(), 1);
+    assert_eq!(
+        follow(&mut fresh, &mut tracker, &frames[first as usize..]).len(),
+        1
+    );
 }
 
 #[test]
