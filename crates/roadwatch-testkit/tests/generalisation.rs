@@ -207,12 +207,14 @@ fn queue_stops_for_ten_seconds() {
 /// Measured: with the defaults (`tracking.split_merged` off) down 94 of 122 (23.0%), up 86 of
 /// 118 (27.1%); with `tracking.split_merged = true` (the `split` module) down 107 of 122, 15
 /// wrong (12.3%), up 99 of 118, 19 wrong (16.1%) (2026-12-20; 13.1% / 18.6% before its cut by
-/// nearest predicted box and kept cuts). A platoon is one blob from the moment it enters, and
+/// nearest predicted box and kept cuts); since a cut by size needs 3 frames in a row of asking
+/// (`split::MIN_EVIDENCE_FRAMES`, against codec noise), down 101 of 122 (17.2%), up 96 of 118
+/// (18.6%). A platoon is one blob from the moment it enters, and
 /// what stays uncut is mostly where the size model knows no vehicle yet: the first platoon of
 /// seed 1 enters before any vehicle has been seen alone. Identity switches are not asserted: the
 /// vehicles touch.
 #[test]
-#[ignore = "23.0% / 27.1% count errors (12.3% / 16.1% with split_merged): merged platoons"]
+#[ignore = "23.0% / 27.1% count errors (17.2% / 18.6% with split_merged): merged platoons"]
 fn platoons_with_small_gaps() {
     assert_target(Condition::Platoon);
 }

@@ -57,10 +57,12 @@ pub const DEFAULT_FRAGMENT_FRAMES: u32 = 10;
 
 /// Default for splitting merged vehicles ([`crate::split`]): off, opt-in (roadwatch addition,
 /// issue 9 point 4; `false` keeps every blob whole, as the paper). Measured with it on
-/// (2026-12-20): highway_bgslibrary.avi y110 24/28 -> 27/28 (event F1 0.846 -> 0.909), y170 26/27
-/// (F1 0.943 -> 0.981), webcam_tunnelligure 9/9 (F1 0.778 -> 0.889), but CDnet highway counts
-/// 24 from its JPEG frames, 27 from its High-profile MP4 and 26 from its Baseline MP4 (merged
-/// pairs cut in one encoding and not in another), so the counts would depend on the codec.
+/// (2026-12-20, cuts by size only after [`crate::split::MIN_EVIDENCE_FRAMES`] frames in a row):
+/// highway_bgslibrary.avi y110 24/28 -> 26/28 (event F1 0.846 -> 0.889), y170 26/27 (F1 0.943 ->
+/// 0.981), webcam_tunnelligure 9/9 -> 8/9 (F1 0.778 -> 0.824), platoons 17.2% / 18.6% off; but
+/// CDnet highway counts 26 from its JPEG frames and its High-profile MP4 and 25 from its Baseline
+/// MP4 (a platoon of three in the last 60 frames is cut differently in each encoding), and
+/// `small_vehicles_far_away` gets 3 identity switches, so it stays off.
 pub const DEFAULT_SPLIT_MERGED: bool = false;
 
 /// Default least length of a blob, in vehicles expected at its place along the direction of
