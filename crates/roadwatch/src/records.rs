@@ -169,11 +169,11 @@ impl FrameReport {
     /// The reports of every frame this one delivers, in frame order: the
     /// [`replayed`](Self::replayed) ones, then this one unless it is [`held`](Self::held).
     /// A consumer that stores or counts per frame iterates these instead of the report itself.
-    pub fn into_frames(mut self) -> Vec<FrameReport> {
-        let mut out = std::mem::take(&mut self.replayed);
-        if !self.held {
-            out.push(self);
-        }
-        out
+    /// An iterator, not a list: the frames after the bootstrap (every frame but one, in a
+    /// long run) deliver themselves without an allocation.
+    pub fn into_frames(mut self) -> impl Iterator<Item = FrameReport> {
+        let earlier = std::mem::take(&mut self.replayed);
+        let this = (!self.held).then_some(self);
+        earlier.into_iter().chain(this)
     }
 }

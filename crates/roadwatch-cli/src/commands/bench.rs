@@ -198,7 +198,6 @@ fn soak(total: u64) -> Result<Exit> {
         let report = p.process(meta, &frame)?;
         tracks += report
             .into_frames()
-            .iter()
             .map(|r| r.ended_tracks.len() as u64)
             .sum::<u64>();
         if (i + 1) % step == 0 || i + 1 == total {

@@ -264,7 +264,7 @@ fn a_replayed_bootstrap_reports_the_held_frames_with_their_own_frames() {
     // The held frames (0..44) have placeholder reports; their reports come with frame 44.
     for r in &replayed[..44] {
         assert!(r.held && r.objects.is_empty() && r.crossings.is_empty() && r.matches.is_empty());
-        assert!(r.clone().into_frames().is_empty());
+        assert!(r.clone().into_frames().next().is_none());
     }
     assert_eq!(replayed[44].meta.index, 44);
     assert!(!replayed[44].held);
@@ -327,7 +327,7 @@ fn a_replayed_bootstrap_gives_the_same_reports_overlapped_and_for_short_streams(
     assert!(ps.totals().iter().all(|t| t.count == 0));
     let last = ps.replay_held().expect("the held frames");
     assert!(ps.replay_held().is_none());
-    let flat = last.into_frames();
+    let flat: Vec<FrameReport> = last.into_frames().collect();
     assert_eq!(flat.len(), 40);
     let crossed: Vec<u64> = flat
         .iter()
@@ -371,7 +371,7 @@ fn the_held_frames_stay_within_the_memory_bound() {
     }
     let r = p.process(meta(3), &big).unwrap();
     assert!(!r.held);
-    assert_eq!(r.into_frames().len(), 4);
+    assert_eq!(r.into_frames().count(), 4);
 }
 
 #[test]
@@ -390,7 +390,7 @@ fn a_new_frame_size_during_the_hold_replays_the_held_frames_first() {
     upscale_rgb_nearest(&frame(20), 2, &mut big).unwrap();
     let r = p.process(meta(20), &big).unwrap();
     assert!(r.held);
-    let flat = r.into_frames();
+    let flat: Vec<FrameReport> = r.into_frames().collect();
     let indices: Vec<u64> = flat.iter().map(|r| r.meta.index).collect();
     assert_eq!(indices, (0..20).collect::<Vec<u64>>());
     assert!(flat[3..].iter().all(|r| !r.objects.is_empty()));
