@@ -260,7 +260,8 @@ pub struct Background {
     /// Scratch: the chunks of [`AGE_CHUNK_PX`] pixels holding such pixels or standing ones.
     long_chunks: Vec<u32>,
     /// Per pixel on objects, the consecutive frames its frame value has stayed within
-    /// [`GHOST_MATCH`] of `still_ref` (saturating).
+    /// [`GHOST_MATCH`] of `still_ref` (saturating); empty until an update's
+    /// `standing_margin_from_frames` is below `standing_frames`.
     still: Vec<u16>,
     /// Per pixel, RGB: the frame value the pixel's stillness is measured against.
     still_ref: Vec<u8>,
@@ -280,8 +281,8 @@ impl Background {
             sources: Vec::new(),
             long_chunks: Vec::new(),
             listed: vec![0; width as usize * height as usize],
-            still: vec![0; width as usize * height as usize],
-            still_ref: vec![0; 3 * width as usize * height as usize],
+            still: Vec::new(),
+            still_ref: Vec::new(),
         }
     }
 
@@ -381,6 +382,12 @@ impl Background {
         // more than `margin_from` frames (a few on a road of moving traffic).
         age_pixels(&mut self.age, m, margin_from, &mut self.long_chunks);
         if margin_from < standing {
+            if self.still.len() != m.len() {
+                // Allocated with the first update that asks for the early margin: the default
+                // (the margin of standing pixels only) never reads them.
+                self.still = vec![0; m.len()];
+                self.still_ref = vec![0; 3 * m.len()];
+            }
             still_pixels(&self.age, m, f, &mut self.still, &mut self.still_ref);
         }
         for &k in &self.long_chunks {
