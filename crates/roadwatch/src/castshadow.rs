@@ -606,13 +606,11 @@ mod tests {
         assert_eq!(kept, [".###...#"]);
     }
 
-    /// The walk of the module doc, line by line along the direction, straight from the
-    /// definition: enter each blob, skip at most `rim` non-dark pixels, then at most `depth` dark
-    /// ones; peel both when there was a dark one.
-    fn reference(f: &RgbFrame, bg: &Background, m: &Mask, cfg: &CastShadowConfig) -> Vec<u8> {
-        let (w, h) = (m.width() as usize, m.height() as usize);
-        let mut out = vec![0u8; w * h];
-        let lines: Vec<Vec<usize>> = match cfg.direction {
+    /// The pixel indices of every line a shadow cast towards `direction` is walked along, each
+    /// from the side the vehicle is on: columns from the bottom for `Down`, from the top for
+    /// `Up`, rows from the right for `Right`, from the left for `Left`; none for `None`/`Auto`.
+    fn lines_along(direction: CastDirection, w: usize, h: usize) -> Vec<Vec<usize>> {
+        match direction {
             CastDirection::None | CastDirection::Auto => vec![],
             CastDirection::Down => (0..w)
                 .map(|x| (0..h).rev().map(|y| y * w + x).collect())
@@ -626,13 +624,25 @@ mod tests {
             CastDirection::Left => (0..h)
                 .map(|y| (0..w).map(|x| y * w + x).collect())
                 .collect(),
-        };
-        let dark = |k: usize| {
-            let p = &f.as_raw()[3 * k..3 * k + 3];
-            let q = &bg.as_raw()[3 * k..3 * k + 3];
-            (p[0] as f32 + p[1] as f32 + p[2] as f32)
-                < cfg.max_brightness_ratio * (q[0] + q[1] + q[2])
-        };
+        }
+    }
+
+    /// Whether pixel `k` of the frame is darker than `max_brightness_ratio` times the
+    /// background's (sums over R, G, B).
+    fn is_dark(f: &RgbFrame, bg: &Background, cfg: &CastShadowConfig, k: usize) -> bool {
+        let p = &f.as_raw()[3 * k..3 * k + 3];
+        let q = &bg.as_raw()[3 * k..3 * k + 3];
+        (p[0] as f32 + p[1] as f32 + p[2] as f32) < cfg.max_brightness_ratio * (q[0] + q[1] + q[2])
+    }
+
+    /// The walk of the module doc, line by line along the direction, straight from the
+    /// definition: enter each blob, skip at most `rim` non-dark pixels, then at most `depth` dark
+    /// ones; peel both when there was a dark one.
+    fn reference(f: &RgbFrame, bg: &Background, m: &Mask, cfg: &CastShadowConfig) -> Vec<u8> {
+        let (w, h) = (m.width() as usize, m.height() as usize);
+        let mut out = vec![0u8; w * h];
+        let lines = lines_along(cfg.direction, w, h);
+        let dark = |k: usize| is_dark(f, bg, cfg, k);
         let inm = |k: usize| m.as_raw()[k] != 0;
         for line in lines {
             let mut i = 0;
@@ -688,7 +698,7 @@ mod tests {
             let bg = Background::from_frame(&RgbFrame::from_raw(w, h, vec![120; 3 * n]).unwrap());
             let m = Mask::from_raw(w, h, mv).unwrap();
             let cfg = CastShadowConfig {
-                direction: [CastDirection::Down, CastDirection::Up, CastDirection::Left, CastDirection::Right][dir],
+                direction: SIDES[dir],
                 rim_px: rim,
                 max_depth_px: depth,
                 ..Default::default()
@@ -714,26 +724,8 @@ mod tests {
         cfg: &CastShadowConfig,
     ) -> SideVotes {
         let (w, h) = (m.width() as usize, m.height() as usize);
-        let lines: [Vec<Vec<usize>>; 4] = [
-            (0..w)
-                .map(|x| (0..h).rev().map(|y| y * w + x).collect())
-                .collect(),
-            (0..w)
-                .map(|x| (0..h).map(|y| y * w + x).collect())
-                .collect(),
-            (0..h)
-                .map(|y| (0..w).map(|x| y * w + x).collect())
-                .collect(),
-            (0..h)
-                .map(|y| (0..w).rev().map(|x| y * w + x).collect())
-                .collect(),
-        ];
-        let dark = |k: usize| {
-            let p = &f.as_raw()[3 * k..3 * k + 3];
-            let q = &bg.as_raw()[3 * k..3 * k + 3];
-            (p[0] as f32 + p[1] as f32 + p[2] as f32)
-                < cfg.max_brightness_ratio * (q[0] + q[1] + q[2])
-        };
+        let lines = SIDES.map(|d| lines_along(d, w, h));
+        let dark = |k: usize| is_dark(f, bg, cfg, k);
         let inm = |k: usize| m.as_raw()[k] != 0;
         let mut v = SideVotes::default();
         for (side, lines) in lines.iter().enumerate() {
