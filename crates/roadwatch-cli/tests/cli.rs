@@ -437,6 +437,47 @@ fn eval_cdnet_scores_written_masks_like_a_fresh_run() {
     assert_eq!(sh["shadow_objects"].as_u64(), Some(0), "{sh}");
 }
 
+/// `eval cdnet` detects as `run` does, the bootstrap replay included: on a synthetic scene whose
+/// every frame is scored, from the first, the masks `run --masks` writes for the frames the
+/// replay held score exactly as `eval cdnet`'s own detection of them.
+#[test]
+fn eval_cdnet_scores_the_frames_of_the_bootstrap_like_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("scene");
+    let o = run(&[
+        "synth",
+        seq.to_str().unwrap(),
+        "--seed",
+        "7",
+        "--frames",
+        "200",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let score = |extra: &[&str]| -> serde_json::Value {
+        let o = run(&[&["eval", "cdnet", "--json", seq.to_str().unwrap()], extra].concat());
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let fresh = score(&[]);
+    let out = dir.path().join("o");
+    let o = run(&[
+        "run",
+        "-q",
+        seq.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--masks",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let scored = score(&["--masks", out.join("masks").to_str().unwrap()]);
+    // Every frame's pixels, the 45 held ones among them (seed 7's first vehicles cross the line
+    // in frames 37 and 40), in both.
+    let m = &fresh["overall"];
+    assert!(m["f_measure"].as_f64().unwrap() > 0.5, "{m}");
+    assert_eq!(fresh["overall"], scored["overall"]);
+    assert_eq!(fresh["overall_shadow"], scored["overall_shadow"]);
+}
+
 #[test]
 fn a_closed_stdout_ends_quietly() {
     // `roadwatch config | head -0`: the reader is gone before the first write.

@@ -13,6 +13,7 @@ fn image_error(e: image::ImageError) -> io::Error {
 /// Writes `scene` under `dir` (created if missing):
 /// - `input/in000001.png` .. : the frames, 1-based as in CDnet;
 /// - `groundtruth/gt000001.png` .. : the truth masks, 255 on vehicles and 0 elsewhere (CDnet values);
+/// - `ROI.bmp`: all white, every pixel scored;
 /// - `temporalROI.txt`: `1 N`, every frame scored;
 /// - `gt/gt.txt`: the boxes as MOT text ([`Scene::mot_text`]);
 /// - `crossings.json`: lines and true crossings ([`Scene::crossings_json`]);
@@ -52,6 +53,15 @@ pub fn write_scene(scene: &Scene, dir: &Path) -> io::Result<()> {
         )
         .map_err(image_error)?;
     }
+    image::save_buffer_with_format(
+        dir.join("ROI.bmp"),
+        &vec![255u8; w as usize * h as usize],
+        w,
+        h,
+        ExtendedColorType::L8,
+        ImageFormat::Bmp,
+    )
+    .map_err(image_error)?;
     fs::write(
         dir.join("temporalROI.txt"),
         format!("1 {}\n", scene.frames()),

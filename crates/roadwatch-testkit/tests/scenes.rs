@@ -417,6 +417,9 @@ fn write_scene_writes_the_cdnet_layout() {
         assert!(dir.join(format!("groundtruth/gt{i:06}.png")).is_file());
     }
     assert!(!dir.join("input/in000041.png").exists());
+    let roi = image::open(dir.join("ROI.bmp")).unwrap().to_luma8();
+    assert_eq!(roi.dimensions(), s.size());
+    assert!(roi.as_raw().iter().all(|&v| v == 255));
     let f = image::open(dir.join("input/in000031.png"))
         .unwrap()
         .to_rgb8();

@@ -7,14 +7,17 @@ use crate::run_state::RunState;
 use anyhow::{Context, Result};
 use roadwatch::Crossing;
 use roadwatch::components::{Connectivity, RunComponents, label_components};
-use roadwatch::detect::Detector;
 use roadwatch::eval::cdnet::{Confusion, Metrics, ShadowScore};
 use roadwatch::eval::counts::CountTruth;
 use roadwatch::eval::mot::{evaluate, parse_mot};
+use roadwatch::pipeline::{Pipeline, PipelineConfig};
+use roadwatch::resample::upscale_nearest;
+use roadwatch::{FrameMeta, RgbFrame};
 use roadwatch::{LabelMap, Mask};
 use roadwatch_io::cdnet::CdnetSequence;
 use roadwatch_io::store::SqliteReader;
 use std::path::Path;
+use std::time::{Duration, Instant};
 
 pub fn command(cmd: EvalCommand) -> Result<Exit> {
     match cmd {
@@ -59,7 +62,7 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
             shadow.add_frame(labels.as_raw(), n, gt, roi, &mut per_object)?;
             Ok(())
         };
-        let mut detecting = std::time::Duration::ZERO;
+        let mut detecting = Duration::ZERO;
         let mut frames = 0u64;
         if let Some(masks) = &args.masks {
             let dir = masks.join(&name);
@@ -79,26 +82,23 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
                 frames += 1;
             }
         } else {
-            let mut detector = Detector::new(config.detection.clone()).exit(Exit::Usage)?;
-            for index in seq.frames() {
-                let frame = seq.input(index).exit(Exit::Input)?;
-                let t0 = std::time::Instant::now();
-                let det = detector.detect(&frame).exit(Exit::Input)?;
-                detecting += t0.elapsed();
-                if seq.is_scored(index) {
-                    let gt = seq.ground_truth(index).exit(Exit::Input)?;
-                    conf.add_frame(det.mask.as_raw(), gt.as_raw(), seq.roi().as_raw())
-                        .with_context(|| {
-                            format!(
-                                "{}: frame {index}: frame, ground truth and ROI sizes differ",
-                                seq_dir.display()
-                            )
-                        })
-                        .exit(Exit::Input)?;
-                    score_shadow(det.mask, gt.as_raw(), seq.roi().as_raw()).exit(Exit::Input)?;
-                }
+            let seq = &seq;
+            detecting = detect_sequence(seq_dir, seq, &config, |index, mask| {
                 frames += 1;
-            }
+                if !seq.is_scored(index) {
+                    return Ok(());
+                }
+                let gt = seq.ground_truth(index).exit(Exit::Input)?;
+                conf.add_frame(mask.as_raw(), gt.as_raw(), seq.roi().as_raw())
+                    .with_context(|| {
+                        format!(
+                            "{}: frame {index}: frame, ground truth and ROI sizes differ",
+                            seq_dir.display()
+                        )
+                    })
+                    .exit(Exit::Input)?;
+                score_shadow(mask, gt.as_raw(), seq.roi().as_raw()).exit(Exit::Input)
+            })?;
         }
         let secs = detecting.as_secs_f64();
         total.merge(&conf);
@@ -174,6 +174,78 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
         }
     }
     Ok(Exit::Success)
+}
+
+/// Detects every frame of `seq` as `roadwatch run` does with `config` (processing scale,
+/// registration, the bootstrap replay), and gives `each` every frame's index and final mask at the
+/// input size, in frame order. The frames the bootstrap replay holds come when it detects them
+/// again. Returns the time spent detecting.
+fn detect_sequence(
+    seq_dir: &Path,
+    seq: &CdnetSequence,
+    config: &PipelineConfig,
+    mut each: impl FnMut(u32, &Mask) -> Result<()>,
+) -> Result<Duration> {
+    let mut pipeline = Pipeline::new(config.clone()).exit(Exit::Usage)?;
+    pipeline.keep_replayed_images();
+    let mut held = Vec::new();
+    let mut busy = Duration::ZERO;
+    let mut size = (0, 0);
+    let mut scale = 1;
+    let mut deliver = |held: &mut Vec<u32>, masks: Vec<(RgbFrame, Mask)>, scale, size| {
+        held.drain(..)
+            .zip(masks)
+            .try_for_each(|(index, (_, mask))| each(index, &input_size(mask, scale, size)))
+    };
+    for index in seq.frames() {
+        let frame = seq.input(index).exit(Exit::Input)?;
+        size = frame.size();
+        let meta = FrameMeta {
+            index: u64::from(index),
+            pts_seconds: f64::from(index) / EVAL_FPS,
+        };
+        let t0 = Instant::now();
+        let detected = pipeline
+            .detect(meta, &frame)
+            .with_context(|| format!("{}: frame {index}", seq_dir.display()))
+            .exit(Exit::Input)?;
+        busy += t0.elapsed();
+        scale = detected.scale();
+        held.push(index);
+        if detected.is_held() {
+            continue;
+        }
+        let replayed = pipeline.take_replayed_images();
+        if replayed.is_empty() {
+            let mask = pipeline.mask().cloned().unwrap_or_else(|| Mask::new(1, 1));
+            deliver(&mut held, vec![(RgbFrame::new(1, 1), mask)], scale, size)?;
+        } else {
+            deliver(&mut held, replayed, scale, size)?;
+        }
+    }
+    if !held.is_empty() {
+        // A sequence shorter than the bootstrap: its frames are detected against their median.
+        let t0 = Instant::now();
+        pipeline.replay_held();
+        busy += t0.elapsed();
+        deliver(&mut held, pipeline.take_replayed_images(), scale, size)?;
+    }
+    Ok(busy)
+}
+
+/// Frame rate given to the pipeline for a CDnet sequence's frames (detection does not use time).
+const EVAL_FPS: f64 = 30.0;
+
+/// A processed-size mask at the input size (nearest neighbour), as the ground truth is.
+fn input_size(mask: Mask, scale: u32, (w, h): (u32, u32)) -> Mask {
+    if scale <= 1 {
+        return mask;
+    }
+    let mut up = Mask::new(w, h);
+    match upscale_nearest(&mask, scale, &mut up) {
+        Ok(()) => up,
+        Err(_) => mask,
+    }
 }
 
 /// The shadow score as JSON, with its fraction.

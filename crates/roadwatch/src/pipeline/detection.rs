@@ -57,6 +57,18 @@ impl DetectedFrame {
     pub fn scale(&self) -> u32 {
         self.scale
     }
+
+    /// Whether the bootstrap replay holds the frame: it has no objects yet, and its detection
+    /// comes with the replay, in the [`replayed`](Self::replayed) frames of a later result.
+    pub fn is_held(&self) -> bool {
+        self.held
+    }
+
+    /// The held frames detected again against the bootstrap's median, in order, that this result
+    /// carries before its own frame (empty but for the frame that ends the hold).
+    pub fn replayed(&self) -> &[DetectedFrame] {
+        &self.replayed
+    }
 }
 
 /// Detection stage: resampling to the processing scale, then the detector.
