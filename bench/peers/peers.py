@@ -20,7 +20,8 @@ that other load on the machine disturbs less. pybgs runs in a fresh temporary di
 BGSLibrary writes ./config/<Algorithm>.xml.
 
 roadwatch's F and fps come from `roadwatch eval cdnet --json --threads 1`, whose `detection_fps` times
-only the detector's calls on decoded frames (wall clock), like the peers' `fps`. Its `cpu fps` is the
+only the detection stage's calls on decoded frames (wall clock), like the peers' `fps`: the detector
+with what `run` does before it (registration to the background, the bootstrap's hold and replay). Its `cpu fps` is the
 whole `roadwatch eval` process's CPU time (JPEG decoding, ground truth reading and scoring included), so
 it is only a lower bound and the ratio lines use wall-clock fps alone.
 """
