@@ -85,7 +85,7 @@ impl DissimilarityConfig {
 ///
 /// Built once per pair; [`evaluate`](Self::evaluate) then allocates nothing. The samples of the
 /// smaller object are stored as structure of arrays (positions relative to its centroid, colours
-/// divided by [`MAX_RGB_DISTANCE`]) so that four of them are mapped at once with SSE2 on x86-64.
+/// divided by [`MAX_RGB_DISTANCE`]) so that the passes over them vectorise.
 #[derive(Debug, Clone, PartialEq)]
 #[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub struct PairProblem {
@@ -239,49 +239,41 @@ impl PairProblem {
 
     /// The dissimilarity (eq. 3) of the pair under `t`, in `0..=1` (or up to `outside_cost`).
     ///
-    /// With no samples (an empty smaller object) the result is `outside_cost`. On x86-64 four samples
-    /// are mapped and compared at once with SSE2; the per-sample terms are computed with the same
-    /// operations as the scalar loop and summed in the same order, so the result is bit-identical to
-    /// it (property-tested), and so is every GA result.
+    /// With no samples (an empty smaller object) the result is `outside_cost`. The samples go
+    /// through the passes of the `kernel` module (vectorised where they can be); the per-sample
+    /// terms are computed with the same operations as the scalar loop and summed in the same
+    /// order, so the result is bit-identical to it (property-tested), and so is every GA result.
     pub fn evaluate(&self, t: &Transform) -> f32 {
-        let n = self.xs.len();
-        if n == 0 {
-            return self.outside_cost;
-        }
-        // u32 lookup indices: a box of fewer than 2^32 pixels (always, for real frames).
-        #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-        if sse2::usable(self) {
-            let [sum] = sse2::sum(self, &[*t]);
-            return (sum / n as f32).sqrt();
-        }
-        (self.sum_scalar(t, 0, 0.0) / n as f32).sqrt()
+        let mut out = [0.0f32];
+        self.evaluate_many(std::slice::from_ref(t), &mut out);
+        out[0]
     }
 
     /// [`evaluate`](Self::evaluate) of every transform of `ts` into `out` (same length; extra
-    /// entries of either are ignored), bit-identical to it; on x86-64 four transforms share each
-    /// pass over the samples, which is faster than four calls.
+    /// entries of either are ignored), bit-identical to it; four transforms share each pass over
+    /// the samples, which is faster than four calls.
     pub fn evaluate_many(&self, ts: &[Transform], out: &mut [f32]) {
         let n = self.xs.len();
         let len = ts.len().min(out.len());
         let (ts, out) = (&ts[..len], &mut out[..len]);
-        #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-        if n > 0 && sse2::usable(self) {
-            let mut ts4 = ts.chunks_exact(4);
-            let mut out4 = out.chunks_exact_mut(4);
-            for (t, o) in (&mut ts4).zip(&mut out4) {
-                let t: [Transform; 4] = [t[0], t[1], t[2], t[3]];
-                let sums = sse2::sum(self, &t);
+        if n == 0 {
+            out.fill(self.outside_cost);
+            return;
+        }
+        if kernel::usable(self) {
+            for (t, o) in ts
+                .chunks(kernel::LANES)
+                .zip(out.chunks_mut(kernel::LANES))
+            {
+                let sums = kernel::sums(self, t);
                 for (o, s) in o.iter_mut().zip(sums) {
                     *o = (s / n as f32).sqrt();
                 }
             }
-            for (t, o) in ts4.remainder().iter().zip(out4.into_remainder()) {
-                *o = self.evaluate(t);
-            }
             return;
         }
         for (t, o) in ts.iter().zip(out.iter_mut()) {
-            *o = self.evaluate(t);
+            *o = (self.sum_scalar(t, 0, 0.0) / n as f32).sqrt();
         }
     }
 
@@ -313,99 +305,6 @@ impl PairProblem {
     }
 }
 
-/// The x86-64 path of [`PairProblem::evaluate`]: four samples per step in SSE2 registers, through
-/// the safe wrappers of `safe_arch` (SSE2 is part of the x86-64 baseline, so they always exist there).
-#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-mod sse2 {
-    use super::PairProblem;
-    use crate::records::Transform;
-    use safe_arch::*;
-
-    /// Whether [`sum`] may be used: the lookup coordinates must fit 16-bit lanes.
-    pub(super) fn usable(p: &PairProblem) -> bool {
-        p.stride < 1 << 15 && p.lut.len() / p.stride < 1 << 15
-    }
-
-    /// [`PairProblem::sum_scalar`] from sample 0 for each of the `N` transforms, four samples at a
-    /// time; bit-identical to it. The `N` running sums are independent chains, so several
-    /// transforms cost less than one after the other. Needs [`usable`].
-    pub(super) fn sum<const N: usize>(p: &PairProblem, ts: &[Transform; N]) -> [f32; N] {
-        let n = p.xs.len();
-        let quads = n / 4;
-        let lut = &p.lut[..];
-        let [c0, c1, c2] = &p.cs;
-        let kx = ts.map(|t| set_splat_m128(t.kx));
-        let ky = ts.map(|t| set_splat_m128(t.ky));
-        let vox = ts.map(|t| set_splat_m128(p.box_x + t.dx));
-        let voy = ts.map(|t| set_splat_m128(p.box_y + t.dy));
-        let lo = set_splat_m128(-1.0);
-        let one = set_splat_m128(1.0);
-        let half = set_splat_m128(0.5);
-        let wmax = set_splat_m128(p.bw);
-        let hmax = set_splat_m128(p.bh);
-        let outside = set_splat_m128(p.outside_sq);
-        // 16-bit pairs (ix, iy) times (1, stride), summed per 32-bit lane: ix + iy * stride.
-        let madd = set_splat_i32_m128i(1 | ((p.stride as i32) << 16));
-        let mut sums = [0.0f32; N];
-        let load = |v: &[f32], o: usize| -> m128 {
-            m128::from_array(v[o..o + 4].try_into().unwrap_or([0.0; 4]))
-        };
-        let mut terms = [[0.0f32; 4]; N];
-        for q in 0..quads {
-            let o = q * 4;
-            let (x, y) = (load(&p.xs, o), load(&p.ys, o));
-            let (r, g, b) = (load(c0, o), load(c1, o), load(c2, o));
-            for j in 0..N {
-                // Same operations as `PairProblem::index`; maxps returns its second operand for a
-                // NaN first one, like f32::max(NaN, -1) = -1.
-                let fx = add_m128(
-                    min_m128(max_m128(add_m128(mul_m128(kx[j], x), vox[j]), lo), wmax),
-                    one,
-                );
-                let fy = add_m128(
-                    min_m128(max_m128(add_m128(mul_m128(ky[j], y), voy[j]), lo), hmax),
-                    one,
-                );
-                let packed = bitor_m128i(
-                    truncate_m128_to_m128i(fx),
-                    shl_imm_u32_m128i::<16>(truncate_m128_to_m128i(fy)),
-                );
-                let idx: [i32; 4] = mul_i16_horizontal_add_m128i(packed, madd).into();
-                let [v0, v1, v2, v3] = idx.map(|i| m128::from_array(lut[i as usize]));
-                // Transpose: lanes of `lr` are the four red values, and so on.
-                let t0 = unpack_low_m128(v0, v1);
-                let t1 = unpack_low_m128(v2, v3);
-                let t2 = unpack_high_m128(v0, v1);
-                let t3 = unpack_high_m128(v2, v3);
-                let lr = move_low_high_m128(t0, t1);
-                let lg = move_high_low_m128(t1, t0);
-                let lb = move_low_high_m128(t2, t3);
-                let lm = move_high_low_m128(t3, t2);
-                let d0 = sub_m128(r, lr);
-                let d1 = sub_m128(g, lg);
-                let d2 = sub_m128(b, lb);
-                let d = add_m128(
-                    add_m128(mul_m128(d0, d0), mul_m128(d1, d1)),
-                    mul_m128(d2, d2),
-                );
-                let inside = cmp_gt_mask_m128(lm, half);
-                terms[j] =
-                    bitor_m128(bitand_m128(inside, d), bitandnot_m128(inside, outside)).to_array();
-            }
-            // In sample order per transform, as the scalar loop adds them.
-            for (s, t) in sums.iter_mut().zip(&terms) {
-                for &v in t {
-                    *s += v;
-                }
-            }
-        }
-        for j in 0..N {
-            sums[j] = p.sum_scalar(&ts[j], quads * 4, sums[j]);
-        }
-        sums
-    }
-}
-
 /// Dissimilarity of `a` and `b` under `t`: [`PairProblem::new`] then [`PairProblem::evaluate`].
 /// Use a [`PairProblem`] directly to evaluate many transforms.
 pub fn dissimilarity(
@@ -433,6 +332,8 @@ fn normalise(c: [u8; 3]) -> [f32; 3] {
         c[2] as f32 / MAX_RGB_DISTANCE,
     ]
 }
+
+mod kernel;
 
 #[cfg(test)]
 pub(crate) mod tests;
