@@ -5,15 +5,16 @@
 //! 1. the lookup index of every sample (the `f32` operations of [`PairProblem::index`], in the
 //!    same order: `maxps`/`minps` are written as the selects they are, which is what `f32::max`
 //!    and `f32::min` give for these operands, NaN included);
-//! 2. the lookup itself, one load a sample (the only scalar pass);
-//! 3. the per-sample term, the same `f32` operations as [`PairProblem::sum_scalar`];
+//! 2. the lookup itself, one `u32` load a sample (the only scalar pass);
+//! 3. the per-sample term, the same `f32` operations as [`PairProblem::sum_scalar`] (the
+//!    looked-up bytes normalised by the same division as the samples', `divps` being exact);
 //! 4. the sums: each transform's terms added one by one in sample order (exactly as the scalar
 //!    loop does), the [`LANES`] transforms' additions interleaved as independent chains.
 //!
 //! Every term and every addition is the scalar loop's, so the result is bit-identical to it
 //! (property-tested), and so is every GA result.
 
-use super::PairProblem;
+use super::{PairProblem, unpack};
 use crate::par::simd_kernel;
 use crate::records::Transform;
 
@@ -25,19 +26,33 @@ pub(super) const LANES: usize = 4;
 /// Whether [`sums`] may be used: lookup indices must fit `i32` (a box of fewer than 2^31 pixels,
 /// always for real frames).
 pub(super) fn usable(p: &PairProblem) -> bool {
-    p.lut.len() <= i32::MAX as usize && p.stride <= i32::MAX as usize
+    p.lut.len() <= i32::MAX as usize && p.bw < SMALL && p.bh < SMALL
 }
 
-/// The stack buffers of one call.
-struct Buffers {
+/// Box sides below which [`floor_small`] is exact on every clamped coordinate (`2^22 - 1`).
+const SMALL: f32 = 4_194_303.0;
+
+/// The stack buffers of the passes.
+pub(super) struct Buffers {
     index: [u32; CHUNK],
-    found: [[f32; 4]; CHUNK],
+    found: [u32; CHUNK],
     terms: [[f32; CHUNK]; LANES],
+}
+
+impl Buffers {
+    /// Zeroed buffers (their contents never carry from one use to the next).
+    pub(super) fn new() -> Self {
+        Self {
+            index: [0; CHUNK],
+            found: [0; CHUNK],
+            terms: [[0.0; CHUNK]; LANES],
+        }
+    }
 }
 
 /// [`PairProblem::sum_scalar`] from sample 0 of each transform of `ts` (at most [`LANES`]; the
 /// sums of the others are unspecified). Needs [`usable`].
-pub(super) fn sums(p: &PairProblem, ts: &[Transform]) -> [f32; LANES] {
+pub(super) fn sums(p: &PairProblem, ts: &[Transform], buffers: &mut Buffers) -> [f32; LANES] {
     let ts = &ts[..ts.len().min(LANES)];
     let mut coeffs = [[0.0f32; 4]; LANES];
     for (c, t) in coeffs.iter_mut().zip(ts) {
@@ -48,11 +63,6 @@ pub(super) fn sums(p: &PairProblem, ts: &[Transform]) -> [f32; LANES] {
         bh: p.bh,
         stride: p.stride as i32,
         outside_sq: p.outside_sq,
-    };
-    let mut buffers = Buffers {
-        index: [0; CHUNK],
-        found: [[0.0; 4]; CHUNK],
-        terms: [[0.0; CHUNK]; LANES],
     };
     let mut sums = [0.0f32; LANES];
     let [c0, c1, c2] = &p.cs;
@@ -68,7 +78,7 @@ pub(super) fn sums(p: &PairProblem, ts: &[Transform]) -> [f32; LANES] {
             &p.lut,
             &geometry,
             &coeffs[..ts.len()],
-            &mut buffers,
+            buffers,
             &mut sums,
         );
     }
@@ -105,12 +115,25 @@ fn at_most(v: f32, hi: f32) -> f32 {
     if v < hi { v } else { hi }
 }
 
+/// `2^23`: from it up to `2^24`, the `f32` are the integers.
+const TWO_23: f32 = 8_388_608.0;
+
+/// `v as i32` for `0 <= v < 2^22` (the clamped coordinates plus one, [`usable`]), in operations
+/// that vectorise (a saturating `as i32` does not): `v + 2^23` is `v` rounded to the nearest
+/// integer, plus `2^23`, exactly; one less if that rounded up; the integer is then the low bits.
+#[inline(always)]
+pub(super) fn floor_small(v: f32) -> i32 {
+    let s = v + TWO_23;
+    let s = if s - TWO_23 > v { s - 1.0 } else { s };
+    s.to_bits().wrapping_sub(TWO_23.to_bits()) as i32
+}
+
 simd_kernel! {
     /// Adds to `sums[j]` the terms of the chunk's samples under the transform of `coeffs[j]`
     /// (`[kx, ky, box_x + dx, box_y + dy]`), in sample order.
     fn sum_chunk(
         s: &Samples,
-        lut: &[[f32; 4]],
+        lut: &[u32],
         geo: &Geometry,
         coeffs: &[[f32; 4]],
         buf: &mut Buffers,
@@ -122,26 +145,31 @@ simd_kernel! {
         let Buffers { index, found, terms } = buf;
         let (index, found) = (&mut index[..n], &mut found[..n]);
         let (bw, bh, stride, outside_sq) = (geo.bw, geo.bh, geo.stride, geo.outside_sq);
+        let Some(last) = lut.len().checked_sub(1) else {
+            return;
+        };
         for (&[kx, ky, ox, oy], terms) in coeffs.iter().zip(terms.iter_mut()) {
             // 1. Indices: PairProblem::index, operation for operation.
             for ((i, &x), &y) in index.iter_mut().zip(xs).zip(ys) {
-                let ix = (at_most(at_least(kx * x + ox, -1.0), bw) + 1.0) as i32;
-                let iy = (at_most(at_least(ky * y + oy, -1.0), bh) + 1.0) as i32;
+                let ix = floor_small(at_most(at_least(kx * x + ox, -1.0), bw) + 1.0);
+                let iy = floor_small(at_most(at_least(ky * y + oy, -1.0), bh) + 1.0);
                 *i = iy.wrapping_mul(stride).wrapping_add(ix) as u32;
             }
-            // 2. Lookups (in range: the coordinates were clamped onto the bordered box).
+            // 2. Lookups. The coordinates were clamped onto the bordered box, so every index is
+            // at most `last` already; saying so lets the loads go unchecked.
             for (f, &i) in found.iter_mut().zip(index.iter()) {
-                *f = lut[i as usize];
+                *f = lut[(i as usize).min(last)];
             }
             // 3. Terms: PairProblem::sum_scalar, operation for operation.
             let terms = &mut terms[..n];
             let colours = r.iter().zip(g).zip(b);
-            for ((t, f), ((&r, &g), &b)) in terms.iter_mut().zip(found.iter()).zip(colours) {
+            for ((t, &v), ((&r, &g), &b)) in terms.iter_mut().zip(found.iter()).zip(colours) {
+                let f = unpack(v);
                 let d0 = r - f[0];
                 let d1 = g - f[1];
                 let d2 = b - f[2];
                 let d = d0 * d0 + d1 * d1 + d2 * d2;
-                *t = if f[3] > 0.5 { d } else { outside_sq };
+                *t = if v >> 24 != 0 { d } else { outside_sq };
             }
         }
         // 4. Sums in sample order; the chains of unused lanes add stale terms, never read.

@@ -95,11 +95,11 @@ pub struct PairProblem {
     ys: Vec<f32>,
     /// Sample colours divided by [`MAX_RGB_DISTANCE`], one array per channel.
     cs: [Vec<f32>; 3],
-    /// The bigger object's box with a one-pixel border, row-major, `(bw + 2) x (bh + 2)`: colour divided
-    /// by [`MAX_RGB_DISTANCE`] in lanes 0..3, 1.0 in lane 3 for a mask pixel, 0.0 for a pixel off the
-    /// mask or on the border. Mapped coordinates are clamped onto the border, so one lookup decides
-    /// both "inside" and the colour.
-    lut: Vec<[f32; 4]>,
+    /// The bigger object's box with a one-pixel border, row-major, `(bw + 2) x (bh + 2)`, one `u32`
+    /// a pixel: red, green, blue in bytes 0..3 ([`pack`]), byte 3 set for a mask pixel, the whole word
+    /// 0 for a pixel off the mask or on the border. Mapped coordinates are clamped onto the border,
+    /// so one lookup decides both "inside" and the colour (normalised by [`unpack`] when compared).
+    lut: Vec<u32>,
     /// Row stride of `lut`, `bw + 2`.
     stride: usize,
     /// Width of the bigger object's box, pixels.
@@ -205,13 +205,14 @@ impl PairProblem {
         let (bw, bh) = common_size(big);
         let stride = bw as usize + 2;
         lut.clear();
-        lut.resize(stride * (bh as usize + 2), [0.0f32; 4]);
+        lut.resize(stride * (bh as usize + 2), 0);
         for y in 0..bh {
             let row = &big.mask.row(y)[..bw as usize];
             let out = &mut lut[(y as usize + 1) * stride + 1..][..bw as usize];
             for (x, (&m, o)) in row.iter().zip(out.iter_mut()).enumerate() {
-                let [r, g, b] = normalise(big.patch.pixel(x as u32, y));
-                *o = [r, g, b, if m != 0 { 1.0 } else { 0.0 }];
+                if m != 0 {
+                    *o = pack(big.patch.pixel(x as u32, y));
+                }
             }
         }
 
@@ -261,11 +262,12 @@ impl PairProblem {
             return;
         }
         if kernel::usable(self) {
+            let mut buffers = kernel::Buffers::new();
             for (t, o) in ts
                 .chunks(kernel::LANES)
                 .zip(out.chunks_mut(kernel::LANES))
             {
-                let sums = kernel::sums(self, t);
+                let sums = kernel::sums(self, t, &mut buffers);
                 for (o, s) in o.iter_mut().zip(sums) {
                     *o = (s / n as f32).sqrt();
                 }
@@ -294,12 +296,13 @@ impl PairProblem {
         let oy = self.box_y + t.dy;
         let [c0, c1, c2] = &self.cs;
         for i in from..self.xs.len() {
-            let b = self.lut[self.index(i, t.kx, t.ky, ox, oy)];
+            let v = self.lut[self.index(i, t.kx, t.ky, ox, oy)];
+            let b = unpack(v);
             let d0 = c0[i] - b[0];
             let d1 = c1[i] - b[1];
             let d2 = c2[i] - b[2];
             let d = d0 * d0 + d1 * d1 + d2 * d2;
-            sum += if b[3] > 0.5 { d } else { self.outside_sq };
+            sum += if v >> 24 != 0 { d } else { self.outside_sq };
         }
         sum
     }
@@ -322,6 +325,22 @@ fn common_size(o: &DetectedObject) -> (u32, u32) {
         o.mask.width().min(o.patch.width()),
         o.mask.height().min(o.patch.height()),
     )
+}
+
+/// A mask pixel of the lookup: its colour in bytes 0..3, byte 3 set ("inside").
+#[inline]
+fn pack(c: [u8; 3]) -> u32 {
+    u32::from_le_bytes([c[0], c[1], c[2], 1])
+}
+
+/// The normalised colour of a lookup word, exactly as [`normalise`] gives it for its bytes.
+#[inline(always)]
+fn unpack(v: u32) -> [f32; 3] {
+    [
+        (v & 0xFF) as i32 as f32 / MAX_RGB_DISTANCE,
+        ((v >> 8) & 0xFF) as i32 as f32 / MAX_RGB_DISTANCE,
+        ((v >> 16) & 0xFF) as i32 as f32 / MAX_RGB_DISTANCE,
+    ]
 }
 
 #[inline]

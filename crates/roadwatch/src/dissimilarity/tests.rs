@@ -409,3 +409,33 @@ fn config_round_trips_through_json() {
     );
     assert!(serde_json::from_str::<DissimilarityConfig>("{\"nope\":1}").is_err());
 }
+
+#[test]
+fn floor_small_is_the_truncating_cast() {
+    let check = |v: f32| {
+        assert_eq!(super::kernel::floor_small(v), v as i32, "{v:?}");
+    };
+    // Every integer below 2^17 and the floats either side of it, halves and quarters.
+    for n in 0..1u32 << 17 {
+        let f = n as f32;
+        check(f);
+        check(f32::from_bits(f.to_bits() + 1));
+        if n > 0 {
+            check(f32::from_bits(f.to_bits() - 1));
+        }
+        check(f + 0.5);
+        check(f + 0.25);
+        check(f + 0.75);
+    }
+    // The top of the range and the small floats.
+    for v in [4_194_302.5f32, 4_194_302.75, 4_194_303.0, 4_194_303.5, 1e-30, 1e-45, 0.0] {
+        check(v);
+    }
+}
+
+proptest::proptest! {
+    #[test]
+    fn floor_small_matches_the_cast_on_random_values(v in 0.0f32..4_194_303.0) {
+        proptest::prop_assert_eq!(super::kernel::floor_small(v), v as i32);
+    }
+}

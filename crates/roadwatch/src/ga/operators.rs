@@ -27,15 +27,26 @@ pub(crate) fn random_cut<R: Rng + ?Sized>(rng: &mut R) -> u32 {
 }
 
 /// Bit-flip mutation: each of the 20 bits flips independently with probability `p`.
+///
+/// Bit `b` (from 0) flips when the `b`-th of 20 draws of `rng.random::<f64>()` is below `p`. The
+/// comparison is made on the draw's integer: `random::<f64>()` is `(next_u64() >> 11) * 2^-53`
+/// (exact), below `p` exactly when `next_u64() >> 11 < ceil(p * 2^53)` (`p * 2^53` is exact too);
+/// a NaN or negative `p` gives the threshold 0 (never), `p >= 1` one above every draw (always).
+/// Same draws, same flips, without the conversions (unit test against the float comparison).
 #[inline]
 pub(crate) fn mutate<R: Rng + ?Sized>(c: Chromosome, p: f64, rng: &mut R) -> Chromosome {
+    let threshold = flip_threshold(p);
     let mut flips = 0u32;
     for bit in 0..CHROMOSOME_BITS {
-        if rng.random::<f64>() < p {
-            flips |= 1 << bit;
-        }
+        flips |= u32::from(rng.next_u64() >> 11 < threshold) << bit;
     }
     Chromosome::from_bits(c.bits() ^ flips)
+}
+
+/// `ceil(p * 2^53)` as an integer (saturating; 0 for NaN): see [`mutate`].
+#[inline]
+fn flip_threshold(p: f64) -> u64 {
+    (p * (1u64 << 53) as f64).ceil() as u64
 }
 
 /// Roulette-wheel selection: given the running sums of the fitnesses (`cumulative[i]` = sum of the
@@ -99,6 +110,52 @@ mod tests {
         }
         assert!(!seen[0]);
         assert!(seen[1..].iter().all(|&s| s));
+    }
+
+    /// The float comparison `mutate` stands for.
+    fn mutate_by_floats(c: Chromosome, p: f64, rng: &mut ChaCha8Rng) -> Chromosome {
+        let mut flips = 0u32;
+        for bit in 0..CHROMOSOME_BITS {
+            if rng.random::<f64>() < p {
+                flips |= 1 << bit;
+            }
+        }
+        Chromosome::from_bits(c.bits() ^ flips)
+    }
+
+    #[test]
+    fn integer_mutation_flips_what_the_float_comparison_flips() {
+        let tiny = 1.0 / (1u64 << 53) as f64;
+        let probabilities = [
+            0.0,
+            -0.0,
+            tiny,
+            0.5 * tiny,
+            1.5 * tiny,
+            0.03,
+            0.3,
+            0.5,
+            1.0 - tiny,
+            1.0,
+            2.0,
+            -0.1,
+            f64::NAN,
+            f64::INFINITY,
+        ];
+        for (k, &p) in probabilities.iter().enumerate() {
+            let mut a = ChaCha8Rng::seed_from_u64(k as u64);
+            let mut b = a.clone();
+            for i in 0..2000u32 {
+                let c = Chromosome::from_bits(i.wrapping_mul(2_654_435_761));
+                assert_eq!(mutate(c, p, &mut a), mutate_by_floats(c, p, &mut b), "p = {p}");
+            }
+            assert_eq!(a.random::<u64>(), b.random::<u64>(), "same stream position");
+        }
+        // On the boundary: p = v * 2^-53 flips the draws below v, not v itself.
+        for v in [0u64, 1, 12_345, (1 << 53) - 1] {
+            assert_eq!(flip_threshold(v as f64 * tiny), v);
+            assert_eq!(flip_threshold((v as f64 + 0.5) * tiny), v + 1);
+        }
     }
 
     #[test]
