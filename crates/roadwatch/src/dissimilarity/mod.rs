@@ -14,7 +14,8 @@
 //!
 //! [`PairProblem`] does all per-pair work once (sample coordinates and colours of the smaller object,
 //! a colour lookup of the bigger one), so that [`PairProblem::evaluate`], called thousands of times by
-//! the genetic algorithm, is a tight loop over flat `f32` arrays that allocates nothing.
+//! the genetic algorithm, is a few passes over flat arrays that allocate nothing (the `kernel`
+//! module; bit-identical to the plain loop over the samples).
 
 use crate::config::{ConfigError, check_range};
 use crate::object::DetectedObject;
