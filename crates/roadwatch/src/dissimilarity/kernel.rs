@@ -66,11 +66,10 @@ pub(super) fn sums(p: &PairProblem, ts: &[Transform], buffers: &mut Buffers) -> 
     };
     let mut sums = [0.0f32; LANES];
     let [c0, c1, c2] = &p.cs;
-    let chunks = p
-        .xs
-        .chunks(CHUNK)
-        .zip(p.ys.chunks(CHUNK))
-        .zip(c0.chunks(CHUNK).zip(c1.chunks(CHUNK)).zip(c2.chunks(CHUNK)));
+    let chunks =
+        p.xs.chunks(CHUNK)
+            .zip(p.ys.chunks(CHUNK))
+            .zip(c0.chunks(CHUNK).zip(c1.chunks(CHUNK)).zip(c2.chunks(CHUNK)));
     for ((xs, ys), ((r, g), b)) in chunks {
         let samples = Samples { xs, ys, r, g, b };
         sum_chunk(

@@ -264,10 +264,7 @@ impl PairProblem {
         }
         if kernel::usable(self) {
             let mut buffers = kernel::Buffers::new();
-            for (t, o) in ts
-                .chunks(kernel::LANES)
-                .zip(out.chunks_mut(kernel::LANES))
-            {
+            for (t, o) in ts.chunks(kernel::LANES).zip(out.chunks_mut(kernel::LANES)) {
                 let sums = kernel::sums(self, t, &mut buffers);
                 for (o, s) in o.iter_mut().zip(sums) {
                     *o = (s / n as f32).sqrt();

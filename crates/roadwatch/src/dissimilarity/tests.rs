@@ -428,7 +428,15 @@ fn floor_small_is_the_truncating_cast() {
         check(f + 0.75);
     }
     // The top of the range and the small floats.
-    for v in [4_194_302.5f32, 4_194_302.75, 4_194_303.0, 4_194_303.5, 1e-30, 1e-45, 0.0] {
+    for v in [
+        4_194_302.5f32,
+        4_194_302.75,
+        4_194_303.0,
+        4_194_303.5,
+        1e-30,
+        1e-45,
+        0.0,
+    ] {
         check(v);
     }
 }

@@ -147,7 +147,11 @@ mod tests {
             let mut b = a.clone();
             for i in 0..2000u32 {
                 let c = Chromosome::from_bits(i.wrapping_mul(2_654_435_761));
-                assert_eq!(mutate(c, p, &mut a), mutate_by_floats(c, p, &mut b), "p = {p}");
+                assert_eq!(
+                    mutate(c, p, &mut a),
+                    mutate_by_floats(c, p, &mut b),
+                    "p = {p}"
+                );
             }
             assert_eq!(a.random::<u64>(), b.random::<u64>(), "same stream position");
         }
