@@ -23,8 +23,8 @@ const CHUNK: usize = 128;
 /// Transforms evaluated together: their sums are independent chains of additions.
 pub(super) const LANES: usize = 4;
 
-/// Whether [`sums`] may be used: lookup indices must fit `i32` (a box of fewer than 2^31 pixels,
-/// always for real frames).
+/// Whether [`sums`] may be used: lookup indices must fit `i32` and the box sides be below
+/// [`SMALL`] (always, for real frames; the scalar loop serves the others).
 pub(super) fn usable(p: &PairProblem) -> bool {
     p.lut.len() <= i32::MAX as usize && p.bw < SMALL && p.bh < SMALL
 }

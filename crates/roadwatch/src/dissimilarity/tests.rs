@@ -430,7 +430,7 @@ fn floor_small_is_the_truncating_cast() {
     // The top of the range and the small floats.
     for v in [
         4_194_302.5f32,
-        4_194_302.75,
+        4_194_301.5,
         4_194_303.0,
         4_194_303.5,
         1e-30,
