@@ -14,7 +14,8 @@
 //!
 //! [`PairProblem`] does all per-pair work once (sample coordinates and colours of the smaller object,
 //! a colour lookup of the bigger one), so that [`PairProblem::evaluate`], called thousands of times by
-//! the genetic algorithm, is a tight loop over flat `f32` arrays that allocates nothing.
+//! the genetic algorithm, is a few passes over flat arrays that allocate nothing (the `kernel`
+//! module; bit-identical to the plain loop over the samples).
 
 use crate::config::{ConfigError, check_range};
 use crate::object::DetectedObject;
@@ -85,7 +86,7 @@ impl DissimilarityConfig {
 ///
 /// Built once per pair; [`evaluate`](Self::evaluate) then allocates nothing. The samples of the
 /// smaller object are stored as structure of arrays (positions relative to its centroid, colours
-/// divided by [`MAX_RGB_DISTANCE`]) so that four of them are mapped at once with SSE2 on x86-64.
+/// divided by [`MAX_RGB_DISTANCE`]) so that the passes over them vectorise.
 #[derive(Debug, Clone, PartialEq)]
 #[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub struct PairProblem {
@@ -95,11 +96,11 @@ pub struct PairProblem {
     ys: Vec<f32>,
     /// Sample colours divided by [`MAX_RGB_DISTANCE`], one array per channel.
     cs: [Vec<f32>; 3],
-    /// The bigger object's box with a one-pixel border, row-major, `(bw + 2) x (bh + 2)`: colour divided
-    /// by [`MAX_RGB_DISTANCE`] in lanes 0..3, 1.0 in lane 3 for a mask pixel, 0.0 for a pixel off the
-    /// mask or on the border. Mapped coordinates are clamped onto the border, so one lookup decides
-    /// both "inside" and the colour.
-    lut: Vec<[f32; 4]>,
+    /// The bigger object's box with a one-pixel border, row-major, `(bw + 2) x (bh + 2)`, one `u32`
+    /// a pixel: red, green, blue in bytes 0..3 ([`pack`]), byte 3 set for a mask pixel, the whole word
+    /// 0 for a pixel off the mask or on the border. Mapped coordinates are clamped onto the border,
+    /// so one lookup decides both "inside" and the colour (normalised by [`unpack`] when compared).
+    lut: Vec<u32>,
     /// Row stride of `lut`, `bw + 2`.
     stride: usize,
     /// Width of the bigger object's box, pixels.
@@ -205,13 +206,14 @@ impl PairProblem {
         let (bw, bh) = common_size(big);
         let stride = bw as usize + 2;
         lut.clear();
-        lut.resize(stride * (bh as usize + 2), [0.0f32; 4]);
+        lut.resize(stride * (bh as usize + 2), 0);
         for y in 0..bh {
             let row = &big.mask.row(y)[..bw as usize];
             let out = &mut lut[(y as usize + 1) * stride + 1..][..bw as usize];
             for (x, (&m, o)) in row.iter().zip(out.iter_mut()).enumerate() {
-                let [r, g, b] = normalise(big.patch.pixel(x as u32, y));
-                *o = [r, g, b, if m != 0 { 1.0 } else { 0.0 }];
+                if m != 0 {
+                    *o = pack(big.patch.pixel(x as u32, y));
+                }
             }
         }
 
@@ -239,49 +241,39 @@ impl PairProblem {
 
     /// The dissimilarity (eq. 3) of the pair under `t`, in `0..=1` (or up to `outside_cost`).
     ///
-    /// With no samples (an empty smaller object) the result is `outside_cost`. On x86-64 four samples
-    /// are mapped and compared at once with SSE2; the per-sample terms are computed with the same
-    /// operations as the scalar loop and summed in the same order, so the result is bit-identical to
-    /// it (property-tested), and so is every GA result.
+    /// With no samples (an empty smaller object) the result is `outside_cost`. The samples go
+    /// through the passes of the `kernel` module (vectorised where they can be); the per-sample
+    /// terms are computed with the same operations as the scalar loop and summed in the same
+    /// order, so the result is bit-identical to it (property-tested), and so is every GA result.
     pub fn evaluate(&self, t: &Transform) -> f32 {
-        let n = self.xs.len();
-        if n == 0 {
-            return self.outside_cost;
-        }
-        // u32 lookup indices: a box of fewer than 2^32 pixels (always, for real frames).
-        #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-        if sse2::usable(self) {
-            let [sum] = sse2::sum(self, &[*t]);
-            return (sum / n as f32).sqrt();
-        }
-        (self.sum_scalar(t, 0, 0.0) / n as f32).sqrt()
+        let mut out = [0.0f32];
+        self.evaluate_many(std::slice::from_ref(t), &mut out);
+        out[0]
     }
 
     /// [`evaluate`](Self::evaluate) of every transform of `ts` into `out` (same length; extra
-    /// entries of either are ignored), bit-identical to it; on x86-64 four transforms share each
-    /// pass over the samples, which is faster than four calls.
+    /// entries of either are ignored), bit-identical to it; four transforms share each pass over
+    /// the samples, which is faster than four calls.
     pub fn evaluate_many(&self, ts: &[Transform], out: &mut [f32]) {
         let n = self.xs.len();
         let len = ts.len().min(out.len());
         let (ts, out) = (&ts[..len], &mut out[..len]);
-        #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-        if n > 0 && sse2::usable(self) {
-            let mut ts4 = ts.chunks_exact(4);
-            let mut out4 = out.chunks_exact_mut(4);
-            for (t, o) in (&mut ts4).zip(&mut out4) {
-                let t: [Transform; 4] = [t[0], t[1], t[2], t[3]];
-                let sums = sse2::sum(self, &t);
+        if n == 0 {
+            out.fill(self.outside_cost);
+            return;
+        }
+        if kernel::usable(self) {
+            let mut buffers = kernel::Buffers::new();
+            for (t, o) in ts.chunks(kernel::LANES).zip(out.chunks_mut(kernel::LANES)) {
+                let sums = kernel::sums(self, t, &mut buffers);
                 for (o, s) in o.iter_mut().zip(sums) {
                     *o = (s / n as f32).sqrt();
                 }
             }
-            for (t, o) in ts4.remainder().iter().zip(out4.into_remainder()) {
-                *o = self.evaluate(t);
-            }
             return;
         }
         for (t, o) in ts.iter().zip(out.iter_mut()) {
-            *o = self.evaluate(t);
+            *o = (self.sum_scalar(t, 0, 0.0) / n as f32).sqrt();
         }
     }
 
@@ -302,107 +294,15 @@ impl PairProblem {
         let oy = self.box_y + t.dy;
         let [c0, c1, c2] = &self.cs;
         for i in from..self.xs.len() {
-            let b = self.lut[self.index(i, t.kx, t.ky, ox, oy)];
+            let v = self.lut[self.index(i, t.kx, t.ky, ox, oy)];
+            let b = unpack(v);
             let d0 = c0[i] - b[0];
             let d1 = c1[i] - b[1];
             let d2 = c2[i] - b[2];
             let d = d0 * d0 + d1 * d1 + d2 * d2;
-            sum += if b[3] > 0.5 { d } else { self.outside_sq };
+            sum += if v >> 24 != 0 { d } else { self.outside_sq };
         }
         sum
-    }
-}
-
-/// The x86-64 path of [`PairProblem::evaluate`]: four samples per step in SSE2 registers, through
-/// the safe wrappers of `safe_arch` (SSE2 is part of the x86-64 baseline, so they always exist there).
-#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-mod sse2 {
-    use super::PairProblem;
-    use crate::records::Transform;
-    use safe_arch::*;
-
-    /// Whether [`sum`] may be used: the lookup coordinates must fit 16-bit lanes.
-    pub(super) fn usable(p: &PairProblem) -> bool {
-        p.stride < 1 << 15 && p.lut.len() / p.stride < 1 << 15
-    }
-
-    /// [`PairProblem::sum_scalar`] from sample 0 for each of the `N` transforms, four samples at a
-    /// time; bit-identical to it. The `N` running sums are independent chains, so several
-    /// transforms cost less than one after the other. Needs [`usable`].
-    pub(super) fn sum<const N: usize>(p: &PairProblem, ts: &[Transform; N]) -> [f32; N] {
-        let n = p.xs.len();
-        let quads = n / 4;
-        let lut = &p.lut[..];
-        let [c0, c1, c2] = &p.cs;
-        let kx = ts.map(|t| set_splat_m128(t.kx));
-        let ky = ts.map(|t| set_splat_m128(t.ky));
-        let vox = ts.map(|t| set_splat_m128(p.box_x + t.dx));
-        let voy = ts.map(|t| set_splat_m128(p.box_y + t.dy));
-        let lo = set_splat_m128(-1.0);
-        let one = set_splat_m128(1.0);
-        let half = set_splat_m128(0.5);
-        let wmax = set_splat_m128(p.bw);
-        let hmax = set_splat_m128(p.bh);
-        let outside = set_splat_m128(p.outside_sq);
-        // 16-bit pairs (ix, iy) times (1, stride), summed per 32-bit lane: ix + iy * stride.
-        let madd = set_splat_i32_m128i(1 | ((p.stride as i32) << 16));
-        let mut sums = [0.0f32; N];
-        let load = |v: &[f32], o: usize| -> m128 {
-            m128::from_array(v[o..o + 4].try_into().unwrap_or([0.0; 4]))
-        };
-        let mut terms = [[0.0f32; 4]; N];
-        for q in 0..quads {
-            let o = q * 4;
-            let (x, y) = (load(&p.xs, o), load(&p.ys, o));
-            let (r, g, b) = (load(c0, o), load(c1, o), load(c2, o));
-            for j in 0..N {
-                // Same operations as `PairProblem::index`; maxps returns its second operand for a
-                // NaN first one, like f32::max(NaN, -1) = -1.
-                let fx = add_m128(
-                    min_m128(max_m128(add_m128(mul_m128(kx[j], x), vox[j]), lo), wmax),
-                    one,
-                );
-                let fy = add_m128(
-                    min_m128(max_m128(add_m128(mul_m128(ky[j], y), voy[j]), lo), hmax),
-                    one,
-                );
-                let packed = bitor_m128i(
-                    truncate_m128_to_m128i(fx),
-                    shl_imm_u32_m128i::<16>(truncate_m128_to_m128i(fy)),
-                );
-                let idx: [i32; 4] = mul_i16_horizontal_add_m128i(packed, madd).into();
-                let [v0, v1, v2, v3] = idx.map(|i| m128::from_array(lut[i as usize]));
-                // Transpose: lanes of `lr` are the four red values, and so on.
-                let t0 = unpack_low_m128(v0, v1);
-                let t1 = unpack_low_m128(v2, v3);
-                let t2 = unpack_high_m128(v0, v1);
-                let t3 = unpack_high_m128(v2, v3);
-                let lr = move_low_high_m128(t0, t1);
-                let lg = move_high_low_m128(t1, t0);
-                let lb = move_low_high_m128(t2, t3);
-                let lm = move_high_low_m128(t3, t2);
-                let d0 = sub_m128(r, lr);
-                let d1 = sub_m128(g, lg);
-                let d2 = sub_m128(b, lb);
-                let d = add_m128(
-                    add_m128(mul_m128(d0, d0), mul_m128(d1, d1)),
-                    mul_m128(d2, d2),
-                );
-                let inside = cmp_gt_mask_m128(lm, half);
-                terms[j] =
-                    bitor_m128(bitand_m128(inside, d), bitandnot_m128(inside, outside)).to_array();
-            }
-            // In sample order per transform, as the scalar loop adds them.
-            for (s, t) in sums.iter_mut().zip(&terms) {
-                for &v in t {
-                    *s += v;
-                }
-            }
-        }
-        for j in 0..N {
-            sums[j] = p.sum_scalar(&ts[j], quads * 4, sums[j]);
-        }
-        sums
     }
 }
 
@@ -425,6 +325,22 @@ fn common_size(o: &DetectedObject) -> (u32, u32) {
     )
 }
 
+/// A mask pixel of the lookup: its colour in bytes 0..3, byte 3 set ("inside").
+#[inline]
+fn pack(c: [u8; 3]) -> u32 {
+    u32::from_le_bytes([c[0], c[1], c[2], 1])
+}
+
+/// The normalised colour of a lookup word, exactly as [`normalise`] gives it for its bytes.
+#[inline(always)]
+fn unpack(v: u32) -> [f32; 3] {
+    [
+        (v & 0xFF) as i32 as f32 / MAX_RGB_DISTANCE,
+        ((v >> 8) & 0xFF) as i32 as f32 / MAX_RGB_DISTANCE,
+        ((v >> 16) & 0xFF) as i32 as f32 / MAX_RGB_DISTANCE,
+    ]
+}
+
 #[inline]
 fn normalise(c: [u8; 3]) -> [f32; 3] {
     [
@@ -433,6 +349,8 @@ fn normalise(c: [u8; 3]) -> [f32; 3] {
         c[2] as f32 / MAX_RGB_DISTANCE,
     ]
 }
+
+mod kernel;
 
 #[cfg(test)]
 pub(crate) mod tests;
