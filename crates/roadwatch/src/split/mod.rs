@@ -7,25 +7,31 @@
 //!    the object's box (confirmed tracks, not fragments, seen within the last
 //!    [`MAX_MISSED_FRAMES`] frames; or tracks holding a part of an object cut before, confirmed
 //!    or not, so that a cut once made is kept while they stay apart and codec noise in one frame
-//!    does not undo it), their predicted boxes overlap by at most [`MAX_CLAIM_OVERLAP`] of the
-//!    smaller, and the object is [`MIN_MERGED_AREA_RATIO`] times the largest of their last
-//!    objects: each of its pixels goes to the track whose predicted box is nearest, so that
-//!    vehicles merged side by side (two lanes), nose to tail or corner to corner each keep their
-//!    own pixels; pixels farther than [`REST_MARGIN`] from every predicted box, if they make at
-//!    least [`MIN_REST_PART_RATIO`] of a vehicle, are a part of their own (a vehicle that joined
-//!    the blob unseen). Each part is then matched like any object, so each track goes on with its
-//!    own part.
+//!    does not undo it). Each track's box is placed where its last object's own pixels fit the
+//!    blob best, within [`PLACE_RADIUS_PX`] of its prediction, so that a cut kept frame after
+//!    frame follows the vehicles, not the drift of velocities measured on earlier cuts. Their
+//!    boxes overlap by at most [`MAX_CLAIM_OVERLAP`] of the smaller: each of the object's pixels
+//!    goes to the track whose box is nearest, so that vehicles merged side by side (two lanes),
+//!    nose to tail or corner to corner each keep their own pixels; pixels farther than
+//!    [`REST_MARGIN`] from every box, if they make at least [`MIN_REST_PART_RATIO`] of a
+//!    vehicle, are a part of their own (a vehicle that joined the blob unseen). The object must
+//!    be [`MIN_MERGED_AREA_RATIO`] times the largest part claimed in it (not the largest last
+//!    object, which may itself have been two vehicles merged). Each part is then matched like any
+//!    object, so each track goes on with its own part.
 //! 2. **Vehicles that arrive merged.** The object is at least [`TrackerConfig::split_min_ratio`]
 //!    times as long along the direction of travel as one vehicle at that place
-//!    ([`SizeModel`], learned from tracks seen alone there) and no wider than
-//!    [`MAX_ACROSS_RATIO`] vehicles across it: it is cut at the joints of its foreground
+//!    ([`SizeModel`], learned from tracks seen alone there), longer than a long vehicle there by
+//!    [`MIN_OVER_LONG`] of a vehicle, clear of the frame's borders the traffic crosses, and no
+//!    wider than [`MAX_ACROSS_RATIO`] vehicles across it: it is cut at the joints of its foreground
 //!    profile (a valley, else a step in width) found one vehicle after the other, each between
 //!    half and 1.6 vehicles from the last, each part on average at least
 //!    [`MIN_PART_ACROSS_RATIO`] of a vehicle across. A lorry, whose profile has neither, stays whole. Such a cut is made only
 //!    once the same place of the image has asked for it in [`MIN_EVIDENCE_FRAMES`] frames in a
-//!    row (a blob overlapping the last frame's asking blob by half the smaller box at least):
+//!    row (a blob overlapping the last frame's asking blob by half the smaller box at least),
+//!    with both ends of the blob moving alike since the run began ([`MIN_END_MOTION_RATIO`]):
 //!    a joint that codec noise opens in one frame and not the next cuts nothing, so the same
-//!    traffic read from JPEG frames or from an H.264 copy is cut the same way.
+//!    traffic read from JPEG frames or from an H.264 copy is cut the same way, and a vehicle
+//!    that drags a trail (a ghost where it passed) is not cut from it.
 //!
 //! Objects that are neither stay as the paper made them; the extra work is a few comparisons
 //! per object and a profile only for a suspicious one.
@@ -86,6 +92,14 @@ pub const REST_MARGIN: f32 = 0.25;
 /// the smallest of the tracks' last objects, for them to be a part of their own (roadwatch
 /// choice: half a vehicle; less is a shadow or the blob's fringe, given to the nearest track).
 pub const MIN_REST_PART_RATIO: f32 = 0.5;
+/// Most shift, pixels along each axis, of a track's last object from its predicted place in a
+/// blob cut by its tracks, searched for where its own colours fit the blob best (roadwatch
+/// choice: predictions of vehicles followed for a few frames are good to a few pixels).
+pub const PLACE_RADIUS_PX: i32 = 3;
+/// Colour difference counted for a pixel of a track's last object placed off the blob, over the
+/// three channels (roadwatch choice: as much as a channel can differ, so the object's shape in
+/// the blob weighs as much as its colours).
+const OFF_BLOB_COST: u64 = 255;
 /// Label flag of a pixel far from every predicted box.
 const FAR: u8 = 0x80;
 /// Least length left, in vehicles expected there, for one more cut of a blob of vehicles that
@@ -110,6 +124,20 @@ pub const MIN_PART_ACROSS_RATIO: f32 = 0.5;
 /// Least overlap of two boxes, over the smaller, for a blob to be where the last frame's blob
 /// asked for a cut (roadwatch choice: vehicles move a small part of their length a frame).
 const MIN_EVIDENCE_OVERLAP: f32 = 0.5;
+/// Least length of a blob cut by the size of one vehicle beyond a long lone vehicle seen at its
+/// place ([`Expected::long`]), in vehicles expected there (roadwatch choice: far away, where a
+/// car is 8 to 15 px long, one long car with the fringe of its blob is 1.8 times the median car,
+/// and no platoon; two vehicles are a long one and half of another at least).
+pub const MIN_OVER_LONG: f32 = 0.5;
+/// Least motion, pixels, of the end of a blob that moved more since it first asked for a cut by
+/// size, for the motion of its other end to tell vehicles from a trail (roadwatch choice: a
+/// pixel or two is the jitter of a blob's edge).
+pub const MIN_END_MOTION_PX: u32 = 2;
+/// Least motion of the end of a blob that moved less since it first asked for a cut by size,
+/// relative to the other end's (roadwatch choice: vehicles of a platoon move together, their
+/// blob growing only with the perspective; a vehicle that drags a trail behind it, a ghost left
+/// where it passed, moves its front alone).
+pub const MIN_END_MOTION_RATIO: f32 = 0.5;
 /// Least motion of a track teaching the size model, pixels per frame (roadwatch choice: the
 /// slowest far-away cars of CDnet highway move 0.7 px per frame; ghosts and flicker stand).
 pub const MIN_TEACHING_SPEED_PX: f32 = 0.3;
@@ -136,10 +164,10 @@ pub struct Splitter {
     /// Objects cut so far, and the parts they were cut into.
     stats: (u64, u64),
     /// The blobs of the last frame that asked for a cut by size, with the frames in a row that
-    /// their place has asked ([`MIN_EVIDENCE_FRAMES`]), and the frame they are of.
-    asked: Vec<(BBox, u32)>,
+    /// their place has asked ([`MIN_EVIDENCE_FRAMES`]) and the blob that asked first in that run.
+    asked: Vec<(BBox, u32, BBox)>,
     /// Scratch: this frame's asking blobs.
-    asking: Vec<(BBox, u32)>,
+    asking: Vec<(BBox, u32, BBox)>,
     /// Frame of `asked`.
     asked_frame: Option<u64>,
 }
@@ -259,19 +287,19 @@ impl Splitter {
         out
     }
 
-    /// Notes that `b` asks for a cut by size in this frame; whether its place has asked in
-    /// [`MIN_EVIDENCE_FRAMES`] frames in a row now.
-    fn ask(&mut self, b: BBox) -> bool {
+    /// Notes that `b` asks for a cut by size along `axis` in this frame; whether its place has
+    /// asked in [`MIN_EVIDENCE_FRAMES`] frames in a row now, with both ends of the blob moving
+    /// alike since the run began ([`moved_alike`]).
+    fn ask(&mut self, b: BBox, axis: Axis) -> bool {
         let before = self
             .asked
             .iter()
-            .filter(|(a, _)| overlap_of_smaller(a, &b) >= MIN_EVIDENCE_OVERLAP)
-            .map(|&(_, n)| n)
-            .max()
-            .unwrap_or(0);
-        let n = before.saturating_add(1);
-        self.asking.push((b, n));
-        n >= MIN_EVIDENCE_FRAMES
+            .filter(|(a, _, _)| overlap_of_smaller(a, &b) >= MIN_EVIDENCE_OVERLAP)
+            .max_by_key(|&&(_, n, _)| n)
+            .map(|&(_, n, first)| (n, first));
+        let (n, first) = before.map_or((1, b), |(n, first)| (n.saturating_add(1), first));
+        self.asking.push((b, n, first));
+        n >= MIN_EVIDENCE_FRAMES && moved_alike(&first, &b, axis)
     }
 
     /// Case 1: the parts of `o` claimed by the tracks predicted inside it: each pixel of the blob
@@ -284,8 +312,8 @@ impl Splitter {
         tracks: &[Track],
         frame: u64,
     ) -> Option<Vec<DetectedObject>> {
-        let mut claims: Vec<Claim> = Vec::new();
-        for t in tracks {
+        let mut claims: Vec<(Claim, usize)> = Vec::new();
+        for (ti, t) in tracks.iter().enumerate() {
             let kept = self.kept.binary_search(&t.id).is_ok();
             if t.missed > MAX_MISSED_FRAMES
                 || !(kept
@@ -302,21 +330,40 @@ impl Splitter {
                 let (dx, dy) = (c.0 - t.last.centroid.0, c.1 - t.last.centroid.1);
                 let x0 = b.x as f32 - 0.5 + dx;
                 let y0 = b.y as f32 - 0.5 + dy;
-                claims.push(Claim {
-                    centre: (x0 + b.width as f32 / 2.0, y0 + b.height as f32 / 2.0),
-                    size: (b.width as f32, b.height as f32),
-                    area: t.last.area_px,
-                });
+                claims.push((
+                    Claim {
+                        centre: (x0 + b.width as f32 / 2.0, y0 + b.height as f32 / 2.0),
+                        size: (b.width as f32, b.height as f32),
+                        area: t.last.area_px,
+                    },
+                    ti,
+                ));
             }
         }
+        if claims.len() < 2 {
+            return None;
+        }
+        // Each track's box where its own pixels fit the blob best, near its prediction.
+        for (c, ti) in claims.iter_mut() {
+            let last = &tracks[*ti].last;
+            let (hw, hh) = (c.size.0 / 2.0, c.size.1 / 2.0);
+            let corner = (
+                (c.centre.0 - hw + 0.5).round() as i32,
+                (c.centre.1 - hh + 0.5).round() as i32,
+            );
+            let (sx, sy) = place(o, last, corner);
+            if (sx, sy) != (0, 0) {
+                c.centre = (
+                    (corner.0 + sx) as f32 - 0.5 + hw,
+                    (corner.1 + sy) as f32 - 0.5 + hh,
+                );
+            }
+        }
+        let mut claims: Vec<Claim> = claims.into_iter().map(|(c, _)| c).collect();
         // A track is there only if the blob covers its predicted box about as much as its last
         // object filled its own box (a track of flicker or a vehicle gone claims nothing).
         claims.retain(|c| (cover(o, c) as f32) >= MIN_CLAIM_COVER * c.area as f32);
         if claims.len() < 2 || claims.len() > MAX_PARTS {
-            return None;
-        }
-        let largest = claims.iter().map(|c| c.area).max().unwrap_or(0);
-        if (o.area_px as f32) < MIN_MERGED_AREA_RATIO * largest as f32 {
             return None;
         }
         for (i, a) in claims.iter().enumerate() {
@@ -363,10 +410,22 @@ impl Splitter {
             }
         }
         // A track whose vehicle is not there (hidden, or gone) claims little: no cut.
-        if claims.iter().enumerate().any(|(k, c)| {
-            let a = near[k] + if own_part { 0 } else { far[k] };
-            (a as f32) < MIN_PART_AREA_RATIO * c.area as f32
-        }) {
+        let part = |k: usize| near[k] + if own_part { 0 } else { far[k] };
+        if claims
+            .iter()
+            .enumerate()
+            .any(|(k, c)| (part(k) as f32) < MIN_PART_AREA_RATIO * c.area as f32)
+        {
+            return None;
+        }
+        // The blob is more than the largest part claimed in it (not the largest last object,
+        // which may itself have been two vehicles merged): a vehicle that only grew is not cut.
+        let largest = (0..n)
+            .map(part)
+            .chain(own_part.then_some(rest))
+            .max()
+            .unwrap_or(0);
+        if (o.area_px as f32) < MIN_MERGED_AREA_RATIO * largest as f32 {
             return None;
         }
         partition_object(o, &self.labels, n + usize::from(own_part))
@@ -385,8 +444,19 @@ impl Splitter {
         let expected = e.along(axis);
         if expected < 4.0
             || length < self.min_ratio * expected
+            || length < e.long(axis) + MIN_OVER_LONG * expected
             || across > MAX_ACROSS_RATIO * across_expected
         {
+            return None;
+        }
+        // A blob at the border the traffic crosses is cut by it (a vehicle entering, or the ghost
+        // of its entry beside it): its length there is not that of the vehicles it holds.
+        let b = o.bbox;
+        let at_border = match axis {
+            Axis::Rows => b.y == 0 || b.y + b.height >= self.extent.1,
+            Axis::Columns => b.x == 0 || b.x + b.width >= self.extent.0,
+        };
+        if at_border {
             return None;
         }
         profile(&o.mask, axis, &mut self.profile);
@@ -408,7 +478,7 @@ impl Splitter {
             return None;
         }
         // Only a place that has asked for it frames in a row is cut.
-        self.ask(o.bbox).then_some(parts)
+        self.ask(o.bbox, axis).then_some(parts)
     }
 
     /// Notes the tracks that hold the parts of the objects cut in the last [`Splitter::split`]
@@ -449,6 +519,71 @@ impl Splitter {
                 .observe(t.id, centre, b.width, b.height, t.velocity);
         }
     }
+}
+
+/// Where the last object `last` of a track fits blob `o` best: the shift, whole pixels within
+/// [`PLACE_RADIUS_PX`] of `(bx, by)` (its box's top-left corner at the predicted place, rounded),
+/// of the least mean colour difference over the last object's pixels, a pixel that falls off the
+/// blob costing [`OFF_BLOB_COST`]; nearer shifts win ties. The track's own pixels, not its
+/// velocity, place its part of a blob, so a cut kept frame after frame does not drift with the
+/// predicted boxes.
+fn place(o: &DetectedObject, last: &DetectedObject, (bx, by): (i32, i32)) -> (i32, i32) {
+    let (w, h) = o.mask.size();
+    let (lw, lh) = last.mask.size();
+    let r = PLACE_RADIUS_PX;
+    let mut shifts: Vec<(i32, i32)> = (-r..=r)
+        .flat_map(|sy| (-r..=r).map(move |sx| (sx, sy)))
+        .collect();
+    shifts.sort_by_key(|&(sx, sy)| (sx.abs() + sy.abs(), sy, sx));
+    let mut best = ((0, 0), u64::MAX);
+    for (sx, sy) in shifts {
+        let (ox, oy) = (bx + sx - o.bbox.x as i32, by + sy - o.bbox.y as i32);
+        let mut cost = 0u64;
+        for v in 0..lh {
+            let y = oy + v as i32;
+            for u in 0..lw {
+                if last.mask.get(u, v) == 0 {
+                    continue;
+                }
+                let x = ox + u as i32;
+                let inside = x >= 0 && y >= 0 && (x as u32) < w && (y as u32) < h;
+                if !inside || o.mask.get(x as u32, y as u32) == 0 {
+                    cost += OFF_BLOB_COST;
+                    continue;
+                }
+                let (a, b) = (last.patch.pixel(u, v), o.patch.pixel(x as u32, y as u32));
+                cost += a
+                    .iter()
+                    .zip(b)
+                    .map(|(&p, q)| p.abs_diff(q) as u64)
+                    .sum::<u64>();
+            }
+            if cost >= best.1 {
+                break;
+            }
+        }
+        if cost < best.1 {
+            best = ((sx, sy), cost);
+        }
+    }
+    best.0
+}
+
+/// Whether both ends along `axis` of a blob that was `first` and is `now` moved alike: each by at
+/// most [`MIN_END_MOTION_PX`], or the same way with the lesser motion at least
+/// [`MIN_END_MOTION_RATIO`] of the greater.
+fn moved_alike(first: &BBox, now: &BBox, axis: Axis) -> bool {
+    let ends = |b: &BBox| match axis {
+        Axis::Rows => (b.y as i64, (b.y + b.height) as i64),
+        Axis::Columns => (b.x as i64, (b.x + b.width) as i64),
+    };
+    let ((a0, a1), (b0, b1)) = (ends(first), ends(now));
+    let (d0, d1) = (b0 - a0, b1 - a1);
+    let (lo, hi) = (d0.abs().min(d1.abs()), d0.abs().max(d1.abs()));
+    if hi <= MIN_END_MOTION_PX as i64 {
+        return true;
+    }
+    d0.signum() == d1.signum() && lo as f32 >= MIN_END_MOTION_RATIO * hi as f32
 }
 
 /// Foreground pixels of `o` inside the predicted box of `c`.

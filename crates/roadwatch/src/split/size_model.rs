@@ -16,6 +16,12 @@ pub const CELL_HEIGHT_PX: u32 = 16;
 pub const SAMPLES_PER_CELL: usize = 15;
 /// Least tracks seen around a place before its size is trusted (roadwatch choice).
 pub const MIN_SAMPLES: usize = 5;
+/// Quantile of the samples' sizes that is a long vehicle there (roadwatch choice: the upper
+/// quartile, so that one lorry among the samples does not stop every cut; measured on the
+/// synthetic distance and platoon scenes, 2026-12-21: the largest sample stopped every cut of
+/// the platoons (23.0% / 27.1% off, as with no split), the upper quartile none (15.6% / 21.2%),
+/// while either keeps a far car 1.8 times the median long whole in the distance scenes).
+pub const LONG_QUANTILE: f32 = 0.75;
 
 /// One track's box where it passed a cell.
 #[derive(Debug, Clone, Copy)]
@@ -42,6 +48,10 @@ pub struct Expected {
     pub height: f32,
     /// The axis vehicles travel along there (most tracks' larger motion).
     pub travel: Axis,
+    /// Box width of a long vehicle there: the [`LONG_QUANTILE`] of the samples, pixels.
+    pub long_width: f32,
+    /// Box height of a long vehicle there: the [`LONG_QUANTILE`] of the samples, pixels.
+    pub long_height: f32,
 }
 
 impl Expected {
@@ -50,6 +60,14 @@ impl Expected {
         match axis {
             Axis::Rows => self.height,
             Axis::Columns => self.width,
+        }
+    }
+
+    /// The extent along `axis` of a long vehicle there ([`LONG_QUANTILE`]), pixels.
+    pub fn long(&self, axis: Axis) -> f32 {
+        match axis {
+            Axis::Rows => self.long_height,
+            Axis::Columns => self.long_width,
         }
     }
 }
@@ -131,8 +149,30 @@ impl SizeModel {
             width,
             height,
             travel: if vertical { Axis::Rows } else { Axis::Columns },
+            long_width: quantile(
+                &mut self.scratch,
+                samples.iter().map(|s| s.width),
+                LONG_QUANTILE,
+            ),
+            long_height: quantile(
+                &mut self.scratch,
+                samples.iter().map(|s| s.height),
+                LONG_QUANTILE,
+            ),
         })
     }
+}
+
+/// The value at quantile `q` of `values` (the lower of the two around it).
+fn quantile(scratch: &mut Vec<u32>, values: impl Iterator<Item = u32>, q: f32) -> f32 {
+    scratch.clear();
+    scratch.extend(values);
+    scratch.sort_unstable();
+    let n = scratch.len();
+    if n == 0 {
+        return 0.0;
+    }
+    scratch[((q.clamp(0.0, 1.0) * (n - 1) as f32).floor() as usize).min(n - 1)] as f32
 }
 
 /// The median of `values` (the mean of the middle two for an even count).
@@ -168,6 +208,8 @@ mod tests {
         m.observe(5, (10.0, 10.0), 22, 90, (0.0, 2.0)); // one lorry
         let e = m.expected((10.0, 10.0)).unwrap();
         assert_eq!((e.width, e.height, e.travel), (20.0, 30.0, Axis::Rows));
+        // Upper quartile of 30, 30, 30, 30, 90 and of 20, 20, 20, 20, 22.
+        assert_eq!((e.long(Axis::Rows), e.long(Axis::Columns)), (30.0, 20.0));
         // A neighbouring cell borrows from its neighbours; a far one knows nothing.
         assert!(m.expected((40.0, 20.0)).is_some());
         assert_eq!(m.expected((200.0, 200.0)), None);

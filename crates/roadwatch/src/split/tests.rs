@@ -357,3 +357,115 @@ fn a_vehicle_no_track_holds_yet_gets_a_part_of_its_own() {
     assert_eq!(ys[0], 20, "{boxes:?}");
     assert!((41..=43).contains(&ys[1]) && ys[2] >= 63, "{boxes:?}");
 }
+
+/// A car 16 px wide and `len` long at rows `y..y + len`, rounded as [`car`].
+fn car_of(x: u32, y: u32, len: u32) -> Vec<(u32, u32, u32, u32)> {
+    vec![
+        (x + 2, y, x + 14, y + 2),
+        (x, y + 2, x + 16, y + len - 2),
+        (x + 2, y + len - 2, x + 14, y + len),
+    ]
+}
+
+#[test]
+fn a_blob_at_the_border_the_traffic_crosses_is_not_cut_by_size() {
+    // Two cars' length with a notch, against the top border (vehicles entering, or the ghost of
+    // an entry beside one): its length is cut by the border, so nothing is cut; 2 px lower, the
+    // same blob is.
+    let mut s = taught();
+    let mut rects = car(40, 0);
+    rects.extend(car(40, 20));
+    let o = blob(120, 120, &rects);
+    for f in 0..5u64 {
+        assert_eq!(s.split(vec![o.clone()], &[], f).len(), 1, "frame {f}");
+    }
+    let mut s = taught();
+    let mut rects = car(40, 2);
+    rects.extend(car(40, 22));
+    let o = blob(120, 120, &rects);
+    assert_eq!(
+        (0..5u64)
+            .map(|f| s.split(vec![o.clone()], &[], f).len())
+            .last(),
+        Some(2)
+    );
+}
+
+#[test]
+fn one_long_car_is_no_platoon_where_cars_vary_in_length() {
+    // A car of 20 px and one of 17 px nose to tail: 1.85 cars of the median 20 px. Where a third
+    // of the cars seen alone were 30 px long, that is less than a long car and half a car more,
+    // so it stays whole; where all were 20 px, it is cut.
+    let mut rects = car(40, 30);
+    rects.extend(car_of(40, 50, 17));
+    let o = blob(120, 120, &rects);
+    let mut uniform = taught();
+    let cut = (0..5u64)
+        .map(|f| uniform.split(vec![o.clone()], &[], f).len())
+        .last();
+    assert_eq!(cut, Some(2));
+    let mut varied = taught();
+    for t in 7..=9 {
+        varied.model.observe(t, (48.0, 56.0), 16, 30, (0.0, 2.0));
+    }
+    for f in 0..5u64 {
+        assert_eq!(varied.split(vec![o.clone()], &[], f).len(), 1, "frame {f}");
+    }
+}
+
+#[test]
+fn tracks_merged_into_one_blob_are_placed_by_their_own_pixels() {
+    // Two cars driving down nose to tail at 2 px a frame, seen apart, then one blob in which
+    // both have stopped: their predicted boxes are 2 px too far down, but each car's own pixels
+    // fit the blob where it is, so the cut is at the joint, not 2 px into the second car.
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    let mut s = Splitter::new(true, 1.8);
+    let mut frames = Vec::new();
+    for f in 0..5u32 {
+        let y = 10 + 2 * f;
+        frames.push(vec![
+            blob(120, 200, &car(40, y)),
+            blob(120, 200, &car(40, y + 21)),
+        ]);
+    }
+    // Frame 5: stopped where frame 4 had them, the gap closed by a 4 px bridge.
+    let mut rects = car(40, 18);
+    rects.push((46, 38, 50, 39));
+    rects.extend(car(40, 39));
+    frames.push(vec![blob(120, 200, &rects)]);
+    let parts = follow(&mut s, &mut tracker, &frames);
+    let mut boxes: Vec<BBox> = parts.iter().map(|p| p.bbox).collect();
+    boxes.sort_by_key(|b| b.y);
+    assert_eq!(parts.len(), 2, "{boxes:?}");
+    // The bridge row 38 may go to either car.
+    assert_eq!(boxes[0].y, 18, "{boxes:?}");
+    assert!(
+        (38..=39).contains(&(boxes[0].y + boxes[0].height)),
+        "{boxes:?}"
+    );
+    assert!((38..=39).contains(&boxes[1].y), "{boxes:?}");
+    assert_eq!(boxes[1].y + boxes[1].height, 59, "{boxes:?}");
+}
+
+#[test]
+fn a_vehicle_dragging_a_trail_is_not_cut_from_it() {
+    // A car moving down 2 px a frame, its blob dragging a trail that starts where the car was
+    // (a ghost left behind, notched where it meets the car): the front moves, the rear does not,
+    // so nothing is cut; two cars moving together are.
+    let mut s = taught();
+    for f in 0..8u32 {
+        let mut rects = car_of(40, 30, 20 + 2 * f);
+        rects.extend(car(40, 50 + 2 * f));
+        let o = blob(120, 140, &rects);
+        assert_eq!(s.split(vec![o], &[], f as u64).len(), 1, "frame {f}");
+    }
+    let mut s = taught();
+    let n = (0..5u32)
+        .map(|f| {
+            let mut rects = car(40, 30 + 2 * f);
+            rects.extend(car(40, 50 + 2 * f));
+            s.split(vec![blob(120, 140, &rects)], &[], f as u64).len()
+        })
+        .last();
+    assert_eq!(n, Some(2));
+}
