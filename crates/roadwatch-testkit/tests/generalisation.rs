@@ -217,12 +217,15 @@ fn queue_stops_for_ten_seconds() {
 /// wrong (12.3%), up 99 of 118, 19 wrong (16.1%) (2026-12-20; 13.1% / 18.6% before its cut by
 /// nearest predicted box and kept cuts); since a cut by size needs 3 frames in a row of asking
 /// (`split::MIN_EVIDENCE_FRAMES`, against codec noise), down 101 of 122 (17.2%), up 96 of 118
-/// (18.6%). A platoon is one blob from the moment it enters, and
+/// (18.6%). With `split_merged` on by default (2026-12-21: boxes placed by the tracks' own
+/// pixels, no cut by size at the border the traffic crosses, nor of a blob shorter than a long
+/// vehicle there and half a vehicle, nor of one whose ends move apart), down 103 of 122 (15.6%),
+/// up 93 of 118 (21.2%). A platoon is one blob from the moment it enters, and
 /// what stays uncut is mostly where the size model knows no vehicle yet: the first platoon of
 /// seed 1 enters before any vehicle has been seen alone. Identity switches are not asserted: the
 /// vehicles touch.
 #[test]
-#[ignore = "23.0% / 27.1% count errors (17.2% / 18.6% with split_merged): merged platoons"]
+#[ignore = "15.6% / 21.2% count errors (23.0% / 27.1% with split_merged off): merged platoons"]
 fn platoons_with_small_gaps() {
     assert_target(Condition::Platoon);
 }

@@ -55,15 +55,17 @@ pub const DEFAULT_VELOCITY_SMOOTHING: f32 = 0.5;
 /// from a merged blob (overtaking) is counted with its true passage frame once it is past them.
 pub const DEFAULT_FRAGMENT_FRAMES: u32 = 10;
 
-/// Default for splitting merged vehicles ([`crate::split`]): off, opt-in (roadwatch addition,
-/// issue 9 point 4; `false` keeps every blob whole, as the paper). Measured with it on
-/// (2026-12-20, cuts by size only after [`crate::split::MIN_EVIDENCE_FRAMES`] frames in a row):
-/// highway_bgslibrary.avi y110 24/28 -> 26/28 (event F1 0.846 -> 0.889), y170 26/27 (F1 0.943 ->
-/// 0.981), webcam_tunnelligure 9/9 -> 8/9 (F1 0.778 -> 0.824), platoons 17.2% / 18.6% off; but
-/// CDnet highway counts 26 from its JPEG frames and its High-profile MP4 and 25 from its Baseline
-/// MP4 (a platoon of three in the last 60 frames is cut differently in each encoding), and
-/// `small_vehicles_far_away` gets 3 identity switches, so it stays off.
-pub const DEFAULT_SPLIT_MERGED: bool = false;
+/// Default for splitting merged vehicles ([`crate::split`]): on (roadwatch addition, issue 9
+/// point 4; `false` keeps every blob whole, as the paper). Measured against off (2026-12-21):
+/// highway_bgslibrary.avi y110 24/28 -> 26/28 (event F1 0.846 -> 0.889), y170 26/27 (F1 0.943
+/// both), webcam_tunnelligure 9/9 -> 8/9 (F1 0.778 -> 0.824: the same 7 vehicles found, one
+/// false count fewer), webcam_foreste, CDnet highway F and SBI unchanged; CDnet highway counts 25
+/// from its JPEG frames, both MP4 profiles and an MPEG-4 AVI alike; platoons 23.0% / 27.1% ->
+/// 15.6% / 21.2% off; every passing condition of the generalisation suite still passes with 0
+/// identity switches. It was off while the encodings counted differently (a cut compared with
+/// a last object that was itself two vehicles, and cuts by size of one far car or of a car and
+/// its trail: 3 identity switches in `small_vehicles_far_away`).
+pub const DEFAULT_SPLIT_MERGED: bool = true;
 
 /// Default least length of a blob, in vehicles expected at its place along the direction of
 /// travel, for it to be cut into vehicles that arrived merged.
