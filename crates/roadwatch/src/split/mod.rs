@@ -45,7 +45,8 @@ mod tests;
 mod valley;
 
 pub use size_model::{
-    CELL_HEIGHT_PX, CELL_WIDTH_PX, Expected, MIN_SAMPLES, SAMPLES_PER_CELL, SizeModel,
+    CELL_HEIGHT_PX, CELL_WIDTH_PX, Expected, LONG_QUANTILE, MIN_SAMPLES, SAMPLES_PER_CELL,
+    SizeModel,
 };
 
 use crate::object::{BBox, DetectedObject};

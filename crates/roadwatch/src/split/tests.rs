@@ -284,7 +284,12 @@ fn vehicles_merged_corner_to_corner_keep_their_own_pixels() {
         "{boxes:?}"
     );
     assert_eq!(a.y + a.height, 60, "{boxes:?}");
-    assert!(b.x == 56 && b.y == 21 && b.y + b.height <= 42, "{boxes:?}");
+    // The second car is placed where its own pixels are (x 56), so the touching corners' pixels
+    // left of it (x 54-55, rows 38-41) may go to either car.
+    assert!(
+        (54..=56).contains(&b.x) && b.y == 21 && b.y + b.height <= 42,
+        "{boxes:?}"
+    );
 }
 
 #[test]
@@ -406,7 +411,9 @@ fn one_long_car_is_no_platoon_where_cars_vary_in_length() {
     assert_eq!(cut, Some(2));
     let mut varied = taught();
     for t in 7..=9 {
-        varied.model.observe(t, (48.0, 56.0), 16, 30, (0.0, 2.0));
+        for y in [40.0, 56.0] {
+            varied.model.observe(t, (48.0, y), 16, 30, (0.0, 2.0));
+        }
     }
     for f in 0..5u64 {
         assert_eq!(varied.split(vec![o.clone()], &[], f).len(), 1, "frame {f}");
