@@ -26,7 +26,7 @@ use crate::segment::{SegmentConfig, Segmenter};
 use crate::smooth::{FilterConfig, smooth_bounded};
 use crate::softshadow::{
     SoftShadowConfig, SoftShadowMode, SoftShadowScratch, SoftShadowVote, hold_shadow_rims,
-    keep_split_blobs, keep_untextured_regions, remove_soft_shadows,
+    keep_enclosed_regions, keep_split_blobs, keep_untextured_regions, remove_soft_shadows,
 };
 use crate::threshold::{
     HysteresisScratch, ThresholdConfig, ThresholdMethod, apply_hysteresis, apply_threshold,
@@ -448,6 +448,18 @@ impl Detector {
                         *soft_on = on && ss.enabled == SoftShadowMode::Auto;
                         *soft_voting = false;
                     }
+                }
+                if soft_active {
+                    // After the vote, which measures the scene as the other guards leave it.
+                    // While `"auto"` measures, nothing the foreground surrounds one pixel past
+                    // a shadow's rim is taken (`measuring_ring_px`, see `softshadow`).
+                    let ss = &cfg.soft_shadow;
+                    let (ring, max) = if ss.enabled == SoftShadowMode::Auto && *soft_voting {
+                        (ss.measuring_ring_px, ss.measuring_max_enclosure)
+                    } else {
+                        (ss.enclosure_ring_px, ss.max_enclosure)
+                    };
+                    keep_enclosed_regions(&mut st.raw, &mut st.soft, ring, max, soft)?;
                 }
                 if !soft_active {
                     // Measured only: the removed pixels go back into the mask.

@@ -35,6 +35,12 @@
 //! noise of one pixel does not decide); a region whose background has no texture to compare
 //! (`min_background_gradient`) keeps the pixel test's decision.
 //!
+//! Pixel by pixel, and under compression by texture too, the flat glass or body band of a grey
+//! vehicle is what a shadow is; where it lies is not: an enclosure guard
+//! (`softshadow/enclosure.rs`) puts back every region of removed pixels that the thresholded
+//! mask surrounds a few pixels past its outline (a vehicle's band lies between the vehicle's
+//! other parts; a shadow lies on the road, and past its rim is the lit road).
+//!
 //! The removed pixels are returned in a second mask so that the background update keeps them at
 //! the slow rate on objects: a shadow passing over the road must not darken the background. So
 //! does the shadow's rim, the thresholded pixels within [`RIM_PX`] of the removed ones that the
@@ -42,9 +48,10 @@
 //!
 //! Whether a scene has long soft shadows is measured in its first seconds ([`SoftShadowVote`]:
 //! the share of the thresholded foreground the test takes, and how the removed parts lie beside
-//! the kept ones). `enabled = "auto"` runs the stage when that share is at least
-//! `auto_min_share`; with the default `false` the measurement is only reported in the run's
-//! summary (see [`DEFAULT_ENABLED`] for the figures).
+//! the kept ones). With the default `enabled = "auto"` the stage runs while it measures, with
+//! the enclosure guard's strict ring (`measuring_ring_px`), and from then on when that share is
+//! at least `auto_min_share`; with `false` the measurement is only reported in the run's summary
+//! (see [`DEFAULT_ENABLED`] for the figures).
 
 use crate::background::Background;
 use crate::components::{Connectivity, RunComponents, label_components};
@@ -52,8 +59,10 @@ use crate::config::{ConfigError, check_range};
 use crate::frame::{FrameError, LabelMap, Mask, RgbFrame, check_same_size};
 use serde::{Deserialize, Serialize};
 
+mod enclosure;
 mod rim;
 mod texture;
+pub(crate) use enclosure::keep_enclosed_regions;
 pub use rim::RIM_PX;
 pub(crate) use rim::hold_shadow_rims;
 pub(crate) use texture::keep_untextured_regions;
@@ -90,7 +99,7 @@ pub(crate) use texture::keep_untextured_regions;
 /// it measures (needed on SBI: 0.8342 without) also cost 5 identity switches on one JPEG scene. So
 /// `"auto"` is not the default yet either. With `false` the first frames are still measured and
 /// the run's summary says when `"auto"` would turn the stage on.
-pub const DEFAULT_ENABLED: SoftShadowMode = SoftShadowMode::Off;
+pub const DEFAULT_ENABLED: SoftShadowMode = SoftShadowMode::Auto;
 /// Default lower bound of the brightness ratio (roadwatch choice: below a quarter of the road's
 /// brightness a pixel is a hard cast shadow or a dark vehicle, left to the other stages).
 pub const DEFAULT_MIN_BRIGHTNESS_RATIO: f32 = 0.25;
@@ -134,6 +143,16 @@ pub const DEFAULT_MIN_TEXTURE_CORRELATION: f32 = 0.0;
 /// pixel (roadwatch choice, not swept: on SBI HighwayI no region the pixel test takes is below 2
 /// and 22 of 5,875 are below 4; the synthetic roads' grain is about 10).
 pub const DEFAULT_MIN_BACKGROUND_GRADIENT: f32 = 4.0;
+
+/// Default of [`SoftShadowConfig::enclosure_ring_px`] (roadwatch choice; TODO figures).
+pub const DEFAULT_ENCLOSURE_RING_PX: u32 = 4;
+/// Default of [`SoftShadowConfig::measuring_ring_px`] (roadwatch choice: one past a shadow's
+/// rim, [`RIM_PX`]; TODO figures).
+pub const DEFAULT_MEASURING_RING_PX: u32 = RIM_PX + 1;
+/// Default of [`SoftShadowConfig::max_enclosure`] (roadwatch choice; TODO figures).
+pub const DEFAULT_MAX_ENCLOSURE: f32 = 0.5;
+/// Default of [`SoftShadowConfig::measuring_max_enclosure`] (roadwatch choice; TODO figures).
+pub const DEFAULT_MEASURING_MAX_ENCLOSURE: f32 = 0.8;
 
 /// Whether the soft-shadow stage runs: `false` (never), `true` (always) or `"auto"` (when the
 /// first seconds of the scene show long soft shadows, [`SoftShadowVote`]).
@@ -221,6 +240,18 @@ pub struct SoftShadowConfig {
     /// differences) a region needs for its texture to be compared; below it the pixel test
     /// stands.
     pub min_background_gradient: f32,
+    /// Enclosure guard: the distance from a region of removed pixels of the ring it is judged
+    /// by, pixels (1..=8).
+    pub enclosure_ring_px: u32,
+    /// Enclosure guard with `enabled = "auto"` while the scene is measured: the distance of the
+    /// ring then, pixels (1..=8).
+    pub measuring_ring_px: u32,
+    /// Enclosure guard with `enabled = "auto"` while the scene is measured: the bound then,
+    /// 0..=1 (as `max_enclosure`).
+    pub measuring_max_enclosure: f32,
+    /// Enclosure guard: a region of removed pixels whose ring is more than this share in the
+    /// thresholded mask is put back (module documentation), 0..=1; 1 switches the guard off.
+    pub max_enclosure: f32,
     /// With `enabled = "auto"`: the stage stays on when the soft-shadow test takes at least this
     /// share of the foreground pixels of the first frames ([`SoftShadowVote`]), 0..=1.
     pub auto_min_share: f32,
@@ -239,6 +270,10 @@ impl Default for SoftShadowConfig {
             min_split_part_px: DEFAULT_MIN_SPLIT_PART_PX,
             min_texture_correlation: DEFAULT_MIN_TEXTURE_CORRELATION,
             min_background_gradient: DEFAULT_MIN_BACKGROUND_GRADIENT,
+            enclosure_ring_px: DEFAULT_ENCLOSURE_RING_PX,
+            measuring_ring_px: DEFAULT_MEASURING_RING_PX,
+            measuring_max_enclosure: DEFAULT_MEASURING_MAX_ENCLOSURE,
+            max_enclosure: DEFAULT_MAX_ENCLOSURE,
             auto_min_share: DEFAULT_AUTO_MIN_SHARE,
             auto_while_measuring: DEFAULT_AUTO_WHILE_MEASURING,
         }
@@ -284,6 +319,25 @@ impl SoftShadowConfig {
             0.0,
             1530.0,
         )?;
+        check_range(
+            "soft_shadow.enclosure_ring_px",
+            self.enclosure_ring_px,
+            1,
+            8,
+        )?;
+        check_range(
+            "soft_shadow.measuring_ring_px",
+            self.measuring_ring_px,
+            1,
+            8,
+        )?;
+        check_range("soft_shadow.max_enclosure", self.max_enclosure, 0.0, 1.0)?;
+        check_range(
+            "soft_shadow.measuring_max_enclosure",
+            self.measuring_max_enclosure,
+            0.0,
+            1.0,
+        )?;
         check_range("soft_shadow.auto_min_share", self.auto_min_share, 0.0, 1.0)
     }
 }
@@ -328,6 +382,12 @@ pub(crate) struct SoftShadowScratch {
     texture: Vec<texture::TextureSums>,
     /// The removed pixels grown by [`RIM_PX`] (`rim.rs`).
     rim: Option<Mask>,
+    /// Per pixel near the removed ones, its distance from the nearest region (`enclosure.rs`).
+    dist: Vec<u8>,
+    /// Per pixel near the removed ones, the label of that region.
+    nearest: Vec<u32>,
+    /// Per region, its ring's pixels and those of them in the mask.
+    ring: Vec<[u32; 2]>,
 }
 
 impl SoftShadowScratch {
@@ -342,6 +402,9 @@ impl SoftShadowScratch {
             sums: Vec::new(),
             texture: Vec::new(),
             rim: None,
+            dist: Vec::new(),
+            nearest: Vec::new(),
+            ring: Vec::new(),
         }
     }
 }

@@ -439,3 +439,46 @@ fn the_rim_of_a_removed_shadow_is_held_at_the_slow_rate() {
     hold_shadow_rims(&kept, &Mask::new(w, h), &mut slow, &mut s).unwrap();
     assert!(slow.as_raw().iter().all(|&v| v == 0));
 }
+
+/// A 40x20 mask: `fg` (the thresholded mask) and `rm` (the removed pixels, cleared from it).
+fn masks(fg: impl Fn(u32, u32) -> bool, rm: impl Fn(u32, u32) -> bool) -> (Mask, Mask) {
+    let (w, h) = (40, 20);
+    let at = |f: &dyn Fn(u32, u32) -> bool| -> Vec<u8> {
+        (0..w * h).map(|i| u8::from(f(i % w, i / w))).collect()
+    };
+    let kept = at(&|x, y| fg(x, y) && !rm(x, y));
+    let removed = at(&|x, y| fg(x, y) && rm(x, y));
+    (
+        Mask::from_raw(w, h, kept).unwrap(),
+        Mask::from_raw(w, h, removed).unwrap(),
+    )
+}
+
+#[test]
+fn the_enclosure_guard_puts_back_a_band_inside_a_vehicle_and_lets_a_shadow_beside_it_go() {
+    let mut s = SoftShadowScratch::new();
+    // A vehicle at x 3..23, y 2..18 whose middle band (x 8..18, y 8..12) the test took: every
+    // pixel 3 and 4 px past the band is the vehicle.
+    let vehicle = |x: u32, y: u32| (3..23).contains(&x) && (2..18).contains(&y);
+    let band = |x: u32, y: u32| (8..18).contains(&x) && (8..12).contains(&y);
+    for ring in [3, 4] {
+        let (mut mask, mut removed) = masks(vehicle, band);
+        keep_enclosed_regions(&mut mask, &mut removed, ring, 0.8, &mut s).unwrap();
+        assert!(removed.as_raw().iter().all(|&v| v == 0), "ring {ring}");
+        assert_eq!(mask.get(12, 10), 1);
+    }
+    // The same vehicle with a shadow beside it (x 24..38, y 3..17) and the shadow's rim of one
+    // pixel around it in the thresholded mask: past the rim is the lit road.
+    let with_shadow = |x, y| vehicle(x, y) || ((23..39).contains(&x) && (2..18).contains(&y));
+    let shadow = |x: u32, y: u32| (24..38).contains(&x) && (3..17).contains(&y);
+    let (mut mask, mut removed) = masks(with_shadow, shadow);
+    let before = removed.clone();
+    keep_enclosed_regions(&mut mask, &mut removed, 3, 0.8, &mut s).unwrap();
+    assert_eq!(removed, before);
+    assert_eq!(mask.get(30, 10), 0);
+    // 1 switches the guard off: the band stays removed.
+    let (mut mask, mut removed) = masks(vehicle, band);
+    keep_enclosed_regions(&mut mask, &mut removed, 3, 1.0, &mut s).unwrap();
+    assert_eq!(removed.get(12, 10), 1);
+    assert_eq!(mask.get(12, 10), 0);
+}
