@@ -48,10 +48,10 @@
 //!
 //! Whether a scene has long soft shadows is measured in its first seconds ([`SoftShadowVote`]:
 //! the share of the thresholded foreground the test takes, and how the removed parts lie beside
-//! the kept ones). With the default `enabled = "auto"` the stage runs while it measures, with
+//! the kept ones). With `enabled = "auto"` the stage runs while it measures, with
 //! the enclosure guard's strict ring (`measuring_ring_px`), and from then on when that share is
 //! at least `auto_min_share`; with `false` the measurement is only reported in the run's summary
-//! (see [`DEFAULT_ENABLED`] for the figures).
+//! (the default; see [`DEFAULT_ENABLED`] for the figures).
 
 use crate::background::Background;
 use crate::components::{Connectivity, RunComponents, label_components};
@@ -68,38 +68,28 @@ pub(crate) use rim::hold_shadow_rims;
 pub(crate) use texture::keep_untextured_regions;
 
 /// Default for [`SoftShadowConfig::enabled`]: off, with the scene measured and reported
-/// (roadwatch choice, measured with the median bootstrap and the other defaults). On, SBI
-/// HighwayI's long soft shadows go (F 0.735 -> 0.8565 with the split guard) and CDnet highway keeps
-/// F 0.958, but the flat grey side of a truck is, pixel by pixel, what a shadow on grey asphalt is
-/// (`webcam_tunnelligure.mp4`: event F1 0.842 against 0.947 off, measured last session).
+/// (roadwatch choice, measured with the replay bootstrap and the other defaults).
 ///
 /// `"auto"` ([`SoftShadowVote`]) tells the scenes apart by the share of the foreground the test
-/// takes in the first frames: SBI HighwayI 0.212 (on: F 0.8565, the same as `true`), CDnet
-/// highway 0.001, `highway_bgslibrary.avi` 0.002, `webcam_foreste.mp4` 0.064,
-/// `webcam_tunnelligure.mp4` 0.075 (off: all their figures unchanged); the synthetic suites (2 or
-/// 3 seeds each, 10 for cast shadows): plain 0.017-0.050, JPEG 0.007-0.052, sway 0.033-0.037,
-/// first frame 0.018-0.071, queue 0.042-0.068, distance 0.040-0.050, all off; but the synthetic
-/// cast-shadow scenes (a flat shadow at 0.55 of the road beside each vehicle) 0.236-0.311, on.
-/// There the stage cost 20 identity switches over 10 seeds (0 off), traced to the shadow's rim:
-/// the pixel test cannot take it and the cleaning removes it, so the background took it at the
-/// fast rate and each vehicle of a lane darkened the background along its shadow's edge, until a
-/// stripe of foreground joined the lane's vehicles into one blob (`condition_trace CastShadow 7`).
-/// Since the rim is held at the slow rate (`softshadow/rim.rs`): 0 identity switches and exact
-/// counts there, SBI HighwayI F 0.8549, CDnet highway 0.9576 (0.9580 off), the AVI,
-/// `webcam_foreste` and `webcam_tunnelligure` rows as off. Still not the default: with it the
-/// JPEG condition gets 13 identity switches (0 off) and the distance condition 1 (0 off): the
-/// pixel test takes a flat, road-coloured band or rear of a vehicle (JPEG flattens them more),
-/// and its texture is noise against the background's (region correlations -0.4..0.6 inside
-/// vehicles, JPEG's block grid being in both), so the vehicle loses its rear or falls apart for
-/// a frame, after the cleaning removes the thin side edges that held it together (the split guard
-/// sees it whole before the cleaning). Tried and dropped: putting back after the cleaning each
-/// removed region that touches two objects of 40 px (JPEG 13 -> 4 switches, but SBI 0.8549 ->
-/// 0.7581: long shadows join vehicles), and with it putting back regions under 150 / 250 px (JPEG
-/// 0, distance 0, but cast shadows 4 / 2 switches and SBI 0.7530 / 0.7508). Running the stage while
-/// it measures (needed on SBI: 0.8342 without) also cost 5 identity switches on one JPEG scene. So
-/// `"auto"` is not the default yet either. With `false` the first frames are still measured and
-/// the run's summary says when `"auto"` would turn the stage on.
-pub const DEFAULT_ENABLED: SoftShadowMode = SoftShadowMode::Auto;
+/// takes in the first frames: SBI HighwayI 0.212 (on), CDnet highway 0.001,
+/// `highway_bgslibrary.avi` 0.002, `webcam_foreste.mp4` 0.064, `webcam_tunnelligure.mp4` 0.075
+/// (off); the synthetic suites: plain, JPEG, sway, first frame, queue and distance at most 0.071
+/// (off), the cast-shadow scenes (a flat shadow at 0.55 of the road beside each vehicle)
+/// 0.236-0.311 (on). Running the stage while it measures cost one JPEG scene 5 identity switches
+/// before the enclosure guard (a grey car's flat glass or body band taken for a shadow, so the car
+/// fell in two after the cleaning); not running it costs SBI (F 0.8342). With the guard's strict
+/// ring while measuring ([`DEFAULT_MEASURING_RING_PX`], [`DEFAULT_MEASURING_MAX_ENCLOSURE`]) and
+/// the wider one after a decision for the stage ([`DEFAULT_ENCLOSURE_RING_PX`]), `"auto"` gives
+/// SBI HighwayI F 0.8526 (0.735 off), CDnet highway 0.9580 (as off), and every passing
+/// generalisation condition (plain, cast shadow, sway, JPEG, jitter, distance) 0 identity
+/// switches; but `webcam_foreste.mp4` counts 1 of 3 (event F1 0.500) against 2 of 3 (0.800) off:
+/// the scene is decided off, but the stage ran while it was measured. So `"auto"` is not the
+/// default yet.
+///
+/// `true` is not the default either: with it the JPEG condition has 8 identity switches (13
+/// before the enclosure guard, 0 off), its vehicles being narrow enough (12 px) that the 4 px ring
+/// reaches past their sides; SBI HighwayI F 0.8556 (0.8549 before the guard).
+pub const DEFAULT_ENABLED: SoftShadowMode = SoftShadowMode::Off;
 /// Default lower bound of the brightness ratio (roadwatch choice: below a quarter of the road's
 /// brightness a pixel is a hard cast shadow or a dark vehicle, left to the other stages).
 pub const DEFAULT_MIN_BRIGHTNESS_RATIO: f32 = 0.25;
@@ -144,14 +134,29 @@ pub const DEFAULT_MIN_TEXTURE_CORRELATION: f32 = 0.0;
 /// and 22 of 5,875 are below 4; the synthetic roads' grain is about 10).
 pub const DEFAULT_MIN_BACKGROUND_GRADIENT: f32 = 4.0;
 
-/// Default of [`SoftShadowConfig::enclosure_ring_px`] (roadwatch choice; TODO figures).
+/// Default of [`SoftShadowConfig::enclosure_ring_px`] (roadwatch choice, measured with the
+/// stage on). Over the regions the stage removed (without this guard), by the share of the
+/// pixels 3 or 4 px past them that are in the thresholded mask, against the truth (a pixel in a
+/// true vehicle box, or in SBI HighwayI's ground-truth foreground): the synthetic JPEG and
+/// cast-shadow scenes (seeds 1, 5, 6, 8, 10 and 1-3) have sharp shadows, and a ring of 3 px at
+/// more than 0.6 takes back 98-99% of the removed vehicle pixels and none of the shadows'; on
+/// SBI HighwayI the soft shadows' penumbrae are wider, and the same ring also takes back 63% of
+/// the shadow pixels (F 0.788); at 4 px and 0.5 it takes back 86% of SBI's removed vehicle
+/// pixels and 9% of its shadow pixels (F 0.8556, 0.8549 without the guard), but only 70-89% of
+/// the JPEG scenes' removed vehicle pixels (8 identity switches, 13 without the guard).
 pub const DEFAULT_ENCLOSURE_RING_PX: u32 = 4;
 /// Default of [`SoftShadowConfig::measuring_ring_px`] (roadwatch choice: one past a shadow's
-/// rim, [`RIM_PX`]; TODO figures).
+/// rim, [`RIM_PX`]: before the scene has shown long soft shadows, nothing the foreground
+/// surrounds goes; see [`DEFAULT_ENCLOSURE_RING_PX`]).
 pub const DEFAULT_MEASURING_RING_PX: u32 = RIM_PX + 1;
-/// Default of [`SoftShadowConfig::max_enclosure`] (roadwatch choice; TODO figures).
+/// Default of [`SoftShadowConfig::max_enclosure`] (roadwatch choice: SBI HighwayI F 0.8556 with
+/// `enabled = true` at 0.5 and at 0.8, but at 0.8 one synthetic cast-shadow scene with `"auto"`
+/// had 2 identity switches after the decision, 0 at 0.5).
 pub const DEFAULT_MAX_ENCLOSURE: f32 = 0.5;
-/// Default of [`SoftShadowConfig::measuring_max_enclosure`] (roadwatch choice; TODO figures).
+/// Default of [`SoftShadowConfig::measuring_max_enclosure`] (roadwatch choice; with `"auto"` and
+/// the measuring ring of 3 px, SBI HighwayI F by this bound: 0.5: 0.8393, 0.6: 0.8430, 0.7:
+/// 0.8495, 0.8: 0.8526 (with `max_enclosure` 0.8 as well); the JPEG condition 0 identity
+/// switches at 0.5, 0.7 and 0.8).
 pub const DEFAULT_MEASURING_MAX_ENCLOSURE: f32 = 0.8;
 
 /// Whether the soft-shadow stage runs: `false` (never), `true` (always) or `"auto"` (when the
@@ -484,8 +489,9 @@ pub const AUTO_SHADOWED_BLOB_SHARE: f64 = 1.0 / 3.0;
 /// Default of [`SoftShadowConfig::auto_min_share`] (roadwatch choice: between the real scenes
 /// without long shadows, at most 0.075, and SBI HighwayI's 0.212; figures at [`DEFAULT_ENABLED`]).
 pub const DEFAULT_AUTO_MIN_SHARE: f32 = 0.15;
-/// Default of [`SoftShadowConfig::auto_while_measuring`] (SBI HighwayI with `"auto"`: F 0.8565
-/// running it, 0.8342 not; one synthetic JPEG scene: 5 identity switches running it, 0 not).
+/// Default of [`SoftShadowConfig::auto_while_measuring`] (before the enclosure guard, SBI
+/// HighwayI with `"auto"`: F 0.8565 running it, 0.8342 not; one synthetic JPEG scene: 5 identity
+/// switches running it, 0 not; with the guard's measuring ring, 0 running it).
 pub const DEFAULT_AUTO_WHILE_MEASURING: bool = true;
 
 /// The measurement of `enabled = "auto"`: over the first [`AUTO_FRAMES`] frames with foreground

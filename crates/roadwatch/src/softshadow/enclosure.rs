@@ -12,14 +12,15 @@
 //! Chebyshev distance `enclosure_ring_px` from it (each pixel counted for the nearest region),
 //! and a region whose ring is more than `max_enclosure` in the thresholded mask is put back.
 //!
-//! Measured with the stage on and the other defaults (regions against the truth: pixels inside a
-//! true vehicle box, or inside SBI HighwayI's ground-truth foreground), see
-//! [`super::DEFAULT_MAX_ENCLOSURE`].
+//! How far past the outline depends on the shadows: a sharp shadow's rim is a pixel or two, a
+//! soft shadow's penumbra wider. So `enabled = "auto"` uses the ring just past the rim
+//! (`measuring_ring_px`, 3 px) while it measures the scene, and the wider one
+//! (`enclosure_ring_px`, 4 px) once the scene has shown long soft shadows (figures at
+//! [`super::DEFAULT_ENCLOSURE_RING_PX`]).
 
 use super::SoftShadowScratch;
 use crate::components::Connectivity;
 use crate::frame::{FrameError, Mask, check_same_size};
-
 
 /// Not yet reached by the growth of the regions (in [`SoftShadowScratch`]'s distance buffer).
 const FAR: u8 = u8::MAX;
