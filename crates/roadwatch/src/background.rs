@@ -8,6 +8,7 @@ use crate::config::{ConfigError, check_range};
 use crate::filter::MAX_RADIUS_PX;
 use crate::frame::{FrameError, Mask, RgbFrame, check_same_size};
 use crate::morphology::dilate;
+use crate::object::BBox;
 use crate::par::{PARALLEL_BAND_PX, simd_kernel};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -134,6 +135,23 @@ pub const STANDING_MARGIN_PX: usize = 2;
 /// F1 0.846 -> 0.885, the other rows equal.
 pub const DEFAULT_STANDING_MARGIN_FROM_FRAMES: u32 = DEFAULT_STANDING_FRAMES;
 
+/// Where the margin ([`STANDING_MARGIN_PX`]) of pixels on objects is frozen before they are
+/// standing (`background.stopped_margin`; issue 9, queues).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StoppedMargin {
+    /// The default (roadwatch choice): inside the boxes of the tracks that were seen moving in
+    /// and now stand ([`Background::update_protected`]; the pipeline passes them from its
+    /// tracker, the detector alone has none): a vehicle stopping in a queue keeps its outline out
+    /// of the model from the first frames it stands, while a ghost (a region that never moved,
+    /// such as a vehicle of the bootstrap's median that left) is left to erode from its edges.
+    #[default]
+    Tracks,
+    /// Nowhere: only the margin of standing pixels, and the early margin of
+    /// `standing_margin_from_frames`.
+    Off,
+}
+
 /// Configuration of the selective running average.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -169,6 +187,9 @@ pub struct BackgroundConfig {
     /// moving one, whose pixels change as it passes, does not); 1..=`standing_frames`
     /// (`standing_frames` = the margin of standing pixels only).
     pub standing_margin_from_frames: u32,
+    /// Whether the margin of the pixels on objects inside the boxes of stopped tracks is frozen
+    /// ([`StoppedMargin`]).
+    pub stopped_margin: StoppedMargin,
 }
 
 impl Default for BackgroundConfig {
@@ -184,6 +205,7 @@ impl Default for BackgroundConfig {
             standing_frames: DEFAULT_STANDING_FRAMES,
             hold_frames: DEFAULT_HOLD_FRAMES,
             standing_margin_from_frames: DEFAULT_STANDING_MARGIN_FROM_FRAMES,
+            stopped_margin: StoppedMargin::Tracks,
         }
     }
 }
@@ -336,12 +358,32 @@ impl Background {
         mask: &Mask,
         cfg: &BackgroundConfig,
     ) -> Result<(), FrameError> {
+        self.update_protected(frame, mask, cfg, &[])
+    }
+
+    /// [`Background::update`], with `stopped`: the boxes (in the model's pixels) of vehicles
+    /// that were seen moving and now stand. With [`StoppedMargin::Tracks`] and `standing_frames`
+    /// above 0, the pixels off objects within [`STANDING_MARGIN_PX`] of a pixel on objects inside
+    /// one of them are not updated (the outline of a stopped vehicle that the smoothed difference
+    /// misses stays out of the model; the pixels on objects keep their own rates).
+    pub fn update_protected(
+        &mut self,
+        frame: &RgbFrame,
+        mask: &Mask,
+        cfg: &BackgroundConfig,
+        stopped: &[BBox],
+    ) -> Result<(), FrameError> {
         check_same_size(self.size(), frame.size())?;
         check_same_size(self.size(), mask.size())?;
         dilate(mask, &mut self.grown, cfg.mask_growth_px)?;
         let (a1, a2) = (cfg.rate_off_objects, cfg.rate_on_objects);
         if cfg.standing_frames > 0 {
-            self.find_standing(frame, cfg);
+            let stopped = if cfg.stopped_margin == StoppedMargin::Tracks {
+                stopped
+            } else {
+                &[]
+            };
+            self.find_standing(frame, cfg, stopped);
         }
         let f = frame.as_raw();
         let m = self.grown.as_raw();
@@ -369,7 +411,7 @@ impl Background {
     /// Updates the per-pixel ages with the grown mask and lists the standing pixels with their
     /// rates: `rate_off_objects` past `hold_frames`, 1 on a ghost's edge (the frame matches the
     /// background of a 4-neighbour off objects within [`GHOST_MATCH`]), else 0.
-    fn find_standing(&mut self, frame: &RgbFrame, cfg: &BackgroundConfig) {
+    fn find_standing(&mut self, frame: &RgbFrame, cfg: &BackgroundConfig, stopped: &[BBox]) {
         self.standing.clear();
         let m = self.grown.as_raw();
         let (w, h) = (self.width as usize, self.height as usize);
@@ -418,7 +460,12 @@ impl Background {
                         (y > 0).then(|| i - w),
                         (y + 1 < h).then(|| i + w),
                     ];
-                    let ghost = near.into_iter().flatten().any(|q| {
+                    // A vehicle a tracker saw move in and stand is not a ghost.
+                    let tracked = stopped.iter().any(|s| {
+                        (s.x as usize..(s.x + s.width) as usize).contains(&x)
+                            && (s.y as usize..(s.y + s.height) as usize).contains(&y)
+                    });
+                    let ghost = !tracked && near.into_iter().flatten().any(|q| {
                         m[q] == 0
                             && (0..3)
                                 .map(|c| (f[3 * i + c] as f32 - b[3 * q + c]).abs())
@@ -430,6 +477,18 @@ impl Background {
                 self.standing
                     .push((i as u32, rate, [b[3 * i], b[3 * i + 1], b[3 * i + 2]]));
                 self.listed[i] = 1;
+            }
+        }
+        // Pixels on objects inside the boxes of stopped tracks (their margin is frozen too).
+        for b in stopped {
+            let (x0, x1) = ((b.x as usize).min(w), ((b.x + b.width) as usize).min(w));
+            for y in (b.y as usize).min(h)..((b.y + b.height) as usize).min(h) {
+                let row = y * w + x0..y * w + x1;
+                for (i, &mv) in row.clone().zip(&m[row]) {
+                    if mv != 0 {
+                        self.sources.push(i as u32);
+                    }
+                }
             }
         }
         // The margin around standing pixels and long-covered ones: off objects, not updated.

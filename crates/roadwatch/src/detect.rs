@@ -21,7 +21,7 @@ use crate::illumination::{
 };
 use crate::merge::merge_close_objects;
 use crate::morphology::{CleaningConfig, clean};
-use crate::object::DetectedObject;
+use crate::object::{BBox, DetectedObject};
 use crate::segment::{SegmentConfig, Segmenter};
 use crate::smooth::{FilterConfig, smooth_bounded};
 use crate::softshadow::{
@@ -180,6 +180,9 @@ pub struct Detector {
     /// Whether that measurement is still open.
     soft_voting: bool,
     segmenter: Segmenter,
+    /// Boxes of the vehicles that stand, for the next background update
+    /// ([`Detector::set_stopped`]).
+    stopped: Vec<BBox>,
 }
 
 impl Detector {
@@ -212,6 +215,7 @@ impl Detector {
             shadow: IlluminationScratch::new(),
             soft: SoftShadowScratch::new(),
             segmenter: Segmenter::new(),
+            stopped: Vec::new(),
         })
     }
 
@@ -356,6 +360,14 @@ impl Detector {
         });
     }
 
+    /// The boxes (processed pixels) of the vehicles a tracker saw move in and now stand, for the
+    /// background updates from the next frame on (`background.stopped_margin`,
+    /// [`Background::update_protected`]); the detector alone has none.
+    pub fn set_stopped(&mut self, boxes: impl IntoIterator<Item = BBox>) {
+        self.stopped.clear();
+        self.stopped.extend(boxes);
+    }
+
     /// Forgets the background; the next frame starts a new one.
     pub fn reset(&mut self) {
         self.state = None;
@@ -382,6 +394,7 @@ impl Detector {
             soft_vote,
             soft_voting,
             segmenter,
+            stopped,
         } = self;
         let Some(st) = state.as_mut() else {
             unreachable!("state was just set")
@@ -504,9 +517,11 @@ impl Detector {
                 if soft_active {
                     hold_shadow_rims(&st.raw, &st.soft, &mut st.slow, soft)?;
                 }
-                st.bg.update(frame, &st.slow, &cfg.background)?;
+                st.bg
+                    .update_protected(frame, &st.slow, &cfg.background, stopped.as_slice())?;
             } else {
-                st.bg.update(frame, &st.mask, &cfg.background)?;
+                st.bg
+                    .update_protected(frame, &st.mask, &cfg.background, stopped.as_slice())?;
             }
             st.bootstrap(frame, cfg.background.bootstrap_stride)?;
             (t, objects)

@@ -10,10 +10,10 @@ use crate::dissimilarity::{DissimilarityConfig, PairProblem};
 use crate::frame::FrameMeta;
 use crate::ga::{GaConfig, GaWorkspace};
 use crate::matching::{CostMatrix, Matcher, MatchingConfig};
-use crate::object::DetectedObject;
+use crate::object::{BBox, DetectedObject};
 use crate::records::{Crossing, FrameReport, MatchRecord, ObjectRecord, TrackSummary, Transform};
 use crate::split::Splitter;
-use crate::track::{Tracker, TrackerUpdate};
+use crate::track::{Track, Tracker, TrackerUpdate};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -94,6 +94,33 @@ pub(super) struct AssociationStage {
     /// Merged vehicles cut apart before the association.
     splitter: Splitter,
     scratch: AssociationScratch,
+    /// Calls of [`AssociationStage::associate`] so far.
+    calls: u64,
+    /// The boxes of the stopped tracks after the last call and the one before, each with the
+    /// number of calls made when it was taken ([`AssociationStage::stopped_for`]).
+    stopped: [(u64, Vec<BBox>); 2],
+}
+
+/// Speed (smoothed, pixels per frame) below which a track stands (`background.stopped_margin`).
+/// Roadwatch choice: a fifth of the slowest vehicle speed of the testkit's scenes, above the
+/// centroid's jitter on a standing blob.
+pub(super) const STOPPED_SPEED_PX: f32 = 0.5;
+
+/// Whether a track was seen moving in and now stands: confirmed, seen in its last frame, slower
+/// than [`STOPPED_SPEED_PX`], and at least its own length (the larger side of its box) from
+/// where it was first seen. A ghost (a region of the background that left) never moved, and is
+/// not protected: it erodes from its edges (`background::GHOST_MATCH`).
+fn stands(t: &Track) -> bool {
+    let (vx, vy) = t.velocity;
+    let (dx, dy) = (
+        t.last.centroid.0 - t.first_centroid.0,
+        t.last.centroid.1 - t.first_centroid.1,
+    );
+    let size = t.last.bbox.width.max(t.last.bbox.height) as f32;
+    t.confirmed
+        && t.missed == 0
+        && vx.hypot(vy) < STOPPED_SPEED_PX
+        && dx.hypot(dy) >= size
 }
 
 impl AssociationStage {
@@ -117,7 +144,37 @@ impl AssociationStage {
                 config.tracking.split_min_ratio,
             ),
             scratch: AssociationScratch::default(),
+            calls: 0,
+            stopped: [(0, Vec::new()), (0, Vec::new())],
         }
+    }
+
+    /// The boxes (processed pixels) of the tracks that stood after the association of two frames
+    /// before the `n`-th detection (0-based): the newest taken with fewer than `n` calls. The
+    /// same whether detection runs after the previous frame's association
+    /// ([`super::Pipeline::process`]) or beside it ([`super::Pipeline::process_overlapped`]).
+    pub(super) fn stopped_for(&self, n: u64) -> &[BBox] {
+        self.stopped
+            .iter()
+            .filter(|(calls, _)| *calls < n)
+            .max_by_key(|(calls, _)| *calls)
+            .map_or(&[], |(_, b)| b.as_slice())
+    }
+
+    /// Takes the boxes of the tracks that stand now, after a call.
+    fn take_stopped(&mut self) {
+        self.calls += 1;
+        self.stopped.swap(0, 1);
+        let (calls, boxes) = &mut self.stopped[1];
+        *calls = self.calls;
+        boxes.clear();
+        boxes.extend(
+            self.tracker
+                .previous_level()
+                .iter()
+                .filter(|t| stands(t))
+                .map(|t| t.last.bbox),
+        );
     }
 
     /// Associates one detected frame with the tracks ([`super::Pipeline::associate`]); the
@@ -143,6 +200,7 @@ impl AssociationStage {
             self.associate_one(detected)
         };
         report.replayed = replayed;
+        self.take_stopped();
         report
     }
 

@@ -82,6 +82,8 @@ pub(super) struct DetectionStage {
     pub(super) keep_images: bool,
     /// The images and masks of the frames replayed last, in frame order, when kept.
     pub(super) replayed_images: Vec<(RgbFrame, Mask)>,
+    /// Calls of [`DetectionStage::detect`] so far.
+    pub(super) calls: u64,
 }
 
 impl DetectionStage {
@@ -99,6 +101,7 @@ impl DetectionStage {
             anchor: None,
             keep_images: false,
             replayed_images: Vec::new(),
+            calls: 0,
         }
         .with_replay()
     }

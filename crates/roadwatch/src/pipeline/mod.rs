@@ -209,6 +209,7 @@ impl Pipeline {
         meta: FrameMeta,
         frame: &RgbFrame,
     ) -> Result<DetectedFrame, PipelineError> {
+        hand_stopped(&mut self.detection, &self.association);
         self.detection.detect(meta, frame)
     }
 
@@ -235,6 +236,7 @@ impl Pipeline {
             association,
             ..
         } = self;
+        hand_stopped(detection, association);
         let (detected, report) = match pending {
             Some(p) => {
                 let (d, r) = rayon::join(
@@ -317,6 +319,16 @@ impl Pipeline {
     pub fn difference(&self) -> Option<&DiffImage> {
         self.detection.detector.difference()
     }
+}
+
+/// Hands the detector the boxes of the stopped tracks for the next detection: those after the
+/// association of two frames before it, in both orders of the stages (`background.stopped_margin`).
+fn hand_stopped(detection: &mut DetectionStage, association: &AssociationStage) {
+    let n = detection.calls;
+    detection.calls += 1;
+    detection
+        .detector
+        .set_stopped(association.stopped_for(n).iter().copied());
 }
 
 #[cfg(test)]

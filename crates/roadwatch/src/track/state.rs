@@ -36,6 +36,8 @@ pub struct Track {
     pub first_pts: f64,
     /// Length of the centroid path, pixels.
     pub path_length_px: f32,
+    /// Centroid of the first observation, pixels.
+    pub first_centroid: (f32, f32),
     /// Sum of the observed areas, pixels.
     pub area_sum_px: u64,
     /// Largest observed area, pixels.
@@ -67,6 +69,7 @@ impl Track {
             first_frame: meta.index,
             first_pts: meta.pts_seconds,
             path_length_px: 0.0,
+            first_centroid: object.centroid,
             area_sum_px: object.area_px as u64,
             max_area_px: object.area_px,
             fragment_of: None,
