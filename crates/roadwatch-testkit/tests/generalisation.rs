@@ -191,23 +191,26 @@ fn vehicles_in_the_first_frame() {
 // Not met yet (measured 2026-12-16 with the defaults, 10 seeds; run with `--ignored`). The target
 // is the issue's, not loosened.
 
-/// Measured: down 148 of 160 counted, 12 wrong (7.5%), up exact, 70 identity switches (before
-/// the standing pixels of `background.standing_frames`: 85 of 160, 46.9%, 298 switches). The
-/// cause: a vehicle stopping in the queue is on objects for 45 frames before it stands, its
-/// outline is taken into the background meanwhile, and it melts from its edges inwards (from
-/// about 13 frames after it stopped, traced with the `condition_trace` example, seed 1) and its
-/// edge then passes for a ghost's edge: it is gone within about 30 frames of stopping. With
-/// `background.standing_margin_from_frames = 10` (the margin frozen early where the pixel is
-/// still): down 160 of 160, up exact, 5 identity switches (seeds 2 and 5 where the queue's first
-/// vehicle leaves, 8 and 9 away from the stop line), and every condition that passes with the defaults
-/// still passes; not the default: CDnet highway F 0.9580 -> 0.9578 and webcam_tunnelligure
-/// 9 -> 8 of 9 counted (measured 2026-12-20; figures per value in
-/// `roadwatch::background::DEFAULT_STANDING_MARGIN_FROM_FRAMES`). Also tried: a ghost's edge
-/// only where the background of 2 or 3 pixels outwards, not 1, matches the frame (the absorbed
-/// outline is 1 to 2 px wide): 158 of 160 and 26 / 25 switches; with the stillness margin at
-/// 10, 4 switches.
+/// Measured with the defaults (2026-12-21): down 160 of 160, up 80 of 80, 3 identity switches,
+/// since `background.stopped_margin = "tracks"`: the margin of a vehicle the tracker saw move in
+/// and stand is frozen from the first frames it stands, and its edges are no ghost's. The 3
+/// switches are not on queued vehicles (traced with the `condition_trace` example): seed 8,
+/// frames 180-190, and seed 9, frames 169-170, a moving vehicle of an up lane whose colour is
+/// close to the road's falls apart into two blobs 3 px apart (`segmentation.merge_gap_px = 3`
+/// joins gaps of up to 2 px), the upper part starts a fragment track, and when the two join again
+/// the fragment takes the whole vehicle; the masks are the same with `stopped_margin = "off"`.
+/// Before (`"off"`, 2026-12-16): down 148 of 160 (7.5%), 70 identity switches (85 of 160 and 298
+/// before the standing pixels of `background.standing_frames`): a vehicle stopping in the queue
+/// is on objects for 45 frames before it stands, its outline is taken into the background
+/// meanwhile, it melts from its edges inwards (from about 13 frames after it stopped, seed 1) and
+/// its edge then passes for a ghost's: it is gone within about 30 frames of stopping. Also tried:
+/// `background.standing_margin_from_frames = 10` (the margin frozen early wherever the pixel is
+/// still, without tracks): 160 of 160, 5 switches, but CDnet highway F 0.9580 -> 0.9550 under the
+/// replay (a ghost of the bootstrap's median at the top right corner never erodes: its margin is
+/// frozen before it has converged) and webcam_tunnelligure 9 -> 8 of 9; a ghost's edge only
+/// where the background 2 or 3 pixels outwards matches the frame: 158 of 160 and 25 switches.
 #[test]
-#[ignore = "7.5% count error down, 70 identity switches (0% and 5 with standing_margin_from_frames = 10)"]
+#[ignore = "3 identity switches (moving low-contrast vehicles split in two); counts exact"]
 fn queue_stops_for_ten_seconds() {
     assert_target(Condition::Queue);
 }

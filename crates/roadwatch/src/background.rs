@@ -811,6 +811,47 @@ mod tests {
     }
 
     #[test]
+    fn a_stopped_tracks_box_keeps_the_outline_out_and_is_no_ghost() {
+        // The square stands on the road, its outline (200) left of it off objects; a tracker
+        // saw it move in and stand: its box is passed.
+        let (mut frame, mask) = square(200);
+        frame.put_pixel(1, 3, [200; 3]);
+        let grey = RgbFrame::from_raw(8, 8, vec![100; 192]).unwrap();
+        let square_box = [BBox {
+            x: 2,
+            y: 2,
+            width: 4,
+            height: 4,
+        }];
+        let outline = |cfg: &BackgroundConfig, boxes: &[BBox]| {
+            let mut bg = Background::from_frame(&grey);
+            for _ in 0..20 {
+                bg.update_protected(&frame, &mask, cfg, boxes).unwrap();
+            }
+            bg.as_raw()[(3 * 8 + 1) * 3]
+        };
+        let cfg = BackgroundConfig::default();
+        assert_eq!(cfg.stopped_margin, StoppedMargin::Tracks);
+        // Frozen from the first update.
+        assert_eq!(outline(&cfg, &square_box), 100.0);
+        // Without the box, or with the rule off, it is absorbed at a1.
+        assert!(outline(&cfg, &[]) > 190.0);
+        let off = BackgroundConfig {
+            stopped_margin: StoppedMargin::Off,
+            ..BackgroundConfig::default()
+        };
+        assert!(outline(&off, &square_box) > 190.0);
+        // A standing region inside the box does not erode from its edges as a ghost's would:
+        // the model keeps what it had.
+        let (with_square, _) = square(200);
+        let mut bg = Background::from_frame(&with_square);
+        for _ in 0..=cfg.standing_frames {
+            bg.update_protected(&grey, &mask, &cfg, &square_box).unwrap();
+        }
+        assert!(bg.as_raw()[(3 * 8 + 2) * 3] > 190.0);
+    }
+
+    #[test]
     fn a_moving_objects_margin_is_not_frozen_early() {
         // The square stays on objects but what it shows changes every other frame (a vehicle
         // passing: its windows and ends go by); the pixel left of it shows a steady outline.

@@ -2,6 +2,7 @@
 
 use super::*;
 use crate::count::CountingLine;
+use crate::background::StoppedMargin;
 use crate::resample::upscale_rgb_nearest;
 
 const W: u32 = 320;
@@ -153,6 +154,85 @@ fn overlapped_processing_equals_sequential() {
     assert_eq!(overlapped, sequential);
     assert_eq!(po.totals(), ps.totals());
     assert_eq!(po.stats(), ps.stats());
+}
+
+/// The road of [`frame`] with one textured vehicle driving down 3 px a frame from frame 50 (after
+/// the bootstrap) and standing from frame 80 on.
+fn stopping_frame(i: u32) -> RgbFrame {
+    let mut f = frame(0);
+    if i < 50 {
+        return f;
+    }
+    let top = 8 + 3 * (i.min(80) - 50);
+    for dy in 0..16 {
+        for dx in 0..26u32 {
+            let t = ((dx * 5 + dy * 3) % 9) as u8 * 6;
+            f.put_pixel(100 + dx, top + dy, [200u8.saturating_add(t), 40 + t, 40]);
+        }
+    }
+    f
+}
+
+#[test]
+fn a_stopped_vehicles_box_reaches_the_background_the_same_overlapped() {
+    let run = |overlapped: bool, margin: StoppedMargin| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut cfg = config(1);
+            cfg.detection.background.stopped_margin = margin;
+            let mut p = Pipeline::new(cfg).unwrap();
+            let mut reports = Vec::new();
+            let mut pending = None;
+            let mut stood = 0;
+            for i in 0..140 {
+                let meta = FrameMeta {
+                    index: i as u64,
+                    pts_seconds: i as f64 / 30.0,
+                };
+                let f = stopping_frame(i);
+                if overlapped {
+                    let (report, detected) = p.process_overlapped(pending.take(), meta, &f);
+                    reports.extend(report);
+                    pending = Some(detected.unwrap());
+                } else {
+                    reports.push(p.process(meta, &f).unwrap());
+                }
+                stood += usize::from(!p.association.stopped_for(i as u64 + 1).is_empty());
+            }
+            if let Some(d) = pending {
+                reports.push(p.associate(d));
+            }
+            (reports, p.background_rgb().unwrap(), stood)
+        })
+    };
+    let (sequential, bg, stood) = run(false, StoppedMargin::Tracks);
+    // The vehicle stands from frame 80: its track is handed over as stopped within a few frames.
+    assert!(stood > 40, "{stood}");
+    let (overlapped, bg_o, _) = run(true, StoppedMargin::Tracks);
+    assert_eq!(overlapped, sequential);
+    assert_eq!(bg_o, bg);
+    // Its outline (the 2 px around its box, at x 100..126, y 98..114) stays out of the model:
+    // the background there is the road, much closer than without the boxes.
+    let (_, bg_off, _) = run(false, StoppedMargin::Off);
+    let road = frame(0);
+    let off_road = |b: &RgbFrame| -> i64 {
+        let mut sum = 0;
+        for y in 96..116u32 {
+            for x in 98..128u32 {
+                if (100..126).contains(&x) && (98..114).contains(&y) {
+                    continue;
+                }
+                let (p, r) = (b.pixel(x, y), road.pixel(x, y));
+                sum += (0..3).map(|c| (p[c] as i64 - r[c] as i64).abs()).sum::<i64>();
+            }
+        }
+        sum
+    };
+    let (kept, melted) = (off_road(&bg), off_road(&bg_off));
+    assert!(2 * kept < melted, "{kept} vs {melted}");
 }
 
 #[test]
