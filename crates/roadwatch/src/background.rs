@@ -132,7 +132,14 @@ pub const STANDING_MARGIN_PX: usize = 2;
 /// 0.9580 -> 0.9578 (0.9571 at 15, 0.9580 at 20; the same with a stillness tolerance of 12 or 48),
 /// webcam_tunnelligure.mp4 9 of 9 -> 8 of 9 (one false count fewer in lane 0, so its event F1
 /// 0.778 -> 0.824, but one count fewer in all; 9 of 9 from 15), highway_bgslibrary.avi y110 event
-/// F1 0.846 -> 0.885, the other rows equal.
+/// F1 0.846 -> 0.885, the other rows equal. Since the bootstrap replay (45 frames) CDnet highway
+/// F 0.9580 -> 0.9550 at 10 (2026-12-21, `eval cdnet`, and `run --masks` then `eval cdnet
+/// --masks`: 0.9552): 34,272 false positive pixels more over the scored frames, nearly all one
+/// ghost at the top right corner (a vehicle of the bootstrap's median that left): its pixels are
+/// still from the moment they are a ghost, so its margin is frozen after 10 frames while it still
+/// holds a fifth of the vehicle's contrast; its edge then never matches the road beside it and it
+/// stays, about 68 px a frame, instead of eroding by frame 189. The margin of stopped vehicles is
+/// therefore frozen where a tracker saw them move in ([`StoppedMargin::Tracks`]), not by stillness.
 pub const DEFAULT_STANDING_MARGIN_FROM_FRAMES: u32 = DEFAULT_STANDING_FRAMES;
 
 /// Where the margin ([`STANDING_MARGIN_PX`]) of pixels on objects is frozen before they are

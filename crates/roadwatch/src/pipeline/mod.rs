@@ -8,9 +8,11 @@
 //! Internally a frame goes through two stages: **detection** ([`Pipeline::detect`]: optional
 //! reduction to the processing scale, then steps 2, 3, 4-segmentation and the background update of
 //! step 6) and **association** ([`Pipeline::associate`]: GA dissimilarities, matching, tracks and
-//! counting lines). Detection of frame `t + 1` depends only on the background, which detection of
-//! frame `t` updated, not on the association of frame `t`; so [`Pipeline::process_overlapped`] runs
-//! the two stages of consecutive frames on two threads, with outputs identical to [`Pipeline::process`].
+//! counting lines). Detection of frame `t + 1` depends on the background, which detection of frame
+//! `t` updated, and on the boxes of the tracks that stand after the association of frame `t - 1`
+//! (`background.stopped_margin`), not on the association of frame `t`; so
+//! [`Pipeline::process_overlapped`] runs the two stages of consecutive frames on two threads, with
+//! outputs identical to [`Pipeline::process`].
 //!
 //! **Processing scale** ([`InputConfig`]): frames much wider than the paper's (about 320-480 pixels)
 //! are box-averaged by an integer factor `f` first ([`crate::resample`]), every stage runs at the
