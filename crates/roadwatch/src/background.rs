@@ -472,13 +472,14 @@ impl Background {
                         (s.x as usize..(s.x + s.width) as usize).contains(&x)
                             && (s.y as usize..(s.y + s.height) as usize).contains(&y)
                     });
-                    let ghost = !tracked && near.into_iter().flatten().any(|q| {
-                        m[q] == 0
-                            && (0..3)
-                                .map(|c| (f[3 * i + c] as f32 - b[3 * q + c]).abs())
-                                .sum::<f32>()
-                                < GHOST_MATCH
-                    });
+                    let ghost = !tracked
+                        && near.into_iter().flatten().any(|q| {
+                            m[q] == 0
+                                && (0..3)
+                                    .map(|c| (f[3 * i + c] as f32 - b[3 * q + c]).abs())
+                                    .sum::<f32>()
+                                    < GHOST_MATCH
+                        });
                     if ghost { 1.0 } else { 0.0 }
                 };
                 self.standing
@@ -853,7 +854,8 @@ mod tests {
         let (with_square, _) = square(200);
         let mut bg = Background::from_frame(&with_square);
         for _ in 0..=cfg.standing_frames {
-            bg.update_protected(&grey, &mask, &cfg, &square_box).unwrap();
+            bg.update_protected(&grey, &mask, &cfg, &square_box)
+                .unwrap();
         }
         assert!(bg.as_raw()[(3 * 8 + 2) * 3] > 190.0);
     }

@@ -117,10 +117,7 @@ fn stands(t: &Track) -> bool {
         t.last.centroid.1 - t.first_centroid.1,
     );
     let size = t.last.bbox.width.max(t.last.bbox.height) as f32;
-    t.confirmed
-        && t.missed == 0
-        && vx.hypot(vy) < STOPPED_SPEED_PX
-        && dx.hypot(dy) >= size
+    t.confirmed && t.missed == 0 && vx.hypot(vy) < STOPPED_SPEED_PX && dx.hypot(dy) >= size
 }
 
 impl AssociationStage {

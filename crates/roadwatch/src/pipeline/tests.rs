@@ -1,8 +1,8 @@
 //! Tests of the whole pipeline: scale, overlap, config forms.
 
 use super::*;
-use crate::count::CountingLine;
 use crate::background::StoppedMargin;
+use crate::count::CountingLine;
 use crate::resample::upscale_rgb_nearest;
 
 const W: u32 = 320;
@@ -226,7 +226,9 @@ fn a_stopped_vehicles_box_reaches_the_background_the_same_overlapped() {
                     continue;
                 }
                 let (p, r) = (b.pixel(x, y), road.pixel(x, y));
-                sum += (0..3).map(|c| (p[c] as i64 - r[c] as i64).abs()).sum::<i64>();
+                sum += (0..3)
+                    .map(|c| (p[c] as i64 - r[c] as i64).abs())
+                    .sum::<i64>();
             }
         }
         sum
