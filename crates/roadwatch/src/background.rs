@@ -8,6 +8,7 @@ use crate::config::{ConfigError, check_range};
 use crate::filter::MAX_RADIUS_PX;
 use crate::frame::{FrameError, Mask, RgbFrame, check_same_size};
 use crate::morphology::dilate;
+use crate::object::BBox;
 use crate::par::{PARALLEL_BAND_PX, simd_kernel};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -131,8 +132,32 @@ pub const STANDING_MARGIN_PX: usize = 2;
 /// 0.9580 -> 0.9578 (0.9571 at 15, 0.9580 at 20; the same with a stillness tolerance of 12 or 48),
 /// webcam_tunnelligure.mp4 9 of 9 -> 8 of 9 (one false count fewer in lane 0, so its event F1
 /// 0.778 -> 0.824, but one count fewer in all; 9 of 9 from 15), highway_bgslibrary.avi y110 event
-/// F1 0.846 -> 0.885, the other rows equal.
+/// F1 0.846 -> 0.885, the other rows equal. Since the bootstrap replay (45 frames) CDnet highway
+/// F 0.9580 -> 0.9550 at 10 (2026-12-21, `eval cdnet`, and `run --masks` then `eval cdnet
+/// --masks`: 0.9552): 34,272 false positive pixels more over the scored frames, nearly all one
+/// ghost at the top right corner (a vehicle of the bootstrap's median that left): its pixels are
+/// still from the moment they are a ghost, so its margin is frozen after 10 frames while it still
+/// holds a fifth of the vehicle's contrast; its edge then never matches the road beside it and it
+/// stays, about 68 px a frame, instead of eroding by frame 189. The margin of stopped vehicles is
+/// therefore frozen where a tracker saw them move in ([`StoppedMargin::Tracks`]), not by stillness.
 pub const DEFAULT_STANDING_MARGIN_FROM_FRAMES: u32 = DEFAULT_STANDING_FRAMES;
+
+/// Where the margin ([`STANDING_MARGIN_PX`]) of pixels on objects is frozen before they are
+/// standing (`background.stopped_margin`; issue 9, queues).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StoppedMargin {
+    /// The default (roadwatch choice): inside the boxes of the tracks that were seen moving in
+    /// and now stand ([`Background::update_protected`]; the pipeline passes them from its
+    /// tracker, the detector alone has none): a vehicle stopping in a queue keeps its outline out
+    /// of the model from the first frames it stands, while a ghost (a region that never moved,
+    /// such as a vehicle of the bootstrap's median that left) is left to erode from its edges.
+    #[default]
+    Tracks,
+    /// Nowhere: only the margin of standing pixels, and the early margin of
+    /// `standing_margin_from_frames`.
+    Off,
+}
 
 /// Configuration of the selective running average.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -169,6 +194,9 @@ pub struct BackgroundConfig {
     /// moving one, whose pixels change as it passes, does not); 1..=`standing_frames`
     /// (`standing_frames` = the margin of standing pixels only).
     pub standing_margin_from_frames: u32,
+    /// Whether the margin of the pixels on objects inside the boxes of stopped tracks is frozen
+    /// ([`StoppedMargin`]).
+    pub stopped_margin: StoppedMargin,
 }
 
 impl Default for BackgroundConfig {
@@ -184,6 +212,7 @@ impl Default for BackgroundConfig {
             standing_frames: DEFAULT_STANDING_FRAMES,
             hold_frames: DEFAULT_HOLD_FRAMES,
             standing_margin_from_frames: DEFAULT_STANDING_MARGIN_FROM_FRAMES,
+            stopped_margin: StoppedMargin::Tracks,
         }
     }
 }
@@ -336,12 +365,32 @@ impl Background {
         mask: &Mask,
         cfg: &BackgroundConfig,
     ) -> Result<(), FrameError> {
+        self.update_protected(frame, mask, cfg, &[])
+    }
+
+    /// [`Background::update`], with `stopped`: the boxes (in the model's pixels) of vehicles
+    /// that were seen moving and now stand. With [`StoppedMargin::Tracks`] and `standing_frames`
+    /// above 0, the pixels off objects within [`STANDING_MARGIN_PX`] of a pixel on objects inside
+    /// one of them are not updated (the outline of a stopped vehicle that the smoothed difference
+    /// misses stays out of the model; the pixels on objects keep their own rates).
+    pub fn update_protected(
+        &mut self,
+        frame: &RgbFrame,
+        mask: &Mask,
+        cfg: &BackgroundConfig,
+        stopped: &[BBox],
+    ) -> Result<(), FrameError> {
         check_same_size(self.size(), frame.size())?;
         check_same_size(self.size(), mask.size())?;
         dilate(mask, &mut self.grown, cfg.mask_growth_px)?;
         let (a1, a2) = (cfg.rate_off_objects, cfg.rate_on_objects);
         if cfg.standing_frames > 0 {
-            self.find_standing(frame, cfg);
+            let stopped = if cfg.stopped_margin == StoppedMargin::Tracks {
+                stopped
+            } else {
+                &[]
+            };
+            self.find_standing(frame, cfg, stopped);
         }
         let f = frame.as_raw();
         let m = self.grown.as_raw();
@@ -369,7 +418,7 @@ impl Background {
     /// Updates the per-pixel ages with the grown mask and lists the standing pixels with their
     /// rates: `rate_off_objects` past `hold_frames`, 1 on a ghost's edge (the frame matches the
     /// background of a 4-neighbour off objects within [`GHOST_MATCH`]), else 0.
-    fn find_standing(&mut self, frame: &RgbFrame, cfg: &BackgroundConfig) {
+    fn find_standing(&mut self, frame: &RgbFrame, cfg: &BackgroundConfig, stopped: &[BBox]) {
         self.standing.clear();
         let m = self.grown.as_raw();
         let (w, h) = (self.width as usize, self.height as usize);
@@ -418,18 +467,36 @@ impl Background {
                         (y > 0).then(|| i - w),
                         (y + 1 < h).then(|| i + w),
                     ];
-                    let ghost = near.into_iter().flatten().any(|q| {
-                        m[q] == 0
-                            && (0..3)
-                                .map(|c| (f[3 * i + c] as f32 - b[3 * q + c]).abs())
-                                .sum::<f32>()
-                                < GHOST_MATCH
+                    // A vehicle a tracker saw move in and stand is not a ghost.
+                    let tracked = stopped.iter().any(|s| {
+                        (s.x as usize..(s.x + s.width) as usize).contains(&x)
+                            && (s.y as usize..(s.y + s.height) as usize).contains(&y)
                     });
+                    let ghost = !tracked
+                        && near.into_iter().flatten().any(|q| {
+                            m[q] == 0
+                                && (0..3)
+                                    .map(|c| (f[3 * i + c] as f32 - b[3 * q + c]).abs())
+                                    .sum::<f32>()
+                                    < GHOST_MATCH
+                        });
                     if ghost { 1.0 } else { 0.0 }
                 };
                 self.standing
                     .push((i as u32, rate, [b[3 * i], b[3 * i + 1], b[3 * i + 2]]));
                 self.listed[i] = 1;
+            }
+        }
+        // Pixels on objects inside the boxes of stopped tracks (their margin is frozen too).
+        for b in stopped {
+            let (x0, x1) = ((b.x as usize).min(w), ((b.x + b.width) as usize).min(w));
+            for y in (b.y as usize).min(h)..((b.y + b.height) as usize).min(h) {
+                let row = y * w + x0..y * w + x1;
+                for (i, &mv) in row.clone().zip(&m[row]) {
+                    if mv != 0 {
+                        self.sources.push(i as u32);
+                    }
+                }
             }
         }
         // The margin around standing pixels and long-covered ones: off objects, not updated.
@@ -749,6 +816,48 @@ mod tests {
             ..BackgroundConfig::default()
         };
         assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn a_stopped_tracks_box_keeps_the_outline_out_and_is_no_ghost() {
+        // The square stands on the road, its outline (200) left of it off objects; a tracker
+        // saw it move in and stand: its box is passed.
+        let (mut frame, mask) = square(200);
+        frame.put_pixel(1, 3, [200; 3]);
+        let grey = RgbFrame::from_raw(8, 8, vec![100; 192]).unwrap();
+        let square_box = [BBox {
+            x: 2,
+            y: 2,
+            width: 4,
+            height: 4,
+        }];
+        let outline = |cfg: &BackgroundConfig, boxes: &[BBox]| {
+            let mut bg = Background::from_frame(&grey);
+            for _ in 0..20 {
+                bg.update_protected(&frame, &mask, cfg, boxes).unwrap();
+            }
+            bg.as_raw()[(3 * 8 + 1) * 3]
+        };
+        let cfg = BackgroundConfig::default();
+        assert_eq!(cfg.stopped_margin, StoppedMargin::Tracks);
+        // Frozen from the first update.
+        assert_eq!(outline(&cfg, &square_box), 100.0);
+        // Without the box, or with the rule off, it is absorbed at a1.
+        assert!(outline(&cfg, &[]) > 190.0);
+        let off = BackgroundConfig {
+            stopped_margin: StoppedMargin::Off,
+            ..BackgroundConfig::default()
+        };
+        assert!(outline(&off, &square_box) > 190.0);
+        // A standing region inside the box does not erode from its edges as a ghost's would:
+        // the model keeps what it had.
+        let (with_square, _) = square(200);
+        let mut bg = Background::from_frame(&with_square);
+        for _ in 0..=cfg.standing_frames {
+            bg.update_protected(&grey, &mask, &cfg, &square_box)
+                .unwrap();
+        }
+        assert!(bg.as_raw()[(3 * 8 + 2) * 3] > 190.0);
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! Tests of the whole pipeline: scale, overlap, config forms.
 
 use super::*;
+use crate::background::StoppedMargin;
 use crate::count::CountingLine;
 use crate::resample::upscale_rgb_nearest;
 
@@ -153,6 +154,69 @@ fn overlapped_processing_equals_sequential() {
     assert_eq!(overlapped, sequential);
     assert_eq!(po.totals(), ps.totals());
     assert_eq!(po.stats(), ps.stats());
+}
+
+/// The road of [`frame`] with one textured vehicle driving down 3 px a frame from frame 50 (after
+/// the bootstrap) and standing from frame 80 on.
+fn stopping_frame(i: u32) -> RgbFrame {
+    let mut f = frame(0);
+    if i < 50 {
+        return f;
+    }
+    let top = 8 + 3 * (i.min(80) - 50);
+    for dy in 0..16 {
+        for dx in 0..26u32 {
+            let t = ((dx * 5 + dy * 3) % 9) as u8 * 6;
+            f.put_pixel(100 + dx, top + dy, [200u8.saturating_add(t), 40 + t, 40]);
+        }
+    }
+    f
+}
+
+#[test]
+fn a_stopped_vehicles_box_reaches_the_background_the_same_overlapped() {
+    let run = |overlapped: bool, margin: StoppedMargin| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut cfg = config(1);
+            cfg.detection.background.stopped_margin = margin;
+            let mut p = Pipeline::new(cfg).unwrap();
+            let mut reports = Vec::new();
+            let mut pending = None;
+            let mut stood = 0;
+            for i in 0..140 {
+                let meta = FrameMeta {
+                    index: i as u64,
+                    pts_seconds: i as f64 / 30.0,
+                };
+                let f = stopping_frame(i);
+                if overlapped {
+                    let (report, detected) = p.process_overlapped(pending.take(), meta, &f);
+                    reports.extend(report);
+                    pending = Some(detected.unwrap());
+                } else {
+                    reports.push(p.process(meta, &f).unwrap());
+                }
+                stood += usize::from(!p.association.stopped_for(i as u64 + 1).is_empty());
+            }
+            if let Some(d) = pending {
+                reports.push(p.associate(d));
+            }
+            (reports, p.background_rgb().unwrap(), stood)
+        })
+    };
+    let (sequential, bg, stood) = run(false, StoppedMargin::Tracks);
+    // The vehicle stands from frame 80: its track is handed over as stopped within a few frames.
+    assert!(stood > 40, "{stood}");
+    let (overlapped, bg_o, _) = run(true, StoppedMargin::Tracks);
+    assert_eq!(overlapped, sequential);
+    assert_eq!(bg_o, bg);
+    // With the rule off the detector gets no boxes, and the background differs.
+    let (_, bg_off, _) = run(false, StoppedMargin::Off);
+    assert_ne!(bg_off, bg);
 }
 
 #[test]
