@@ -177,9 +177,9 @@ fn cdnet(args: &EvalCdnetArgs) -> Result<Exit> {
 }
 
 /// Detects every frame of `seq` as `roadwatch run` does with `config` (processing scale,
-/// registration, the bootstrap replay), and gives `each` every frame's index and final mask at the
+/// registration, the bootstrap replay, the tracks' stopped vehicles), and gives `each` every frame's index and final mask at the
 /// input size, in frame order. The frames the bootstrap replay holds come when it detects them
-/// again. Returns the time spent detecting.
+/// again. Returns the time spent detecting (the association is not timed).
 fn detect_sequence(
     seq_dir: &Path,
     seq: &CdnetSequence,
@@ -211,8 +211,12 @@ fn detect_sequence(
             .exit(Exit::Input)?;
         busy += t0.elapsed();
         scale = detected.scale();
+        let is_held = detected.is_held();
+        // Associated too, untimed: the tracks the detector reads (the stopped vehicles whose
+        // outline `background.stopped_margin` keeps out of the model) are those `run` has.
+        pipeline.associate(detected);
         held.push(index);
-        if detected.is_held() {
+        if is_held {
             continue;
         }
         let replayed = pipeline.take_replayed_images();
