@@ -50,8 +50,8 @@
 //! the share of the thresholded foreground the test takes, and how the removed parts lie beside
 //! the kept ones). With `enabled = "auto"` the stage runs while it measures, with
 //! the enclosure guard's strict ring (`measuring_ring_px`), and from then on when that share is
-//! at least `auto_min_share`; with `false` the measurement is only reported in the run's summary
-//! (the default; see [`DEFAULT_ENABLED`] for the figures).
+//! at least `auto_min_share` (the default; see [`DEFAULT_ENABLED`] for the figures); with
+//! `false` the measurement is only reported in the run's summary.
 
 use crate::background::Background;
 use crate::components::{Connectivity, RunComponents, label_components};
@@ -82,14 +82,20 @@ pub(crate) use texture::keep_untextured_regions;
 /// the wider one after a decision for the stage ([`DEFAULT_ENCLOSURE_RING_PX`]), `"auto"` gives
 /// SBI HighwayI F 0.8526 (0.735 off), CDnet highway 0.9580 (as off), and every passing
 /// generalisation condition (plain, cast shadow, sway, JPEG, jitter, distance) 0 identity
-/// switches; but `webcam_foreste.mp4` counts 1 of 3 (event F1 0.500) against 2 of 3 (0.800) off:
-/// the scene is decided off, but the stage ran while it was measured. So `"auto"` is not the
-/// default yet.
+/// switches; on the helper branch it was measured on, `webcam_foreste.mp4` counted 1 of 3 (event
+/// F1 0.500) against 2 of 3 (0.800) off (the scene is decided off, but the stage ran while it was
+/// measured). With the split of merged vehicles and the stopped-track margin (both defaults since
+/// 2026-12-21) and `eval cdnet` detecting as `run` does, `"auto"` is the default: SBI HighwayI
+/// F 0.7459 off -> **0.8671**, and every other scorecard row the same as off (CDnet highway
+/// 0.9579; highway_bgslibrary.avi y110 26/28 F1 0.889, y170 26/27 F1 0.943; webcam_foreste 2/3
+/// F1 0.800; webcam_tunnelligure 8/9 F1 0.824), with the generalisation suite's passing
+/// conditions unchanged. Measuring without running the stage (`auto_while_measuring = false`)
+/// gives SBI 0.8479.
 ///
 /// `true` is not the default either: with it the JPEG condition has 8 identity switches (13
 /// before the enclosure guard, 0 off), its vehicles being narrow enough (12 px) that the 4 px ring
 /// reaches past their sides; SBI HighwayI F 0.8556 (0.8549 before the guard).
-pub const DEFAULT_ENABLED: SoftShadowMode = SoftShadowMode::Off;
+pub const DEFAULT_ENABLED: SoftShadowMode = SoftShadowMode::Auto;
 /// Default lower bound of the brightness ratio (roadwatch choice: below a quarter of the road's
 /// brightness a pixel is a hard cast shadow or a dark vehicle, left to the other stages).
 pub const DEFAULT_MIN_BRIGHTNESS_RATIO: f32 = 0.25;
