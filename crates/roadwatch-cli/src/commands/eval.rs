@@ -15,6 +15,7 @@ use roadwatch::resample::upscale_nearest;
 use roadwatch::{FrameMeta, RgbFrame};
 use roadwatch::{LabelMap, Mask};
 use roadwatch_io::cdnet::CdnetSequence;
+use roadwatch_io::source::DEFAULT_IMAGE_FPS;
 use roadwatch_io::store::SqliteReader;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -197,12 +198,14 @@ fn detect_sequence(
             .zip(masks)
             .try_for_each(|(index, (_, mask))| each(index, &input_size(mask, scale, size)))
     };
-    for index in seq.frames() {
+    for (position, index) in seq.frames().enumerate() {
         let frame = seq.input(index).exit(Exit::Input)?;
         size = frame.size();
+        // The frame's place in the folder and its time, as `run`'s image source gives them (the
+        // GA's seeds depend on the index, so the same tracks need the same numbering).
         let meta = FrameMeta {
-            index: u64::from(index),
-            pts_seconds: f64::from(index) / EVAL_FPS,
+            index: position as u64,
+            pts_seconds: position as f64 / DEFAULT_IMAGE_FPS,
         };
         let t0 = Instant::now();
         let detected = pipeline
@@ -236,9 +239,6 @@ fn detect_sequence(
     }
     Ok(busy)
 }
-
-/// Frame rate given to the pipeline for a CDnet sequence's frames (detection does not use time).
-const EVAL_FPS: f64 = 30.0;
 
 /// A processed-size mask at the input size (nearest neighbour), as the ground truth is.
 fn input_size(mask: Mask, scale: u32, (w, h): (u32, u32)) -> Mask {
