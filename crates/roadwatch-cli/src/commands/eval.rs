@@ -192,7 +192,11 @@ fn detect_sequence(
     let mut busy = Duration::ZERO;
     let mut size = (0, 0);
     let mut scale = 1;
-    let mut deliver = |held: &mut Vec<u32>, masks: Vec<(RgbFrame, Mask)>, scale, size| {
+    let deliver = |each: &mut dyn FnMut(u32, &Mask) -> Result<()>,
+                   held: &mut Vec<u32>,
+                   masks: Vec<(RgbFrame, Mask)>,
+                   scale,
+                   size| {
         held.drain(..)
             .zip(masks)
             .try_for_each(|(index, (_, mask))| each(index, &input_size(mask, scale, size)))
@@ -216,11 +220,16 @@ fn detect_sequence(
             continue;
         }
         let replayed = pipeline.take_replayed_images();
-        if replayed.is_empty() {
-            let mask = pipeline.mask().cloned().unwrap_or_else(|| Mask::new(1, 1));
-            deliver(&mut held, vec![(RgbFrame::new(1, 1), mask)], scale, size)?;
-        } else {
-            deliver(&mut held, replayed, scale, size)?;
+        if !replayed.is_empty() {
+            deliver(&mut each, &mut held, replayed, scale, size)?;
+        } else if let Some(mask) = pipeline.mask() {
+            // The usual frame: its mask is the pipeline's own, copied only when scaled up.
+            held.clear();
+            if scale <= 1 {
+                each(index, mask)?;
+            } else {
+                each(index, &input_size(mask.clone(), scale, size))?;
+            }
         }
     }
     if !held.is_empty() {
@@ -228,7 +237,13 @@ fn detect_sequence(
         let t0 = Instant::now();
         pipeline.replay_held();
         busy += t0.elapsed();
-        deliver(&mut held, pipeline.take_replayed_images(), scale, size)?;
+        deliver(
+            &mut each,
+            &mut held,
+            pipeline.take_replayed_images(),
+            scale,
+            size,
+        )?;
     }
     Ok(busy)
 }
