@@ -7,20 +7,38 @@
 /// 15-40%, while one vehicle's width changes along it by less than 10% over a quarter of its
 /// length).
 pub(crate) const MIN_STEP: f32 = 0.12;
+/// Least change of the mean width across a joint, pixels (roadwatch choice: widths are whole
+/// pixels, so each side's mean is good to a pixel, and a one-vehicle blob widens by that much
+/// within a few rows where perspective enlarges it).
+pub(crate) const MIN_STEP_PX: f32 = 2.0;
+/// Most widening of a blob from one row to the next inside its body, pixels (roadwatch choice:
+/// perspective and whole-pixel edges widen one vehicle by a pixel a row at most; more is the
+/// rounded taper the cleaning leaves at a blob's ends, which is no joint).
+pub(crate) const MAX_BODY_RISE_PX: u32 = 1;
+/// Fewest rows over which [`widening`] measures a blob's perspective (roadwatch choice: over
+/// fewer, whole-pixel widths measure a slope of less than a quarter pixel a row as none).
+const SLOPE_SPAN_MIN: usize = 4;
 /// Least relative depth of a valley at a joint (roadwatch choice: a notch of a fifth).
 pub(crate) const MIN_DIP: f32 = 0.2;
 
 /// The cues of a joint before offset `c` of `profile`, over windows of `w` on each side, as
 /// `(dip, step)`: the relative depth of row `c` under the smaller of the peaks on its two sides,
-/// and the relative change of the mean widths on its two sides, each window kept `w / 2` away
-/// from `c` (so a notch, the same on both sides, is no step).
-fn joint_cues(profile: &[u32], c: usize, w: usize) -> (f32, f32) {
+/// and the relative change of the mean widths on its two sides beyond the widening `slope`
+/// (pixels a row) of the blob's own perspective, each window kept `w / 2` away from `c` (so a
+/// notch, the same on both sides, is no step); a change under [`MIN_STEP_PX`] is none.
+fn joint_cues(profile: &[u32], c: usize, w: usize, slope: f32) -> (f32, f32) {
     let g = w / 2;
     let mean = |s: &[u32]| s.iter().sum::<u32>() as f32 / s.len().max(1) as f32;
     let left = &profile[c.saturating_sub(w + g)..c.saturating_sub(g)];
     let right = &profile[(c + g).min(profile.len())..(c + g + w).min(profile.len())];
     let (a, b) = (mean(left), mean(right));
-    let step = (a - b).abs() / a.max(b).max(1.0);
+    // The window centres are 2g + w rows apart.
+    let jump = (b - a - slope * (2 * g + w) as f32).abs();
+    let step = if jump < MIN_STEP_PX {
+        0.0
+    } else {
+        jump / a.max(b).max(1.0)
+    };
     let near_left = profile[c.saturating_sub(w)..c]
         .iter()
         .max()
@@ -53,6 +71,38 @@ fn strongest(lo: usize, hi: usize, min: f32, cue: impl Fn(usize) -> f32) -> Opti
     Some(lo + first + run / 2)
 }
 
+/// Rows at the start of a profile (`rows` from that end) that are still its end's taper: each
+/// next row more than [`MAX_BODY_RISE_PX`] wider.
+fn taper<'a>(mut rows: impl Iterator<Item = &'a u32>) -> usize {
+    let Some(mut last) = rows.next().copied() else {
+        return 0;
+    };
+    let mut n = 0;
+    for &r in rows {
+        if r <= last + MAX_BODY_RISE_PX {
+            break;
+        }
+        n += 1;
+        last = r;
+    }
+    n
+}
+
+/// The widening of a blob's body along its profile, pixels a row: the median over its rows of
+/// the change in width `k` rows on (a joint between two vehicles changes only the few of those
+/// pairs that straddle it; perspective changes them all).
+fn widening(body: &[u32], k: usize) -> f32 {
+    if body.len() <= k {
+        return 0.0;
+    }
+    let mut d: Vec<i64> = body
+        .windows(k + 1)
+        .map(|p| p[k] as i64 - p[0] as i64)
+        .collect();
+    d.sort_unstable();
+    d[d.len() / 2] as f32 / k as f32
+}
+
 /// Cuts of a `profile` of vehicles that arrive merged, one vehicle `expected` long: from the
 /// start, each next cut is the deepest valley, else the strongest step ([`joint_cues`]), between half and 1.6 vehicles
 /// on, as long as more than `min_rest` vehicles remain; it stops at the first stretch with no
@@ -60,6 +110,14 @@ fn strongest(lo: usize, hi: usize, min: f32, cue: impl Fn(usize) -> f32) -> Opti
 pub(crate) fn joint_cuts(profile: &[u32], expected: f32, min_rest: f32) -> Vec<u32> {
     let n = profile.len();
     let w = ((0.25 * expected).round() as usize).max(2);
+    let g = w / 2;
+    // The blob's body, between the tapers of its two ends, where a step's windows must lie.
+    let (front, rear) = (taper(profile.iter()), taper(profile.iter().rev()));
+    let step_range = (front + w + g)..=n.saturating_sub(rear + w + g);
+    let slope = widening(
+        &profile[front.min(n)..n.saturating_sub(rear).max(front.min(n))],
+        w.max(SLOPE_SPAN_MIN),
+    );
     let mut cuts = Vec::new();
     let mut start = 0usize;
     while (n - start) as f32 >= min_rest * expected {
@@ -73,8 +131,16 @@ pub(crate) fn joint_cuts(profile: &[u32], expected: f32, min_rest: f32) -> Vec<u
             break;
         }
         // A valley where there is one (it is exact), else the strongest step.
-        let Some(c) = strongest(lo, hi, MIN_DIP, |c| joint_cues(profile, c, w).0)
-            .or_else(|| strongest(lo, hi, MIN_STEP, |c| joint_cues(profile, c, w).1))
+        let Some(c) =
+            strongest(lo, hi, MIN_DIP, |c| joint_cues(profile, c, w, slope).0).or_else(|| {
+                strongest(lo, hi, MIN_STEP, |c| {
+                    if step_range.contains(&c) {
+                        joint_cues(profile, c, w, slope).1
+                    } else {
+                        0.0
+                    }
+                })
+            })
         else {
             break;
         };
@@ -101,5 +167,25 @@ mod tests {
         lorry.extend(std::iter::repeat_n(18, 46));
         lorry.extend([14, 10]);
         assert!(joint_cuts(&lorry, 24.0, 1.5).is_empty());
+    }
+
+    #[test]
+    fn a_lorry_widening_with_perspective_and_tapered_ends_is_not_cut_and_a_platoon_on_it_is() {
+        // A rigid lorry of pinhole seed 9, 8.9 px cars expected there: the rounded front (1, 7,
+        // 9) and the widening from 11 to 15 px are neither a joint.
+        let lorry = [1u32, 7, 9, 11, 11, 11, 12, 12, 13, 13, 14, 14, 15, 15, 14, 12, 10];
+        assert!(joint_cuts(&lorry, 8.0, 1.5).is_empty());
+        let lorry = [
+            16u32, 18, 20, 21, 21, 22, 22, 22, 23, 22, 22, 23, 23, 23, 24, 24, 24, 24, 24, 24, 25,
+            25, 26, 26, 26, 27, 26, 26, 27, 27, 27, 28, 28, 28, 28, 28, 28, 29, 29, 29, 30, 30, 30,
+            30, 30, 30, 29, 28, 25,
+        ];
+        assert!(joint_cuts(&lorry, 23.5, 1.5).is_empty());
+        // The same widening with a car 4 px narrower than the one behind it: cut at the joint
+        // (row 14), to a row.
+        let mut platoon: Vec<u32> = (0..14).map(|r| 10 + r / 3).collect();
+        platoon.extend((14..30).map(|r| 18 + r / 3));
+        let cuts = joint_cuts(&platoon, 14.0, 1.5);
+        assert!(matches!(cuts[..], [c] if c.abs_diff(14) <= 1), "{cuts:?}");
     }
 }
