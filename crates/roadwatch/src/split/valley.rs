@@ -171,9 +171,11 @@ mod tests {
 
     #[test]
     fn a_lorry_widening_with_perspective_and_tapered_ends_is_not_cut_and_a_platoon_on_it_is() {
-        // A rigid lorry of pinhole seed 9, 8.9 px cars expected there: the rounded front (1, 7,
+        // A rigid lorry of pinhole seed 9, 8 px cars expected there: the rounded front (1, 7,
         // 9) and the widening from 11 to 15 px are neither a joint.
-        let lorry = [1u32, 7, 9, 11, 11, 11, 12, 12, 13, 13, 14, 14, 15, 15, 14, 12, 10];
+        let lorry = [
+            1u32, 7, 9, 11, 11, 11, 12, 12, 13, 13, 14, 14, 15, 15, 14, 12, 10,
+        ];
         assert!(joint_cuts(&lorry, 8.0, 1.5).is_empty());
         let lorry = [
             16u32, 18, 20, 21, 21, 22, 22, 22, 23, 22, 22, 23, 23, 23, 24, 24, 24, 24, 24, 24, 25,
