@@ -191,7 +191,12 @@ fn vehicles_in_the_first_frame() {
 // Not met yet (measured 2026-12-16 with the defaults, 10 seeds; run with `--ignored`). The target
 // is the issue's, not loosened.
 
-/// Measured with the defaults (2026-12-21): down 160 of 160, up 80 of 80, 3 identity switches,
+/// Measured with the defaults (2026-12-21, eleventh session): down 160 of 160, up 80 of 80, 1
+/// identity switch (seed 9, frames 169-171, a vehicle entering at the top falls apart while its
+/// upper piece still touches the border, where its pieces are not rejoined); seed 8's two are gone
+/// since the splitter rejoins the front and rear of one vehicle (`split/join.rs`: pieces one
+/// behind the other, each under 0.7 of a vehicle there, by the size model or by the one track
+/// predicted between them). Before that, 3 identity switches,
 /// since `background.stopped_margin = "tracks"`: the margin of a vehicle the tracker saw move in
 /// and stand is frozen from the first frames it stands, and its edges are no ghost's. The 3
 /// switches are not on queued vehicles (traced with the `condition_trace` example): seed 8,
@@ -210,7 +215,7 @@ fn vehicles_in_the_first_frame() {
 /// frozen before it has converged) and webcam_tunnelligure 9 -> 8 of 9; a ghost's edge only
 /// where the background 2 or 3 pixels outwards matches the frame: 158 of 160 and 25 switches.
 #[test]
-#[ignore = "3 identity switches (moving low-contrast vehicles split in two); counts exact"]
+#[ignore = "1 identity switch (a low-contrast vehicle split in two at the top border); counts exact"]
 fn queue_stops_for_ten_seconds() {
     assert_target(Condition::Queue);
 }

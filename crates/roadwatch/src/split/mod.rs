@@ -2,7 +2,10 @@
 //! vehicles is cut into one object per vehicle before the association, so that each keeps its
 //! track, identity and count.
 //!
-//! Two cases, tried in this order for each object of a frame ([`Splitter::split`]):
+//! First, the front and rear of one vehicle that the segmentation found apart are joined again
+//! (`join.rs`: one behind the other in its lane, each under 0.7 of a vehicle there by the size
+//! model, or by the one track predicted between them, and not held apart by two tracks). Then two
+//! cases, tried in this order for each object of a frame ([`Splitter::split`]):
 //! 1. **Tracks merged into one blob.** The predicted centroids of two or more tracks lie inside
 //!    the object's box (confirmed tracks, not fragments, seen within the last
 //!    [`MAX_MISSED_FRAMES`] frames; or tracks holding a part of an object cut before, confirmed
@@ -39,11 +42,13 @@
 //! [`TrackerConfig::split_min_ratio`]: crate::track::TrackerConfig::split_min_ratio
 
 mod cut;
+mod join;
 mod size_model;
 #[cfg(test)]
 mod tests;
 mod valley;
 
+pub use join::{MAX_JOINED_LENGTH, MAX_PIECE_GAP, MAX_PIECE_LENGTH, MIN_PIECE_SHARE};
 pub use size_model::{
     CELL_HEIGHT_PX, CELL_WIDTH_PX, Expected, LONG_QUANTILE, MIN_SAMPLES, SAMPLES_PER_CELL,
     SizeModel,
@@ -260,6 +265,7 @@ impl Splitter {
             self.asked.clear();
         }
         self.asking.clear();
+        let objects = self.join_pieces(objects, tracks, frame);
         let mut out = Vec::with_capacity(objects.len());
         for o in objects {
             let parts = self
@@ -286,6 +292,98 @@ impl Splitter {
         std::mem::swap(&mut self.asked, &mut self.asking);
         self.asked_frame = Some(frame);
         out
+    }
+
+    /// `objects` with each pair that is the front and rear of one vehicle ([`join::pieces_of_one`],
+    /// by the size of one vehicle where they lie) joined into one object, unless a track is held
+    /// by each of them (two vehicles followed apart, or the parts of a cut kept).
+    fn join_pieces(
+        &mut self,
+        mut objects: Vec<DetectedObject>,
+        tracks: &[Track],
+        frame: u64,
+    ) -> Vec<DetectedObject> {
+        let mut i = 0;
+        while i < objects.len() {
+            let mut joined = false;
+            for j in i + 1..objects.len() {
+                let (a, b) = (&objects[i], &objects[j]);
+                // A piece at the frame's border is cut by it: its length is not its own.
+                let (ex, ey) = self.extent;
+                let at_border =
+                    |o: &BBox| o.x == 0 || o.y == 0 || o.x + o.width >= ex || o.y + o.height >= ey;
+                if at_border(&a.bbox) || at_border(&b.bbox) {
+                    continue;
+                }
+                let area = (a.area_px + b.area_px).max(1) as f32;
+                let centre = (
+                    (a.centroid.0 * a.area_px as f32 + b.centroid.0 * b.area_px as f32) / area,
+                    (a.centroid.1 * a.area_px as f32 + b.centroid.1 * b.area_px as f32) / area,
+                );
+                // One vehicle's length there: from the size model, else from the one track
+                // predicted between the pieces (its last object, whole).
+                let one = match self.model.expected(centre) {
+                    Some(e) => Some((e.travel, e.along(e.travel))),
+                    None => {
+                        let union = union_box(&a.bbox, &b.bbox);
+                        let mut inside = tracks.iter().filter(|t| {
+                            t.missed <= MAX_MISSED_FRAMES
+                                && t.confirmed
+                                && t.fragment_of.is_none()
+                                && t.observations >= MIN_TRACK_OBSERVATIONS
+                                && contains(&union, t.predicted_centroid(frame))
+                        });
+                        match (inside.next(), inside.next()) {
+                            (Some(t), None) => {
+                                let axis = if t.velocity.1.abs() >= t.velocity.0.abs() {
+                                    Axis::Rows
+                                } else {
+                                    Axis::Columns
+                                };
+                                let l = match axis {
+                                    Axis::Rows => t.last.bbox.height,
+                                    Axis::Columns => t.last.bbox.width,
+                                };
+                                Some((axis, l as f32))
+                            }
+                            _ => None,
+                        }
+                    }
+                };
+                let Some((axis, length)) = one else {
+                    continue;
+                };
+                if length < 4.0 || !join::pieces_of_one(&a.bbox, &b.bbox, axis, length) {
+                    continue;
+                }
+                let held = |o: &DetectedObject| {
+                    tracks.iter().any(|t| {
+                        t.missed <= MAX_MISSED_FRAMES
+                            && (self.kept.binary_search(&t.id).is_ok()
+                                || (t.confirmed
+                                    && t.fragment_of.is_none()
+                                    && t.observations >= MIN_TRACK_OBSERVATIONS))
+                            && contains(&o.bbox, t.predicted_centroid(frame))
+                    })
+                };
+                if held(a) && held(b) {
+                    continue;
+                }
+                if let Ok(o) = join::join(a, b) {
+                    objects[i] = o;
+                    objects.remove(j);
+                    joined = true;
+                    break;
+                }
+            }
+            if !joined {
+                i += 1;
+            }
+        }
+        for (k, o) in objects.iter_mut().enumerate() {
+            o.index = k as u32;
+        }
+        objects
     }
 
     /// Notes that `b` asks for a cut by size along `axis` in this frame; whether its place has
@@ -617,6 +715,17 @@ fn overlap_of_smaller(a: &BBox, b: &BBox) -> f32 {
         .saturating_sub(a.y.max(b.y));
     let smaller = (a.width * a.height).min(b.width * b.height).max(1);
     (ix * iy) as f32 / smaller as f32
+}
+
+/// The smallest box holding `a` and `b`.
+fn union_box(a: &BBox, b: &BBox) -> BBox {
+    let (x0, y0) = (a.x.min(b.x), a.y.min(b.y));
+    BBox {
+        x: x0,
+        y: y0,
+        width: (a.x + a.width).max(b.x + b.width) - x0,
+        height: (a.y + a.height).max(b.y + b.height) - y0,
+    }
 }
 
 /// Whether `(x, y)` lies inside `b`.

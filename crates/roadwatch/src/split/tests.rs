@@ -476,3 +476,54 @@ fn a_vehicle_dragging_a_trail_is_not_cut_from_it() {
         .last();
     assert_eq!(n, Some(2));
 }
+
+/// The objects of a frame `w` x `h` whose foreground is `rects`, each component its own.
+fn objects(w: u32, h: u32, rects: &[(u32, u32, u32, u32)]) -> Vec<DetectedObject> {
+    let mut m = Mask::new(w, h);
+    for &(x0, y0, x1, y1) in rects {
+        for y in y0..y1 {
+            for x in x0..x1 {
+                m.set(x, y, 1);
+            }
+        }
+    }
+    let f = RgbFrame::from_raw(w, h, vec![100; (w * h * 3) as usize]).unwrap();
+    let cfg = SegmentConfig {
+        min_area_px: 1,
+        holes: HoleFilling::Keep,
+        merge_gap_px: 0,
+        ..SegmentConfig::default()
+    };
+    Segmenter::new().segment(&m, &f, &cfg).unwrap()
+}
+
+#[test]
+fn the_front_and_rear_of_one_car_rejoin_and_two_cars_nose_to_tail_do_not() {
+    let mut s = taught();
+    // A 20 px car whose middle rows 49-52 match the road: a front of 9 rows and a rear of 7,
+    // 4 px apart, more than the merge of close objects bridges.
+    let halves = objects(120, 120, &[(40, 40, 56, 49), (40, 53, 56, 60)]);
+    assert_eq!(halves.len(), 2);
+    let joined = s.split(halves, &[], 3);
+    assert_eq!(joined.len(), 1);
+    assert_eq!(
+        joined[0].bbox,
+        BBox {
+            x: 40,
+            y: 40,
+            width: 16,
+            height: 20
+        }
+    );
+    assert_eq!(joined[0].area_px, 16 * 16);
+    assert_eq!(s.was_cut(), &[false]);
+    // Two cars of the size learned there, 4 px apart: each is a whole vehicle.
+    let mut rects = car(40, 36);
+    rects.extend(car(40, 60));
+    let pair = objects(120, 120, &rects);
+    assert_eq!(pair.len(), 2);
+    assert_eq!(s.split(pair, &[], 4).len(), 2);
+    // Pieces side by side (two lanes) are not one behind the other.
+    let beside = objects(120, 120, &[(40, 40, 48, 50), (52, 40, 60, 50)]);
+    assert_eq!(s.split(beside, &[], 5).len(), 2);
+}
