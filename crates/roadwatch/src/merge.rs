@@ -22,7 +22,7 @@ pub fn merge_close_objects(
     }
     let near = |a: &DetectedObject, b: &DetectedObject| {
         boxes_near(&a.bbox, &b.bbox, gap_px)
-            && (overlap_of_smaller(&a.bbox, &b.bbox) >= MIN_NESTED_OVERLAP
+            && (a.bbox.overlap_of_smaller(&b.bbox) >= MIN_NESTED_OVERLAP
                 || stacked(&a.bbox, &b.bbox)
                 || pixels_near(a, b, gap_px))
     };
@@ -64,24 +64,10 @@ pub fn merge_close_objects(
             out.push(o);
             continue;
         }
-        let x0 = members.iter().map(|o| o.bbox.x).min().unwrap_or(0);
-        let y0 = members.iter().map(|o| o.bbox.y).min().unwrap_or(0);
-        let x1 = members
+        let bbox = members[1..]
             .iter()
-            .map(|o| o.bbox.x + o.bbox.width)
-            .max()
-            .unwrap_or(1);
-        let y1 = members
-            .iter()
-            .map(|o| o.bbox.y + o.bbox.height)
-            .max()
-            .unwrap_or(1);
-        let bbox = BBox {
-            x: x0,
-            y: y0,
-            width: x1 - x0,
-            height: y1 - y0,
-        };
+            .fold(members[0].bbox, |b, o| b.union(&o.bbox));
+        let (x0, y0) = (bbox.x, bbox.y);
         let mut mask = Mask::new(bbox.width, bbox.height);
         for o in &members {
             for y in 0..o.bbox.height {
@@ -126,18 +112,6 @@ pub fn merge_close_objects(
 /// box is a part of its outline, the windscreen and bonnet of one dark car; vehicles in
 /// neighbouring lanes overlap their boxes at a corner).
 pub const MIN_NESTED_OVERLAP: f32 = 0.5;
-
-/// The intersection of boxes `a` and `b` over the smaller one's area, 0..=1.
-fn overlap_of_smaller(a: &BBox, b: &BBox) -> f32 {
-    let ix = (a.x + a.width)
-        .min(b.x + b.width)
-        .saturating_sub(a.x.max(b.x));
-    let iy = (a.y + a.height)
-        .min(b.y + b.height)
-        .saturating_sub(a.y.max(b.y));
-    let smaller = (a.width * a.height).min(b.width * b.height).max(1);
-    (ix * iy) as f32 / smaller as f32
-}
 
 /// Whether boxes `a` and `b` lie one beyond the other along one axis (their extents along it
 /// apart) while they share at least [`MIN_NESTED_OVERLAP`] of the smaller extent along the other:

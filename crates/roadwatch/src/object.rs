@@ -34,6 +34,29 @@ impl BBox {
         let inter = (x1 - x0) as f64 * (y1 - y0) as f64;
         inter / (self.area() as f64 + other.area() as f64 - inter)
     }
+
+    /// The intersection with another box over the smaller box's area, 0..=1.
+    pub fn overlap_of_smaller(&self, other: &BBox) -> f32 {
+        let ix = (self.x + self.width)
+            .min(other.x + other.width)
+            .saturating_sub(self.x.max(other.x));
+        let iy = (self.y + self.height)
+            .min(other.y + other.height)
+            .saturating_sub(self.y.max(other.y));
+        let smaller = self.area().min(other.area()).max(1);
+        (ix as u64 * iy as u64) as f32 / smaller as f32
+    }
+
+    /// The smallest box holding this one and `other`.
+    pub fn union(&self, other: &BBox) -> BBox {
+        let (x0, y0) = (self.x.min(other.x), self.y.min(other.y));
+        BBox {
+            x: x0,
+            y: y0,
+            width: (self.x + self.width).max(other.x + other.width) - x0,
+            height: (self.y + self.height).max(other.y + other.height) - y0,
+        }
+    }
 }
 
 /// One object of one frame.

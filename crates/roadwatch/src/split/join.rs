@@ -33,8 +33,10 @@ fn extents(b: &BBox, axis: Axis) -> (u32, u32, u32, u32) {
     }
 }
 
-/// Whether `a` and `b` are the front and rear of one vehicle `length` long along `axis`.
-pub(super) fn pieces_of_one(a: &BBox, b: &BBox, axis: Axis, length: f32) -> bool {
+/// How `a` and `b` lie one behind the other along `axis`, as (length of `a`, length of `b`,
+/// gap, joined length), pixels; `None` if they lie side by side along it or the one covers
+/// less than [`MIN_PIECE_SHARE`] of the other's extent across it.
+fn behind(a: &BBox, b: &BBox, axis: Axis) -> Option<(f32, f32, f32, f32)> {
     let (a0, al, ac, aw) = extents(a, axis);
     let (b0, bl, bc, bw) = extents(b, axis);
     let (first_end, second_start) = if a0 <= b0 {
@@ -42,32 +44,40 @@ pub(super) fn pieces_of_one(a: &BBox, b: &BBox, axis: Axis, length: f32) -> bool
     } else {
         (b0 + bl, a0)
     };
-    if second_start < first_end {
-        return false; // side by side, not one behind the other
-    }
-    let gap = (second_start - first_end) as f32;
-    let joined = ((a0 + al).max(b0 + bl) - a0.min(b0)) as f32;
     let shared = (ac + aw).min(bc + bw).saturating_sub(ac.max(bc)) as f32;
-    (al as f32) < MAX_PIECE_LENGTH * length
-        && (bl as f32) < MAX_PIECE_LENGTH * length
-        && gap <= MAX_PIECE_GAP * length
-        && joined <= MAX_JOINED_LENGTH * length
-        && shared >= MIN_PIECE_SHARE * aw.min(bw) as f32
+    if second_start < first_end || shared < MIN_PIECE_SHARE * aw.min(bw) as f32 {
+        return None;
+    }
+    let joined = (a0 + al).max(b0 + bl) - a0.min(b0);
+    Some((
+        al as f32,
+        bl as f32,
+        (second_start - first_end) as f32,
+        joined as f32,
+    ))
+}
+
+/// Whether `a` and `b` lie one behind the other along either axis: the test of
+/// [`pieces_of_one`] that needs no vehicle size, so that the size is looked up only for them.
+pub(super) fn one_behind_other(a: &BBox, b: &BBox) -> bool {
+    behind(a, b, Axis::Rows).is_some() || behind(a, b, Axis::Columns).is_some()
+}
+
+/// Whether `a` and `b` are the front and rear of one vehicle `length` long along `axis`.
+pub(super) fn pieces_of_one(a: &BBox, b: &BBox, axis: Axis, length: f32) -> bool {
+    behind(a, b, axis).is_some_and(|(al, bl, gap, joined)| {
+        al < MAX_PIECE_LENGTH * length
+            && bl < MAX_PIECE_LENGTH * length
+            && gap <= MAX_PIECE_GAP * length
+            && joined <= MAX_JOINED_LENGTH * length
+    })
 }
 
 /// `a` and `b` as one object: masks united in the union box, each patch where its box lies
 /// (off both masks the colours are never read), area, centroid and mean colour pixel-weighted.
 pub(super) fn join(a: &DetectedObject, b: &DetectedObject) -> Result<DetectedObject, FrameError> {
-    let x0 = a.bbox.x.min(b.bbox.x);
-    let y0 = a.bbox.y.min(b.bbox.y);
-    let x1 = (a.bbox.x + a.bbox.width).max(b.bbox.x + b.bbox.width);
-    let y1 = (a.bbox.y + a.bbox.height).max(b.bbox.y + b.bbox.height);
-    let bbox = BBox {
-        x: x0,
-        y: y0,
-        width: x1 - x0,
-        height: y1 - y0,
-    };
+    let bbox = a.bbox.union(&b.bbox);
+    let (x0, y0) = (bbox.x, bbox.y);
     let mut mask = Mask::new(bbox.width, bbox.height);
     let mut patch = vec![0u8; (bbox.width * bbox.height * 3) as usize];
     for o in [a, b] {

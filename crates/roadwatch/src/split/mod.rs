@@ -294,6 +294,14 @@ impl Splitter {
         out
     }
 
+    /// Whether track `t` may claim a part of a blob (or hold a piece apart): seen within the last
+    /// [`MAX_MISSED_FRAMES`] frames, and followed alone ([`followed_alone`]) or holding a part of
+    /// a cut kept.
+    fn may_claim(&self, t: &Track) -> bool {
+        t.missed <= MAX_MISSED_FRAMES
+            && (self.kept.binary_search(&t.id).is_ok() || followed_alone(t))
+    }
+
     /// `objects` with each pair that is the front and rear of one vehicle ([`join::pieces_of_one`],
     /// by the size of one vehicle where they lie) joined into one object, unless a track is held
     /// by each of them (two vehicles followed apart, or the parts of a cut kept).
@@ -303,16 +311,19 @@ impl Splitter {
         tracks: &[Track],
         frame: u64,
     ) -> Vec<DetectedObject> {
+        // A piece at the frame's border is cut by it: its length is not its own.
+        let (ex, ey) = self.extent;
+        let at_border =
+            |o: &BBox| o.x == 0 || o.y == 0 || o.x + o.width >= ex || o.y + o.height >= ey;
         let mut i = 0;
         while i < objects.len() {
             let mut joined = false;
             for j in i + 1..objects.len() {
                 let (a, b) = (&objects[i], &objects[j]);
-                // A piece at the frame's border is cut by it: its length is not its own.
-                let (ex, ey) = self.extent;
-                let at_border =
-                    |o: &BBox| o.x == 0 || o.y == 0 || o.x + o.width >= ex || o.y + o.height >= ey;
-                if at_border(&a.bbox) || at_border(&b.bbox) {
+                if at_border(&a.bbox)
+                    || at_border(&b.bbox)
+                    || !join::one_behind_other(&a.bbox, &b.bbox)
+                {
                     continue;
                 }
                 let area = (a.area_px + b.area_px).max(1) as f32;
@@ -325,12 +336,10 @@ impl Splitter {
                 let one = match self.model.expected(centre) {
                     Some(e) => Some((e.travel, e.along(e.travel))),
                     None => {
-                        let union = union_box(&a.bbox, &b.bbox);
+                        let union = a.bbox.union(&b.bbox);
                         let mut inside = tracks.iter().filter(|t| {
                             t.missed <= MAX_MISSED_FRAMES
-                                && t.confirmed
-                                && t.fragment_of.is_none()
-                                && t.observations >= MIN_TRACK_OBSERVATIONS
+                                && followed_alone(t)
                                 && contains(&union, t.predicted_centroid(frame))
                         });
                         match (inside.next(), inside.next()) {
@@ -358,12 +367,7 @@ impl Splitter {
                 }
                 let held = |o: &DetectedObject| {
                     tracks.iter().any(|t| {
-                        t.missed <= MAX_MISSED_FRAMES
-                            && (self.kept.binary_search(&t.id).is_ok()
-                                || (t.confirmed
-                                    && t.fragment_of.is_none()
-                                    && t.observations >= MIN_TRACK_OBSERVATIONS))
-                            && contains(&o.bbox, t.predicted_centroid(frame))
+                        self.may_claim(t) && contains(&o.bbox, t.predicted_centroid(frame))
                     })
                 };
                 if held(a) && held(b) {
@@ -393,7 +397,7 @@ impl Splitter {
         let before = self
             .asked
             .iter()
-            .filter(|(a, _, _)| overlap_of_smaller(a, &b) >= MIN_EVIDENCE_OVERLAP)
+            .filter(|(a, _, _)| a.overlap_of_smaller(&b) >= MIN_EVIDENCE_OVERLAP)
             .max_by_key(|&&(_, n, _)| n)
             .map(|&(_, n, first)| (n, first));
         let (n, first) = before.map_or((1, b), |(n, first)| (n.saturating_add(1), first));
@@ -413,13 +417,7 @@ impl Splitter {
     ) -> Option<Vec<DetectedObject>> {
         let mut claims: Vec<(Claim, usize)> = Vec::new();
         for (ti, t) in tracks.iter().enumerate() {
-            let kept = self.kept.binary_search(&t.id).is_ok();
-            if t.missed > MAX_MISSED_FRAMES
-                || !(kept
-                    || (t.confirmed
-                        && t.fragment_of.is_none()
-                        && t.observations >= MIN_TRACK_OBSERVATIONS))
-            {
+            if !self.may_claim(t) {
                 continue;
             }
             let c = t.predicted_centroid(frame);
@@ -599,9 +597,7 @@ impl Splitter {
             let b = t.last.bbox;
             let (vx, vy) = t.velocity;
             if self.cut.get(i).copied().unwrap_or(true)
-                || !t.confirmed
-                || t.fragment_of.is_some()
-                || t.observations < MIN_TRACK_OBSERVATIONS
+                || !followed_alone(t)
                 || vx.hypot(vy) < MIN_TEACHING_SPEED_PX
                 || b.x == 0
                 || b.y == 0
@@ -705,27 +701,10 @@ fn cover(o: &DetectedObject, c: &Claim) -> u32 {
     n
 }
 
-/// The intersection of two boxes over the smaller one's area, 0..=1.
-fn overlap_of_smaller(a: &BBox, b: &BBox) -> f32 {
-    let ix = (a.x + a.width)
-        .min(b.x + b.width)
-        .saturating_sub(a.x.max(b.x));
-    let iy = (a.y + a.height)
-        .min(b.y + b.height)
-        .saturating_sub(a.y.max(b.y));
-    let smaller = (a.width * a.height).min(b.width * b.height).max(1);
-    (ix * iy) as f32 / smaller as f32
-}
-
-/// The smallest box holding `a` and `b`.
-fn union_box(a: &BBox, b: &BBox) -> BBox {
-    let (x0, y0) = (a.x.min(b.x), a.y.min(b.y));
-    BBox {
-        x: x0,
-        y: y0,
-        width: (a.x + a.width).max(b.x + b.width) - x0,
-        height: (a.y + a.height).max(b.y + b.height) - y0,
-    }
+/// Whether track `t` follows a vehicle of its own: confirmed, no fragment, and past
+/// [`MIN_TRACK_OBSERVATIONS`].
+fn followed_alone(t: &Track) -> bool {
+    t.confirmed && t.fragment_of.is_none() && t.observations >= MIN_TRACK_OBSERVATIONS
 }
 
 /// Whether `(x, y)` lies inside `b`.

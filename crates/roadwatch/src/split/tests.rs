@@ -9,22 +9,7 @@ use crate::track::{Tracker, TrackerConfig};
 
 /// The one object of a frame `w` x `h` whose foreground is `rects` (x0, y0, x1, y1 exclusive).
 fn blob(w: u32, h: u32, rects: &[(u32, u32, u32, u32)]) -> DetectedObject {
-    let mut m = Mask::new(w, h);
-    for &(x0, y0, x1, y1) in rects {
-        for y in y0..y1 {
-            for x in x0..x1 {
-                m.set(x, y, 1);
-            }
-        }
-    }
-    let f = RgbFrame::from_raw(w, h, vec![100; (w * h * 3) as usize]).unwrap();
-    let cfg = SegmentConfig {
-        min_area_px: 1,
-        holes: HoleFilling::Keep,
-        merge_gap_px: 0,
-        ..SegmentConfig::default()
-    };
-    let mut objs = Segmenter::new().segment(&m, &f, &cfg).unwrap();
+    let mut objs = objects(w, h, rects);
     assert_eq!(objs.len(), 1);
     objs.pop().unwrap()
 }
