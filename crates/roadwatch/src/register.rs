@@ -48,11 +48,15 @@ pub struct Registration {
     /// The last shift applied.
     shift: (i32, i32),
     /// Scratch of [`Registration::estimate`]: the background's grey at each anchor this frame,
-    /// the shifts tried, their frame offsets and their sums.
+    /// the shifts tried and their sums.
     anchor_grey: Vec<f32>,
     shifts: Vec<(i32, i32)>,
-    offsets: Vec<isize>,
     sums: Vec<f32>,
+}
+
+/// The shifts of the square of side `2q + 1` around `c`, row by row (`dy`, then `dx`).
+fn square(c: (i32, i32), q: i32) -> impl Iterator<Item = (i32, i32)> {
+    (-q..=q).flat_map(move |dy| (-q..=q).map(move |dx| (c.0 + dx, c.1 + dy)))
 }
 
 #[inline]
@@ -128,43 +132,42 @@ impl Registration {
             .sum()
     }
 
-    /// `Registration::sad` of each of `self.shifts` into `self.sums` (same order), bit for bit:
-    /// each sum adds the same terms in the same order (anchor after anchor), but the anchors are
-    /// the outer loop, so that the shifts' sums are independent chains and the background's grey
-    /// at an anchor is taken once (from `self.anchor_grey`, filled by
-    /// [`Registration::estimate`]). The shifts keep the anchors inside the frame (`|dx|, |dy| <=
-    /// r + 1`, see `choose_anchors`).
-    fn sads(&mut self, frame: &RgbFrame, step: usize) {
-        let w = frame.width() as isize;
+    /// `Registration::sad` of each shift of the square of side `2q + 1` around `centre` into
+    /// `self.sums`, row by row (`dy` then `dx`, as `self.shifts` lists them), bit for bit: each
+    /// sum adds the same terms in the same order (anchor after anchor), but the anchors are the
+    /// outer loop, so that the shifts' sums are independent chains, the background's grey at an
+    /// anchor is taken once (from `self.anchor_grey`, filled by [`Registration::estimate`]) and
+    /// each row of the square is one contiguous run of the frame's pixels. The shifts must keep
+    /// the anchors inside the frame (`|dx|, |dy| <= r + 1`, see `choose_anchors`).
+    fn sads(&mut self, frame: &RgbFrame, step: usize, centre: (i32, i32), q: i32) {
+        let w = frame.width() as usize;
         let f = frame.as_raw();
-        self.offsets.clear();
-        self.offsets.extend(
-            self.shifts
-                .iter()
-                .map(|&(dx, dy)| 3 * (dy as isize * w + dx as isize)),
-        );
+        let n = (2 * q + 1) as usize;
+        self.shifts.clear();
+        self.shifts.extend(square(centre, q));
         self.sums.clear();
-        self.sums.resize(self.shifts.len(), 0.0);
+        self.sums.resize(n * n, 0.0);
         for (&(x, y), &gb) in self.anchors.iter().zip(&self.anchor_grey).step_by(step) {
-            let base = 3 * (y as isize * w + x as isize);
-            for (s, &o) in self.sums.iter_mut().zip(&self.offsets) {
-                let i = (base + o) as usize;
-                // `grey_frame` at the shifted pixel (one outside the frame, which the anchors'
-                // margin rules out, would count as black).
-                let gf = f
-                    .get(i..i + 3)
-                    .map_or(0.0, |p| (p[0] as u32 + p[1] as u32 + p[2] as u32) as f32);
-                *s += (gf - gb).abs();
+            let x0 = (x as i32 + centre.0 - q) as usize;
+            let y0 = y as i32 + centre.1 - q;
+            for (j, sums) in self.sums.chunks_exact_mut(n).enumerate() {
+                let start = 3 * ((y0 + j as i32) as usize * w + x0);
+                let run = &f[start..start + 3 * n];
+                for (s, p) in sums.iter_mut().zip(run.chunks_exact(3)) {
+                    let gf = (p[0] as u32 + p[1] as u32 + p[2] as u32) as f32;
+                    *s += (gf - gb).abs();
+                }
             }
         }
     }
 
-    /// The first of `self.shifts[..n]` with the least of `self.sums` (a later one must be
-    /// strictly smaller), and its sum.
-    fn best_of(&self, n: usize) -> ((i32, i32), f32) {
-        self.shifts[..n]
+    /// The first of `self.shifts` within `-r..=r` with the least of `self.sums` (a later one must
+    /// be strictly smaller), and its sum.
+    fn best_of(&self, r: i32) -> ((i32, i32), f32) {
+        self.shifts
             .iter()
             .zip(&self.sums)
+            .filter(|(d, _)| d.0.abs() <= r && d.1.abs() <= r)
             .fold(
                 ((0, 0), f32::INFINITY),
                 |a, (&d, &s)| {
@@ -181,22 +184,19 @@ impl Registration {
         self.anchor_grey.clear();
         self.anchor_grey
             .extend(self.anchors.iter().map(|&(x, y)| grey_bg(b, w, x, y)));
-        let square = |c: (i32, i32), r: i32| {
-            (-r..=r).flat_map(move |dy| (-r..=r).map(move |dx| (c.0 + dx, c.1 + dy)))
+        self.sads(frame, COARSE_STEP, (0, 0), r);
+        let (coarse, _) = self.best_of(r);
+        // The best one's neighbours, then the zero shift (on all anchors too), which is one of
+        // them when the best is next to it.
+        self.sads(frame, 1, coarse, 1);
+        let (best, sad) = self.best_of(r);
+        let zero = match self.shifts.iter().position(|&d| d == (0, 0)) {
+            Some(i) => self.sums[i],
+            None => {
+                self.sads(frame, 1, (0, 0), 0);
+                self.sums[0]
+            }
         };
-        self.shifts.clear();
-        self.shifts.extend(square((0, 0), r));
-        self.sads(frame, COARSE_STEP);
-        let (coarse, _) = self.best_of(self.shifts.len());
-        // The best one's neighbours, then the zero shift (on all anchors too).
-        self.shifts.clear();
-        self.shifts
-            .extend(square(coarse, 1).filter(|d| d.0.abs() <= r && d.1.abs() <= r));
-        let n = self.shifts.len();
-        self.shifts.push((0, 0));
-        self.sads(frame, 1);
-        let (best, sad) = self.best_of(n);
-        let zero = self.sums[n];
         if sad < ACCEPT_RATIO * zero {
             best
         } else {
@@ -373,11 +373,7 @@ mod tests {
                 assert_eq!(reg.last_shift(), want, "r {r}, shake ({dx}, {dy})");
                 chosen += usize::from(want != (0, 0));
                 for step in [1, COARSE_STEP] {
-                    reg.shifts.clear();
-                    reg.shifts.extend(
-                        (-r - 1..=r + 1).flat_map(|y| (-r - 1..=r + 1).map(move |x| (x, y))),
-                    );
-                    reg.sads(&f, step);
+                    reg.sads(&f, step, (0, 0), r + 1);
                     for (&d, &s) in reg.shifts.iter().zip(&reg.sums) {
                         assert_eq!(s.to_bits(), reg.sad(&f, &bg, d, step).to_bits(), "{d:?}");
                     }

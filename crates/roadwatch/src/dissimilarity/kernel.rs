@@ -1,20 +1,18 @@
 //! The fast path of [`PairProblem::evaluate_many`]: up to [`LANES`] transforms over chunks of
-//! [`CHUNK`] samples, in four passes that each do one thing, so that the three that can vectorise
+//! [`CHUNK`] samples, in three passes that each do one thing, so that the two that can vectorise
 //! do (AVX2 through the crate's runtime dispatch, `simd_kernel!`; SSE2 otherwise):
 //!
 //! 1. the lookup index of every sample (the `f32` operations of [`PairProblem::index`], in the
 //!    same order: `maxps`/`minps` are written as the selects they are, which is what `f32::max`
 //!    and `f32::min` give for these operands, NaN included);
 //! 2. the lookup itself, one `u32` load a sample (the only scalar pass);
-//! 3. the per-sample term, the same `f32` operations as [`PairProblem::sum_scalar`] (the
-//!    looked-up bytes normalised by the same division as the samples', `divps` being exact);
-//! 4. the sums: each transform's terms added one by one in sample order (exactly as the scalar
-//!    loop does), the [`LANES`] transforms' additions interleaved as independent chains.
+//! 3. the tally: the integer squared distances of the samples that land on the object, and the
+//!    count of those that do not, in `u32` lanes (a chunk's sum is below `2^25`).
 //!
-//! Every term and every addition is the scalar loop's, so the result is bit-identical to it
-//! (property-tested), and so is every GA result.
+//! Indices are the scalar loop's and the sums are exact integers, so the result is bit-identical
+//! to it (property-tested), and so is every GA result.
 
-use super::{PairProblem, unpack};
+use super::{PairProblem, Tally, squared_distance};
 use crate::par::simd_kernel;
 use crate::records::Transform;
 
@@ -36,7 +34,6 @@ const SMALL: f32 = 4_194_303.0;
 pub(super) struct Buffers {
     index: [u32; CHUNK],
     found: [u32; CHUNK],
-    terms: [[f32; CHUNK]; LANES],
 }
 
 impl Buffers {
@@ -45,14 +42,13 @@ impl Buffers {
         Self {
             index: [0; CHUNK],
             found: [0; CHUNK],
-            terms: [[0.0; CHUNK]; LANES],
         }
     }
 }
 
-/// [`PairProblem::sum_scalar`] from sample 0 of each transform of `ts` (at most [`LANES`]; the
-/// sums of the others are unspecified). Needs [`usable`].
-pub(super) fn sums(p: &PairProblem, ts: &[Transform], buffers: &mut Buffers) -> [f32; LANES] {
+/// [`PairProblem::tally_scalar`] of each transform of `ts` (at most [`LANES`]; the tallies of the
+/// others are zero). Needs [`usable`].
+pub(super) fn tallies(p: &PairProblem, ts: &[Transform], buffers: &mut Buffers) -> [Tally; LANES] {
     let ts = &ts[..ts.len().min(LANES)];
     let mut coeffs = [[0.0f32; 4]; LANES];
     for (c, t) in coeffs.iter_mut().zip(ts) {
@@ -62,26 +58,24 @@ pub(super) fn sums(p: &PairProblem, ts: &[Transform], buffers: &mut Buffers) -> 
         bw: p.bw,
         bh: p.bh,
         stride: p.stride as i32,
-        outside_sq: p.outside_sq,
     };
-    let mut sums = [0.0f32; LANES];
-    let [c0, c1, c2] = &p.cs;
+    let mut tallies = [Tally::default(); LANES];
     let chunks =
         p.xs.chunks(CHUNK)
             .zip(p.ys.chunks(CHUNK))
-            .zip(c0.chunks(CHUNK).zip(c1.chunks(CHUNK)).zip(c2.chunks(CHUNK)));
-    for ((xs, ys), ((r, g), b)) in chunks {
-        let samples = Samples { xs, ys, r, g, b };
-        sum_chunk(
+            .zip(p.colours.chunks(CHUNK));
+    for ((xs, ys), colours) in chunks {
+        let samples = Samples { xs, ys, colours };
+        tally_chunk(
             &samples,
             &p.lut,
             &geometry,
             &coeffs[..ts.len()],
             buffers,
-            &mut sums,
+            &mut tallies,
         );
     }
-    sums
+    tallies
 }
 
 /// The bigger object's box as the passes need it.
@@ -89,16 +83,13 @@ struct Geometry {
     bw: f32,
     bh: f32,
     stride: i32,
-    outside_sq: f32,
 }
 
 /// One chunk of the smaller object's samples (all slices of the same length, at most [`CHUNK`]).
 struct Samples<'a> {
     xs: &'a [f32],
     ys: &'a [f32],
-    r: &'a [f32],
-    g: &'a [f32],
-    b: &'a [f32],
+    colours: &'a [u32],
 }
 
 /// `max(v, lo)` as `maxps` computes it (and `f32::max` for a NaN `v`): `lo` unless `v > lo`.
@@ -128,26 +119,25 @@ pub(super) fn floor_small(v: f32) -> i32 {
 }
 
 simd_kernel! {
-    /// Adds to `sums[j]` the terms of the chunk's samples under the transform of `coeffs[j]`
-    /// (`[kx, ky, box_x + dx, box_y + dy]`), in sample order.
-    fn sum_chunk(
+    /// Adds to `tallies[j]` the chunk's samples under the transform of `coeffs[j]`
+    /// (`[kx, ky, box_x + dx, box_y + dy]`).
+    fn tally_chunk(
         s: &Samples,
         lut: &[u32],
         geo: &Geometry,
         coeffs: &[[f32; 4]],
         buf: &mut Buffers,
-        sums: &mut [f32; LANES],
+        tallies: &mut [Tally; LANES],
     ) {
         let n = s.xs.len().min(CHUNK);
-        let (xs, ys) = (&s.xs[..n], &s.ys[..n]);
-        let (r, g, b) = (&s.r[..n], &s.g[..n], &s.b[..n]);
-        let Buffers { index, found, terms } = buf;
+        let (xs, ys, colours) = (&s.xs[..n], &s.ys[..n], &s.colours[..n]);
+        let Buffers { index, found } = buf;
         let (index, found) = (&mut index[..n], &mut found[..n]);
-        let (bw, bh, stride, outside_sq) = (geo.bw, geo.bh, geo.stride, geo.outside_sq);
+        let (bw, bh, stride) = (geo.bw, geo.bh, geo.stride);
         let Some(last) = lut.len().checked_sub(1) else {
             return;
         };
-        for (&[kx, ky, ox, oy], terms) in coeffs.iter().zip(terms.iter_mut()) {
+        for (&[kx, ky, ox, oy], tally) in coeffs.iter().zip(tallies.iter_mut()) {
             // 1. Indices: PairProblem::index, operation for operation.
             for ((i, &x), &y) in index.iter_mut().zip(xs).zip(ys) {
                 let ix = floor_small(at_most(at_least(kx * x + ox, -1.0), bw) + 1.0);
@@ -159,27 +149,16 @@ simd_kernel! {
             for (f, &i) in found.iter_mut().zip(index.iter()) {
                 *f = lut[(i as usize).min(last)];
             }
-            // 3. Terms: PairProblem::sum_scalar, operation for operation.
-            let terms = &mut terms[..n];
-            let colours = r.iter().zip(g).zip(b);
-            for ((t, &v), ((&r, &g), &b)) in terms.iter_mut().zip(found.iter()).zip(colours) {
-                let f = unpack(v);
-                let d0 = r - f[0];
-                let d1 = g - f[1];
-                let d2 = b - f[2];
-                let d = d0 * d0 + d1 * d1 + d2 * d2;
-                *t = if v >> 24 != 0 { d } else { outside_sq };
+            // 3. The tally: a lookup word's byte 3 is 1 on the object, 0 off it.
+            let mut inside_sq = 0u32;
+            let mut inside = 0u32;
+            for (&v, &c) in found.iter().zip(colours) {
+                let on = v >> 24;
+                inside_sq += squared_distance(c, v) * on;
+                inside += on;
             }
-        }
-        // 4. Sums in sample order; the chains of unused lanes add stale terms, never read.
-        let [s0, s1, s2, s3] = sums;
-        let [t0, t1, t2, t3] = terms;
-        let lanes = t0[..n].iter().zip(&t1[..n]).zip(t2[..n].iter().zip(&t3[..n]));
-        for ((a, b), (c, d)) in lanes {
-            *s0 += a;
-            *s1 += b;
-            *s2 += c;
-            *s3 += d;
+            tally.inside_sq += u64::from(inside_sq);
+            tally.outside += (n as u32 - inside) as u64;
         }
     }
 }

@@ -16,6 +16,13 @@
 //! a colour lookup of the bigger one), so that [`PairProblem::evaluate`], called thousands of times by
 //! the genetic algorithm, is a few passes over flat arrays that allocate nothing (the `kernel`
 //! module; bit-identical to the plain loop over the samples).
+//!
+//! The squared distances are summed exactly, in integers: a colour pair's squared distance is an
+//! integer of at most `3 * 255^2` = [`MAX_RGB_DISTANCE_SQ`], and `MAX_RGB_DISTANCE^2` is that same
+//! integer, so the normalised mean square is `(sum of the integers / 195075 + outside pixels *
+//! outside_cost^2) / samples`, computed once in `f64`. An exact sum does not depend on the order of
+//! its additions, so the kernel may add in any order (in vector lanes) and still give exactly the
+//! plain loop's result.
 
 use crate::config::{ConfigError, check_range};
 use crate::object::DetectedObject;
@@ -24,6 +31,9 @@ use serde::{Deserialize, Serialize};
 
 /// The largest Euclidean distance between two 8-bit RGB colours, `255 * sqrt(3)`; the normaliser of eq. 3.
 pub const MAX_RGB_DISTANCE: f32 = 441.672_96;
+
+/// The largest squared RGB distance, `3 * 255^2`, exactly `MAX_RGB_DISTANCE^2`.
+pub const MAX_RGB_DISTANCE_SQ: u32 = 3 * 255 * 255;
 
 /// Default cost of a pixel mapped outside the bigger object, as a normalised distance (0..=1).
 ///
@@ -35,8 +45,11 @@ pub const DEFAULT_OUTSIDE_COST: f32 = 1.0;
 ///
 /// roadwatch choice: the GA evaluates the objective hundreds of times per pair; 256 evenly strided
 /// pixels keep one evaluation near a microsecond while still covering the whole object (a vehicle at
-/// 320x240 has a few hundred to a few thousand pixels). 128 doubles the pipeline's speed but the GA
-/// then finds a known scale-and-shift in 8 of 10 seeds instead of 9-10 (unit test in `ga`).
+/// 320x240 has a few hundred to a few thousand pixels). With 128 the GA finds the known
+/// scale-and-shift of the unit test in `ga` about as often (69% of 1,000 seeds, 70% with 256)
+/// and the scorecard is unchanged, but one count on highway changes with it (a car beside a box
+/// truck, one blob, then counted in the H.264 copies and not in the JPEG frames), so the
+/// encodings no longer count the same (tests/counts_highway.rs).
 pub const DEFAULT_MAX_SAMPLES: u32 = 256;
 
 /// Upper bound accepted for [`DissimilarityConfig::max_samples`].
@@ -85,8 +98,8 @@ impl DissimilarityConfig {
 /// One object pair prepared for repeated evaluation of eq. 3 under different transforms.
 ///
 /// Built once per pair; [`evaluate`](Self::evaluate) then allocates nothing. The samples of the
-/// smaller object are stored as structure of arrays (positions relative to its centroid, colours
-/// divided by [`MAX_RGB_DISTANCE`]) so that the passes over them vectorise.
+/// smaller object are stored as structure of arrays (positions relative to its centroid, packed
+/// colours) so that the passes over them vectorise.
 #[derive(Debug, Clone, PartialEq)]
 #[doc(hidden)] // Public for benches/tests only, not part of the API.
 pub struct PairProblem {
@@ -94,12 +107,12 @@ pub struct PairProblem {
     xs: Vec<f32>,
     /// Sample y relative to the smaller object's centroid.
     ys: Vec<f32>,
-    /// Sample colours divided by [`MAX_RGB_DISTANCE`], one array per channel.
-    cs: [Vec<f32>; 3],
+    /// Sample colours, red, green, blue in bytes 0..3 ([`pack`] without the mask byte).
+    colours: Vec<u32>,
     /// The bigger object's box with a one-pixel border, row-major, `(bw + 2) x (bh + 2)`, one `u32`
     /// a pixel: red, green, blue in bytes 0..3 ([`pack`]), byte 3 set for a mask pixel, the whole word
     /// 0 for a pixel off the mask or on the border. Mapped coordinates are clamped onto the border,
-    /// so one lookup decides both "inside" and the colour (normalised by [`unpack`] when compared).
+    /// so one lookup decides both "inside" and the colour.
     lut: Vec<u32>,
     /// Row stride of `lut`, `bw + 2`.
     stride: usize,
@@ -112,7 +125,7 @@ pub struct PairProblem {
     /// Same for y.
     box_y: f32,
     /// `outside_cost` squared.
-    outside_sq: f32,
+    outside_sq: f64,
     /// `outside_cost` itself (the result when there are no samples).
     outside_cost: f32,
     /// Whether the first object given to [`PairProblem::new`] is the one mapped (the smaller).
@@ -138,7 +151,7 @@ impl PairProblem {
         Self {
             xs: Vec::new(),
             ys: Vec::new(),
-            cs: [Vec::new(), Vec::new(), Vec::new()],
+            colours: Vec::new(),
             lut: Vec::new(),
             stride: 1,
             bw: 0.0,
@@ -169,13 +182,15 @@ impl PairProblem {
             .sum::<usize>();
         let wanted = count.min(cfg.max_samples.max(1) as usize);
         let Self {
-            xs, ys, cs, lut, ..
+            xs,
+            ys,
+            colours,
+            lut,
+            ..
         } = self;
         xs.clear();
         ys.clear();
-        for plane in cs.iter_mut() {
-            plane.clear();
-        }
+        colours.clear();
         // Sample j takes the pixel of rank floor(j * count / wanted): `next` is the next rank wanted.
         let mut rank = 0usize;
         let mut next = 0usize;
@@ -187,12 +202,9 @@ impl PairProblem {
                     continue;
                 }
                 if rank == next {
-                    let c = normalise(small.patch.pixel(x as u32, y));
                     xs.push((small.bbox.x + x as u32) as f32 - cx);
                     ys.push((small.bbox.y + y) as f32 - cy);
-                    for (plane, v) in cs.iter_mut().zip(c) {
-                        plane.push(v);
-                    }
+                    colours.push(pack(small.patch.pixel(x as u32, y)) & 0xFF_FFFF);
                     if xs.len() == wanted {
                         break 'rows;
                     }
@@ -223,7 +235,7 @@ impl PairProblem {
         self.bh = bh as f32;
         self.box_x = big.centroid.0 - big.bbox.x as f32 + 0.5;
         self.box_y = big.centroid.1 - big.bbox.y as f32 + 0.5;
-        self.outside_sq = outside_cost * outside_cost;
+        self.outside_sq = f64::from(outside_cost) * f64::from(outside_cost);
         self.outside_cost = outside_cost;
         self.first_is_smaller = first_is_smaller;
     }
@@ -242,9 +254,9 @@ impl PairProblem {
     /// The dissimilarity (eq. 3) of the pair under `t`, in `0..=1` (or up to `outside_cost`).
     ///
     /// With no samples (an empty smaller object) the result is `outside_cost`. The samples go
-    /// through the passes of the `kernel` module (vectorised where they can be); the per-sample
-    /// terms are computed with the same operations as the scalar loop and summed in the same
-    /// order, so the result is bit-identical to it (property-tested), and so is every GA result.
+    /// through the passes of the `kernel` module (vectorised where they can be); their sums are
+    /// exact (module documentation), so the result is bit-identical to the scalar loop's
+    /// (property-tested), and so is every GA result.
     pub fn evaluate(&self, t: &Transform) -> f32 {
         let mut out = [0.0f32];
         self.evaluate_many(std::slice::from_ref(t), &mut out);
@@ -265,16 +277,24 @@ impl PairProblem {
         if kernel::usable(self) {
             let mut buffers = kernel::Buffers::new();
             for (t, o) in ts.chunks(kernel::LANES).zip(out.chunks_mut(kernel::LANES)) {
-                let sums = kernel::sums(self, t, &mut buffers);
-                for (o, s) in o.iter_mut().zip(sums) {
-                    *o = (s / n as f32).sqrt();
+                let tallies = kernel::tallies(self, t, &mut buffers);
+                for (o, tally) in o.iter_mut().zip(tallies) {
+                    *o = self.dissimilarity_of(tally);
                 }
             }
             return;
         }
         for (t, o) in ts.iter().zip(out.iter_mut()) {
-            *o = (self.sum_scalar(t, 0, 0.0) / n as f32).sqrt();
+            *o = self.dissimilarity_of(self.tally_scalar(t));
         }
+    }
+
+    /// Eq. 3 from a transform's [`Tally`]: the root of the mean normalised squared distance.
+    #[inline]
+    fn dissimilarity_of(&self, tally: Tally) -> f32 {
+        let inside = tally.inside_sq as f64 / f64::from(MAX_RGB_DISTANCE_SQ);
+        let outside = tally.outside as f64 * self.outside_sq;
+        ((inside + outside) / self.xs.len() as f64).sqrt() as f32
     }
 
     /// Mapped lookup index of sample `i` under the transform's offsets and scales.
@@ -288,22 +308,38 @@ impl PairProblem {
         iy * self.stride + ix
     }
 
-    /// Sum of the squared normalised distances of samples `from..` under `t`, added in order to `sum`.
-    fn sum_scalar(&self, t: &Transform, from: usize, mut sum: f32) -> f32 {
+    /// The [`Tally`] of every sample under `t`, one sample at a time.
+    fn tally_scalar(&self, t: &Transform) -> Tally {
         let ox = self.box_x + t.dx;
         let oy = self.box_y + t.dy;
-        let [c0, c1, c2] = &self.cs;
-        for i in from..self.xs.len() {
+        let mut tally = Tally::default();
+        for (i, &c) in self.colours.iter().enumerate() {
             let v = self.lut[self.index(i, t.kx, t.ky, ox, oy)];
-            let b = unpack(v);
-            let d0 = c0[i] - b[0];
-            let d1 = c1[i] - b[1];
-            let d2 = c2[i] - b[2];
-            let d = d0 * d0 + d1 * d1 + d2 * d2;
-            sum += if v >> 24 != 0 { d } else { self.outside_sq };
+            if v >> 24 != 0 {
+                tally.inside_sq += u64::from(squared_distance(c, v));
+            } else {
+                tally.outside += 1;
+            }
         }
-        sum
+        tally
     }
+}
+
+/// What one transform's samples add up to: the squared RGB distances of those landing on the bigger
+/// object, summed exactly, and the number landing off it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+struct Tally {
+    inside_sq: u64,
+    outside: u64,
+}
+
+/// The squared RGB distance of two packed colours (bytes 0..3; byte 3 ignored), at most
+/// [`MAX_RGB_DISTANCE_SQ`].
+#[inline(always)]
+fn squared_distance(a: u32, b: u32) -> u32 {
+    let d = |shift: u32| ((a >> shift) & 0xFF) as i32 - ((b >> shift) & 0xFF) as i32;
+    let (r, g, b) = (d(0), d(8), d(16));
+    (r * r + g * g + b * b) as u32
 }
 
 /// Dissimilarity of `a` and `b` under `t`: [`PairProblem::new`] then [`PairProblem::evaluate`].
@@ -329,25 +365,6 @@ fn common_size(o: &DetectedObject) -> (u32, u32) {
 #[inline]
 fn pack(c: [u8; 3]) -> u32 {
     u32::from_le_bytes([c[0], c[1], c[2], 1])
-}
-
-/// The normalised colour of a lookup word, exactly as [`normalise`] gives it for its bytes.
-#[inline(always)]
-fn unpack(v: u32) -> [f32; 3] {
-    [
-        (v & 0xFF) as i32 as f32 / MAX_RGB_DISTANCE,
-        ((v >> 8) & 0xFF) as i32 as f32 / MAX_RGB_DISTANCE,
-        ((v >> 16) & 0xFF) as i32 as f32 / MAX_RGB_DISTANCE,
-    ]
-}
-
-#[inline]
-fn normalise(c: [u8; 3]) -> [f32; 3] {
-    [
-        c[0] as f32 / MAX_RGB_DISTANCE,
-        c[1] as f32 / MAX_RGB_DISTANCE,
-        c[2] as f32 / MAX_RGB_DISTANCE,
-    ]
 }
 
 mod kernel;

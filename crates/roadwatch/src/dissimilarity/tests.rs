@@ -242,7 +242,7 @@ fn sampling_is_strided_and_bounded() {
 
 /// The scalar loop, the reference of the SIMD one.
 pub(crate) fn evaluate_scalar(p: &PairProblem, t: &Transform) -> f32 {
-    (p.sum_scalar(t, 0, 0.0) / p.samples() as f32).sqrt()
+    p.dissimilarity_of(p.tally_scalar(t))
 }
 
 fn textured(x0: u32, y0: u32, w: usize, h: usize, seed: u32) -> DetectedObject {

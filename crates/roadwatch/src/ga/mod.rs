@@ -58,8 +58,9 @@ pub const DEFAULT_POPULATION: u32 = 40;
 /// found within the first 10-20 generations, and the remaining ones only re-evaluate near copies
 /// of it. Stopping after 12 generations without improvement halves the pipeline's GA time on
 /// highway; on the 30 highway pairs of tests/ga_highway.rs the median GA/exhaustive ratio stays
-/// 1.000, and the known-transform unit test still succeeds in at least 9 of 10 seeds (8 stalled
-/// generations: 8 of 10; 5: the highway median rises to 1.008).
+/// 1.000, and the known-transform unit test lands on the truth in 70% of 1,000 seeds (79% without
+/// the early stop, 58% after 8 stalled generations, 36% after 5, where the highway median also
+/// rises to 1.008).
 pub const DEFAULT_STALL_GENERATIONS: u32 = 12;
 
 /// Default number of generations after the initial one (the stop criterion).

@@ -48,6 +48,40 @@ fn pair(sx: f32, sy: f32, dx: f32, dy: f32) -> (crate::DetectedObject, crate::De
     (small, big)
 }
 
+/// Of `seeds` GA runs with `cfg` (seeds `0..seeds`) on the known pair of
+/// [`ga_finds_a_known_scale_and_shift`], how many land on the truth: within 5% of its
+/// dissimilarity, each coefficient within a code or a pixel of it.
+fn known_transform_hits(cfg: &GaConfig, dcfg: &DissimilarityConfig, seeds: u64) -> u64 {
+    let (small, big) = pair(1.2, 1.1, 2.0, -1.0);
+    let problem = PairProblem::new(&small, &big, dcfg);
+    let truth = cfg.calibration.nearest(&Transform {
+        kx: 1.2,
+        ky: 1.1,
+        dx: 2.0,
+        dy: -1.0,
+    });
+    let truth_d = problem.evaluate(&truth.decode(&cfg.calibration));
+    let mut hits = 0;
+    for seed in 0..seeds {
+        let cfg = GaConfig {
+            seed,
+            ..cfg.clone()
+        };
+        let s = optimise(&problem, &cfg, &mut cfg.rng());
+        let t = s.transform;
+        assert!(s.evaluations <= cfg.max_evaluations());
+        assert_eq!(problem.evaluate(&t), s.dissimilarity);
+        let near = (t.kx - 1.2).abs() <= 0.015
+            && (t.ky - 1.1).abs() <= 0.015
+            && (t.dx - 2.0).abs() <= 1.0
+            && (t.dy + 1.0).abs() <= 1.0;
+        if near && s.dissimilarity <= truth_d * 1.05 {
+            hits += 1;
+        }
+    }
+    hits
+}
+
 #[test]
 fn ga_finds_a_known_scale_and_shift() {
     // The big object is the small one scaled by 1.2 x 1.1 and shifted by (2, -1) px.
@@ -64,28 +98,14 @@ fn ga_finds_a_known_scale_and_shift() {
     let truth_d = problem.evaluate(&truth.decode(&cfg.calibration));
     let id_d = problem.evaluate(&Transform::IDENTITY);
     assert!(truth_d < 0.5 * id_d, "truth {truth_d}, identity {id_d}");
-    // A stochastic search: over 10 seeds at least 9 must land on the truth (within 5% of its
-    // dissimilarity, each coefficient within a code or a pixel of it); a sweep over 20 seeds found
-    // 19 or 20 for populations of 40 to 60.
-    let mut hits = 0;
-    for seed in 0..10 {
-        let cfg = GaConfig {
-            seed,
-            ..GaConfig::default()
-        };
-        let s = optimise(&problem, &cfg, &mut cfg.rng());
-        let t = s.transform;
-        assert!(s.evaluations <= cfg.max_evaluations());
-        assert_eq!(problem.evaluate(&t), s.dissimilarity);
-        let near = (t.kx - 1.2).abs() <= 0.015
-            && (t.ky - 1.1).abs() <= 0.015
-            && (t.dx - 2.0).abs() <= 1.0
-            && (t.dy + 1.0).abs() <= 1.0;
-        if near && s.dissimilarity <= truth_d * 1.05 {
-            hits += 1;
-        }
-    }
-    assert!(hits >= 9, "{hits} of 10 seeds found the transform");
+    // A stochastic search, so a rate over many seeds (this test asserted 9 of seeds 0..10 until
+    // 2026-12-21: those ten were lucky). Seeds 0..1000 (`ga_known_transform_rates`): the
+    // defaults 70%, the paper's plain GA (no elitism, identity seed, hill climb or early stop)
+    // 57%, an early stop after 8 stalled generations 58%, after 5 36%, none 79%; population 60
+    // 85%; 128 samples 69%; seeds 1000..3000, the defaults 67%. The defaults must keep at least
+    // 60% of the first 400 seeds.
+    let hits = known_transform_hits(&cfg, &DissimilarityConfig::default(), 400);
+    assert!(hits >= 240, "{hits} of 400 seeds found the transform");
 }
 
 #[test]
@@ -300,4 +320,68 @@ fn budget_beyond_the_search_space_is_refused_naming_the_key() {
     assert!(with(2, MAX_GENERATIONS).validate().is_ok());
     let err = with(2, MAX_GENERATIONS + 1).validate().unwrap_err();
     assert!(err.to_string().contains("ga.generations"), "{err}");
+}
+
+/// The rates quoted in [`ga_finds_a_known_scale_and_shift`], over 1,000 seeds:
+/// `cargo test --release -p roadwatch --lib ga_known_transform_rates -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn ga_known_transform_rates() {
+    let d = DissimilarityConfig::default();
+    let n = 1000;
+    let show = |name: &str, c: GaConfig, d: &DissimilarityConfig| {
+        eprintln!("{name}: {} of {n} seeds", known_transform_hits(&c, d, n));
+    };
+    show("default", GaConfig::default(), &d);
+    show(
+        "stall8",
+        GaConfig {
+            stall_generations: 8,
+            ..GaConfig::default()
+        },
+        &d,
+    );
+    show(
+        "stall5",
+        GaConfig {
+            stall_generations: 5,
+            ..GaConfig::default()
+        },
+        &d,
+    );
+    show(
+        "stall0",
+        GaConfig {
+            stall_generations: 0,
+            ..GaConfig::default()
+        },
+        &d,
+    );
+    show(
+        "paper",
+        GaConfig {
+            stall_generations: 0,
+            elitism: 0,
+            refinement: Refinement::None,
+            initial_population: InitialPopulation::Random,
+            ..GaConfig::default()
+        },
+        &d,
+    );
+    show(
+        "pop60",
+        GaConfig {
+            population: 60,
+            ..GaConfig::default()
+        },
+        &d,
+    );
+    show(
+        "samples128",
+        GaConfig::default(),
+        &DissimilarityConfig {
+            max_samples: 128,
+            ..d.clone()
+        },
+    );
 }

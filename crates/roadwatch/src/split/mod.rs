@@ -630,28 +630,46 @@ fn place(o: &DetectedObject, last: &DetectedObject, (bx, by): (i32, i32)) -> (i3
         .flat_map(|sy| (-r..=r).map(move |sx| (sx, sy)))
         .collect();
     shifts.sort_by_key(|&(sx, sy)| (sx.abs() + sy.abs(), sy, sx));
+    // The last object's pixels, row by row: (column, colour), and where each row's run ends.
+    let mut pixels: Vec<(i32, [u8; 3])> = Vec::new();
+    let mut row_ends: Vec<usize> = Vec::with_capacity(lh as usize);
+    for v in 0..lh {
+        for (u, &m) in last.mask.row(v)[..lw as usize].iter().enumerate() {
+            if m != 0 {
+                pixels.push((u as i32, last.patch.pixel(u as u32, v)));
+            }
+        }
+        row_ends.push(pixels.len());
+    }
+    let patch = o.patch.as_raw();
+    let stride = o.patch.width() as usize * 3;
     let mut best = ((0, 0), u64::MAX);
     for (sx, sy) in shifts {
         let (ox, oy) = (bx + sx - o.bbox.x as i32, by + sy - o.bbox.y as i32);
         let mut cost = 0u64;
-        for v in 0..lh {
+        let mut start = 0;
+        for (v, &end) in row_ends.iter().enumerate() {
+            let run = &pixels[start..end];
+            start = end;
             let y = oy + v as i32;
-            for u in 0..lw {
-                if last.mask.get(u, v) == 0 {
-                    continue;
+            if y < 0 || y as u32 >= h {
+                cost += OFF_BLOB_COST * run.len() as u64;
+            } else {
+                let mask = o.mask.row(y as u32);
+                let colours = &patch[y as usize * stride..];
+                for &(u, a) in run {
+                    let x = ox + u;
+                    if x < 0 || x as u32 >= w || mask[x as usize] == 0 {
+                        cost += OFF_BLOB_COST;
+                        continue;
+                    }
+                    let b = &colours[x as usize * 3..x as usize * 3 + 3];
+                    cost += a
+                        .iter()
+                        .zip(b)
+                        .map(|(&p, &q)| p.abs_diff(q) as u64)
+                        .sum::<u64>();
                 }
-                let x = ox + u as i32;
-                let inside = x >= 0 && y >= 0 && (x as u32) < w && (y as u32) < h;
-                if !inside || o.mask.get(x as u32, y as u32) == 0 {
-                    cost += OFF_BLOB_COST;
-                    continue;
-                }
-                let (a, b) = (last.patch.pixel(u, v), o.patch.pixel(x as u32, y as u32));
-                cost += a
-                    .iter()
-                    .zip(b)
-                    .map(|(&p, q)| p.abs_diff(q) as u64)
-                    .sum::<u64>();
             }
             if cost >= best.1 {
                 break;
