@@ -188,12 +188,11 @@ fn vehicles_in_the_first_frame() {
     assert_target(Condition::FirstFrame);
 }
 
-// Not met yet (measured 2026-12-16 with the defaults, 10 seeds; run with `--ignored`). The target
-// is the issue's, not loosened.
-
-/// Measured with the defaults (2026-12-21, eleventh session): down 160 of 160, up 80 of 80, 1
-/// identity switch (seed 9, frames 169-171, a vehicle entering at the top falls apart while its
-/// upper piece still touches the border, where its pieces are not rejoined); seed 8's two are gone
+/// Met since 2026-12-21 (twelfth session): down 160 of 160, up 80 of 80, 0 identity switches.
+/// The last one (seed 9, frames 169-171) was a vehicle of an up lane fallen apart into a front
+/// of 11 rows and a rear of 9, 3 px apart: 23 rows together, over 1.25 of the median vehicle
+/// there (18) but not of a long one, by which two pieces are now judged (`split/join.rs`,
+/// `MAX_JOINED_LENGTH` of the size model's upper quartile). Eleventh session: 1 switch; seed 8's two were gone
 /// since the splitter rejoins the front and rear of one vehicle (`split/join.rs`: pieces one
 /// behind the other, each under 0.7 of a vehicle there, by the size model or by the one track
 /// predicted between them). Before that, 3 identity switches,
@@ -215,10 +214,12 @@ fn vehicles_in_the_first_frame() {
 /// frozen before it has converged) and webcam_tunnelligure 9 -> 8 of 9; a ghost's edge only
 /// where the background 2 or 3 pixels outwards matches the frame: 158 of 160 and 25 switches.
 #[test]
-#[ignore = "1 identity switch (a low-contrast vehicle split in two at the top border); counts exact"]
 fn queue_stops_for_ten_seconds() {
     assert_target(Condition::Queue);
 }
+
+// Not met yet (measured 2026-12-16 with the defaults, 10 seeds; run with `--ignored`). The target
+// is the issue's, not loosened.
 
 /// Measured: with the defaults (`tracking.split_merged` off) down 94 of 122 (23.0%), up 86 of
 /// 118 (27.1%); with `tracking.split_merged = true` (the `split` module) down 107 of 122, 15

@@ -5,7 +5,8 @@
 //! own, and the vehicle's identity switches between them. Once the size of one vehicle is known
 //! at that place ([`SizeModel`](super::SizeModel)), two pieces that lie one behind the other in
 //! its lane, each shorter than [`MAX_PIECE_LENGTH`] of a vehicle, that together make at most
-//! [`MAX_JOINED_LENGTH`] vehicles and that no two tracks hold apart, are one object again.
+//! [`MAX_JOINED_LENGTH`] long vehicles (the upper quartile of the lengths there, so that a long
+//! car's front and rear are joined too) and that no two tracks hold apart, are one object again.
 
 use super::Axis;
 use crate::frame::{FrameError, Mask, RgbFrame};
@@ -14,8 +15,8 @@ use crate::object::{BBox, DetectedObject};
 /// Longest a piece may be along the direction of travel, relative to one vehicle there
 /// (roadwatch choice: a front or a rear is about half of it; two short cars are each most of one).
 pub const MAX_PIECE_LENGTH: f32 = 0.7;
-/// Longest two joined pieces may be together, gap included, relative to one vehicle there
-/// (roadwatch choice: one vehicle and the fringe of its blob).
+/// Longest two joined pieces may be together, gap included, relative to one long vehicle there
+/// (the size model's upper quartile; roadwatch choice: one vehicle and the fringe of its blob).
 pub const MAX_JOINED_LENGTH: f32 = 1.25;
 /// Widest gap between two pieces along the direction of travel, relative to one vehicle there
 /// (roadwatch choice: a band across the vehicle a quarter of its length at most).
@@ -63,13 +64,14 @@ pub(super) fn one_behind_other(a: &BBox, b: &BBox) -> bool {
     behind(a, b, Axis::Rows).is_some() || behind(a, b, Axis::Columns).is_some()
 }
 
-/// Whether `a` and `b` are the front and rear of one vehicle `length` long along `axis`.
-pub(super) fn pieces_of_one(a: &BBox, b: &BBox, axis: Axis, length: f32) -> bool {
+/// Whether `a` and `b` are the front and rear of one vehicle along `axis`, where one vehicle is
+/// `length` long and a long one `long`.
+pub(super) fn pieces_of_one(a: &BBox, b: &BBox, axis: Axis, length: f32, long: f32) -> bool {
     behind(a, b, axis).is_some_and(|(al, bl, gap, joined)| {
         al < MAX_PIECE_LENGTH * length
             && bl < MAX_PIECE_LENGTH * length
             && gap <= MAX_PIECE_GAP * length
-            && joined <= MAX_JOINED_LENGTH * length
+            && joined <= MAX_JOINED_LENGTH * long.max(length)
     })
 }
 

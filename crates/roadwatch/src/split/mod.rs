@@ -331,10 +331,10 @@ impl Splitter {
                     (a.centroid.0 * a.area_px as f32 + b.centroid.0 * b.area_px as f32) / area,
                     (a.centroid.1 * a.area_px as f32 + b.centroid.1 * b.area_px as f32) / area,
                 );
-                // One vehicle's length there: from the size model, else from the one track
-                // predicted between the pieces (its last object, whole).
+                // One vehicle's length there, and a long one's: from the size model, else from
+                // the one track predicted between the pieces (its last object, whole; both).
                 let one = match self.model.expected(centre) {
-                    Some(e) => Some((e.travel, e.along(e.travel))),
+                    Some(e) => Some((e.travel, e.along(e.travel), e.long(e.travel))),
                     None => {
                         let union = a.bbox.union(&b.bbox);
                         let mut inside = tracks.iter().filter(|t| {
@@ -353,16 +353,16 @@ impl Splitter {
                                     Axis::Rows => t.last.bbox.height,
                                     Axis::Columns => t.last.bbox.width,
                                 };
-                                Some((axis, l as f32))
+                                Some((axis, l as f32, l as f32))
                             }
                             _ => None,
                         }
                     }
                 };
-                let Some((axis, length)) = one else {
+                let Some((axis, length, long)) = one else {
                     continue;
                 };
-                if length < 4.0 || !join::pieces_of_one(&a.bbox, &b.bbox, axis, length) {
+                if length < 4.0 || !join::pieces_of_one(&a.bbox, &b.bbox, axis, length, long) {
                     continue;
                 }
                 let held = |o: &DetectedObject| {

@@ -512,3 +512,50 @@ fn the_front_and_rear_of_one_car_rejoin_and_two_cars_nose_to_tail_do_not() {
     let beside = objects(120, 120, &[(40, 40, 48, 50), (52, 40, 60, 50)]);
     assert_eq!(s.split(beside, &[], 5).len(), 2);
 }
+
+#[test]
+fn the_front_and_rear_of_a_long_car_rejoin() {
+    // Cars of 20 rows and, three in eight, 24 there: the median 20, the upper quartile 24.
+    let mut s = Splitter::new(true, 1.8);
+    s.extent = (200, 200);
+    for t in 1..=8 {
+        let h = if t > 5 { 24 } else { 20 };
+        for y in [40.0, 56.0, 72.0] {
+            s.model.observe(t, (48.0, y), 16, h, (0.0, 2.0));
+        }
+    }
+    let e = s.model.expected((48.0, 50.0)).expect("taught");
+    assert_eq!((e.height, e.long_height), (20.0, 24.0));
+    // A 26-row car whose rows 52-55 match the road: a front of 12 rows and a rear of 10, 4 px
+    // apart; together 1.3 of the median car, under 1.25 of a long one.
+    let halves = objects(120, 120, &[(40, 40, 56, 52), (40, 56, 56, 66)]);
+    assert_eq!(halves.len(), 2);
+    assert_eq!(s.split(halves.clone(), &[], 3).len(), 1);
+    // Judged by the median car alone they would stay apart.
+    let median_only = BBox {
+        x: 40,
+        y: 40,
+        width: 16,
+        height: 12,
+    };
+    let rear = BBox {
+        x: 40,
+        y: 56,
+        width: 16,
+        height: 10,
+    };
+    assert!(!join::pieces_of_one(
+        &median_only,
+        &rear,
+        Axis::Rows,
+        20.0,
+        20.0
+    ));
+    assert!(join::pieces_of_one(
+        &median_only,
+        &rear,
+        Axis::Rows,
+        20.0,
+        24.0
+    ));
+}
