@@ -213,9 +213,6 @@ impl Registration {
                 |a, b| if b.1 < a.1 { b } else { a },
             )
         };
-        let square = |c: (i32, i32), r: i32| {
-            (-r..=r).flat_map(move |dy| (-r..=r).map(move |dx| (c.0 + dx, c.1 + dy)))
-        };
         let (coarse, _) = best_of(&mut square((0, 0), r), COARSE_STEP);
         let (best, sad) = best_of(
             &mut square(coarse, 1).filter(|d| d.0.abs() <= r && d.1.abs() <= r),

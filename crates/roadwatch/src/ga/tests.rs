@@ -48,10 +48,10 @@ fn pair(sx: f32, sy: f32, dx: f32, dy: f32) -> (crate::DetectedObject, crate::De
     (small, big)
 }
 
-/// Of `seeds` GA runs with `cfg` (seeds `0..seeds`) on the known pair of
-/// [`ga_finds_a_known_scale_and_shift`], how many land on the truth: within 5% of its
-/// dissimilarity, each coefficient within a code or a pixel of it.
-fn known_transform_hits(cfg: &GaConfig, dcfg: &DissimilarityConfig, seeds: u64) -> u64 {
+/// The known pair of [`ga_finds_a_known_scale_and_shift`] (the big object the small one scaled
+/// by 1.2 x 1.1 and shifted by (2, -1) px) and the dissimilarity of the chromosome nearest that
+/// transform under `cfg`'s calibration.
+fn known_problem(cfg: &GaConfig, dcfg: &DissimilarityConfig) -> (PairProblem, f32) {
     let (small, big) = pair(1.2, 1.1, 2.0, -1.0);
     let problem = PairProblem::new(&small, &big, dcfg);
     let truth = cfg.calibration.nearest(&Transform {
@@ -61,6 +61,13 @@ fn known_transform_hits(cfg: &GaConfig, dcfg: &DissimilarityConfig, seeds: u64) 
         dy: -1.0,
     });
     let truth_d = problem.evaluate(&truth.decode(&cfg.calibration));
+    (problem, truth_d)
+}
+
+/// Of `seeds` GA runs with `cfg` (seeds `0..seeds`) on [`known_problem`], how many land on the
+/// truth: within 5% of its dissimilarity, each coefficient within a code or a pixel of it.
+fn known_transform_hits(cfg: &GaConfig, dcfg: &DissimilarityConfig, seeds: u64) -> u64 {
+    let (problem, truth_d) = known_problem(cfg, dcfg);
     let mut hits = 0;
     for seed in 0..seeds {
         let cfg = GaConfig {
@@ -84,18 +91,9 @@ fn known_transform_hits(cfg: &GaConfig, dcfg: &DissimilarityConfig, seeds: u64) 
 
 #[test]
 fn ga_finds_a_known_scale_and_shift() {
-    // The big object is the small one scaled by 1.2 x 1.1 and shifted by (2, -1) px.
-    let (small, big) = pair(1.2, 1.1, 2.0, -1.0);
-    let problem = PairProblem::new(&small, &big, &DissimilarityConfig::default());
-    assert!(problem.first_is_smaller());
     let cfg = GaConfig::default();
-    let truth = cfg.calibration.nearest(&Transform {
-        kx: 1.2,
-        ky: 1.1,
-        dx: 2.0,
-        dy: -1.0,
-    });
-    let truth_d = problem.evaluate(&truth.decode(&cfg.calibration));
+    let (problem, truth_d) = known_problem(&cfg, &DissimilarityConfig::default());
+    assert!(problem.first_is_smaller());
     let id_d = problem.evaluate(&Transform::IDENTITY);
     assert!(truth_d < 0.5 * id_d, "truth {truth_d}, identity {id_d}");
     // A stochastic search, so a rate over many seeds (this test asserted 9 of seeds 0..10 until

@@ -70,6 +70,25 @@ pub enum Axis {
     Columns,
 }
 
+impl Axis {
+    /// The axis of a motion `(vx, vy)`: rows unless it is more horizontal than vertical.
+    fn of_motion((vx, vy): (f32, f32)) -> Self {
+        if vy.abs() >= vx.abs() {
+            Axis::Rows
+        } else {
+            Axis::Columns
+        }
+    }
+
+    /// The extent of `b` along this axis, pixels.
+    fn extent(self, b: &BBox) -> u32 {
+        match self {
+            Axis::Rows => b.height,
+            Axis::Columns => b.width,
+        }
+    }
+}
+
 /// Most frames a track may have gone unseen and still claim its part of a blob (roadwatch
 /// choice: a vehicle hidden for a frame or two in the blob's flicker is still there).
 pub const MAX_MISSED_FRAMES: u32 = 2;
@@ -163,6 +182,8 @@ pub struct Splitter {
     profile: Vec<u32>,
     /// Scratch: the part of each pixel of a blob cut by its tracks.
     labels: Vec<u8>,
+    /// Scratch of [`Placer::place`].
+    placer: Placer,
     /// Ids of the alive tracks that hold a part of a cut object (increasing): a cut once made is
     /// kept while they stay apart, since they may claim their parts of a blob before they are
     /// confirmed.
@@ -344,16 +365,9 @@ impl Splitter {
                         });
                         match (inside.next(), inside.next()) {
                             (Some(t), None) => {
-                                let axis = if t.velocity.1.abs() >= t.velocity.0.abs() {
-                                    Axis::Rows
-                                } else {
-                                    Axis::Columns
-                                };
-                                let l = match axis {
-                                    Axis::Rows => t.last.bbox.height,
-                                    Axis::Columns => t.last.bbox.width,
-                                };
-                                Some((axis, l as f32, l as f32))
+                                let axis = Axis::of_motion(t.velocity);
+                                let l = axis.extent(&t.last.bbox) as f32;
+                                Some((axis, l, l))
                             }
                             _ => None,
                         }
@@ -448,7 +462,7 @@ impl Splitter {
                 (c.centre.0 - hw + 0.5).round() as i32,
                 (c.centre.1 - hh + 0.5).round() as i32,
             );
-            let (sx, sy) = place(o, last, corner);
+            let (sx, sy) = self.placer.place(o, last, corner);
             if (sx, sy) != (0, 0) {
                 c.centre = (
                     (corner.0 + sx) as f32 - 0.5 + hw,
@@ -565,10 +579,7 @@ impl Splitter {
         let parts = cut_object(o, axis, &cuts).ok().flatten()?;
         // Each part's mean extent across: its area over its length along the travel.
         let thin = parts.iter().any(|p| {
-            let along = match axis {
-                Axis::Rows => p.bbox.height,
-                Axis::Columns => p.bbox.width,
-            };
+            let along = axis.extent(&p.bbox);
             (p.area_px as f32 / along.max(1) as f32) < MIN_PART_ACROSS_RATIO * across_expected
         });
         if thin {
@@ -616,70 +627,92 @@ impl Splitter {
     }
 }
 
-/// Where the last object `last` of a track fits blob `o` best: the shift, whole pixels within
-/// [`PLACE_RADIUS_PX`] of `(bx, by)` (its box's top-left corner at the predicted place, rounded),
-/// of the least mean colour difference over the last object's pixels, a pixel that falls off the
-/// blob costing [`OFF_BLOB_COST`]; nearer shifts win ties. The track's own pixels, not its
-/// velocity, place its part of a blob, so a cut kept frame after frame does not drift with the
-/// predicted boxes.
-fn place(o: &DetectedObject, last: &DetectedObject, (bx, by): (i32, i32)) -> (i32, i32) {
-    let (w, h) = o.mask.size();
-    let (lw, lh) = last.mask.size();
-    let r = PLACE_RADIUS_PX;
-    let mut shifts: Vec<(i32, i32)> = (-r..=r)
-        .flat_map(|sy| (-r..=r).map(move |sx| (sx, sy)))
-        .collect();
-    shifts.sort_by_key(|&(sx, sy)| (sx.abs() + sy.abs(), sy, sx));
-    // The last object's pixels, row by row: (column, colour), and where each row's run ends.
-    let mut pixels: Vec<(i32, [u8; 3])> = Vec::new();
-    let mut row_ends: Vec<usize> = Vec::with_capacity(lh as usize);
-    for v in 0..lh {
-        for (u, &m) in last.mask.row(v)[..lw as usize].iter().enumerate() {
-            if m != 0 {
-                pixels.push((u as i32, last.patch.pixel(u as u32, v)));
-            }
+/// Places a track's part of a blob ([`Placer::place`]), with its buffers kept from call to call.
+#[derive(Debug, Clone, Default)]
+struct Placer {
+    /// The shifts within [`PLACE_RADIUS_PX`], nearest first (filled on first use).
+    shifts: Vec<(i32, i32)>,
+    /// The last object's pixels, row by row: (column, colour).
+    pixels: Vec<(i32, [u8; 3])>,
+    /// Where each row's run of `pixels` ends.
+    row_ends: Vec<usize>,
+}
+
+impl Placer {
+    /// Where the last object `last` of a track fits blob `o` best: the shift, whole pixels within
+    /// [`PLACE_RADIUS_PX`] of `(bx, by)` (its box's top-left corner at the predicted place,
+    /// rounded), of the least mean colour difference over the last object's pixels, a pixel that
+    /// falls off the blob costing [`OFF_BLOB_COST`]; nearer shifts win ties. The track's own
+    /// pixels, not its velocity, place its part of a blob, so a cut kept frame after frame does
+    /// not drift with the predicted boxes.
+    fn place(
+        &mut self,
+        o: &DetectedObject,
+        last: &DetectedObject,
+        (bx, by): (i32, i32),
+    ) -> (i32, i32) {
+        let (w, h) = o.mask.size();
+        let (lw, lh) = last.mask.size();
+        let Self {
+            shifts,
+            pixels,
+            row_ends,
+        } = self;
+        if shifts.is_empty() {
+            let r = PLACE_RADIUS_PX;
+            shifts.extend((-r..=r).flat_map(|sy| (-r..=r).map(move |sx| (sx, sy))));
+            shifts.sort_by_key(|&(sx, sy)| (sx.abs() + sy.abs(), sy, sx));
         }
-        row_ends.push(pixels.len());
-    }
-    let patch = o.patch.as_raw();
-    let stride = o.patch.width() as usize * 3;
-    let mut best = ((0, 0), u64::MAX);
-    for (sx, sy) in shifts {
-        let (ox, oy) = (bx + sx - o.bbox.x as i32, by + sy - o.bbox.y as i32);
-        let mut cost = 0u64;
-        let mut start = 0;
-        for (v, &end) in row_ends.iter().enumerate() {
-            let run = &pixels[start..end];
-            start = end;
-            let y = oy + v as i32;
-            if y < 0 || y as u32 >= h {
-                cost += OFF_BLOB_COST * run.len() as u64;
-            } else {
-                let mask = o.mask.row(y as u32);
-                let colours = &patch[y as usize * stride..];
-                for &(u, a) in run {
-                    let x = ox + u;
-                    if x < 0 || x as u32 >= w || mask[x as usize] == 0 {
-                        cost += OFF_BLOB_COST;
-                        continue;
-                    }
-                    let b = &colours[x as usize * 3..x as usize * 3 + 3];
-                    cost += a
-                        .iter()
-                        .zip(b)
-                        .map(|(&p, &q)| p.abs_diff(q) as u64)
-                        .sum::<u64>();
+        pixels.clear();
+        row_ends.clear();
+        for v in 0..lh {
+            for (u, &m) in last.mask.row(v)[..lw as usize].iter().enumerate() {
+                if m != 0 {
+                    pixels.push((u as i32, last.patch.pixel(u as u32, v)));
                 }
             }
-            if cost >= best.1 {
-                break;
+            row_ends.push(pixels.len());
+        }
+        let patch = o.patch.as_raw();
+        let stride = o.patch.width() as usize * 3;
+        let mut best = ((0, 0), u64::MAX);
+        for &(sx, sy) in shifts.iter() {
+            let (ox, oy) = (bx + sx - o.bbox.x as i32, by + sy - o.bbox.y as i32);
+            let mut cost = 0u64;
+            let mut start = 0;
+            for (v, &end) in row_ends.iter().enumerate() {
+                let run = &pixels[start..end];
+                start = end;
+                let y = oy + v as i32;
+                if y < 0 || y as u32 >= h {
+                    cost += OFF_BLOB_COST * run.len() as u64;
+                } else {
+                    let mask = o.mask.row(y as u32);
+                    let colours = &patch[y as usize * stride..];
+                    for &(u, a) in run {
+                        let x = ox + u;
+                        if x < 0 || x as u32 >= w || mask[x as usize] == 0 {
+                            cost += OFF_BLOB_COST;
+                            continue;
+                        }
+                        let b = &colours[x as usize * 3..x as usize * 3 + 3];
+                        cost += a
+                            .iter()
+                            .zip(b)
+                            .map(|(&p, &q)| p.abs_diff(q) as u64)
+                            .sum::<u64>();
+                    }
+                }
+                if cost >= best.1 {
+                    break;
+                }
+            }
+            if cost < best.1 {
+                best = ((sx, sy), cost);
             }
         }
-        if cost < best.1 {
-            best = ((sx, sy), cost);
-        }
+        best.0
     }
-    best.0
 }
 
 /// Whether both ends along `axis` of a blob that was `first` and is `now` moved alike: each by at

@@ -109,7 +109,7 @@ impl SizeModel {
             track,
             width,
             height,
-            vertical: velocity.1.abs() >= velocity.0.abs(),
+            vertical: Axis::of_motion(velocity) == Axis::Rows,
         };
         if let Some(old) = cell.samples.iter_mut().rev().find(|o| o.track == track) {
             *old = s;
