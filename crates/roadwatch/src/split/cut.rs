@@ -25,6 +25,42 @@ pub(crate) fn profile(mask: &Mask, axis: Axis, out: &mut Vec<u32>) {
     }
 }
 
+/// The centroids of `object`'s pixels in the first and in the second half of its box along
+/// `axis`, in image coordinates (a half without pixels: the object's centroid).
+pub(crate) fn half_centroids(object: &DetectedObject, axis: Axis) -> [(f32, f32); 2] {
+    let (w, h) = object.mask.size();
+    let mid = match axis {
+        Axis::Rows => h / 2,
+        Axis::Columns => w / 2,
+    };
+    let mut sums = [(0u64, 0u64, 0u64); 2];
+    for y in 0..h {
+        for (x, &v) in object.mask.row(y).iter().enumerate() {
+            if v == 0 {
+                continue;
+            }
+            let along = match axis {
+                Axis::Rows => y,
+                Axis::Columns => x as u32,
+            };
+            let s = &mut sums[usize::from(along >= mid)];
+            s.0 += x as u64;
+            s.1 += y as u64;
+            s.2 += 1;
+        }
+    }
+    sums.map(|(sx, sy, n)| {
+        if n == 0 {
+            object.centroid
+        } else {
+            (
+                object.bbox.x as f32 + sx as f32 / n as f32,
+                object.bbox.y as f32 + sy as f32 / n as f32,
+            )
+        }
+    })
+}
+
 /// `object` cut along `axis` at the local offsets `cuts` (strictly increasing, inside the box):
 /// the parts `[0, c1)`, `[c1, c2)`, ... `[ck, extent)`, each trimmed to its own pixels, in that
 /// order, with `index` 0 (the caller numbers them). `None` if a part would have no pixel.

@@ -22,8 +22,9 @@
 //!    object, which may itself have been two vehicles merged). Each part is then matched like any
 //!    object, so each track goes on with its own part.
 //! 2. **Vehicles that arrive merged.** The object is at least [`TrackerConfig::split_min_ratio`]
-//!    times as long along the direction of travel as one vehicle at that place
-//!    ([`SizeModel`], learned from tracks seen alone there), longer than a long vehicle there by
+//!    vehicles long along the direction of travel, each half of it measured by one vehicle
+//!    where that half lies ([`SizeModel`], learned from tracks seen alone there: under
+//!    perspective the near vehicle of a pair is the longer), longer than a long vehicle there by
 //!    [`MIN_OVER_LONG`] of a vehicle, clear of the frame's borders the traffic crosses, and no
 //!    wider than [`MAX_ACROSS_RATIO`] vehicles across it: it is cut at the joints of its foreground
 //!    profile (a valley, else a step in width) found one vehicle after the other, each between
@@ -161,8 +162,10 @@ pub const MIN_END_MOTION_PX: u32 = 2;
 /// Least motion of the end of a blob that moved less since it first asked for a cut by size,
 /// relative to the other end's (roadwatch choice: vehicles of a platoon move together, their
 /// blob growing only with the perspective; a vehicle that drags a trail behind it, a ghost left
-/// where it passed, moves its front alone).
-pub const MIN_END_MOTION_RATIO: f32 = 0.5;
+/// where it passed, moves its front alone. Two cars nose to tail coming down the near half of
+/// highway_bgslibrary.avi move their rear end a third as far as their front: 0.5 refused them
+/// and the rear car went uncounted at y170).
+pub const MIN_END_MOTION_RATIO: f32 = 0.25;
 /// Least motion of a track teaching the size model, pixels per frame (roadwatch choice: the
 /// slowest far-away cars of CDnet highway move 0.7 px per frame; ghosts and flicker stand).
 pub const MIN_TEACHING_SPEED_PX: f32 = 0.3;
@@ -553,11 +556,29 @@ impl Splitter {
             Axis::Columns => (o.bbox.width as f32, o.bbox.height as f32, e.height),
         };
         let expected = e.along(axis);
+        // How many vehicles long the blob is: each half by one vehicle's length where it lies
+        // (the near half of a merged pair is the longer one).
+        let halves = cut::half_centroids(o, axis).map(|c| {
+            self.model
+                .expected(c)
+                .map_or(expected, |h| h.along(axis))
+                .max(1.0)
+        });
+        let vehicles = length / 2.0 / halves[0] + length / 2.0 / halves[1];
         if expected < 4.0
-            || length < self.min_ratio * expected
+            || vehicles < self.min_ratio
             || length < e.long(axis) + MIN_OVER_LONG * expected
             || across > MAX_ACROSS_RATIO * across_expected
         {
+            if std::env::var("RW_DBG").is_ok() && o.area_px > 3000 {
+                eprintln!(
+                    "by_size reject cond {:?} vehicles {:.2} exp {} long {}",
+                    o.bbox,
+                    vehicles,
+                    expected,
+                    e.long(axis)
+                );
+            }
             return None;
         }
         // A blob at the border the traffic crosses is cut by it (a vehicle entering, or the ghost
@@ -568,12 +589,30 @@ impl Splitter {
             Axis::Columns => b.x == 0 || b.x + b.width >= self.extent.0,
         };
         if at_border {
+            if std::env::var("RW_DBG").is_ok() && o.area_px > 3000 {
+                eprintln!(
+                    "by_size reject border {:?} vehicles {:.2} exp {} long {}",
+                    o.bbox,
+                    vehicles,
+                    expected,
+                    e.long(axis)
+                );
+            }
             return None;
         }
         profile(&o.mask, axis, &mut self.profile);
         let mut cuts = joint_cuts(&self.profile, expected, MIN_REST_VEHICLES);
         cuts.truncate(MAX_PARTS - 1);
         if cuts.is_empty() {
+            if std::env::var("RW_DBG").is_ok() && o.area_px > 3000 {
+                eprintln!(
+                    "by_size reject nocuts {:?} vehicles {:.2} exp {} long {}",
+                    o.bbox,
+                    vehicles,
+                    expected,
+                    e.long(axis)
+                );
+            }
             return None;
         }
         let parts = cut_object(o, axis, &cuts).ok().flatten()?;
@@ -583,9 +622,24 @@ impl Splitter {
             (p.area_px as f32 / along.max(1) as f32) < MIN_PART_ACROSS_RATIO * across_expected
         });
         if thin {
+            if std::env::var("RW_DBG").is_ok() && o.area_px > 3000 {
+                eprintln!(
+                    "by_size reject thin {:?} vehicles {:.2} exp {} long {}",
+                    o.bbox,
+                    vehicles,
+                    expected,
+                    e.long(axis)
+                );
+            }
             return None;
         }
         // Only a place that has asked for it frames in a row is cut.
+        if std::env::var("RW_DBG").is_ok() {
+            eprintln!(
+                "by_size ask {:?} cuts {:?} vehicles {:.2}",
+                o.bbox, cuts, vehicles
+            );
+        }
         self.ask(o.bbox, axis).then_some(parts)
     }
 

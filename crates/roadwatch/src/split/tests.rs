@@ -559,3 +559,16 @@ fn the_front_and_rear_of_a_long_car_rejoin() {
         24.0
     ));
 }
+
+#[test]
+fn each_half_of_a_blob_has_its_own_centroid() {
+    // A wide near car (rows 40..60, columns 10..40) behind which a narrow far one (rows 20..40,
+    // columns 20..30) is merged: the halves along the rows are the two cars.
+    let o = blob(100, 100, &[(20, 20, 30, 40), (10, 40, 40, 60)]);
+    let [far, near] = cut::half_centroids(&o, Axis::Rows);
+    assert_eq!(far, (24.5, 29.5));
+    assert_eq!(near, (24.5, 49.5));
+    // Along the columns the left half holds columns 10..25 of the near car and 20..25 of the far.
+    let [left, right] = cut::half_centroids(&o, Axis::Columns);
+    assert!(left.0 < 20.0 && right.0 > 29.0, "{left:?} {right:?}");
+}
