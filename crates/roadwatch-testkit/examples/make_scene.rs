@@ -1,6 +1,8 @@
-//! Writes a synthetic scene and prints a summary: `make_scene DIR [SEED] [separated|overtaking]`.
+//! Writes a synthetic scene and prints a summary: `make_scene DIR [SEED]
+//! [separated|overtaking|CONDITION]`, `CONDITION` a generalisation condition by name as the
+//! suite prints it (`Platoon`, `Queue`, ...).
 
-use roadwatch_testkit::{Scene, SceneConfig, SceneMode, write_scene};
+use roadwatch_testkit::{Condition, Scene, SceneConfig, SceneMode, write_scene};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -8,18 +10,30 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     let mut args = std::env::args().skip(1);
     let Some(dir) = args.next().map(PathBuf::from) else {
-        eprintln!("usage: make_scene DIR [SEED] [separated|overtaking]");
+        eprintln!("usage: make_scene DIR [SEED] [separated|overtaking|CONDITION]");
         return ExitCode::from(2);
     };
     let seed = args.next().and_then(|s| s.parse().ok()).unwrap_or(1);
-    let mode = match args.next().as_deref() {
-        Some("overtaking") => SceneMode::Overtaking,
-        _ => SceneMode::Separated,
-    };
-    let config = SceneConfig {
-        seed,
-        mode,
-        ..SceneConfig::default()
+    let config = match args.next().as_deref() {
+        Some("overtaking") => SceneConfig {
+            seed,
+            mode: SceneMode::Overtaking,
+            ..SceneConfig::default()
+        },
+        None | Some("separated") => SceneConfig {
+            seed,
+            ..SceneConfig::default()
+        },
+        Some(name) => match Condition::ALL
+            .into_iter()
+            .find(|c| format!("{c:?}") == name)
+        {
+            Some(c) => SceneConfig::with_condition(c, seed),
+            None => {
+                eprintln!("make_scene: unknown mode or condition {name:?}");
+                return ExitCode::from(2);
+            }
+        },
     };
     let scene = match Scene::new(config) {
         Ok(s) => s,

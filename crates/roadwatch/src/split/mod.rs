@@ -570,15 +570,6 @@ impl Splitter {
             || length < e.long(axis) + MIN_OVER_LONG * expected
             || across > MAX_ACROSS_RATIO * across_expected
         {
-            if std::env::var("RW_DBG").is_ok() && o.area_px > 3000 {
-                eprintln!(
-                    "by_size reject cond {:?} vehicles {:.2} exp {} long {}",
-                    o.bbox,
-                    vehicles,
-                    expected,
-                    e.long(axis)
-                );
-            }
             return None;
         }
         // A blob at the border the traffic crosses is cut by it (a vehicle entering, or the ghost
@@ -589,30 +580,12 @@ impl Splitter {
             Axis::Columns => b.x == 0 || b.x + b.width >= self.extent.0,
         };
         if at_border {
-            if std::env::var("RW_DBG").is_ok() && o.area_px > 3000 {
-                eprintln!(
-                    "by_size reject border {:?} vehicles {:.2} exp {} long {}",
-                    o.bbox,
-                    vehicles,
-                    expected,
-                    e.long(axis)
-                );
-            }
             return None;
         }
         profile(&o.mask, axis, &mut self.profile);
         let mut cuts = joint_cuts(&self.profile, expected, MIN_REST_VEHICLES);
         cuts.truncate(MAX_PARTS - 1);
         if cuts.is_empty() {
-            if std::env::var("RW_DBG").is_ok() && o.area_px > 3000 {
-                eprintln!(
-                    "by_size reject nocuts {:?} vehicles {:.2} exp {} long {}",
-                    o.bbox,
-                    vehicles,
-                    expected,
-                    e.long(axis)
-                );
-            }
             return None;
         }
         let parts = cut_object(o, axis, &cuts).ok().flatten()?;
@@ -622,24 +595,9 @@ impl Splitter {
             (p.area_px as f32 / along.max(1) as f32) < MIN_PART_ACROSS_RATIO * across_expected
         });
         if thin {
-            if std::env::var("RW_DBG").is_ok() && o.area_px > 3000 {
-                eprintln!(
-                    "by_size reject thin {:?} vehicles {:.2} exp {} long {}",
-                    o.bbox,
-                    vehicles,
-                    expected,
-                    e.long(axis)
-                );
-            }
             return None;
         }
         // Only a place that has asked for it frames in a row is cut.
-        if std::env::var("RW_DBG").is_ok() {
-            eprintln!(
-                "by_size ask {:?} cuts {:?} vehicles {:.2}",
-                o.bbox, cuts, vehicles
-            );
-        }
         self.ask(o.bbox, axis).then_some(parts)
     }
 
