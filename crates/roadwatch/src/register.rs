@@ -6,8 +6,11 @@
 //! sum of absolute grey differences between the frame and the background at a sparse set of
 //! *anchor* pixels: in each [`CELL_PX`] x [`CELL_PX`] cell of the background, the pixel with the
 //! strongest grey gradient (re-chosen every [`ANCHOR_REFRESH_FRAMES`] frames). About 1,200
-//! anchors at 320x240: every shift on a quarter of them, then the best and its neighbours on all,
-//! ~35,000 differences a frame for `r` = 4. A camera shaking by 2 px around its rest position is
+//! anchors at 320x240: first the last frame's shift and its 8 neighbours on all of them (~11,000
+//! differences); if that shift's sum is below [`ACCEPT_RATIO`] of each neighbour's, the camera
+//! has not moved on and that is the shift (a steady camera: every frame of CDnet highway, 57 of
+//! 485 of SBI HighwayI). Otherwise every shift on a quarter of the anchors, then the best and its
+//! neighbours on all, ~35,000 differences for `r` = 4. A camera shaking by 2 px around its rest position is
 //! up to 4 px from the position of the frame the background started from, hence `r` = 4. The frame is moved only when
 //! the best shift's sum is below [`ACCEPT_RATIO`] of the zero shift's, so a steady camera keeps
 //! its frames as they are.
@@ -47,6 +50,10 @@ pub struct Registration {
     aligned: Option<RgbFrame>,
     /// The last shift applied.
     shift: (i32, i32),
+    /// The shift found for the last frame registered, where the next search starts.
+    previous: (i32, i32),
+    /// Frames that needed the wide search.
+    wide_searches: u64,
     /// Scratch of [`Registration::estimate`]: the background's grey at each anchor this frame,
     /// the shifts tried and their sums.
     anchor_grey: Vec<f32>,
@@ -176,14 +183,40 @@ impl Registration {
             )
     }
 
-    /// The shift of `frame` against `bg` within `-r..=r` (see the module documentation): every
-    /// shift on every [`COARSE_STEP`]-th anchor, then the best one and its 8 neighbours on all.
-    /// The same shift as `Registration::estimate_reference` (tests), the plain definition.
+    /// The shift of `frame` against `bg` within `-r..=r` (see the module documentation): the
+    /// last frame's shift if it is clearly the least of its neighbourhood, else every shift on
+    /// every [`COARSE_STEP`]-th anchor, then the best one and its 8 neighbours on all (the same
+    /// shift as `Registration::estimate_reference` (tests), the plain definition).
     fn estimate(&mut self, frame: &RgbFrame, bg: &Background, r: i32) -> (i32, i32) {
         let (w, b) = (bg.width(), bg.as_raw());
         self.anchor_grey.clear();
         self.anchor_grey
             .extend(self.anchors.iter().map(|&(x, y)| grey_bg(b, w, x, y)));
+        // The last frame's shift first: where it is strictly the least of its neighbourhood on
+        // every anchor, the camera has not moved on and the wide search is skipped.
+        let c = self.previous;
+        if c.0.abs() <= r && c.1.abs() <= r {
+            self.sads(frame, 1, c, 1);
+            let centre = self.sums[4];
+            let strict = self.shifts.iter().zip(&self.sums).all(|(d, &s)| {
+                *d == c || d.0.abs() > r || d.1.abs() > r || centre < ACCEPT_RATIO * s
+            });
+            if strict {
+                let zero = match self.shifts.iter().position(|&d| d == (0, 0)) {
+                    Some(i) => self.sums[i],
+                    None => {
+                        self.sads(frame, 1, (0, 0), 0);
+                        self.sums[0]
+                    }
+                };
+                return if centre < ACCEPT_RATIO * zero || c == (0, 0) {
+                    c
+                } else {
+                    (0, 0)
+                };
+            }
+        }
+        self.wide_searches += 1;
         self.sads(frame, COARSE_STEP, (0, 0), r);
         let (coarse, _) = self.best_of(r);
         // The best one's neighbours, then the zero shift (on all anchors too), which is one of
@@ -246,6 +279,7 @@ impl Registration {
         }
         self.age += 1;
         let (dx, dy) = self.estimate(frame, bg, r as i32);
+        self.previous = (dx, dy);
         if (dx, dy) == (0, 0) {
             return frame;
         }
@@ -378,6 +412,32 @@ mod tests {
             }
         }
         assert!(chosen >= 10, "shakes found: {chosen}");
+    }
+
+    /// A camera that shakes, then rests at one shift for a while, then at another: each frame's
+    /// shift is the plain definition's, and the frames at rest skip the wide search.
+    #[test]
+    fn a_camera_at_rest_skips_the_wide_search_with_the_same_shifts() {
+        let (w, h) = (96, 64);
+        let bg = Background::from_frame(&noisy(w, h, 0, 0, 1));
+        let mut reg = Registration::default();
+        let mut shakes = vec![(0, 0); 6];
+        shakes.extend([(2, -1); 6]);
+        shakes.extend([(-3, 2), (1, 1), (4, -4)]);
+        shakes.extend([(-1, 0); 6]);
+        for (k, &(dx, dy)) in shakes.iter().enumerate() {
+            let f = noisy(w, h, dx, dy, 10 + k as u32);
+            reg.align(&f, Some(&bg), 4);
+            assert_eq!(
+                reg.last_shift(),
+                reg.estimate_reference(&f, &bg, 4),
+                "frame {k}"
+            );
+            assert_eq!(reg.last_shift(), (dx, dy), "frame {k}");
+        }
+        // Each of the 5 changes of shift and nothing else (the first frame is at the start's
+        // shift, zero).
+        assert_eq!(reg.wide_searches, 5, "of {} frames", shakes.len());
     }
 
     #[test]
