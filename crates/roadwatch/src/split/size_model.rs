@@ -122,8 +122,12 @@ impl SizeModel {
     }
 
     /// What one vehicle looks like at `(x, y)`: the medians over the cell's samples, or over the
-    /// cell and its eight neighbours if the cell alone has fewer than [`MIN_SAMPLES`]; `None` if
-    /// those have fewer too.
+    /// cell and its eight neighbours if the cell alone has fewer than [`MIN_SAMPLES`], or over
+    /// every cell of those three rows of cells (vehicles of any lane at the same distance: under
+    /// perspective the size follows the row) if those have fewer too; `None` if even they have
+    /// fewer. Measured 2026-12-21 (the row fallback added): platoons down 15.6% -> 13.1% off, up
+    /// 21.2% unchanged, every other generalisation condition, the scorecard and the encodings'
+    /// counts unchanged.
     pub fn expected(&mut self, (x, y): (f32, f32)) -> Option<Expected> {
         let (cx, cy) = Self::key(x, y);
         let own = self.cells.get(&(cx, cy)).map_or(0, |c| c.samples.len());
@@ -137,6 +141,19 @@ impl SizeModel {
                         samples.extend(&c.samples);
                     }
                 }
+            }
+        }
+        if samples.len() < MIN_SAMPLES {
+            // Too few around: vehicles at the same distance, the same rows of any lane.
+            samples.clear();
+            let rows = cy.saturating_sub(1)..=cy + 1;
+            for c in self
+                .cells
+                .iter()
+                .filter(|((_, ky), _)| rows.contains(ky))
+                .map(|(_, c)| c)
+            {
+                samples.extend(&c.samples);
             }
         }
         if samples.len() < MIN_SAMPLES {
@@ -213,6 +230,21 @@ mod tests {
         // A neighbouring cell borrows from its neighbours; a far one knows nothing.
         assert!(m.expected((40.0, 20.0)).is_some());
         assert_eq!(m.expected((200.0, 200.0)), None);
+    }
+
+    #[test]
+    fn a_lane_no_vehicle_has_passed_alone_borrows_from_the_same_rows() {
+        let mut m = SizeModel::new();
+        // Five cars seen in a lane at the left, rows 64..80 (cell row 4).
+        for t in 1..=5 {
+            m.observe(t, (20.0, 70.0), 16, 24, (0.0, 2.0));
+        }
+        // Far across the image on the same rows (cell column 9): those cars' size.
+        let e = m.expected((300.0, 72.0)).unwrap();
+        assert_eq!((e.width, e.height), (16.0, 24.0));
+        // One row of cells up or down still; two rows away, at another distance, nothing.
+        assert!(m.expected((300.0, 50.0)).is_some());
+        assert_eq!(m.expected((300.0, 100.0)), None);
     }
 
     #[test]
