@@ -230,12 +230,14 @@ fn queue_stops_for_ten_seconds() {
 /// pixels, no cut by size at the border the traffic crosses, nor of a blob shorter than a long
 /// vehicle there and half a vehicle, nor of one whose ends move apart), down 103 of 122 (15.6%),
 /// up 93 of 118 (21.2%); since the size model borrows from the same rows of other lanes where a
-/// lane has too few samples (thirteenth session), down 106 of 122 (13.1%), up 93 of 118 (21.2%). A platoon is one blob from the moment it enters, and
+/// lane has too few samples (thirteenth session), down 106 of 122 (13.1%), up 93 of 118 (21.2%);
+/// since the width across of a blob cut by size is its mean width (area over length), not its
+/// box's, which the slant of a lane widens, down 111 of 122 (9.0%), up 96 of 118 (18.6%). A platoon is one blob from the moment it enters, and
 /// what stays uncut is mostly where the size model knows no vehicle yet: the first platoon of
 /// seed 1 enters before any vehicle has been seen alone. Identity switches are not asserted: the
 /// vehicles touch.
 #[test]
-#[ignore = "13.1% / 21.2% count errors (23.0% / 27.1% with split_merged off): merged platoons"]
+#[ignore = "9.0% / 18.6% count errors (23.0% / 27.1% with split_merged off): merged platoons"]
 fn platoons_with_small_gaps() {
     assert_target(Condition::Platoon);
 }

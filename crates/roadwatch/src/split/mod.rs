@@ -25,8 +25,8 @@
 //!    vehicles long along the direction of travel, each half of it measured by one vehicle
 //!    where that half lies ([`SizeModel`], learned from tracks seen alone there: under
 //!    perspective the near vehicle of a pair is the longer), longer than a long vehicle there by
-//!    [`MIN_OVER_LONG`] of a vehicle, clear of the frame's borders the traffic crosses, and no
-//!    wider than [`MAX_ACROSS_RATIO`] vehicles across it: it is cut at the joints of its foreground
+//!    [`MIN_OVER_LONG`] of a vehicle, clear of the frame's borders the traffic crosses, and on
+//!    average no wider than [`MAX_ACROSS_RATIO`] vehicles across it: it is cut at the joints of its foreground
 //!    profile (a valley, else a step in width) found one vehicle after the other, each between
 //!    half and 1.6 vehicles from the last, each part on average at least
 //!    [`MIN_PART_ACROSS_RATIO`] of a vehicle across. A lorry, whose profile has neither, stays whole. Such a cut is made only
@@ -132,8 +132,11 @@ const FAR: u8 = 0x80;
 /// arrive merged (roadwatch choice: what remains after the last cut is one vehicle, up to one
 /// and a half).
 pub const MIN_REST_VEHICLES: f32 = 1.5;
-/// Widest a vehicle that arrives merged may be across the direction of travel, relative to one
-/// vehicle there (roadwatch choice: a blob wider than that spans two lanes and is not cut along).
+/// Widest a vehicle that arrives merged may be across the direction of travel on average (its
+/// area over its length), relative to one vehicle's box there (roadwatch choice: a blob wider
+/// than that spans two lanes and is not cut along. Measured by the box until 2026-12-21, which on
+/// the slanted lanes of the platoon scenes refused three merged vehicles whose box is widened by
+/// the slant over their length: platoons 13.1% / 21.2% -> 9.0% / 18.6% off by the mean width).
 pub const MAX_ACROSS_RATIO: f32 = 1.6;
 /// Most parts an object that arrives merged is cut into (roadwatch choice: platoons of 3, with
 /// one spare).
@@ -551,10 +554,14 @@ impl Splitter {
     fn by_size(&mut self, o: &DetectedObject) -> Option<Vec<DetectedObject>> {
         let e = self.model.expected(o.centroid)?;
         let axis = e.travel;
-        let (length, across, across_expected) = match axis {
-            Axis::Rows => (o.bbox.height as f32, o.bbox.width as f32, e.width),
-            Axis::Columns => (o.bbox.width as f32, o.bbox.height as f32, e.height),
+        let (length, across_expected) = match axis {
+            Axis::Rows => (o.bbox.height as f32, e.width),
+            Axis::Columns => (o.bbox.width as f32, e.height),
         };
+        // The blob's mean extent across the travel (its area over its length): on a lane that
+        // slants across the image a platoon's box is wider than one vehicle's by the slant over
+        // its length, its body is not.
+        let across = o.area_px as f32 / length.max(1.0);
         let expected = e.along(axis);
         // How many vehicles long the blob is: each half by one vehicle's length where it lies
         // (the near half of a merged pair is the longer one).
