@@ -192,24 +192,19 @@ impl Registration {
         self.anchor_grey.clear();
         self.anchor_grey
             .extend(self.anchors.iter().map(|&(x, y)| grey_bg(b, w, x, y)));
-        // The last frame's shift first: where it is strictly the least of its neighbourhood on
-        // every anchor, the camera has not moved on and the wide search is skipped.
+        // The last frame's shift first: where its sum is below ACCEPT_RATIO of each of its
+        // neighbours' on every anchor, the camera has not moved on and the wide search is
+        // skipped. (At the zero shift the acceptance below keeps it, as it keeps a wide search's
+        // zero.)
         let c = self.previous;
         if c.0.abs() <= r && c.1.abs() <= r {
             self.sads(frame, 1, c, 1);
-            let centre = self.sums[4];
+            let centre = self.sums[4]; // the middle of the 3 x 3 square, `c` itself
             let strict = self.shifts.iter().zip(&self.sums).all(|(d, &s)| {
                 *d == c || d.0.abs() > r || d.1.abs() > r || centre < ACCEPT_RATIO * s
             });
             if strict {
-                let zero = match self.shifts.iter().position(|&d| d == (0, 0)) {
-                    Some(i) => self.sums[i],
-                    None => {
-                        self.sads(frame, 1, (0, 0), 0);
-                        self.sums[0]
-                    }
-                };
-                return if centre < ACCEPT_RATIO * zero || c == (0, 0) {
+                return if centre < ACCEPT_RATIO * self.zero_sum(frame) {
                     c
                 } else {
                     (0, 0)
@@ -223,17 +218,22 @@ impl Registration {
         // them when the best is next to it.
         self.sads(frame, 1, coarse, 1);
         let (best, sad) = self.best_of(r);
-        let zero = match self.shifts.iter().position(|&d| d == (0, 0)) {
+        if sad < ACCEPT_RATIO * self.zero_sum(frame) {
+            best
+        } else {
+            (0, 0)
+        }
+    }
+
+    /// The zero shift's sum on every anchor: from the last [`Registration::sads`] if it was one
+    /// of its shifts (on every anchor), else summed now.
+    fn zero_sum(&mut self, frame: &RgbFrame) -> f32 {
+        match self.shifts.iter().position(|&d| d == (0, 0)) {
             Some(i) => self.sums[i],
             None => {
                 self.sads(frame, 1, (0, 0), 0);
                 self.sums[0]
             }
-        };
-        if sad < ACCEPT_RATIO * zero {
-            best
-        } else {
-            (0, 0)
         }
     }
 

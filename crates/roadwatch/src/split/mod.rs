@@ -563,6 +563,12 @@ impl Splitter {
         // its length, its body is not.
         let across = o.area_px as f32 / length.max(1.0);
         let expected = e.along(axis);
+        if expected < 4.0
+            || length < e.long(axis) + MIN_OVER_LONG * expected
+            || across > MAX_ACROSS_RATIO * across_expected
+        {
+            return None; // most blobs, one vehicle each, end here
+        }
         // How many vehicles long the blob is: each half by one vehicle's length where it lies
         // (the near half of a merged pair is the longer one).
         let halves = cut::half_centroids(o, axis).map(|c| {
@@ -571,12 +577,7 @@ impl Splitter {
                 .map_or(expected, |h| h.along(axis))
                 .max(1.0)
         });
-        let vehicles = length / 2.0 / halves[0] + length / 2.0 / halves[1];
-        if expected < 4.0
-            || vehicles < self.min_ratio
-            || length < e.long(axis) + MIN_OVER_LONG * expected
-            || across > MAX_ACROSS_RATIO * across_expected
-        {
+        if length / 2.0 / halves[0] + length / 2.0 / halves[1] < self.min_ratio {
             return None;
         }
         // A blob at the border the traffic crosses is cut by it (a vehicle entering, or the ghost

@@ -78,6 +78,8 @@ pub struct SizeModel {
     cells: BTreeMap<(u32, u32), Cell>,
     /// Scratch for medians.
     scratch: Vec<u32>,
+    /// Scratch: the samples of one [`SizeModel::expected`].
+    samples: Vec<Sample>,
 }
 
 impl SizeModel {
@@ -131,7 +133,8 @@ impl SizeModel {
     pub fn expected(&mut self, (x, y): (f32, f32)) -> Option<Expected> {
         let (cx, cy) = Self::key(x, y);
         let own = self.cells.get(&(cx, cy)).map_or(0, |c| c.samples.len());
-        let mut samples: Vec<Sample> = Vec::new();
+        let mut samples = std::mem::take(&mut self.samples);
+        samples.clear();
         if own >= MIN_SAMPLES {
             samples.extend(&self.cells[&(cx, cy)].samples);
         } else {
@@ -156,13 +159,17 @@ impl SizeModel {
                 samples.extend(&c.samples);
             }
         }
-        if samples.len() < MIN_SAMPLES {
-            return None;
-        }
+        let e = (samples.len() >= MIN_SAMPLES).then(|| self.summary(&samples));
+        self.samples = samples;
+        e
+    }
+
+    /// The medians and the upper quantiles of `samples`.
+    fn summary(&mut self, samples: &[Sample]) -> Expected {
         let vertical = samples.iter().filter(|s| s.vertical).count() * 2 >= samples.len();
         let width = median(&mut self.scratch, samples.iter().map(|s| s.width));
         let height = median(&mut self.scratch, samples.iter().map(|s| s.height));
-        Some(Expected {
+        Expected {
             width,
             height,
             travel: if vertical { Axis::Rows } else { Axis::Columns },
@@ -176,7 +183,7 @@ impl SizeModel {
                 samples.iter().map(|s| s.height),
                 LONG_QUANTILE,
             ),
-        })
+        }
     }
 }
 

@@ -532,32 +532,9 @@ fn the_front_and_rear_of_a_long_car_rejoin() {
     assert_eq!(halves.len(), 2);
     assert_eq!(s.split(halves.clone(), &[], 3).len(), 1);
     // Judged by the median car alone they would stay apart.
-    let median_only = BBox {
-        x: 40,
-        y: 40,
-        width: 16,
-        height: 12,
-    };
-    let rear = BBox {
-        x: 40,
-        y: 56,
-        width: 16,
-        height: 10,
-    };
-    assert!(!join::pieces_of_one(
-        &median_only,
-        &rear,
-        Axis::Rows,
-        20.0,
-        20.0
-    ));
-    assert!(join::pieces_of_one(
-        &median_only,
-        &rear,
-        Axis::Rows,
-        20.0,
-        24.0
-    ));
+    let (front, rear) = (&halves[0].bbox, &halves[1].bbox);
+    assert!(!join::pieces_of_one(front, rear, Axis::Rows, 20.0, 20.0));
+    assert!(join::pieces_of_one(front, rear, Axis::Rows, 20.0, 24.0));
 }
 
 #[test]
