@@ -1,7 +1,8 @@
 //! Traces the default pipeline on one generalisation scene: `condition_trace CONDITION SEED
 //! [FRAMES] [SOFT_SHADOW_JSON]` (the last replaces the `soft_shadow` section) prints, for the first `FRAMES` frames (default 0), the true boxes and the reported
 //! objects, then every change of the track a true vehicle is matched to (IoU >= 0.5, greedy by
-//! IoU), with its frame: where identity switches come from. `CONDITION` is a [`Condition`] name
+//! IoU), with its frame: where identity switches come from; and the crossings counted (with the
+//! frame each is timed at), then the true ones. `CONDITION` is a [`Condition`] name
 //! as printed by the generalisation suite (`FirstFrame`, `Queue`, ...).
 
 use roadwatch::pipeline::{Pipeline, PipelineConfig};
@@ -75,6 +76,12 @@ fn main() -> ExitCode {
                     o.join(" ")
                 );
             }
+            for c in &report.crossings {
+                println!(
+                    "frame {i}: track {} counted at {} lane {} {} (frame {})",
+                    c.track_id, c.line, c.lane, c.direction, c.frame
+                );
+            }
             let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
             for (a, g) in truth.iter().enumerate() {
                 for (b, o) in report.objects.iter().enumerate() {
@@ -100,6 +107,7 @@ fn main() -> ExitCode {
         }
     }
     pipeline.finish();
+    println!("truth crossings: {}", scene.crossings_json());
     let d = pipeline.detector();
     for line in d
         .cast_shadow_summary()

@@ -115,6 +115,11 @@ pub struct TrackObservation {
     /// `TrackerUpdate::split_from` in the track module); it carries their vehicles on only when they
     /// carry several (a merged blob coming apart).
     pub split_from: Parents,
+    /// Read on a track's first observation only: whether its object is a part of a blob the
+    /// splitter cut (`crate::split`). A vehicle of its own born from such a part beyond a line
+    /// that its parent's vehicle has passed crossed the line inside that blob (see the counting
+    /// rules in `crate::count`).
+    pub cut: bool,
 }
 
 impl TrackObservation {
@@ -128,6 +133,7 @@ impl TrackObservation {
             confirmed,
             merged_from: Parents::default(),
             split_from: Parents::default(),
+            cut: false,
         }
     }
 

@@ -3,7 +3,7 @@
 //! passing contact (reclaim) and gives them back when it ends. See the rules in the
 //! [module docs](super).
 
-use super::crossing::{FRESH, LineState, Status};
+use super::crossing::{CountingLine, FRESH, LineState, Status, inherited};
 use crate::frame::FrameMeta;
 use crate::observation::TrackObservation;
 use std::collections::HashMap;
@@ -168,17 +168,19 @@ impl Tracks {
         self.map.len()
     }
 
-    /// The state of the track of `obs`, seen in frame `meta` with `n_lines` counting lines: made
+    /// The state of the track of `obs`, seen in frame `meta` with counting `lines` (`timing`: the
+    /// hysteresis, pixels, and the mean frame duration so far, seconds): made
     /// when the track is seen for the first time (see [`Tracks::born`]), and given back the
     /// vehicles it lost if it carries none (see [`Tracks::reclaim`]).
     pub(super) fn observed(
         &mut self,
         obs: &TrackObservation,
         meta: FrameMeta,
-        n_lines: usize,
+        lines: &[CountingLine],
+        timing: (f32, f64),
     ) -> &mut TrackState {
         if !self.map.contains_key(&obs.track_id) {
-            let carried = self.born(obs, meta, n_lines);
+            let carried = self.born(obs, meta, lines, timing);
             self.map.insert(
                 obs.track_id,
                 TrackState {
@@ -230,8 +232,15 @@ impl Tracks {
     /// merged from (they move on to it, their paths continuing from where those tracks were last
     /// seen); else one vehicle of a track it split off that carries several (a merged blob coming
     /// apart; its path starts here), a vehicle still to be counted first; else a vehicle of its
-    /// own (with a path against each of the `n_lines` lines).
-    fn born(&mut self, obs: &TrackObservation, meta: FrameMeta, n_lines: usize) -> Vec<Carried> {
+    /// own (with a path against each of the `lines`), which has passed the lines its parent's
+    /// vehicle passed if it was born beyond them from a part of a cut blob ([`Tracks::inherit`]).
+    fn born(
+        &mut self,
+        obs: &TrackObservation,
+        meta: FrameMeta,
+        lines: &[CountingLine],
+        (h, frame_seconds): (f32, f64),
+    ) -> Vec<Carried> {
         let mut carried = self.merged_vehicles(obs, meta);
         // Vehicles all counted already may be a re-birth, but also a vehicle that has just left
         // beside a new one: the new track gets a vehicle of its own too (born beyond the lines,
@@ -244,7 +253,7 @@ impl Tracks {
             }
         }
         if own {
-            carried.push(Carried {
+            let mut v = Carried {
                 vehicle: obs.track_id,
                 from: obs.track_id,
                 prev: obs.point,
@@ -256,10 +265,65 @@ impl Tracks {
                 centroid: obs.centroid,
                 prev_centre: Some(obs.centre),
                 offset: (obs.point.0 - obs.centre.0, obs.point.1 - obs.centre.1),
-                lines: vec![FRESH; n_lines],
-            });
+                lines: vec![FRESH; lines.len()],
+            };
+            if obs.cut {
+                self.inherit(&mut v, obs, meta, lines, (h, frame_seconds));
+            }
+            carried.push(v);
         }
         carried
+    }
+
+    /// A vehicle `v` of its own born in `obs` (frame `meta`) from a part of a blob the splitter
+    /// cut, beyond a line that a vehicle of the track it split off came from or passed: it crossed
+    /// the line inside that track's blob, unseen, and its path starts with that passage pending
+    /// ([`inherited`]), timed by its parent's motion (hysteresis and frame duration `timing`).
+    fn inherit(
+        &self,
+        v: &mut Carried,
+        obs: &TrackObservation,
+        meta: FrameMeta,
+        lines: &[CountingLine],
+        (h, frame_seconds): (f32, f64),
+    ) {
+        for id in obs.split_from.as_slice() {
+            // The parent's vehicles, and those that moved on from it in this frame (to the
+            // track of another part), in a deterministic order.
+            let mut parents: Vec<&Carried> = self
+                .map
+                .iter()
+                .flat_map(|(tid, t)| {
+                    t.carried
+                        .iter()
+                        .filter(move |pv| tid == id || pv.from == *id)
+                })
+                .filter(|pv| pv.travelled(meta.index))
+                .collect();
+            parents.sort_by_key(|pv| (pv.origin_frame, pv.vehicle));
+            for pv in parents {
+                let frames = pv.prev_meta.index.saturating_sub(pv.origin_frame).max(1) as f32;
+                let velocity = (
+                    (pv.centroid.0 - pv.origin.0) / frames,
+                    (pv.centroid.1 - pv.origin.1) / frames,
+                );
+                for (li, line) in lines.iter().enumerate() {
+                    if v.lines[li] != FRESH {
+                        continue;
+                    }
+                    if let Some(state) = inherited(
+                        line,
+                        &pv.lines[li],
+                        velocity,
+                        (obs.point, obs.centre),
+                        (meta, pv.origin_frame),
+                        (h, frame_seconds),
+                    ) {
+                        v.lines[li] = state;
+                    }
+                }
+            }
+        }
     }
 
     /// The vehicles that move on from the tracks `obs` merged from, in parent order: those that

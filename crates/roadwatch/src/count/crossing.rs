@@ -195,8 +195,8 @@ pub(super) enum Status {
     /// does, or at the passage's own time if the track ends first (tracking lost the vehicle
     /// half way over the line).
     Timing(Passage),
-    /// Counted; the line is done for this track.
-    Counted,
+    /// Counted (the passage as counted); the line is done for this track.
+    Counted(Passage),
 }
 
 /// A vehicle's path against one line.
@@ -258,6 +258,72 @@ pub(super) fn meeting(
         frame: at_meta.index,
         pts: at_meta.pts_seconds,
         towards,
+    })
+}
+
+/// The state against `line` of a vehicle born beyond it, at reference point `point` with box
+/// centre `centre` in frame `meta.0`, from a part of a blob cut by the splitter, whose parent
+/// vehicle (its state `parent` against the line, moving `velocity` pixels a frame, first seen in
+/// frame `meta.1`) came from the other side of the line or has passed it towards this side: the
+/// vehicle crossed the line inside the parent's blob, and its path starts with that passage
+/// pending confirmation, where its reference point met the line going back along `velocity`,
+/// timed when its box centre did (no earlier than `meta.1`, at `frame_seconds` a frame), or by
+/// the box centre's own meeting still to come. `None` if the parent did neither, the vehicle is
+/// on the line, the parent does not move towards its side, or the meeting lies off the segment.
+/// The side is where the vehicle is beyond the hysteresis band `h`, or inside it which side of
+/// the line.
+pub(super) fn inherited(
+    line: &CountingLine,
+    parent: &LineState,
+    velocity: (f32, f32),
+    (point, centre): ((f32, f32), (f32, f32)),
+    (meta, first_frame): (FrameMeta, u64),
+    (h, frame_seconds): (f32, f64),
+) -> Option<LineState> {
+    // Beyond the band, or inside it past the line (a cut made just after the vehicle met it; a
+    // move back beyond the band undoes the passage as for any pending one).
+    let d = line.signed_distance(point);
+    let side = Position::of(line, point, point, h).side.or(if d > 0.0 {
+        Some(Side::Right)
+    } else if d < 0.0 {
+        Some(Side::Left)
+    } else {
+        None
+    })?;
+    let crossed = match parent.status {
+        Status::Counted(m) | Status::Timing(m) | Status::Pending(m) => m.towards == side,
+        Status::Open => parent.settled.is_some_and(|s| s != side),
+    };
+    // The speed towards the right side of the line, pixels a frame (signed distances are affine).
+    let vn = line.signed_distance(velocity) - line.signed_distance((0.0, 0.0));
+    let towards = match side {
+        Side::Right => vn > 0.0,
+        Side::Left => vn < 0.0,
+    };
+    if !crossed || !towards {
+        return None;
+    }
+    let back = d / vn;
+    let fraction = line.fraction((point.0 - velocity.0 * back, point.1 - velocity.1 * back));
+    if !(0.0..=1.0).contains(&fraction) {
+        return None;
+    }
+    // Frames since the box centre met the line (none yet if it has not: its meeting times it).
+    let ago = (line.signed_distance(centre) / vn).max(0.0).round() as u64;
+    let frame = meta
+        .index
+        .saturating_sub(ago)
+        .max(first_frame.min(meta.index));
+    Some(LineState {
+        settled: Some(side),
+        meeting: None,
+        centre: None,
+        status: Status::Pending(Passage {
+            fraction,
+            frame,
+            pts: meta.pts_seconds - (meta.index - frame) as f64 * frame_seconds,
+            towards: side,
+        }),
     })
 }
 
@@ -334,7 +400,7 @@ impl LineState {
     /// and counts a pending passage once `confirmed` and once the box centre has met the line the
     /// same way (the passage then carries the frame and time of that meeting).
     pub(super) fn step(&mut self, step: &PathStep<'_>, confirmed: bool) -> Option<Passage> {
-        if self.status == Status::Counted {
+        if matches!(self.status, Status::Counted(_)) {
             return None;
         }
         let PathStep {
@@ -414,15 +480,16 @@ impl LineState {
         };
         match self.centre {
             Some(c) if c.towards == m.towards => {
-                self.status = Status::Counted;
-                Some(Passage {
+                let counted = Passage {
                     frame: c.frame,
                     pts: c.pts,
                     ..m
-                })
+                };
+                self.status = Status::Counted(counted);
+                Some(counted)
             }
             _ if first && beyond => {
-                self.status = Status::Counted;
+                self.status = Status::Counted(m);
                 Some(m)
             }
             _ => {
@@ -437,7 +504,7 @@ impl LineState {
     pub(super) fn take_timing(&mut self) -> Option<Passage> {
         match self.status {
             Status::Timing(m) => {
-                self.status = Status::Counted;
+                self.status = Status::Counted(m);
                 Some(m)
             }
             _ => None,

@@ -22,7 +22,14 @@
 //!   tracker lost it half way over) is counted at the reference point's time; one still half way
 //!   over when the stream ends ([`Counter::finish`]) is not counted;
 //! - the side a track is first seen on (beyond the hysteresis band) is where it starts: a track
-//!   born beyond the line, e.g. from a blob that split, has passed nothing;
+//!   born beyond the line, e.g. from a blob that split, has passed nothing, except a vehicle of
+//!   its own born from a part of a blob the splitter cut ([`TrackObservation::cut`]) beyond a
+//!   line that a vehicle of the track it split off came over or passed towards that side: it
+//!   crossed the line inside that blob, unseen (vehicles that arrived merged and were cut only
+//!   after their front had passed), and is counted once confirmed, where its reference point met
+//!   the line going back along its parent's motion and when its box centre did. Measured
+//!   2026-12-21: the platoon scenes' counts up the image 18.6% -> 9.3% off, every other
+//!   generalisation condition and the real-data scorecard unchanged;
 //! - the direction of a passage must agree with the **net motion of the centroid** since the
 //!   vehicle was first seen (by at least `hysteresis_px`), so a box whose bottom edge jumps over
 //!   the line while the blob stays where it is (a blob shrinking to a fragment, an artefact
@@ -166,6 +173,9 @@ pub struct Counter {
     tracks: Tracks,
     /// Per line, per lane, `[left-to-right, right-to-left]` counts.
     counts: Vec<Vec<[u64; 2]>>,
+    /// The first frame updated: the mean frame duration since times passages estimated between
+    /// frames.
+    first: Option<FrameMeta>,
 }
 
 impl Counter {
@@ -182,6 +192,7 @@ impl Counter {
             cfg,
             tracks: Tracks::default(),
             counts,
+            first: None,
         })
     }
 
@@ -219,6 +230,7 @@ impl Counter {
         ended: &[u64],
         out: &mut Vec<Crossing>,
     ) {
+        self.first.get_or_insert(meta);
         for obs in observations.iter().filter(|o| o.is_finite()) {
             self.observe(meta, obs, out);
         }
@@ -251,7 +263,17 @@ impl Counter {
     /// passages into `out`, then the paths move on to this observation.
     fn observe(&mut self, meta: FrameMeta, obs: &TrackObservation, out: &mut Vec<Crossing>) {
         let h = self.cfg.hysteresis_px;
-        let state = self.tracks.observed(obs, meta, self.cfg.lines.len());
+        let frame_seconds = self.first.map_or(0.0, |f| {
+            let frames = meta.index.saturating_sub(f.index);
+            if frames > 0 {
+                (meta.pts_seconds - f.pts_seconds) / frames as f64
+            } else {
+                0.0
+            }
+        });
+        let state = self
+            .tracks
+            .observed(obs, meta, &self.cfg.lines, (h, frame_seconds));
         let merged = state.carried.len() > 1;
         state.seen_at(obs.point, meta);
         for (li, line) in self.cfg.lines.iter().enumerate() {

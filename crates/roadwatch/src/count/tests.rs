@@ -323,6 +323,57 @@ fn a_vehicle_re_born_is_counted_once() {
     assert_eq!(got, vec![crossing(6, 0, "down", 12)]);
 }
 
+/// Track 1, a platoon coming up the image over the line at y = 100 at 4 px a frame, is cut in
+/// frame 6 (its centroid still below the line): `front` is the front vehicle's new track, born
+/// above the line (`cut`: from a part of the cut blob), observed before the platoon's track goes
+/// on with the rear vehicle. Returns the crossings of frames 0 to 11.
+fn platoon_cut_over_the_line(front: TrackObservation, parent_from: f32) -> Vec<Crossing> {
+    let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+    let mut got = Vec::new();
+    for f in 0..6u64 {
+        let y = parent_from - 4.0 * f as f32;
+        got.extend(c.update(meta(f), &[obs(1, 50.0, y, true)], &[]));
+    }
+    let front_id = front.track_id;
+    got.extend(c.update(meta(6), &[front, obs(1, 50.0, 112.0, true)], &[]));
+    for f in 7..12u64 {
+        let (yf, yr) = (92.0 - 4.0 * (f - 6) as f32, 112.0 - 4.0 * (f - 6) as f32);
+        let o = [obs(front_id, 50.0, yf, true), obs(1, 50.0, yr, true)];
+        got.extend(c.update(meta(f), &o, &[]));
+    }
+    got
+}
+
+#[test]
+fn a_vehicle_cut_from_a_blob_beyond_a_line_the_blob_came_over_is_counted() {
+    let cut = TrackObservation {
+        cut: true,
+        ..born(2, 50.0, 92.0, &[], &[1])
+    };
+    // The front vehicle crossed inside the platoon's blob: counted when its track is born, timed
+    // by the platoon's speed (4.8 px a frame from 130 to 106: 8 px beyond, 2 frames ago); the
+    // rear vehicle by its own passage in frame 9.
+    let got = platoon_cut_over_the_line(cut, 130.0);
+    let frames: Vec<(u64, u64)> = got.iter().map(|x| (x.track_id, x.frame)).collect();
+    assert_eq!(frames, vec![(2, 4), (1, 9)]);
+    assert!(got.iter().all(|x| x.direction == "up" && x.lane == 0));
+    // Its time: frame 4 at the stream's 25 frames a second.
+    assert!((got[0].pts_seconds - 4.0 / 25.0).abs() < 1e-9);
+    // Not from a cut (a new blob beside the platoon, say), a track born beyond passed nothing.
+    let beside = born(2, 50.0, 92.0, &[], &[1]);
+    assert_eq!(
+        platoon_cut_over_the_line(beside, 130.0),
+        vec![crossing(1, 0, "up", 9)]
+    );
+    // A platoon first seen inside the band (from y = 102) has come from no side of the line: its
+    // front vehicle passed nothing that can be told.
+    assert!(
+        platoon_cut_over_the_line(cut, 102.0)
+            .iter()
+            .all(|x| x.track_id == 1)
+    );
+}
+
 #[test]
 fn a_static_blob_is_not_carried_as_a_vehicle() {
     let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();

@@ -392,6 +392,9 @@ impl AssociationStage {
         tracker.update_into(meta, objects, assignment, update);
         splitter.learn(tracker.previous_level(), &update.level_index);
         tracker.observations(update, *reference, observations);
+        for (o, &cut) in observations.iter_mut().zip(splitter.was_cut()) {
+            o.cut = cut;
+        }
         if unscale.0 > 1 {
             for o in observations.iter_mut() {
                 o.point = unscale.point(o.point);

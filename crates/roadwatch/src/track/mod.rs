@@ -396,6 +396,7 @@ impl Tracker {
                     confirmed,
                     merged_from: update.merged_from.get(i).copied().unwrap_or_default(),
                     split_from: update.split_from.get(i).copied().unwrap_or_default(),
+                    cut: false,
                 });
             }
         }
