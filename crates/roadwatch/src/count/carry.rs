@@ -25,6 +25,17 @@ pub const MIN_VEHICLE_TRAVEL_PX: f32 = 5.0;
 /// a vehicle passes drifts by 0.3 px per frame or less.
 pub const MIN_VEHICLE_SPEED_PX: f32 = 0.5;
 
+/// Net travel, pixels, beyond which a path is a vehicle's whatever its mean speed: one followed for
+/// a long time while it crawled far away or stood in a queue, then merged with another.
+///
+/// roadwatch choice: eight times [`MIN_VEHICLE_TRAVEL_PX`], more than a car's length at 320x240;
+/// a flickering or growing background blob does not travel that far. Measured 2026-12-21 on
+/// highway_bgslibrary.avi: a vehicle followed 155 frames from the top of the view (65 px at
+/// 0.42 px a frame) was left behind when its blob was re-born with the car behind it, which then
+/// went uncounted at y110 (27 -> 28 of 28, event F1 0.945 -> 0.964; 20 px gives the same);
+/// the rest of the scorecard, the generalisation suite and the goldens unchanged.
+pub const MIN_VEHICLE_FAR_TRAVEL_PX: f32 = 40.0;
+
 /// One vehicle as carried by one track: its path against every line.
 #[derive(Debug, Clone)]
 pub(super) struct Carried {
@@ -103,13 +114,15 @@ impl Carried {
 
     /// Whether the path up to frame `now` looks like a vehicle's: it has travelled at least
     /// [`MIN_VEHICLE_TRAVEL_PX`] from where it was first seen, at [`MIN_VEHICLE_SPEED_PX`] or
-    /// more on average, unlike a flickering or growing background blob.
+    /// more on average, or at least [`MIN_VEHICLE_FAR_TRAVEL_PX`] at any speed, unlike a
+    /// flickering or growing background blob.
     fn travelled(&self, now: u64) -> bool {
         let (x, y) = self.centroid;
         let (x0, y0) = self.origin;
         let net = (x - x0).hypot(y - y0);
         let frames = now.saturating_sub(self.origin_frame).max(1) as f32;
-        net >= MIN_VEHICLE_TRAVEL_PX && net >= MIN_VEHICLE_SPEED_PX * frames
+        net >= MIN_VEHICLE_TRAVEL_PX
+            && (net >= MIN_VEHICLE_SPEED_PX * frames || net >= MIN_VEHICLE_FAR_TRAVEL_PX)
     }
 }
 

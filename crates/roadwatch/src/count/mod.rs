@@ -42,7 +42,7 @@
 //!   vehicles on, each continuing its path from where its track was last seen: two vehicles merged
 //!   into one blob are both counted when the blob passes the line, and a track re-born inside the
 //!   hysteresis band keeps the side its vehicle came from. Only vehicles that have moved like one
-//!   ([`MIN_VEHICLE_TRAVEL_PX`], [`MIN_VEHICLE_SPEED_PX`]) move on: a
+//!   ([`MIN_VEHICLE_TRAVEL_PX`], [`MIN_VEHICLE_SPEED_PX`], [`MIN_VEHICLE_FAR_TRAVEL_PX`]) move on: a
 //!   flickering background blob that a vehicle drives over stays behind. If every vehicle carried
 //!   on has been counted everywhere already, the track gets a vehicle of its own as well (a new
 //!   vehicle beside one that has just left);
@@ -62,7 +62,7 @@ mod tests;
 #[cfg(test)]
 mod timing_tests;
 
-pub use carry::{MIN_VEHICLE_SPEED_PX, MIN_VEHICLE_TRAVEL_PX};
+pub use carry::{MIN_VEHICLE_FAR_TRAVEL_PX, MIN_VEHICLE_SPEED_PX, MIN_VEHICLE_TRAVEL_PX};
 pub use crossing::{
     CountingLine, DEFAULT_HYSTERESIS_PX, MAX_LANES, MIN_LINE_LENGTH_PX, default_directions,
 };

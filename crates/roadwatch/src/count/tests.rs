@@ -389,6 +389,30 @@ fn a_static_blob_is_not_carried_as_a_vehicle() {
 }
 
 #[test]
+fn a_slow_vehicle_followed_far_is_carried_through_a_merge() {
+    let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+    // A vehicle crawls down 60 px over 200 frames (0.3 px a frame, under MIN_VEHICLE_SPEED_PX),
+    // stopping short of the line.
+    for f in 0..200u64 {
+        c.update(meta(f), &[obs(1, 50.0, 30.0 + 0.3 * f as f32, true)], &[]);
+    }
+    // Its blob is re-born (with another vehicle, say) just past the line: the vehicle moves on to
+    // the new track and its passage is counted.
+    let mut got = c.update(meta(200), &[born(2, 50.0, 104.0, &[1], &[])], &[1]);
+    got.extend(c.update(meta(201), &[obs(2, 50.0, 108.0, true)], &[]));
+    assert_eq!(got, vec![crossing(2, 0, "down", 200)]);
+    // Had it crawled only 30 px (under MIN_VEHICLE_FAR_TRAVEL_PX), it would have stayed behind
+    // as a background blob: nothing is counted.
+    let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+    for f in 0..200u64 {
+        c.update(meta(f), &[obs(1, 50.0, 60.0 + 0.15 * f as f32, true)], &[]);
+    }
+    let mut got = c.update(meta(200), &[born(2, 50.0, 104.0, &[1], &[])], &[1]);
+    got.extend(c.update(meta(201), &[obs(2, 50.0, 108.0, true)], &[]));
+    assert!(got.is_empty(), "{got:?}");
+}
+
+#[test]
 fn a_split_of_a_counted_merge_counts_nothing_more() {
     let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
     let mut got = Vec::new();
