@@ -24,6 +24,11 @@ only the detection stage's calls on decoded frames (wall clock), like the peers'
 with what `run` does before it (registration to the background, the bootstrap's hold and replay). Its `cpu fps` is the
 whole `roadwatch eval` process's CPU time (JPEG decoding, ground truth reading and scoring included), so
 it is only a lower bound and the ratio lines use wall-clock fps alone.
+
+The whole comparison runs `--rounds` times (default 3), each round every peer then roadwatch one after
+the other, so that load on a shared machine that comes and goes weighs on both sides of a round alike;
+each round's ratios are printed, the table gives each method's median fps and the ratio lines the median
+of the rounds' ratios.
 """
 import argparse
 import json
@@ -169,6 +174,9 @@ def main():
     ap.add_argument("--roadwatch", help="the roadwatch binary (required unless --worker)")
     ap.add_argument("--peers", default=",".join(PEERS),
                     help=f"comma-separated, from {','.join(PEERS)} (default all)")
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="rounds of every peer then roadwatch, one after the other; the table shows the median "
+                         "fps and the ratios the median of the rounds' ratios (default 3)")
     ap.add_argument("--worker", choices=list(PEERS), help=argparse.SUPPRESS)
     a = ap.parse_args()
     seq = os.path.abspath(a.sequence)
@@ -182,32 +190,54 @@ def main():
     if unknown:
         ap.error(f"unknown peer(s) {','.join(unknown)}; choose from {','.join(PEERS)}")
 
-    rows = []
-    for peer in peers:
-        r = run_worker(peer, seq)
-        if "skipped" in r:
-            print(f"{PEERS[peer]}: skipped, {r['skipped']}", flush=True)
-        else:
-            rows.append((PEERS[peer], r))
+    rounds = []
+    for k in range(a.rounds):
+        rows = []
+        for peer in peers:
+            r = run_worker(peer, seq)
+            if "skipped" in r:
+                if k == 0:
+                    print(f"{PEERS[peer]}: skipped, {r['skipped']}", flush=True)
+            else:
+                rows.append((PEERS[peer], r))
+        rows.append(("roadwatch", run_roadwatch(a.roadwatch, seq)))
+        rounds.append(rows)
+        if a.rounds > 1:
+            rw = rows[-1][1]
+            ratios = ", ".join(f"{n} x{rw['fps'] / r['fps']:.1f} ({rw['fps']:.0f} vs {r['fps']:.0f} fps)"
+                               for n, r in rows[:-1])
+            print(f"round {k + 1} of {a.rounds}: roadwatch / {ratios}", flush=True)
+
+    def median(values):
+        v = sorted(values)
+        return v[len(v) // 2] if len(v) % 2 else (v[len(v) // 2 - 1] + v[len(v) // 2]) / 2
+
+    rows = rounds[-1]
+    print(f"{'method':<14} {'F-measure':>10} {'precision':>10} {'recall':>8} {'fps':>8} {'cpu fps':>8} {'frames':>7} "
+          f"{'threads':>7}  version")
+    for i, (n, r) in enumerate(rows):
+        fps = median(rs[i][1]["fps"] for rs in rounds)
+        cpu = median(rs[i][1]["cpu_fps"] for rs in rounds)
+        print(f"{n:<14} {r['f_measure']:>10.4f} {r['precision']:>10.4f} {r['recall']:>8.4f} {fps:>8.0f} {cpu:>8.0f} "
+              f"{r['frames']:>7} {r['threads']:>7}  {r['version']}")
+    what = f"median of {a.rounds} rounds' ratios" if a.rounds > 1 else "one round"
+    for i, (n, r) in enumerate(rows[:-1]):
+        ratio = median(rs[-1][1]["fps"] / rs[i][1]["fps"] for rs in rounds)
+        print(f"roadwatch / {n}: speed x{ratio:.1f} ({what}), F {rows[-1][1]['f_measure']:.4f} vs {r['f_measure']:.4f}")
+
+
+def run_roadwatch(binary, seq):
+    """roadwatch's F and detection fps on `seq` (module documentation)."""
     cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    out = subprocess.run([a.roadwatch, "eval", "cdnet", "--json", "--threads", "1", seq],
+    out = subprocess.run([binary, "eval", "cdnet", "--json", "--threads", "1", seq],
                          check=True, capture_output=True, text=True).stdout
     cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     rw_cpu = (cpu1.ru_utime + cpu1.ru_stime) - (cpu0.ru_utime + cpu0.ru_stime)
     rw_seq = json.loads(out)["sequences"][0]
-    rw = {"f_measure": rw_seq["metrics"]["f_measure"], "precision": rw_seq["metrics"]["precision"],
-          "recall": rw_seq["metrics"]["recall"], "fps": rw_seq["detection_fps"],
-          "cpu_fps": n_frames(seq) / rw_cpu, "frames": n_frames(seq), "threads": 1, "version": "roadwatch --threads 1 (cpu fps: whole process)"}
-    rows.append(("roadwatch", rw))
-
-    print(f"{'method':<14} {'F-measure':>10} {'precision':>10} {'recall':>8} {'fps':>8} {'cpu fps':>8} {'frames':>7} "
-          f"{'threads':>7}  version")
-    for n, r in rows:
-        print(f"{n:<14} {r['f_measure']:>10.4f} {r['precision']:>10.4f} {r['recall']:>8.4f} {r['fps']:>8.0f} {r['cpu_fps']:>8.0f} "
-              f"{r['frames']:>7} {r['threads']:>7}  {r['version']}")
-    for n, r in rows[:-1]:
-        print(f"roadwatch / {n}: speed x{rw['fps'] / r['fps']:.1f}, F {rw['f_measure']:.4f} vs {r['f_measure']:.4f}")
-
+    return {"f_measure": rw_seq["metrics"]["f_measure"], "precision": rw_seq["metrics"]["precision"],
+            "recall": rw_seq["metrics"]["recall"], "fps": rw_seq["detection_fps"],
+            "cpu_fps": n_frames(seq) / rw_cpu, "frames": n_frames(seq), "threads": 1,
+            "version": "roadwatch --threads 1 (cpu fps: whole process)"}
 
 if __name__ == "__main__":
     main()

@@ -4,10 +4,12 @@
 # pybgs, built from the PyPI sdist against Debian's OpenCV) on the same CDnet highway frames, in the same
 # run. Prints each F-measure, each frame rate and roadwatch's ratios.
 #
-# Usage: bench/peers/run.sh [SEQUENCE_DIR] [--peers mog2,knn,subsense,asbl]
+# Usage: bench/peers/run.sh [SEQUENCE_DIR] [--peers mog2,knn,subsense,asbl] [--rounds N]
 #   SEQUENCE_DIR  default ../shared/data/cdnet/highway (beside the checkout)
 #   --peers       which peers run beside roadwatch (default all four); without subsense and asbl,
 #                 pybgs is neither built nor imported
+#   --rounds      rounds of every peer then roadwatch (default 3): each round's ratios are printed, the
+#                 table shows median fps, the ratio lines the median of the rounds' ratios
 # Environment:
 #   PYBGS_JOBS=N     parallel compile jobs for pybgs (default 2; the build runs under nice -n 19)
 #   PYBGS_RETRY=1    try the pybgs build again after a failed one (otherwise a failure is remembered
@@ -22,11 +24,14 @@ repo="$(cd "$here/../.." && pwd)"
 
 seq=""
 peers="mog2,knn,subsense,asbl"
+rounds=3
 while [ $# -gt 0 ]; do
   case "$1" in
     --peers) peers="${2:?--peers needs a list}"; shift 2 ;;
     --peers=*) peers="${1#--peers=}"; shift ;;
-    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
+    --rounds) rounds="${2:?--rounds needs a number}"; shift 2 ;;
+    --rounds=*) rounds="${1#--rounds=}"; shift ;;
+    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
     -*) echo "run.sh: unknown option $1" >&2; exit 2 ;;
     *) seq="$1"; shift ;;
   esac
@@ -106,4 +111,4 @@ else
     | "$py" -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')"
   rw_bin="$target_dir/release/roadwatch"
 fi
-"$py" "$here/peers.py" --sequence "$seq" --roadwatch "$rw_bin" --peers "$peers"
+"$py" "$here/peers.py" --sequence "$seq" --roadwatch "$rw_bin" --peers "$peers" --rounds "$rounds"
