@@ -44,6 +44,7 @@
 
 mod cut;
 mod join;
+mod place;
 mod size_model;
 #[cfg(test)]
 mod tests;
@@ -58,6 +59,7 @@ pub use size_model::{
 use crate::object::{BBox, DetectedObject};
 use crate::track::Track;
 use cut::{cut_object, partition_object, profile};
+use place::Placer;
 use serde::{Deserialize, Serialize};
 use valley::joint_cuts;
 
@@ -644,94 +646,6 @@ impl Splitter {
             self.model
                 .observe(t.id, centre, b.width, b.height, t.velocity);
         }
-    }
-}
-
-/// Places a track's part of a blob ([`Placer::place`]), with its buffers kept from call to call.
-#[derive(Debug, Clone, Default)]
-struct Placer {
-    /// The shifts within [`PLACE_RADIUS_PX`], nearest first (filled on first use).
-    shifts: Vec<(i32, i32)>,
-    /// The last object's pixels, row by row: (column, colour).
-    pixels: Vec<(i32, [u8; 3])>,
-    /// Where each row's run of `pixels` ends.
-    row_ends: Vec<usize>,
-}
-
-impl Placer {
-    /// Where the last object `last` of a track fits blob `o` best: the shift, whole pixels within
-    /// [`PLACE_RADIUS_PX`] of `(bx, by)` (its box's top-left corner at the predicted place,
-    /// rounded), of the least mean colour difference over the last object's pixels, a pixel that
-    /// falls off the blob costing [`OFF_BLOB_COST`]; nearer shifts win ties. The track's own
-    /// pixels, not its velocity, place its part of a blob, so a cut kept frame after frame does
-    /// not drift with the predicted boxes.
-    fn place(
-        &mut self,
-        o: &DetectedObject,
-        last: &DetectedObject,
-        (bx, by): (i32, i32),
-    ) -> (i32, i32) {
-        let (w, h) = o.mask.size();
-        let (lw, lh) = last.mask.size();
-        let Self {
-            shifts,
-            pixels,
-            row_ends,
-        } = self;
-        if shifts.is_empty() {
-            let r = PLACE_RADIUS_PX;
-            shifts.extend((-r..=r).flat_map(|sy| (-r..=r).map(move |sx| (sx, sy))));
-            shifts.sort_by_key(|&(sx, sy)| (sx.abs() + sy.abs(), sy, sx));
-        }
-        pixels.clear();
-        row_ends.clear();
-        for v in 0..lh {
-            for (u, &m) in last.mask.row(v)[..lw as usize].iter().enumerate() {
-                if m != 0 {
-                    pixels.push((u as i32, last.patch.pixel(u as u32, v)));
-                }
-            }
-            row_ends.push(pixels.len());
-        }
-        let patch = o.patch.as_raw();
-        let stride = o.patch.width() as usize * 3;
-        let mut best = ((0, 0), u64::MAX);
-        for &(sx, sy) in shifts.iter() {
-            let (ox, oy) = (bx + sx - o.bbox.x as i32, by + sy - o.bbox.y as i32);
-            let mut cost = 0u64;
-            let mut start = 0;
-            for (v, &end) in row_ends.iter().enumerate() {
-                let run = &pixels[start..end];
-                start = end;
-                let y = oy + v as i32;
-                if y < 0 || y as u32 >= h {
-                    cost += OFF_BLOB_COST * run.len() as u64;
-                } else {
-                    let mask = o.mask.row(y as u32);
-                    let colours = &patch[y as usize * stride..];
-                    for &(u, a) in run {
-                        let x = ox + u;
-                        if x < 0 || x as u32 >= w || mask[x as usize] == 0 {
-                            cost += OFF_BLOB_COST;
-                            continue;
-                        }
-                        let b = &colours[x as usize * 3..x as usize * 3 + 3];
-                        cost += a
-                            .iter()
-                            .zip(b)
-                            .map(|(&p, &q)| p.abs_diff(q) as u64)
-                            .sum::<u64>();
-                    }
-                }
-                if cost >= best.1 {
-                    break;
-                }
-            }
-            if cost < best.1 {
-                best = ((sx, sy), cost);
-            }
-        }
-        best.0
     }
 }
 
