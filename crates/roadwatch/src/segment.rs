@@ -365,17 +365,15 @@ impl Segmenter {
             };
             self.dirty.push(bbox);
             let (bw, bh) = (bbox.width as usize, bbox.height as usize);
-            let mut omask = vec![0u8; bw * bh];
-            let mut patch = vec![0u8; bw * bh * 3];
+            // Filled row by row, never zeroed first.
+            let mut omask = Vec::with_capacity(bw * bh);
+            let mut patch = Vec::with_capacity(bw * bh * 3);
             for dy in 0..bh {
                 let fy = bbox.y as usize + dy;
                 let lrow = &self.labels.as_raw()[fy * w + bbox.x as usize..][..bw];
                 let frow = &rgb[3 * (fy * w + bbox.x as usize)..][..3 * bw];
-                omask[dy * bw..(dy + 1) * bw]
-                    .iter_mut()
-                    .zip(lrow)
-                    .for_each(|(o, &v)| *o = (v == k) as u8);
-                patch[3 * dy * bw..3 * (dy + 1) * bw].copy_from_slice(frow);
+                omask.extend(lrow.iter().map(|&v| (v == k) as u8));
+                patch.extend_from_slice(frow);
             }
             let a = s.area as f64;
             objects.push(DetectedObject {
