@@ -167,8 +167,11 @@ impl Tracker {
     }
 
     /// Whether `object`, seen in frame `frame_index`, may continue `previous_level()[track_index]`:
-    /// its centroid lies within `max_displacement_px` of the track's predicted centroid. The
-    /// integrator never scores pairs that fail this. `false` for an out-of-range index.
+    /// its centroid lies within `max_displacement_px` of the track's predicted centroid, and the
+    /// track is not predicted to have left the frame through the border it was last seen at
+    /// ([`Track::has_left`]: missed for a frame or two as it went, it would take the blob of the
+    /// next vehicle of its lane reaching that border). The integrator never scores pairs that fail
+    /// this. `false` for an out-of-range index.
     pub fn is_plausible(
         &self,
         track_index: usize,
@@ -181,7 +184,7 @@ impl Tracker {
         let (px, py) = track.predicted_centroid(frame_index);
         let (dx, dy) = (object.centroid.0 - px, object.centroid.1 - py);
         let r = self.cfg.max_displacement_px;
-        dx * dx + dy * dy <= r * r
+        dx * dx + dy * dy <= r * r && !track.has_left(frame_index, self.frame)
     }
 
     /// Takes the objects of frame `meta` and their assignment to the previous level.

@@ -453,6 +453,25 @@ fn a_box_cut_by_the_top_border_is_followed_by_its_inner_edge() {
 }
 
 #[test]
+fn a_track_predicted_past_the_border_may_not_take_the_next_vehicle_there() {
+    // Leaving at the bottom of a 100-row frame, the top edge 3 rows a frame; seen last in frame
+    // 2 with its top at row 94, then missed (too few rows left to be a blob).
+    let mut t = tracker();
+    t.set_frame_size(320, 100);
+    for (f, y) in [(0u64, 88u32), (1, 91), (2, 94)] {
+        let a = if f == 0 { None } else { Some(0) };
+        t.update(meta(f), vec![boxed(0, 100, y, 8, 100 - y)], &[a]);
+    }
+    let next = boxed(0, 100, 90, 8, 10); // the next vehicle of the lane, reaching the border
+    // Frame 3: the top edge is predicted at row 97, inside: the track may still be continued.
+    assert!(t.is_plausible(0, &next, 3));
+    // Frame 4 (missed in frame 3): predicted at row 100, gone; the next vehicle's blob is not its
+    // to take, whatever the dissimilarity says.
+    t.update(meta(3), vec![], &[]);
+    assert!(!t.is_plausible(0, &next, 4));
+}
+
+#[test]
 fn a_track_that_leaves_through_a_border_ends_when_missed_past_it() {
     // Leaving at the bottom of a 100-row frame: the top edge moves down 3 rows a frame.
     let mut t = tracker();
