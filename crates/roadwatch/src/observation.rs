@@ -117,8 +117,8 @@ pub struct TrackObservation {
     pub split_from: Parents,
     /// Read on a track's first observation only: whether its object is a part of a blob the
     /// splitter cut (`crate::split`). A vehicle of its own born from such a part beyond a line
-    /// that its parent's vehicle has passed crossed the line inside that blob (see the counting
-    /// rules in `crate::count`).
+    /// that its parent's vehicle came over or passed crossed the line inside that blob (see the
+    /// counting rules in `crate::count`).
     pub cut: bool,
 }
 

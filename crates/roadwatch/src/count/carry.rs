@@ -181,8 +181,8 @@ impl Tracks {
         self.map.len()
     }
 
-    /// The state of the track of `obs`, seen in frame `meta` with counting `lines` (`timing`: the
-    /// hysteresis, pixels, and the mean frame duration so far, seconds): made
+    /// The state of the track of `obs`, seen in frame `meta` with counting `lines` (the mean frame
+    /// duration so far `frame_seconds`): made
     /// when the track is seen for the first time (see [`Tracks::born`]), and given back the
     /// vehicles it lost if it carries none (see [`Tracks::reclaim`]).
     pub(super) fn observed(
@@ -190,10 +190,10 @@ impl Tracks {
         obs: &TrackObservation,
         meta: FrameMeta,
         lines: &[CountingLine],
-        timing: (f32, f64),
+        frame_seconds: f64,
     ) -> &mut TrackState {
         if !self.map.contains_key(&obs.track_id) {
-            let carried = self.born(obs, meta, lines, timing);
+            let carried = self.born(obs, meta, lines, frame_seconds);
             self.map.insert(
                 obs.track_id,
                 TrackState {
@@ -252,7 +252,7 @@ impl Tracks {
         obs: &TrackObservation,
         meta: FrameMeta,
         lines: &[CountingLine],
-        (h, frame_seconds): (f32, f64),
+        frame_seconds: f64,
     ) -> Vec<Carried> {
         let mut carried = self.merged_vehicles(obs, meta);
         // Vehicles all counted already may be a re-birth, but also a vehicle that has just left
@@ -281,7 +281,7 @@ impl Tracks {
                 lines: vec![FRESH; lines.len()],
             };
             if obs.cut {
-                self.inherit(&mut v, obs, meta, lines, (h, frame_seconds));
+                self.inherit(&mut v, obs, meta, lines, frame_seconds);
             }
             carried.push(v);
         }
@@ -291,14 +291,14 @@ impl Tracks {
     /// A vehicle `v` of its own born in `obs` (frame `meta`) from a part of a blob the splitter
     /// cut, beyond a line that a vehicle of the track it split off came from or passed: it crossed
     /// the line inside that track's blob, unseen, and its path starts with that passage pending
-    /// ([`inherited`]), timed by its parent's motion (hysteresis and frame duration `timing`).
+    /// ([`inherited`]), timed by its parent's motion at `frame_seconds` a frame.
     fn inherit(
         &self,
         v: &mut Carried,
         obs: &TrackObservation,
         meta: FrameMeta,
         lines: &[CountingLine],
-        (h, frame_seconds): (f32, f64),
+        frame_seconds: f64,
     ) {
         for id in obs.split_from.as_slice() {
             // The parent's vehicles, and those that moved on from it in this frame (to the
@@ -330,7 +330,7 @@ impl Tracks {
                         velocity,
                         (obs.point, obs.centre),
                         (meta, pv.origin_frame),
-                        (h, frame_seconds),
+                        frame_seconds,
                     ) {
                         v.lines[li] = state;
                     }

@@ -270,26 +270,25 @@ pub(super) fn meeting(
 /// timed when its box centre did (no earlier than `meta.1`, at `frame_seconds` a frame), or by
 /// the box centre's own meeting still to come. `None` if the parent did neither, the vehicle is
 /// on the line, the parent does not move towards its side, or the meeting lies off the segment.
-/// The side is where the vehicle is beyond the hysteresis band `h`, or inside it which side of
-/// the line.
+/// The side is the side of the line the vehicle is on, inside the hysteresis band too (a cut made
+/// just after the vehicle met the line; a move back beyond the band undoes the passage as for any
+/// pending one).
 pub(super) fn inherited(
     line: &CountingLine,
     parent: &LineState,
     velocity: (f32, f32),
     (point, centre): ((f32, f32), (f32, f32)),
     (meta, first_frame): (FrameMeta, u64),
-    (h, frame_seconds): (f32, f64),
+    frame_seconds: f64,
 ) -> Option<LineState> {
-    // Beyond the band, or inside it past the line (a cut made just after the vehicle met it; a
-    // move back beyond the band undoes the passage as for any pending one).
     let d = line.signed_distance(point);
-    let side = Position::of(line, point, point, h).side.or(if d > 0.0 {
-        Some(Side::Right)
+    let side = if d > 0.0 {
+        Side::Right
     } else if d < 0.0 {
-        Some(Side::Left)
+        Side::Left
     } else {
-        None
-    })?;
+        return None;
+    };
     let crossed = match parent.status {
         Status::Counted(m) | Status::Timing(m) | Status::Pending(m) => m.towards == side,
         Status::Open => parent.settled.is_some_and(|s| s != side),

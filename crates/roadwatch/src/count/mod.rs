@@ -230,9 +230,15 @@ impl Counter {
         ended: &[u64],
         out: &mut Vec<Crossing>,
     ) {
-        self.first.get_or_insert(meta);
+        let first = *self.first.get_or_insert(meta);
+        let frames = meta.index.saturating_sub(first.index);
+        let frame_seconds = if frames > 0 {
+            (meta.pts_seconds - first.pts_seconds) / frames as f64
+        } else {
+            0.0
+        };
         for obs in observations.iter().filter(|o| o.is_finite()) {
-            self.observe(meta, obs, out);
+            self.observe(meta, frame_seconds, obs, out);
         }
         for &id in ended {
             for mut v in self.tracks.end(id) {
@@ -260,20 +266,19 @@ impl Counter {
 
     /// Follows one observation of frame `meta`: its track's state (made or given its vehicles
     /// back if need be), the path of every vehicle it carries against every line, counting the
-    /// passages into `out`, then the paths move on to this observation.
-    fn observe(&mut self, meta: FrameMeta, obs: &TrackObservation, out: &mut Vec<Crossing>) {
+    /// passages into `out`, then the paths move on to this observation (`frame_seconds`: the mean
+    /// frame duration since the first frame, for passages timed between frames).
+    fn observe(
+        &mut self,
+        meta: FrameMeta,
+        frame_seconds: f64,
+        obs: &TrackObservation,
+        out: &mut Vec<Crossing>,
+    ) {
         let h = self.cfg.hysteresis_px;
-        let frame_seconds = self.first.map_or(0.0, |f| {
-            let frames = meta.index.saturating_sub(f.index);
-            if frames > 0 {
-                (meta.pts_seconds - f.pts_seconds) / frames as f64
-            } else {
-                0.0
-            }
-        });
         let state = self
             .tracks
-            .observed(obs, meta, &self.cfg.lines, (h, frame_seconds));
+            .observed(obs, meta, &self.cfg.lines, frame_seconds);
         let merged = state.carried.len() > 1;
         state.seen_at(obs.point, meta);
         for (li, line) in self.cfg.lines.iter().enumerate() {

@@ -452,16 +452,23 @@ fn a_box_cut_by_the_top_border_is_followed_by_its_inner_edge() {
     assert_eq!(u.motion_distance(0, &moved, 1), 3.0);
 }
 
-#[test]
-fn a_track_predicted_past_the_border_may_not_take_the_next_vehicle_there() {
-    // Leaving at the bottom of a 100-row frame, the top edge 3 rows a frame; seen last in frame
-    // 2 with its top at row 94, then missed (too few rows left to be a blob).
+/// A tracker following one vehicle that leaves at the bottom of a 100-row frame, its box's top
+/// edge at rows 88, 91, 94, ... (3 rows a frame) in frames 0 to `frames - 1`.
+fn leaving_at_the_bottom(frames: u32) -> Tracker {
     let mut t = tracker();
     t.set_frame_size(320, 100);
-    for (f, y) in [(0u64, 88u32), (1, 91), (2, 94)] {
+    for f in 0..frames {
+        let y = 88 + 3 * f;
         let a = if f == 0 { None } else { Some(0) };
-        t.update(meta(f), vec![boxed(0, 100, y, 8, 100 - y)], &[a]);
+        t.update(meta(u64::from(f)), vec![boxed(0, 100, y, 8, 100 - y)], &[a]);
     }
+    t
+}
+
+#[test]
+fn a_track_predicted_past_the_border_may_not_take_the_next_vehicle_there() {
+    // Seen last in frame 2 with its top at row 94, then missed (too few rows left to be a blob).
+    let mut t = leaving_at_the_bottom(3);
     let next = boxed(0, 100, 90, 8, 10); // the next vehicle of the lane, reaching the border
     // Frame 3: the top edge is predicted at row 97, inside: the track may still be continued.
     assert!(t.is_plausible(0, &next, 3));
@@ -473,13 +480,7 @@ fn a_track_predicted_past_the_border_may_not_take_the_next_vehicle_there() {
 
 #[test]
 fn a_track_that_leaves_through_a_border_ends_when_missed_past_it() {
-    // Leaving at the bottom of a 100-row frame: the top edge moves down 3 rows a frame.
-    let mut t = tracker();
-    t.set_frame_size(320, 100);
-    for (f, y) in [(0u64, 88u32), (1, 91), (2, 94), (3, 97)] {
-        let a = if f == 0 { None } else { Some(0) };
-        t.update(meta(f), vec![boxed(0, 100, y, 8, 100 - y)], &[a]);
-    }
+    let mut t = leaving_at_the_bottom(4);
     assert!(!t.previous_level()[0].has_left(3, Some((320, 100))));
     // Frame 4: the top edge is predicted at row 100, past the border: the track ends at once
     // instead of waiting `max_missed_frames` for the next vehicle of the lane.
