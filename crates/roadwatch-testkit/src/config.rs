@@ -85,11 +85,14 @@ pub enum Condition {
     Sway,
     /// Every frame goes through a JPEG encoder at quality [`JPEG_QUALITY`].
     Jpeg,
+    /// The camera slides: the image moves steadily by [`DRIFT_X_PX`] and [`DRIFT_Y_PX`] over the
+    /// clip, and shakes by up to [`DRIFT_JITTER_PX`] around that, independently per frame.
+    Drift,
 }
 
 impl Condition {
     /// Every condition, plain first.
-    pub const ALL: [Condition; 9] = [
+    pub const ALL: [Condition; 10] = [
         Condition::Plain,
         Condition::FirstFrame,
         Condition::Queue,
@@ -99,6 +102,7 @@ impl Condition {
         Condition::Jitter,
         Condition::Sway,
         Condition::Jpeg,
+        Condition::Drift,
     ];
 
     /// Whether this is [`Condition::Plain`].
@@ -146,6 +150,16 @@ pub const SHADOW_WIDTH_FRACTION: f64 = 0.6;
 pub const SHADOW_GAIN: f32 = 0.55;
 /// Largest shift of the image in each axis in [`Condition::Jitter`], pixels. Source: issue 9.
 pub const JITTER_PX: i32 = 2;
+/// How far the image slides in x over the clip in [`Condition::Drift`], pixels. Source: the
+/// brief's real pole-mounted camera, whose 640x360 view slides ~100 px in 24 s (0.14 px a frame);
+/// here 40 px over the 360 frames of a scene (0.11 px a frame) at 320x240.
+pub const DRIFT_X_PX: i32 = 40;
+/// How far the image slides in y over the clip in [`Condition::Drift`], pixels. Roadwatch
+/// choice: a slide is seldom along one axis only.
+pub const DRIFT_Y_PX: i32 = 16;
+/// Largest shake around the slide in each axis in [`Condition::Drift`], pixels. Roadwatch
+/// choice: a camera that drifts on its mast also shakes.
+pub const DRIFT_JITTER_PX: i32 = 1;
 /// Amplitude of the sideways oscillation of the swaying texture, pixels. Roadwatch choice.
 pub const SWAY_AMPLITUDE_PX: f32 = 3.0;
 /// Period of the oscillation of the swaying texture, frames. Roadwatch choice: about 1.3 s.

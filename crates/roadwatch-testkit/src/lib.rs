@@ -37,9 +37,10 @@ mod write;
 pub mod zones_eval;
 
 pub use config::{
-    Condition, DISTANCE_LINE_FRACTION, DISTANCE_SCALE_TOP, FIRST_FRAME_LEAD_IN, JITTER_PX,
-    JPEG_QUALITY, PLATOON_MAX_GAP_PX, PLATOON_VEHICLES, PLATOONS, QUEUE_STOP_SECONDS,
-    QUEUE_VEHICLES, SHADOW_GAIN, SHADOW_WIDTH_FRACTION, SWAY_AMPLITUDE_PX, SWAY_PERIOD_FRAMES,
+    Condition, DISTANCE_LINE_FRACTION, DISTANCE_SCALE_TOP, DRIFT_JITTER_PX, DRIFT_X_PX, DRIFT_Y_PX,
+    FIRST_FRAME_LEAD_IN, JITTER_PX, JPEG_QUALITY, PLATOON_MAX_GAP_PX, PLATOON_VEHICLES, PLATOONS,
+    QUEUE_STOP_SECONDS, QUEUE_VEHICLES, SHADOW_GAIN, SHADOW_WIDTH_FRACTION, SWAY_AMPLITUDE_PX,
+    SWAY_PERIOD_FRAMES,
 };
 pub use config::{
     DEFAULT_FPS, DEFAULT_FRAMES, DEFAULT_HEIGHT_PX, DEFAULT_ILLUMINATION_DRIFT, DEFAULT_LANES,
@@ -70,6 +71,8 @@ pub const LINE_NAME: &str = "main";
 pub const LINE_HEIGHT_FRACTION: f32 = 0.6;
 /// Seed stream of the camera jitter.
 const JITTER_STREAM: u64 = 0x0717_0000_0000_0005;
+/// Seed stream of the direction of the camera's slide.
+const DRIFT_STREAM: u64 = 0x0717_0000_0000_0006;
 
 /// Height of the counting line of a condition as a fraction of the frame height.
 pub(crate) fn line_fraction(condition: Condition) -> f32 {
@@ -173,7 +176,8 @@ pub struct Scene {
     crossings: Vec<TruthCrossing>,
     /// Swaying verges ([`Condition::Sway`]).
     sway: Option<Sway>,
-    /// Per frame, the camera shift `(dx, dy)` ([`Condition::Jitter`]; empty otherwise).
+    /// Per frame, the camera shift `(dx, dy)` ([`Condition::Jitter`], [`Condition::Drift`];
+    /// empty otherwise).
     jitter: Vec<(i32, i32)>,
 }
 
@@ -214,10 +218,10 @@ impl Scene {
         // The line is on the road: a shaking camera moves the vehicles in the image, not their
         // crossings, so these come from the steady camera's boxes.
         let crossings = truth_crossings(&truth, &line);
-        let jitter = if config.condition == Condition::Jitter {
-            jitter_offsets(config.seed, config.frames)
-        } else {
-            Vec::new()
+        let jitter = match config.condition {
+            Condition::Jitter => jitter_offsets(config.seed, config.frames, JITTER_PX),
+            Condition::Drift => drift_offsets(config.seed, config.frames),
+            _ => Vec::new(),
         };
         if !jitter.is_empty() {
             for (list, &(dx, dy)) in placed.iter_mut().zip(&jitter) {
@@ -232,6 +236,12 @@ impl Scene {
                 list.retain(|p| p.rect.clip(g.width, g.height).is_some());
             }
             (truth, truth_start) = truth_boxes(&placed, &g);
+            if config.condition == Condition::Drift {
+                // A sliding camera is registered to the road: the pipeline reports boxes in the
+                // coordinates of the first frames, so the truth is the seen part of each vehicle
+                // moved back there (within the frame).
+                (truth, truth_start) = to_road(&truth, &jitter, &g);
+            }
         }
         let sway = (config.condition == Condition::Sway).then(|| Sway::new(&g, config.seed));
         Ok(Self {
@@ -478,6 +488,37 @@ impl Scene {
 }
 
 /// Boxes of every frame (clipped silhouettes with their visible fractions) and frame offsets.
+/// The boxes of a moved camera, each moved back by its frame's shift and clipped to the frame
+/// (those left empty dropped), with the index of each frame's first box as [`truth_boxes`] gives.
+fn to_road(truth: &[GtBox], shifts: &[(i32, i32)], g: &Geometry) -> (Vec<GtBox>, Vec<usize>) {
+    let mut out: Vec<GtBox> = Vec::with_capacity(truth.len());
+    let mut start = Vec::with_capacity(shifts.len() + 1);
+    for (f, &(dx, dy)) in shifts.iter().enumerate() {
+        start.push(out.len());
+        for b in truth.iter().filter(|b| b.frame == f as u64) {
+            let moved = Rect {
+                x0: b.bbox.x as i32 - dx,
+                y0: b.bbox.y as i32 - dy,
+                x1: (b.bbox.x + b.bbox.width) as i32 - dx,
+                y1: (b.bbox.y + b.bbox.height) as i32 - dy,
+            };
+            if let Some(c) = moved.clip(g.width, g.height) {
+                out.push(GtBox {
+                    bbox: BBox {
+                        x: c.x0 as u32,
+                        y: c.y0 as u32,
+                        width: (c.x1 - c.x0) as u32,
+                        height: (c.y1 - c.y0) as u32,
+                    },
+                    ..*b
+                });
+            }
+        }
+    }
+    start.push(out.len());
+    (out, start)
+}
+
 fn truth_boxes(placed: &[Vec<Placed>], g: &Geometry) -> (Vec<GtBox>, Vec<usize>) {
     let mut truth = Vec::new();
     let mut start = Vec::with_capacity(placed.len() + 1);
@@ -525,15 +566,37 @@ fn truth_boxes(placed: &[Vec<Placed>], g: &Geometry) -> (Vec<GtBox>, Vec<usize>)
     (truth, start)
 }
 
-/// Per frame, a camera shift in `-JITTER_PX..=JITTER_PX` in each axis, independent per frame.
-fn jitter_offsets(seed: u64, frames: u32) -> Vec<(i32, i32)> {
-    let span = 2 * JITTER_PX as u64 + 1;
+/// Per frame, a camera shift in `-px..=px` in each axis, independent per frame.
+fn jitter_offsets(seed: u64, frames: u32, px: i32) -> Vec<(i32, i32)> {
+    let span = 2 * px as u64 + 1;
     (0..frames)
         .map(|i| {
             let r = plan::mix(plan::mix(seed ^ JITTER_STREAM) ^ i as u64);
-            let dx = (r % span) as i32 - JITTER_PX;
-            let dy = ((r >> 32) % span) as i32 - JITTER_PX;
+            let dx = (r % span) as i32 - px;
+            let dy = ((r >> 32) % span) as i32 - px;
             (dx, dy)
+        })
+        .collect()
+}
+
+/// Per frame, the camera shift of [`Condition::Drift`]: a steady slide from `(0, 0)` at the first
+/// frame to [`DRIFT_X_PX`], [`DRIFT_Y_PX`] at the last (rounded to whole pixels), the seed's
+/// direction in each axis, plus a shake of up to [`DRIFT_JITTER_PX`].
+fn drift_offsets(seed: u64, frames: u32) -> Vec<(i32, i32)> {
+    let r = plan::mix(seed ^ DRIFT_STREAM);
+    let (sx, sy) = (
+        if r & 1 == 0 { 1.0 } else { -1.0 },
+        if r & 2 == 0 { 1.0 } else { -1.0 },
+    );
+    let last = frames.saturating_sub(1).max(1) as f64;
+    jitter_offsets(seed, frames, DRIFT_JITTER_PX)
+        .into_iter()
+        .enumerate()
+        .map(|(i, (jx, jy))| {
+            let t = i as f64 / last;
+            let dx = (sx * DRIFT_X_PX as f64 * t).round() as i32;
+            let dy = (sy * DRIFT_Y_PX as f64 * t).round() as i32;
+            (dx + jx, dy + jy)
         })
         .collect()
 }

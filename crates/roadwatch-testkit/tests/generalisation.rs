@@ -162,6 +162,14 @@ fn camera_jitter() {
     assert_target(Condition::Jitter);
 }
 
+/// A camera that slides 40 px sideways and 16 px up or down over the clip while it shakes by a
+/// pixel: the registration follows it beyond its search radius (`register`: the window moves
+/// with the camera, what the camera no longer sees is the background's).
+#[test]
+fn camera_drift() {
+    assert_target(Condition::Drift);
+}
+
 /// Counts exact and no identity switch since the tracks at the frame's borders follow their
 /// inner edge (`Track::motion_distance`); before, 2 identity switches (seeds 2 and 9: a small
 /// vehicle entering at the top left a ghost at the edge, and the ghost kept its track when the

@@ -15,11 +15,23 @@
 //! the best shift's sum is below [`ACCEPT_RATIO`] of the zero shift's, so a steady camera keeps
 //! its frames as they are.
 //!
-//! The aligned frame (edges repeated) is what the detector, the tracker and the counting lines
-//! see: all are then in the background's coordinates, which are the road's.
+//! A camera that drifts (a mast that bends in the sun and the wind: one real 640x360 view slides
+//! ~100 px in 24 s) soon leaves that window: the window is centred on the camera's *rest*
+//! position ([`Registration::rest`]), the median of the shifts of the last [`REST_FRAMES`]
+//! frames in each axis (zero before the first frame). The search then follows the camera as far as it
+//! slides, up to about `(r - 1) / (REST_FRAMES / 2)` px a frame (0.4 px for `r` = 4), and the
+//! anchors used are those whose pixel stays inside the frame over the window. A steady camera's
+//! rest stays zero; a shaking one's is where it shakes around.
+//!
+//! The aligned frame is what the detector, the tracker and the counting lines see: all are then
+//! in the background's coordinates, which are the road's (those of the first frames, which the
+//! counting lines are drawn on). Where the shift brings in no pixel of the frame (a strip as wide
+//! as the shift along the borders the camera turned away from), the aligned frame is the
+//! background itself (rounded): nothing there differs from the background, so nothing there is
+//! foreground, and the model there is kept until the camera sees it again.
 
 use crate::background::Background;
-use crate::frame::RgbFrame;
+use crate::frame::{Mask, RgbFrame};
 
 /// Side of the cells in which one anchor is chosen, pixels. Roadwatch choice: ~1,200 anchors at
 /// 320x240, enough for a clear minimum with vehicles covering a quarter of them.
@@ -36,6 +48,18 @@ pub const COARSE_STEP: usize = 4;
 /// Smallest gradient (sum of the absolute grey differences to the right and below, grey levels of
 /// `R + G + B`) for a pixel to be an anchor. Roadwatch choice: flat road says nothing of a shift.
 pub const MIN_ANCHOR_GRADIENT: f32 = 24.0;
+/// Frames whose shifts' median is the camera's rest, the centre of the search window. Roadwatch
+/// choice: half of it is the lag behind a sliding camera, 0.8 px at the 0.11 px a frame of the
+/// synthetic drift scenes, while a shake of a few frames does not move the rest.
+pub const REST_FRAMES: usize = 15;
+
+/// Where the camera is ([`Registration::camera`]).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct CameraState {
+    previous: (i32, i32),
+    rest: (i32, i32),
+    recent: std::collections::VecDeque<(i32, i32)>,
+}
 
 /// The registration state: the anchors and the aligned frame's buffer.
 #[derive(Debug, Clone, Default)]
@@ -52,6 +76,14 @@ pub struct Registration {
     shift: (i32, i32),
     /// The shift found for the last frame registered, where the next search starts.
     previous: (i32, i32),
+    /// The camera's rest position: the centre of the search window, where a frame is left
+    /// when no shift is clearly better (module documentation).
+    rest: (i32, i32),
+    /// The shifts of the last [`REST_FRAMES`] frames, oldest first.
+    recent: std::collections::VecDeque<(i32, i32)>,
+    /// The anchors whose pixel is inside the frame for every shift of this frame's window
+    /// (all of them while the rest is zero).
+    active: Vec<(u32, u32)>,
     /// Frames that needed the wide search.
     wide_searches: u64,
     /// Scratch of [`Registration::estimate`]: the background's grey at each anchor this frame,
@@ -128,7 +160,7 @@ impl Registration {
         let w = frame.width();
         let (f, b) = (frame.as_raw(), bg.as_raw());
         // The frame's content moved by (dx, dy): frame(x + dx, y + dy) = bg(x, y).
-        self.anchors
+        self.active
             .iter()
             .step_by(step)
             .map(|&(x, y)| {
@@ -145,7 +177,8 @@ impl Registration {
     /// outer loop, so that the shifts' sums are independent chains, the background's grey at an
     /// anchor is taken once (from `self.anchor_grey`, filled by [`Registration::estimate`]) and
     /// each row of the square is one contiguous run of the frame's pixels. The shifts must keep
-    /// the anchors inside the frame (`|dx|, |dy| <= r + 1`, see `choose_anchors`).
+    /// the active anchors inside the frame (within `r + 1` of the rest, see
+    /// `Registration::activate`).
     fn sads(&mut self, frame: &RgbFrame, step: usize, centre: (i32, i32), q: i32) {
         let w = frame.width() as usize;
         let f = frame.as_raw();
@@ -154,7 +187,7 @@ impl Registration {
         self.shifts.extend(square(centre, q));
         self.sums.clear();
         self.sums.resize(n * n, 0.0);
-        for (&(x, y), &gb) in self.anchors.iter().zip(&self.anchor_grey).step_by(step) {
+        for (&(x, y), &gb) in self.active.iter().zip(&self.anchor_grey).step_by(step) {
             let x0 = (x as i32 + centre.0 - q) as usize;
             let y0 = y as i32 + centre.1 - q;
             for (j, sums) in self.sums.chunks_exact_mut(n).enumerate() {
@@ -168,13 +201,13 @@ impl Registration {
         }
     }
 
-    /// The first of `self.shifts` within `-r..=r` with the least of `self.sums` (a later one must
-    /// be strictly smaller), and its sum.
+    /// The first of `self.shifts` within `r` of the rest with the least of `self.sums` (a later
+    /// one must be strictly smaller), and its sum.
     fn best_of(&self, r: i32) -> ((i32, i32), f32) {
         self.shifts
             .iter()
             .zip(&self.sums)
-            .filter(|(d, _)| d.0.abs() <= r && d.1.abs() <= r)
+            .filter(|(d, _)| self.in_window(**d, r))
             .fold(
                 ((0, 0), f32::INFINITY),
                 |a, (&d, &s)| {
@@ -183,84 +216,113 @@ impl Registration {
             )
     }
 
-    /// The shift of `frame` against `bg` within `-r..=r` (see the module documentation): the
-    /// last frame's shift if it is clearly the least of its neighbourhood, else every shift on
-    /// every [`COARSE_STEP`]-th anchor, then the best one and its 8 neighbours on all (the same
-    /// shift as `Registration::estimate_reference` (tests), the plain definition).
+    /// Whether shift `d` is within `r` of the rest in both axes.
+    fn in_window(&self, d: (i32, i32), r: i32) -> bool {
+        (d.0 - self.rest.0).abs() <= r && (d.1 - self.rest.1).abs() <= r
+    }
+
+    /// Lists the anchors whose pixel stays inside a `w` x `h` frame for every shift within
+    /// `r + 1` of the rest (every anchor while the rest is zero: they are chosen `r + 1` from
+    /// the borders).
+    fn activate(&mut self, (w, h): (u32, u32), r: i32) {
+        let (w, h) = (w as i32, h as i32);
+        let m = r + 1;
+        let (rx, ry) = self.rest;
+        self.active.clear();
+        self.active
+            .extend(self.anchors.iter().copied().filter(|&(x, y)| {
+                let (x, y) = (x as i32 + rx, y as i32 + ry);
+                x - m >= 0 && x + m < w && y - m >= 0 && y + m < h
+            }));
+    }
+
+    /// The shift of `frame` against `bg` within `r` of the rest (see the module
+    /// documentation): the last frame's shift if it is clearly the least of its neighbourhood,
+    /// else every shift on every [`COARSE_STEP`]-th anchor, then the best one and its 8
+    /// neighbours on all (the same shift as `Registration::estimate_reference` (tests), the
+    /// plain definition).
     fn estimate(&mut self, frame: &RgbFrame, bg: &Background, r: i32) -> (i32, i32) {
+        self.activate(frame.size(), r);
         let (w, b) = (bg.width(), bg.as_raw());
         self.anchor_grey.clear();
         self.anchor_grey
-            .extend(self.anchors.iter().map(|&(x, y)| grey_bg(b, w, x, y)));
+            .extend(self.active.iter().map(|&(x, y)| grey_bg(b, w, x, y)));
         // The last frame's shift first: where its sum is below ACCEPT_RATIO of each of its
         // neighbours' on every anchor, the camera has not moved on and the wide search is
-        // skipped. (At the zero shift the acceptance below keeps it, as it keeps a wide search's
-        // zero.)
-        let c = self.previous;
-        if c.0.abs() <= r && c.1.abs() <= r {
+        // skipped. (At the rest the acceptance below keeps it, as it keeps a wide search's
+        // rest.)
+        let (c, rest) = (self.previous, self.rest);
+        if self.in_window(c, r) {
             self.sads(frame, 1, c, 1);
             let centre = self.sums[4]; // the middle of the 3 x 3 square, `c` itself
-            let strict = self.shifts.iter().zip(&self.sums).all(|(d, &s)| {
-                *d == c || d.0.abs() > r || d.1.abs() > r || centre < ACCEPT_RATIO * s
-            });
+            let strict = self
+                .shifts
+                .iter()
+                .zip(&self.sums)
+                .all(|(d, &s)| *d == c || !self.in_window(*d, r) || centre < ACCEPT_RATIO * s);
             if strict {
-                return if centre < ACCEPT_RATIO * self.zero_sum(frame) {
+                return if centre < ACCEPT_RATIO * self.rest_sum(frame) {
                     c
                 } else {
-                    (0, 0)
+                    rest
                 };
             }
         }
         self.wide_searches += 1;
-        self.sads(frame, COARSE_STEP, (0, 0), r);
+        self.sads(frame, COARSE_STEP, rest, r);
         let (coarse, _) = self.best_of(r);
-        // The best one's neighbours, then the zero shift (on all anchors too), which is one of
-        // them when the best is next to it.
+        // The best one's neighbours, then the rest (on all anchors too), which is one of them
+        // when the best is next to it.
         self.sads(frame, 1, coarse, 1);
         let (best, sad) = self.best_of(r);
-        if sad < ACCEPT_RATIO * self.zero_sum(frame) {
+        if sad < ACCEPT_RATIO * self.rest_sum(frame) {
             best
         } else {
-            (0, 0)
+            rest
         }
     }
 
-    /// The zero shift's sum on every anchor: from the last [`Registration::sads`] if it was one
-    /// of its shifts (on every anchor), else summed now.
-    fn zero_sum(&mut self, frame: &RgbFrame) -> f32 {
-        match self.shifts.iter().position(|&d| d == (0, 0)) {
+    /// The rest's sum on every active anchor: from the last [`Registration::sads`] if it was
+    /// one of its shifts (on every anchor), else summed now.
+    fn rest_sum(&mut self, frame: &RgbFrame) -> f32 {
+        match self.shifts.iter().position(|&d| d == self.rest) {
             Some(i) => self.sums[i],
             None => {
-                self.sads(frame, 1, (0, 0), 0);
+                self.sads(frame, 1, self.rest, 0);
                 self.sums[0]
             }
         }
     }
 
-    /// [`Registration::estimate`] by its plain definition, the reference of the tests.
+    /// [`Registration::estimate`] by its plain definition with the window around `rest` (the
+    /// rest before the frame), the reference of the tests.
     #[cfg(test)]
-    fn estimate_reference(&self, frame: &RgbFrame, bg: &Background, r: i32) -> (i32, i32) {
+    fn estimate_reference(
+        &self,
+        frame: &RgbFrame,
+        bg: &Background,
+        r: i32,
+        rest: (i32, i32),
+    ) -> (i32, i32) {
+        let in_window = |d: (i32, i32)| (d.0 - rest.0).abs() <= r && (d.1 - rest.1).abs() <= r;
         let best_of = |shifts: &mut dyn Iterator<Item = (i32, i32)>, step: usize| {
             shifts.map(|d| (d, self.sad(frame, bg, d, step))).fold(
                 ((0, 0), f32::INFINITY),
                 |a, b| if b.1 < a.1 { b } else { a },
             )
         };
-        let (coarse, _) = best_of(&mut square((0, 0), r), COARSE_STEP);
-        let (best, sad) = best_of(
-            &mut square(coarse, 1).filter(|d| d.0.abs() <= r && d.1.abs() <= r),
-            1,
-        );
-        let zero = self.sad(frame, bg, (0, 0), 1);
-        if sad < ACCEPT_RATIO * zero {
+        let (coarse, _) = best_of(&mut square(rest, r), COARSE_STEP);
+        let (best, sad) = best_of(&mut square(coarse, 1).filter(|&d| in_window(d)), 1);
+        if sad < ACCEPT_RATIO * self.sad(frame, bg, rest, 1) {
             best
         } else {
-            (0, 0)
+            rest
         }
     }
 
-    /// `frame` aligned to `bg` by the best shift within `-r..=r` pixels (`r` = 0, no background
-    /// yet or one of another size: `frame` itself).
+    /// `frame` aligned to `bg` by the best shift within `r` pixels of the camera's rest (`r` =
+    /// 0, no background yet or one of another size: `frame` itself); where the shift brings in
+    /// no pixel of the frame, the background.
     pub fn align<'a>(
         &'a mut self,
         frame: &'a RgbFrame,
@@ -272,6 +334,15 @@ impl Registration {
             return frame;
         };
         let key = Some((r, frame.size()));
+        if self
+            .chosen_for
+            .is_some_and(|(_, size)| size != frame.size())
+        {
+            // A new background of another size: the camera starts again at its rest, zero.
+            self.previous = (0, 0);
+            self.rest = (0, 0);
+            self.recent.clear();
+        }
         if self.chosen_for != key || self.age >= ANCHOR_REFRESH_FRAMES {
             self.choose_anchors(bg, r);
             self.chosen_for = key;
@@ -280,6 +351,7 @@ impl Registration {
         self.age += 1;
         let (dx, dy) = self.estimate(frame, bg, r as i32);
         self.previous = (dx, dy);
+        self.follow((dx, dy));
         if (dx, dy) == (0, 0) {
             return frame;
         }
@@ -289,32 +361,106 @@ impl Registration {
             self.aligned = Some(RgbFrame::new(w, h));
         }
         let out = self.aligned.get_or_insert_with(|| RgbFrame::new(w, h));
-        shift_into(frame, out, dx, dy);
+        shift_into(frame, bg, out, dx, dy);
         out
+    }
+
+    /// The camera's rest position: the centre of the search window, the median of the last
+    /// [`REST_FRAMES`] shifts in each axis (module documentation).
+    pub fn rest(&self) -> (i32, i32) {
+        self.rest
+    }
+
+    /// Where the camera is: the last shift, the rest and the shifts it is the median of, to be
+    /// put back with [`Registration::set_camera`] (the bootstrap's replay registers frames that
+    /// are aligned already, which says nothing of the camera).
+    pub fn camera(&self) -> CameraState {
+        CameraState {
+            previous: self.previous,
+            rest: self.rest,
+            recent: self.recent.clone(),
+        }
+    }
+
+    /// Puts back a [`CameraState`] ([`CameraState::default`]: at zero, as before the first frame).
+    pub fn set_camera(&mut self, camera: CameraState) {
+        self.previous = camera.previous;
+        self.rest = camera.rest;
+        self.recent = camera.recent;
+    }
+
+    /// Takes the shift of a frame into the rest.
+    fn follow(&mut self, shift: (i32, i32)) {
+        if self.recent.is_empty() {
+            // Before the first frame, the camera was at zero.
+            self.recent.resize(REST_FRAMES, (0, 0));
+        }
+        self.recent.pop_front();
+        self.recent.push_back(shift);
+        let median = |axis: fn(&(i32, i32)) -> i32| {
+            let mut v: Vec<i32> = self.recent.iter().map(axis).collect();
+            v.sort_unstable();
+            v[(v.len() - 1) / 2]
+        };
+        self.rest = (median(|d| d.0), median(|d| d.1));
     }
 }
 
-/// `out(x, y) = frame(x + dx, y + dy)`, coordinates clamped to the frame (edges repeated).
-fn shift_into(frame: &RgbFrame, out: &mut RgbFrame, dx: i32, dy: i32) {
+/// A mask in the background's coordinates (of a frame aligned by `shift`) in the frame's own:
+/// `out(x + dx, y + dy) = mask(x, y)`, 0 where the frame shows what the aligned frame does not.
+pub fn to_frame_coordinates(mask: &Mask, (dx, dy): (i32, i32)) -> Mask {
+    let (w, h) = mask.size();
+    let mut out = Mask::new(w, h);
+    let (wi, hi) = (w as i32, h as i32);
+    let src = mask.as_raw();
+    let dst = out.as_raw_mut();
+    for y in 0..hi {
+        let sy = y - dy;
+        if !(0..hi).contains(&sy) {
+            continue;
+        }
+        let (x0, x1) = (dx.clamp(0, wi), (wi + dx).clamp(0, wi));
+        if x1 > x0 {
+            let d = (y * wi) as usize;
+            let s = (sy * wi + x0 - dx) as usize;
+            dst[d + x0 as usize..d + x1 as usize].copy_from_slice(&src[s..s + (x1 - x0) as usize]);
+        }
+    }
+    out
+}
+
+/// `out(x, y) = frame(x + dx, y + dy)` where that is inside the frame, else the background
+/// (rounded as [`Background::to_rgb`]).
+fn shift_into(frame: &RgbFrame, bg: &Background, out: &mut RgbFrame, dx: i32, dy: i32) {
     let (w, h) = (frame.width() as i32, frame.height() as i32);
     let src = frame.as_raw();
+    let b = bg.as_raw();
     let dst = out.as_raw_mut();
     let row_len = w as usize * 3;
+    let from_bg = |d: &mut [u8], b: &[f32]| {
+        for (o, &v) in d.iter_mut().zip(b) {
+            *o = (v + 0.5).clamp(0.0, 255.0) as u8;
+        }
+    };
     for y in 0..h {
-        let sy = (y + dy).clamp(0, h - 1) as usize;
-        let s = &src[sy * row_len..(sy + 1) * row_len];
-        let d = &mut dst[y as usize * row_len..(y as usize + 1) * row_len];
-        // Middle part: a straight copy; the ends repeat the edge pixel.
+        let row = y as usize * row_len..(y as usize + 1) * row_len;
+        let (d, brow) = (&mut dst[row.clone()], &b[row]);
+        let sy = y + dy;
+        if !(0..h).contains(&sy) {
+            from_bg(d, brow);
+            continue;
+        }
+        let s = &src[sy as usize * row_len..(sy as usize + 1) * row_len];
+        // Middle part: a straight copy; the ends are the background's.
         let x0 = (-dx).clamp(0, w) as usize;
         let x1 = (w - dx).clamp(0, w) as usize;
         if x1 > x0 {
             let sx0 = (x0 as i32 + dx) as usize;
             d[x0 * 3..x1 * 3].copy_from_slice(&s[sx0 * 3..(sx0 + x1 - x0) * 3]);
         }
-        for x in (0..x0).chain(x1..w as usize) {
-            let sx = (x as i32 + dx).clamp(0, w - 1) as usize;
-            d[x * 3..x * 3 + 3].copy_from_slice(&s[sx * 3..sx * 3 + 3]);
-        }
+        let x1 = x1.max(x0);
+        from_bg(&mut d[..x0 * 3], &brow[..x0 * 3]);
+        from_bg(&mut d[x1 * 3..], &brow[x1 * 3..]);
     }
 }
 
@@ -399,12 +545,13 @@ mod tests {
                 .enumerate()
             {
                 let f = noisy(w, h, dx, dy, 10 + k as u32);
+                let rest = reg.rest();
                 reg.align(&f, Some(&bg), r as u32);
-                let want = reg.estimate_reference(&f, &bg, r);
+                let want = reg.estimate_reference(&f, &bg, r, rest);
                 assert_eq!(reg.last_shift(), want, "r {r}, shake ({dx}, {dy})");
                 chosen += usize::from(want != (0, 0));
                 for step in [1, COARSE_STEP] {
-                    reg.sads(&f, step, (0, 0), r + 1);
+                    reg.sads(&f, step, rest, r + 1);
                     for (&d, &s) in reg.shifts.iter().zip(&reg.sums) {
                         assert_eq!(s.to_bits(), reg.sad(&f, &bg, d, step).to_bits(), "{d:?}");
                     }
@@ -427,10 +574,11 @@ mod tests {
         shakes.extend([(-1, 0); 6]);
         for (k, &(dx, dy)) in shakes.iter().enumerate() {
             let f = noisy(w, h, dx, dy, 10 + k as u32);
+            let rest = reg.rest();
             reg.align(&f, Some(&bg), 4);
             assert_eq!(
                 reg.last_shift(),
-                reg.estimate_reference(&f, &bg, 4),
+                reg.estimate_reference(&f, &bg, 4, rest),
                 "frame {k}"
             );
             assert_eq!(reg.last_shift(), (dx, dy), "frame {k}");
@@ -441,15 +589,61 @@ mod tests {
     }
 
     #[test]
-    fn shift_repeats_the_edges() {
-        let mut f = RgbFrame::new(3, 1);
-        f.put_pixel(0, 0, [1, 1, 1]);
-        f.put_pixel(1, 0, [2, 2, 2]);
-        f.put_pixel(2, 0, [3, 3, 3]);
-        let mut out = RgbFrame::new(3, 1);
-        shift_into(&f, &mut out, 1, 0);
-        assert_eq!(out.as_raw(), &[2, 2, 2, 3, 3, 3, 3, 3, 3]);
-        shift_into(&f, &mut out, -2, 0);
-        assert_eq!(out.as_raw(), &[1, 1, 1, 1, 1, 1, 1, 1, 1]);
+    fn what_the_shift_brings_in_from_outside_is_the_background() {
+        let mut f = RgbFrame::new(3, 2);
+        for (x, v) in [(0, 1), (1, 2), (2, 3)] {
+            f.put_pixel(x, 0, [v, v, v]);
+            f.put_pixel(x, 1, [v + 10, v + 10, v + 10]);
+        }
+        let mut road = RgbFrame::new(3, 2);
+        road.as_raw_mut().fill(90);
+        let bg = Background::from_frame(&road);
+        let mut out = RgbFrame::new(3, 2);
+        shift_into(&f, &bg, &mut out, 1, 0);
+        assert_eq!(
+            out.as_raw(),
+            &[
+                2, 2, 2, 3, 3, 3, 90, 90, 90, 12, 12, 12, 13, 13, 13, 90, 90, 90
+            ]
+        );
+        shift_into(&f, &bg, &mut out, -2, 1);
+        assert_eq!(
+            out.as_raw(),
+            &[
+                90, 90, 90, 90, 90, 90, 11, 11, 11, 90, 90, 90, 90, 90, 90, 90, 90, 90
+            ]
+        );
+        shift_into(&f, &bg, &mut out, 5, 0);
+        assert!(out.as_raw().iter().all(|&v| v == 90));
+    }
+
+    /// A camera that slides 30 px to the right and 12 px down, a pixel every few frames, over a
+    /// road wider than the window: every frame's shift is found (the window follows the camera),
+    /// and the aligned frame is the road wherever the frame shows it.
+    #[test]
+    fn follows_a_camera_that_slides_beyond_the_radius() {
+        let (w, h) = (96, 64);
+        let bg = Background::from_frame(&noisy(w, h, 0, 0, 1));
+        let road = bg.to_rgb();
+        let mut reg = Registration::default();
+        for k in 0..=90 {
+            let (dx, dy) = (k / 3, (k / 3) * 2 / 5);
+            let f = noisy(w, h, dx, dy, 10 + k as u32);
+            let aligned = reg.align(&f, Some(&bg), 4).clone();
+            assert_eq!(reg.last_shift(), (dx, dy), "frame {k}");
+            for y in 0..h {
+                for x in 0..w {
+                    let inside = (x as i32 + dx) < w as i32 && (y as i32 + dy) < h as i32;
+                    if !inside {
+                        assert_eq!(
+                            aligned.pixel(x, y),
+                            road.pixel(x, y),
+                            "frame {k} ({x}, {y})"
+                        );
+                    }
+                }
+            }
+        }
+        assert!(reg.rest().0 > 20, "rest {:?}", reg.rest());
     }
 }

@@ -11,6 +11,7 @@ use roadwatch::eval::cdnet::{Confusion, Metrics, ShadowScore};
 use roadwatch::eval::counts::CountTruth;
 use roadwatch::eval::mot::{evaluate, parse_mot};
 use roadwatch::pipeline::{Pipeline, PipelineConfig};
+use roadwatch::register::to_frame_coordinates;
 use roadwatch::resample::upscale_nearest;
 use roadwatch::{FrameMeta, RgbFrame};
 use roadwatch::{LabelMap, Mask};
@@ -193,14 +194,21 @@ fn detect_sequence(
     let mut busy = Duration::ZERO;
     let mut size = (0, 0);
     let mut scale = 1;
+    // The masks are in the background's coordinates; the ground truth is in each frame's own,
+    // which a camera that shook or slid had moved by its shift.
     let deliver = |each: &mut dyn FnMut(u32, &Mask) -> Result<()>,
                    held: &mut Vec<u32>,
                    masks: Vec<(RgbFrame, Mask)>,
+                   shifts: Vec<(i32, i32)>,
                    scale,
                    size| {
         held.drain(..)
             .zip(masks)
-            .try_for_each(|(index, (_, mask))| each(index, &input_size(mask, scale, size)))
+            .zip(shifts)
+            .try_for_each(|((index, (_, mask)), shift)| {
+                let mask = to_frame_coordinates(&mask, shift);
+                each(index, &input_size(mask, scale, size))
+            })
     };
     for (position, index) in seq.frames().enumerate() {
         let frame = seq.input(index).exit(Exit::Input)?;
@@ -228,11 +236,19 @@ fn detect_sequence(
         }
         let replayed = pipeline.take_replayed_images();
         if !replayed.is_empty() {
-            deliver(&mut each, &mut held, replayed, scale, size)?;
+            let shifts = pipeline.take_replayed_shifts();
+            deliver(&mut each, &mut held, replayed, shifts, scale, size)?;
         } else if let Some(mask) = pipeline.mask() {
-            // The usual frame: its mask is the pipeline's own, copied only when scaled up.
+            // The usual frame: its mask is the pipeline's own, copied only when moved or scaled
+            // up.
             held.clear();
-            if scale <= 1 {
+            let shift = pipeline.camera_shift();
+            if shift != (0, 0) {
+                each(
+                    index,
+                    &input_size(to_frame_coordinates(mask, shift), scale, size),
+                )?;
+            } else if scale <= 1 {
                 each(index, mask)?;
             } else {
                 each(index, &input_size(mask.clone(), scale, size))?;
@@ -244,13 +260,9 @@ fn detect_sequence(
         let t0 = Instant::now();
         pipeline.replay_held();
         busy += t0.elapsed();
-        deliver(
-            &mut each,
-            &mut held,
-            pipeline.take_replayed_images(),
-            scale,
-            size,
-        )?;
+        let images = pipeline.take_replayed_images();
+        let shifts = pipeline.take_replayed_shifts();
+        deliver(&mut each, &mut held, images, shifts, scale, size)?;
     }
     Ok(busy)
 }

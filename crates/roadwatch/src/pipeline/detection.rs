@@ -94,6 +94,9 @@ pub(super) struct DetectionStage {
     pub(super) keep_images: bool,
     /// The images and masks of the frames replayed last, in frame order, when kept.
     pub(super) replayed_images: Vec<(RgbFrame, Mask)>,
+    /// The camera shift of each of `replayed_images` (held, then replayed: see
+    /// [`Registration::last_shift`]).
+    pub(super) replayed_shifts: Vec<(i32, i32)>,
     /// Calls of [`DetectionStage::detect`] so far.
     pub(super) calls: u64,
 }
@@ -113,6 +116,7 @@ impl DetectionStage {
             anchor: None,
             keep_images: false,
             replayed_images: Vec::new(),
+            replayed_shifts: Vec::new(),
             calls: 0,
         }
         .with_replay()
@@ -178,6 +182,7 @@ impl DetectionStage {
                 .get_or_insert_with(|| Background::from_frame(image));
             frames.push(self.register.align(image, Some(anchor), r))?;
             held.metas.push(meta);
+            held.shifts.push(self.register.last_shift());
             let full = frames.is_full();
             let size = image.size();
             let replayed = if full { self.replay()? } else { None };
@@ -222,6 +227,10 @@ impl DetectionStage {
         frames.median_into(bg.as_raw_mut())?;
         self.detector.start_from(bg);
         let r = self.detector.config().background.register_px;
+        // The held frames are aligned to the first one already: registered again from zero, and
+        // the camera is then where the last held frame left it.
+        let camera = self.register.camera();
+        self.register.set_camera(Default::default());
         let mut detected = Vec::with_capacity(held.metas.len());
         for (k, meta) in held.metas.iter().enumerate() {
             let Some(values) = frames.sample(k) else {
@@ -233,9 +242,12 @@ impl DetectionStage {
             if self.keep_images {
                 if let Some(mask) = self.detector.mask() {
                     self.replayed_images.push((aligned.clone(), mask.clone()));
+                    let (h, a) = (held.shifts[k], self.register.last_shift());
+                    self.replayed_shifts.push((h.0 + a.0, h.1 + a.1));
                 }
             }
         }
+        self.register.set_camera(camera);
         Ok(detected.pop().map(|mut last| {
             last.replayed = detected;
             last
@@ -258,6 +270,8 @@ pub(super) struct Held {
     frames: Option<MedianBootstrap>,
     /// Index and time of each held frame.
     metas: Vec<FrameMeta>,
+    /// The shift each held frame was aligned to the first one by.
+    shifts: Vec<(i32, i32)>,
 }
 
 /// Detects one processed (and aligned) frame.

@@ -284,6 +284,22 @@ impl Pipeline {
         std::mem::take(&mut self.detection.replayed_images)
     }
 
+    /// The camera shift of each of the images [`take_replayed_images`](Self::take_replayed_images)
+    /// gave last, in the same order ([`camera_shift`](Self::camera_shift)); empty if they were not
+    /// kept.
+    pub fn take_replayed_shifts(&mut self) -> Vec<(i32, i32)> {
+        std::mem::take(&mut self.detection.replayed_shifts)
+    }
+
+    /// The camera shift of the last frame detected (processed pixels, [`crate::register`]): its
+    /// content had moved by `(dx, dy)` against the background, so a point `(x, y)` of the masks,
+    /// objects and tracks, which are in the background's coordinates (those of the first frames,
+    /// which the counting lines are drawn on), is at `(x + dx, y + dy)` in that frame
+    /// ([`crate::register::to_frame_coordinates`] maps a mask).
+    pub fn camera_shift(&self) -> (i32, i32) {
+        self.detection.register.last_shift()
+    }
+
     /// Ends every open track at the end of the stream and returns their summaries (with the
     /// tracks that ended in frames still held by the bootstrap replay, if
     /// [`replay_held`](Self::replay_held) was not called).
