@@ -109,6 +109,34 @@ fn annotate_draws_boxes_lines_trails_and_panels() {
     assert_eq!(out.pixel(2 * W + 10, 21), colour);
 }
 
+/// A camera that had moved by (3, -2): the input panel's box and line are drawn moved by it,
+/// onto the vehicle and the road of the frame; the mask panel, in the background's coordinates,
+/// keeps the box where the report has it.
+#[test]
+fn a_moved_camera_moves_the_overlays_of_the_input_panel_only() {
+    let mut a = Annotator::new(vec![line()], 0);
+    let (input, background, m) = (filled(INPUT), filled(BACKGROUND), mask());
+    a.set_camera_shift((3, -2));
+    let out = a
+        .annotate(&input, &background, &m, &report(0, bbox(10), vec![]))
+        .expect("sizes agree");
+    let colour = track_colour(5);
+    // Box x 10..22, y 16..26 moved to x 13..25, y 14..24.
+    assert_eq!(out.pixel(13, 19), colour, "left edge moved");
+    assert_eq!(
+        out.pixel(10, 21),
+        INPUT,
+        "left edge not where the report has it"
+    );
+    assert_eq!(out.pixel(24, 19), colour, "right edge moved");
+    assert_eq!(out.pixel(18, 23), colour, "bottom edge moved");
+    // The line at y 40 drawn at y 38 and 39.
+    assert_eq!(out.pixel(50, 38), LINE_COLOUR);
+    assert_eq!(out.pixel(50, 41), INPUT);
+    // The mask panel's box where the report has it.
+    assert_eq!(out.pixel(2 * W + 10, 21), colour);
+}
+
 #[test]
 fn count_labels_change_when_a_crossing_is_reported() {
     let (input, background, m) = (filled(INPUT), filled(BACKGROUND), mask());

@@ -99,6 +99,7 @@ fn run_scene(db: &Path, live: &Arc<LiveState>, frames: u32) {
             mask: pipeline.mask(),
             background: background.as_ref(),
             scale: pipeline.scale(),
+            camera_shift: pipeline.camera_shift(),
         };
         sinks.frame(&view).unwrap();
     }

@@ -590,6 +590,7 @@ impl RunLoop {
             mask: if needs.mask { pipeline.mask() } else { None },
             background: background.as_ref(),
             scale: pipeline.scale(),
+            camera_shift: camera_shift_at_input(pipeline),
         };
         self.deliver(&view, sinks)
     }
@@ -640,6 +641,8 @@ impl RunLoop {
                 mask: held.map(|(_, m)| m),
                 background: None,
                 scale,
+                // The replayed images are aligned to the background already.
+                camera_shift: (0, 0),
             };
             self.deliver(&view, sinks)?;
         }
@@ -855,4 +858,12 @@ impl Tagged {
             inner: e.into(),
         }
     }
+}
+
+/// The last frame's camera shift at the input size (`Pipeline::camera_shift` is in processed
+/// pixels).
+fn camera_shift_at_input(pipeline: &Pipeline) -> (i32, i32) {
+    let (dx, dy) = pipeline.camera_shift();
+    let f = pipeline.scale() as i32;
+    (dx * f, dy * f)
 }

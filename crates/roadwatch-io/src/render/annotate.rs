@@ -91,6 +91,8 @@ pub struct Annotator {
     layout: Layout,
     glyphs: Option<GlyphCache>,
     text: String,
+    /// Where the input frame's content had moved against the background ([`Self::set_camera_shift`]).
+    shift: (i32, i32),
 }
 
 impl Annotator {
@@ -107,7 +109,17 @@ impl Annotator {
             layout: Layout::SideBySide,
             glyphs: None,
             text: String::new(),
+            shift: (0, 0),
         }
+    }
+
+    /// How far the content of the next input frames had moved against the background, input
+    /// pixels ([`FrameView::camera_shift`](crate::sink::FrameView::camera_shift)): the boxes,
+    /// trails, ids and counting lines of the input panel, which are in the background's
+    /// coordinates, are drawn moved by it, so that they lie on the vehicles and the road of the
+    /// frame; the mask and background panels are in the background's coordinates and stay.
+    pub fn set_camera_shift(&mut self, shift: (i32, i32)) {
+        self.shift = shift;
     }
 
     /// The same annotator with another layout.
@@ -182,8 +194,11 @@ impl Annotator {
             glyphs,
             text,
             layout,
+            shift,
             ..
         } = self;
+        let (sx, sy) = (shift.0, shift.1);
+        let (fx, fy) = (sx as f32, sy as f32);
         let Some(glyphs) = glyphs.as_mut() else {
             return Ok(());
         };
@@ -201,22 +216,28 @@ impl Annotator {
             let colour = track_colour(obj.track_id);
             if let Some(trail) = trails.get(&obj.track_id) {
                 let mut prev: Option<(f32, f32)> = None;
-                for &p in &trail.points {
+                for &(x, y) in &trail.points {
+                    let p = (x + fx, y + fy);
                     if let Some(q) = prev {
                         c.line(q, p, colour, false);
                     }
                     prev = Some(p);
                 }
                 if let Some(p) = trail.points.back() {
-                    c.dot(p.0.round() as i32, p.1.round() as i32, 1, colour);
+                    c.dot(
+                        (p.0 + fx).round() as i32,
+                        (p.1 + fy).round() as i32,
+                        1,
+                        colour,
+                    );
                 }
             }
         }
         for obj in &report.objects {
             let b = obj.bbox;
             c.rect_outline(
-                b.x as i32,
-                b.y as i32,
+                b.x as i32 + sx,
+                b.y as i32 + sy,
                 b.width as i32,
                 b.height as i32,
                 track_colour(obj.track_id),
@@ -227,14 +248,11 @@ impl Annotator {
             text.clear();
             let _ = write!(text, "{}", obj.track_id);
             let lh = glyphs.line_height();
-            let y = if b.y as i32 > lh {
-                b.y as i32 - lh - 1
-            } else {
-                b.y as i32 + 1
-            };
+            let top = b.y as i32 + sy;
+            let y = if top > lh { top - lh - 1 } else { top + 1 };
             glyphs.draw(
                 &mut c,
-                b.x as i32,
+                b.x as i32 + sx,
                 y,
                 text,
                 track_colour(obj.track_id),
@@ -242,7 +260,7 @@ impl Annotator {
             );
         }
         for line in lines.iter() {
-            draw_counting_line(&mut c, line);
+            draw_counting_line(&mut c, line, (fx, fy));
         }
         for (line, n) in lines.iter().zip(counts.iter()) {
             text.clear();
@@ -252,15 +270,15 @@ impl Annotator {
                 line.name, line.directions[0], n[0], line.directions[1], n[1]
             );
             let lh = glyphs.line_height();
-            let top = line.start[1].min(line.end[1]).round() as i32;
-            let bottom = line.start[1].max(line.end[1]).round() as i32;
+            let top = (line.start[1].min(line.end[1]) + fy).round() as i32;
+            let bottom = (line.start[1].max(line.end[1]) + fy).round() as i32;
             let y = if top - lh - 2 >= 0 {
                 top - lh - 2
             } else {
                 bottom + 3
             };
             let tw = glyphs.measure(text);
-            let x = (line.start[0].min(line.end[0]).round() as i32)
+            let x = ((line.start[0].min(line.end[0]) + fx).round() as i32)
                 .min(c.width() - tw - 1)
                 .max(1);
             glyphs.draw(&mut c, x, y, text, LINE_COLOUR, true);
@@ -347,10 +365,11 @@ impl Annotator {
     }
 }
 
-/// Draws a counting line two pixels thick, with a short tick at each lane boundary.
-fn draw_counting_line(c: &mut Canvas<'_>, line: &CountingLine) {
-    let a = (line.start[0], line.start[1]);
-    let b = (line.end[0], line.end[1]);
+/// Draws a counting line two pixels thick, with a short tick at each lane boundary, moved by
+/// `shift`.
+fn draw_counting_line(c: &mut Canvas<'_>, line: &CountingLine, shift: (f32, f32)) {
+    let a = (line.start[0] + shift.0, line.start[1] + shift.1);
+    let b = (line.end[0] + shift.0, line.end[1] + shift.1);
     c.line(a, b, LINE_COLOUR, true);
     let (dx, dy) = (b.0 - a.0, b.1 - a.1);
     let len = (dx * dx + dy * dy).sqrt();

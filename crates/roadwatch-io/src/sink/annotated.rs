@@ -122,6 +122,7 @@ impl Sink for AnnotatedSink {
             Some(bg) => upscaled_background(bg, frame.scale, image).map_err(RenderError::from)?,
             None => image.clone(),
         };
+        annotator.set_camera_shift(frame.camera_shift);
         let composed = annotator.annotate(image, &background, &mask, frame.report)?;
         self.writer(composed.width(), composed.height())?
             .write(&composed)?;

@@ -488,6 +488,7 @@ impl LiveFrames {
             Some(bg) => upscaled(bg, frame.scale, image),
             None => image.clone(),
         };
+        self.annotator.set_camera_shift(frame.camera_shift);
         self.annotator.annotate_into(
             image,
             &background,

@@ -26,6 +26,12 @@ pub struct FrameView<'a> {
     pub background: Option<&'a RgbFrame>,
     /// The pipeline's downscale factor (1 = processed at the input size).
     pub scale: u32,
+    /// How far the content of `image` had moved against the background, input pixels
+    /// ([`Pipeline::camera_shift`](roadwatch::pipeline::Pipeline::camera_shift) times `scale`):
+    /// the report's boxes, the counting lines and the mask are in the background's coordinates,
+    /// so a point `(x, y)` of them is at `(x + dx, y + dy)` in `image`. `(0, 0)` for a steady
+    /// camera and for the bootstrap's replayed frames, whose images are aligned already.
+    pub camera_shift: (i32, i32),
 }
 
 impl<'a> FrameView<'a> {
@@ -37,6 +43,7 @@ impl<'a> FrameView<'a> {
             mask: None,
             background: None,
             scale: 1,
+            camera_shift: (0, 0),
         }
     }
 
