@@ -88,11 +88,14 @@ pub enum Condition {
     /// The camera slides: the image moves steadily by [`DRIFT_X_PX`] and [`DRIFT_Y_PX`] over the
     /// clip, and shakes by up to [`DRIFT_JITTER_PX`] around that, independently per frame.
     Drift,
+    /// The camera is knocked: at frame [`KNOCK_FRAME`] the image jumps by [`KNOCK_PX`] and stays
+    /// there, shaking by up to [`DRIFT_JITTER_PX`] throughout.
+    Knock,
 }
 
 impl Condition {
     /// Every condition, plain first.
-    pub const ALL: [Condition; 10] = [
+    pub const ALL: [Condition; 11] = [
         Condition::Plain,
         Condition::FirstFrame,
         Condition::Queue,
@@ -103,6 +106,7 @@ impl Condition {
         Condition::Sway,
         Condition::Jpeg,
         Condition::Drift,
+        Condition::Knock,
     ];
 
     /// Whether this is [`Condition::Plain`].
@@ -160,6 +164,13 @@ pub const DRIFT_Y_PX: i32 = 16;
 /// Largest shake around the slide in each axis in [`Condition::Drift`], pixels. Roadwatch
 /// choice: a camera that drifts on its mast also shakes.
 pub const DRIFT_JITTER_PX: i32 = 1;
+/// The jump of [`Condition::Knock`] in x and y, pixels (the seed picks the signs). Roadwatch
+/// choice: three times the registration's search radius, a camera knocked by a lorry's draught
+/// or a bird.
+pub const KNOCK_PX: (i32, i32) = (12, 8);
+/// The frame at which the camera of [`Condition::Knock`] jumps. Roadwatch choice: half-way
+/// through the clip, with vehicles on the road.
+pub const KNOCK_FRAME: u32 = 180;
 /// Amplitude of the sideways oscillation of the swaying texture, pixels. Roadwatch choice.
 pub const SWAY_AMPLITUDE_PX: f32 = 3.0;
 /// Period of the oscillation of the swaying texture, frames. Roadwatch choice: about 1.3 s.

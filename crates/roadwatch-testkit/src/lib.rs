@@ -38,9 +38,9 @@ pub mod zones_eval;
 
 pub use config::{
     Condition, DISTANCE_LINE_FRACTION, DISTANCE_SCALE_TOP, DRIFT_JITTER_PX, DRIFT_X_PX, DRIFT_Y_PX,
-    FIRST_FRAME_LEAD_IN, JITTER_PX, JPEG_QUALITY, PLATOON_MAX_GAP_PX, PLATOON_VEHICLES, PLATOONS,
-    QUEUE_STOP_SECONDS, QUEUE_VEHICLES, SHADOW_GAIN, SHADOW_WIDTH_FRACTION, SWAY_AMPLITUDE_PX,
-    SWAY_PERIOD_FRAMES,
+    FIRST_FRAME_LEAD_IN, JITTER_PX, JPEG_QUALITY, KNOCK_FRAME, KNOCK_PX, PLATOON_MAX_GAP_PX,
+    PLATOON_VEHICLES, PLATOONS, QUEUE_STOP_SECONDS, QUEUE_VEHICLES, SHADOW_GAIN,
+    SHADOW_WIDTH_FRACTION, SWAY_AMPLITUDE_PX, SWAY_PERIOD_FRAMES,
 };
 pub use config::{
     DEFAULT_FPS, DEFAULT_FRAMES, DEFAULT_HEIGHT_PX, DEFAULT_ILLUMINATION_DRIFT, DEFAULT_LANES,
@@ -221,6 +221,7 @@ impl Scene {
         let jitter = match config.condition {
             Condition::Jitter => jitter_offsets(config.seed, config.frames, JITTER_PX),
             Condition::Drift => drift_offsets(config.seed, config.frames),
+            Condition::Knock => knock_offsets(config.seed, config.frames),
             _ => Vec::new(),
         };
         if !jitter.is_empty() {
@@ -236,7 +237,7 @@ impl Scene {
                 list.retain(|p| p.rect.clip(g.width, g.height).is_some());
             }
             (truth, truth_start) = truth_boxes(&placed, &g);
-            if config.condition == Condition::Drift {
+            if matches!(config.condition, Condition::Drift | Condition::Knock) {
                 // A sliding camera is registered to the road: the pipeline reports boxes in the
                 // coordinates of the first frames, so the truth is the seen part of each vehicle
                 // moved back there (within the frame).
@@ -575,6 +576,25 @@ fn jitter_offsets(seed: u64, frames: u32, px: i32) -> Vec<(i32, i32)> {
             let dx = (r % span) as i32 - px;
             let dy = ((r >> 32) % span) as i32 - px;
             (dx, dy)
+        })
+        .collect()
+}
+
+/// Per frame, the camera shift of [`Condition::Knock`]: zero, then [`KNOCK_PX`] (the seed's
+/// signs) from [`KNOCK_FRAME`] on, plus a shake of up to [`DRIFT_JITTER_PX`].
+fn knock_offsets(seed: u64, frames: u32) -> Vec<(i32, i32)> {
+    let r = plan::mix(seed ^ DRIFT_STREAM);
+    let sx = if r & 1 == 0 { 1 } else { -1 };
+    let sy = if r & 2 == 0 { 1 } else { -1 };
+    jitter_offsets(seed, frames, DRIFT_JITTER_PX)
+        .into_iter()
+        .enumerate()
+        .map(|(i, (jx, jy))| {
+            if (i as u32) < KNOCK_FRAME {
+                (jx, jy)
+            } else {
+                (sx * KNOCK_PX.0 + jx, sy * KNOCK_PX.1 + jy)
+            }
         })
         .collect()
 }

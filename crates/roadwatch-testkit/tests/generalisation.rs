@@ -170,6 +170,14 @@ fn camera_drift() {
     assert_target(Condition::Drift);
 }
 
+/// A camera knocked by 12 px sideways and 8 px up or down in one frame, half-way through the
+/// clip, that stays there: the window's sums show no clear minimum, the registration searches
+/// ±16 px and the camera rests at its new place.
+#[test]
+fn camera_knocked() {
+    assert_target(Condition::Knock);
+}
+
 /// Counts exact and no identity switch since the tracks at the frame's borders follow their
 /// inner edge (`Track::motion_distance`); before, 2 identity switches (seeds 2 and 9: a small
 /// vehicle entering at the top left a ghost at the edge, and the ghost kept its track when the

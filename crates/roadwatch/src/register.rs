@@ -21,7 +21,10 @@
 //! frames in each axis (zero before the first frame). The search then follows the camera as far as it
 //! slides, up to about `(r - 1) / (REST_FRAMES / 2)` px a frame (0.4 px for `r` = 4), and the
 //! anchors used are those whose pixel stays inside the frame over the window. A steady camera's
-//! rest stays zero; a shaking one's is where it shakes around.
+//! rest stays zero; a shaking one's is where it shakes around. A camera knocked further than the
+//! window in one frame leaves the window without a clear minimum (its least coarse sum above
+//! [`JUMP_RATIO`] of their median): the same search then runs over [`JUMP_PX`] around the rest,
+//! and a shift found beyond the window is the camera's new rest at once.
 //!
 //! The aligned frame is what the detector, the tracker and the counting lines see: all are then
 //! in the background's coordinates, which are the road's (those of the first frames, which the
@@ -52,6 +55,16 @@ pub const MIN_ANCHOR_GRADIENT: f32 = 24.0;
 /// choice: half of it is the lag behind a sliding camera, 0.8 px at the 0.11 px a frame of the
 /// synthetic drift scenes, while a shake of a few frames does not move the rest.
 pub const REST_FRAMES: usize = 15;
+/// Radius of the search around the rest when the window holds no clear minimum (the camera was
+/// knocked or turned further than the window in one frame), pixels. Roadwatch choice: a jump of
+/// a twentieth of a 320 px frame; the search costs ~300,000 differences, on such frames only.
+pub const JUMP_PX: i32 = 16;
+/// The window holds no clear minimum when its least coarse sum is above this share of the
+/// median of its coarse sums. Roadwatch choice: at the right shift the high-gradient anchors
+/// match and the sum is a fraction of a wrong shift's (0.3-0.6 on the synthetic jitter scenes,
+/// against the rest); when every shift of the window is wrong they are alike, the least of 81
+/// about 0.9 of their median.
+pub const JUMP_RATIO: f32 = 0.75;
 
 /// Where the camera is ([`Registration::camera`]).
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -86,11 +99,20 @@ pub struct Registration {
     active: Vec<(u32, u32)>,
     /// Frames that needed the wide search.
     wide_searches: u64,
+    /// Frames whose wide search ended at its edge and searched the jump radius.
+    jumps: u64,
     /// Scratch of [`Registration::estimate`]: the background's grey at each anchor this frame,
     /// the shifts tried and their sums.
     anchor_grey: Vec<f32>,
     shifts: Vec<(i32, i32)>,
     sums: Vec<f32>,
+}
+
+/// The median of `v` (the upper one of an even count), 0 for none.
+fn median(v: &[f32]) -> f32 {
+    let mut v = v.to_vec();
+    v.sort_unstable_by(f32::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(0.0)
 }
 
 /// The shifts of the square of side `2q + 1` around `c`, row by row (`dy`, then `dx`).
@@ -153,14 +175,26 @@ impl Registration {
     }
 
     /// Sum of absolute grey differences between `frame` shifted by `(dx, dy)` and `bg` at every
-    /// `step`-th anchor: the plain definition, which [`Registration::sads`] computes for many
-    /// shifts at once with the same bits.
+    /// `step`-th of the active anchors: the plain definition, which [`Registration::sads`]
+    /// computes for many shifts at once with the same bits.
     #[cfg(test)]
-    fn sad(&self, frame: &RgbFrame, bg: &Background, (dx, dy): (i32, i32), step: usize) -> f32 {
+    fn sad(&self, frame: &RgbFrame, bg: &Background, d: (i32, i32), step: usize) -> f32 {
+        Self::sad_on(&self.active, frame, bg, d, step)
+    }
+
+    /// [`Registration::sad`] on the anchors `active`.
+    #[cfg(test)]
+    fn sad_on(
+        active: &[(u32, u32)],
+        frame: &RgbFrame,
+        bg: &Background,
+        (dx, dy): (i32, i32),
+        step: usize,
+    ) -> f32 {
         let w = frame.width();
         let (f, b) = (frame.as_raw(), bg.as_raw());
         // The frame's content moved by (dx, dy): frame(x + dx, y + dy) = bg(x, y).
-        self.active
+        active
             .iter()
             .step_by(step)
             .map(|&(x, y)| {
@@ -224,16 +258,30 @@ impl Registration {
     /// Lists the anchors whose pixel stays inside a `w` x `h` frame for every shift within
     /// `r + 1` of the rest (every anchor while the rest is zero: they are chosen `r + 1` from
     /// the borders).
-    fn activate(&mut self, (w, h): (u32, u32), r: i32) {
+    fn activate(&mut self, size: (u32, u32), r: i32, bg: &Background) {
+        let mut active = std::mem::take(&mut self.active);
+        active.clear();
+        active.extend(self.active_for(size, r, self.rest));
+        self.active = active;
+        let (w, b) = (bg.width(), bg.as_raw());
+        self.anchor_grey.clear();
+        self.anchor_grey
+            .extend(self.active.iter().map(|&(x, y)| grey_bg(b, w, x, y)));
+    }
+
+    /// The anchors inside a `w` x `h` frame for every shift within `r + 1` of `rest`.
+    fn active_for(
+        &self,
+        (w, h): (u32, u32),
+        r: i32,
+        (rx, ry): (i32, i32),
+    ) -> impl Iterator<Item = (u32, u32)> + '_ {
         let (w, h) = (w as i32, h as i32);
         let m = r + 1;
-        let (rx, ry) = self.rest;
-        self.active.clear();
-        self.active
-            .extend(self.anchors.iter().copied().filter(|&(x, y)| {
-                let (x, y) = (x as i32 + rx, y as i32 + ry);
-                x - m >= 0 && x + m < w && y - m >= 0 && y + m < h
-            }));
+        self.anchors.iter().copied().filter(move |&(x, y)| {
+            let (x, y) = (x as i32 + rx, y as i32 + ry);
+            x - m >= 0 && x + m < w && y - m >= 0 && y + m < h
+        })
     }
 
     /// The shift of `frame` against `bg` within `r` of the rest (see the module
@@ -242,11 +290,7 @@ impl Registration {
     /// neighbours on all (the same shift as `Registration::estimate_reference` (tests), the
     /// plain definition).
     fn estimate(&mut self, frame: &RgbFrame, bg: &Background, r: i32) -> (i32, i32) {
-        self.activate(frame.size(), r);
-        let (w, b) = (bg.width(), bg.as_raw());
-        self.anchor_grey.clear();
-        self.anchor_grey
-            .extend(self.active.iter().map(|&(x, y)| grey_bg(b, w, x, y)));
+        self.activate(frame.size(), r, bg);
         // The last frame's shift first: where its sum is below ACCEPT_RATIO of each of its
         // neighbours' on every anchor, the camera has not moved on and the wide search is
         // skipped. (At the rest the acceptance below keeps it, as it keeps a wide search's
@@ -270,11 +314,27 @@ impl Registration {
         }
         self.wide_searches += 1;
         self.sads(frame, COARSE_STEP, rest, r);
-        let (coarse, _) = self.best_of(r);
+        let (coarse, least) = self.best_of(r);
+        let clear = least <= JUMP_RATIO * median(&self.sums);
         // The best one's neighbours, then the rest (on all anchors too), which is one of them
         // when the best is next to it.
         self.sads(frame, 1, coarse, 1);
         let (best, sad) = self.best_of(r);
+        if r < JUMP_PX && !clear {
+            // No clear minimum in the window: the camera may have jumped beyond it. The same
+            // search over the jump radius, on the anchors inside the frame for it.
+            self.jumps += 1;
+            self.activate(frame.size(), JUMP_PX, bg);
+            self.sads(frame, COARSE_STEP, rest, JUMP_PX);
+            let (coarse, _) = self.best_of(JUMP_PX);
+            self.sads(frame, 1, coarse, 1);
+            let (best, sad) = self.best_of(JUMP_PX);
+            return if sad < ACCEPT_RATIO * self.rest_sum(frame) {
+                best
+            } else {
+                rest
+            };
+        }
         if sad < ACCEPT_RATIO * self.rest_sum(frame) {
             best
         } else {
@@ -304,20 +364,34 @@ impl Registration {
         r: i32,
         rest: (i32, i32),
     ) -> (i32, i32) {
-        let in_window = |d: (i32, i32)| (d.0 - rest.0).abs() <= r && (d.1 - rest.1).abs() <= r;
-        let best_of = |shifts: &mut dyn Iterator<Item = (i32, i32)>, step: usize| {
-            shifts.map(|d| (d, self.sad(frame, bg, d, step))).fold(
-                ((0, 0), f32::INFINITY),
-                |a, b| if b.1 < a.1 { b } else { a },
-            )
+        let search = |r: i32| {
+            let mut clear = true;
+            let active: Vec<_> = self.active_for(frame.size(), r, rest).collect();
+            let in_window = |d: (i32, i32)| (d.0 - rest.0).abs() <= r && (d.1 - rest.1).abs() <= r;
+            let best_of = |shifts: &mut dyn Iterator<Item = (i32, i32)>, step: usize| {
+                shifts
+                    .map(|d| (d, Self::sad_on(&active, frame, bg, d, step)))
+                    .fold(
+                        ((0, 0), f32::INFINITY),
+                        |a, b| if b.1 < a.1 { b } else { a },
+                    )
+            };
+            let coarse_sums: Vec<f32> = square(rest, r)
+                .map(|d| Self::sad_on(&active, frame, bg, d, COARSE_STEP))
+                .collect();
+            let (coarse, least) = best_of(&mut square(rest, r), COARSE_STEP);
+            if least > JUMP_RATIO * median(&coarse_sums) {
+                clear = false;
+            }
+            let (best, sad) = best_of(&mut square(coarse, 1).filter(|&d| in_window(d)), 1);
+            let accepted = sad < ACCEPT_RATIO * Self::sad_on(&active, frame, bg, rest, 1);
+            (best, accepted, clear)
         };
-        let (coarse, _) = best_of(&mut square(rest, r), COARSE_STEP);
-        let (best, sad) = best_of(&mut square(coarse, 1).filter(|&d| in_window(d)), 1);
-        if sad < ACCEPT_RATIO * self.sad(frame, bg, rest, 1) {
-            best
-        } else {
-            rest
+        let (mut best, mut accepted, clear) = search(r);
+        if r < JUMP_PX && !clear {
+            (best, accepted, _) = search(JUMP_PX);
         }
+        if accepted { best } else { rest }
     }
 
     /// `frame` aligned to `bg` by the best shift within `r` pixels of the camera's rest (`r` =
@@ -351,6 +425,11 @@ impl Registration {
         self.age += 1;
         let (dx, dy) = self.estimate(frame, bg, r as i32);
         self.previous = (dx, dy);
+        if !self.in_window((dx, dy), r as i32) {
+            // A jump beyond the window: the camera rests at its new place from now on.
+            self.recent.clear();
+            self.recent.resize(REST_FRAMES, (dx, dy));
+        }
         self.follow((dx, dy));
         if (dx, dy) == (0, 0) {
             return frame;
@@ -615,6 +694,30 @@ mod tests {
         );
         shift_into(&f, &bg, &mut out, 5, 0);
         assert!(out.as_raw().iter().all(|&v| v == 90));
+    }
+
+    /// A camera knocked by (11, -7) px in one frame, beyond the window of radius 4, stays there:
+    /// the window's best is at its edge, the jump radius finds the shift in that frame, the rest
+    /// moves there at once, and the frames after it take the quick path again.
+    #[test]
+    fn finds_a_camera_knocked_beyond_the_window() {
+        let (w, h) = (128, 96);
+        let bg = Background::from_frame(&noisy(w, h, 0, 0, 1));
+        let mut reg = Registration::default();
+        for k in 0..12 {
+            let d = if k < 4 { (0, 0) } else { (11, -7) };
+            let f = noisy(w, h, d.0, d.1, 10 + k as u32);
+            let rest = reg.rest();
+            reg.align(&f, Some(&bg), 4);
+            assert_eq!(reg.last_shift(), d, "frame {k}");
+            assert_eq!(
+                reg.last_shift(),
+                reg.estimate_reference(&f, &bg, 4, rest),
+                "frame {k}"
+            );
+        }
+        assert_eq!(reg.rest(), (11, -7));
+        assert_eq!((reg.jumps, reg.wide_searches), (1, 1));
     }
 
     /// A camera that slides 30 px to the right and 12 px down, a pixel every few frames, over a
