@@ -71,7 +71,7 @@ pub const LINE_NAME: &str = "main";
 pub const LINE_HEIGHT_FRACTION: f32 = 0.6;
 /// Seed stream of the camera jitter.
 const JITTER_STREAM: u64 = 0x0717_0000_0000_0005;
-/// Seed stream of the direction of the camera's slide.
+/// Seed stream of the direction of the camera's slide or knock.
 const DRIFT_STREAM: u64 = 0x0717_0000_0000_0006;
 
 /// Height of the counting line of a condition as a fraction of the frame height.
@@ -176,8 +176,8 @@ pub struct Scene {
     crossings: Vec<TruthCrossing>,
     /// Swaying verges ([`Condition::Sway`]).
     sway: Option<Sway>,
-    /// Per frame, the camera shift `(dx, dy)` ([`Condition::Jitter`], [`Condition::Drift`];
-    /// empty otherwise).
+    /// Per frame, the camera shift `(dx, dy)` ([`Condition::Jitter`], [`Condition::Drift`],
+    /// [`Condition::Knock`]; empty otherwise).
     jitter: Vec<(i32, i32)>,
 }
 
@@ -241,7 +241,7 @@ impl Scene {
                 // A sliding camera is registered to the road: the pipeline reports boxes in the
                 // coordinates of the first frames, so the truth is the seen part of each vehicle
                 // moved back there (within the frame).
-                (truth, truth_start) = to_road(&truth, &jitter, &g);
+                (truth, truth_start) = to_road(&truth, &truth_start, &jitter, &g);
             }
         }
         let sway = (config.condition == Condition::Sway).then(|| Sway::new(&g, config.seed));
@@ -488,15 +488,20 @@ impl Scene {
     }
 }
 
-/// Boxes of every frame (clipped silhouettes with their visible fractions) and frame offsets.
-/// The boxes of a moved camera, each moved back by its frame's shift and clipped to the frame
-/// (those left empty dropped), with the index of each frame's first box as [`truth_boxes`] gives.
-fn to_road(truth: &[GtBox], shifts: &[(i32, i32)], g: &Geometry) -> (Vec<GtBox>, Vec<usize>) {
+/// The boxes of a moved camera (`start[f]..start[f + 1]` those of frame `f`, as [`truth_boxes`]
+/// gives them), each moved back by its frame's shift and clipped to the frame (those left empty
+/// dropped), with the index of each frame's first box.
+fn to_road(
+    truth: &[GtBox],
+    start: &[usize],
+    shifts: &[(i32, i32)],
+    g: &Geometry,
+) -> (Vec<GtBox>, Vec<usize>) {
     let mut out: Vec<GtBox> = Vec::with_capacity(truth.len());
-    let mut start = Vec::with_capacity(shifts.len() + 1);
+    let mut out_start = Vec::with_capacity(start.len());
     for (f, &(dx, dy)) in shifts.iter().enumerate() {
-        start.push(out.len());
-        for b in truth.iter().filter(|b| b.frame == f as u64) {
+        out_start.push(out.len());
+        for b in &truth[start[f]..start[f + 1]] {
             let moved = Rect {
                 x0: b.bbox.x as i32 - dx,
                 y0: b.bbox.y as i32 - dy,
@@ -516,10 +521,11 @@ fn to_road(truth: &[GtBox], shifts: &[(i32, i32)], g: &Geometry) -> (Vec<GtBox>,
             }
         }
     }
-    start.push(out.len());
-    (out, start)
+    out_start.push(out.len());
+    (out, out_start)
 }
 
+/// Boxes of every frame (clipped silhouettes with their visible fractions) and frame offsets.
 fn truth_boxes(placed: &[Vec<Placed>], g: &Geometry) -> (Vec<GtBox>, Vec<usize>) {
     let mut truth = Vec::new();
     let mut start = Vec::with_capacity(placed.len() + 1);
@@ -580,12 +586,17 @@ fn jitter_offsets(seed: u64, frames: u32, px: i32) -> Vec<(i32, i32)> {
         .collect()
 }
 
+/// The seed's direction of a camera's move in x and y, each 1 or -1.
+fn move_signs(seed: u64) -> (i32, i32) {
+    let r = plan::mix(seed ^ DRIFT_STREAM);
+    let sign = |bit: u64| if r & bit == 0 { 1 } else { -1 };
+    (sign(1), sign(2))
+}
+
 /// Per frame, the camera shift of [`Condition::Knock`]: zero, then [`KNOCK_PX`] (the seed's
 /// signs) from [`KNOCK_FRAME`] on, plus a shake of up to [`DRIFT_JITTER_PX`].
 fn knock_offsets(seed: u64, frames: u32) -> Vec<(i32, i32)> {
-    let r = plan::mix(seed ^ DRIFT_STREAM);
-    let sx = if r & 1 == 0 { 1 } else { -1 };
-    let sy = if r & 2 == 0 { 1 } else { -1 };
+    let (sx, sy) = move_signs(seed);
     jitter_offsets(seed, frames, DRIFT_JITTER_PX)
         .into_iter()
         .enumerate()
@@ -603,11 +614,8 @@ fn knock_offsets(seed: u64, frames: u32) -> Vec<(i32, i32)> {
 /// frame to [`DRIFT_X_PX`], [`DRIFT_Y_PX`] at the last (rounded to whole pixels), the seed's
 /// direction in each axis, plus a shake of up to [`DRIFT_JITTER_PX`].
 fn drift_offsets(seed: u64, frames: u32) -> Vec<(i32, i32)> {
-    let r = plan::mix(seed ^ DRIFT_STREAM);
-    let (sx, sy) = (
-        if r & 1 == 0 { 1.0 } else { -1.0 },
-        if r & 2 == 0 { 1.0 } else { -1.0 },
-    );
+    let (sx, sy) = move_signs(seed);
+    let (sx, sy) = (f64::from(sx), f64::from(sy));
     let last = frames.saturating_sub(1).max(1) as f64;
     jitter_offsets(seed, frames, DRIFT_JITTER_PX)
         .into_iter()

@@ -270,6 +270,12 @@ impl BackgroundConfig {
     }
 }
 
+/// A model value as an 8-bit one: rounded, clamped to `0..=255`.
+#[inline]
+pub(crate) fn to_u8(v: f32) -> u8 {
+    (v + 0.5).clamp(0.0, 255.0) as u8
+}
+
 /// The background image, `f32` RGB interleaved, 0.0..=255.0.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Background {
@@ -342,11 +348,7 @@ impl Background {
 
     /// The model rounded to 8 bits, for display.
     pub fn to_rgb(&self) -> RgbFrame {
-        let data = self
-            .data
-            .iter()
-            .map(|&v| (v + 0.5).clamp(0.0, 255.0) as u8)
-            .collect();
+        let data = self.data.iter().map(|&v| to_u8(v)).collect();
         // The length is width * height * 3 by construction.
         RgbFrame::from_raw(self.width, self.height, data)
             .unwrap_or_else(|_| RgbFrame::new(self.width, self.height))

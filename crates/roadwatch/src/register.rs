@@ -33,7 +33,7 @@
 //! background itself (rounded): nothing there differs from the background, so nothing there is
 //! foreground, and the model there is kept until the camera sees it again.
 
-use crate::background::Background;
+use crate::background::{Background, to_u8};
 use crate::frame::{Mask, RgbFrame};
 
 /// Side of the cells in which one anchor is chosen, pixels. Roadwatch choice: ~1,200 anchors at
@@ -66,12 +66,40 @@ pub const JUMP_PX: i32 = 16;
 /// about 0.9 of their median.
 pub const JUMP_RATIO: f32 = 0.75;
 
-/// Where the camera is ([`Registration::camera`]).
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
+/// Where the camera is ([`Registration::camera`]); the default is at zero, as before the first
+/// frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct CameraState {
+    /// The shift found for the last frame registered, where the next search starts.
     previous: (i32, i32),
+    /// The camera's rest position: the centre of the search window, where a frame is left
+    /// when no shift is clearly better (module documentation); the median of `recent`.
     rest: (i32, i32),
-    recent: std::collections::VecDeque<(i32, i32)>,
+    /// The shifts of the last [`REST_FRAMES`] frames, a ring whose oldest is at `next`.
+    recent: [(i32, i32); REST_FRAMES],
+    next: usize,
+}
+
+impl CameraState {
+    /// Takes the shift of a frame: the last shift, and the rest, the median of the last
+    /// [`REST_FRAMES`] in each axis.
+    fn follow(&mut self, shift: (i32, i32)) {
+        self.previous = shift;
+        self.recent[self.next] = shift;
+        self.next = (self.next + 1) % REST_FRAMES;
+        let median = |axis: fn((i32, i32)) -> i32| {
+            let mut v = self.recent.map(axis);
+            v.sort_unstable();
+            v[(REST_FRAMES - 1) / 2]
+        };
+        self.rest = (median(|d| d.0), median(|d| d.1));
+    }
+
+    /// A jump beyond the window: the camera rests at `shift` from now on.
+    fn jump_to(&mut self, shift: (i32, i32)) {
+        self.recent = [shift; REST_FRAMES];
+        self.follow(shift);
+    }
 }
 
 /// The registration state: the anchors and the aligned frame's buffer.
@@ -87,13 +115,8 @@ pub struct Registration {
     aligned: Option<RgbFrame>,
     /// The last shift applied.
     shift: (i32, i32),
-    /// The shift found for the last frame registered, where the next search starts.
-    previous: (i32, i32),
-    /// The camera's rest position: the centre of the search window, where a frame is left
-    /// when no shift is clearly better (module documentation).
-    rest: (i32, i32),
-    /// The shifts of the last [`REST_FRAMES`] frames, oldest first.
-    recent: std::collections::VecDeque<(i32, i32)>,
+    /// Where the camera is: the last shift and the rest.
+    camera: CameraState,
     /// The anchors whose pixel is inside the frame for every shift of this frame's window
     /// (all of them while the rest is zero).
     active: Vec<(u32, u32)>,
@@ -102,17 +125,34 @@ pub struct Registration {
     /// Frames whose wide search ended at its edge and searched the jump radius.
     jumps: u64,
     /// Scratch of [`Registration::estimate`]: the background's grey at each anchor this frame,
-    /// the shifts tried and their sums.
+    /// the shifts tried and their sums, and those sums sorted (for their median).
     anchor_grey: Vec<f32>,
     shifts: Vec<(i32, i32)>,
     sums: Vec<f32>,
+    sorted: Vec<f32>,
 }
 
-/// The median of `v` (the upper one of an even count), 0 for none.
-fn median(v: &[f32]) -> f32 {
-    let mut v = v.to_vec();
-    v.sort_unstable_by(f32::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(0.0)
+/// The median of `v` (the upper one of an even count), 0 for none, sorted in `scratch`.
+fn median(v: &[f32], scratch: &mut Vec<f32>) -> f32 {
+    scratch.clear();
+    scratch.extend_from_slice(v);
+    scratch.sort_unstable_by(f32::total_cmp);
+    scratch.get(scratch.len() / 2).copied().unwrap_or(0.0)
+}
+
+/// The `anchors` inside a `w` x `h` frame for every shift within `r + 1` of `rest`.
+fn active_for(
+    anchors: &[(u32, u32)],
+    (w, h): (u32, u32),
+    r: i32,
+    (rx, ry): (i32, i32),
+) -> impl Iterator<Item = (u32, u32)> + '_ {
+    let (w, h) = (w as i32, h as i32);
+    let m = r + 1;
+    anchors.iter().copied().filter(move |&(x, y)| {
+        let (x, y) = (x as i32 + rx, y as i32 + ry);
+        x - m >= 0 && x + m < w && y - m >= 0 && y + m < h
+    })
 }
 
 /// The shifts of the square of side `2q + 1` around `c`, row by row (`dy`, then `dx`).
@@ -252,36 +292,21 @@ impl Registration {
 
     /// Whether shift `d` is within `r` of the rest in both axes.
     fn in_window(&self, d: (i32, i32), r: i32) -> bool {
-        (d.0 - self.rest.0).abs() <= r && (d.1 - self.rest.1).abs() <= r
+        let rest = self.camera.rest;
+        (d.0 - rest.0).abs() <= r && (d.1 - rest.1).abs() <= r
     }
 
     /// Lists the anchors whose pixel stays inside a `w` x `h` frame for every shift within
     /// `r + 1` of the rest (every anchor while the rest is zero: they are chosen `r + 1` from
     /// the borders).
     fn activate(&mut self, size: (u32, u32), r: i32, bg: &Background) {
-        let mut active = std::mem::take(&mut self.active);
-        active.clear();
-        active.extend(self.active_for(size, r, self.rest));
-        self.active = active;
+        self.active.clear();
+        self.active
+            .extend(active_for(&self.anchors, size, r, self.camera.rest));
         let (w, b) = (bg.width(), bg.as_raw());
         self.anchor_grey.clear();
         self.anchor_grey
             .extend(self.active.iter().map(|&(x, y)| grey_bg(b, w, x, y)));
-    }
-
-    /// The anchors inside a `w` x `h` frame for every shift within `r + 1` of `rest`.
-    fn active_for(
-        &self,
-        (w, h): (u32, u32),
-        r: i32,
-        (rx, ry): (i32, i32),
-    ) -> impl Iterator<Item = (u32, u32)> + '_ {
-        let (w, h) = (w as i32, h as i32);
-        let m = r + 1;
-        self.anchors.iter().copied().filter(move |&(x, y)| {
-            let (x, y) = (x as i32 + rx, y as i32 + ry);
-            x - m >= 0 && x + m < w && y - m >= 0 && y + m < h
-        })
     }
 
     /// The shift of `frame` against `bg` within `r` of the rest (see the module
@@ -295,7 +320,7 @@ impl Registration {
         // neighbours' on every anchor, the camera has not moved on and the wide search is
         // skipped. (At the rest the acceptance below keeps it, as it keeps a wide search's
         // rest.)
-        let (c, rest) = (self.previous, self.rest);
+        let (c, rest) = (self.camera.previous, self.camera.rest);
         if self.in_window(c, r) {
             self.sads(frame, 1, c, 1);
             let centre = self.sums[4]; // the middle of the 3 x 3 square, `c` itself
@@ -313,28 +338,20 @@ impl Registration {
             }
         }
         self.wide_searches += 1;
-        self.sads(frame, COARSE_STEP, rest, r);
-        let (coarse, least) = self.best_of(r);
-        let clear = least <= JUMP_RATIO * median(&self.sums);
-        // The best one's neighbours, then the rest (on all anchors too), which is one of them
-        // when the best is next to it.
-        self.sads(frame, 1, coarse, 1);
-        let (best, sad) = self.best_of(r);
+        let (mut coarse, clear) = self.coarse(frame, r);
+        let mut radius = r;
         if r < JUMP_PX && !clear {
             // No clear minimum in the window: the camera may have jumped beyond it. The same
             // search over the jump radius, on the anchors inside the frame for it.
             self.jumps += 1;
             self.activate(frame.size(), JUMP_PX, bg);
-            self.sads(frame, COARSE_STEP, rest, JUMP_PX);
-            let (coarse, _) = self.best_of(JUMP_PX);
-            self.sads(frame, 1, coarse, 1);
-            let (best, sad) = self.best_of(JUMP_PX);
-            return if sad < ACCEPT_RATIO * self.rest_sum(frame) {
-                best
-            } else {
-                rest
-            };
+            (coarse, _) = self.coarse(frame, JUMP_PX);
+            radius = JUMP_PX;
         }
+        // The best one's neighbours, then the rest (on all anchors too), which is one of them
+        // when the best is next to it.
+        self.sads(frame, 1, coarse, 1);
+        let (best, sad) = self.best_of(radius);
         if sad < ACCEPT_RATIO * self.rest_sum(frame) {
             best
         } else {
@@ -342,13 +359,25 @@ impl Registration {
         }
     }
 
+    /// Every shift within `r` of the rest on every [`COARSE_STEP`]-th active anchor: the best
+    /// one, and whether it is a clear minimum (its sum at most [`JUMP_RATIO`] of their median).
+    fn coarse(&mut self, frame: &RgbFrame, r: i32) -> ((i32, i32), bool) {
+        self.sads(frame, COARSE_STEP, self.camera.rest, r);
+        let (coarse, least) = self.best_of(r);
+        (
+            coarse,
+            least <= JUMP_RATIO * median(&self.sums, &mut self.sorted),
+        )
+    }
+
     /// The rest's sum on every active anchor: from the last [`Registration::sads`] if it was
     /// one of its shifts (on every anchor), else summed now.
     fn rest_sum(&mut self, frame: &RgbFrame) -> f32 {
-        match self.shifts.iter().position(|&d| d == self.rest) {
+        let rest = self.camera.rest;
+        match self.shifts.iter().position(|&d| d == rest) {
             Some(i) => self.sums[i],
             None => {
-                self.sads(frame, 1, self.rest, 0);
+                self.sads(frame, 1, rest, 0);
                 self.sums[0]
             }
         }
@@ -365,8 +394,7 @@ impl Registration {
         rest: (i32, i32),
     ) -> (i32, i32) {
         let search = |r: i32| {
-            let mut clear = true;
-            let active: Vec<_> = self.active_for(frame.size(), r, rest).collect();
+            let active: Vec<_> = active_for(&self.anchors, frame.size(), r, rest).collect();
             let in_window = |d: (i32, i32)| (d.0 - rest.0).abs() <= r && (d.1 - rest.1).abs() <= r;
             let best_of = |shifts: &mut dyn Iterator<Item = (i32, i32)>, step: usize| {
                 shifts
@@ -380,9 +408,7 @@ impl Registration {
                 .map(|d| Self::sad_on(&active, frame, bg, d, COARSE_STEP))
                 .collect();
             let (coarse, least) = best_of(&mut square(rest, r), COARSE_STEP);
-            if least > JUMP_RATIO * median(&coarse_sums) {
-                clear = false;
-            }
+            let clear = least <= JUMP_RATIO * median(&coarse_sums, &mut Vec::new());
             let (best, sad) = best_of(&mut square(coarse, 1).filter(|&d| in_window(d)), 1);
             let accepted = sad < ACCEPT_RATIO * Self::sad_on(&active, frame, bg, rest, 1);
             (best, accepted, clear)
@@ -413,9 +439,7 @@ impl Registration {
             .is_some_and(|(_, size)| size != frame.size())
         {
             // A new background of another size: the camera starts again at its rest, zero.
-            self.previous = (0, 0);
-            self.rest = (0, 0);
-            self.recent.clear();
+            self.camera = CameraState::default();
         }
         if self.chosen_for != key || self.age >= ANCHOR_REFRESH_FRAMES {
             self.choose_anchors(bg, r);
@@ -424,13 +448,11 @@ impl Registration {
         }
         self.age += 1;
         let (dx, dy) = self.estimate(frame, bg, r as i32);
-        self.previous = (dx, dy);
-        if !self.in_window((dx, dy), r as i32) {
-            // A jump beyond the window: the camera rests at its new place from now on.
-            self.recent.clear();
-            self.recent.resize(REST_FRAMES, (dx, dy));
+        if self.in_window((dx, dy), r as i32) {
+            self.camera.follow((dx, dy));
+        } else {
+            self.camera.jump_to((dx, dy));
         }
-        self.follow((dx, dy));
         if (dx, dy) == (0, 0) {
             return frame;
         }
@@ -447,41 +469,19 @@ impl Registration {
     /// The camera's rest position: the centre of the search window, the median of the last
     /// [`REST_FRAMES`] shifts in each axis (module documentation).
     pub fn rest(&self) -> (i32, i32) {
-        self.rest
+        self.camera.rest
     }
 
     /// Where the camera is: the last shift, the rest and the shifts it is the median of, to be
     /// put back with [`Registration::set_camera`] (the bootstrap's replay registers frames that
     /// are aligned already, which says nothing of the camera).
     pub fn camera(&self) -> CameraState {
-        CameraState {
-            previous: self.previous,
-            rest: self.rest,
-            recent: self.recent.clone(),
-        }
+        self.camera
     }
 
     /// Puts back a [`CameraState`] ([`CameraState::default`]: at zero, as before the first frame).
     pub fn set_camera(&mut self, camera: CameraState) {
-        self.previous = camera.previous;
-        self.rest = camera.rest;
-        self.recent = camera.recent;
-    }
-
-    /// Takes the shift of a frame into the rest.
-    fn follow(&mut self, shift: (i32, i32)) {
-        if self.recent.is_empty() {
-            // Before the first frame, the camera was at zero.
-            self.recent.resize(REST_FRAMES, (0, 0));
-        }
-        self.recent.pop_front();
-        self.recent.push_back(shift);
-        let median = |axis: fn(&(i32, i32)) -> i32| {
-            let mut v: Vec<i32> = self.recent.iter().map(axis).collect();
-            v.sort_unstable();
-            v[(v.len() - 1) / 2]
-        };
-        self.rest = (median(|d| d.0), median(|d| d.1));
+        self.camera = camera;
     }
 }
 
@@ -518,7 +518,7 @@ fn shift_into(frame: &RgbFrame, bg: &Background, out: &mut RgbFrame, dx: i32, dy
     let row_len = w as usize * 3;
     let from_bg = |d: &mut [u8], b: &[f32]| {
         for (o, &v) in d.iter_mut().zip(b) {
-            *o = (v + 0.5).clamp(0.0, 255.0) as u8;
+            *o = to_u8(v);
         }
     };
     for y in 0..h {

@@ -6,14 +6,14 @@ use crate::exit::{Exit, WithExit};
 use crate::run_state::RunState;
 use anyhow::{Context, Result};
 use roadwatch::Crossing;
+use roadwatch::FrameMeta;
 use roadwatch::components::{Connectivity, RunComponents, label_components};
 use roadwatch::eval::cdnet::{Confusion, Metrics, ShadowScore};
 use roadwatch::eval::counts::CountTruth;
 use roadwatch::eval::mot::{evaluate, parse_mot};
-use roadwatch::pipeline::{Pipeline, PipelineConfig};
+use roadwatch::pipeline::{Pipeline, PipelineConfig, ReplayedImage};
 use roadwatch::register::to_frame_coordinates;
 use roadwatch::resample::upscale_nearest;
-use roadwatch::{FrameMeta, RgbFrame};
 use roadwatch::{LabelMap, Mask};
 use roadwatch_io::cdnet::CdnetSequence;
 use roadwatch_io::source::DEFAULT_IMAGE_FPS;
@@ -198,17 +198,13 @@ fn detect_sequence(
     // which a camera that shook or slid had moved by its shift.
     let deliver = |each: &mut dyn FnMut(u32, &Mask) -> Result<()>,
                    held: &mut Vec<u32>,
-                   masks: Vec<(RgbFrame, Mask)>,
-                   shifts: Vec<(i32, i32)>,
+                   replayed: Vec<ReplayedImage>,
                    scale,
                    size| {
-        held.drain(..)
-            .zip(masks)
-            .zip(shifts)
-            .try_for_each(|((index, (_, mask)), shift)| {
-                let mask = to_frame_coordinates(&mask, shift);
-                each(index, &input_size(mask, scale, size))
-            })
+        held.drain(..).zip(replayed).try_for_each(|(index, r)| {
+            let mask = to_frame_coordinates(&r.mask, r.camera_shift);
+            each(index, &input_size(mask, scale, size))
+        })
     };
     for (position, index) in seq.frames().enumerate() {
         let frame = seq.input(index).exit(Exit::Input)?;
@@ -236,8 +232,7 @@ fn detect_sequence(
         }
         let replayed = pipeline.take_replayed_images();
         if !replayed.is_empty() {
-            let shifts = pipeline.take_replayed_shifts();
-            deliver(&mut each, &mut held, replayed, shifts, scale, size)?;
+            deliver(&mut each, &mut held, replayed, scale, size)?;
         } else if let Some(mask) = pipeline.mask() {
             // The usual frame: its mask is the pipeline's own, copied only when moved or scaled
             // up.
@@ -260,9 +255,8 @@ fn detect_sequence(
         let t0 = Instant::now();
         pipeline.replay_held();
         busy += t0.elapsed();
-        let images = pipeline.take_replayed_images();
-        let shifts = pipeline.take_replayed_shifts();
-        deliver(&mut each, &mut held, images, shifts, scale, size)?;
+        let replayed = pipeline.take_replayed_images();
+        deliver(&mut each, &mut held, replayed, scale, size)?;
     }
     Ok(busy)
 }

@@ -9,12 +9,12 @@ use crate::exit::{Exit, Tagged, WithExit};
 use crate::summary::{RunSummary, print_summary};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
+use roadwatch::RgbFrame;
 use roadwatch::measures::MeasureContext;
-use roadwatch::pipeline::{DetectedFrame, Pipeline, PipelineConfig, PipelineError};
+use roadwatch::pipeline::{DetectedFrame, Pipeline, PipelineConfig, PipelineError, ReplayedImage};
 use roadwatch::records::FrameReport;
 use roadwatch::resample::upscale_rgb_nearest;
 use roadwatch::zones::ZoneContext;
-use roadwatch::{Mask, RgbFrame};
 use roadwatch_io::sink::{
     BackgroundPngSink, CsvJsonSink, FrameView, MaskPngSink, MeasuresSink, MultiSink, RunEnd,
     RunInfo, RunStatus, Sink, SinkError,
@@ -618,7 +618,7 @@ impl RunLoop {
     fn deliver_replayed(
         &mut self,
         replayed: Vec<FrameReport>,
-        images: &[(RgbFrame, Mask)],
+        images: &[ReplayedImage],
         sinks: &mut MultiSink,
         scale: u32,
     ) -> Result<()> {
@@ -627,18 +627,18 @@ impl RunLoop {
         for (k, r) in replayed.iter().enumerate() {
             let held = images.get(k);
             let image = match held {
-                Some((frame, _)) if scale > 1 => {
+                Some(r) if scale > 1 => {
                     let up = up.get_or_insert_with(|| RgbFrame::new(size.0, size.1));
-                    upscale_rgb_nearest(frame, scale, up)?;
+                    upscale_rgb_nearest(&r.image, scale, up)?;
                     Some(&*up)
                 }
-                Some((frame, _)) => Some(frame),
+                Some(r) => Some(&r.image),
                 None => None,
             };
             let view = FrameView {
                 report: r,
                 image,
-                mask: held.map(|(_, m)| m),
+                mask: held.map(|r| &r.mask),
                 background: None,
                 scale,
                 // The replayed images are aligned to the background already.

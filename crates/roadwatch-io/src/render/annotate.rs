@@ -197,8 +197,6 @@ impl Annotator {
             shift,
             ..
         } = self;
-        let (sx, sy) = (shift.0, shift.1);
-        let (fx, fy) = (sx as f32, sy as f32);
         let Some(glyphs) = glyphs.as_mut() else {
             return Ok(());
         };
@@ -210,34 +208,29 @@ impl Annotator {
         blit_rgb(buf, stride, origins[1], background);
         blit_mask(buf, stride, origins[2], mask);
 
-        // Input panel: trails, boxes, ids, counting lines, frame number.
-        let mut c = Canvas::new(buf, stride, origins[0], (w, h));
+        // Input panel: trails, boxes, ids and counting lines, in the background's coordinates,
+        // moved onto the frame; then the frame number.
+        let mut c = Canvas::new(buf, stride, origins[0], (w, h)).moved(*shift);
         for obj in &report.objects {
             let colour = track_colour(obj.track_id);
             if let Some(trail) = trails.get(&obj.track_id) {
                 let mut prev: Option<(f32, f32)> = None;
-                for &(x, y) in &trail.points {
-                    let p = (x + fx, y + fy);
+                for &p in &trail.points {
                     if let Some(q) = prev {
                         c.line(q, p, colour, false);
                     }
                     prev = Some(p);
                 }
                 if let Some(p) = trail.points.back() {
-                    c.dot(
-                        (p.0 + fx).round() as i32,
-                        (p.1 + fy).round() as i32,
-                        1,
-                        colour,
-                    );
+                    c.dot(p.0.round() as i32, p.1.round() as i32, 1, colour);
                 }
             }
         }
         for obj in &report.objects {
             let b = obj.bbox;
             c.rect_outline(
-                b.x as i32 + sx,
-                b.y as i32 + sy,
+                b.x as i32,
+                b.y as i32,
                 b.width as i32,
                 b.height as i32,
                 track_colour(obj.track_id),
@@ -248,11 +241,14 @@ impl Annotator {
             text.clear();
             let _ = write!(text, "{}", obj.track_id);
             let lh = glyphs.line_height();
-            let top = b.y as i32 + sy;
-            let y = if top > lh { top - lh - 1 } else { top + 1 };
+            let y = if b.y as i32 > lh {
+                b.y as i32 - lh - 1
+            } else {
+                b.y as i32 + 1
+            };
             glyphs.draw(
                 &mut c,
-                b.x as i32 + sx,
+                b.x as i32,
                 y,
                 text,
                 track_colour(obj.track_id),
@@ -260,7 +256,7 @@ impl Annotator {
             );
         }
         for line in lines.iter() {
-            draw_counting_line(&mut c, line, (fx, fy));
+            draw_counting_line(&mut c, line);
         }
         for (line, n) in lines.iter().zip(counts.iter()) {
             text.clear();
@@ -270,19 +266,20 @@ impl Annotator {
                 line.name, line.directions[0], n[0], line.directions[1], n[1]
             );
             let lh = glyphs.line_height();
-            let top = (line.start[1].min(line.end[1]) + fy).round() as i32;
-            let bottom = (line.start[1].max(line.end[1]) + fy).round() as i32;
+            let top = line.start[1].min(line.end[1]).round() as i32;
+            let bottom = line.start[1].max(line.end[1]).round() as i32;
             let y = if top - lh - 2 >= 0 {
                 top - lh - 2
             } else {
                 bottom + 3
             };
             let tw = glyphs.measure(text);
-            let x = ((line.start[0].min(line.end[0]) + fx).round() as i32)
+            let x = (line.start[0].min(line.end[0]).round() as i32)
                 .min(c.width() - tw - 1)
                 .max(1);
             glyphs.draw(&mut c, x, y, text, LINE_COLOUR, true);
         }
+        let mut c = Canvas::new(buf, stride, origins[0], (w, h));
         text.clear();
         let _ = write!(
             text,
@@ -365,11 +362,10 @@ impl Annotator {
     }
 }
 
-/// Draws a counting line two pixels thick, with a short tick at each lane boundary, moved by
-/// `shift`.
-fn draw_counting_line(c: &mut Canvas<'_>, line: &CountingLine, shift: (f32, f32)) {
-    let a = (line.start[0] + shift.0, line.start[1] + shift.1);
-    let b = (line.end[0] + shift.0, line.end[1] + shift.1);
+/// Draws a counting line two pixels thick, with a short tick at each lane boundary.
+fn draw_counting_line(c: &mut Canvas<'_>, line: &CountingLine) {
+    let a = (line.start[0], line.start[1]);
+    let b = (line.end[0], line.end[1]);
     c.line(a, b, LINE_COLOUR, true);
     let (dx, dy) = (b.0 - a.0, b.1 - a.1);
     let len = (dx * dx + dy * dy).sqrt();

@@ -5,7 +5,8 @@ use ab_glyph::{Font, FontRef, PxScale, ScaleFont};
 use std::collections::HashMap;
 
 /// A rectangular window `x0..x0+width`, `y0..y0+height` of an RGB buffer `stride` pixels wide.
-/// Coordinates given to the drawing methods are relative to the window and clipped to it.
+/// Coordinates given to the drawing methods are relative to the window (moved by the canvas's
+/// offset, [`Canvas::moved`]) and clipped to it.
 pub(crate) struct Canvas<'a> {
     buf: &'a mut [u8],
     stride: usize,
@@ -13,6 +14,7 @@ pub(crate) struct Canvas<'a> {
     y0: usize,
     width: i32,
     height: i32,
+    offset: (i32, i32),
 }
 
 impl<'a> Canvas<'a> {
@@ -33,11 +35,19 @@ impl<'a> Canvas<'a> {
             y0: y0 as usize,
             width: width as i32,
             height: height as i32,
+            offset: (0, 0),
         }
+    }
+
+    /// The same window, every point drawn moved by `offset` (still clipped to the window).
+    pub(crate) fn moved(mut self, offset: (i32, i32)) -> Self {
+        self.offset = offset;
+        self
     }
 
     #[inline]
     fn index(&self, x: i32, y: i32) -> Option<usize> {
+        let (x, y) = (x + self.offset.0, y + self.offset.1);
         if x < 0 || y < 0 || x >= self.width || y >= self.height {
             return None;
         }

@@ -71,6 +71,20 @@ impl DetectedFrame {
     }
 }
 
+/// A frame the bootstrap replay detected again, as
+/// [`Pipeline::take_replayed_images`](super::Pipeline::take_replayed_images) gives it (processed
+/// size).
+#[derive(Debug, Clone)]
+pub struct ReplayedImage {
+    /// The frame, aligned to the background.
+    pub image: RgbFrame,
+    /// Its final foreground mask.
+    pub mask: Mask,
+    /// How far the frame's content had moved against the background (held, then replayed; see
+    /// [`Pipeline::camera_shift`](super::Pipeline::camera_shift)).
+    pub camera_shift: (i32, i32),
+}
+
 /// Detection stage: resampling to the processing scale, then the detector.
 pub(super) struct DetectionStage {
     pub(super) input: InputConfig,
@@ -93,10 +107,7 @@ pub(super) struct DetectionStage {
     /// ([`super::Pipeline::keep_replayed_images`]).
     pub(super) keep_images: bool,
     /// The images and masks of the frames replayed last, in frame order, when kept.
-    pub(super) replayed_images: Vec<(RgbFrame, Mask)>,
-    /// The camera shift of each of `replayed_images` (held, then replayed: see
-    /// [`Registration::last_shift`]).
-    pub(super) replayed_shifts: Vec<(i32, i32)>,
+    pub(super) replayed_images: Vec<ReplayedImage>,
     /// Calls of [`DetectionStage::detect`] so far.
     pub(super) calls: u64,
 }
@@ -116,7 +127,6 @@ impl DetectionStage {
             anchor: None,
             keep_images: false,
             replayed_images: Vec::new(),
-            replayed_shifts: Vec::new(),
             calls: 0,
         }
         .with_replay()
@@ -241,9 +251,13 @@ impl DetectionStage {
             detected.push(detect_one(&mut self.detector, *meta, aligned, self.scale)?);
             if self.keep_images {
                 if let Some(mask) = self.detector.mask() {
-                    self.replayed_images.push((aligned.clone(), mask.clone()));
+                    let (image, mask) = (aligned.clone(), mask.clone());
                     let (h, a) = (held.shifts[k], self.register.last_shift());
-                    self.replayed_shifts.push((h.0 + a.0, h.1 + a.1));
+                    self.replayed_images.push(ReplayedImage {
+                        image,
+                        mask,
+                        camera_shift: (h.0 + a.0, h.1 + a.1),
+                    });
                 }
             }
         }

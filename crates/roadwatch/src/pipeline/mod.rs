@@ -57,7 +57,7 @@ mod input;
 mod unscale;
 
 pub use config::PipelineConfig;
-pub use detection::DetectedFrame;
+pub use detection::{DetectedFrame, ReplayedImage};
 pub use input::{DEFAULT_AUTO_TARGET_WIDTH_PX, DEFAULT_SCALE, InputConfig, ProcessingScale};
 
 use crate::config::ConfigError;
@@ -277,18 +277,12 @@ impl Pipeline {
         self.detection.keep_images = true;
     }
 
-    /// The images and masks of the frames the bootstrap replay detected again, in frame order
-    /// (those of the report's [`replayed`](FrameReport::replayed) frames, then of its own frame),
-    /// if [`keep_replayed_images`](Self::keep_replayed_images) was called; empty otherwise.
-    pub fn take_replayed_images(&mut self) -> Vec<(RgbFrame, Mask)> {
+    /// The images, masks and camera shifts of the frames the bootstrap replay detected again,
+    /// in frame order (those of the report's [`replayed`](FrameReport::replayed) frames, then of
+    /// its own frame), if [`keep_replayed_images`](Self::keep_replayed_images) was called; empty
+    /// otherwise.
+    pub fn take_replayed_images(&mut self) -> Vec<ReplayedImage> {
         std::mem::take(&mut self.detection.replayed_images)
-    }
-
-    /// The camera shift of each of the images [`take_replayed_images`](Self::take_replayed_images)
-    /// gave last, in the same order ([`camera_shift`](Self::camera_shift)); empty if they were not
-    /// kept.
-    pub fn take_replayed_shifts(&mut self) -> Vec<(i32, i32)> {
-        std::mem::take(&mut self.detection.replayed_shifts)
     }
 
     /// The camera shift of the last frame detected (processed pixels, [`crate::register`]): its
