@@ -300,6 +300,11 @@ pub struct Background {
     still: Vec<u16>,
     /// Per pixel, RGB: the frame value the pixel's stillness is measured against.
     still_ref: Vec<u8>,
+    /// Scratch: one bit per pixel, a row of 64-pixel words after the other: the pixels whose
+    /// margin is frozen (standing ones and `sources`).
+    seeds: Vec<u64>,
+    /// Scratch: one row of `seeds` grown by the margin.
+    margin_row: Vec<u64>,
 }
 
 impl Background {
@@ -318,6 +323,8 @@ impl Background {
             listed: vec![0; width as usize * height as usize],
             still: Vec::new(),
             still_ref: Vec::new(),
+            seeds: Vec::new(),
+            margin_row: Vec::new(),
         }
     }
 
@@ -502,24 +509,57 @@ impl Background {
             }
         }
         // The margin around standing pixels and long-covered ones: off objects, not updated.
+        // The seeds as bits, grown by the margin a row of words at a time; a pixel of the margin
+        // is listed once (`listed`), so the order it is found in changes nothing.
         let r = STANDING_MARGIN_PX;
-        let n_standing = self.standing.len();
-        for k in 0..n_standing + self.sources.len() {
-            let i = if k < n_standing {
-                self.standing[k].0 as usize
-            } else {
-                self.sources[k - n_standing] as usize
-            };
-            let (x, y) = (i % w, i / w);
-            let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
-            for qy in y.saturating_sub(r)..(y + r + 1).min(h) {
-                let row = qy * w + x0..qy * w + x1;
-                let (mrow, lrow) = (&m[row.clone()], &mut self.listed[row.clone()]);
-                for ((q, &mq), lq) in row.zip(mrow).zip(lrow) {
-                    if mq == 0 && *lq == 0 {
-                        *lq = 1;
-                        self.standing
-                            .push((q as u32, 0.0, [b[3 * q], b[3 * q + 1], b[3 * q + 2]]));
+        let words = w.div_ceil(64);
+        self.seeds.clear();
+        self.seeds.resize(words * h, 0);
+        let (mut y_first, mut y_last) = (usize::MAX, 0);
+        let seeds = self
+            .standing
+            .iter()
+            .map(|s| s.0)
+            .chain(self.sources.iter().copied());
+        for i in seeds {
+            let (x, y) = (i as usize % w, i as usize / w);
+            self.seeds[y * words + x / 64] |= 1 << (x % 64);
+            (y_first, y_last) = (y_first.min(y), y_last.max(y));
+        }
+        if y_first <= y_last {
+            self.margin_row.clear();
+            self.margin_row.resize(words, 0);
+            for qy in y_first.saturating_sub(r)..(y_last + r + 1).min(h) {
+                let near = qy.saturating_sub(r)..(qy + r + 1).min(h);
+                for (k, out) in self.margin_row.iter_mut().enumerate() {
+                    *out = near.clone().fold(0, |v, sy| v | self.seeds[sy * words + k]);
+                }
+                for k in 0..words {
+                    let v = self.margin_row[k];
+                    let (before, after) = (
+                        k.checked_sub(1).map_or(0, |j| self.margin_row[j]),
+                        self.margin_row.get(k + 1).copied().unwrap_or(0),
+                    );
+                    let mut grown = v;
+                    for d in 1..=r as u32 {
+                        grown |= v << d | v >> d | before >> (64 - d) | after << (64 - d);
+                    }
+                    let mut bits = grown;
+                    while bits != 0 {
+                        let x = k * 64 + bits.trailing_zeros() as usize;
+                        bits &= bits - 1;
+                        if x >= w {
+                            break;
+                        }
+                        let q = qy * w + x;
+                        if m[q] == 0 && self.listed[q] == 0 {
+                            self.listed[q] = 1;
+                            self.standing.push((
+                                q as u32,
+                                0.0,
+                                [b[3 * q], b[3 * q + 1], b[3 * q + 2]],
+                            ));
+                        }
                     }
                 }
             }
