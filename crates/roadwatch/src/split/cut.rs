@@ -25,6 +25,40 @@ pub(crate) fn profile(mask: &Mask, axis: Axis, out: &mut Vec<u32>) {
     }
 }
 
+/// The two edges of each row (`Axis::Rows`: its first and last foreground columns) or column of
+/// `mask`, interleaved (`[first, last, first, last, ...]`), an empty one taking its
+/// predecessor's (the first ones the first non-empty one's).
+pub(crate) fn edges(mask: &Mask, axis: Axis, out: &mut Vec<f32>) {
+    out.clear();
+    let (w, h) = mask.size();
+    let n = match axis {
+        Axis::Rows => h,
+        Axis::Columns => w,
+    } as usize;
+    let mut span = vec![(u32::MAX, 0u32); n];
+    for y in 0..h {
+        for (x, &v) in mask.row(y).iter().enumerate() {
+            if v != 0 {
+                let (k, at) = match axis {
+                    Axis::Rows => (y as usize, x as u32),
+                    Axis::Columns => (x, y),
+                };
+                span[k] = (span[k].0.min(at), span[k].1.max(at));
+            }
+        }
+    }
+    let mut last = span
+        .iter()
+        .find(|s| s.0 != u32::MAX)
+        .map_or((0.0, 0.0), |s| (s.0 as f32, s.1 as f32));
+    for &(a, b) in &span {
+        if a != u32::MAX {
+            last = (a as f32, b as f32);
+        }
+        out.extend([last.0, last.1]);
+    }
+}
+
 /// The centroids of `object`'s pixels in the first and in the second half of its box along
 /// `axis`, in image coordinates (a half without pixels: the object's centroid).
 pub(crate) fn half_centroids(object: &DetectedObject, axis: Axis) -> [(f32, f32); 2] {

@@ -27,7 +27,7 @@
 //!    perspective the near vehicle of a pair is the longer), longer than a long vehicle there by
 //!    [`MIN_OVER_LONG`] of a vehicle, clear of the frame's borders the traffic crosses, and on
 //!    average no wider than [`MAX_ACROSS_RATIO`] vehicles across it: it is cut at the joints of its foreground
-//!    profile (a valley, else a step in width) found one vehicle after the other, each between
+//!    profile (a valley, else a step in width or both edges moved sideways) found one vehicle after the other, each between
 //!    half and 1.6 vehicles from the last, each part on average at least
 //!    [`MIN_PART_ACROSS_RATIO`] of a vehicle across. A lorry, whose profile has neither, stays whole. Such a cut is made only
 //!    once the same place of the image has asked for it in [`MIN_EVIDENCE_FRAMES`] frames in a
@@ -58,7 +58,7 @@ pub use size_model::{
 
 use crate::object::{BBox, DetectedObject};
 use crate::track::Track;
-use cut::{cut_object, partition_object, profile};
+use cut::{cut_object, edges, partition_object, profile};
 use place::Placer;
 use serde::{Deserialize, Serialize};
 use valley::joint_cuts;
@@ -188,6 +188,8 @@ pub struct Splitter {
     cut: Vec<bool>,
     /// Scratch: a profile.
     profile: Vec<u32>,
+    /// Scratch: the two edges of its rows or columns, interleaved.
+    edges: Vec<f32>,
     /// Scratch: the part of each pixel of a blob cut by its tracks.
     labels: Vec<u8>,
     /// Scratch of [`Placer::place`].
@@ -593,7 +595,8 @@ impl Splitter {
             return None;
         }
         profile(&o.mask, axis, &mut self.profile);
-        let mut cuts = joint_cuts(&self.profile, expected, MIN_REST_VEHICLES);
+        edges(&o.mask, axis, &mut self.edges);
+        let mut cuts = joint_cuts(&self.profile, &self.edges, expected, MIN_REST_VEHICLES);
         cuts.truncate(MAX_PARTS - 1);
         if cuts.is_empty() {
             return None;

@@ -1,6 +1,8 @@
 //! Where to cut the foreground profile of vehicles that arrive merged: at their joints, a real
-//! narrowing (an empty row, or the notch the cleaning leaves where two vehicles touch) or a step
-//! in width, so a long vehicle, whose profile has neither, is never cut.
+//! narrowing (an empty row, or the notch the cleaning leaves where two vehicles touch), a step
+//! in width, or both edges moving sideways the same way (two vehicles of one width, one beside
+//! the other by a few pixels in their lane), so a long vehicle, whose profile has none of them,
+//! is never cut.
 
 /// Least relative change of the mean width across a joint of two vehicles that arrive merged
 /// (roadwatch choice, measured on the synthetic platoons: vehicles of one lane differ in width by
@@ -25,20 +27,58 @@ pub(crate) const MIN_DIP: f32 = 0.2;
 /// `(dip, step)`: the relative depth of row `c` under the smaller of the peaks on its two sides,
 /// and the relative change of the mean widths on its two sides beyond the widening `slope`
 /// (pixels a row) of the blob's own perspective, each window kept `w / 2` away from `c` (so a
-/// notch, the same on both sides, is no step); a change under [`MIN_STEP_PX`] is none.
-fn joint_cues(profile: &[u32], c: usize, w: usize, slope: f32) -> (f32, f32) {
+/// notch, the same on both sides, is no step), or, if larger, the sideways move of the blob
+/// between those windows relative to the same width: the lesser move of its two edges where both
+/// moved the same way (`edges`, interleaved per row, beyond each edge's own `lean` in pixels a
+/// row; none if `edges` is empty); a change under [`MIN_STEP_PX`] is none. Measured 2026-12-21
+/// (sixteenth session), the sideways move added: platoons 9.0% / 9.3% -> 5.7% / 7.6% off,
+/// every other generalisation condition and the scorecard unchanged; the move of the row's
+/// middle instead of both edges' (5.7% / 8.5%) cut `webcam_foreste`'s car transporter and
+/// counted one vehicle more (event F1 0.800 -> 0.667).
+fn joint_cues(
+    profile: &[u32],
+    edges: &[f32],
+    c: usize,
+    w: usize,
+    (slope, lean): (f32, [f32; 2]),
+) -> (f32, f32) {
     let g = w / 2;
     let mean = |s: &[u32]| s.iter().sum::<u32>() as f32 / s.len().max(1) as f32;
-    let left = &profile[c.saturating_sub(w + g)..c.saturating_sub(g)];
-    let right = &profile[(c + g).min(profile.len())..(c + g + w).min(profile.len())];
-    let (a, b) = (mean(left), mean(right));
+    let left = c.saturating_sub(w + g)..c.saturating_sub(g);
+    let right = (c + g).min(profile.len())..(c + g + w).min(profile.len());
+    let (a, b) = (mean(&profile[left.clone()]), mean(&profile[right.clone()]));
     // The window centres are 2g + w rows apart.
-    let jump = (b - a - slope * (2 * g + w) as f32).abs();
-    let step = if jump < MIN_STEP_PX {
-        0.0
-    } else {
-        jump / a.max(b).max(1.0)
+    let span = (2 * g + w) as f32;
+    let jump = (b - a - slope * span).abs();
+    // Both edges moved the same way: two vehicles of one lane are rarely side by side to a
+    // pixel, a lorry's cab is on its body's middle line (its edges step apart, a width step).
+    let side = |e: usize| {
+        let m = |r: std::ops::Range<usize>| {
+            let n = r.len().max(1) as f32;
+            r.map(|k| edges.get(2 * k + e).copied().unwrap_or(0.0))
+                .sum::<f32>()
+                / n
+        };
+        m(right.clone()) - m(left.clone()) - lean[e] * span
     };
+    let shift = if edges.len() == 2 * profile.len() && !left.is_empty() && !right.is_empty() {
+        let (l, r) = (side(0), side(1));
+        if l.signum() == r.signum() {
+            l.abs().min(r.abs())
+        } else {
+            0.0
+        }
+    } else {
+        0.0
+    };
+    let relative = |d: f32| {
+        if d < MIN_STEP_PX {
+            0.0
+        } else {
+            d / a.max(b).max(1.0)
+        }
+    };
+    let step = relative(jump).max(relative(shift));
     let near_left = profile[c.saturating_sub(w)..c]
         .iter()
         .max()
@@ -103,21 +143,35 @@ fn widening(body: &[u32], k: usize) -> f32 {
     d[d.len() / 2] as f32 / k as f32
 }
 
+/// The lean of a blob's middle line along its profile (a lane that slants across the image),
+/// pixels a row: the median over its rows of the change `k` rows on.
+fn leaning(body: &[f32], k: usize) -> f32 {
+    if body.len() <= k {
+        return 0.0;
+    }
+    let mut d: Vec<f32> = body.windows(k + 1).map(|p| p[k] - p[0]).collect();
+    d.sort_unstable_by(f32::total_cmp);
+    d[d.len() / 2] / k as f32
+}
+
 /// Cuts of a `profile` of vehicles that arrive merged, one vehicle `expected` long: from the
 /// start, each next cut is the deepest valley, else the strongest step ([`joint_cues`]), between half and 1.6 vehicles
 /// on, as long as more than `min_rest` vehicles remain; it stops at the first stretch with no
 /// joint. Empty if there is none at all.
-pub(crate) fn joint_cuts(profile: &[u32], expected: f32, min_rest: f32) -> Vec<u32> {
+pub(crate) fn joint_cuts(profile: &[u32], edges: &[f32], expected: f32, min_rest: f32) -> Vec<u32> {
     let n = profile.len();
     let w = ((0.25 * expected).round() as usize).max(2);
     let g = w / 2;
     // The blob's body, between the tapers of its two ends, where a step's windows must lie.
     let (front, rear) = (taper(profile.iter()), taper(profile.iter().rev()));
     let step_range = (front + w + g)..=n.saturating_sub(rear + w + g);
-    let slope = widening(
-        &profile[front.min(n)..n.saturating_sub(rear).max(front.min(n))],
-        w.max(SLOPE_SPAN_MIN),
-    );
+    let body = front.min(n)..n.saturating_sub(rear).max(front.min(n));
+    let slope = widening(&profile[body.clone()], w.max(SLOPE_SPAN_MIN));
+    let lean = [0, 1].map(|e| {
+        let side: Vec<f32> = edges.iter().skip(e).step_by(2).copied().collect();
+        side.get(body.clone())
+            .map_or(0.0, |b| leaning(b, w.max(SLOPE_SPAN_MIN)))
+    });
     let mut cuts = Vec::new();
     let mut start = 0usize;
     while (n - start) as f32 >= min_rest * expected {
@@ -131,17 +185,18 @@ pub(crate) fn joint_cuts(profile: &[u32], expected: f32, min_rest: f32) -> Vec<u
             break;
         }
         // A valley where there is one (it is exact), else the strongest step.
-        let Some(c) =
-            strongest(lo, hi, MIN_DIP, |c| joint_cues(profile, c, w, slope).0).or_else(|| {
-                strongest(lo, hi, MIN_STEP, |c| {
-                    if step_range.contains(&c) {
-                        joint_cues(profile, c, w, slope).1
-                    } else {
-                        0.0
-                    }
-                })
+        let Some(c) = strongest(lo, hi, MIN_DIP, |c| {
+            joint_cues(profile, edges, c, w, (slope, lean)).0
+        })
+        .or_else(|| {
+            strongest(lo, hi, MIN_STEP, |c| {
+                if step_range.contains(&c) {
+                    joint_cues(profile, edges, c, w, (slope, lean)).1
+                } else {
+                    0.0
+                }
             })
-        else {
+        }) else {
             break;
         };
         cuts.push(c as u32);
@@ -162,11 +217,11 @@ mod tests {
         p.extend(std::iter::repeat_n(14, 24));
         p.extend(std::iter::repeat_n(18, 26));
         p.extend([14, 10]);
-        assert_eq!(joint_cuts(&p, 22.0, 1.5), vec![20, 44]);
+        assert_eq!(joint_cuts(&p, &[], 22.0, 1.5), vec![20, 44]);
         let mut lorry = vec![6u32, 8];
         lorry.extend(std::iter::repeat_n(18, 46));
         lorry.extend([14, 10]);
-        assert!(joint_cuts(&lorry, 24.0, 1.5).is_empty());
+        assert!(joint_cuts(&lorry, &[], 24.0, 1.5).is_empty());
     }
 
     #[test]
@@ -176,18 +231,55 @@ mod tests {
         let lorry = [
             1u32, 7, 9, 11, 11, 11, 12, 12, 13, 13, 14, 14, 15, 15, 14, 12, 10,
         ];
-        assert!(joint_cuts(&lorry, 8.0, 1.5).is_empty());
+        assert!(joint_cuts(&lorry, &[], 8.0, 1.5).is_empty());
         let lorry = [
             16u32, 18, 20, 21, 21, 22, 22, 22, 23, 22, 22, 23, 23, 23, 24, 24, 24, 24, 24, 24, 25,
             25, 26, 26, 26, 27, 26, 26, 27, 27, 27, 28, 28, 28, 28, 28, 28, 29, 29, 29, 30, 30, 30,
             30, 30, 30, 29, 28, 25,
         ];
-        assert!(joint_cuts(&lorry, 23.5, 1.5).is_empty());
+        assert!(joint_cuts(&lorry, &[], 23.5, 1.5).is_empty());
         // The same widening with a car 4 px narrower than the one behind it: cut at the joint
         // (row 14), to a row.
         let mut platoon: Vec<u32> = (0..14).map(|r| 10 + r / 3).collect();
         platoon.extend((14..30).map(|r| 18 + r / 3));
-        let cuts = joint_cuts(&platoon, 14.0, 1.5);
+        let cuts = joint_cuts(&platoon, &[], 14.0, 1.5);
         assert!(matches!(cuts[..], [c] if c.abs_diff(14) <= 1), "{cuts:?}");
+    }
+
+    /// The widths and interleaved edges of rows spanning `left[k]..=right[k]`.
+    fn rows(spans: &[(u32, u32)]) -> (Vec<u32>, Vec<f32>) {
+        let widths = spans.iter().map(|&(a, b)| b - a + 1).collect();
+        let edges = spans
+            .iter()
+            .flat_map(|&(a, b)| [a as f32, b as f32])
+            .collect();
+        (widths, edges)
+    }
+
+    #[test]
+    fn two_cars_of_one_width_side_by_side_by_three_pixels_are_cut_and_a_leaning_lorry_is_not() {
+        // Two cars 12 px wide and 16 rows long, the second 3 px to the right: no valley, no
+        // step in width, both edges move.
+        let spans: Vec<(u32, u32)> = (0..32)
+            .map(|r| if r < 16 { (10, 21) } else { (13, 24) })
+            .collect();
+        let (widths, edges) = rows(&spans);
+        assert!(joint_cuts(&widths, &[], 14.0, 1.5).is_empty());
+        let cuts = joint_cuts(&widths, &edges, 14.0, 1.5);
+        assert!(matches!(cuts[..], [c] if c.abs_diff(16) <= 1), "{cuts:?}");
+        // A lorry on a lane slanting across the image: both edges a pixel on every third row.
+        let spans: Vec<(u32, u32)> = (0..32).map(|r| (10 + r / 3, 21 + r / 3)).collect();
+        let (widths, edges) = rows(&spans);
+        assert!(joint_cuts(&widths, &edges, 14.0, 1.5).is_empty());
+        // A cab on its trailer's middle line, 2 px narrower on each side: its edges move apart,
+        // a step in width (as before), not a shift.
+        let spans: Vec<(u32, u32)> = (0..32)
+            .map(|r| if r < 10 { (12, 19) } else { (10, 21) })
+            .collect();
+        let (widths, edges) = rows(&spans);
+        assert_eq!(
+            joint_cuts(&widths, &edges, 14.0, 1.5),
+            joint_cuts(&widths, &[], 14.0, 1.5)
+        );
     }
 }
