@@ -20,8 +20,11 @@ pub(crate) const MAX_BODY_RISE_PX: u32 = 1;
 /// Fewest rows over which [`widening`] measures a blob's perspective (roadwatch choice: over
 /// fewer, whole-pixel widths measure a slope of less than a quarter pixel a row as none).
 const SLOPE_SPAN_MIN: usize = 4;
-/// Least relative depth of a valley at a joint (roadwatch choice: a notch of a fifth).
-pub(crate) const MIN_DIP: f32 = 0.2;
+/// Least relative depth of a valley at a joint (roadwatch choice. Measured 2026-12-21, sixteenth
+/// session: a fifth missed a platoon's 19% notch between two cars; 0.15 counts one platoon car
+/// more, up 109 -> 110 of 118, and changes nothing in any other generalisation condition, the
+/// scorecard or the goldens).
+pub(crate) const MIN_DIP: f32 = 0.15;
 
 /// The cues of a joint before offset `c` of `profile`, over windows of `w` on each side, as
 /// `(dip, step)`: the relative depth of row `c` under the smaller of the peaks on its two sides,
