@@ -15,12 +15,14 @@
 //! Needs `cdnet/highway` and `video/` of the shared data (`roadwatch_testkit::shared_data`):
 //! skipped when they are absent, failed under `CI=true`.
 
+#[path = "support/input_run.rs"]
+mod input_run;
+
+use input_run::{each_report, ffmpeg, make_with_ffmpeg};
 use roadwatch::count::CountTotal;
-use roadwatch::pipeline::{Pipeline, PipelineConfig};
-use roadwatch_io::source::{ENV_FFMPEG, open_source};
+use roadwatch::pipeline::PipelineConfig;
 use roadwatch_testkit::shared_data;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::sync::OnceLock;
 
 /// Vehicles that pass the line at y = 150 (see the module docs).
@@ -53,24 +55,10 @@ struct Run {
 }
 
 fn run(input: &Path) -> Run {
-    let input = input.to_str().expect("utf-8 path");
-    let mut source = open_source(input).unwrap_or_else(|e| panic!("{input}: {e}"));
-    let mut pipeline = Pipeline::new(config()).expect("pipeline");
     let mut crossings = Vec::new();
-    let mut frames = 0;
-    while let Some(frame) = source
-        .next_frame()
-        .unwrap_or_else(|e| panic!("{input}: {e}"))
-    {
-        let report = pipeline
-            .process(frame.meta, &frame.image)
-            .unwrap_or_else(|e| panic!("{input}: frame {}: {e}", frame.meta.index));
-        for r in report.into_frames() {
-            crossings.extend(r.crossings.into_iter().map(|c| (c.frame, c.direction)));
-        }
-        frames += 1;
-    }
-    pipeline.finish();
+    let (frames, pipeline) = each_report(input, config(), |r| {
+        crossings.extend(r.crossings.into_iter().map(|c| (c.frame, c.direction)));
+    });
     Run {
         totals: pipeline.totals(),
         crossings,
@@ -137,31 +125,21 @@ fn jpeg_frames_and_both_mp4_profiles_count_the_same() {
 
 #[test]
 fn mpeg4_avi_made_with_ffmpeg_counts_the_same() {
-    let ffmpeg = std::env::var(ENV_FFMPEG).unwrap_or_else(|_| "ffmpeg".to_string());
-    if Command::new(&ffmpeg).arg("-version").output().is_err() {
-        eprintln!(
-            "skipped: `{ffmpeg}` is not installed (the AVI is made and read with ffmpeg; CI installs it)"
-        );
+    let Some(ffmpeg) = ffmpeg("the AVI is made and read with ffmpeg") else {
         return;
-    }
+    };
     let Some(highway) = highway("mpeg4_avi_made_with_ffmpeg_counts_the_same") else {
         return;
     };
     let dir = tempfile::tempdir().expect("temp dir");
     let avi = dir.path().join("highway.avi");
     let pattern = highway.join("input/in%06d.jpg");
-    let out = Command::new(&ffmpeg)
-        .args(["-nostdin", "-loglevel", "error", "-framerate", "30", "-i"])
-        .arg(&pattern)
-        .args(["-c:v", "mpeg4", "-q:v", "2"])
-        .arg(&avi)
-        .output()
-        .expect("ffmpeg runs");
-    assert!(
-        out.status.success(),
-        "ffmpeg: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    make_with_ffmpeg(&ffmpeg, |c| {
+        c.args(["-framerate", "30", "-i"])
+            .arg(&pattern)
+            .args(["-c:v", "mpeg4", "-q:v", "2"])
+            .arg(&avi)
+    });
     let avi_run = std::thread::scope(|s| {
         let jpeg = s.spawn(jpeg);
         let avi_run = run(&avi);

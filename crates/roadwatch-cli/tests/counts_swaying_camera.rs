@@ -20,14 +20,16 @@
 //! (`roadwatch_testkit::shared_data`): skipped when they are absent, failed under `CI=true`;
 //! skipped without ffmpeg (CI installs it).
 
+#[path = "support/input_run.rs"]
+mod input_run;
+
+use input_run::{each_report, ffmpeg, make_with_ffmpeg};
 use roadwatch::Crossing;
 use roadwatch::count::{CountingConfig, CountingLine};
 use roadwatch::eval::counts::CountTruth;
-use roadwatch::pipeline::{Pipeline, PipelineConfig};
-use roadwatch_io::source::{ENV_FFMPEG, open_source};
+use roadwatch::pipeline::PipelineConfig;
 use roadwatch_testkit::shared_data;
 use std::path::Path;
-use std::process::Command;
 
 /// Size of the swaying window, pixels.
 const SWAYING: (u32, u32) = (272, 216);
@@ -60,23 +62,8 @@ fn crossings(input: &Path, width: u32) -> Vec<Crossing> {
         ..config.counting
     };
     config.validate().expect("valid config");
-    let input = input.to_str().expect("utf-8 path");
-    let mut source = open_source(input).unwrap_or_else(|e| panic!("{input}: {e}"));
-    let mut pipeline = Pipeline::new(config).expect("pipeline");
     let mut out = Vec::new();
-    while let Some(frame) = source
-        .next_frame()
-        .unwrap_or_else(|e| panic!("{input}: {e}"))
-    {
-        let report = pipeline
-            .process(frame.meta, &frame.image)
-            .unwrap_or_else(|e| panic!("{input}: frame {}: {e}", frame.meta.index));
-        out.extend(report.into_frames().flat_map(|r| r.crossings));
-    }
-    if let Some(r) = pipeline.replay_held() {
-        out.extend(r.into_frames().flat_map(|r| r.crossings));
-    }
-    pipeline.finish();
+    each_report(input, config, |r| out.extend(r.crossings));
     out
 }
 
@@ -106,13 +93,9 @@ fn a_knocked_camera_counts_as_the_hand_counts() {
 /// Makes the clip through `filter` (a window of `size`), runs it and checks both lines against
 /// the hand counts.
 fn check(test: &str, size: (u32, u32), filter: &str) {
-    let ffmpeg = std::env::var(ENV_FFMPEG).unwrap_or_else(|_| "ffmpeg".to_string());
-    if Command::new(&ffmpeg).arg("-version").output().is_err() {
-        eprintln!(
-            "skipped: `{ffmpeg}` is not installed (the clip is made with ffmpeg; CI installs it)"
-        );
+    let Some(ffmpeg) = ffmpeg("the clip is made with ffmpeg") else {
         return;
-    }
+    };
     let (Some(avi), Some(truth)) = (
         shared_data::require(test, "video/highway_bgslibrary.avi"),
         shared_data::require(test, "counts/highway_bgslibrary.truth.json"),
@@ -121,18 +104,12 @@ fn check(test: &str, size: (u32, u32), filter: &str) {
     };
     let dir = tempfile::tempdir().expect("temp dir");
     let moved = dir.path().join("moved.mkv");
-    let out = Command::new(&ffmpeg)
-        .args(["-nostdin", "-loglevel", "error", "-i"])
-        .arg(&avi)
-        .args(["-vf", filter, "-c:v", "ffv1"])
-        .arg(&moved)
-        .output()
-        .expect("ffmpeg runs");
-    assert!(
-        out.status.success(),
-        "ffmpeg: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    make_with_ffmpeg(&ffmpeg, |c| {
+        c.arg("-i")
+            .arg(&avi)
+            .args(["-vf", filter, "-c:v", "ffv1"])
+            .arg(&moved)
+    });
     let text = std::fs::read_to_string(&truth).expect("truth file");
     let truth: CountTruth = serde_json::from_str(&text).expect("truth json");
     let report = truth.evaluate(&crossings(&moved, size.0), TOLERANCE_FRAMES);
