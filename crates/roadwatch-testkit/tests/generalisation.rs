@@ -253,13 +253,14 @@ fn queue_stops_for_ten_seconds() {
 /// session: cut after it crossed inside the blob), down 111 of 122 (9.0%), up 107 of 118 (9.3%);
 /// since a joint is also where both edges of the blob move sideways the same way (sixteenth
 /// session), down 115 of 122 (5.7%), up 109 of 118 (7.6%); with a valley from 15% deep (was 20%),
-/// up 110 of 118 (6.8%).
+/// up 110 of 118 (6.8%); since the part of a vehicle cut by size is tried by size again
+/// (seventeenth session), down 117 of 122 (4.1%), up 112 of 118 (5.1%).
 /// A platoon is one blob from the moment it enters, and what stays uncut is mostly where the
 /// size model knows no vehicle yet (the first platoon of seed 1 enters before any vehicle has
 /// been seen alone), or where a platoon followed whole has taught the model its own length.
 /// Identity switches are not asserted: the vehicles touch.
 #[test]
-#[ignore = "5.7% / 6.8% count errors (23.0% / 27.1% with split_merged off): merged platoons"]
+#[ignore = "4.1% / 5.1% count errors (23.0% / 27.1% with split_merged off): merged platoons"]
 fn platoons_with_small_gaps() {
     assert_target(Condition::Platoon);
 }

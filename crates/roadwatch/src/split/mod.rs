@@ -20,7 +20,11 @@
 //!    vehicle, are a part of their own (a vehicle that joined the blob unseen). The object must
 //!    be [`MIN_MERGED_AREA_RATIO`] times the largest part claimed in it (not the largest last
 //!    object, which may itself have been two vehicles merged). Each part is then matched like any
-//!    object, so each track goes on with its own part.
+//!    object, so each track goes on with its own part. A part claimed by a track that has held
+//!    a part of an object cut by size (case 2) is tried by size again: the first cut of vehicles
+//!    that arrived merged may have found only some of their joints (measured 2026-12-21: the
+//!    platoons 5.7% / 6.8% -> 4.1% / 5.1% off; trying every track's part again instead cut a
+//!    tanker lorry of `webcam_tunnelligure.mp4` into cab and tank, 10 counted of 9).
 //! 2. **Vehicles that arrive merged.** The object is at least [`TrackerConfig::split_min_ratio`]
 //!    vehicles long along the direction of travel, each half of it measured by one vehicle
 //!    where that half lies ([`SizeModel`], learned from tracks seen alone there: under
@@ -186,6 +190,8 @@ pub struct Splitter {
     extent: (u32, u32),
     /// Whether each object of the last [`Splitter::split`] is a part of a cut object.
     cut: Vec<bool>,
+    /// Whether each object of the last [`Splitter::split`] is a part of an object cut by size.
+    cut_by_size: Vec<bool>,
     /// Scratch: a profile.
     profile: Vec<u32>,
     /// Scratch: the two edges of its rows or columns, interleaved.
@@ -198,6 +204,9 @@ pub struct Splitter {
     /// kept while they stay apart, since they may claim their parts of a blob before they are
     /// confirmed.
     kept: Vec<u64>,
+    /// Ids of the alive tracks that have held a part of an object cut by size (increasing): a
+    /// vehicle that arrived merged may hold more vehicles than its first cut showed joints for.
+    sized: Vec<u64>,
     /// Objects cut so far, and the parts they were cut into.
     stats: (u64, u64),
     /// The blobs of the last frame that asked for a cut by size, with the frames in a row that
@@ -280,16 +289,20 @@ impl Splitter {
         frame: u64,
     ) -> Vec<DetectedObject> {
         self.cut.clear();
+        self.cut_by_size.clear();
         for o in &objects {
             self.extent.0 = self.extent.0.max(o.bbox.x + o.bbox.width);
             self.extent.1 = self.extent.1.max(o.bbox.y + o.bbox.height);
         }
         if !self.enabled {
             self.cut.resize(objects.len(), false);
+            self.cut_by_size.resize(objects.len(), false);
             return objects;
         }
         // Forget the tracks that have ended (both lists are in increasing id order).
         self.kept
+            .retain(|id| tracks.binary_search_by_key(id, |t| t.id).is_ok());
+        self.sized
             .retain(|id| tracks.binary_search_by_key(id, |t| t.id).is_ok());
         // The last frame's asking blobs count only for the very next frame.
         if self.asked_frame.and_then(|f| f.checked_add(1)) != Some(frame) {
@@ -299,22 +312,34 @@ impl Splitter {
         let objects = self.join_pieces(objects, tracks, frame);
         let mut out = Vec::with_capacity(objects.len());
         for o in objects {
-            let parts = self
-                .by_tracks(&o, tracks, frame)
-                .or_else(|| self.by_size(&o));
-            match parts {
-                Some(parts) => {
-                    self.stats.0 += 1;
-                    self.stats.1 += parts.len() as u64;
-                    for p in parts {
+            if let Some((parts, holders)) = self.by_tracks(&o, tracks, frame) {
+                self.stats.0 += 1;
+                for (p, holder) in parts.into_iter().zip(holders) {
+                    // The part of a vehicle that arrived merged may hold more than one: its
+                    // first cut by size found only some of the joints.
+                    let again = holder
+                        .filter(|id| self.sized.binary_search(id).is_ok())
+                        .and_then(|_| self.by_size(&p));
+                    let by_size = again.is_some();
+                    for q in again.unwrap_or_else(|| vec![p]) {
+                        self.stats.1 += 1;
                         self.cut.push(true);
-                        out.push(p);
+                        self.cut_by_size.push(by_size);
+                        out.push(q);
                     }
                 }
-                None => {
-                    self.cut.push(false);
-                    out.push(o);
+            } else if let Some(parts) = self.by_size(&o) {
+                self.stats.0 += 1;
+                self.stats.1 += parts.len() as u64;
+                for p in parts {
+                    self.cut.push(true);
+                    self.cut_by_size.push(true);
+                    out.push(p);
                 }
+            } else {
+                self.cut.push(false);
+                self.cut_by_size.push(false);
+                out.push(o);
             }
         }
         for (i, o) in out.iter_mut().enumerate() {
@@ -432,13 +457,14 @@ impl Splitter {
     /// Case 1: the parts of `o` claimed by the tracks predicted inside it: each pixel of the blob
     /// goes to the track whose predicted box is nearest (inside two or more, the one whose centre
     /// is nearest relative to its size), so that vehicles merged side by side, nose to tail or
-    /// corner to corner each keep their own pixels.
+    /// corner to corner each keep their own pixels. With the parts, the id of the track each is
+    /// claimed by (`None` for pixels far from every track, a vehicle of their own).
     fn by_tracks(
         &mut self,
         o: &DetectedObject,
         tracks: &[Track],
         frame: u64,
-    ) -> Option<Vec<DetectedObject>> {
+    ) -> Option<(Vec<DetectedObject>, Vec<Option<u64>>)> {
         let mut claims: Vec<(Claim, usize)> = Vec::new();
         for (ti, t) in tracks.iter().enumerate() {
             if !self.may_claim(t) {
@@ -480,10 +506,12 @@ impl Splitter {
                 );
             }
         }
-        let mut claims: Vec<Claim> = claims.into_iter().map(|(c, _)| c).collect();
         // A track is there only if the blob covers its predicted box about as much as its last
         // object filled its own box (a track of flicker or a vehicle gone claims nothing).
-        claims.retain(|c| (cover(o, c) as f32) >= MIN_CLAIM_COVER * c.area as f32);
+        claims.retain(|(c, _)| (cover(o, c) as f32) >= MIN_CLAIM_COVER * c.area as f32);
+        let mut holders: Vec<Option<u64>> =
+            claims.iter().map(|&(_, ti)| Some(tracks[ti].id)).collect();
+        let claims: Vec<Claim> = claims.into_iter().map(|(c, _)| c).collect();
         if claims.len() < 2 || claims.len() > MAX_PARTS {
             return None;
         }
@@ -549,9 +577,13 @@ impl Splitter {
         if (o.area_px as f32) < MIN_MERGED_AREA_RATIO * largest as f32 {
             return None;
         }
-        partition_object(o, &self.labels, n + usize::from(own_part))
+        if own_part {
+            holders.push(None);
+        }
+        let parts = partition_object(o, &self.labels, n + usize::from(own_part))
             .ok()
-            .flatten()
+            .flatten()?;
+        Some((parts, holders))
     }
 
     /// Case 2: the parts of `o`, vehicles that arrived merged, by the size of one vehicle there.
@@ -628,6 +660,11 @@ impl Splitter {
             if self.cut.get(i).copied().unwrap_or(false) {
                 if let Err(k) = self.kept.binary_search(&t.id) {
                     self.kept.insert(k, t.id);
+                }
+            }
+            if self.cut_by_size.get(i).copied().unwrap_or(false) {
+                if let Err(k) = self.sized.binary_search(&t.id) {
+                    self.sized.insert(k, t.id);
                 }
             }
             let b = t.last.bbox;

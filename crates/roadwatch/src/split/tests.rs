@@ -321,6 +321,61 @@ fn a_cut_once_made_is_kept_while_its_tracks_stay_apart() {
 }
 
 #[test]
+fn a_part_cut_by_size_is_cut_again_when_its_own_joint_shows() {
+    // Three cars arrive merged; at first only the joint between the first and the second shows a
+    // notch (the last two touch flat), so the first cut makes two parts, the last two cars in
+    // one. Once their joint shows too, the tracks keep the first cut and that part is cut again
+    // by size: three parts, as the tracks would not cut it, since one track holds both cars.
+    let mut s = taught();
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    let mut frames = Vec::new();
+    let flat_pair = |y: u32| {
+        let mut r = car(40, y);
+        r.extend([
+            (42, y + 20, 54, y + 22),
+            (40, y + 22, 56, y + 58),
+            (42, y + 58, 54, y + 60),
+        ]);
+        r
+    };
+    let all_three = |y: u32| {
+        let mut r = car(40, y);
+        r.extend(car(40, y + 20));
+        r.extend(car(40, y + 40));
+        r
+    };
+    let shown = MIN_EVIDENCE_FRAMES + 2;
+    for f in 0..shown {
+        frames.push(vec![blob(120, 140, &flat_pair(24 + f))]);
+    }
+    let first = follow(&mut s, &mut tracker, &frames);
+    assert_eq!(
+        first.len(),
+        2,
+        "{:?}",
+        first.iter().map(|p| p.bbox).collect::<Vec<_>>()
+    );
+    assert!(
+        first.iter().any(|p| (38..=41).contains(&p.bbox.height)),
+        "{:?}",
+        first.iter().map(|p| p.bbox).collect::<Vec<_>>()
+    );
+    for f in shown..shown + MIN_EVIDENCE_FRAMES + 2 {
+        frames.push(vec![blob(120, 140, &all_three(24 + f))]);
+    }
+    let mut s = taught();
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    let parts = follow(&mut s, &mut tracker, &frames);
+    let mut boxes: Vec<BBox> = parts.iter().map(|p| p.bbox).collect();
+    boxes.sort_by_key(|b| b.y);
+    assert_eq!(boxes.len(), 3, "{boxes:?}");
+    assert!(
+        boxes.iter().all(|b| (19..=21).contains(&b.height)),
+        "{boxes:?}"
+    );
+}
+
+#[test]
 fn a_vehicle_no_track_holds_yet_gets_a_part_of_its_own() {
     // Two cars followed apart, nose to tail 3 px apart, then one blob with a third car, never
     // seen before, right behind the second: its pixels are far from both predicted boxes.
