@@ -24,7 +24,8 @@
 //!    a part of an object cut by size (case 2) is tried by size again: the first cut of vehicles
 //!    that arrived merged may have found only some of their joints (measured 2026-12-21: the
 //!    platoons 5.7% / 6.8% -> 4.1% / 5.1% off; trying every track's part again instead cut a
-//!    tanker lorry of `webcam_tunnelligure.mp4` into cab and tank, 10 counted of 9).
+//!    tanker lorry of `webcam_tunnelligure.mp4` into cab and tank, 10 counted of 9), from
+//!    [`MIN_AGAIN_RATIO`] vehicles long.
 //! 2. **Vehicles that arrive merged.** The object is at least [`TrackerConfig::split_min_ratio`]
 //!    vehicles long along the direction of travel, each half of it measured by one vehicle
 //!    where that half lies ([`SizeModel`], learned from tracks seen alone there: under
@@ -144,6 +145,14 @@ pub const MIN_REST_VEHICLES: f32 = 1.5;
 /// the slanted lanes of the platoon scenes refused three merged vehicles whose box is widened by
 /// the slant over their length: platoons 13.1% / 21.2% -> 9.0% / 18.6% off by the mean width).
 pub const MAX_ACROSS_RATIO: f32 = 1.6;
+/// Least length, in vehicles there, of a part held by a track that has held a part of a cut by
+/// size for it to be cut by size again (roadwatch choice: the blob it came from held several
+/// vehicles already, and the size model's median vehicle is a car where vans and cars mix.
+/// Measured 2026-12-21, seventeenth session: two vans of a platoon were 1.78 median vehicles
+/// long, under `split_min_ratio`'s 1.8, and one went uncounted; platoons down 4.1% -> 3.3% off,
+/// the same at 1.5, every other generalisation condition, the scorecard and the goldens
+/// unchanged).
+pub const MIN_AGAIN_RATIO: f32 = 1.6;
 /// Most parts an object that arrives merged is cut into (roadwatch choice: platoons of 3, with
 /// one spare).
 pub const MAX_PARTS: usize = 4;
@@ -319,7 +328,7 @@ impl Splitter {
                     // first cut by size found only some of the joints.
                     let again = holder
                         .filter(|id| self.sized.binary_search(id).is_ok())
-                        .and_then(|_| self.by_size(&p));
+                        .and_then(|_| self.by_size(&p, self.min_ratio.min(MIN_AGAIN_RATIO)));
                     let by_size = again.is_some();
                     for q in again.unwrap_or_else(|| vec![p]) {
                         self.stats.1 += 1;
@@ -328,7 +337,7 @@ impl Splitter {
                         out.push(q);
                     }
                 }
-            } else if let Some(parts) = self.by_size(&o) {
+            } else if let Some(parts) = self.by_size(&o, self.min_ratio) {
                 self.stats.0 += 1;
                 self.stats.1 += parts.len() as u64;
                 for p in parts {
@@ -586,8 +595,9 @@ impl Splitter {
         Some((parts, holders))
     }
 
-    /// Case 2: the parts of `o`, vehicles that arrived merged, by the size of one vehicle there.
-    fn by_size(&mut self, o: &DetectedObject) -> Option<Vec<DetectedObject>> {
+    /// Case 2: the parts of `o`, vehicles that arrived merged, by the size of one vehicle there,
+    /// if it is at least `min_ratio` vehicles long.
+    fn by_size(&mut self, o: &DetectedObject, min_ratio: f32) -> Option<Vec<DetectedObject>> {
         let e = self.model.expected(o.centroid)?;
         let axis = e.travel;
         let (length, across_expected) = match axis {
@@ -613,7 +623,7 @@ impl Splitter {
                 .map_or(expected, |h| h.along(axis))
                 .max(1.0)
         });
-        if length / 2.0 / halves[0] + length / 2.0 / halves[1] < self.min_ratio {
+        if length / 2.0 / halves[0] + length / 2.0 / halves[1] < min_ratio {
             return None;
         }
         // A blob at the border the traffic crosses is cut by it (a vehicle entering, or the ghost

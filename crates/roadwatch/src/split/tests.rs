@@ -376,6 +376,51 @@ fn a_part_cut_by_size_is_cut_again_when_its_own_joint_shows() {
 }
 
 #[test]
+fn a_part_cut_by_size_needs_less_length_to_be_cut_again() {
+    // As above, but the last two cars are 17 rows long each: their part is 1.7 vehicles long,
+    // under `split_min_ratio` (1.8) and over `MIN_AGAIN_RATIO`, so it is cut again, while the
+    // same two cars arriving on their own stay one blob.
+    let pair = |y: u32, joint: bool| {
+        if joint {
+            let mut r = car_of(40, y, 17);
+            r.extend(car_of(40, y + 17, 17));
+            r
+        } else {
+            vec![
+                (42, y, 54, y + 2),
+                (40, y + 2, 56, y + 32),
+                (42, y + 32, 54, y + 34),
+            ]
+        }
+    };
+    let three = |y: u32, joint: bool| {
+        let mut r = car(40, y);
+        r.extend(pair(y + 20, joint));
+        r
+    };
+    let shown = MIN_EVIDENCE_FRAMES + 2;
+    let mut frames: Vec<Vec<DetectedObject>> = (0..shown)
+        .map(|f| vec![blob(120, 140, &three(24 + f, false))])
+        .collect();
+    frames.extend(
+        (shown..shown + MIN_EVIDENCE_FRAMES + 2)
+            .map(|f| vec![blob(120, 140, &three(24 + f, true))]),
+    );
+    let mut s = taught();
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    let parts = follow(&mut s, &mut tracker, &frames);
+    let mut boxes: Vec<BBox> = parts.iter().map(|p| p.bbox).collect();
+    boxes.sort_by_key(|b| b.y);
+    assert_eq!(boxes.len(), 3, "{boxes:?}");
+    let alone: Vec<Vec<DetectedObject>> = (0..2 * MIN_EVIDENCE_FRAMES)
+        .map(|f| vec![blob(120, 140, &pair(44 + f, true))])
+        .collect();
+    let mut s = taught();
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    assert_eq!(follow(&mut s, &mut tracker, &alone).len(), 1);
+}
+
+#[test]
 fn a_vehicle_no_track_holds_yet_gets_a_part_of_its_own() {
     // Two cars followed apart, nose to tail 3 px apart, then one blob with a third car, never
     // seen before, right behind the second: its pixels are far from both predicted boxes.
