@@ -39,6 +39,8 @@ fn main() -> ExitCode {
         }
     }
     config.counting.lines = scene.counting_lines();
+    // As the suite counts (`run_scene`): the scene's true crossings are those of the box centres.
+    config.counting.reference_point = roadwatch::count::ReferencePoint::Centroid;
     let mut pipeline = match Pipeline::new(config) {
         Ok(p) => p,
         Err(e) => {
