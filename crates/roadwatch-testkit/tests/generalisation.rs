@@ -255,13 +255,15 @@ fn queue_stops_for_ten_seconds() {
 /// session), down 115 of 122 (5.7%), up 109 of 118 (7.6%); with a valley from 15% deep (was 20%),
 /// up 110 of 118 (6.8%); since the part of a vehicle cut by size is tried by size again
 /// (seventeenth session), down 117 of 122 (4.1%), up 112 of 118 (5.1%); since such a part is
-/// cut from 1.6 vehicles long (`split::MIN_AGAIN_RATIO`), down 118 of 122 (3.3%).
+/// cut from 1.6 vehicles long (`split::MIN_AGAIN_RATIO`), down 118 of 122 (3.3%); since a
+/// vehicle cut from a blob inside a line's hysteresis band starts settled on the side its blob
+/// came from, up 114 of 118 (3.4%).
 /// A platoon is one blob from the moment it enters, and what stays uncut is mostly where the
 /// size model knows no vehicle yet (the first platoon of seed 1 enters before any vehicle has
 /// been seen alone), or where a platoon followed whole has taught the model its own length.
 /// Identity switches are not asserted: the vehicles touch.
 #[test]
-#[ignore = "3.3% / 5.1% count errors (23.0% / 27.1% with split_merged off): merged platoons"]
+#[ignore = "3.3% / 3.4% count errors (23.0% / 27.1% with split_merged off): merged platoons"]
 fn platoons_with_small_gaps() {
     assert_target(Condition::Platoon);
 }

@@ -268,11 +268,15 @@ pub(super) fn meeting(
 /// vehicle crossed the line inside the parent's blob, and its path starts with that passage
 /// pending confirmation, where its reference point met the line going back along `velocity`,
 /// timed when its box centre did (no earlier than `meta.1`, at `frame_seconds` a frame), or by
-/// the box centre's own meeting still to come. `None` if the parent did neither, the vehicle is
-/// on the line, the parent does not move towards its side, or the meeting lies off the segment.
-/// The side is the side of the line the vehicle is on, inside the hysteresis band too (a cut made
-/// just after the vehicle met the line; a move back beyond the band undoes the passage as for any
-/// pending one).
+/// the box centre's own meeting still to come. If instead the parent came from the vehicle's
+/// side (settled there, or passed from there), the vehicle came from there too: its path starts
+/// settled on that side, with no passage (measured 2026-12-21, seventeenth session: a platoon's
+/// front car cut off inside the band as it reached the line went uncounted; platoons up 5.1% ->
+/// 3.4% off, every other generalisation condition, the scorecard and the goldens unchanged).
+/// `None` if the parent did neither, the vehicle is on the line, the parent does not move
+/// towards its side, or the meeting lies off the segment. The side is the side of the line the
+/// vehicle is on, inside the hysteresis band too (a cut made just after the vehicle met the line;
+/// a move back beyond the band undoes the passage as for any pending one).
 pub(super) fn inherited(
     line: &CountingLine,
     parent: &LineState,
@@ -299,7 +303,21 @@ pub(super) fn inherited(
         Side::Right => vn > 0.0,
         Side::Left => vn < 0.0,
     };
-    if !crossed || !towards {
+    if !crossed {
+        // The parent came from this side (it was last settled here, or passed from here to the
+        // other): so did the vehicle, inside its blob. Its path starts settled here even when it
+        // is born inside the band (a cut made as it reaches the line), so that its passage is
+        // counted as any other; beyond the band its first step would settle it here anyway.
+        let from_here = match parent.status {
+            Status::Counted(m) | Status::Timing(m) | Status::Pending(m) => m.towards != side,
+            Status::Open => parent.settled == Some(side),
+        };
+        return from_here.then_some(LineState {
+            settled: Some(side),
+            ..FRESH
+        });
+    }
+    if !towards {
         return None;
     }
     let back = d / vn;

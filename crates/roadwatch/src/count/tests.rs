@@ -375,6 +375,39 @@ fn a_vehicle_cut_from_a_blob_beyond_a_line_the_blob_came_over_is_counted() {
 }
 
 #[test]
+fn a_vehicle_cut_from_a_blob_inside_the_band_on_its_side_is_counted_when_it_passes() {
+    // A platoon comes up towards the line at y = 100, 4 px a frame, its centroid far below; in
+    // frame 6 its front vehicle is cut off 1.5 px short of the line (inside the band, on the side
+    // the blob came from), then drives over it. The rear vehicles stay below.
+    let run = |cut: bool| {
+        let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
+        let mut got = Vec::new();
+        for f in 0..6u64 {
+            got.extend(c.update(meta(f), &[obs(1, 50.0, 150.0 - 4.0 * f as f32, true)], &[]));
+        }
+        let front = TrackObservation {
+            cut,
+            ..born(2, 50.0, 101.5, &[], &[1])
+        };
+        got.extend(c.update(meta(6), &[front, obs(1, 50.0, 126.0, true)], &[]));
+        for f in 7..11u64 {
+            let k = (f - 6) as f32;
+            let o = [
+                obs(2, 50.0, 101.5 - 4.0 * k, true),
+                obs(1, 50.0, 126.0 - 4.0 * k, true),
+            ];
+            got.extend(c.update(meta(f), &o, &[]));
+        }
+        got
+    };
+    // Its path starts on the side its blob came from: its passage is counted, in frame 7.
+    assert_eq!(run(true), vec![crossing(2, 0, "up", 7)]);
+    // Not from a part of a cut blob (a new blob beside the platoon), a track born inside the
+    // band has come from no side: nothing is counted.
+    assert!(run(false).is_empty());
+}
+
+#[test]
 fn a_static_blob_is_not_carried_as_a_vehicle() {
     let mut c = Counter::new(config(vec![line("L", &[])])).unwrap();
     // A flickering background blob that never moves.
