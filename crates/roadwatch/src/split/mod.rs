@@ -309,10 +309,9 @@ impl Splitter {
             return objects;
         }
         // Forget the tracks that have ended (both lists are in increasing id order).
-        self.kept
-            .retain(|id| tracks.binary_search_by_key(id, |t| t.id).is_ok());
-        self.sized
-            .retain(|id| tracks.binary_search_by_key(id, |t| t.id).is_ok());
+        for ids in [&mut self.kept, &mut self.sized] {
+            ids.retain(|id| tracks.binary_search_by_key(id, |t| t.id).is_ok());
+        }
         // The last frame's asking blobs count only for the very next frame.
         if self.asked_frame.and_then(|f| f.checked_add(1)) != Some(frame) {
             self.asked.clear();
@@ -667,14 +666,14 @@ impl Splitter {
         }
         for (i, &li) in level_index.iter().enumerate() {
             let Some(t) = tracks.get(li) else { continue };
-            if self.cut.get(i).copied().unwrap_or(false) {
-                if let Err(k) = self.kept.binary_search(&t.id) {
-                    self.kept.insert(k, t.id);
-                }
-            }
-            if self.cut_by_size.get(i).copied().unwrap_or(false) {
-                if let Err(k) = self.sized.binary_search(&t.id) {
-                    self.sized.insert(k, t.id);
+            for (flags, ids) in [
+                (&self.cut, &mut self.kept),
+                (&self.cut_by_size, &mut self.sized),
+            ] {
+                if flags.get(i).copied().unwrap_or(false) {
+                    if let Err(k) = ids.binary_search(&t.id) {
+                        ids.insert(k, t.id);
+                    }
                 }
             }
             let b = t.last.bbox;

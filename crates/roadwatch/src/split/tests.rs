@@ -320,54 +320,54 @@ fn a_cut_once_made_is_kept_while_its_tracks_stay_apart() {
     );
 }
 
+/// The boxes, top first, of the last frame's parts when `frames` run through a splitter taught
+/// cars ([`taught`]) and a tracker.
+fn taught_boxes(frames: &[Vec<DetectedObject>]) -> Vec<BBox> {
+    let mut s = taught();
+    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
+    let mut boxes: Vec<BBox> = follow(&mut s, &mut tracker, frames)
+        .iter()
+        .map(|p| p.bbox)
+        .collect();
+    boxes.sort_by_key(|b| b.y);
+    boxes
+}
+
+/// Frames of a car leading two vehicles of `len` rows each down the image, a pixel a frame: for
+/// the first `MIN_EVIDENCE_FRAMES + 2` frames the two touch flat (one run of rows, no notch),
+/// then as many frames with their joint showing. Returns the frames and how many hide the joint.
+fn car_then_pair(len: u32) -> (Vec<Vec<DetectedObject>>, usize) {
+    let shown = MIN_EVIDENCE_FRAMES + 2;
+    let frames = (0..2 * shown)
+        .map(|f| {
+            let y = 24 + f;
+            let mut r = car(40, y);
+            if f < shown {
+                r.extend(car_of(40, y + 20, 2 * len));
+            } else {
+                r.extend(car_of(40, y + 20, len));
+                r.extend(car_of(40, y + 20 + len, len));
+            }
+            vec![blob(120, 140, &r)]
+        })
+        .collect();
+    (frames, shown as usize)
+}
+
 #[test]
 fn a_part_cut_by_size_is_cut_again_when_its_own_joint_shows() {
     // Three cars arrive merged; at first only the joint between the first and the second shows a
     // notch (the last two touch flat), so the first cut makes two parts, the last two cars in
     // one. Once their joint shows too, the tracks keep the first cut and that part is cut again
     // by size: three parts, as the tracks would not cut it, since one track holds both cars.
-    let mut s = taught();
-    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
-    let mut frames = Vec::new();
-    let flat_pair = |y: u32| {
-        let mut r = car(40, y);
-        r.extend([
-            (42, y + 20, 54, y + 22),
-            (40, y + 22, 56, y + 58),
-            (42, y + 58, 54, y + 60),
-        ]);
-        r
-    };
-    let all_three = |y: u32| {
-        let mut r = car(40, y);
-        r.extend(car(40, y + 20));
-        r.extend(car(40, y + 40));
-        r
-    };
-    let shown = MIN_EVIDENCE_FRAMES + 2;
-    for f in 0..shown {
-        frames.push(vec![blob(120, 140, &flat_pair(24 + f))]);
-    }
-    let first = follow(&mut s, &mut tracker, &frames);
-    assert_eq!(
-        first.len(),
-        2,
-        "{:?}",
-        first.iter().map(|p| p.bbox).collect::<Vec<_>>()
-    );
+    let (frames, hidden) = car_then_pair(20);
+    let first = taught_boxes(&frames[..hidden]);
+    assert_eq!(first.len(), 2, "{first:?}");
     assert!(
-        first.iter().any(|p| (38..=41).contains(&p.bbox.height)),
-        "{:?}",
-        first.iter().map(|p| p.bbox).collect::<Vec<_>>()
+        first.iter().any(|b| (38..=41).contains(&b.height)),
+        "{first:?}"
     );
-    for f in shown..shown + MIN_EVIDENCE_FRAMES + 2 {
-        frames.push(vec![blob(120, 140, &all_three(24 + f))]);
-    }
-    let mut s = taught();
-    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
-    let parts = follow(&mut s, &mut tracker, &frames);
-    let mut boxes: Vec<BBox> = parts.iter().map(|p| p.bbox).collect();
-    boxes.sort_by_key(|b| b.y);
+    let boxes = taught_boxes(&frames);
     assert_eq!(boxes.len(), 3, "{boxes:?}");
     assert!(
         boxes.iter().all(|b| (19..=21).contains(&b.height)),
@@ -380,44 +380,17 @@ fn a_part_cut_by_size_needs_less_length_to_be_cut_again() {
     // As above, but the last two cars are 17 rows long each: their part is 1.7 vehicles long,
     // under `split_min_ratio` (1.8) and over `MIN_AGAIN_RATIO`, so it is cut again, while the
     // same two cars arriving on their own stay one blob.
-    let pair = |y: u32, joint: bool| {
-        if joint {
-            let mut r = car_of(40, y, 17);
-            r.extend(car_of(40, y + 17, 17));
-            r
-        } else {
-            vec![
-                (42, y, 54, y + 2),
-                (40, y + 2, 56, y + 32),
-                (42, y + 32, 54, y + 34),
-            ]
-        }
-    };
-    let three = |y: u32, joint: bool| {
-        let mut r = car(40, y);
-        r.extend(pair(y + 20, joint));
-        r
-    };
-    let shown = MIN_EVIDENCE_FRAMES + 2;
-    let mut frames: Vec<Vec<DetectedObject>> = (0..shown)
-        .map(|f| vec![blob(120, 140, &three(24 + f, false))])
-        .collect();
-    frames.extend(
-        (shown..shown + MIN_EVIDENCE_FRAMES + 2)
-            .map(|f| vec![blob(120, 140, &three(24 + f, true))]),
-    );
-    let mut s = taught();
-    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
-    let parts = follow(&mut s, &mut tracker, &frames);
-    let mut boxes: Vec<BBox> = parts.iter().map(|p| p.bbox).collect();
-    boxes.sort_by_key(|b| b.y);
+    let (frames, _) = car_then_pair(17);
+    let boxes = taught_boxes(&frames);
     assert_eq!(boxes.len(), 3, "{boxes:?}");
     let alone: Vec<Vec<DetectedObject>> = (0..2 * MIN_EVIDENCE_FRAMES)
-        .map(|f| vec![blob(120, 140, &pair(44 + f, true))])
+        .map(|f| {
+            let mut r = car_of(40, 44 + f, 17);
+            r.extend(car_of(40, 61 + f, 17));
+            vec![blob(120, 140, &r)]
+        })
         .collect();
-    let mut s = taught();
-    let mut tracker = Tracker::new(TrackerConfig::default()).unwrap();
-    assert_eq!(follow(&mut s, &mut tracker, &alone).len(), 1);
+    assert_eq!(taught_boxes(&alone).len(), 1);
 }
 
 #[test]
