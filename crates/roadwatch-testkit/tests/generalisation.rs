@@ -7,6 +7,10 @@
 //!
 //! Each condition is its own test, so a failure names it. Conditions the pipeline does not meet
 //! yet are `#[ignore]`d with their measured figures; the target is not loosened for them.
+//!
+//! The defaults were tuned against seeds 1 to 10. `ROADWATCH_SUITE_FIRST_SEED=11` runs the same
+//! ten scenes a condition from seed 11 on (any first seed: 11 to 20, 21 to 30, ...), scenes no
+//! default was ever tuned on: the figure on data the tuning did not see.
 
 use roadwatch::eval::counts::{CountReport, CountTruth};
 use roadwatch::eval::mot::{evaluate, parse_mot};
@@ -16,6 +20,19 @@ use std::collections::BTreeMap;
 
 /// Seeds per condition (issue 9: 10 seeds each).
 const SEEDS: u64 = 10;
+/// The environment variable that moves the seeds (module documentation).
+const FIRST_SEED_VAR: &str = "ROADWATCH_SUITE_FIRST_SEED";
+
+/// The first seed: 1, or the value of [`FIRST_SEED_VAR`] (a bad value fails the test, naming it,
+/// rather than silently running the tuned seeds).
+fn first_seed() -> u64 {
+    match std::env::var(FIRST_SEED_VAR) {
+        Err(_) => 1,
+        Ok(v) => v.trim().parse().unwrap_or_else(|_| {
+            panic!("{FIRST_SEED_VAR}={v:?}: not a whole number (a first seed such as 11)")
+        }),
+    }
+}
 /// Largest count error per line and direction, percent (issue 9).
 const MAX_COUNT_ERROR_PERCENT: f64 = 2.0;
 /// Frames a counted crossing may be from the true one.
@@ -70,7 +87,8 @@ fn measure(condition: Condition) -> Failures {
     let mut per: BTreeMap<(String, String), (u64, u64, u64)> = BTreeMap::new();
     let (mut idsw, mut mota) = (0u64, 0.0f64);
     let mut lines = String::new();
-    for seed in 1..=SEEDS {
+    let first = first_seed();
+    for seed in first..first + SEEDS {
         let scene = Scene::new(SceneConfig::with_condition(condition, seed)).expect("scene");
         check_scene(condition, &scene);
         let o = run(&scene);
@@ -113,7 +131,7 @@ fn measure(condition: Condition) -> Failures {
         }
     }
     println!(
-        "{name}: {SEEDS} seeds, IDSW {idsw}, mean MOTA {mota:.3}\n{lines}| condition | line | dir | true | counted | abs err | error |\n{table}"
+        "{name}: {SEEDS} seeds from {first}, IDSW {idsw}, mean MOTA {mota:.3}\n{lines}| condition | line | dir | true | counted | abs err | error |\n{table}"
     );
     let mut id_switches = Vec::new();
     if idsw > 0 && !condition.vehicles_touch() {
