@@ -611,6 +611,28 @@ fn the_front_and_rear_of_a_long_car_rejoin() {
 }
 
 #[test]
+fn a_car_whose_dark_roof_is_a_third_of_it_rejoins_and_a_wider_gap_stays_apart() {
+    // Cars of 28 rows and, three in eight, 36: the median 28, the upper quartile 36.
+    let mut s = Splitter::new(true, 1.8);
+    s.extent = (200, 200);
+    for t in 1..=8 {
+        let h = if t > 5 { 36 } else { 28 };
+        for y in [56.0, 72.0, 88.0] {
+            s.model.observe(t, (48.0, y), 16, h, (0.0, 2.0));
+        }
+    }
+    // A front of 8 rows and a rear of 13, 8 rows apart: the gap 0.29 of the median car (a
+    // generalisation scene's car, seed 13, fell apart so for a frame, and its front became a
+    // track of its own that was counted too).
+    let car = objects(120, 120, &[(40, 53, 56, 61), (40, 69, 56, 82)]);
+    assert_eq!(car.len(), 2);
+    assert_eq!(s.split(car, &[], 3).len(), 1);
+    // 11 rows apart, 0.39 of a car: two things, not one vehicle.
+    let apart = objects(120, 120, &[(40, 50, 56, 58), (40, 69, 56, 82)]);
+    assert_eq!(s.split(apart, &[], 4).len(), 2);
+}
+
+#[test]
 fn each_half_of_a_blob_has_its_own_centroid() {
     // A wide near car (rows 40..60, columns 10..40) behind which a narrow far one (rows 20..40,
     // columns 20..30) is merged: the halves along the rows are the two cars.
