@@ -33,6 +33,7 @@ fn first_seed() -> u64 {
         }),
     }
 }
+
 /// Largest count error per line and direction, percent (issue 9).
 const MAX_COUNT_ERROR_PERCENT: f64 = 2.0;
 /// Frames a counted crossing may be from the true one.

@@ -586,17 +586,25 @@ fn the_front_and_rear_of_one_car_rejoin_and_two_cars_nose_to_tail_do_not() {
     assert_eq!(s.split(beside, &[], 5).len(), 2);
 }
 
-#[test]
-fn the_front_and_rear_of_a_long_car_rejoin() {
-    // Cars of 20 rows and, three in eight, 24 there: the median 20, the upper quartile 24.
+/// A splitter whose size model has seen eight cars 16 columns wide moving down at column 48,
+/// passing `rows`: five `short` rows long and three `long`, so the median is `short` and the upper
+/// quartile `long`.
+fn taught_lengths(short: u32, long: u32, rows: [f32; 3]) -> Splitter {
     let mut s = Splitter::new(true, 1.8);
     s.extent = (200, 200);
     for t in 1..=8 {
-        let h = if t > 5 { 24 } else { 20 };
-        for y in [40.0, 56.0, 72.0] {
+        let h = if t > 5 { long } else { short };
+        for y in rows {
             s.model.observe(t, (48.0, y), 16, h, (0.0, 2.0));
         }
     }
+    s
+}
+
+#[test]
+fn the_front_and_rear_of_a_long_car_rejoin() {
+    // Cars of 20 rows and, three in eight, 24 there: the median 20, the upper quartile 24.
+    let mut s = taught_lengths(20, 24, [40.0, 56.0, 72.0]);
     let e = s.model.expected((48.0, 50.0)).expect("taught");
     assert_eq!((e.height, e.long_height), (20.0, 24.0));
     // A 26-row car whose rows 52-55 match the road: a front of 12 rows and a rear of 10, 4 px
@@ -613,14 +621,9 @@ fn the_front_and_rear_of_a_long_car_rejoin() {
 #[test]
 fn a_car_whose_dark_roof_is_a_third_of_it_rejoins_and_a_wider_gap_stays_apart() {
     // Cars of 28 rows and, three in eight, 36: the median 28, the upper quartile 36.
-    let mut s = Splitter::new(true, 1.8);
-    s.extent = (200, 200);
-    for t in 1..=8 {
-        let h = if t > 5 { 36 } else { 28 };
-        for y in [56.0, 72.0, 88.0] {
-            s.model.observe(t, (48.0, y), 16, h, (0.0, 2.0));
-        }
-    }
+    let mut s = taught_lengths(28, 36, [56.0, 72.0, 88.0]);
+    let e = s.model.expected((48.0, 70.0)).expect("taught");
+    assert_eq!((e.height, e.long_height), (28.0, 36.0));
     // A front of 8 rows and a rear of 13, 8 rows apart: the gap 0.29 of the median car (a
     // generalisation scene's car, seed 13, fell apart so for a frame, and its front became a
     // track of its own that was counted too).
